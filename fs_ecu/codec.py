@@ -1,0 +1,251 @@
+"""DBC codec with end-to-end protection (alive counter + CRC-8/SAE-J1850).
+
+Decoding uses cantools on the DBC in ``dbc/fs_ecu.dbc``; before it, every
+frame is checked for frame type, DLC, checksum and counter; after it, every
+signal for NaN and its DBC range. The receive path (:meth:`FsCodec.receive`)
+never raises: a rejected frame is counted by reason and dropped.
+
+Encoding sets ``COUNTER`` (+1 mod 16 per frame of that ID) and ``CHECKSUM``
+(the last byte of the frame).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from enum import Enum
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import can
+import cantools
+
+from .crc import frame_crc
+
+__all__ = [
+    "Reject",
+    "FrameRejected",
+    "EncodeError",
+    "CodecStats",
+    "FsCodec",
+    "load_dbc",
+    "dbc_path",
+    "RX_MESSAGES",
+    "TX_MESSAGES",
+]
+
+RX_MESSAGES = ("EGO_SPEED", "RADAR_LEAD")
+TX_MESSAGES = ("CRUISE_CMD", "ECU_STATUS")
+E2E_SIGNALS = ("COUNTER", "CHECKSUM")
+
+
+class Reject(str, Enum):
+    """Why a received frame was rejected (the order of the checks)."""
+
+    UNKNOWN_ID = "unknown_id"      # not one of the IDs we receive (counted, not an error)
+    FRAME_TYPE = "frame_type"      # extended ID, remote, error or CAN FD frame on one of our IDs
+    DLC = "dlc"
+    CHECKSUM = "checksum"
+    COUNTER = "counter"            # repeated or jumped alive counter
+    DECODE = "decode"              # cantools could not decode
+    NAN = "nan"
+    RANGE = "range"                # a signal outside its DBC [min|max]
+
+
+class FrameRejected(Exception):
+    def __init__(self, reason: Reject, detail: str = "") -> None:
+        self.reason = reason
+        self.detail = detail
+        super().__init__(f"{reason.value}: {detail}" if detail else reason.value)
+
+
+class EncodeError(ValueError):
+    """A transmit frame could not be encoded (a value outside its DBC range, NaN, ...)."""
+
+
+def dbc_path(name: str = "fs_ecu.dbc") -> Path:
+    """Path of a DBC shipped with the package (``dbc/`` in the source tree)."""
+    try:
+        candidate = Path(str(resources.files("fs_ecu._dbc") / name))
+        if candidate.exists():
+            return candidate
+    except ModuleNotFoundError:
+        pass
+    candidate = Path(__file__).resolve().parent.parent / "dbc" / name
+    if candidate.exists():
+        return candidate
+    raise FileNotFoundError(f"DBC {name!r} not found in the package or in ./dbc")
+
+
+def load_dbc(path: str | Path | None = None) -> cantools.database.can.Database:
+    return cantools.database.load_file(str(path or dbc_path()), strict=True)
+
+
+@dataclass
+class CodecStats:
+    accepted: Counter = field(default_factory=Counter)   # by message name
+    rejected: Counter = field(default_factory=Counter)   # by Reject
+    sent: Counter = field(default_factory=Counter)       # by message name
+
+    @property
+    def unknown_ids(self) -> int:
+        return self.rejected[Reject.UNKNOWN_ID]
+
+    @property
+    def rejected_total(self) -> int:
+        """Rejected frames on our own IDs (unknown IDs excluded)."""
+        return sum(n for r, n in self.rejected.items() if r is not Reject.UNKNOWN_ID)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "accepted": dict(self.accepted),
+            "rejected": {r.value: n for r, n in self.rejected.items()},
+            "sent": dict(self.sent),
+        }
+
+
+class _MessageSpec:
+    """Per-ID precomputed facts so the hot path does no lookups by name."""
+
+    __slots__ = ("msg", "name", "frame_id", "length", "ranges", "counter_byte", "counter_shift")
+
+    def __init__(self, msg: Any) -> None:
+        self.msg = msg
+        self.name: str = msg.name
+        self.frame_id: int = msg.frame_id
+        self.length: int = msg.length
+        sig_names = {s.name for s in msg.signals}
+        missing = set(E2E_SIGNALS) - sig_names
+        if missing:
+            raise ValueError(f"DBC message {msg.name} lacks E2E signals {sorted(missing)}")
+        checksum = msg.get_signal_by_name("CHECKSUM")
+        counter = msg.get_signal_by_name("COUNTER")
+        if checksum.start != 8 * (msg.length - 1) or checksum.length != 8 or checksum.byte_order != "little_endian":
+            raise ValueError(f"DBC message {msg.name}: CHECKSUM must be the whole last byte")
+        if counter.length != 4 or counter.byte_order != "little_endian" or counter.start % 8 > 4:
+            raise ValueError(f"DBC message {msg.name}: COUNTER must be 4 bits inside one byte")
+        self.counter_byte = counter.start // 8
+        self.counter_shift = counter.start % 8
+        self.ranges = tuple(
+            (s.name, float(s.minimum), float(s.maximum))
+            for s in msg.signals
+            if s.name not in E2E_SIGNALS and s.minimum is not None and s.maximum is not None
+        )
+
+
+class FsCodec:
+    """Encoder/decoder for the fs_ecu DBC with counter and CRC.
+
+    One instance holds the receive-side counter state of each RX ID and the
+    transmit-side counter of each TX ID, so use one per bus endpoint.
+    """
+
+    def __init__(
+        self,
+        db: cantools.database.can.Database | None = None,
+        rx: Iterable[str] = RX_MESSAGES,
+        tx: Iterable[str] = TX_MESSAGES,
+    ) -> None:
+        self.db = db or load_dbc()
+        self.rx_specs = {s.frame_id: s for s in (_MessageSpec(self.db.get_message_by_name(n)) for n in rx)}
+        self.tx_specs = {n: _MessageSpec(self.db.get_message_by_name(n)) for n in tx}
+        self.stats = CodecStats()
+        self._last_rx_counter: dict[int, int] = {}
+        self._tx_counter: dict[str, int] = {n: 0 for n in self.tx_specs}
+
+    # ----------------------------------------------------------------- receive
+    def reset_counter(self, frame_id: int | None = None) -> None:
+        """Forget the last counter (after a stale period the next frame re-syncs)."""
+        if frame_id is None:
+            self._last_rx_counter.clear()
+        else:
+            self._last_rx_counter.pop(frame_id, None)
+
+    def check(self, frame_id: int, data: bytes | bytearray, *, is_extended: bool = False,
+              is_remote: bool = False, is_error: bool = False, is_fd: bool = False) -> tuple[str, dict[str, float]]:
+        """Validate and decode one frame; raise :class:`FrameRejected` with the reason.
+
+        The counter check is stateful: a rejected frame still re-syncs the
+        counter, so one glitch costs one frame, not the stream.
+        """
+        spec = self.rx_specs.get(frame_id)
+        if spec is None:
+            raise FrameRejected(Reject.UNKNOWN_ID, f"0x{frame_id:X}")
+        if is_extended or is_remote or is_error or is_fd:
+            raise FrameRejected(Reject.FRAME_TYPE, spec.name)
+        if len(data) != spec.length:
+            raise FrameRejected(Reject.DLC, f"{spec.name}: {len(data)} != {spec.length}")
+        if frame_crc(frame_id, data[:-1]) != data[-1]:
+            raise FrameRejected(Reject.CHECKSUM, spec.name)
+        counter = (data[spec.counter_byte] >> spec.counter_shift) & 0x0F
+        last = self._last_rx_counter.get(frame_id)
+        self._last_rx_counter[frame_id] = counter
+        if last is not None and counter != ((last + 1) & 0x0F):
+            raise FrameRejected(Reject.COUNTER, f"{spec.name}: {last} -> {counter}")
+        try:
+            signals = spec.msg.decode(bytes(data), decode_choices=False, scaling=True)
+        except Exception as exc:  # cantools raises several types; none may escape
+            raise FrameRejected(Reject.DECODE, f"{spec.name}: {exc}") from None
+        for name, lo, hi in spec.ranges:
+            value = signals[name]
+            if value != value:
+                raise FrameRejected(Reject.NAN, f"{spec.name}.{name}")
+            if value < lo or value > hi:
+                raise FrameRejected(Reject.RANGE, f"{spec.name}.{name}={value}")
+        return spec.name, signals
+
+    def receive(self, msg: can.Message) -> tuple[str, dict[str, float]] | None:
+        """Check and decode a received frame; None if rejected. Never raises."""
+        try:
+            name, signals = self.check(
+                msg.arbitration_id, msg.data,
+                is_extended=msg.is_extended_id, is_remote=msg.is_remote_frame,
+                is_error=msg.is_error_frame, is_fd=msg.is_fd,
+            )
+        except FrameRejected as exc:
+            self.stats.rejected[exc.reason] += 1
+            return None
+        except Exception:  # defensive: malformed objects from exotic interfaces
+            self.stats.rejected[Reject.DECODE] += 1
+            return None
+        self.stats.accepted[name] += 1
+        return name, signals
+
+    # ---------------------------------------------------------------- transmit
+    def encode_data(self, name: str, signals: Mapping[str, float], counter: int) -> bytearray:
+        spec = self.tx_specs.get(name) or self._any_spec(name)
+        values = dict(signals)
+        for key, value in values.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                raise EncodeError(f"{name}.{key} is {value}")
+        values["COUNTER"] = counter & 0x0F
+        values["CHECKSUM"] = 0
+        try:
+            data = bytearray(spec.msg.encode(values, scaling=True, padding=False, strict=True))
+        except Exception as exc:
+            raise EncodeError(f"{name}: {exc}") from None
+        data[-1] = frame_crc(spec.frame_id, data[:-1])
+        return data
+
+    def encode(self, name: str, signals: Mapping[str, float], timestamp: float = 0.0) -> can.Message:
+        """Encode a transmit frame with the next counter value and the CRC."""
+        counter = self._tx_counter.get(name, 0)
+        data = self.encode_data(name, signals, counter)
+        self._tx_counter[name] = (counter + 1) & 0x0F
+        spec = self.tx_specs.get(name) or self._any_spec(name)
+        return can.Message(arbitration_id=spec.frame_id, data=data, is_extended_id=False, timestamp=timestamp)
+
+    def _any_spec(self, name: str) -> _MessageSpec:
+        """Encoding of a non-TX message (the HIL harness sends the RX ones)."""
+        try:
+            spec = _MessageSpec(self.db.get_message_by_name(name))
+        except KeyError:
+            raise EncodeError(f"no message {name!r} in the DBC") from None
+        self.tx_specs[name] = spec
+        self._tx_counter.setdefault(name, 0)
+        return spec
+
+    def frame_id(self, name: str) -> int:
+        return int(self.db.get_message_by_name(name).frame_id)

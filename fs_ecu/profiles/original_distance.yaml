@@ -1,0 +1,35 @@
+# Derived from paper.yaml; only the lines that differ change. Sources as in paper.yaml.
+name: original_distance
+description: original FollowerStopper (h = 0), distance criterion (paper sec. IV)
+controller:
+  name: original_followerstopper
+  omega: [4.5, 5.25, 6.0]     # m, paper sec. II-B (the study's design values)
+  alpha: [1.5, 1.0, 0.5]      # m/s^2, paper sec. II-B
+  h: [0.0, 0.0, 0.0]          # s, the original design has no time headway
+  r: 30.0                     # m/s, paper sec. II-B ("r is 30 m/s")
+vehicle:
+  model: corrected            # lead speed clamped at 0, ego may pull away (README: vehicle model)
+  tau: 0.1                    # s, speed-lag time constant of the study's reachability code
+  u_min: -5.3                 # m/s^2, the study's reachability code
+  u_max: 3.5                  # m/s^2, the study's reachability code
+disturbance:
+  d_min: -3.5                 # m/s^2, lead acceleration bounds of the study's reachability code
+  d_max: 3.5
+criterion:
+  kind: distance              # l(z) = gap, paper eq. (6)
+  h: 0.0                      # unused by the distance criterion
+ecu:
+  cmd_rate_hz: 20             # CRUISE_CMD, DBC GenMsgCycleTime 50 ms
+  status_rate_hz: 10          # ECU_STATUS, DBC GenMsgCycleTime 100 ms
+  radar_period_s: 0.05        # RADAR_LEAD, 20 Hz
+  ego_period_s: 0.02          # EGO_SPEED, 50 Hz
+  stale_periods: 3            # fresh = a valid frame within 3 periods
+  reengage_cycles: 10         # 0.5 s of valid inputs at 20 Hz before engaging
+  max_accel: 2.0              # m/s^2 bound on SPEED_CMD rise (comfort; above the on-car 1.5 m/s^2 saturation)
+  max_jerk: 5.0               # m/s^3 bound on the change of that rise
+  failsafe_decel: 2.0         # m/s^2 ramp of SPEED_CMD when disengaged (within the on-car -3.0 m/s^2 saturation)
+guard:
+  table: default              # the table shipped for this profile (fs_ecu/tables/<name>.npz)
+  margin: 0.0                 # m; NOMINAL needs V > margin
+  hysteresis: 0.5             # m; leave OVERRIDE when V > margin + hysteresis
+  fallback_decel: 3.0         # m/s^2, the test vehicle's on-car braking saturation
