@@ -1,0 +1,303 @@
+"""ECU benchmark: per-cycle processing latency, ratio to bare cantools, command period jitter.
+
+    python benchmarks/bench_ecu.py            # full run (~30 s)
+    python benchmarks/bench_ecu.py --quick    # smoke run (~8 s)
+
+1. Processing latency of one command cycle: 2 input frames (RADAR_LEAD,
+   EGO_SPEED) -> checks + decode -> controller -> guard (table lookup) ->
+   limiter/state machine -> encode 2 output frames (CRUISE_CMD, ECU_STATUS)
+   as can.Message objects. Median and p99 over many cycles with varying inputs.
+2. The same frames through bare cantools (decode the two inputs, encode the
+   two outputs with the same signal values): the ratio ours / bare.
+3. Command period jitter of EcuNode.run() on python-can's virtual bus at 20 Hz
+   and 50 Hz while a feeder thread sends inputs at 50/20 Hz: |period - T| from
+   the receiver's timestamps, p99 and max, plus the node's own lateness
+   (send time - slot time); with default scheduling and, where permitted,
+   with the node's thread under SCHED_FIFO (what `fs-ecu run --rt-priority`
+   does on a real ECU host).
+
+Latency is reported on the wall clock (what the bus sees, including time the
+process was descheduled on a loaded machine) and in thread CPU time (the
+processing cost itself).
+
+Targets (2-core machine): processing p99 <= 100 us, ratio <= 2.0, jitter p99 <= 2 ms at 50 Hz.
+The figures are noisy on a shared machine; the script prints what it measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import threading
+import time
+import uuid
+from dataclasses import replace
+from pathlib import Path
+
+import can
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from fs_ecu.codec import FsCodec  # noqa: E402
+from fs_ecu.config import load_config  # noqa: E402
+from fs_ecu.node import EcuNode  # noqa: E402
+from fs_ecu.table import SafetyTable, default_table_path  # noqa: E402
+
+TARGET_P99_US = 100.0
+TARGET_RATIO = 2.0
+TARGET_JITTER_MS = 2.0
+
+
+def _table(cfg) -> SafetyTable:
+    path = default_table_path(cfg.name)
+    if path.is_file():
+        try:
+            t = SafetyTable.load(path)
+            t.check_matches(cfg)
+            return t
+        except Exception:
+            pass
+    # synthetic table of a realistic size (101 x 81 x 61): V = gap - h * ego - 2, NOMINAL mostly
+    gap = np.linspace(0.0, 300.0, 101)
+    rel = np.linspace(-50.0, 50.0, 81)
+    ego = np.linspace(0.0, 70.0, 61)
+    value = (gap[:, None, None] - 0.4 * ego[None, None, :] - 2.0 + 0.0 * rel[None, :, None]).astype(np.float32)
+    return SafetyTable.from_config(cfg, gap, rel, ego, value, horizon_s=10.0, scheme="bench",
+                                   solver_version="bench", created="bench")
+
+
+def _inputs(n: int) -> list[tuple[float, float, float]]:
+    """A varying drive: gap, rel, ego through all controller regions (0.01 quantized)."""
+    t = np.arange(n) * 0.05
+    gap = 25.0 + 18.0 * np.sin(t / 3.0)
+    rel = 3.0 * np.sin(t / 1.7)
+    ego = 12.0 + 6.0 * np.sin(t / 5.0)
+    return [(round(float(g), 2), round(float(r), 2), round(float(e), 2)) for g, r, e in zip(gap, rel, ego)]
+
+
+class _NullBus(can.BusABC):
+    """A bus that sends nowhere (the latency benchmark measures processing, not I/O)."""
+
+    def __init__(self) -> None:
+        super().__init__(channel="null")
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        pass
+
+    def _recv_internal(self, timeout: float | None):
+        return None, False
+
+
+def bench_processing(n: int) -> dict[str, float]:
+    cfg = load_config("paper")
+    table = _table(cfg)
+    car = FsCodec(rx=(), tx=("EGO_SPEED", "RADAR_LEAD"))
+    frames = []
+    for g, r, e in _inputs(n):
+        frames.append((car.encode("RADAR_LEAD", {"LEAD_GAP": g, "LEAD_REL_SPEED": r, "LEAD_VALID": 1}),
+                       car.encode("EGO_SPEED", {"SPEED": e})))
+    node = EcuNode(_NullBus(), cfg, table)
+    core = node.core
+    period = 1.0 / cfg.ecu.cmd_rate_hz
+    handle, step, send = node.handle, core.step, node._send
+    outs = []
+    ours, ours_cpu = [], []
+    pc, tc = time.perf_counter_ns, time.thread_time_ns
+    for k, (radar, ego) in enumerate(frames):
+        now = k * period
+        c0 = tc()
+        t0 = pc()
+        handle(radar, now)
+        handle(ego, now)
+        out = step(now)
+        send("CRUISE_CMD", out.command, now)
+        send("ECU_STATUS", out.status, now)
+        t1 = pc()
+        c1 = tc()
+        ours.append(t1 - t0)
+        ours_cpu.append(c1 - c0)
+        outs.append((out.command, out.status))
+    node.bus.shutdown()
+    assert node.codec.stats.rejected_total == 0, node.codec.stats.as_dict()
+    engaged = core.stats.engaged_cycles
+
+    db = node.codec.db
+    m_radar, m_ego = db.get_message_by_name("RADAR_LEAD"), db.get_message_by_name("EGO_SPEED")
+    m_cmd, m_st = db.get_message_by_name("CRUISE_CMD"), db.get_message_by_name("ECU_STATUS")
+    bare, bare_cpu = [], []
+    for (radar, ego), (cmd, st) in zip(frames, outs):
+        cmd = dict(cmd, COUNTER=0, CHECKSUM=0)
+        st = dict(st, COUNTER=0, CHECKSUM=0)
+        c0 = tc()
+        t0 = pc()
+        m_radar.decode(radar.data, decode_choices=False)
+        m_ego.decode(ego.data, decode_choices=False)
+        m_cmd.encode(cmd, padding=False, strict=True)
+        m_st.encode(st, padding=False, strict=True)
+        t1 = pc()
+        c1 = tc()
+        bare.append(t1 - t0)
+        bare_cpu.append(c1 - c0)
+
+    warm = min(1000, n // 10)
+    us = {k: np.array(v[warm:]) / 1e3 for k, v in
+          (("ours", ours), ("ours_cpu", ours_cpu), ("bare", bare), ("bare_cpu", bare_cpu))}
+    res: dict = {"cycles": len(us["ours"]), "engaged_fraction": engaged / n, "table": table.source}
+    for k, v in us.items():
+        res[f"{k}_median_us"] = float(np.median(v))
+        res[f"{k}_p99_us"] = float(np.percentile(v, 99))
+    res["ratio_median"] = res["ours_median_us"] / res["bare_median_us"]
+    res["ratio_cpu_median"] = res["ours_cpu_median_us"] / res["bare_cpu_median_us"]
+    return res
+
+
+def _can_fifo() -> bool:
+    """SCHED_FIFO available (Linux, root or CAP_SYS_NICE)?"""
+    if not hasattr(os, "sched_setscheduler"):
+        return False
+    try:
+        old = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, old[0], old[1])
+        return True
+    except (OSError, PermissionError):
+        return False
+
+
+def bench_jitter(rate_hz: float, seconds: float, rt: bool = False) -> dict[str, float]:
+    cfg = load_config("paper")
+    cfg = replace(cfg, ecu=replace(cfg.ecu, cmd_rate_hz=rate_hz))
+    ch = f"bench-{uuid.uuid4().hex}"
+    ecu_bus = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
+    car_bus = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
+    node = EcuNode(ecu_bus, cfg, None, allow_unverified=True)
+    car = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=("EGO_SPEED", "RADAR_LEAD"))
+    stop = threading.Event()
+    stamps: list[float] = []
+
+    def feeder() -> None:
+        k, t0 = 0, time.monotonic()
+        while not stop.is_set():
+            car_bus.send(car.encode("EGO_SPEED", {"SPEED": 12.0}))
+            if k % 5 == 0:
+                car_bus.send(car.encode("RADAR_LEAD", {"LEAD_GAP": 25.0, "LEAD_REL_SPEED": -1.0, "LEAD_VALID": 1}))
+            k += 1
+            stop.wait(max(0.0, t0 + k * 0.01 - time.monotonic()))  # inputs at 100 Hz ticks: ego 100 Hz, radar 20 Hz
+
+    def receiver() -> None:
+        while not stop.is_set():
+            m = car_bus.recv(timeout=0.05)
+            if m is not None and m.arbitration_id == 0x1A0:
+                stamps.append(m.timestamp)
+
+    if rt:  # the node's thread only (as `fs-ecu run --rt-priority 10`); the feeder threads stay normal
+        old_sched = os.sched_getscheduler(0), os.sched_getparam(0)
+    threads = [threading.Thread(target=feeder), threading.Thread(target=receiver)]
+    for th in threads:
+        th.start()
+    timer = threading.Timer(seconds, stop.set)
+    timer.start()
+    try:
+        if rt:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        node.run(stop)
+    finally:
+        if rt:
+            os.sched_setscheduler(0, *old_sched)
+        stop.set()
+        for th in threads:
+            th.join()
+        ecu_bus.shutdown()
+        car_bus.shutdown()
+    period = 1.0 / rate_hz
+    d = np.diff(np.array(stamps[1:-1]))  # drop the first and the final (shutdown) frame
+    jit_ms = np.abs(d - period) * 1e3
+    return {
+        "rate_hz": rate_hz,
+        "frames": len(stamps),
+        "period_mean_ms": float(d.mean() * 1e3),
+        "jitter_p99_ms": float(np.percentile(jit_ms, 99)),
+        "jitter_max_ms": float(jit_ms.max()),
+        "late_cycles": node.stats.late_cycles,
+        "skipped_cycles": node.stats.skipped_cycles,
+        "max_lateness_ms": node.stats.max_lateness_s * 1e3,
+    }
+
+
+def bench_jitter_process(rate_hz: float, seconds: float) -> dict[str, float]:
+    """`fs-ecu run` in its own process (no other Python thread in it); periods from its --log."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "run.csv"
+        cmd = [sys.executable, "-m", "fs_ecu.cli", "run", "--interface", "virtual", "--channel",
+               f"bench-{uuid.uuid4().hex}", "--table", "none", "--cmd-rate", f"{rate_hz:g}",
+               "--duration", f"{seconds:g}", "--log", str(log)]
+        subprocess.run(cmd, check=True, capture_output=True, timeout=seconds + 60,
+                       cwd=Path(__file__).resolve().parent.parent)
+        stamps = [m.timestamp for m in can.LogReader(str(log)) if m.arbitration_id == 0x1A0]
+    period = 1.0 / rate_hz
+    d = np.diff(np.array(stamps[1:-1]))
+    jit_ms = np.abs(d - period) * 1e3
+    return {"rate_hz": rate_hz, "frames": len(stamps), "period_mean_ms": float(d.mean() * 1e3),
+            "jitter_p99_ms": float(np.percentile(jit_ms, 99)), "jitter_max_ms": float(jit_ms.max()),
+            "late_cycles": -1, "skipped_cycles": -1, "max_lateness_ms": float("nan")}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="short run (smoke test)")
+    ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
+    ap.add_argument("--no-rt", action="store_true", help="skip the SCHED_FIFO jitter run")
+    args = ap.parse_args()
+    n = 5000 if args.quick else 30000
+    secs = 2.0 if args.quick else 10.0
+
+    print(f"fs-ecu benchmark ({'quick' if args.quick else 'full'}), python {sys.version.split()[0]}, "
+          f"python-can {can.__version__}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"machine: {os.cpu_count()} CPUs, load average {load:.2f} (shared machine: figures are noisy)")
+    modes = [("in-process with feeder threads, default scheduling", "thread")]
+    if not args.no_rt and _can_fifo():
+        modes.append(("in-process with feeder threads, loop under SCHED_FIFO (--rt-priority 10)", "fifo"))
+    modes.append(("`fs-ecu run` alone in its own process, default scheduling (periods from its --log)", "process"))
+    total = 1 + 2 * len(modes)
+    print(f"[1/{total}] processing latency over {n} cycles (2 frames in, controller, guard, 2 frames out) ...",
+          flush=True)
+    proc = bench_processing(n)
+    print(f"      table: {proc['table']}; engaged in {100 * proc['engaged_fraction']:.0f}% of the cycles")
+    for label, key in (("wall clock (perf_counter)", ""), ("CPU time (thread_time)  ", "_cpu")):
+        p99 = proc[f"ours{key}_p99_us"]
+        print(f"      {label}: ours median {proc[f'ours{key}_median_us']:6.1f} us, p99 {p99:7.1f} us "
+              f"(target <= {TARGET_P99_US:.0f}: {'OK' if p99 <= TARGET_P99_US else 'MISSED'}); bare cantools "
+              f"median {proc[f'bare{key}_median_us']:6.1f} us, p99 {proc[f'bare{key}_p99_us']:7.1f} us")
+    r = proc["ratio_median"]
+    print(f"      ratio ours / bare (medians): {r:.2f} wall, {proc['ratio_cpu_median']:.2f} CPU "
+          f"(target <= {TARGET_RATIO}: {'OK' if r <= TARGET_RATIO else 'MISSED'})")
+    jit = []
+    step = 1
+    for mode, kind in modes:
+        for rate in (20.0, 50.0):
+            step += 1
+            print(f"[{step}/{total}] command period jitter at {rate:g} Hz on the virtual bus, "
+                  f"{mode} ({secs:g} s) ...", flush=True)
+            j = bench_jitter_process(rate, secs) if kind == "process" else bench_jitter(rate, secs, rt=kind == "fifo")
+            j["mode"] = mode
+            jit.append(j)
+            ok = "" if rate != 50.0 else (f" (target p99 <= {TARGET_JITTER_MS} ms: "
+                                          f"{'OK' if j['jitter_p99_ms'] <= TARGET_JITTER_MS else 'MISSED'})")
+            extra = "" if kind == "process" else (f"; late {j['late_cycles']}, skipped {j['skipped_cycles']}, "
+                                                  f"max lateness {j['max_lateness_ms']:.3f} ms")
+            print(f"      {j['frames']} frames, mean period {j['period_mean_ms']:.3f} ms, |period - T| p99 "
+                  f"{j['jitter_p99_ms']:.3f} ms, max {j['jitter_max_ms']:.3f} ms{extra}{ok}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"processing": proc, "jitter": jit}, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

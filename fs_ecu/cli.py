@@ -1,0 +1,48 @@
+"""`fs-ecu` command line: builds the argparse parser from the subcommand modules.
+
+Each module in :data:`SUBCOMMAND_MODULES` has ``register(subparsers)``, which
+adds its subcommands and sets ``func`` (``args -> exit code``) on each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+from . import __version__
+
+__all__ = ["build_parser", "main", "SUBCOMMAND_MODULES"]
+
+# One line per subcommand module (run + demo; decode/overlay come from fs_ecu.cli_logs).
+SUBCOMMAND_MODULES: tuple[str, ...] = (
+    "fs_ecu.cli_run",
+    "fs_ecu.cli_logs",   # decode, overlay
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fs-ecu",
+        description="Modified FollowerStopper car-following ECU on CAN with an HJ-reachability runtime guard.",
+    )
+    parser.add_argument("--version", action="version", version=f"fs-ecu {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in SUBCOMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func = getattr(args, "func", None)
+    if func is None:
+        parser.print_help(sys.stderr)
+        return 2
+    return int(func(args) or 0)
+
+
+if __name__ == "__main__":  # python -m fs_ecu.cli
+    sys.exit(main())

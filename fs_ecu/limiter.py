@@ -1,0 +1,80 @@
+"""Rate limiter of SPEED_CMD: bounded rise (accel + jerk), unlimited fall, fail-safe ramp.
+
+Why only the rise is bounded
+----------------------------
+The closed loop that the HJ table certifies applies the controller's command
+instantly. Under the speed-lag model a = clip((v_cmd - v_ego)/tau, u_min,
+u_max) the ego acceleration is non-decreasing in v_cmd, so any command at or
+below the controller's gives an acceleration at or below the analysed one over
+the next cycle: the ego ends the cycle no faster and the gap no smaller, and
+both criteria (gap, and gap - h * v_ego) are at least as large. Bounding how
+fast SPEED_CMD may *rise* therefore only ever moves the ego towards the safe
+side; bounding how fast it may *fall* would hold a braking command back and
+break the analysis, so decreases pass through unlimited (the vehicle itself
+saturates at u_min). The guard re-checks V at the actual state every cycle,
+which covers the closed-loop effect of the (slower) limited trajectory.
+
+When disengaged the command ramps down from its last value at
+``failsafe_decel`` (the vehicle does not track it; it tells a gateway that
+keeps following SPEED_CMD what to do). On (re-)engagement the limiter starts
+from the ego's current speed, so engaging never commands a step.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["CommandLimiter"]
+
+
+class CommandLimiter:
+    """Stateful per-cycle limiter; plain floats only (it runs every command cycle)."""
+
+    __slots__ = ("r", "max_accel", "max_jerk", "failsafe_decel", "value", "rate")
+
+    def __init__(self, r: float, max_accel: float, max_jerk: float, failsafe_decel: float) -> None:
+        for key, val in (("r", r), ("max_accel", max_accel), ("max_jerk", max_jerk), ("failsafe_decel", failsafe_decel)):
+            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+                raise ValueError(f"limiter {key} must be a finite number > 0, got {val!r}")
+        self.r = float(r)
+        self.max_accel = float(max_accel)
+        self.max_jerk = float(max_jerk)
+        self.failsafe_decel = float(failsafe_decel)
+        self.value = 0.0   # last SPEED_CMD (m/s), always in [0, r]
+        self.rate = 0.0    # last rise rate (m/s^2), >= 0
+
+    def reset(self, value: float) -> None:
+        """Start from `value` (clamped to [0, r], NaN -> 0) with zero rise rate."""
+        self.value = self._clamp(value)
+        self.rate = 0.0
+
+    def _clamp(self, v: float) -> float:
+        if not (v > 0.0):  # also NaN
+            return 0.0
+        return v if v < self.r else self.r
+
+    def engaged(self, target: float, dt: float) -> float:
+        """Next command towards `target`: rise limited by accel and jerk, fall unlimited."""
+        target = self._clamp(target)
+        prev = self.value
+        if target <= prev or dt <= 0.0:
+            out = target if target <= prev else prev
+            self.rate = 0.0
+        else:
+            rate = self.rate + self.max_jerk * dt
+            if rate > self.max_accel:
+                rate = self.max_accel
+            out = prev + rate * dt
+            if out >= target:
+                out = target
+                rate = (target - prev) / dt
+            self.rate = rate
+        self.value = out
+        return out
+
+    def disengaged(self, dt: float) -> float:
+        """Fail-safe ramp: down from the last value at failsafe_decel, to 0."""
+        out = self.value - self.failsafe_decel * (dt if dt > 0.0 else 0.0)
+        self.value = out if out > 0.0 else 0.0
+        self.rate = 0.0
+        return self.value

@@ -1,0 +1,112 @@
+"""Profiles load; every invalid config names the file, the key and the reason."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+from fs_ecu.config import ConfigError, list_profiles, load_config
+
+PAPER = yaml.safe_load(Path(load_config("paper").source).read_text())
+
+
+def test_all_shipped_profiles_load_and_hash_differently() -> None:
+    names = list_profiles()
+    assert {"paper", "original_distance", "original_headway", "paper_literal"} <= set(names)
+    cfgs = [load_config(n) for n in names]
+    assert len({c.params_sha256() for c in cfgs}) == len(cfgs)
+    paper = load_config(None)
+    assert paper.name == "paper" and paper.controller.h == (0.4, 1.2, 1.8)
+    assert paper.criterion.kind == "headway" and paper.criterion.h == 0.4
+    assert paper.vehicle.tau == 0.1 and (paper.vehicle.u_min, paper.vehicle.u_max) == (-5.3, 3.5)
+    assert load_config("original_distance").criterion.h == 0.0
+    assert load_config("paper_literal").vehicle.model == "literal"
+
+
+def test_profile_by_path_equals_by_name(tmp_path) -> None:
+    p = tmp_path / "mine.yaml"
+    p.write_text(yaml.safe_dump(PAPER))
+    assert load_config(p).params_sha256() == load_config("paper").params_sha256()
+
+
+def _write(tmp_path: Path, mutate) -> Path:
+    data = copy.deepcopy(PAPER)
+    mutate(data)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _set(block: str, key: str, value):
+    def m(d):
+        d[block][key] = value
+    return m
+
+
+BAD = [
+    # (mutation, expected key, reason fragment) -- every block
+    (_set("controller", "omega", [6, 5, 4]), "controller.omega", "increasing"),
+    (_set("controller", "alpha", [1.5, 1.0, -0.5]), "controller.alpha", "> 0"),
+    (_set("controller", "h", [1.8, 1.2, 0.4]), "controller.h", "non-decreasing"),
+    (_set("controller", "r", -1), "controller.r", "> 0"),
+    (_set("controller", "gain", 2), "controller", "unknown key"),
+    (_set("vehicle", "tau", 0), "vehicle.tau", "> 0"),
+    (_set("vehicle", "model", "magic"), "vehicle.model", "corrected"),
+    (_set("vehicle", "u_min", "x"), "vehicle.u_min", "finite number"),
+    (_set("vehicle", "mass", 1500), "vehicle", "unknown key"),
+    (_set("disturbance", "d_min", 1.0), "disturbance", "d_min <= 0"),
+    (_set("disturbance", "d_max", None), "disturbance.d_max", "finite number"),
+    (_set("criterion", "kind", "ttc"), "criterion.kind", "distance"),
+    (_set("criterion", "h", -0.4), "criterion.h", ">= 0"),
+    (_set("ecu", "cmd_rate_hz", 500), "ecu.cmd_rate_hz", "<= 100"),
+    (_set("ecu", "reengage_cycles", 2.5), "ecu.reengage_cycles", "integer"),
+    (_set("ecu", "stale_periods", 0.5), "ecu.stale_periods", ">= 1"),
+    (_set("ecu", "max_jerk", True), "ecu.max_jerk", "finite number"),
+    (_set("ecu", "rate", 5), "ecu", "unknown key"),
+    (_set("guard", "hysteresis", -1), "guard.hysteresis", ">= 0"),
+    (_set("guard", "fallback_decel", 0), "guard.fallback_decel", "> 0"),
+    (_set("guard", "table", 5), "guard.table", "path"),
+    (lambda d: d.__setitem__("controller", [1, 2]), "controller", "mapping"),
+    (lambda d: d.__setitem__("extra_block", {}), "extra_block", "unknown top-level key"),
+    (lambda d: d.__setitem__("name", 7), "name", "string"),
+]
+
+
+@pytest.mark.parametrize("mutate, key, reason", BAD, ids=[f"{b[1]}:{b[2]}" for b in BAD])
+def test_invalid_config_names_file_key_reason(tmp_path, mutate, key, reason) -> None:
+    path = _write(tmp_path, mutate)
+    with pytest.raises(ConfigError) as exc:
+        load_config(path)
+    err = exc.value
+    assert err.source == str(path)
+    assert err.key == key
+    assert reason in err.reason
+    assert str(path) in str(err) and key in str(err)
+
+
+def test_unreadable_or_broken_files(tmp_path) -> None:
+    with pytest.raises(ConfigError) as exc:
+        load_config("no_such_profile")
+    assert exc.value.key == "<profile>" and "paper" in exc.value.reason
+    with pytest.raises(ConfigError) as exc:
+        load_config(tmp_path / "missing.yaml")
+    assert exc.value.key == "<file>"
+    bad = tmp_path / "broken.yaml"
+    bad.write_text("controller: [unclosed\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(bad)
+    assert exc.value.key == "<yaml>" and exc.value.source == str(bad)
+    lst = tmp_path / "list.yaml"
+    lst.write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="mapping"):
+        load_config(lst)
+
+
+def test_fallback_and_with_controller() -> None:
+    cfg = load_config("paper")
+    fb = cfg.fallback()
+    assert (fb.decel, fb.tau, fb.r) == (3.0, 0.1, 30.0)
+    assert cfg.with_controller(fb).params_sha256() != cfg.params_sha256()

@@ -1,0 +1,42 @@
+"""The transmit-path FramePacker produces exactly the bytes of the cantools-based codec."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fs_ecu.codec import EncodeError, FsCodec
+from fs_ecu.packer import FramePacker
+
+CODEC = FsCodec(tx=("CRUISE_CMD", "ECU_STATUS", "EGO_SPEED", "RADAR_LEAD"))
+PACKERS = {n: FramePacker(s.msg) for n, s in CODEC.tx_specs.items()}
+
+SIGNALS = {
+    "CRUISE_CMD": st.fixed_dictionaries({"SPEED_CMD": st.floats(0, 60), "ENGAGED": st.integers(0, 1),
+                                         "REGION": st.integers(0, 3), "GUARD_STATE": st.integers(0, 4)}),
+    "ECU_STATUS": st.fixed_dictionaries({"STATE": st.integers(0, 3), "FAULT": st.integers(0, 4095),
+                                         "GUARD_VALUE": st.floats(-327.68, 327.67), "TABLE_ID": st.integers(0, 65535)}),
+    "EGO_SPEED": st.fixed_dictionaries({"SPEED": st.floats(0, 70)}),
+    "RADAR_LEAD": st.fixed_dictionaries({"LEAD_GAP": st.floats(0, 300), "LEAD_REL_SPEED": st.floats(-50, 50),
+                                         "LEAD_VALID": st.integers(0, 1)}),
+}
+
+
+@pytest.mark.parametrize("name", list(SIGNALS))
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_packer_matches_codec_bytes(name, data) -> None:
+    sigs = data.draw(SIGNALS[name])
+    counter = data.draw(st.integers(0, 40))
+    assert PACKERS[name].pack(sigs, counter) == CODEC.encode_data(name, sigs, counter)
+
+
+@pytest.mark.parametrize("bad", [61.0, -0.5, math.nan, math.inf])
+def test_packer_refuses_out_of_range(bad) -> None:
+    with pytest.raises(EncodeError, match="SPEED_CMD"):
+        PACKERS["CRUISE_CMD"].pack({"SPEED_CMD": bad, "ENGAGED": 0, "REGION": 0, "GUARD_STATE": 0}, 0)
+    with pytest.raises(EncodeError, match="missing signal REGION"):
+        PACKERS["CRUISE_CMD"].pack({"SPEED_CMD": 1.0, "ENGAGED": 0, "GUARD_STATE": 0}, 0)
