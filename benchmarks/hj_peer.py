@@ -1,0 +1,109 @@
+"""The peer solve for bench_reach.py: the same problem in hj_reachability 0.7.0 (JAX, CPU).
+
+Run by bench_reach.py in a separate interpreter that has hj_reachability, jax and
+this project installed (e.g. /work/team/venv-hj/bin/python). It builds the very
+same per-point dynamics arrays (offline_reach.dynamics, numpy only; a(z) from
+the fs_ecu controller) and hands hj_reachability a Dynamics whose Hamiltonian
+and partial max magnitudes look them up at each grid state, with its
+'very_high' accuracy (WENO5 + TVD-RK3), local-local Lax-Friedrichs, linear
+extrapolation boundaries, the backwards_reachable_tube postprocessor and the
+same CFL number. One short warm-up solve pays the JIT compile first; it is
+reported separately. Prints one JSON line; writes V to --out (npz) if given.
+
+    python benchmarks/hj_peer.py --config paper --n 61 --horizon 10 [--out v.npz]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="paper")
+    ap.add_argument("--n", type=int, nargs="+", default=[61])
+    ap.add_argument("--horizon", type=float, default=10.0)
+    ap.add_argument("--cfl", type=float, default=0.75)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+
+    import jax
+    import jax.numpy as jnp
+    import hj_reachability as hj
+
+    from offline_reach.dynamics import build_dynamics
+    from offline_reach.grid import Grid
+    from offline_reach.reach_config import GridSpec, load_reach_config
+    from offline_reach.solver import target_values
+
+    cfg = load_reach_config(args.config)
+    n = tuple(args.n) * 3 if len(args.n) == 1 else tuple(args.n)
+    cfg = cfg.replace(grid=GridSpec(cfg.grid.lo, cfg.grid.hi, n), horizon_s=args.horizon, cfl=args.cfl)
+    if cfg.grid.gap_grading != 1.0:
+        raise SystemExit("hj_peer: graded gap axes are not supported by the peer (uniform grids only)")
+    grid = Grid.from_spec(cfg.grid)
+    dyn = build_dynamics(cfg, grid)
+    lo = jnp.array(cfg.grid.lo)
+    dx = jnp.array(grid.spacing)
+    tables = [jnp.asarray(a) for a in (dyn.gap_rate, dyn.lead_lo, dyn.lead_hi, dyn.ego_lo, dyn.ego_hi)]
+
+    class GridLookupDynamics(hj.dynamics.Dynamics):
+        """f looked up at the grid state (hj evaluates only at grid states)."""
+
+        def __init__(self) -> None:
+            box = hj.sets.Box(jnp.zeros(1), jnp.zeros(1))
+            super().__init__("max", "min", box, box)
+
+        def _at(self, state):  # type: ignore[no-untyped-def]
+            i, j, k = [jnp.round(x).astype(jnp.int32) for x in (state - lo) / dx]
+            gr, llo, lhi, elo, ehi = tables
+            return gr[j, k], llo[j, k], lhi[j, k], elo[i, j, k], ehi[i, j, k]
+
+        def __call__(self, state, control, disturbance, time):  # type: ignore[no-untyped-def]
+            raise NotImplementedError
+
+        def optimal_control_and_disturbance(self, state, time, grad_value):  # type: ignore[no-untyped-def]
+            raise NotImplementedError
+
+        def hamiltonian(self, state, time, value, grad_value):  # type: ignore[no-untyped-def]
+            gr, llo, lhi, elo, ehi = self._at(state)
+            p0, p1, p2 = grad_value
+            q = p2 - p1
+            return p0 * gr + jnp.minimum(p1 * llo, p1 * lhi) + jnp.maximum(q * elo, q * ehi)
+
+        def partial_max_magnitudes(self, state, time, value, grad_value_box):  # type: ignore[no-untyped-def]
+            gr, llo, lhi, elo, ehi = self._at(state)
+            return jnp.array([jnp.abs(gr), jnp.maximum(jnp.abs(lhi - elo), jnp.abs(llo - ehi)),
+                              jnp.maximum(jnp.abs(elo), jnp.abs(ehi))])
+
+    hj_grid = hj.Grid.from_lattice_parameters_and_boundary_conditions(
+        hj.sets.Box(np.array(cfg.grid.lo), np.array(cfg.grid.hi)), cfg.grid.n,
+        boundary_conditions=(hj.boundary_conditions.extrapolate,) * 3)
+    settings = hj.SolverSettings.with_accuracy(
+        "very_high", hamiltonian_postprocessor=hj.solver.backwards_reachable_tube,
+        artificial_dissipation_scheme=hj.artificial_dissipation.local_local_lax_friedrichs, CFL_number=cfg.cfl)
+    dynamics = GridLookupDynamics()
+    v0 = jnp.asarray(target_values(cfg, grid))
+
+    t0 = time.perf_counter()
+    warm = hj.solve(settings, dynamics, hj_grid, jnp.array([0.0, -0.01]), v0, progress_bar=False)
+    warm.block_until_ready()
+    compile_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    values = hj.solve(settings, dynamics, hj_grid, jnp.array([0.0, -cfg.horizon_s]), v0, progress_bar=False)
+    values.block_until_ready()
+    wall_s = time.perf_counter() - t0
+    v = np.asarray(values[-1], dtype=np.float64)
+    if args.out:
+        np.savez(args.out, value=v)
+    print(json.dumps({"peer": f"hj_reachability {getattr(hj, '__version__', '?')} / jax {jax.__version__}",
+                      "config": args.config, "n": list(cfg.grid.n), "horizon_s": cfg.horizon_s,
+                      "wall_s": wall_s, "compile_s": compile_s, "points": int(v.size)}))
+
+
+if __name__ == "__main__":
+    main()

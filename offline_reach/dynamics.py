@@ -1,0 +1,110 @@
+"""Dynamics of z = (gap, rel_speed, ego_speed) sampled on the grid.
+
+    gap'  = lead_speed(v_lead) - v_ego             v_lead = ego + rel
+    rel'  = lead_accel(d, v_lead) - a
+    ego'  = a
+
+The lead's d in [d_min, d_max] is the adversary (minimises V). The ego's
+acceleration a is either
+
+* ``closed_loop``: a(z) = ego_accel(controller_command(z), ego) -- the
+  fs_ecu controller and vehicle model, evaluated once on the whole grid
+  (a does not depend on V), or
+* ``both_brake``: a free control u in [u_min, u_max] that maximises V (with the
+  vehicle model's standstill rule: a stopped ego cannot brake further).
+
+Both are stored in one control/disturbance-affine form: per grid point the
+interval [lead_lo, lead_hi] of lead accelerations actually applied and the
+interval [ego_lo, ego_hi] of ego accelerations (a point interval in closed
+loop). Every model detail (lead speed clamp, lambda factors of the literal
+model, saturation) comes from fs_ecu.vehicle / fs_ecu.controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fs_ecu.config import EcuConfig
+from fs_ecu.controller import ControllerParams, controller_command
+from fs_ecu.vehicle import ego_accel, lead_accel, lead_speed
+
+from .grid import Grid
+from .reach_config import ReachConfig
+
+__all__ = ["GridDynamics", "closed_loop_dynamics", "both_brake_dynamics", "build_dynamics"]
+
+
+@dataclass(frozen=True)
+class GridDynamics:
+    """Per-point rates and control/disturbance intervals; arrays are C-contiguous float64."""
+
+    system: str
+    gap_rate: np.ndarray   # (n_rel, n_ego): lead_speed(v_lead) - v_ego
+    lead_lo: np.ndarray    # (n_rel, n_ego): lead_accel(d_min, v_lead)
+    lead_hi: np.ndarray    # (n_rel, n_ego): lead_accel(d_max, v_lead)
+    ego_lo: np.ndarray     # (n_gap, n_rel, n_ego)
+    ego_hi: np.ndarray     # (n_gap, n_rel, n_ego)
+    gap_scale: np.ndarray  # (n_gap,): 1 / (d gap / d xi), the graded-axis factor on the gap rate (ones if uniform)
+
+    def xi_rate(self) -> np.ndarray:
+        """Rate of the computational gap coordinate, 3-D: gap_rate / gap'(xi)."""
+        return self.gap_rate[None, :, :] * self.gap_scale[:, None, None]
+
+    def partial_max_magnitudes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """max over controls/disturbances of |f_i| at each point (the Lax-Friedrichs alphas), 3-D.
+
+        The gap entry is in the computational coordinate (divided by gap'(xi)).
+        """
+        shape = self.ego_lo.shape
+        a0 = np.broadcast_to(np.abs(self.xi_rate()), shape)
+        a1 = np.maximum(np.abs(self.lead_hi - self.ego_lo), np.abs(self.lead_lo - self.ego_hi))
+        a2 = np.maximum(np.abs(self.ego_lo), np.abs(self.ego_hi))
+        return a0, a1, a2
+
+
+def _gap_scale(grid: Grid) -> np.ndarray:
+    return np.ascontiguousarray(1.0 / grid.gap_metric, dtype=np.float64)
+
+
+def _lead_terms(cfg: EcuConfig, grid: Grid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rel, ego = np.meshgrid(grid.axes[1], grid.axes[2], indexing="ij")
+    model = cfg.vehicle.model
+    v_lead = ego + rel
+    gap_rate = lead_speed(v_lead, model) - ego
+    lo = lead_accel(np.full(v_lead.shape, cfg.disturbance.d_min), v_lead, model)
+    hi = lead_accel(np.full(v_lead.shape, cfg.disturbance.d_max), v_lead, model)
+    return (np.ascontiguousarray(gap_rate, dtype=np.float64), np.ascontiguousarray(lo, dtype=np.float64),
+            np.ascontiguousarray(hi, dtype=np.float64))
+
+
+def closed_loop_dynamics(cfg: EcuConfig, controller: ControllerParams, grid: Grid) -> GridDynamics:
+    """Closed loop of `controller` (FollowerStopper or fallback) with the fs_ecu vehicle model."""
+    gap_rate, lo, hi = _lead_terms(cfg, grid)
+    g, r, e = grid.mesh()
+    v_cmd, _region = controller_command(g, r, e, controller)
+    a = np.ascontiguousarray(ego_accel(v_cmd, e, cfg.vehicle), dtype=np.float64)
+    return GridDynamics("closed_loop", gap_rate, lo, hi, a, a, _gap_scale(grid))
+
+
+def both_brake_dynamics(cfg: EcuConfig, grid: Grid) -> GridDynamics:
+    """Free ego control u in [u_min, u_max] (maximising); standstill rule of the vehicle model."""
+    gap_rate, lo, hi = _lead_terms(cfg, grid)
+    veh = cfg.vehicle
+    e = np.broadcast_to(grid.axes[2], grid.shape)
+    stopped = e <= 0.0
+    if veh.model == "literal":
+        u_lo = np.where(stopped, 0.0, veh.u_min)
+        u_hi = np.where(stopped, 0.0, veh.u_max)
+    else:
+        u_lo = np.where(stopped, 0.0, veh.u_min)
+        u_hi = np.full(grid.shape, veh.u_max)
+    return GridDynamics("both_brake", gap_rate, lo, hi, np.ascontiguousarray(u_lo, dtype=np.float64),
+                        np.ascontiguousarray(u_hi, dtype=np.float64), _gap_scale(grid))
+
+
+def build_dynamics(cfg: ReachConfig, grid: Grid) -> GridDynamics:
+    if cfg.system == "both_brake":
+        return both_brake_dynamics(cfg.ecu, grid)
+    return closed_loop_dynamics(cfg.ecu, cfg.closed_loop_controller, grid)

@@ -1,0 +1,121 @@
+"""Uniform Cartesian grid over (gap, rel_speed, ego_speed) and its ghost cells.
+
+Boundary handling: every face gets ``GHOST`` ghost layers filled by *linear
+extrapolation* of the two outermost grid values (``V[-k] = V[0] - k (V[1] -
+V[0])``). Why linear: the value function is affine in the gap far from the
+lead (V = gap - g(rel, ego) for the both-brake game, exactly), so at the large
+gap face linear extrapolation is exact, and at the other faces it adds no
+artificial zero crossing that a constant pad would. Where characteristics
+leave the domain (information flows outward) the ghost values do not matter;
+where they enter, extrapolation is an assumption whose effect the tests bound
+by enlarging the domain (tests/test_reach_solver_boundary.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .reach_config import GridSpec
+
+__all__ = ["Grid", "GHOST", "pad_extrapolate"]
+
+GHOST = 3  # WENO5 needs 3 values each side; first-order upwind uses 1 of them
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Physical axes plus the uniform computational spacing the derivatives use.
+
+    With ``gap_grading`` beta < 1 the gap axis is the image of a uniform coordinate
+    xi in [lo, hi] under gap(xi) = lo + L (beta s + (1 - beta) s^2), s = (xi - lo) / L:
+    derivatives are taken in xi and the gap rate is divided by gap'(xi)
+    (``gap_metric``), the usual change of variables; beta = 1 is the identity.
+    """
+
+    spec: GridSpec
+    axes: tuple[np.ndarray, np.ndarray, np.ndarray]
+    spacing: tuple[float, float, float]
+    gap_metric: np.ndarray  # d gap / d xi at each gap grid point (ones when uniform)
+
+    @classmethod
+    def from_spec(cls, spec: GridSpec) -> "Grid":
+        axes = [np.linspace(a, b, m) for a, b, m in zip(spec.lo, spec.hi, spec.n)]
+        beta = spec.gap_grading
+        lo, hi = spec.lo[0], spec.hi[0]
+        s = (axes[0] - lo) / (hi - lo)
+        metric = beta + 2.0 * (1.0 - beta) * s
+        if beta != 1.0:
+            axes[0] = _graded(s, lo, hi, beta)
+            axes[0][-1] = hi
+        return cls(spec, tuple(axes), spec.spacing, metric)  # type: ignore[arg-type]
+
+    def gap_ghost_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """Extrapolation weights of the gap ghosts, *linear in the physical gap*.
+
+        V[-k] = V[0] - w_lo[k-1] (V[1] - V[0]) and V[n-1+k] = V[n-1] + w_hi[k-1] (V[n-1] - V[n-2]),
+        with the ghost positions on the continued map gap(xi). Uniform: w = k. Keeping the
+        extrapolation affine in the gap (not in xi) keeps V = gap - c exact at both faces.
+        """
+        n, beta, lo, hi = self.spec.n[0], self.spec.gap_grading, self.spec.lo[0], self.spec.hi[0]
+        k = np.arange(1, GHOST + 1, dtype=np.float64)
+        if beta == 1.0:
+            return k.copy(), k.copy()
+        ds = 1.0 / (n - 1)
+        g = lambda s: _graded(np.asarray(s, dtype=np.float64), lo, hi, beta)  # noqa: E731
+        g0, g1 = g(0.0), g(ds)
+        gn, gm = g(1.0), g(1.0 - ds)
+        w_lo = (g0 - g(-k * ds)) / (g1 - g0)
+        w_hi = (g(1.0 + k * ds) - gn) / (gn - gm)
+        return w_lo, w_hi
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.spec.n
+
+    @property
+    def size(self) -> int:
+        return self.spec.size
+
+    def mesh(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Full 3-D coordinate arrays (gap, rel_speed, ego_speed), indexing 'ij'."""
+        return tuple(np.meshgrid(*self.axes, indexing="ij"))  # type: ignore[return-value]
+
+
+def pad_extrapolate(v: np.ndarray, ghost: int = GHOST, out: np.ndarray | None = None,
+                    gap_weights: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """Copy `v` into an array with `ghost` extra layers per face, filled by linear extrapolation.
+
+    Faces are filled axis after axis, so edges and corners extrapolate the already
+    extrapolated layers (consistent with a tensor-product linear extension).
+    `gap_weights` (Grid.gap_ghost_weights) replaces the weights k = 1..ghost on axis 0.
+    """
+    shape = tuple(s + 2 * ghost for s in v.shape)
+    if out is None:
+        out = np.zeros(shape, dtype=np.float64)  # zeros: ghost slabs are read before all are set
+    elif out.shape != shape:
+        raise ValueError(f"out has shape {out.shape}, need {shape}")
+    g = ghost
+    inner = tuple(slice(g, g + s) for s in v.shape)
+    out[inner] = v
+    for ax, n in enumerate(v.shape):
+        def sl(i: int) -> tuple:
+            idx = [slice(None)] * v.ndim
+            idx[ax] = i
+            return tuple(idx)
+        first, second = out[sl(g)], out[sl(g + 1)]
+        last, before = out[sl(g + n - 1)], out[sl(g + n - 2)]
+        lo_slope = second - first
+        hi_slope = last - before
+        for k in range(1, g + 1):
+            w_lo = gap_weights[0][k - 1] if (ax == 0 and gap_weights is not None) else k
+            w_hi = gap_weights[1][k - 1] if (ax == 0 and gap_weights is not None) else k
+            out[sl(g - k)] = first - w_lo * lo_slope
+            out[sl(g + n - 1 + k)] = last + w_hi * hi_slope
+    return out
+
+
+def _graded(s: np.ndarray, lo: float, hi: float, beta: float) -> np.ndarray:
+    """gap(s) = lo + L (beta s + (1 - beta) s^2), s in [0, 1] (continued smoothly for the ghosts)."""
+    return lo + (hi - lo) * (beta * s + (1.0 - beta) * s * s)
