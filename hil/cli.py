@@ -1,0 +1,257 @@
+"""`fs-hil`: closed-loop replay of recorded drives against the ECU, and CAN log playback.
+
+    fs-hil replay [DRIVE]      replay a drive (built-in name, drive CSV or CAN log; default: demo)
+    fs-hil play LOG            play a CAN log onto a bus with its original timing
+    fs-hil drives              list the built-in drives
+
+Exit codes: 0 done, 1 the CAN bus could not be opened, 2 bad arguments or
+input (one line on stderr, no traceback), 3 a collision occurred and
+--fail-on-collision was given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+__all__ = ["main", "build_parser"]
+
+
+def _err(msg: str) -> None:
+    print(f"fs-hil: error: {msg}", file=sys.stderr, flush=True)
+
+
+def _info(msg: str) -> None:
+    print(f"fs-hil: {msg}", file=sys.stderr, flush=True)
+
+
+def _interval(text: str) -> tuple[float, float]:
+    try:
+        a, b = text.split(":")
+        lo, hi = float(a), float(b)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected T0:T1 in seconds, got {text!r}") from None
+    if not lo < hi:
+        raise argparse.ArgumentTypeError(f"expected T0 < T1, got {text!r}")
+    return lo, hi
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fs-hil", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    rp = sub.add_parser("replay", help="replay a drive in closed loop against the ECU, write report + plots",
+                        description="Replay a recorded drive in closed loop against the fs_ecu ECU (the modified "
+                                    "FollowerStopper, and the original for comparison) and report metrics and "
+                                    "plots next to the recorded human driver.")
+    rp.add_argument("drive", nargs="?", default="demo",
+                    help="built-in drive (see `fs-hil drives`), a drive CSV (../shared/data format) or a CAN log "
+                         "(fs_ecu DBC); NAME@T0:T1 for an excerpt (default: demo)")
+    rp.add_argument("--config", default="paper", metavar="PROFILE_OR_YAML",
+                    help="the ECU profile under test (default: paper, the modified FollowerStopper)")
+    rp.add_argument("--original", default="original_distance", metavar="PROFILE|none",
+                    help="profile of the comparison column (default: original_distance; see docs/hil.md why)")
+    rp.add_argument("--table", default="default", metavar="PATH|default|none",
+                    help="guard table of --config (default: the one shipped for the profile, if any)")
+    rp.add_argument("--original-table", default="default", metavar="PATH|default|none",
+                    help="guard table of --original (default: the one shipped for it, if any)")
+    rp.add_argument("--allow-unverified", action="store_true",
+                    help="engage even where no table is loaded (done automatically when no table is shipped, "
+                         "unless --require-table)")
+    rp.add_argument("--require-table", action="store_true",
+                    help="do not engage without a table (the ECU's own default)")
+    rp.add_argument("--cmd-rate", type=float, default=None, metavar="HZ", help="CRUISE_CMD rate (1..100 Hz)")
+    rp.add_argument("--out", default="hil_out", metavar="DIR", help="output folder (default: ./hil_out)")
+    rp.add_argument("--no-plots", action="store_true", help="skip the PNGs")
+    rp.add_argument("--low-excerpt", type=_interval, default=None, metavar="T0:T1",
+                    help="window of the low-speed excerpt plot (default: picked automatically)")
+    rp.add_argument("--high-excerpt", type=_interval, default=None, metavar="T0:T1",
+                    help="window of the high-speed excerpt plot (default: picked automatically)")
+    rp.add_argument("--dt", type=float, default=0.01, help="simulated clock tick and plant step, s (default 0.01)")
+    rp.add_argument("--seed", type=int, default=0, help="seed of the noise and corruption generators")
+    rp.add_argument("--radar-quant", type=float, default=0.0, metavar="M",
+                    help="quantise the radar gap to M metres (the recorded radar: 1)")
+    rp.add_argument("--radar-noise", type=float, default=0.0, metavar="M", help="Gaussian gap noise std (m)")
+    rp.add_argument("--rel-noise", type=float, default=0.0, metavar="MPS", help="Gaussian rel. speed noise std")
+    rp.add_argument("--speed-noise", type=float, default=0.0, metavar="MPS", help="Gaussian ego speed noise std")
+    rp.add_argument("--dropout", type=_interval, action="append", default=[], metavar="T0:T1",
+                    help="radar sends nothing in [T0, T1) (repeatable)")
+    rp.add_argument("--corrupt", type=float, default=0.0, metavar="P",
+                    help="flip one bit in a share P of the sensor frames (the ECU must reject them)")
+    rp.add_argument("--disengaged", choices=("driver", "ramp"), default="driver",
+                    help="while the ECU is not engaged: the recorded driver drives (default), or the vehicle "
+                         "follows SPEED_CMD's fail-safe ramp (ramp)")
+    rp.add_argument("--free-road", choices=("human", "ecu"), default="human",
+                    help="without a radar target: cap the speed so the ego drives where the recorded car did "
+                         "(human, default) or let the ECU cruise at r (ecu)")
+    rp.add_argument("--acquire", choices=("defer", "collide"), default="defer",
+                    help="a recorded target that appears at or behind the simulated ego: defer it until it is "
+                         "ahead with room to cut in (default) or count it as a collision")
+    rp.add_argument("--cut-in-headway", type=float, default=0.5, metavar="S",
+                    help="a deferred target cuts in once its gap >= 2 m + S * ego speed (default 0.5)")
+    rp.add_argument("--sync", type=float, default=5.0, metavar="S",
+                    help="free road: time constant pulling the ego to the recorded car's position (default 5)")
+    rp.add_argument("--stop-on-collision", action="store_true", help="end a run at its first collision")
+    rp.add_argument("--fail-on-collision", action="store_true", help="exit 3 if the --config run collides")
+    rp.add_argument("--realtime", action="store_true", help="pace by the wall clock (default: lockstep)")
+    rp.add_argument("--interface", default=None,
+                    help="python-can interface; with it the ECU is a separate process (`fs-ecu run`), "
+                         "implies --realtime and a single column")
+    rp.add_argument("--channel", default=None, help="python-can channel (vcan0, ...)")
+    rp.add_argument("--log", default=None, metavar="FILE",
+                    help="record the bus of the --config run (python-can Logger; .log .asc .blf .csv ...)")
+    rp.add_argument("--quiet", "-q", action="store_true", help="no progress messages")
+    rp.set_defaults(func=cmd_replay)
+
+    pl = sub.add_parser("play", help="play a CAN log onto a bus (python-can MessageSync)",
+                        description="Play a recorded CAN log onto a python-can bus with its original timing, "
+                                    "or faster by --speed.")
+    pl.add_argument("log", help="CAN log (.asc .blf .csv .log .trc ...)")
+    pl.add_argument("--interface", default="virtual", help="python-can interface (default: virtual)")
+    pl.add_argument("--channel", default="fs-hil-play", help="channel (default: fs-hil-play)")
+    pl.add_argument("--bitrate", type=int, default=None)
+    pl.add_argument("--speed", type=float, default=1.0,
+                    help="playback speed factor (default 1 = original timing; 0 = as fast as possible)")
+    pl.add_argument("--ids", default=None, metavar="HEX,HEX", help="only these arbitration IDs, e.g. 0C0,0D0")
+    pl.add_argument("--limit", type=int, default=None, help="stop after N frames")
+    pl.add_argument("--max-gap", type=float, default=60.0, help="shorten pauses longer than this (s)")
+    pl.set_defaults(func=cmd_play)
+
+    dr = sub.add_parser("drives", help="list the built-in drives")
+    dr.set_defaults(func=cmd_drives)
+    return parser
+
+
+def cmd_drives(args: argparse.Namespace) -> int:
+    from .synthetic import BUILTIN, builtin_drive
+    for name, text in BUILTIN.items():
+        d = builtin_drive(name)
+        print(f"{name:16s} {d.duration:6.0f} s  {text}")
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    import can
+
+    from fs_ecu.config import ConfigError
+    from fs_ecu.controller import ParameterError
+    from fs_ecu.table import TableError
+
+    from .drives import DriveError, load_drive
+    from .harness import HarnessError, ReplayOptions
+    from .report import format_table, run_comparison, write_report
+    from .sensors import RadarModel, SpeedSensorModel
+
+    say = (lambda _m: None) if args.quiet else _info
+    try:
+        drive = load_drive(args.drive)
+    except (DriveError, KeyError) as exc:
+        _err(str(exc))
+        return 2
+    external = args.interface not in (None, "virtual")
+    try:
+        radar = RadarModel(gap_quant=args.radar_quant, gap_noise=args.radar_noise, rel_noise=args.rel_noise,
+                           dropouts=tuple(args.dropout))
+        speed = SpeedSensorModel(noise=args.speed_noise)
+        last_print = [0.0]
+
+        def progress(t: float, t_end: float) -> None:
+            now = time.monotonic()
+            if now - last_print[0] >= 2.0:
+                last_print[0] = now
+                say(f"  t = {t:7.1f} / {t_end:.0f} s")
+
+        options = ReplayOptions(dt=args.dt, radar=radar, speed=speed, seed=args.seed, corrupt_prob=args.corrupt,
+                                realtime=args.realtime or external, interface=args.interface, channel=args.channel,
+                                external_ecu=external, stop_on_collision=args.stop_on_collision,
+                                free_road=args.free_road, acquire=args.acquire, sync_s=args.sync,
+                                disengaged=args.disengaged,
+                                cut_in_headway_s=args.cut_in_headway,
+                                progress=None if args.quiet else progress)
+    except (HarnessError, ValueError) as exc:
+        _err(str(exc))
+        return 2
+    allow = True if args.allow_unverified else (False if args.require_table else None)
+    original = None if str(args.original).lower() in ("none", "") else args.original
+    say(f"drive {drive.name}: {drive.duration:.0f} s, {drive.t.size} samples ({drive.source})")
+    if external:
+        original = None  # the external process runs one profile: compare it with the human only
+        say(f"ECU: a separate process on {args.interface}:{args.channel}; it must run --config {args.config}")
+    try:
+        cmp = run_comparison(drive, modified=args.config, original=original, table=args.table,
+                             original_table=args.original_table, allow_unverified=allow,
+                             cmd_rate_hz=args.cmd_rate, options=options, log_path=args.log, say=say)
+    except (ConfigError, TableError, ParameterError, HarnessError) as exc:
+        _err(str(exc))
+        return 2
+    except (can.CanError, OSError) as exc:
+        _err(f"CAN bus or I/O error: {exc}")
+        return 1
+    except ValueError as exc:  # e.g. python-can refusing a --log suffix or an interface argument
+        _err(str(exc))
+        return 2
+    print(format_table(cmp))
+    windows = {k: w for k, w in (("low_speed", args.low_excerpt), ("high_speed", args.high_excerpt)) if w}
+    paths = write_report(cmp, args.out, plots=not args.no_plots, windows=windows)
+    say("wrote " + ", ".join(str(p) for p in paths.values()))
+    if args.fail_on_collision and (cmp.metrics["modified_fs"].get("collisions") or 0) > 0:
+        _err(f"the {args.config} run collided")
+        return 3
+    return 0
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    import can
+
+    from .play import play_log
+
+    ids = None
+    if args.ids:
+        try:
+            ids = {int(x, 16) for x in args.ids.split(",") if x.strip()}
+        except ValueError:
+            _err(f"--ids must be hex IDs separated by commas, got {args.ids!r}")
+            return 2
+    if not Path(args.log).is_file():
+        _err(f"no such CAN log: {args.log}")
+        return 2
+    if args.speed < 0:
+        _err("--speed must be >= 0")
+        return 2
+    kwargs = {"interface": args.interface, "channel": args.channel}
+    if args.bitrate:
+        kwargs["bitrate"] = args.bitrate
+    try:
+        bus = can.Bus(**kwargs)
+    except (can.CanError, OSError, ValueError, ImportError) as exc:
+        _err(f"cannot open the CAN bus {kwargs}: {exc}")
+        return 1
+    try:
+        stats = play_log(args.log, bus, speed=args.speed, ids=ids, limit=args.limit, skip_gaps_s=args.max_gap,
+                         on_progress=lambda n: _info(f"  {n} frames"))
+    except (ValueError, OSError) as exc:
+        _err(f"cannot play {args.log}: {exc}")
+        return 2
+    finally:
+        bus.shutdown()
+    print(json.dumps({"log": args.log, "sent": stats.sent, "errors": stats.errors, "skipped": stats.skipped,
+                      "log_span_s": round(stats.log_span_s, 3), "wall_s": round(stats.wall_s, 3)}))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func = getattr(args, "func", None)
+    if func is None:
+        parser.print_help(sys.stderr)
+        return 2
+    return int(func(args) or 0)
+
+
+if __name__ == "__main__":  # python -m hil.cli
+    sys.exit(main())
