@@ -1,0 +1,124 @@
+"""Decode one log: reader -> profile checks/decode -> assembler -> writer, chunk by chunk."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .assemble import AssemblyParams, SeriesAssembler
+from .lead import LeadSelectorParams
+from .profiles import get_profile
+from .frames import LogFormatError
+from .readers import DEFAULT_BLOCK_BYTES, DEFAULT_CHUNK_FRAMES, FrameReader, is_drive_csv
+from .writers import load_series, open_writer
+
+__all__ = ["DecodeResult", "decode_log", "output_name"]
+
+
+@dataclass
+class DecodeResult:
+    source: str
+    meta: dict[str, Any]
+    output: str | None = None
+    series: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+
+def output_name(log: str | Path, fmt: str) -> str:
+    """'drive.log.gz' -> 'drive.<fmt>' (all suffixes of known log types dropped)."""
+    name = Path(log).name
+    for suf in (".gz", ".log", ".asc", ".blf", ".csv", ".trc", ".mf4", ".db"):
+        if name.lower().endswith(suf):
+            name = name[: -len(suf)]
+    return f"{name}.{fmt}"
+
+
+def decode_log(
+    path: str | Path,
+    out: str | Path | None = None,
+    *,
+    profile: str = "toyota_rav4_tssp",
+    fmt: str | None = None,
+    rate_hz: float = 20.0,
+    lead_params: LeadSelectorParams | None = None,
+    block_bytes: int = DEFAULT_BLOCK_BYTES,
+    chunk_frames: int = DEFAULT_CHUNK_FRAMES,
+    keep: bool | None = None,
+    progress: Callable[[int, float], None] | None = None,
+) -> DecodeResult:
+    """Decode `path`. With `out`, stream rows to that file; `keep` (default: no `out`) also returns them."""
+    path = Path(path)
+    keep = (out is None) if keep is None else keep
+    t_start = time.perf_counter()
+    if is_drive_csv(path):
+        return _from_drive_csv(path, out, fmt, keep)
+    prof = get_profile(profile)
+    asm = SeriesAssembler(prof, AssemblyParams(rate_hz=rate_hz), lead_params)
+    reader = FrameReader(path, block_bytes=block_bytes, chunk_frames=chunk_frames)
+    writer = open_writer(out, asm.columns, fmt) if out is not None else None
+    kept: list[dict[str, np.ndarray]] = []
+    t_first = t_last = None
+
+    def sink(block: dict[str, np.ndarray] | None) -> None:
+        if block is None:
+            return
+        if writer is not None:
+            writer.write(block)
+        if keep:
+            kept.append(block)
+
+    try:
+        for chunk in reader:
+            tmin, tmax = float(chunk.t.min()), float(chunk.t.max())
+            t_first = tmin if t_first is None else min(t_first, tmin)
+            t_last = tmax if t_last is None else max(t_last, tmax)
+            sink(asm.feed(prof.decode_chunk(chunk), tmin, tmax))
+            if progress is not None:
+                progress(reader.frames_read, time.perf_counter() - t_start)
+        sink(asm.finish())
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    if reader.frames_read == 0:
+        if writer is not None:
+            writer.abort()
+        raise LogFormatError(str(path), "no CAN frames in this log")
+    elapsed = time.perf_counter() - t_start
+    warnings = []
+    if not prof.accepted and not prof.rejected:
+        warnings.append(f"no frame of the {prof.name} profile's IDs in this log: wrong --profile?")
+    elif prof.rejected and sum(prof.rejected.values()) > sum(prof.accepted.values()):
+        warnings.append(f"more frames rejected ({sum(prof.rejected.values())}) than accepted: wrong --profile?")
+    meta: dict[str, Any] = {
+        "source": str(path), "profile": prof.name, "dbc": prof.dbc.name,
+        "frames": reader.frames_read, "t_first": t_first, "t_last": t_last,
+        "decode_seconds": round(elapsed, 4),
+        "frames_per_second": round(reader.frames_read / elapsed) if elapsed > 0 else None,
+        "channels": reader.channel_names,
+        **prof.stats(), **asm.meta(), "warnings": warnings,
+    }
+    output = None
+    if writer is not None:
+        output = str(writer.close(meta))
+    series = None
+    if keep:
+        series = {c: np.concatenate([b[c] for b in kept]) if kept else np.zeros(0) for c in asm.columns}
+    return DecodeResult(str(path), meta, output, series)
+
+
+def _from_drive_csv(path: Path, out: str | Path | None, fmt: str | None, keep: bool) -> DecodeResult:
+    cols, meta = load_series(path)
+    columns = ("t", "gap", "rel_speed", "ego_speed", "lead_valid", "ego_valid", "lead_source", "n_rejected")
+    series = {c: cols[c] for c in columns}
+    meta = {**meta, "frames": 0, "rows": int(series["t"].size), "columns": list(columns),
+            "rejected": {}, "rejected_total": 0}
+    output = None
+    if out is not None:
+        w = open_writer(out, columns, fmt)
+        w.write(series)
+        output = str(w.close(meta))
+    return DecodeResult(str(path), meta, output, series if keep else None)

@@ -1,0 +1,125 @@
+"""Decode many logs in parallel: local processes by default, or an existing Dask cluster.
+
+With ``scheduler`` set, the jobs go to a dask.distributed scheduler at that
+address (``tcp://host:8786``); dask does the scheduling, retries and data
+movement; we only submit one task per log. The workers must have fs-ecu
+installed and see the same paths (shared filesystem). Without it, a
+``ProcessPoolExecutor`` with ``workers`` processes (default: one per CPU, at
+most one per log).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+__all__ = ["decode_one", "decode_many", "plan_outputs"]
+
+
+def decode_one(log: str, out: str, profile: str, fmt: str | None, rate_hz: float,
+               progress_every_s: float = 0.0) -> dict[str, Any]:
+    """One job: decode `log` to `out` and return its summary (picklable, small).
+
+    With `progress_every_s` > 0, long logs report progress on stderr (the worker's log on dask).
+    """
+    import sys
+    import time
+
+    from .decode import decode_log
+
+    last = [time.perf_counter()]
+
+    def progress(frames: int, elapsed: float) -> None:
+        now = time.perf_counter()
+        if progress_every_s > 0 and now - last[0] >= progress_every_s:
+            last[0] = now
+            print(f"  {Path(log).name}: {frames:,} frames, {frames / max(elapsed, 1e-9):,.0f} frames/s",
+                  file=sys.stderr, flush=True)
+
+    res = decode_log(log, out, profile=profile, fmt=fmt, rate_hz=rate_hz, progress=progress)
+    return {"source": res.source, "output": res.output, **{k: res.meta.get(k) for k in (
+        "profile", "frames", "rows", "rejected", "rejected_total", "decode_seconds", "frames_per_second",
+        "lead_switches", "warnings")}}
+
+
+def plan_outputs(logs: Sequence[str | Path], out: str | Path, fmt: str | None) -> list[tuple[str, str]]:
+    """(log, output) pairs: `out` is a file for one log with a .csv/.npz suffix, else a folder."""
+    from .decode import output_name
+
+    out = Path(out)
+    if len(logs) == 1 and out.suffix.lower() in (".csv", ".npz"):
+        return [(str(logs[0]), str(out))]
+    if out.suffix.lower() in (".csv", ".npz"):
+        raise ValueError(f"-o {out}: several logs need an output folder, not a file")
+    fmt = fmt or "csv"
+    pairs = [(str(log), str(out / output_name(log, fmt))) for log in logs]
+    names = [p[1] for p in pairs]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"several logs would write the same output: {dup}")
+    return pairs
+
+
+def decode_many(
+    logs: Sequence[str | Path], out: str | Path, *, profile: str = "toyota_rav4_tssp", fmt: str | None = None,
+    rate_hz: float = 20.0, workers: int | None = None, scheduler: str | None = None,
+    progress: Callable[[dict[str, Any], int, int], None] | None = None, progress_every_s: float = 0.0,
+) -> list[dict[str, Any]]:
+    """Decode every log; results in the order of `logs`. A failed log raises after the others finish."""
+    pairs = plan_outputs(logs, out, fmt)
+    for log, _ in pairs:
+        if not Path(log).is_file():
+            raise FileNotFoundError(f"no such log file: {log}")
+    results: list[dict[str, Any] | None] = [None] * len(pairs)
+    errors: list[str] = []
+    if scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise RuntimeError("--scheduler needs dask.distributed: pip install 'fs-ecu[fleet]'") from None
+        with Client(scheduler, timeout="30s") as client:
+            futures = [client.submit(decode_one, log, o, profile, fmt, rate_hz, progress_every_s, pure=False)
+                       for log, o in pairs]
+            index = {f.key: i for i, f in enumerate(futures)}
+            from distributed import as_completed as dask_completed
+
+            for fut in dask_completed(futures):
+                i = index[fut.key]
+                try:
+                    results[i] = fut.result()
+                except Exception as exc:
+                    errors.append(f"{pairs[i][0]}: {type(exc).__name__}: {exc}")
+                    continue
+                if progress:
+                    progress(results[i], sum(r is not None for r in results), len(pairs))
+    else:
+        n = workers or min(len(pairs), os.cpu_count() or 1)
+        if n <= 1:
+            for i, (log, o) in enumerate(pairs):
+                try:
+                    results[i] = decode_one(log, o, profile, fmt, rate_hz, progress_every_s)
+                except Exception as exc:
+                    errors.append(f"{log}: {type(exc).__name__}: {exc}")
+                    continue
+                if progress:
+                    progress(results[i], i + 1, len(pairs))
+        else:
+            with ProcessPoolExecutor(max_workers=n) as pool:
+                futs = {pool.submit(decode_one, log, o, profile, fmt, rate_hz, progress_every_s): i
+                        for i, (log, o) in enumerate(pairs)}
+                done = 0
+                for fut in as_completed(futs):
+                    i = futs[fut]
+                    try:
+                        results[i] = fut.result()
+                    except Exception as exc:
+                        errors.append(f"{pairs[i][0]}: {type(exc).__name__}: {exc}")
+                        continue
+                    done += 1
+                    if progress:
+                        progress(results[i], done, len(pairs))
+    if errors:
+        raise RuntimeError("some logs failed to decode:\n  " + "\n  ".join(errors))
+    return [r for r in results if r is not None]

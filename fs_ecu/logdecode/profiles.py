@@ -1,0 +1,209 @@
+"""Decoding profiles: which DBC, which integrity checks, which signals feed the time series.
+
+A profile turns a :class:`FrameChunk` into accepted, decoded samples per
+message (vectorized per message ID) and counts every rejected frame of its IDs
+by reason, in the order :class:`fs_ecu.codec.FsCodec` checks them: frame type,
+DLC, checksum, counter, range. Frames of other IDs are only counted.
+
+* ``fs_ecu``: ``dbc/fs_ecu.dbc``; CRC-8/SAE-J1850 over the ID and bytes 0..6,
+  and the 4-bit alive counter (a repeat or a jump rejects the frame; the
+  counter re-syncs on it, exactly like the ECU's codec).
+* ``toyota_rav4_tssp``: ``dbc/toyota_rav4_tssp.dbc``; the Toyota additive
+  checksum on every message that has a CHECKSUM signal (no counter).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from ..codec import Reject, dbc_path, load_dbc
+from ..crc import CRC_TABLE
+from .frames import FrameChunk
+from .layout import MessageLayout
+
+__all__ = ["Decoded", "Profile", "FsEcuProfile", "ToyotaRav4Profile", "get_profile", "PROFILES",
+           "fs_crc_vectorized", "toyota_checksum_vectorized"]
+
+_CRC = np.asarray(CRC_TABLE, np.uint8)
+E2E = ("COUNTER", "CHECKSUM")
+
+
+def fs_crc_vectorized(frame_id: int, data: np.ndarray) -> np.ndarray:
+    """fs_ecu frame CRC (see fs_ecu.crc.frame_crc) of every row: one table lookup per byte column."""
+    n = data.shape[0]
+    crc = np.full(n, _CRC[0xFF ^ (frame_id & 0xFF)], np.uint8)
+    crc = _CRC[crc ^ np.uint8((frame_id >> 8) & 0x07)]
+    for k in range(7):
+        crc = _CRC[crc ^ data[:, k]]
+    return crc ^ np.uint8(0xFF)
+
+
+def toyota_checksum_vectorized(frame_id: int, data: np.ndarray, length: int) -> np.ndarray:
+    """(id & 0xFF) + (id >> 8) + length + sum(data[:-1]), mod 256 (shared/data/README.md)."""
+    s = data[:, : length - 1].astype(np.int64).sum(axis=1)
+    return ((s + (frame_id & 0xFF) + (frame_id >> 8) + length) & 0xFF).astype(np.uint8)
+
+
+@dataclass
+class Decoded:
+    """Accepted samples of one chunk: per message name, times and physical signals."""
+
+    messages: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    rejected_times: list[np.ndarray] = field(default_factory=list)   # times of rejected frames
+
+
+class Profile:
+    """Base: per-ID vectorized checks + decode from the DBC layout."""
+
+    name = "base"
+    dbc_file = ""
+    messages: tuple[str, ...] = ()
+
+    def __init__(self) -> None:
+        self.dbc = dbc_path(self.dbc_file)
+        self.db = load_dbc(self.dbc)
+        self.layouts: dict[int, MessageLayout] = {}
+        for name in self.messages:
+            msg = self.db.get_message_by_name(name)
+            self.layouts[int(msg.frame_id)] = MessageLayout.from_cantools(msg)
+        self.ids = np.array(sorted(self.layouts), np.uint32)
+        self.accepted: Counter = Counter()                       # by message name
+        self.rejected: Counter = Counter()                       # by Reject value
+        self.rejected_by_message: dict[str, Counter] = {}
+        self.other_frames = 0
+
+    # ----------------------------------------------------------- checks
+    def checksum_ok(self, layout: MessageLayout, data: np.ndarray) -> np.ndarray | None:
+        return None
+
+    def counter_ok(self, layout: MessageLayout, data: np.ndarray) -> np.ndarray | None:
+        return None
+
+    def _reject(self, name: str, reason: Reject, n: int) -> None:
+        if n:
+            self.rejected[reason.value] += n
+            self.rejected_by_message.setdefault(name, Counter())[reason.value] += n
+
+    def decode_chunk(self, chunk: FrameChunk) -> Decoded:
+        out = Decoded()
+        ours = np.isin(chunk.frame_id, self.ids)
+        self.other_frames += int(len(chunk) - ours.sum())
+        if not ours.any():
+            return out
+        idx = np.flatnonzero(ours)
+        fids = chunk.frame_id[idx]
+        order = np.argsort(fids, kind="stable")
+        idx, fids = idx[order], fids[order]
+        bounds = np.flatnonzero(np.diff(fids)) + 1
+        for group in np.split(idx, bounds):
+            layout = self.layouts[int(chunk.frame_id[group[0]])]
+            sub = chunk.select(group)
+            ok = np.ones(len(sub), bool)
+            bad = sub.is_extended | sub.is_remote | sub.is_error | sub.is_fd
+            self._reject(layout.name, Reject.FRAME_TYPE, int(bad.sum()))
+            ok &= ~bad
+            bad = ok & (sub.dlc != layout.length)
+            self._reject(layout.name, Reject.DLC, int(bad.sum()))
+            ok &= ~bad
+            cs = self.checksum_ok(layout, sub.data)
+            if cs is not None:
+                bad = ok & ~cs
+                self._reject(layout.name, Reject.CHECKSUM, int(bad.sum()))
+                ok &= ~bad
+            if ok.any():
+                pos = np.flatnonzero(ok)
+                cnt = self.counter_ok(layout, sub.data[pos])
+                if cnt is not None:
+                    self._reject(layout.name, Reject.COUNTER, int((~cnt).sum()))
+                    ok[pos[~cnt]] = False
+            values = layout.decode(sub.data[ok]) if ok.any() else {k: np.zeros(0) for k in layout.signals}
+            in_range = np.ones(int(ok.sum()), bool)
+            for sname, sl in layout.signals.items():
+                if sname not in E2E:
+                    in_range &= sl.in_range(values[sname])
+            self._reject(layout.name, Reject.RANGE, int((~in_range).sum()))
+            pos = np.flatnonzero(ok)
+            ok[pos[~in_range]] = False
+            rejected_t = sub.t[~ok]
+            if rejected_t.size:
+                out.rejected_times.append(rejected_t)
+            msg = {k: v[in_range] for k, v in values.items()}
+            msg["t"] = sub.t[ok]
+            self.accepted[layout.name] += int(ok.sum())
+            out.messages[layout.name] = msg
+        return out
+
+    def stats(self) -> dict[str, Any]:
+        return {
+            "accepted": dict(self.accepted),
+            "rejected": dict(self.rejected),
+            "rejected_by_message": {k: dict(v) for k, v in self.rejected_by_message.items()},
+            "rejected_total": int(sum(self.rejected.values())),
+            "other_id_frames": int(self.other_frames),
+        }
+
+
+class FsEcuProfile(Profile):
+    """Our own bus: EGO_SPEED + RADAR_LEAD with CRC and alive counter."""
+
+    name = "fs_ecu"
+    dbc_file = "fs_ecu.dbc"
+    messages = ("EGO_SPEED", "RADAR_LEAD")
+    lead_messages = ("RADAR_LEAD",)
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._last_counter: dict[int, int] = {}
+        self._counter_pos: dict[int, tuple[int, int]] = {}
+        for fid, layout in self.layouts.items():
+            c = layout.signals["COUNTER"]
+            # COUNTER is Intel, 4 bits inside one byte (checked by FsCodec's _MessageSpec)
+            self._counter_pos[fid] = (c.shift // 8, c.shift % 8)
+
+    def checksum_ok(self, layout: MessageLayout, data: np.ndarray) -> np.ndarray:
+        return fs_crc_vectorized(layout.frame_id, data) == data[:, layout.length - 1]
+
+    def counter_ok(self, layout: MessageLayout, data: np.ndarray) -> np.ndarray:
+        """Each counter must be the previous checked frame's +1 (mod 16); stateful across chunks."""
+        byte, shift = self._counter_pos[layout.frame_id]
+        c = ((data[:, byte] >> shift) & 0x0F).astype(np.int16)
+        prev = np.empty_like(c)
+        prev[1:] = c[:-1]
+        last = self._last_counter.get(layout.frame_id)
+        ok = np.empty(c.shape, bool)
+        ok[1:] = c[1:] == ((prev[1:] + 1) & 0x0F)
+        ok[0] = True if last is None else bool(c[0] == ((last + 1) & 0x0F))
+        self._last_counter[layout.frame_id] = int(c[-1])
+        return ok
+
+
+class ToyotaRav4Profile(Profile):
+    """2017 RAV4 TSS-P: SPEED, WHEEL_SPEEDS, PCM_CRUISE, ACC_CONTROL and the 16 radar tracks."""
+
+    name = "toyota_rav4_tssp"
+    dbc_file = "toyota_rav4_tssp.dbc"
+    tracks = tuple(f"TRACK_A_{i}" for i in range(16))
+    messages = ("SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "ACC_CONTROL") + tracks
+    lead_messages = tracks
+
+    def checksum_ok(self, layout: MessageLayout, data: np.ndarray) -> np.ndarray | None:
+        if "CHECKSUM" not in layout.signals:
+            return None
+        return toyota_checksum_vectorized(layout.frame_id, data, layout.length) == data[:, layout.length - 1]
+
+
+PROFILES: dict[str, Callable[[], Profile]] = {
+    FsEcuProfile.name: FsEcuProfile,
+    ToyotaRav4Profile.name: ToyotaRav4Profile,
+}
+
+
+def get_profile(name: str) -> Profile:
+    try:
+        return PROFILES[name]()
+    except KeyError:
+        raise ValueError(f"unknown profile {name!r}; choose one of {sorted(PROFILES)}") from None

@@ -1,0 +1,466 @@
+"""Log readers that yield :class:`FrameChunk` columns of bounded size.
+
+* candump ``-L`` ``.log`` (and ``.log.gz``): a vectorized numpy parser (the
+  common case, and the one that must keep up with tens of millions of frames).
+  Lines are read in blocks of ``block_bytes``; a block is tokenized with
+  ``bytes.split`` and its timestamp/ID/data columns are parsed as byte matrices.
+  Blocks that are not uniform (blank lines, CAN FD, remote frames, mixed
+  `` R``/`` T`` markers) fall back to a per-line parser for that block only.
+* everything else python-can reads (``.asc``, ``.blf``, ``.csv``, ``.trc``,
+  their ``.gz`` where python-can allows, ``.mf4`` with asammdf, ``.db``):
+  ``can.LogReader``, batched into chunks of ``chunk_frames``.
+* the 1 Hz drive CSV of ``shared/data`` (header ``t_s,ego_speed_mps,...``) is a
+  time series, not frames: :func:`is_drive_csv` / :func:`read_drive_csv`.
+
+Memory is O(chunk), never O(log).
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+from pathlib import Path
+from typing import IO, Iterator
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+from .frames import FrameChunk, LogFormatError
+
+__all__ = [
+    "iter_chunks", "FrameReader", "is_candump", "is_drive_csv", "read_drive_csv",
+    "DRIVE_CSV_COLUMNS", "DEFAULT_BLOCK_BYTES", "DEFAULT_CHUNK_FRAMES",
+]
+
+DEFAULT_BLOCK_BYTES = 4 << 20        # ~100k candump lines
+DEFAULT_CHUNK_FRAMES = 100_000
+CAN_ERR_FLAG = 0x20000000
+DRIVE_CSV_COLUMNS = ("t_s", "ego_speed_mps", "lead_gap_m", "rel_speed_mps")
+
+_NIB = np.full(256, 255, np.uint8)
+for _c in b"0123456789":
+    _NIB[_c] = _c - 48
+for _i, _c in enumerate(b"abcdef"):
+    _NIB[_c] = 10 + _i
+    _NIB[_c - 32] = 10 + _i
+# byte value of every little-endian pair of ASCII hex digits ("0B" -> 0x0B), -1 if not hex
+_HEXPAIR = np.full(1 << 16, -1, np.int16)
+for _hi in b"0123456789abcdefABCDEF":
+    for _lo in b"0123456789abcdefABCDEF":
+        _HEXPAIR[_hi | (_lo << 8)] = (int(chr(_hi), 16) << 4) | int(chr(_lo), 16)
+_DIG = np.full(256, 255, np.uint8)
+for _c in b"0123456789":
+    _DIG[_c] = _c - 48
+
+
+def _suffixes(path: Path) -> list[str]:
+    return [s.lower() for s in path.suffixes]
+
+
+def _open_binary(path: Path) -> IO[bytes]:
+    return gzip.open(path, "rb") if _suffixes(path)[-1:] == [".gz"] else open(path, "rb")
+
+
+def _first_line(path: Path) -> bytes:
+    try:
+        with _open_binary(path) as fh:
+            for raw in fh:
+                line = raw.strip()
+                if line:
+                    return line
+    except (OSError, EOFError) as exc:
+        raise LogFormatError(str(path), f"cannot read: {exc}") from None
+    return b""
+
+
+def is_candump(path: Path) -> bool:
+    suf = _suffixes(path)
+    if suf[-1:] == [".gz"]:
+        suf = suf[:-1]
+    return suf[-1:] == [".log"]
+
+
+def is_drive_csv(path: Path) -> bool:
+    """The shared/data drive format: a CSV whose header starts with t_s,ego_speed_mps."""
+    suf = _suffixes(path)
+    if ".csv" not in suf[-2:]:
+        return False
+    head = _first_line(path).decode("utf-8", "replace").replace(" ", "").split(",")
+    return tuple(head[:2]) == DRIVE_CSV_COLUMNS[:2]
+
+
+def read_drive_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """Columns of a drive CSV; empty gap/rel cells (no lead) become NaN."""
+    path = Path(path)
+    cols: dict[str, list[float]] = {}
+    with (gzip.open(path, "rt", newline="") if _suffixes(path)[-1:] == [".gz"]
+          else open(path, newline="")) as fh:
+        reader = csv.DictReader(fh)
+        fields = [f.strip() for f in (reader.fieldnames or [])]
+        missing = [c for c in DRIVE_CSV_COLUMNS if c not in fields]
+        if missing:
+            raise LogFormatError(str(path), f"drive CSV lacks columns {missing}")
+        for name in fields:
+            cols[name] = []
+        for lineno, row in enumerate(reader, start=2):
+            for name in fields:
+                cell = (row.get(name) or "").strip()
+                try:
+                    cols[name].append(float(cell) if cell else np.nan)
+                except ValueError:
+                    raise LogFormatError(str(path), f"column {name!r}: not a number: {cell!r}", lineno) from None
+    return {k: np.asarray(v, float) for k, v in cols.items()}
+
+
+class FrameReader:
+    """Iterate a CAN log as FrameChunks. ``channel_names[code]`` names the channels."""
+
+    def __init__(self, path: str | Path, *, block_bytes: int = DEFAULT_BLOCK_BYTES,
+                 chunk_frames: int = DEFAULT_CHUNK_FRAMES) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise LogFormatError(str(self.path), "no such log file")
+        if is_drive_csv(self.path):
+            raise LogFormatError(str(self.path), "this is a drive CSV (a time series), not a CAN log")
+        self.block_bytes = int(block_bytes)
+        self.chunk_frames = int(chunk_frames)
+        self.channel_names: list[str] = []
+        self._channel_codes: dict[str, int] = {}
+        self.frames_read = 0
+        self.fast_blocks = 0      # fixed-layout byte-matrix path
+        self.token_blocks = 0     # bytes.split path (uniform tokens, varying widths)
+        self.slow_blocks = 0      # line by line
+
+    # ------------------------------------------------------------ channels
+    def _code(self, name: str) -> int:
+        code = self._channel_codes.get(name)
+        if code is None:
+            code = self._channel_codes[name] = len(self.channel_names)
+            self.channel_names.append(name)
+        return code
+
+    def __iter__(self) -> Iterator[FrameChunk]:
+        it = self._iter_candump() if is_candump(self.path) else self._iter_python_can()
+        for chunk in it:
+            self.frames_read += len(chunk)
+            if len(chunk):
+                yield chunk
+
+    # ------------------------------------------------------------- candump
+    def _iter_candump(self) -> Iterator[FrameChunk]:
+        line_no = 1
+        rest = b""
+        try:
+            with _open_binary(self.path) as fh:
+                while True:
+                    block = fh.read(self.block_bytes)
+                    if not block:
+                        break
+                    block = rest + block
+                    cut = block.rfind(b"\n")
+                    if cut < 0:
+                        rest = block
+                        continue
+                    rest = block[cut + 1:]
+                    body = block[:cut + 1]
+                    yield self._parse_block(body, line_no)
+                    line_no += body.count(b"\n")
+        except (OSError, EOFError, gzip.BadGzipFile) as exc:
+            raise LogFormatError(str(self.path), f"cannot read (truncated or corrupt?): {exc}") from None
+        if rest.strip():
+            yield self._parse_block(rest + b"\n", line_no)
+
+    def _parse_block(self, body: bytes, line_no: int) -> FrameChunk:
+        chunk = self._parse_fixed(body)
+        if chunk is not None:
+            self.fast_blocks += 1
+            return chunk
+        chunk = self._parse_fast(body)
+        if chunk is not None:
+            self.token_blocks += 1
+            return chunk
+        self.slow_blocks += 1
+        return self._parse_slow(body, line_no)
+
+    def _parse_fixed(self, body: bytes) -> FrameChunk | None:
+        """Fastest path: every line has the first line's column layout up to '#'.
+
+        (The usual case: one timestamp width, same-width channel names, 3-digit
+        IDs.) All fields are then at fixed offsets from each line start and are
+        gathered as small byte matrices. None when any line deviates.
+        """
+        first = body[:body.find(b"\n")].rstrip(b"\r")
+        parts = first.split()
+        if len(parts) not in (3, 4) or b"#" not in parts[2] or not parts[0].startswith(b"("):
+            return None
+        wt, wc = len(parts[0]), len(parts[1])
+        wi = parts[2].index(b"#")
+        dot = parts[0].find(b".")
+        if dot < 2 or wi not in (3, 8) or wt > 30:
+            return None
+        sp2 = wt + 1 + wc
+        hashpos = sp2 + 1 + wi
+        width = hashpos + 1 + 16
+        buf = np.frombuffer(body, np.uint8)
+        nl = np.flatnonzero(buf == 10)
+        n = nl.size
+        starts = np.empty(n, np.int64)
+        starts[0] = 0
+        starts[1:] = nl[:-1] + 1
+        ends = nl.copy()
+        cr = buf[np.maximum(ends - 1, 0)] == 13
+        ends[cr] -= 1
+        if np.any(ends - starts < hashpos + 1):
+            return None
+        # one row gather of each line's first `width` bytes (a sliding-window view: no index matrix)
+        padded = np.frombuffer(body + b"\0" * (width + 1), np.uint8)
+        rows = sliding_window_view(padded, width)[starts]
+        for off, ch in ((0, "("), (wt - 1, ")"), (wt, " "), (sp2, " "), (hashpos, "#"), (dot, ".")):
+            if not np.all(rows[:, off] == ord(ch)):
+                return None
+        if len(parts) == 4:
+            if not (np.all(buf[ends - 2] == 32) and np.all(np.isin(buf[ends - 1], np.frombuffer(b"RTrt", np.uint8)))):
+                return None
+            ends = ends - 2
+        ndig = ends - (starts + hashpos + 1)
+        if np.any(ndig % 2) or np.any(ndig > 16) or np.any(ndig < 0):
+            return None
+        # timestamps: integer and fraction digits as int64 dot products (exact)
+        ni, nf = dot - 1, wt - 2 - dot
+        if ni > 17 or nf > 17:
+            return None
+        di = rows[:, 1:dot] - np.uint8(48)
+        df = rows[:, dot + 1:wt - 1] - np.uint8(48)
+        if (di.size and di.max() > 9) or (df.size and df.max() > 9):
+            return None
+        ip = np.zeros(n, np.int64)
+        for j in range(ni):
+            ip = ip * 10 + di[:, j]
+        fp = np.zeros(n, np.int64)
+        for j in range(nf):
+            fp = fp * 10 + df[:, j]
+        ts = ip.astype(np.float64) + fp / float(10 ** nf)
+        # IDs
+        nid, ok = _hex(rows[:, sp2 + 1:hashpos])
+        if not ok.all():
+            return None
+        ids = np.zeros(n, np.uint64)
+        for j in range(wi):
+            ids = (ids << np.uint64(4)) | nid[:, j].astype(np.uint64)
+        # data
+        pairs = np.ascontiguousarray(rows[:, hashpos + 1:]).view("<u2")     # two hex chars -> one uint16
+        byte = np.take(_HEXPAIR, pairs)                                               # -1 where not two hex digits
+        within = np.arange(8)[None, :] < (ndig // 2)[:, None]
+        if np.any(byte[within] < 0):
+            return None
+        data = np.where(within, byte, 0).astype(np.uint8)
+        # channels: usually one or two names; integer codes of the name bytes
+        chm = np.zeros((n, 8), np.uint8)
+        chm[:, :min(wc, 8)] = rows[:, wt + 1:wt + 1 + min(wc, 8)]
+        if wc > 8:
+            return None
+        key = chm.view("<u8").reshape(-1)
+        codes = np.empty(n, np.int16)
+        first = key[0]
+        same = key == first
+        codes[same] = self._code(bytes(chm[0, :wc]).decode("ascii", "replace"))
+        if not same.all():
+            uk, inv = np.unique(key[~same], return_inverse=True)
+            lut = np.array([self._code(int(u).to_bytes(8, "little")[:wc].decode("ascii", "replace")) for u in uk],
+                           np.int16)
+            codes[~same] = lut[inv.reshape(-1)]
+        ext = np.full(n, wi == 8)
+        err = ext & ((ids & np.uint64(CAN_ERR_FLAG)) != 0)
+        z = np.zeros(n, bool)
+        return FrameChunk(ts, (ids & np.uint64(0x1FFFFFFF)).astype(np.uint32), (ndig // 2).astype(np.int16),
+                          data, ext & ~err, z, err, z.copy(), codes)
+
+    def _parse_fast(self, body: bytes) -> FrameChunk | None:
+        n = body.count(b"\n")
+        toks = body.split()
+        if n == 0:
+            return None
+        if len(toks) == 3 * n:
+            k = 3
+        elif len(toks) == 4 * n:
+            k = 4
+            if not set(toks[3::4]) <= {b"R", b"T", b"r", b"t"}:
+                return None
+        else:
+            return None
+        ts = _parse_timestamps(toks[0::k])
+        if ts is None:
+            return None
+        parsed = _parse_frames(toks[2::k])
+        if parsed is None:
+            return None
+        fid, dlc, data, ext, err = parsed
+        names, inv = np.unique(np.array(toks[1::k]), return_inverse=True)
+        lut = np.array([self._code(x.decode("ascii", "replace")) for x in names], np.int16)
+        z = np.zeros(n, bool)
+        return FrameChunk(ts, fid, dlc, data, ext, z, err, z.copy(), lut[inv.reshape(-1)])
+
+    def _parse_slow(self, body: bytes, line_no: int) -> FrameChunk:
+        t, ids, dlcs, datas, ext, rem, err, fd, ch = [], [], [], [], [], [], [], [], []
+        for i, raw in enumerate(body.split(b"\n")):
+            line = raw.strip()
+            if not line:
+                continue
+            parts = line.split()
+            if len(parts) == 4 and parts[3] in (b"R", b"T", b"r", b"t"):
+                parts = parts[:3]
+            if len(parts) != 3 or not (parts[0].startswith(b"(") and parts[0].endswith(b")")) or b"#" not in parts[2]:
+                raise LogFormatError(str(self.path), f"not a candump -L line: {line[:80]!r}", line_no + i)
+            try:
+                ts = float(parts[0][1:-1])
+                id_s, payload = parts[2].split(b"#", 1)
+                can_id = int(id_s, 16)
+                is_fd = payload[:1] == b"#"
+                if is_fd:
+                    payload = payload[2:]
+                is_rem = payload[:1] in (b"R", b"r")
+                if is_rem:
+                    raw_data, n_bytes = b"", int(payload[1:] or b"0")
+                else:
+                    if len(payload) % 2:
+                        raise ValueError("odd number of hex digits")
+                    raw_data = bytes.fromhex(payload.decode("ascii"))
+                    n_bytes = len(raw_data)
+            except ValueError as exc:
+                raise LogFormatError(str(self.path), f"bad frame {parts[2][:40]!r}: {exc}", line_no + i) from None
+            t.append(ts)
+            is_err = bool(can_id & CAN_ERR_FLAG) and len(id_s) > 3
+            ids.append(can_id & 0x1FFFFFFF)
+            dlcs.append(n_bytes)
+            datas.append(raw_data[:8].ljust(8, b"\0"))
+            ext.append(len(id_s) > 3 and not is_err)
+            rem.append(is_rem)
+            err.append(is_err)
+            fd.append(is_fd)
+            ch.append(self._code(parts[1].decode("ascii", "replace")))
+        data = np.frombuffer(b"".join(datas), np.uint8).reshape(-1, 8).copy()
+        return FrameChunk(np.asarray(t, float), np.asarray(ids, np.uint32), np.asarray(dlcs, np.int16), data,
+                          np.asarray(ext, bool), np.asarray(rem, bool), np.asarray(err, bool),
+                          np.asarray(fd, bool), np.asarray(ch, np.int16))
+
+    # ---------------------------------------------------------- python-can
+    def _iter_python_can(self) -> Iterator[FrameChunk]:
+        import can
+
+        try:
+            reader = can.LogReader(str(self.path))
+        except (ValueError, OSError, ImportError) as exc:
+            raise LogFormatError(str(self.path), f"python-can cannot read this file: {exc}") from None
+        size = self.chunk_frames
+        buf: list = []
+        try:
+            for msg in reader:
+                buf.append(msg)
+                if len(buf) >= size:
+                    yield self._from_messages(buf)
+                    buf = []
+        except Exception as exc:  # python-can raises many types on corrupt files
+            raise LogFormatError(str(self.path), f"python-can failed while reading: {type(exc).__name__}: {exc}") from None
+        finally:
+            stop = getattr(reader, "stop", None)
+            if stop:
+                stop()
+        if buf:
+            yield self._from_messages(buf)
+
+    def _from_messages(self, msgs: list) -> FrameChunk:
+        n = len(msgs)
+        t = np.fromiter((m.timestamp for m in msgs), float, n)
+        fid = np.fromiter((m.arbitration_id for m in msgs), np.uint32, n)
+        dlc = np.fromiter((len(m.data) if not m.is_remote_frame else m.dlc for m in msgs), np.int16, n)
+        data = np.frombuffer(b"".join(bytes(m.data[:8]).ljust(8, b"\0") for m in msgs), np.uint8).reshape(n, 8).copy()
+        flags = [np.fromiter((getattr(m, a) for m in msgs), bool, n)
+                 for a in ("is_extended_id", "is_remote_frame", "is_error_frame", "is_fd")]
+        ch = np.fromiter((self._code(str(m.channel)) if m.channel is not None else self._code("") for m in msgs),
+                         np.int16, n)
+        return FrameChunk(t, fid, dlc, data, *flags, ch)
+
+
+def iter_chunks(path: str | Path, **kwargs) -> Iterator[FrameChunk]:
+    return iter(FrameReader(path, **kwargs))
+
+
+# ------------------------------------------------------------------ helpers
+def _hex(chars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nibble values of ASCII hex digits (uint8 arithmetic, no lookup) and where they were valid."""
+    c = np.asarray(chars, np.uint8)
+    dec = c - np.uint8(48)                      # '0'..'9' -> 0..9 (wraps for smaller codes)
+    low = (c | np.uint8(0x20)) - np.uint8(87)   # 'a'..'f' / 'A'..'F' -> 10..15
+    is_dec = dec <= 9
+    is_hex = (low >= 10) & (low <= 15)
+    return np.where(is_dec, dec, low).astype(np.uint8), is_dec | is_hex
+
+
+def _as_matrix(tokens: list[bytes]) -> np.ndarray:
+    arr = np.array(tokens)
+    return arr.view(np.uint8).reshape(len(tokens), arr.dtype.itemsize)
+
+
+def _parse_timestamps(tokens: list[bytes]) -> np.ndarray | None:
+    """'(123.456789)' tokens -> float64, exactly (integer and fraction parsed as int64)."""
+    m = _as_matrix(tokens)
+    n, w = m.shape
+    length = (m != 0).sum(axis=1)
+    rows = np.arange(n)
+    if w < 3 or not (np.all(m[:, 0] == ord("(")) and np.all(m[rows, length - 1] == ord(")"))):
+        return None
+    is_dot = m == ord(".")
+    ndots = is_dot.sum(axis=1)
+    if not np.all(ndots <= 1):
+        return None
+    dot = np.where(ndots == 1, np.argmax(is_dot, axis=1), length - 1)
+    d = _DIG[m].astype(np.int64)
+    col = np.arange(w)[None, :]
+    inner = (col >= 1) & (col < (length - 1)[:, None]) & (col != dot[:, None])
+    if np.any(d[inner] == 255) or w > 40:
+        return None
+    int_exp = dot[:, None] - 1 - col                      # 10^k weights left of the dot
+    frac_len = (length - 2 - dot).clip(min=0)
+    frac_exp = (dot + frac_len)[:, None] - col            # digit weights of the fraction as an integer
+    int_mask = inner & (col < dot[:, None])
+    frac_mask = inner & (col > dot[:, None])
+    if np.any(int_exp[int_mask] > 17) or np.any(frac_len > 17):
+        return None
+    pow10 = 10 ** np.arange(19, dtype=np.int64)
+    ip = np.where(int_mask, d * pow10[np.clip(int_exp, 0, 18)], 0).sum(axis=1)
+    fp = np.where(frac_mask, d * pow10[np.clip(frac_exp, 0, 18)], 0).sum(axis=1)
+    return ip.astype(np.float64) + fp.astype(np.float64) / pow10[frac_len].astype(np.float64)
+
+
+def _parse_frames(tokens: list[bytes]):
+    """'ID#HEX' tokens (classic data frames only) -> id, dlc, data, extended, error; None if not uniform."""
+    m = _as_matrix(tokens)
+    n, w = m.shape
+    if w > 8 + 1 + 16:
+        return None                       # CAN FD or garbage: slow path
+    rows = np.arange(n)
+    length = (m != 0).sum(axis=1)
+    is_hash = m == ord("#")
+    if not np.all(is_hash.sum(axis=1) == 1):
+        return None                       # FD ('##') or malformed
+    hpos = np.argmax(is_hash, axis=1)
+    ndig = length - hpos - 1
+    if np.any((hpos != 3) & (hpos != 8)) or np.any(ndig % 2) or np.any(ndig > 16):
+        return None                       # remote frames ('R'), odd digits...
+    nib = _NIB[m]
+    col = np.arange(w)[None, :]
+    id_mask = col < hpos[:, None]
+    data_mask = (col > hpos[:, None]) & (col < length[:, None])
+    if np.any(nib[id_mask | data_mask] == 255):
+        return None
+    shift = np.clip(4 * (hpos[:, None] - 1 - col), 0, 60).astype(np.uint64)
+    ids = np.where(id_mask, nib.astype(np.uint64) << shift, np.uint64(0)).sum(axis=1, dtype=np.uint64)
+    data = np.zeros((n, 8), np.uint8)
+    for k in range(8):
+        hi = np.minimum(hpos + 1 + 2 * k, w - 1)
+        lo = np.minimum(hpos + 2 + 2 * k, w - 1)
+        byte = (nib[rows, hi].astype(np.uint16) << 4) | nib[rows, lo]
+        data[:, k] = np.where(2 * k + 1 < ndig, byte, 0).astype(np.uint8)
+    ext = hpos == 8
+    err = ext & ((ids & CAN_ERR_FLAG) != 0)
+    return ((ids & 0x1FFFFFFF).astype(np.uint32), (ndig // 2).astype(np.int16), data, ext & ~err, err)
