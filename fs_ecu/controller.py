@@ -78,6 +78,8 @@ class FollowerStopperParams:
         omega = _triple("omega", self.omega)
         alpha = _triple("alpha", self.alpha)
         h = _triple("h", self.h)
+        if isinstance(self.r, (bool, str)):  # float() would take True or "30" silently
+            raise ParameterError(f"r must be a number, got {self.r!r}")
         try:
             r = float(self.r)
         except (TypeError, ValueError) as exc:
@@ -240,6 +242,8 @@ def controller_from_mapping(block: Mapping[str, Any], where: str = "controller")
     if not isinstance(block, Mapping):
         raise ParameterError(f"{where} must be a mapping, got {type(block).__name__}")
     name = block.get("name", "modified_followerstopper")
+    if not isinstance(name, str):
+        raise ParameterError(f"{where}.name must be a string, got {name!r}")
     known_fs = {"name", "omega", "alpha", "h", "r"}
     known_fb = {"name", "decel", "tau", "r"}
     if name == "fallback_brake":

@@ -1,0 +1,316 @@
+"""`fs-reach`: build, verify, show and export safety tables.
+
+    fs-reach build CONFIG -o TABLE       solve (HJ) + tighten (soundness) + verify, atomic write
+    fs-reach verify TABLE [--samples N] [--seed S] [--json OUT]
+    fs-reach show TABLE -o fig.png [--data CSV ...]
+    fs-reach export TABLE --format c -o table.h
+    fs-reach data-fractions [TABLE ...] --data CSV ...
+
+Exit status: 0 success, 1 the table failed verification, 2 bad input (usage,
+missing or corrupt table/config/data file), 130 interrupted (Ctrl-C; no
+partial table is ever left behind: writes are temp file + rename).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from fs_ecu.config import ConfigError
+from fs_ecu.controller import ParameterError
+from fs_ecu.table import SafetyTable, TableError, default_table_path
+
+__all__ = ["main", "build_table", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT", "EXIT_INTERRUPTED"]
+
+EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+ProgressFn = Callable[[float, str], None]
+
+
+class InputError(Exception):
+    """Bad input the user can fix; printed without a traceback, exit status 2."""
+
+
+def _write_json(path: str | Path, data: Any) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(data, fh, indent=2, sort_keys=True, allow_nan=True)
+            fh.write("\n")
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _load_table(spec: str) -> SafetyTable:
+    """A table by path, or a shipped one by name ('paper', 'original_distance', ...)."""
+    path = Path(spec)
+    if not path.exists() and not path.suffix:
+        shipped = default_table_path(spec)
+        if shipped.exists():
+            path = shipped
+    try:
+        return SafetyTable.load(path)
+    except TableError as exc:
+        raise InputError(f"cannot use table: {exc}") from None
+
+
+def _bar(title: str, quiet: bool) -> ProgressFn | None:
+    if quiet:
+        return None
+    from .simulate import ProgressBar
+    return ProgressBar(title)
+
+
+def build_table(config: str, out: str | Path, *, tighten: bool = True, verify_samples: int = 100_000,
+                verify_seed: int | None = None, rounds: int | None = None, samples_per_round: int | None = None,
+                keep_failed: bool = False, quiet: bool = False, progress: ProgressFn | None = None,
+                stream: Any = None, save_hj: str | Path | None = None, from_hj: str | Path | None = None) -> tuple[SafetyTable, dict[str, Any] | None, bool]:
+    """Solve, tighten, verify, then write `out` atomically (nothing on failure or interrupt).
+
+    `progress(frac, label)` (optional, called during tightening and
+    verification) may raise KeyboardInterrupt to abort. `save_hj` also writes
+    the raw solve; `from_hj` reuses such a file instead of solving (it must
+    match the config's closed loop and grid). Returns (table, verification
+    dict or None, written).
+    """
+    from .reach_config import load_reach_config
+    from .solver import solve, to_table
+    from .soundness import TightenSettings, tighten_table
+    from .verify import DEFAULT_SEED, verify_table
+
+    stream = sys.stderr if stream is None else stream
+    t0 = time.monotonic()
+    try:
+        cfg = load_reach_config(config)
+    except (ConfigError, ParameterError) as exc:
+        raise InputError(f"cannot use reach config: {exc}") from None
+    if cfg.system != "closed_loop":
+        raise InputError(f"{cfg.source}: system is {cfg.system!r}; only closed_loop solves make a guard table")
+    print(f"[build] {cfg.name}: grid {cfg.grid.n} over {cfg.grid.lo}..{cfg.grid.hi}, horizon {cfg.horizon_s} s, "
+          f"{cfg.scheme}/{cfg.dissipation}", file=stream)
+    if from_hj is not None:
+        try:
+            table = SafetyTable.load(from_hj)
+            table.check_matches(cfg.ecu, controller=cfg.closed_loop_controller)
+        except TableError as exc:
+            raise InputError(f"cannot reuse the solve: {exc}") from None
+        if table.meta.get("reach", {}).get("grid") != cfg.grid.to_meta() or "soundness" in table.meta:
+            raise InputError(f"{from_hj}: not a raw solve of this config's grid {cfg.grid.to_meta()}")
+        solve_wall = float(table.meta.get("solve", {}).get("wall_s", 0.0))
+        print(f"[build] reusing the solve in {from_hj}", file=stream)
+    else:
+        result = solve(cfg, progress=not quiet)
+        table = to_table(cfg, result)
+        solve_wall = result.wall_s
+        print(f"[build] solve: {result.steps} steps, t={result.t_reached:.3f} s, converged={result.converged}, "
+              f"{result.wall_s:.1f} s", file=stream)
+        if save_hj is not None:
+            table.save(save_hj)
+    steps = [("solve", solve_wall)]
+
+    def chain(title: str) -> ProgressFn | None:
+        bar = _bar(title, quiet)
+        if progress is None:
+            return bar
+        if bar is None:
+            return progress
+
+        def both(f: float, label: str) -> None:
+            bar(f, label)
+            progress(f, label)  # type: ignore[misc]
+        return both
+
+    if tighten:
+        kw = {}
+        if rounds is not None:
+            kw["rounds"] = rounds
+        if samples_per_round is not None:
+            kw["samples_per_round"] = samples_per_round
+        table, record = tighten_table(table, TightenSettings(**kw), progress=chain("[build] tighten"))
+        print(f"[build] tighten: {record['nodes_lowered']} nodes lowered (max {record['node_lowering_max_m']:.3f} m),"
+              f" margin mean {record['margin_mean_m']:.3f} m / max {record['margin_max_m']:.3f} m,"
+              f" {record['wall_s']:.0f} s", file=stream)
+        steps.append(("tighten", record["wall_s"]))
+    verification = None
+    passed = True
+    if verify_samples > 0:
+        rep = verify_table(table, n_samples=verify_samples, seed=DEFAULT_SEED if verify_seed is None else verify_seed,
+                           progress=chain("[build] verify"))
+        print(rep.summary(), file=stream)
+        verification = {k: v for k, v in rep.to_dict().items() if k not in ("false_safe_examples", "table")}
+        passed = rep.passed
+        steps.append(("verify", rep.wall_s))
+    meta = dict(table.meta)
+    meta["build"] = {"config": cfg.to_meta(), "steps_wall_s": {k: round(v, 1) for k, v in steps},
+                     "total_wall_s": round(time.monotonic() - t0, 1), "tightened": bool(tighten)}
+    if verification is not None:
+        meta["verification"] = verification
+    table = SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=str(out))
+    written = False
+    if passed or keep_failed:
+        table.save(out)
+        written = True
+        print(f"[build] wrote {out} ({Path(out).stat().st_size / 1e6:.2f} MB)", file=stream)
+    else:
+        print(f"[build] verification FAILED: {out} not written (use --keep-failed to write it anyway)",
+              file=stream)
+    return table, verification, written
+
+
+# ------------------------------------------------------------------ commands
+def _cmd_build(a: argparse.Namespace) -> int:
+    _, verification, written = build_table(
+        a.config, a.output, tighten=not a.no_tighten, verify_samples=a.verify_samples, verify_seed=a.seed,
+        rounds=a.rounds, samples_per_round=a.samples_per_round, keep_failed=a.keep_failed, quiet=a.quiet,
+        save_hj=a.save_hj, from_hj=a.from_hj)
+    if verification is not None and not verification["passed"]:
+        return EXIT_FAILED
+    return EXIT_OK if written else EXIT_FAILED
+
+
+def _cmd_verify(a: argparse.Namespace) -> int:
+    from .verify import verify_table
+    if a.samples < 1:
+        raise InputError(f"--samples must be >= 1, got {a.samples}")
+    table = _load_table(a.table)
+    rep = verify_table(table, n_samples=a.samples, seed=a.seed, dt=a.dt, progress=_bar("verify", a.quiet))
+    print(rep.summary())
+    if a.json:
+        _write_json(a.json, rep.to_dict())
+    return EXIT_OK if rep.passed else EXIT_FAILED
+
+
+def _load_drives(paths: Sequence[str]) -> list:
+    from .data_fractions import DataError, load_drive
+    try:
+        return [load_drive(p) for p in paths]
+    except DataError as exc:
+        raise InputError(str(exc)) from None
+
+
+def _cmd_show(a: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .show import save_figure
+    table = _load_table(a.table)
+    data = None
+    if a.data:
+        drives = _load_drives(a.data)
+        data = tuple(np.concatenate([getattr(d, k) for d in drives]) for k in ("gap", "rel_speed", "ego_speed"))
+    path = save_figure(table, a.output, data=data, gap_max=a.gap_max)
+    print(f"wrote {path}")
+    return EXIT_OK
+
+
+def _cmd_export(a: argparse.Namespace) -> int:
+    from .export_c import write_header
+    table = _load_table(a.table)
+    try:
+        path = write_header(table, a.output, prefix=a.prefix)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    print(f"wrote {path} ({Path(path).stat().st_size / 1e6:.2f} MB, {table.value.size} values)")
+    return EXIT_OK
+
+
+def _cmd_data_fractions(a: argparse.Namespace) -> int:
+    from .data_fractions import fractions, fractions_table
+    paths = list(a.data or [])
+    if a.data_dir:
+        folder = Path(a.data_dir)
+        if not folder.is_dir():
+            raise InputError(f"{folder}: no such data folder")
+        paths += sorted(str(p) for p in folder.glob("*_1hz.csv"))
+    if not paths:
+        raise InputError("give driving data with --data CSV ... or --data-dir DIR (e.g. ../shared/data)")
+    drives = _load_drives(paths)
+    tables = [_load_table(t) for t in (a.tables or ["original_distance", "original_headway", "paper"])]
+    results = [fractions(t, drives) for t in tables]
+    print(f"{sum(d.n for d in drives)} states with a lead from {len(drives)} drive(s) "
+          f"({sum(d.rows_total for d in drives)} rows)")
+    print(fractions_table(results))
+    if a.json:
+        _write_json(a.json, [r.to_dict() for r in results])
+    return EXIT_OK
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="fs-reach", description=__doc__.split("\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    b = sub.add_parser("build", help="solve + tighten + verify a reach config, write the table atomically")
+    b.add_argument("config", help="reach config: a shipped name (paper, original_distance, ...) or a YAML path")
+    b.add_argument("-o", "--output", required=True, help="table file to write (.npz)")
+    b.add_argument("--no-tighten", action="store_true", help="skip the soundness tightening (raw HJ table)")
+    b.add_argument("--rounds", type=int, default=None, help="between-node sampling rounds (default 1)")
+    b.add_argument("--samples-per-round", type=int, default=None, help="samples per round (default 30000)")
+    b.add_argument("--verify-samples", type=int, default=100_000, help="verification samples (0: skip)")
+    b.add_argument("--seed", type=int, default=None, help="verification seed (default: verify's default)")
+    b.add_argument("--keep-failed", action="store_true", help="write the table even if verification fails")
+    b.add_argument("--save-hj", help="also write the raw (untightened) solve here")
+    b.add_argument("--from-hj", help="reuse a raw solve written by --save-hj instead of solving")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    b.set_defaults(func=_cmd_build)
+
+    v = sub.add_parser("verify", help="adversarial closed-loop simulation check of a table")
+    v.add_argument("table", help="table path or shipped name")
+    v.add_argument("--samples", type=int, default=100_000, help="sampled states (default 100000)")
+    v.add_argument("--seed", type=int, default=None, help="sampling seed")
+    v.add_argument("--dt", type=float, default=0.01, help="simulation step, s (default 0.01)")
+    v.add_argument("--json", help="write the report as JSON here")
+    v.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    v.set_defaults(func=_cmd_verify)
+
+    s = sub.add_parser("show", help="PNG: 3-D boundary view and 2-D slices at ego 5..30 m/s")
+    s.add_argument("table", help="table path or shipped name")
+    s.add_argument("-o", "--output", required=True, help="PNG to write")
+    s.add_argument("--data", nargs="*", help="driving-data CSVs to overlay on the slices")
+    s.add_argument("--gap-max", type=float, default=None, help="top of the gap axis in the plots (m)")
+    s.set_defaults(func=_cmd_show)
+
+    e = sub.add_parser("export", help="export a table (C header with a trilinear lookup)")
+    e.add_argument("table", help="table path or shipped name")
+    e.add_argument("--format", choices=["c"], default="c", help="output format (c)")
+    e.add_argument("-o", "--output", required=True, help="header to write")
+    e.add_argument("--prefix", default="fs_table", help="C identifier prefix (default fs_table)")
+    e.set_defaults(func=_cmd_export)
+
+    d = sub.add_parser("data-fractions", help="fractions of driving-data states inside each safe set")
+    d.add_argument("tables", nargs="*", help="tables (default: shipped original_distance original_headway paper)")
+    d.add_argument("--data", nargs="*", help="drive CSVs (t_s, ego_speed_mps, lead_gap_m, rel_speed_mps, ...)")
+    d.add_argument("--data-dir", help="folder of *_1hz.csv drives (e.g. ../shared/data)")
+    d.add_argument("--json", help="write the results as JSON here")
+    d.set_defaults(func=_cmd_data_fractions)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if getattr(args, "seed", None) is None and args.command == "verify":
+        from .verify import DEFAULT_SEED
+        args.seed = DEFAULT_SEED
+    try:
+        return int(args.func(args))
+    except InputError as exc:
+        print(f"fs-reach {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print(f"\nfs-reach {args.command}: interrupted; nothing was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

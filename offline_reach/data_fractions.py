@@ -1,0 +1,130 @@
+"""Fractions of real driving-data states inside a table's safe set (the paper's test).
+
+The drives (`../shared/data/rav4_drive_*_1hz.csv`, not shipped) have columns
+t_s, ego_speed_mps, lead_gap_m, rel_speed_mps, ego_accel_mps2; rows with an
+empty gap have no lead and are excluded. Each remaining state (gap,
+rel_speed, ego_speed) is looked up in the table and counted as
+
+* inside: V > 0 (the safe set);
+* outside: V <= 0;
+* off-grid: outside the table's axes (never counted as safe).
+
+Alongside, the share of states that already violate the target (l <= 0, e.g.
+a time headway below h) is given: such a state can be in no safe set.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from fs_ecu.table import SafetyTable
+
+from .simulate import ClosedLoop
+
+__all__ = ["Drive", "DataError", "load_drive", "Fractions", "fractions", "fractions_table"]
+
+REQUIRED_COLUMNS = ("ego_speed_mps", "lead_gap_m", "rel_speed_mps")
+
+
+class DataError(ValueError):
+    """A driving-data file that cannot be used; names the file and the reason."""
+
+
+@dataclass
+class Drive:
+    name: str
+    gap: np.ndarray
+    rel_speed: np.ndarray
+    ego_speed: np.ndarray
+    rows_total: int
+
+    @property
+    def n(self) -> int:
+        return int(self.gap.size)
+
+
+def load_drive(path: str | Path) -> Drive:
+    """Read one drive CSV; keep the rows with a lead (non-empty gap and rel_speed)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"{path}: no such driving-data file")
+    gap, rel, ego = [], [], []
+    total = 0
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        missing = [c for c in REQUIRED_COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise DataError(f"{path}: missing columns {missing}; has {reader.fieldnames}")
+        for lineno, row in enumerate(reader, start=2):
+            total += 1
+            g, r, e = row["lead_gap_m"].strip(), row["rel_speed_mps"].strip(), row["ego_speed_mps"].strip()
+            if not g or not r:
+                continue
+            try:
+                gap.append(float(g)); rel.append(float(r)); ego.append(float(e))
+            except ValueError:
+                raise DataError(f"{path}:{lineno}: not a number in {row}") from None
+    return Drive(path.name, np.array(gap), np.array(rel), np.array(ego), total)
+
+
+@dataclass
+class Fractions:
+    table: str
+    controller: str
+    criterion: str
+    drives: list[str]
+    n_states: int
+    inside: float
+    outside: float
+    off_grid: float
+    n_inside: int
+    n_outside: int
+    n_off_grid: int
+    target_violated: float     # share with l(z) <= 0 already
+    on_grid_inside: float      # inside / (inside + outside)
+    min_value: float           # smallest V among on-grid states
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def fractions(table: SafetyTable, drives: Sequence[Drive]) -> Fractions:
+    g = np.concatenate([d.gap for d in drives])
+    r = np.concatenate([d.rel_speed for d in drives])
+    e = np.concatenate([d.ego_speed for d in drives])
+    v = table.interpolate(g, r, e)
+    off = np.isnan(v)
+    inside = ~off & (v > 0)
+    outside = ~off & (v <= 0)
+    loop = ClosedLoop.from_meta(table.meta)
+    n = max(g.size, 1)
+    crit = table.meta["criterion"]
+    on = int((~off).sum())
+    return Fractions(
+        table=table.source, controller=str(table.meta["controller"].get("name", "?")),
+        criterion=f"{crit.get('kind')}" + (f" h={crit.get('h')}" if crit.get("kind") == "headway" else ""),
+        drives=[d.name for d in drives], n_states=int(g.size),
+        inside=float(inside.sum() / n), outside=float(outside.sum() / n), off_grid=float(off.sum() / n),
+        n_inside=int(inside.sum()), n_outside=int(outside.sum()), n_off_grid=int(off.sum()),
+        target_violated=float((loop.target(g, e) <= 0).sum() / n),
+        on_grid_inside=float(inside.sum() / on) if on else float("nan"),
+        min_value=float(np.nanmin(v)) if on else float("nan"),
+    )
+
+
+def fractions_table(results: Iterable[Fractions]) -> str:
+    """A markdown table of the results."""
+    lines = ["| table | controller | criterion | states | inside (V>0) | outside (V<=0) | off-grid | "
+             "inside, of on-grid | l<=0 already |",
+             "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for f in results:
+        lines.append(f"| {Path(f.table).name} | {f.controller} | {f.criterion} | {f.n_states} | "
+                     f"{f.inside * 100:.2f}% ({f.n_inside}) | {f.outside * 100:.2f}% ({f.n_outside}) | "
+                     f"{f.off_grid * 100:.2f}% ({f.n_off_grid}) | {f.on_grid_inside * 100:.2f}% | "
+                     f"{f.target_violated * 100:.2f}% |")
+    return "\n".join(lines)
