@@ -253,13 +253,17 @@ def load_config(spec: str | Path | None = None) -> EcuConfig:
         path = _profile_path(str(spec))
         if not path.exists():
             raise ConfigError(str(spec), "<profile>", f"no such profile; shipped profiles: {list_profiles()}")
+    return config_from_mapping(read_yaml(path), str(path))
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse a YAML file; unreadable files and bad YAML become a ConfigError naming the file."""
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(source, "<file>", f"cannot read: {exc.strerror or exc}") from None
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(source, "<yaml>", f"not valid YAML: {exc}") from None
-    return config_from_mapping(data, source)

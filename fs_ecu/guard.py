@@ -26,7 +26,7 @@ from typing import Callable
 import numpy as np
 
 from .config import EcuConfig
-from .table import SafetyTable, TableError, default_table_path
+from .table import SafetyTable, TableError, blend_corners, default_table_path
 
 __all__ = ["GuardState", "Guard", "load_guard_table", "fast_lookup", "TableError", "GUARD_VALUE_MIN", "GUARD_VALUE_MAX"]
 
@@ -117,21 +117,10 @@ def fast_lookup(table: SafetyTable) -> Callable[[float, float, float], float]:
             k -= 1
         elif k < en and ego >= ep[k + 1]:
             k += 1
-        tx = (gap - gp[i]) / (gp[i + 1] - gp[i])
-        ty = (rel - rp[j]) / (rp[j + 1] - rp[j])
-        tz = (ego - ep[k]) / (ep[k + 1] - ep[k])
-        base = i * s0 + j * s1 + k
-        c000 = flat[base]; c001 = flat[base + 1]  # noqa: E702
-        c010 = flat[base + s1]; c011 = flat[base + s1 + 1]  # noqa: E702
-        c100 = flat[base + s0]; c101 = flat[base + s0 + 1]  # noqa: E702
-        c110 = flat[base + s0 + s1]; c111 = flat[base + s0 + s1 + 1]  # noqa: E702
-        c00 = c000 + (c001 - c000) * tz
-        c01 = c010 + (c011 - c010) * tz
-        c10 = c100 + (c101 - c100) * tz
-        c11 = c110 + (c111 - c110) * tz
-        c0 = c00 + (c01 - c00) * ty
-        c1 = c10 + (c11 - c10) * ty
-        return c0 + (c1 - c0) * tx
+        return blend_corners(flat, i * s0 + j * s1 + k, s0, s1,
+                             (gap - gp[i]) / (gp[i + 1] - gp[i]),
+                             (rel - rp[j]) / (rp[j + 1] - rp[j]),
+                             (ego - ep[k]) / (ep[k + 1] - ep[k]))
 
     return lookup
 

@@ -26,13 +26,13 @@ import zipfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from .config import EcuConfig, params_sha256
 
-__all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "AXES"]
+__all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "AXES", "trilinear", "blend_corners"]
 
 AXES = ("gap", "rel_speed", "ego_speed")
 REQUIRED_META = (
@@ -47,6 +47,48 @@ class TableError(ValueError):
     def __init__(self, source: str, reason: str) -> None:
         self.source, self.reason = source, reason
         super().__init__(f"{source}: {reason}")
+
+
+def trilinear(axes: Sequence[np.ndarray], values: np.ndarray, gap: Any, rel_speed: Any, ego_speed: Any) -> np.ndarray:
+    """Trilinear interpolation of a (gap, rel_speed, ego_speed) grid array; NaN off the grid.
+
+    The one interpolation rule of the project: the guard, the verifier and the C export agree with it.
+    """
+    pts = np.broadcast_arrays(np.asarray(gap, float), np.asarray(rel_speed, float), np.asarray(ego_speed, float))
+    shape = pts[0].shape
+    idx, frac, inside = [], [], np.ones(shape, bool)
+    for axis, x in zip(axes, pts):
+        inside &= (x >= axis[0]) & (x <= axis[-1])
+        i = np.clip(np.searchsorted(axis, x, side="right") - 1, 0, axis.size - 2)
+        t = (x - axis[i]) / (axis[i + 1] - axis[i])
+        idx.append(i)
+        frac.append(np.clip(t, 0.0, 1.0))
+    (i, j, k), (tx, ty, tz) = idx, frac
+    out = np.zeros(shape, float)
+    for di in (0, 1):
+        wx = tx if di else 1.0 - tx
+        for dj in (0, 1):
+            wy = ty if dj else 1.0 - ty
+            for dk in (0, 1):
+                wz = tz if dk else 1.0 - tz
+                out += wx * wy * wz * values[i + di, j + dj, k + dk]
+    out[~inside] = np.nan
+    return out
+
+
+def blend_corners(flat: Sequence[float], base: int, s0: int, s1: int, tx: float, ty: float, tz: float) -> float:
+    """Scalar trilinear blend of the 8 corners of the cell at flat index `base` (C order, strides s0, s1)."""
+    c000 = flat[base]; c001 = flat[base + 1]  # noqa: E702
+    c010 = flat[base + s1]; c011 = flat[base + s1 + 1]  # noqa: E702
+    c100 = flat[base + s0]; c101 = flat[base + s0 + 1]  # noqa: E702
+    c110 = flat[base + s0 + s1]; c111 = flat[base + s0 + s1 + 1]  # noqa: E702
+    c00 = c000 + (c001 - c000) * tz
+    c01 = c010 + (c011 - c010) * tz
+    c10 = c100 + (c101 - c100) * tz
+    c11 = c110 + (c111 - c110) * tz
+    c0 = c00 + (c01 - c00) * ty
+    c1 = c10 + (c11 - c10) * ty
+    return c0 + (c1 - c0) * tx
 
 
 def default_table_path(name: str) -> Path:
@@ -182,27 +224,7 @@ class SafetyTable:
     # --------------------------------------------------------------- lookup
     def interpolate(self, gap: Any, rel_speed: Any, ego_speed: Any) -> np.ndarray:
         """Trilinear V at arbitrary states (arrays); NaN outside the grid."""
-        pts = np.broadcast_arrays(np.asarray(gap, float), np.asarray(rel_speed, float), np.asarray(ego_speed, float))
-        shape = pts[0].shape
-        idx, frac, inside = [], [], np.ones(shape, bool)
-        for axis, x in zip((self.gap, self.rel_speed, self.ego_speed), pts):
-            inside &= (x >= axis[0]) & (x <= axis[-1])
-            i = np.clip(np.searchsorted(axis, x, side="right") - 1, 0, axis.size - 2)
-            t = (x - axis[i]) / (axis[i + 1] - axis[i])
-            idx.append(i)
-            frac.append(np.clip(t, 0.0, 1.0))
-        (i, j, k), (tx, ty, tz) = idx, frac
-        v = self.value
-        out = np.zeros(shape, float)
-        for di in (0, 1):
-            wx = tx if di else 1.0 - tx
-            for dj in (0, 1):
-                wy = ty if dj else 1.0 - ty
-                for dk in (0, 1):
-                    wz = tz if dk else 1.0 - tz
-                    out += wx * wy * wz * v[i + di, j + dj, k + dk]
-        out[~inside] = np.nan
-        return out
+        return trilinear((self.gap, self.rel_speed, self.ego_speed), self.value, gap, rel_speed, ego_speed)
 
     def value_at(self, gap: float, rel_speed: float, ego_speed: float) -> float:
         """Scalar trilinear V (the guard's per-cycle lookup); NaN outside the grid."""
@@ -223,19 +245,7 @@ class SafetyTable:
             idx.append(a)
             fr.append((x - pts[a]) / (pts[a + 1] - pts[a]))
         i, j, k = idx
-        tx, ty, tz = fr
-        base = i * s0 + j * s1 + k
-        c000 = flat[base]; c001 = flat[base + 1]
-        c010 = flat[base + s1]; c011 = flat[base + s1 + 1]
-        c100 = flat[base + s0]; c101 = flat[base + s0 + 1]
-        c110 = flat[base + s0 + s1]; c111 = flat[base + s0 + s1 + 1]
-        c00 = c000 + (c001 - c000) * tz
-        c01 = c010 + (c011 - c010) * tz
-        c10 = c100 + (c101 - c100) * tz
-        c11 = c110 + (c111 - c110) * tz
-        c0 = c00 + (c01 - c00) * ty
-        c1 = c10 + (c11 - c10) * ty
-        return c0 + (c1 - c0) * tx
+        return blend_corners(flat, i * s0 + j * s1 + k, s0, s1, fr[0], fr[1], fr[2])
 
     @classmethod
     def from_config(cls, config: EcuConfig, gap: np.ndarray, rel_speed: np.ndarray, ego_speed: np.ndarray,

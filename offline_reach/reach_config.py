@@ -29,9 +29,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
 
-from fs_ecu.config import ConfigError, EcuConfig, load_config
+from fs_ecu.config import ConfigError, EcuConfig, load_config, read_yaml
 from fs_ecu.controller import ControllerParams
 
 __all__ = [
@@ -248,13 +247,4 @@ def load_reach_config(path_or_name: str | Path) -> ReachConfig:
         if not path.exists():
             raise ConfigError(str(path_or_name), "<config>",
                               f"no such reach config; shipped: {list_reach_configs()}")
-    source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(source, "<file>", f"cannot read: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(source, "<yaml>", f"not valid YAML: {exc}") from None
-    return reach_config_from_mapping(data, source, base_dir=path.parent)
+    return reach_config_from_mapping(read_yaml(path), str(path), base_dir=path.parent)

@@ -31,7 +31,7 @@ import numpy as np
 
 from fs_ecu.config import Criterion, EcuConfig
 from fs_ecu.controller import ControllerParams, controller_command, controller_from_mapping
-from fs_ecu.table import SafetyTable
+from fs_ecu.table import SafetyTable, trilinear
 from fs_ecu.vehicle import DisturbanceParams, VehicleParams, ego_accel, lead_accel, lead_speed
 
 __all__ = [
@@ -45,7 +45,6 @@ __all__ = [
     "SimResult",
     "ProgressFn",
     "ProgressBar",
-    "trilinear",
 ]
 
 #: progress callback: (fraction done in [0, 1], short label). May raise
@@ -104,33 +103,6 @@ class ClosedLoop:
 
     def target(self, gap: Any, ego_speed: Any) -> Any:
         return self.criterion.target(gap, ego_speed)
-
-
-def trilinear(axes: Sequence[np.ndarray], values: np.ndarray, g: np.ndarray, r: np.ndarray,
-              e: np.ndarray) -> np.ndarray:
-    """Trilinear interpolation of a grid array (same rule as SafetyTable.interpolate); NaN off-grid."""
-    pts = (np.asarray(g, float), np.asarray(r, float), np.asarray(e, float))
-    shape = np.broadcast_shapes(*(p.shape for p in pts))
-    pts = tuple(np.broadcast_to(p, shape) for p in pts)
-    idx, frac = [], []
-    inside = np.ones(shape, bool)
-    for axis, x in zip(axes, pts):
-        inside &= (x >= axis[0]) & (x <= axis[-1])
-        i = np.clip(np.searchsorted(axis, x, side="right") - 1, 0, axis.size - 2)
-        t = np.clip((x - axis[i]) / (axis[i + 1] - axis[i]), 0.0, 1.0)
-        idx.append(i)
-        frac.append(t)
-    (i, j, k), (tx, ty, tz) = idx, frac
-    out = np.zeros(shape, float)
-    for di in (0, 1):
-        wx = tx if di else 1.0 - tx
-        for dj in (0, 1):
-            wy = ty if dj else 1.0 - ty
-            for dk in (0, 1):
-                wz = tz if dk else 1.0 - tz
-                out += wx * wy * wz * values[i + di, j + dj, k + dk]
-    out[~inside] = np.nan
-    return out
 
 
 # ---------------------------------------------------------------- adversaries
