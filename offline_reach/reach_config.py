@@ -29,7 +29,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-
 from fs_ecu.config import ConfigError, EcuConfig, load_config, read_yaml
 from fs_ecu.controller import ControllerParams
 
