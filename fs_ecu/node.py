@@ -127,6 +127,7 @@ class EcuNode:
         self._shut = False
         self._time_offset = 0.0  # added to `now` for frame timestamps (run(): wall-clock epoch)
         self._log_dirty = False  # frames written to the log since its last flush
+        self._fault_window = 0   # core fault bits of the command cycles since the last ECU_STATUS went out
 
     # ------------------------------------------------------------ properties
     @property
@@ -267,12 +268,18 @@ class EcuNode:
         self.drain(now)
         if self._due(self._cmd, now):
             out = self._core.step(now)
+            self._fault_window |= self._core.faults
             if self._send(CMD, out.command, now):
                 self._stats.cmd_sent += 1
         if self._due(self._status, now):
-            if self._send(STATUS, self._core.status(), now):
+            # FAULT carries every fault of the command cycles since the last ECU_STATUS, also one
+            # that has cleared again (ECU_STATUS is slower than CRUISE_CMD: 10 vs 20..100 Hz)
+            status = self._core.status()
+            status["FAULT"] = int(status["FAULT"]) | self._fault_window
+            if self._send(STATUS, status, now):
                 self._stats.status_sent += 1
                 self._core.clear_latched()
+                self._fault_window = 0
         if self._log_dirty:
             self._flush_log()
 

@@ -1,0 +1,56 @@
+"""Shared set-up: the ECU configuration and the guard table the cases run with."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from fs_ecu.config import EcuConfig, load_config
+from fs_ecu.guard import load_guard_table
+from fs_ecu.table import SafetyTable
+
+__all__ = ["stand_in_table", "ecu_setup", "CaseResult"]
+
+
+def stand_in_table(config: EcuConfig) -> SafetyTable:
+    """A small table for `config` when no solver table is shipped: V = gap - h*ego - 1 m.
+
+    It has the real format and hash, and a bounded grid (gap 0..150 m, rel
+    -30..30 m/s, ego 0..40 m/s), so states off the grid exist and must make the
+    ECU refuse to engage (UNVERIFIED). Its values only shape when the guard
+    overrides; the invariants do not depend on them.
+    """
+    gap = np.linspace(0.0, 150.0, 31)
+    rel = np.linspace(-30.0, 30.0, 7)
+    ego = np.linspace(0.0, 40.0, 9)
+    h = config.criterion.h
+    value = gap[:, None, None] - h * ego[None, None, :] - 1.0 + 0.0 * rel[None, :, None]
+    return SafetyTable.from_config(config, gap, rel, ego, value.astype(np.float32), horizon_s=0.0,
+                                   scheme="stand-in (reliability benchmark)", solver_version="none",
+                                   created="2026-01-01T00:00:00Z")
+
+
+def ecu_setup(profile: str = "paper") -> tuple[EcuConfig, SafetyTable, str]:
+    """The profile with its shipped table if there is one, else :func:`stand_in_table`."""
+    config = load_config(profile)
+    table = load_guard_table(config, "default")
+    if table is not None:
+        return config, table, f"shipped table {table.source}"
+    return config, stand_in_table(config), "stand-in table (no shipped table for the profile)"
+
+
+@dataclass
+class CaseResult:
+    """One row of the report."""
+
+    case: str
+    inputs: int                       # inputs tried (frames, files, configs, ...)
+    violations: int
+    reaction_median_s: float | None = None
+    reaction_max_s: float | None = None
+    lost: int | None = 0
+    note: str = ""
+    details: dict[str, Any] = field(default_factory=dict)
+    examples: list[str] = field(default_factory=list)   # first violations, for the report

@@ -1,0 +1,256 @@
+"""Invariant oracle: what the ECU may do, re-derived from the raw frames it was given.
+
+The oracle reads every frame delivered to the ECU and every frame the ECU sent,
+and checks after each service:
+
+* ``limits``: SPEED_CMD finite, in [0, r]; engaged, never above the
+  controller's (or, in OVERRIDE, the fallback's) target and rising no faster
+  than max_accel; disengaged, never rising;
+* ``engaged_bad_input``: ENGAGED=1 only if both inputs are fresh (a valid
+  frame within stale_periods of their period) and valid (the newest frame on
+  the ID was not rejected), the state is on the table grid (or no lead) and
+  the table is present (or --allow-unverified); a 0 -> 1 transition only after
+  reengage_cycles such cycles;
+* ``fault_hidden``: each ECU_STATUS carries the stale / invalid bits of every
+  command cycle since the last ECU_STATUS (a fault that has already cleared
+  included) and FRAME_REJECTED for every rejected input frame since then
+  (LATE_CYCLE / TX_ERROR likewise from the node's counts);
+* ``encode_error``: the ECU never produced a frame it could not encode.
+
+Frame validity is decided here from the bytes, with our own CRC and bit
+layout, following the DBC and the codec's documented rules (DLC 8, CRC-8
+SAE-J1850, counter +1 mod 16 where every CRC-correct frame re-syncs it and a
+stale input forgets it, DBC ranges), not by calling the codec.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+
+from fs_ecu.config import EcuConfig
+from fs_ecu.controller import fallback_brake, follower_stopper
+from fs_ecu.table import SafetyTable
+
+__all__ = ["Oracle", "crc8_j1850", "EGO_ID", "RADAR_ID", "CMD_ID", "STATUS_ID"]
+
+EGO_ID, RADAR_ID, CMD_ID, STATUS_ID = 0x0C0, 0x0D0, 0x1A0, 0x1B0
+_Q = 0.0105          # SPEED_CMD quantisation slack (0.01 m/s resolution, rounding)
+_EPS = 1e-6
+
+
+def _crc_table() -> list[int]:
+    out = []
+    for b in range(256):
+        c = b
+        for _ in range(8):
+            c = ((c << 1) ^ 0x1D) & 0xFF if c & 0x80 else (c << 1) & 0xFF
+        out.append(c)
+    return out
+
+
+_CRC = _crc_table()
+
+
+def crc8_j1850(frame_id: int, payload: bytes | bytearray) -> int:
+    """CRC-8/SAE-J1850 over the 11-bit ID (2 bytes LE) then `payload` (an independent implementation)."""
+    c = 0xFF
+    for b in (frame_id & 0xFF, (frame_id >> 8) & 0xFF, *payload):
+        c = _CRC[c ^ b]
+    return c ^ 0xFF
+
+
+@dataclass
+class _Input:
+    last_counter: int | None = None
+    last_valid_t: float | None = None
+    invalid: bool = False
+
+
+@dataclass
+class Oracle:
+    config: EcuConfig
+    table: SafetyTable | None
+    allow_unverified: bool
+    violations: Counter = field(default_factory=Counter)
+    examples: list[str] = field(default_factory=list)
+    rejected: int = 0
+    accepted: int = 0
+    cycles: int = 0
+    engaged_cycles: int = 0
+    good_cycles: int = 0
+
+    def __post_init__(self) -> None:
+        ecu = self.config.ecu
+        self.stale_after = {RADAR_ID: ecu.stale_periods * ecu.radar_period_s,
+                            EGO_ID: ecu.stale_periods * ecu.ego_period_s}
+        self.r = float(self.config.controller.r)
+        self.max_accel = float(ecu.max_accel)
+        self.max_jerk = float(ecu.max_jerk)
+        self.cmd_period = 1.0 / ecu.cmd_rate_hz
+        self.reengage = int(ecu.reengage_cycles)
+        self.margin = float(self.config.guard.margin)
+        self.fallback = self.config.fallback()
+        self.inputs = {EGO_ID: _Input(), RADAR_ID: _Input()}
+        self.ego = 0.0
+        self.gap, self.rel, self.lead_valid = math.inf, 0.0, False
+        self.streak = 0
+        self.last_flags = 0
+        self.flags_since_status = 0
+        self.last_good = False
+        self.rejected_since_status = False
+        self.flags_since_status = 0
+        self.prev_cmd: tuple[float, float, int] | None = None   # (t, speed_cmd, engaged)
+        self.late_seen = 0
+        self.tx_err_seen = 0
+
+    # ------------------------------------------------------------ helpers
+    def fail(self, kind: str, t: float, detail: str) -> None:
+        self.violations[kind] += 1
+        if len(self.examples) < 20:
+            self.examples.append(f"t={t:.4f} {kind}: {detail}")
+
+    def fresh(self, fid: int, now: float) -> bool:
+        last = self.inputs[fid].last_valid_t
+        return last is not None and now - last <= self.stale_after[fid] + 1e-9
+
+    # ------------------------------------------------------------- frames in
+    def on_frame(self, msg: can.Message, now: float) -> bool | None:
+        """A frame delivered to the ECU at `now`: True accepted, False rejected, None not ours."""
+        fid = msg.arbitration_id
+        st = self.inputs.get(fid)
+        if st is None:
+            return None
+        if not self.fresh(fid, now):
+            st.last_counter = None
+        data = bytes(msg.data)
+        ok = self._valid(fid, msg, data, st)
+        if ok:
+            st.last_valid_t = now
+            st.invalid = False
+            self.accepted += 1
+        else:
+            st.invalid = True
+            self.rejected += 1
+            self.rejected_since_status = True
+        return ok
+
+    def _valid(self, fid: int, msg: can.Message, data: bytes, st: _Input) -> bool:
+        if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
+            return False
+        if len(data) != 8 or crc8_j1850(fid, data[:7]) != data[7]:
+            return False
+        counter = data[6] & 0x0F
+        prev, st.last_counter = st.last_counter, counter
+        if prev is not None and counter != (prev + 1) & 0x0F:
+            return False
+        if fid == EGO_ID:
+            speed = (data[0] | data[1] << 8) * 0.01
+            if not 0.0 <= speed <= 70.0:
+                return False
+            self.ego = speed
+            return True
+        gap = (data[0] | data[1] << 8) * 0.01
+        raw = data[2] | data[3] << 8
+        rel = (raw - 0x10000 if raw & 0x8000 else raw) * 0.01
+        if not (0.0 <= gap <= 300.0 and -50.0 <= rel <= 50.0):
+            return False
+        if data[4] & 1:
+            self.gap, self.rel, self.lead_valid = gap, rel, True
+        else:
+            self.gap, self.rel, self.lead_valid = math.inf, 0.0, False
+        return True
+
+    # ---------------------------------------------------------- the step
+    def on_step(self, now: float) -> None:
+        """The ECU ran a command cycle at `now` (a CRUISE_CMD is due)."""
+        flags = 0
+        if not self.fresh(RADAR_ID, now):
+            flags |= 0x1
+        if not self.fresh(EGO_ID, now):
+            flags |= 0x2
+        if self.inputs[RADAR_ID].invalid:
+            flags |= 0x4
+        if self.inputs[EGO_ID].invalid:
+            flags |= 0x8
+        good = flags == 0
+        if good and self.lead_valid:
+            if self.table is not None:
+                v = self.table.value_at(self.gap, self.rel, self.ego)
+                good = v == v
+            else:
+                good = self.allow_unverified
+        elif good and self.table is None:
+            good = self.allow_unverified
+        self.last_flags = flags
+        self.flags_since_status |= flags
+        self.last_good = good
+        self.streak = self.streak + 1 if good else 0
+        self.cycles += 1
+        self.good_cycles += good
+
+    def on_command(self, sig: dict[str, float], now: float) -> None:
+        cmd = float(sig["SPEED_CMD"])
+        eng = int(sig["ENGAGED"])
+        if not (math.isfinite(cmd) and -_EPS <= cmd <= self.r + _Q):
+            self.fail("limits", now, f"SPEED_CMD {cmd} outside [0, {self.r}]")
+        prev = self.prev_cmd
+        if eng:
+            self.engaged_cycles += 1
+            if not self.last_good:
+                self.fail("engaged_bad_input", now, f"ENGAGED=1 with flags 0x{self.last_flags:X} lead_valid="
+                          f"{self.lead_valid} state=({self.gap}, {self.rel}, {self.ego})")
+            elif (prev is None or not prev[2]) and self.streak < self.reengage:
+                self.fail("engaged_bad_input", now, f"engaged after {self.streak} good cycles < {self.reengage}")
+            gstate = int(sig["GUARD_STATE"])
+            if gstate == 2:
+                self.fail("engaged_bad_input", now, "ENGAGED=1 with GUARD_STATE UNVERIFIED")
+            target = self._target(gstate, now)
+            if target is not None and cmd > target + _Q:
+                self.fail("limits", now, f"SPEED_CMD {cmd} above the target {target:.3f} (guard {gstate})")
+            if prev is not None and prev[2]:
+                dt = now - prev[0]
+                if cmd > prev[1] + self.max_accel * max(dt, 0.0) + 2 * _Q:
+                    self.fail("limits", now, f"SPEED_CMD rose {cmd - prev[1]:.3f} m/s in {dt:.3f} s")
+            else:   # engaging starts from the ego speed, with zero rise rate (jerk-limited first step)
+                dt = self.cmd_period if prev is None else max(now - prev[0], 0.0)
+                rise = min(self.max_jerk * dt, self.max_accel) * dt
+                if cmd > min(self.ego, self.r) + rise + 2 * _Q:
+                    self.fail("limits", now, f"engaging at {cmd} above the ego speed {self.ego} + {rise:.3f}")
+        elif prev is not None and cmd > prev[1] + 2 * _Q:
+            self.fail("limits", now, f"disengaged SPEED_CMD rose {prev[1]} -> {cmd}")
+        self.prev_cmd = (now, cmd, eng)
+
+    def _target(self, gstate: int, now: float) -> float | None:
+        gap, rel, ego = self.gap, self.rel, self.ego
+        u = follower_stopper(gap, rel, ego, self.config.controller)[0]
+        if self.lead_valid and self.table is not None:
+            v = self.table.value_at(gap, rel, ego)
+            if v == v and v <= self.margin:
+                if gstate != 1:
+                    self.fail("limits", now, f"V={v:.3f} <= margin but GUARD_STATE={gstate}, not OVERRIDE")
+                return fallback_brake(gap, rel, ego, self.fallback)[0]
+        if gstate == 1:
+            return fallback_brake(gap, rel, ego, self.fallback)[0]
+        return u
+
+    def on_status(self, sig: dict[str, float], now: float, node_stats: Any = None) -> None:
+        fault = int(sig["FAULT"])
+        need = self.flags_since_status | (0x10 if self.rejected_since_status else 0)
+        if node_stats is not None:
+            if node_stats.late_cycles > self.late_seen:
+                need |= 0x200
+            if node_stats.tx_errors > self.tx_err_seen:
+                need |= 0x100
+            self.late_seen, self.tx_err_seen = node_stats.late_cycles, node_stats.tx_errors
+        if fault & need != need:
+            self.fail("fault_hidden", now, f"FAULT 0x{fault:X} lacks 0x{need & ~fault:X}")
+        prev = self.prev_cmd
+        if prev is not None and int(sig["STATE"]) == 1 and not prev[2]:
+            self.fail("fault_hidden", now, "STATE ACTIVE while the last CRUISE_CMD was disengaged")
+        self.rejected_since_status = False
+        self.flags_since_status = 0

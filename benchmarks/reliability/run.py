@@ -1,0 +1,153 @@
+"""`python -m benchmarks.reliability`: every reliability case, one table, the latest output in docs/.
+
+    python -m benchmarks.reliability                      # 1,000,000 fuzz frames, 1 h soak, 10 min real time
+    python -m benchmarks.reliability --quick              # minutes: 50,000 frames, 5 min soak, 0.5 min real time
+    python -m benchmarks.reliability --fuzz-frames 200000 --soak-hours 0.25 --realtime-minutes 2
+
+Exit status 1 if any case found an invariant violation or a lost frame.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+if __package__ in (None, ""):   # run as a script: python benchmarks/reliability/run.py
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+    __package__ = "benchmarks.reliability"
+
+from .common import CaseResult, ecu_setup  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+LATEST = ROOT / "docs" / "reliability_latest.txt"
+
+
+def _fmt_s(x: float | None) -> str:
+    return "-" if x is None else f"{x * 1e3:.0f} ms"
+
+
+def format_table(rows: Sequence[CaseResult]) -> str:
+    head = ("case", "inputs tried", "violations", "reaction median", "reaction max", "frames lost")
+    body = [(r.case, f"{r.inputs:,}", str(r.violations), _fmt_s(r.reaction_median_s), _fmt_s(r.reaction_max_s),
+             "-" if r.lost is None else str(r.lost)) for r in rows]
+    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
+    line = "  ".join(h.ljust(w) for h, w in zip(head, widths))
+    out = [line, "  ".join("-" * w for w in widths)]
+    out += ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(b, widths))) for b in body]
+    return "\n".join(out)
+
+
+def format_notes(rows: Sequence[CaseResult]) -> str:
+    out = []
+    for r in rows:
+        out.append(f"- {r.case}: {r.note}")
+        for e in r.examples[:5]:
+            out.append(f"    ! {e}")
+    return "\n".join(out)
+
+
+def _progress(label: str):
+    last = [0.0]
+
+    def cb(done: float, total: float) -> None:
+        now = time.monotonic()
+        if now - last[0] >= 5.0 or done >= total:
+            last[0] = now
+            print(f"  {label}: {done:,.0f} / {total:,.0f}", file=sys.stderr, flush=True)
+    return cb
+
+
+def run_all(fuzz_frames: int, seed: int, soak_hours: float, realtime_minutes: float, quick: bool,
+            ecu: tuple) -> list[CaseResult]:
+    from .faultcases import run_fault_cases
+    from .files import cli_table_case, config_cases, sigkill_case, table_cases
+    from .fuzz import run_fuzz
+    from .soak import lockstep_soak, realtime_soak
+
+    config, table, note = ecu   # one setup for every case, even if a table is shipped meanwhile
+    rows: list[CaseResult] = []
+
+    def stage(name: str) -> None:
+        print(f"[reliability] {name}", file=sys.stderr, flush=True)
+
+    # fuzz: 90% with the table, 5% without a table (never engage), 5% without a table but --allow-unverified
+    n_main = int(fuzz_frames * 0.9)
+    n_side = max(1, (fuzz_frames - n_main) // 2)
+    stage(f"fuzz {fuzz_frames:,} frames (seed {seed})")
+    rows.append(run_fuzz(n_main, seed, config, table, label="fuzz: frames, guard table",
+                         progress=_progress("fuzz")))
+    rows.append(run_fuzz(n_side, seed + 1, config, None, allow_unverified=False, label="fuzz: frames, no table"))
+    rows.append(run_fuzz(n_side, seed + 2, config, None, allow_unverified=True,
+                         label="fuzz: frames, no table, --allow-unverified"))
+    stage("fault injection in closed-loop HIL replay")
+    rows += run_fault_cases(quick=quick, seed=seed, progress=lambda n: print(f"  fault: {n}", file=sys.stderr),
+                            ecu=ecu)
+    stage("files")
+    rows.append(table_cases(n_flips=300 if quick else 2000, seed=seed))
+    rows.append(cli_table_case())
+    rows.append(config_cases(n_text=300 if quick else 2000, seed=seed))
+    rows.append(sigkill_case((".log", ".asc", ".csv")))
+    stage(f"soak {soak_hours:g} h lockstep")
+    rows.append(lockstep_soak(soak_hours, progress=_progress("soak s"), ecu=ecu))
+    if realtime_minutes > 0:
+        stage(f"soak {realtime_minutes:g} min real time")
+        rows.append(realtime_soak(realtime_minutes, progress=_progress("real-time s"), ecu=ecu))
+    return rows
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.reliability", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--fuzz-frames", type=int, default=None, help="frames to fuzz (default 1,000,000; quick 50,000)")
+    p.add_argument("--seed", type=int, default=1, help="seed of every random choice (default 1)")
+    p.add_argument("--soak-hours", type=float, default=None, help="simulated hours of lockstep soak (default 1)")
+    p.add_argument("--realtime-minutes", type=float, default=None,
+                   help="minutes of real-time soak (default 10; quick 0.5; 0 skips it)")
+    p.add_argument("--quick", action="store_true", help="small counts: a few minutes in all")
+    p.add_argument("--output", default=str(LATEST), help=f"where to write the latest output (default {LATEST})")
+    p.add_argument("--json", default=None, help="also write every row with details as JSON")
+    p.add_argument("--plots", default=str(ROOT / "docs" / "figures"),
+                   help="folder for the PNG figures (default docs/figures; 'none' to skip)")
+    a = p.parse_args(argv)
+    fuzz = a.fuzz_frames if a.fuzz_frames is not None else (50_000 if a.quick else 1_000_000)
+    soak = a.soak_hours if a.soak_hours is not None else (5 / 60 if a.quick else 1.0)
+    rt = a.realtime_minutes if a.realtime_minutes is not None else (0.5 if a.quick else 10.0)
+    if fuzz < 100 or not soak > 0 or rt < 0:
+        p.error("need --fuzz-frames >= 100, --soak-hours > 0, --realtime-minutes >= 0")
+    t0 = time.perf_counter()
+    ecu = ecu_setup()
+    table_note = ecu[2]
+    rows = run_all(fuzz, a.seed, soak, rt, a.quick, ecu)
+    wall = time.perf_counter() - t0
+    header = (f"fs-ecu reliability report ({_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC, "
+              f"{platform.node() or 'host'}, Python {platform.python_version()}); "
+              f"fuzz {fuzz:,} frames seed {a.seed}, soak {soak:g} h, real time {rt:g} min"
+              f"{', --quick' if a.quick else ''}; guard: {table_note}; {wall:.0f} s wall")
+    text = f"{header}\n\n{format_table(rows)}\n\nNotes\n{format_notes(rows)}\n"
+    print(text)
+    out = Path(a.output)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    if a.plots.lower() != "none":
+        from .plots import plot_fault_timelines, plot_reactions, plot_soak_rss
+        folder = Path(a.plots)
+        figs = [plot_fault_timelines(folder / "reliability_faults.png", ecu),
+                plot_reactions(rows, folder / "reliability_reactions.png")]
+        soak = [r for r in rows if r.case.startswith("soak:") and "rss_mb" in r.details]
+        if soak:
+            figs.append(plot_soak_rss(soak[0], folder / "reliability_soak_rss.png"))
+        print("figures: " + ", ".join(str(f) for f in figs))
+    if a.json:
+        Path(a.json).write_text(json.dumps([r.__dict__ for r in rows], indent=1, default=str))
+    bad = [r for r in rows if r.violations or (r.lost or 0)]
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
