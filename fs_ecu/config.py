@@ -55,8 +55,8 @@ class Criterion:
     def __post_init__(self) -> None:
         if self.kind not in ("distance", "headway"):
             raise ParameterError(f"criterion.kind must be 'distance' or 'headway', got {self.kind!r}")
-        if isinstance(self.h, bool) or not isinstance(self.h, (int, float)) or not math.isfinite(self.h) or self.h < 0:
-            raise ParameterError(f"criterion.h must be a number >= 0, got {self.h!r}")
+        if isinstance(self.h, bool) or not isinstance(self.h, (int, float)) or not math.isfinite(self.h) or not 0 <= self.h <= 10:
+            raise ParameterError(f"criterion.h must be a number >= 0 and <= 10 s, got {self.h!r}")
         h = float(self.h) if self.kind == "headway" else 0.0
         object.__setattr__(self, "h", h)
 
@@ -199,11 +199,33 @@ def list_profiles() -> list[str]:
     return sorted(p.stem for p in folder.glob("*.yaml"))
 
 
-def _build_block(source: str, key: str, builder: Any, block: Any) -> Any:
+# The closed-loop blocks define what a safety table certifies (they are hashed into its
+# params_sha256), so a config file must spell out every key of them: a key deleted by
+# mistake must not silently become a default. The run-time blocks (ecu, guard) may be
+# partial; their defaults are documented above and in the paper profile.
+_REQUIRED = {
+    "controller": ("name", "omega", "alpha", "h", "r"),
+    "fallback_brake": ("name", "decel", "tau", "r"),
+    "vehicle": ("model", "tau", "u_min", "u_max"),
+    "disturbance": ("d_min", "d_max"),
+    "criterion": ("kind", "h"),
+}
+
+
+def _build_block(source: str, key: str, builder: Any, block: Any, required: bool = False) -> Any:
     if block is None:
+        if required:
+            raise ConfigError(source, key, "missing block (closed-loop blocks must be given in full)")
         block = {}
     if not isinstance(block, Mapping):
         raise ConfigError(source, key, f"must be a mapping, got {type(block).__name__}")
+    if required:
+        kind = "fallback_brake" if key == "controller" and block.get("name") == "fallback_brake" else key
+        missing = [k for k in _REQUIRED[kind] if k not in block]
+        if missing:
+            raise ConfigError(source, f"{key}.{missing[0]}",
+                              f"missing key(s) {missing} (closed-loop blocks must be given in full: "
+                              "they define what a safety table certifies)")
     try:
         return builder(block)
     except ParameterError as exc:
@@ -233,10 +255,11 @@ def config_from_mapping(data: Any, source: str = "<mapping>") -> EcuConfig:
     extra = set(data) - set(_BLOCKS)
     if extra:
         raise ConfigError(source, sorted(extra)[0], f"unknown top-level key; known: {list(_BLOCKS)}")
-    controller = _build_block(source, "controller", controller_from_mapping, data.get("controller"))
-    vehicle = _build_block(source, "vehicle", VehicleParams.from_mapping, data.get("vehicle"))
-    disturbance = _build_block(source, "disturbance", DisturbanceParams.from_mapping, data.get("disturbance"))
-    criterion = _build_block(source, "criterion", _dataclass_builder(Criterion, "criterion"), data.get("criterion"))
+    controller = _build_block(source, "controller", controller_from_mapping, data.get("controller"), required=True)
+    vehicle = _build_block(source, "vehicle", VehicleParams.from_mapping, data.get("vehicle"), required=True)
+    disturbance = _build_block(source, "disturbance", DisturbanceParams.from_mapping, data.get("disturbance"), required=True)
+    criterion = _build_block(source, "criterion", _dataclass_builder(Criterion, "criterion"), data.get("criterion"),
+                             required=True)
     ecu = _build_block(source, "ecu", _dataclass_builder(EcuSettings, "ecu"), data.get("ecu"))
     guard = _build_block(source, "guard", _dataclass_builder(GuardSettings, "guard"), data.get("guard"))
     name = data.get("name", Path(source).stem if source.endswith((".yaml", ".yml")) else DEFAULT_PROFILE)

@@ -49,10 +49,13 @@ class VehicleParams:
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
                 raise ParameterError(f"vehicle.{key} must be a finite number, got {val!r}")
             object.__setattr__(self, key, float(val))
-        if self.tau <= 0:
-            raise ParameterError(f"vehicle.tau must be > 0, got {self.tau}")
-        if not (self.u_min < 0 < self.u_max):
-            raise ParameterError(f"vehicle.u_min < 0 < vehicle.u_max required, got [{self.u_min}, {self.u_max}]")
+        # Upper bounds: beyond them a value is a typo, not a vehicle (tau in s, u in m/s^2).
+        if not 0 < self.tau <= 10.0:
+            raise ParameterError(f"vehicle.tau must be > 0 and <= 10 s, got {self.tau}")
+        if not -20.0 <= self.u_min < 0:
+            raise ParameterError(f"vehicle.u_min must be in [-20, 0) m/s^2, got {self.u_min}")
+        if not 0 < self.u_max <= 20.0:
+            raise ParameterError(f"vehicle.u_max must be in (0, 20] m/s^2, got {self.u_max}")
 
     def to_meta(self) -> dict[str, Any]:
         return {"model": self.model, "tau": self.tau, "u_min": self.u_min, "u_max": self.u_max}
@@ -80,8 +83,8 @@ class DisturbanceParams:
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
                 raise ParameterError(f"disturbance.{key} must be a finite number, got {val!r}")
             object.__setattr__(self, key, float(val))
-        if not (self.d_min <= 0 <= self.d_max) or self.d_min == self.d_max:
-            raise ParameterError(f"disturbance: need d_min <= 0 <= d_max, d_min < d_max, got [{self.d_min}, {self.d_max}]")
+        if not (-20.0 <= self.d_min <= 0 <= self.d_max <= 20.0) or self.d_min == self.d_max:
+            raise ParameterError(f"disturbance: need -20 <= d_min <= 0 <= d_max <= 20 m/s^2, d_min < d_max, got [{self.d_min}, {self.d_max}]")
 
     def to_meta(self) -> dict[str, Any]:
         return {"d_min": self.d_min, "d_max": self.d_max}

@@ -110,3 +110,42 @@ def test_fallback_and_with_controller() -> None:
     fb = cfg.fallback()
     assert (fb.decel, fb.tau, fb.r) == (3.0, 0.1, 30.0)
     assert cfg.with_controller(fb).params_sha256() != cfg.params_sha256()
+
+
+CLOSED_LOOP_KEYS = [(b, k) for b in ("controller", "vehicle", "disturbance", "criterion") for k in PAPER[b]]
+
+
+@pytest.mark.parametrize("block,key", CLOSED_LOOP_KEYS)
+def test_a_deleted_closed_loop_key_is_refused_not_defaulted(tmp_path, block, key) -> None:
+    path = _write(tmp_path, lambda d: d[block].pop(key))
+    with pytest.raises(ConfigError) as exc:
+        load_config(path)
+    assert exc.value.source == str(path) and exc.value.key == f"{block}.{key}"
+    assert "missing" in exc.value.reason
+
+
+@pytest.mark.parametrize("block", ["controller", "vehicle", "disturbance", "criterion"])
+def test_a_missing_closed_loop_block_is_refused(tmp_path, block) -> None:
+    path = _write(tmp_path, lambda d: d.pop(block))
+    with pytest.raises(ConfigError) as exc:
+        load_config(path)
+    assert exc.value.key == block and "missing block" in exc.value.reason
+
+
+def test_runtime_blocks_may_be_partial_and_take_documented_defaults(tmp_path) -> None:
+    def drop(d):
+        d["ecu"].pop("reengage_cycles")
+        d.pop("guard")
+    cfg = load_config(_write(tmp_path, drop))
+    assert cfg.ecu.reengage_cycles == 10 and cfg.guard.table == "default"
+
+
+@pytest.mark.parametrize("block,key,value", [
+    ("vehicle", "tau", 1e9), ("vehicle", "u_max", 1e9), ("vehicle", "u_min", -1e9),
+    ("disturbance", "d_max", 1e9), ("disturbance", "d_min", -1e9), ("criterion", "h", 1e9),
+])
+def test_absurd_magnitudes_are_refused(tmp_path, block, key, value) -> None:
+    path = _write(tmp_path, _set(block, key, value))
+    with pytest.raises(ConfigError) as exc:
+        load_config(path)
+    assert exc.value.key == f"{block}.{key}" or exc.value.key == block

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import reliability_helpers  # noqa: F401  (puts benchmarks/ on sys.path)
 import pytest
+import yaml
 
 from benchmarks.reliability.files import cli_table_case, config_cases, sigkill_case, table_cases
-from fs_ecu.config import ConfigError, config_from_mapping
+from fs_ecu.config import ConfigError, config_from_mapping, load_config
 
 
 def test_damaged_tables_are_refused_or_identical() -> None:
@@ -29,7 +32,9 @@ def test_invalid_configs_name_file_and_key() -> None:
 def test_controller_r_of_the_wrong_type_is_refused(value: object) -> None:
     """Regression: float() used to accept True and "30" for controller.r."""
     with pytest.raises(ConfigError, match="controller.r"):
-        config_from_mapping({"controller": {"r": value}}, "x.yaml")
+        data = yaml.safe_load(Path(load_config("paper").source).read_text())
+        data["controller"]["r"] = value
+        config_from_mapping(data, "x.yaml")
 
 
 def test_log_readable_after_sigkill() -> None:
