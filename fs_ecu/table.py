@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from importlib import resources
@@ -30,6 +28,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .atomic import atomic_output
 from .config import EcuConfig, params_sha256
 
 __all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "AXES", "trilinear", "blend_corners"]
@@ -202,23 +201,11 @@ class SafetyTable:
     def save(self, path: str | Path) -> Path:
         """Write atomically (temp file in the same folder, then rename)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(
-                    fh, gap=self.gap, rel_speed=self.rel_speed, ego_speed=self.ego_speed,
-                    value=self.value.astype(np.float32), meta=np.array(json.dumps(self.meta, sort_keys=True)),
-                )
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
+        with atomic_output(path) as fh:
+            np.savez_compressed(
+                fh, gap=self.gap, rel_speed=self.rel_speed, ego_speed=self.ego_speed,
+                value=self.value.astype(np.float32), meta=np.array(json.dumps(self.meta, sort_keys=True)),
+            )
         return path
 
     # --------------------------------------------------------------- lookup

@@ -14,14 +14,13 @@ Floats are printed with 9 significant digits, which round-trips float32.
 
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from pathlib import Path
 from typing import Iterable
 
 import numpy as np
 
+from fs_ecu.atomic import atomic_output
 from fs_ecu.table import SafetyTable
 
 __all__ = ["header_text", "write_header"]
@@ -123,17 +122,6 @@ def write_header(table: SafetyTable, path: str | Path, prefix: str = "fs_table")
     """Write the header atomically (temp file + rename)."""
     path = Path(path)
     text = header_text(table, prefix)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="ascii") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; a header is ordinary source
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    with atomic_output(path, "w", encoding="ascii") as fh:
+        fh.write(text)
     return path

@@ -11,8 +11,6 @@ driving-data states within +-2.5 m/s of the slice speed when given.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Sequence
 
@@ -22,6 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from fs_ecu.atomic import atomic_output  # noqa: E402
 from fs_ecu.table import SafetyTable  # noqa: E402
 
 __all__ = ["SLICE_SPEEDS", "boundary_gap", "render", "save_figure"]
@@ -130,17 +129,9 @@ def save_figure(table: SafetyTable, path: str | Path, **kwargs) -> Path:
     """Render and write a PNG atomically."""
     path = Path(path)
     fig = render(table, **kwargs)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=90, format="png")
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        with atomic_output(path, suffix=".png") as fh:
+            fig.savefig(fh, dpi=90, format="png")
     finally:
         plt.close(fig)
     return path
