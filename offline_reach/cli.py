@@ -1,7 +1,7 @@
 """`fs-reach`: build, verify, show and export safety tables.
 
     fs-reach build CONFIG -o TABLE       solve (HJ) + tighten (soundness) + verify, atomic write
-    fs-reach verify TABLE [--samples N] [--seed S] [--json OUT]
+    fs-reach verify TABLE [--samples N] [--seed S] [--hold SECONDS] [--json OUT]
     fs-reach show TABLE -o fig.png [--data CSV ...]
     fs-reach export TABLE --format c -o table.h
     fs-reach data-fractions [TABLE ...] --data CSV ...
@@ -173,9 +173,14 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     from .verify import verify_table
     if a.samples < 1:
         raise InputError(f"--samples must be >= 1, got {a.samples}")
+    if not (a.hold >= 0 and a.hold < float("inf")):
+        raise InputError(f"--hold must be a finite number >= 0, got {a.hold}")
     table = _load_table(a.table)
-    rep = verify_table(table, n_samples=a.samples, seed=a.seed, dt=a.dt, progress=_bar("verify", a.quiet))
+    rep = verify_table(table, n_samples=a.samples, seed=a.seed, dt=a.dt, progress=_bar("verify", a.quiet),
+                       hold_s=a.hold)
     print(rep.summary())
+    for note in rep.notes:
+        print(f"note: {note}")
     if a.json:
         _write_json(a.json, rep.to_dict())
     return EXIT_OK if rep.passed else EXIT_FAILED
@@ -259,6 +264,10 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--samples", type=int, default=100_000, help="sampled states (default 100000)")
     v.add_argument("--seed", type=int, default=None, help="sampling seed")
     v.add_argument("--dt", type=float, default=0.01, help="simulation step, s (default 0.01)")
+    v.add_argument("--hold", type=float, default=0.0, metavar="SECONDS",
+                   help="command period: evaluate the controller every SECONDS and hold the command in between "
+                        "(zero-order hold, rounded to a whole number of --dt steps; e.g. 0.05 = the ECU's 20 Hz); "
+                        "default 0 = every step, the analysed continuous-time loop")
     v.add_argument("--json", help="write the report as JSON here")
     v.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=_cmd_verify)

@@ -17,6 +17,13 @@ integrated with a fixed step (zero-order hold of d and of the command over
 a step, speeds clamped at 0 when they cross it, the gap by the trapezoid
 rule, exact for piecewise constant accelerations). All samples and all
 adversaries advance together as one (adversaries, samples) array.
+
+`hold_s` models the ECU's sampled command: controller_command is evaluated
+only every hold_s seconds (at t = 0, hold_s, 2 hold_s, ...) and the speed
+command v_cmd is held in between (zero-order hold), while the plant (lag
+model, lead, gap) still integrates with dt. hold_s is rounded to the nearest
+whole number of steps (at least one); hold_s = 0 (or any hold_s < 1.5 dt)
+re-evaluates every step, exactly the analysed continuous-time loop.
 """
 
 from __future__ import annotations
@@ -45,6 +52,7 @@ __all__ = [
     "SimResult",
     "ProgressFn",
     "ProgressBar",
+    "hold_steps",
 ]
 
 #: progress callback: (fraction done in [0, 1], short label). May raise
@@ -224,18 +232,28 @@ def _step_speed(v: np.ndarray, a: np.ndarray, dt: float) -> np.ndarray:
     return np.where((v > 0.0) & (nxt < 0.0), 0.0, nxt)
 
 
+def hold_steps(hold_s: float, dt: float) -> int:
+    """Steps per command period: hold_s / dt rounded to the nearest integer, at least 1 (hold_s = 0: 1)."""
+    if not (math.isfinite(hold_s) and hold_s >= 0):
+        raise ValueError(f"hold_s must be >= 0, got {hold_s!r}")
+    return max(1, int(round(hold_s / dt)))
+
+
 def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adversaries: Sequence[Adversary],
                         horizon_s: float, dt: float = 0.01, chunk: int = 40_000,
-                        progress: ProgressFn | None = None) -> SimResult:
+                        progress: ProgressFn | None = None, hold_s: float = 0.0) -> SimResult:
     """min over t in [0, horizon] of l(z(t)) for every sample and adversary.
 
     Samples are processed in chunks of `chunk` (all adversaries at once).
-    `progress(frac, label)` is called along the way.
+    `progress(frac, label)` is called along the way. `hold_s` > 0 evaluates
+    the controller command only every hold_steps(hold_s, dt) steps and holds
+    it in between (the ECU's zero-order hold); 0 evaluates it every step.
     """
     if not (math.isfinite(horizon_s) and horizon_s > 0):
         raise ValueError(f"horizon_s must be > 0, got {horizon_s!r}")
     if not (math.isfinite(dt) and 0 < dt <= horizon_s):
         raise ValueError(f"dt must be in (0, horizon], got {dt!r}")
+    k_hold = hold_steps(hold_s, dt)
     g0, r0, e0 = (np.ravel(np.asarray(x, float)) for x in np.broadcast_arrays(gap0, rel0, ego0))
     n = g0.size
     n_steps = int(math.ceil(horizon_s / dt - 1e-9))
@@ -262,7 +280,8 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
             d[: len(open_idx)] = sched[s][:, None]
             for row, ai in enumerate(fb_idx, start=len(open_idx)):
                 d[row] = adversaries[ai].feedback(times[s], gap[row], vl[row] - ve[row], ve[row])
-            v_cmd, _ = controller_command(gap, vl - ve, ve, loop.controller)
+            if s % k_hold == 0:   # command period starts: sample the controller, hold v_cmd until the next
+                v_cmd, _ = controller_command(gap, vl - ve, ve, loop.controller)
             a_e = ego_accel(v_cmd, ve, loop.vehicle)
             a_l = lead_accel(d, vl, model)
             vl_new = _step_speed(vl, a_l, dt)

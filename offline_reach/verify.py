@@ -28,7 +28,7 @@ import numpy as np
 
 from fs_ecu.table import SafetyTable
 
-from .simulate import ClosedLoop, ProgressFn, default_adversaries, simulate_min_target
+from .simulate import ClosedLoop, ProgressFn, default_adversaries, hold_steps, simulate_min_target
 
 __all__ = ["VerifyReport", "sample_states", "boundary_cells", "verify_table", "EXCESS_TOL", "DEFAULT_SEED"]
 
@@ -95,6 +95,7 @@ class VerifyReport:
     excess_tol: float
     passed: bool
     wall_s: float
+    hold_s: float = 0.0   # command zero-order hold actually simulated (whole dt steps; 0 = every step)
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
@@ -105,7 +106,8 @@ class VerifyReport:
         lines = [
             f"table        {self.table}",
             f"samples      {self.n_samples} ({self.n_near_boundary} in V=0 boundary cells), seed {self.seed}, "
-            f"dt {self.dt} s, horizon {self.horizon_s} s, {len(self.adversaries)} adversaries",
+            f"dt {self.dt} s, horizon {self.horizon_s} s, {len(self.adversaries)} adversaries, "
+            f"command hold {f'{self.hold_s:g} s' if self.hold_s > 0 else 'none (every step)'}",
             f"(1) unsafe-side excess  max V - min_t l = {self.excess_max:+.4f} m (tolerance {self.excess_tol} m; "
             f"p99 {self.excess_p99:+.4f} m)",
             f"    at gap={ex.get('gap', float('nan')):.3f} rel={ex.get('rel_speed', float('nan')):.3f} "
@@ -128,9 +130,15 @@ def _state(g: np.ndarray, r: np.ndarray, e: np.ndarray, v: np.ndarray, s: np.nda
 
 def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAULT_SEED, dt: float = DEFAULT_DT,
                  boundary_frac: float = 0.5, excess_tol: float = EXCESS_TOL, horizon_s: float | None = None,
-                 progress: ProgressFn | None = None, chunk: int = 2000) -> VerifyReport:
-    """Simulate sampled states under the adversary set; return the figures."""
+                 progress: ProgressFn | None = None, chunk: int = 2000, hold_s: float = 0.0) -> VerifyReport:
+    """Simulate sampled states under the adversary set; return the figures.
+
+    `hold_s` > 0 holds the controller command over each command period (the
+    ECU's sampling), rounded to a whole number of dt steps; 0 re-evaluates
+    it every step (the loop the tables were solved for).
+    """
     t0 = time.monotonic()
+    k_hold = hold_steps(hold_s, dt)
     loop = ClosedLoop.from_meta(table.meta)
     T = float(table.meta["horizon_s"] if horizon_s is None else horizon_s)
     if not (math.isfinite(T) and T > 0):
@@ -139,7 +147,8 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
     g, r, e, near = sample_states(table, n_samples, rng, boundary_frac)
     v = table.interpolate(g, r, e)
     advs = default_adversaries(loop.disturbance, T, table)
-    sim = simulate_min_target(loop, g, r, e, advs, T, dt=dt, chunk=chunk, progress=progress)
+    sim = simulate_min_target(loop, g, r, e, advs, T, dt=dt, chunk=chunk, progress=progress,
+                              hold_s=hold_s)
     worst, who = sim.worst, sim.worst_adversary
     names = sim.adversaries
     excess = v - worst
@@ -165,5 +174,8 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
         excess_tol=float(excess_tol),
         passed=bool(ex_max <= excess_tol and false_safe.size == 0),
         wall_s=time.monotonic() - t0,
+        hold_s=float(k_hold * dt) if hold_s > 0 else 0.0,
     )
+    if hold_s > 0 and not math.isclose(report.hold_s, hold_s, rel_tol=1e-9, abs_tol=1e-12):
+        report.notes.append(f"hold {hold_s:g} s rounded to {k_hold} step(s) of dt {dt:g} s = {k_hold * dt:g} s")
     return report
