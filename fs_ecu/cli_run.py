@@ -264,7 +264,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     allow = args.allow_unverified or table is None
     if table is None and not args.allow_unverified:
         _info("no safety table for this profile yet: demo runs unverified (GUARD_STATE=DISABLED)")
-    channel = f"fs-ecu-demo-{uuid.uuid4().hex[:8]}"
+    channel = f"fs-ecu-demo-{uuid.uuid4().hex[:8]}-bus"  # no trailing digits (BLF channel field)
     ecu_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     car_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     try:

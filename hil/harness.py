@@ -210,7 +210,8 @@ def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = No
     x0 = float(ego_position(drive)[0])
     plant = Plant(config.vehicle, x=x0, v=float(drive.ego_speed[0]))
 
-    channel = opt.channel or f"fs-hil-{uuid.uuid4().hex}"
+    # no trailing digits: python-can log writers (BLF) turn them into a 16-bit channel number
+    channel = opt.channel or f"fs-hil-{uuid.uuid4().hex}-bus"
     interface = opt.interface or "virtual"
     bus_kwargs: dict[str, Any] = {"interface": interface, "channel": channel}
     if interface == "virtual":

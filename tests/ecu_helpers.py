@@ -68,7 +68,8 @@ class Harness:
     k: int = 0                                     # next simulated tick (DT each)
 
     def __post_init__(self) -> None:
-        channel = f"ecu-test-{uuid.uuid4().hex}"
+        # no trailing digits: python-can log writers (BLF) turn them into a 16-bit channel number
+        channel = f"ecu-test-{uuid.uuid4().hex}-bus"
         if self.ecu_bus is None:
             self.ecu_bus = vbus(channel)
         self.car_bus = vbus(channel)
