@@ -61,6 +61,7 @@ class Fault(IntFlag):
     TX_ERROR = 0x100         # latched until the next ECU_STATUS went out
     LATE_CYCLE = 0x200       # latched until the next ECU_STATUS went out
     TABLE_MISMATCH = 0x400   # reserved: a mismatching table is refused at start (TableError)
+    LOG_ERROR = 0x800        # a frame could not be written to --log (set by the node, latched)
 
 
 _INIT, _ACTIVE, _FAIL_SAFE, _SHUTDOWN = 0, 1, 2, 3

@@ -31,7 +31,7 @@ import can
 
 from .codec import EncodeError, FsCodec
 from .config import EcuConfig
-from .core import EcuCore
+from .core import EcuCore, Fault
 from .packer import FramePacker
 from .table import SafetyTable
 
@@ -176,8 +176,9 @@ class EcuNode:
                 data=msg.data, channel=msg.channel, is_rx=is_rx, check=False,
             ))
             self._log_dirty = True
-        except Exception:  # a failing log must not stop the ECU
+        except Exception:  # a failing log must not stop the ECU, but it must be visible on the bus
             self._stats.log_errors += 1
+            self._fault_window |= Fault.LOG_ERROR
 
     def _flush_log(self) -> None:
         # python-can's file writers buffer (8 KiB+) and flush only on stop(): a killed
@@ -190,6 +191,7 @@ class EcuNode:
                 flush()
             except Exception:
                 self._stats.log_errors += 1
+                self._fault_window |= Fault.LOG_ERROR
 
     def drain(self, now: float) -> int:
         """Receive every frame available right now; returns how many."""

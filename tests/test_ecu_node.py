@@ -337,3 +337,27 @@ def test_service_refuses_non_finite_time_and_survives_odd_objects() -> None:
         h.node.handle(object(), 0.0)  # an exotic interface handing over a non-Message
         h.service(0.0)
         assert h.node.codec.stats.rejected[Reject.DECODE] == 1 and h.commands
+
+
+class _BrokenLog(can.Listener):
+    """A log whose writes fail (a full disk, a writer that cannot encode a frame)."""
+
+    def on_message_received(self, msg: can.Message) -> None:
+        raise OSError("disk full")
+
+
+def test_a_failing_log_is_counted_and_flagged_on_the_bus_and_the_ecu_keeps_running() -> None:
+    h = Harness(config_with(), log=_BrokenLog())
+    h.drive(1.0, gap=30.0, rel=0.0, ego=10.0)
+    assert h.node.stats.log_errors > 0
+    assert h.last_cmd()["ENGAGED"] == 1  # a log problem is not a control problem
+    assert all(int(s["FAULT"]) & Fault.LOG_ERROR for _, s in h.statuses[-3:])
+    h.close()
+
+
+def test_no_log_error_flag_with_a_working_log(tmp_path) -> None:
+    h = Harness(config_with(), log=can.Logger(str(tmp_path / "ok.log")))
+    h.drive(1.0, gap=30.0, rel=0.0, ego=10.0)
+    assert h.node.stats.log_errors == 0
+    assert not any(int(s["FAULT"]) & Fault.LOG_ERROR for _, s in h.statuses)
+    h.close()
