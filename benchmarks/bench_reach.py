@@ -38,6 +38,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from fs_ecu.figures import save_figure  # noqa: E402
 from offline_reach.closed_form import both_brake_value  # noqa: E402
 from offline_reach.reach_config import GridSpec, ReachConfig, load_reach_config  # noqa: E402
 from offline_reach.solver import SolveResult, solve  # noqa: E402
@@ -178,8 +179,7 @@ def _plot_refinement(rows: dict[str, list[tuple[int, float, float]]], path: str)
         ax.legend(fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
     print(f"wrote {path}")
 
 

@@ -22,6 +22,7 @@ import can
 
 from .config import ConfigError, EcuConfig, load_config
 from .controller import ParameterError
+from .figures import save_figure
 from .guard import GuardState, load_guard_table
 from .table import SafetyTable, TableError
 
@@ -358,6 +359,4 @@ def _plot_demo(trace: list[tuple[float, ...]], path: str, name: str) -> None:
     ax3.set_yticks(range(5), [g.name for g in GuardState])
     ax2.legend(loc="upper left")
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)

@@ -7,6 +7,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .figures import save_figure
 from .overlay import DataSet
 from .table import SafetyTable
 
@@ -83,8 +84,4 @@ def plot_overlay(tables: Sequence[SafetyTable], data: Sequence[DataSet], out: st
     fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
     fig.suptitle(title or "Driving data on the safe sets (V = 0 boundary slices)", fontsize=12)
     fig.tight_layout(rect=(0, 0.7 / height, 1, 1 - 0.35 / height))
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)

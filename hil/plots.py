@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from fs_ecu.figures import save_figure
+
 if TYPE_CHECKING:
     from .report import Comparison
 
@@ -90,9 +92,7 @@ def _figure(cmp: "Comparison", path: Path, title: str, window: tuple[float, floa
     _draw(cmp, a1, a2, window)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _headway(cmp: "Comparison", path: Path) -> Path:
@@ -115,9 +115,7 @@ def _headway(cmp: "Comparison", path: Path) -> Path:
     ax.legend(fontsize=8)
     ax.set_title(f"time headway vs speed: {d.name}", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_comparison(cmp: "Comparison", out_dir: str | Path, excerpt_s: float | None = None,

@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fs_ecu.atomic import atomic_output  # noqa: E402
+from fs_ecu.figures import save_figure as write_figure  # noqa: E402
 from fs_ecu.table import SafetyTable  # noqa: E402
 
 __all__ = ["SLICE_SPEEDS", "boundary_gap", "render", "save_figure"]
@@ -129,9 +129,5 @@ def save_figure(table: SafetyTable, path: str | Path, **kwargs) -> Path:
     """Render and write a PNG atomically."""
     path = Path(path)
     fig = render(table, **kwargs)
-    try:
-        with atomic_output(path, suffix=".png") as fh:
-            fig.savefig(fh, dpi=90, format="png")
-    finally:
-        plt.close(fig)
+    write_figure(fig, path, dpi=90)
     return path

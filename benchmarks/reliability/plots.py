@@ -11,6 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from fs_ecu.figures import save_figure  # noqa: E402
 from hil.harness import EcuSetup  # noqa: E402
 
 from .common import CaseResult, ecu_setup  # noqa: E402
@@ -48,11 +49,7 @@ def plot_fault_timelines(path: str | Path, ecu: tuple | None = None) -> Path:
         ax.legend(loc="lower left", fontsize=8)
     np.atleast_1d(axes)[-1].set_xlabel("t [s]")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def plot_reactions(rows: Sequence[CaseResult], path: str | Path) -> Path:
@@ -73,11 +70,7 @@ def plot_reactions(rows: Sequence[CaseResult], path: str | Path) -> Path:
     ax.set_title("HIL fault injection: reaction and recovery per injected fault (lockstep, 20 Hz commands)")
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)
 
 
 def plot_soak_rss(row: CaseResult, path: str | Path) -> Path:
@@ -90,8 +83,4 @@ def plot_soak_rss(row: CaseResult, path: str | Path) -> Path:
     lo = float(rss[:, 1].min())
     ax.set_ylim(lo - 1, max(float(rss[:, 1].max()), lo + 5) + 1)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=100)

@@ -7,6 +7,8 @@ from typing import Mapping
 
 import numpy as np
 
+from ..figures import save_figure
+
 __all__ = ["plot_series"]
 
 
@@ -42,8 +44,4 @@ def plot_series(series: Mapping[str, np.ndarray], out: str | Path, title: str = 
         a.grid(alpha=0.3)
     fig.suptitle(title or "decoded log", fontsize=11)
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, out)
