@@ -120,16 +120,28 @@ class GuardSettings:
 
     table: str | None = "default"      # 'default' (shipped table for this profile), a path, or null
     margin: float = 0.0                # NOMINAL needs V > margin (m)
-    hysteresis: float = 0.5            # leave OVERRIDE once V > margin + hysteresis (m)
-    fallback_decel: float = 3.0        # the fallback braking command's deceleration (m/s^2)
+    hysteresis: float = 0.5            # leave OVERRIDE, and (re-)engage, only once V > margin + hysteresis (m)
+    # The fallback's own table (its worst case, compared with the FollowerStopper's outside the safe
+    # set): 'default' finds the shipped table of this closed loop by its hash, a path, or null.
+    fallback_table: str | None = "default"
+    fallback_hold_s: float = 0.05      # longest command period the fallback is designed to brake through (s)
 
     def __post_init__(self) -> None:
-        if self.table is not None and not isinstance(self.table, str):
-            raise ParameterError(f"guard.table must be a path, 'default' or null, got {self.table!r}")
+        for key in ("table", "fallback_table"):
+            val = getattr(self, key)
+            if val is not None and not isinstance(val, str):
+                raise ParameterError(f"guard.{key} must be a path, 'default' or null, got {val!r}")
         object.__setattr__(self, "margin", _check_number("guard", "margin", self.margin, -10.0, 100.0))
         object.__setattr__(self, "hysteresis", _check_number("guard", "hysteresis", self.hysteresis, 0.0, 100.0))
-        object.__setattr__(self, "fallback_decel",
-                           _check_number("guard", "fallback_decel", self.fallback_decel, 0.0, 20.0, strict_lo=True))
+        object.__setattr__(self, "fallback_hold_s",
+                           _check_number("guard", "fallback_hold_s", self.fallback_hold_s, 0.0, 1.0))
+
+
+# Keys that were removed, with what replaced them (an old config gets this, not "unknown key").
+_REMOVED_KEYS = {
+    ("guard", "fallback_decel"): "removed: the fallback now brakes at the vehicle's full braking, -vehicle.u_min "
+                                 "(a comfort value made the guard brake more weakly than the FollowerStopper)",
+}
 
 
 @dataclass(frozen=True)
@@ -156,9 +168,18 @@ class EcuConfig:
         return params_sha256(**self.meta_blocks())
 
     def fallback(self) -> FallbackParams:
-        """The guard's fallback controller for this vehicle."""
+        """The guard's fallback for this vehicle: full braking (-u_min), period-aware up to fallback_hold_s."""
         r = getattr(self.controller, "r", 30.0)
-        return FallbackParams(decel=self.guard.fallback_decel, tau=self.vehicle.tau, r=r)
+        return FallbackParams(decel=-self.vehicle.u_min, tau=self.vehicle.tau, r=r, hold_s=self.guard.fallback_hold_s)
+
+    def check_command_period(self) -> None:
+        """Refuse a command period the fallback was not designed to hold (it would brake more weakly)."""
+        period = 1.0 / self.ecu.cmd_rate_hz
+        if period > self.guard.fallback_hold_s + 1e-9:
+            raise ConfigError(self.source, "ecu.cmd_rate_hz",
+                              f"a command period of {period:g} s is longer than guard.fallback_hold_s = "
+                              f"{self.guard.fallback_hold_s:g} s, the longest the fallback brakes through as "
+                              "analysed; raise the rate or the hold (and rebuild the fallback table)")
 
     def with_controller(self, controller: ControllerParams) -> "EcuConfig":
         return replace(self, controller=controller)
@@ -205,7 +226,7 @@ def list_profiles() -> list[str]:
 # partial; their defaults are documented above and in the paper profile.
 _REQUIRED = {
     "controller": ("name", "omega", "alpha", "h", "r"),
-    "fallback_brake": ("name", "decel", "tau", "r"),
+    "fallback_brake": ("name", "decel", "tau", "r", "hold_s"),
     "vehicle": ("model", "tau", "u_min", "u_max"),
     "disturbance": ("d_min", "d_max"),
     "criterion": ("kind", "h"),
@@ -255,6 +276,9 @@ def config_from_mapping(data: Any, source: str = "<mapping>") -> EcuConfig:
     extra = set(data) - set(_BLOCKS)
     if extra:
         raise ConfigError(source, sorted(extra)[0], f"unknown top-level key; known: {list(_BLOCKS)}")
+    for (block, key), why in _REMOVED_KEYS.items():
+        if isinstance(data.get(block), Mapping) and key in data[block]:
+            raise ConfigError(source, f"{block}.{key}", why)
     controller = _build_block(source, "controller", controller_from_mapping, data.get("controller"), required=True)
     vehicle = _build_block(source, "vehicle", VehicleParams.from_mapping, data.get("vehicle"), required=True)
     disturbance = _build_block(source, "disturbance", DisturbanceParams.from_mapping, data.get("disturbance"), required=True)
@@ -265,7 +289,9 @@ def config_from_mapping(data: Any, source: str = "<mapping>") -> EcuConfig:
     name = data.get("name", Path(source).stem if source.endswith((".yaml", ".yml")) else DEFAULT_PROFILE)
     if not isinstance(name, str):
         raise ConfigError(source, "name", f"must be a string, got {name!r}")
-    return EcuConfig(controller, vehicle, disturbance, criterion, ecu, guard, name=name, source=source)
+    config = EcuConfig(controller, vehicle, disturbance, criterion, ecu, guard, name=name, source=source)
+    config.check_command_period()
+    return config
 
 
 def load_config(spec: str | Path | None = None) -> EcuConfig:

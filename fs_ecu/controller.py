@@ -125,31 +125,54 @@ class FollowerStopperParams:
 
 @dataclass(frozen=True)
 class FallbackParams:
-    """The guard's fallback: command a speed that brakes at `decel` under the lag model.
+    """The guard's fallback: a speed command that brakes at `decel` even when held.
 
-    With a = (v_cmd - v_ego)/tau, v_cmd = max(v_ego - decel * tau, 0) yields
-    a = -decel until standstill, whatever the lead does. `decel` defaults to the
-    test vehicle's on-car braking saturation (3.0 m/s^2).
+    The ECU computes its command once per period and holds it (zero-order
+    hold). Under the lag model a = clip((v_cmd - v_ego)/tau, u_min, u_max) a
+    command v_ego - decel*tau brakes at `decel` only at the instant it is
+    computed: as the ego slows during the period, the lag eases the braking
+    (2.46 instead of 3 m/s^2 on average over 50 ms at tau = 0.1 s). The
+    command is therefore
+
+        v_cmd = max(v_ego - decel * (tau + hold_s), 0)
+
+    which, held for any period T <= hold_s, brakes at least at `decel` on
+    average over the period (for decel <= -u_min; proof in docs/fs_ecu.md,
+    "The fallback under the hold"). At decel = -u_min, the ECU's choice, the
+    ego is in saturation for the whole period: a = u_min exactly, held or
+    re-evaluated every instant, so the continuous-time table of this loop is
+    also the table of the sampled loop. Near standstill it commands 0: the
+    lag's tail is then the hardest braking any command can give.
     """
 
-    decel: float = 3.0
+    decel: float = 5.3
     tau: float = 0.1
     r: float = 30.0
+    hold_s: float = 0.05
     name: str = "fallback_brake"
 
     def __post_init__(self) -> None:
-        for key in ("decel", "tau", "r"):
+        for key in ("decel", "tau", "r", "hold_s"):
             val = getattr(self, key)
+            if isinstance(val, (bool, str)):
+                raise ParameterError(f"fallback.{key} must be a number, got {val!r}")
             try:
                 fval = float(val)
             except (TypeError, ValueError) as exc:
                 raise ParameterError(f"fallback.{key} must be a number, got {val!r}") from exc
-            if not (math.isfinite(fval) and fval > 0):
-                raise ParameterError(f"fallback.{key} must be > 0, got {val!r}")
+            ok = math.isfinite(fval) and (0.0 <= fval <= 1.0 if key == "hold_s" else fval > 0)
+            if not ok:
+                raise ParameterError(f"fallback.{key} must be {'in [0, 1] s' if key == 'hold_s' else '> 0'}, "
+                                     f"got {val!r}")
             object.__setattr__(self, key, fval)
 
+    @property
+    def offset(self) -> float:
+        """v_ego - v_cmd (m/s) away from standstill."""
+        return self.decel * (self.tau + self.hold_s)
+
     def to_meta(self) -> dict[str, Any]:
-        return {"name": self.name, "decel": self.decel, "tau": self.tau, "r": self.r}
+        return {"name": self.name, "decel": self.decel, "tau": self.tau, "r": self.r, "hold_s": self.hold_s}
 
 
 ControllerParams = FollowerStopperParams | FallbackParams
@@ -222,12 +245,12 @@ def follower_stopper(gap: Any, rel_speed: Any, ego_speed: Any, p: FollowerStoppe
 def fallback_brake(gap: Any, rel_speed: Any, ego_speed: Any, p: FallbackParams) -> tuple[Any, Any]:
     """The guard's fallback braking speed command; region is always 0."""
     if type(ego_speed) is float:
-        v = ego_speed - p.decel * p.tau
+        v = ego_speed - p.offset
         return (v if v > 0.0 else 0.0), 0
     gap, rel_speed, ego_speed = np.broadcast_arrays(
         np.asarray(gap, dtype=float), np.asarray(rel_speed, dtype=float), np.asarray(ego_speed, dtype=float)
     )
-    return np.maximum(ego_speed - p.decel * p.tau, 0.0), np.zeros(gap.shape, dtype=np.int8)
+    return np.maximum(ego_speed - p.offset, 0.0), np.zeros(gap.shape, dtype=np.int8)
 
 
 def controller_command(gap: Any, rel_speed: Any, ego_speed: Any, p: ControllerParams) -> tuple[Any, Any]:
@@ -245,7 +268,7 @@ def controller_from_mapping(block: Mapping[str, Any], where: str = "controller")
     if not isinstance(name, str):
         raise ParameterError(f"{where}.name must be a string, got {name!r}")
     known_fs = {"name", "omega", "alpha", "h", "r"}
-    known_fb = {"name", "decel", "tau", "r"}
+    known_fb = {"name", "decel", "tau", "r", "hold_s"}
     if name == "fallback_brake":
         extra = set(block) - known_fb
         if extra:

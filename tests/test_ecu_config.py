@@ -67,7 +67,7 @@ BAD = [
     (_set("ecu", "max_jerk", True), "ecu.max_jerk", "finite number"),
     (_set("ecu", "rate", 5), "ecu", "unknown key"),
     (_set("guard", "hysteresis", -1), "guard.hysteresis", ">= 0"),
-    (_set("guard", "fallback_decel", 0), "guard.fallback_decel", "> 0"),
+    (_set("guard", "fallback_hold_s", -0.1), "guard.fallback_hold_s", ">= 0"),
     (_set("guard", "table", 5), "guard.table", "path"),
     (lambda d: d.__setitem__("controller", [1, 2]), "controller", "mapping"),
     (lambda d: d.__setitem__("extra_block", {}), "extra_block", "unknown top-level key"),
@@ -108,7 +108,8 @@ def test_unreadable_or_broken_files(tmp_path) -> None:
 def test_fallback_and_with_controller() -> None:
     cfg = load_config("paper")
     fb = cfg.fallback()
-    assert (fb.decel, fb.tau, fb.r) == (3.0, 0.1, 30.0)
+    # full braking at the vehicle's u_min, period-aware up to the 20 Hz command period
+    assert (fb.decel, fb.tau, fb.r, fb.hold_s) == (5.3, 0.1, 30.0, 0.05)
     assert cfg.with_controller(fb).params_sha256() != cfg.params_sha256()
 
 
@@ -149,3 +150,23 @@ def test_absurd_magnitudes_are_refused(tmp_path, block, key, value) -> None:
     with pytest.raises(ConfigError) as exc:
         load_config(path)
     assert exc.value.key == f"{block}.{key}" or exc.value.key == block
+
+
+def test_removed_fallback_decel_is_refused_with_the_reason(tmp_path: Path) -> None:
+    text = (Path(load_config("paper").source).read_text(encoding="utf-8")
+            + "\n").replace("  margin: 0.0", "  fallback_decel: 3.0\n  margin: 0.0")
+    p = tmp_path / "old.yaml"
+    p.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError) as exc:
+        load_config(p)
+    assert exc.value.key == "guard.fallback_decel" and "u_min" in exc.value.reason
+
+
+def test_command_period_longer_than_the_fallback_hold_is_refused(tmp_path: Path) -> None:
+    text = Path(load_config("paper").source).read_text(encoding="utf-8").replace(
+        "  cmd_rate_hz: 20 ", "  cmd_rate_hz: 10 ")
+    p = tmp_path / "slow.yaml"
+    p.write_text(text, encoding="utf-8")
+    with pytest.raises(ConfigError) as exc:
+        load_config(p)
+    assert exc.value.key == "ecu.cmd_rate_hz" and "fallback_hold_s" in exc.value.reason

@@ -103,11 +103,12 @@ def test_vector_broadcasts() -> None:
 
 
 def test_fallback_brake_and_dispatch() -> None:
-    fb = FallbackParams(decel=3.0, tau=0.1)
-    assert fallback_brake(10.0, 0.0, 10.0, fb) == (pytest.approx(9.7), 0)
+    fb = FallbackParams(decel=3.0, tau=0.1, hold_s=0.05)
+    # v_ego - decel * (tau + hold_s): brakes at >= decel on average over a held 50 ms period
+    assert fallback_brake(10.0, 0.0, 10.0, fb) == (pytest.approx(9.55), 0)
     assert fallback_brake(10.0, 0.0, 0.1, fb) == (0.0, 0)
     v, reg = fallback_brake(np.zeros(3), np.zeros(3), np.array([0.0, 0.2, 5.0]), fb)
-    assert list(v) == pytest.approx([0.0, 0.0, 4.7]) and list(reg) == [0, 0, 0]
+    assert list(v) == pytest.approx([0.0, 0.0, 4.55]) and list(reg) == [0, 0, 0]
     assert controller_command(10.0, 0.0, 10.0, fb) == fallback_brake(10.0, 0.0, 10.0, fb)
     assert controller_command(20.0, -1.0, 10.0, MOD) == follower_stopper(20.0, -1.0, 10.0, MOD)
 

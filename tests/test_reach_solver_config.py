@@ -10,7 +10,7 @@ from fs_ecu.config import ConfigError
 from fs_ecu.controller import FallbackParams, FollowerStopperParams
 from offline_reach.reach_config import GridSpec, ReachConfig, list_reach_configs, load_reach_config
 
-SHIPPED = ("paper", "original_distance", "original_headway", "paper_fallback", "both_brake")
+SHIPPED = ("paper", "original_distance", "original_headway", "fallback_headway", "fallback_distance", "both_brake")
 
 
 def test_shipped_configs_load_and_cover_the_guard_envelope() -> None:
@@ -34,9 +34,12 @@ def test_profiles_and_controllers_are_the_intended_ones() -> None:
     assert dist.closed_loop_controller.h == (0.0, 0.0, 0.0) and dist.ecu.criterion.kind == "distance"
     head = load_reach_config("original_headway")
     assert head.closed_loop_controller.h == (0.0, 0.0, 0.0) and head.ecu.criterion.kind == "headway"
-    fb = load_reach_config("paper_fallback")
+    fb = load_reach_config("fallback_headway")
     assert isinstance(fb.closed_loop_controller, FallbackParams)
-    assert fb.closed_loop_controller.decel == fb.ecu.guard.fallback_decel
+    assert fb.closed_loop_controller.decel == -fb.ecu.vehicle.u_min     # full braking
+    assert fb.closed_loop_controller.hold_s == fb.ecu.guard.fallback_hold_s
+    fd = load_reach_config("fallback_distance")
+    assert fd.ecu.criterion.kind == "distance" and isinstance(fd.closed_loop_controller, FallbackParams)
     assert load_reach_config("both_brake").system == "both_brake"
 
 
@@ -97,7 +100,7 @@ def test_gap_grading_parses_and_enters_the_meta_only_when_used(tmp_path: Path) -
 
 
 def test_unknown_shipped_name_lists_the_shipped_ones() -> None:
-    with pytest.raises(ConfigError, match="paper_fallback"):
+    with pytest.raises(ConfigError, match="fallback_headway"):
         load_reach_config("no_such_reach_config")
 
 

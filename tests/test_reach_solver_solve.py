@@ -98,18 +98,19 @@ def test_progress_callable_and_text_bar(capsys: pytest.CaptureFixture[str]) -> N
 
 
 def _fallback_cfg(decel: float, n: int = 41):
-    base = load_reach_config("paper_fallback")
-    ecu = dataclasses.replace(base.ecu, guard=dataclasses.replace(base.ecu.guard, fallback_decel=decel))
+    base = load_reach_config("fallback_headway")
+    # the fallback brakes at the vehicle's full braking: vary it through u_min
+    ecu = dataclasses.replace(base.ecu, vehicle=dataclasses.replace(base.ecu.vehicle, u_min=-decel))
     grid = GridSpec((0.0, -20.0, 0.0), (100.0, 15.0, 35.0), (n, n, n))
     return base.replace(ecu=ecu, grid=grid, horizon_s=4.0, conv_tol=None)
 
 
 def test_solver_uses_the_fs_ecu_fallback_controller_as_predicted() -> None:
-    """The fallback command brakes at `decel` (fs_ecu lag model): V = both-brake closed form with u_min = -decel."""
+    """The fallback command brakes at `decel` = -u_min (fs_ecu lag model): V = the both-brake closed form."""
     values = {}
     for decel in (3.0, 4.5):
         cfg = _fallback_cfg(decel)
-        assert cfg.closed_loop_controller == FallbackParams(decel=decel, tau=0.1, r=30.0)
+        assert cfg.closed_loop_controller == FallbackParams(decel=decel, tau=0.1, r=30.0, hold_s=0.05)
         res = quiet_solve(cfg)
         braking = dataclasses.replace(cfg.ecu, vehicle=dataclasses.replace(cfg.ecu.vehicle, u_min=-decel))
         g, r, e = np.meshgrid(*res.axes, indexing="ij")
@@ -157,11 +158,11 @@ def test_enlarging_the_domain_does_not_change_the_result_inside() -> None:
 
 def test_to_table_and_back(tmp_path: Path) -> None:
     small = GridSpec((0.0, -20.0, 0.0), (160.0, 15.0, 35.0), (11, 9, 9))
-    for name in ("paper", "paper_fallback"):
+    for name in ("paper", "fallback_headway"):
         cfg = load_reach_config(name).replace(grid=small, horizon_s=1.0)
         res = quiet_solve(cfg)
         table = to_table(cfg, res)
-        table.check_matches(cfg.ecu, controller=cfg.ecu.fallback() if name == "paper_fallback" else None)
+        table.check_matches(cfg.ecu, controller=cfg.ecu.fallback() if name == "fallback_headway" else None)
         path = table.save(tmp_path / f"{name}.npz")
         back = SafetyTable.load(path)
         np.testing.assert_allclose(back.value, res.value.astype(np.float32))
@@ -169,7 +170,7 @@ def test_to_table_and_back(tmp_path: Path) -> None:
         assert back.meta["horizon_s"] == pytest.approx(1.0)
         g, r, e = (float(ax[3]) for ax in res.axes)
         assert back.value_at(g, r, e) == pytest.approx(res.value[3, 3, 3], abs=1e-5)
-    fb = to_table(load_reach_config("paper_fallback").replace(grid=small, horizon_s=1.0), res)
+    fb = to_table(load_reach_config("fallback_headway").replace(grid=small, horizon_s=1.0), res)
     with pytest.raises(TableError):
         fb.check_matches(cfg.ecu)  # a fallback table is not the FollowerStopper's
     bb = both_brake_cfg(11, horizon_s=0.5)

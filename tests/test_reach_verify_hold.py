@@ -92,11 +92,13 @@ def test_constant_lead_matches_a_hand_written_zoh_loop(hold):
 
 
 def test_frozen_fallback_command_is_a_first_order_lag():
-    # Fallback brake: v_cmd = v_ego - decel * tau, i.e. a = -decel while re-evaluated. Held for the whole
-    # horizon, v_cmd = c = v0 - decel * tau and the ego follows the Euler-discretised lag
-    # v_k = c + (v0 - c) (1 - dt/tau)^k: it sheds only decel * tau of speed (why the hold matters there).
+    # The old, hold-unaware fallback v_cmd = v_ego - decel * tau (hold_s = 0), i.e. a = -decel while
+    # re-evaluated. Held for the whole horizon, v_cmd = c = v0 - decel * tau and the ego follows the
+    # Euler-discretised lag v_k = c + (v0 - c) (1 - dt/tau)^k: it sheds only decel * tau of speed (why the
+    # hold matters, and why the fallback is now period-aware).
+    from fs_ecu.controller import FallbackParams
     cfg = load_config("paper")
-    loop = ClosedLoop(cfg.fallback(), cfg.vehicle, cfg.disturbance, cfg.criterion)
+    loop = ClosedLoop(FallbackParams(decel=3.0, tau=0.1, hold_s=0.0), cfg.vehicle, cfg.disturbance, cfg.criterion)
     g, r, e, T, dt = 40.0, -2.0, 10.0, 3.0, 0.01     # lead at 8 m/s
     c = float(controller_command(g, r, e, loop.controller)[0])
     tau = loop.vehicle.tau
@@ -113,6 +115,30 @@ def test_frozen_fallback_command_is_a_first_order_lag():
     unheld = simulate_min_target(loop, [g], [r], [e], [ConstantAdversary(0.0)], horizon_s=T, dt=dt)
     assert expected == pytest.approx(g - 1.7 * T - 0.4 * c, abs=0.4)
     assert expected < unheld.worst[0] - 3.0
+
+
+@pytest.mark.parametrize("hold", [0.01, 0.03, 0.05])
+def test_period_aware_fallback_brakes_at_u_min_held_or_not(hold):
+    # v_cmd = v_ego + u_min * (tau + hold_s): saturated through any period <= hold_s, so the held loop
+    # IS the continuous one (the fallback table is then sound under the hold) and the ego sheds
+    # -u_min * T per period T.
+    cfg = load_config("paper")
+    fb = cfg.fallback()
+    assert fb.decel == -cfg.vehicle.u_min and fb.hold_s == 0.05
+    loop = ClosedLoop(fb, cfg.vehicle, cfg.disturbance, cfg.criterion)
+    rng = np.random.default_rng(4)
+    g, r, e = rng.uniform(5, 100, 300), rng.uniform(-10, 5, 300), rng.uniform(0, 35, 300)
+    advs = [ConstantAdversary(cfg.disturbance.d_min), ConstantAdversary(0.0)]
+    held = simulate_min_target(loop, g, r, e, advs, horizon_s=6.0, dt=0.005, hold_s=hold)
+    unheld = simulate_min_target(loop, g, r, e, advs, horizon_s=6.0, dt=0.005)
+    np.testing.assert_allclose(held.min_target, unheld.min_target, atol=1e-9)
+    # braking from 20 m/s: after one held period the speed is 20 + u_min * T exactly (saturated)
+    c = float(controller_command(10.0, 0.0, 20.0, fb)[0])
+    v, t = 20.0, 0.0
+    while t < hold - 1e-12:
+        a = max((c - v) / fb.tau, cfg.vehicle.u_min)
+        v, t = v + a * 0.001, t + 0.001
+    assert v == pytest.approx(20.0 + cfg.vehicle.u_min * hold, abs=1e-9)
 
 
 def test_cli_hold_option(capsys, tmp_path):

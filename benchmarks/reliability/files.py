@@ -239,7 +239,7 @@ def _is_number(v: Any) -> bool:
 
 def _wrong_type(key: str, base: Any, value: Any) -> bool:
     """Would accepting `value` for `key` be accepting a wrong type? (free-text labels excepted)"""
-    if key == "description" or (key == "guard.table" and value is None):
+    if key == "description" or (key in ("guard.table", "guard.fallback_table") and value is None):
         return False
     if _is_number(base):
         return not _is_number(value)

@@ -32,4 +32,5 @@ guard:
   table: default              # the table shipped for this profile (fs_ecu/tables/<name>.npz)
   margin: 0.0                 # m; NOMINAL needs V > margin
   hysteresis: 0.5             # m; leave OVERRIDE when V > margin + hysteresis
-  fallback_decel: 3.0         # m/s^2, the test vehicle's on-car braking saturation
+  fallback_table: default     # the fallback's own table, found among the shipped ones by its closed loop's hash
+  fallback_hold_s: 0.05       # s; the fallback brakes at -vehicle.u_min through command periods up to this (20 Hz)

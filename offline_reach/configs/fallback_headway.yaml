@@ -1,5 +1,6 @@
-# The guard's fallback braking command under the paper profile (what the guard switches to).
-name: paper_fallback
+# The guard's fallback (full braking at the vehicle's u_min, period-aware up to guard.fallback_hold_s) under
+# the time-headway criterion: the fallback table of the paper and original_headway profiles (same closed loop).
+name: fallback_headway
 profile: paper
 controller: fallback
 system: closed_loop
