@@ -356,7 +356,7 @@ def _plot_demo(trace: list[tuple[float, ...]], path: str, name: str) -> None:
     ax2.set_xlabel("t [s]")
     ax3 = ax2.twinx()
     ax3.step(t, arr[:, 6], where="post", color="tab:red", alpha=0.6, label="GUARD_STATE")
-    ax3.set_yticks(range(5), [g.name for g in GuardState])
+    ax3.set_yticks(range(len(GuardState)), [g.name for g in GuardState])
     ax2.legend(loc="upper left")
     fig.tight_layout()
     save_figure(fig, path)

@@ -14,10 +14,21 @@ State machine (ECU_STATUS.STATE)::
                                               +--(reengage_cycles good)-+
     any --shutdown()--> SHUTDOWN (terminal)
 
-A *good* command cycle has both inputs fresh (a valid frame within
-``stale_periods`` of its period) and valid (the newest frame on the ID was not
-rejected), a guard state other than UNVERIFIED, and a table or
-``allow_unverified``. Engaged only in ACTIVE; otherwise SPEED_CMD ramps down.
+Engaging and staying engaged are different tests:
+
+* to (re-)engage, ``reengage_cycles`` consecutive cycles must have both
+  inputs fresh (a valid frame within ``stale_periods`` of its period) and
+  valid (the newest frame on the ID was not rejected), and the guard must
+  allow it (:meth:`fs_ecu.guard.Guard.may_engage`: inside the safe set with
+  the hysteresis, V > margin + hysteresis, or no lead, or no table where
+  ``allow_unverified``). Until then the driver keeps control, and
+  ECU_STATUS.INHIBIT says why;
+* once ACTIVE, the ECU stays engaged while the inputs stay fresh and valid
+  and the state is on the table's grid: outside the safe set the guard
+  picks, each cycle, the policy with the better worst case (fallback or
+  FollowerStopper), which never does worse than the FollowerStopper alone.
+
+Engaged only in ACTIVE; otherwise SPEED_CMD ramps down.
 """
 
 from __future__ import annotations
@@ -30,11 +41,11 @@ from typing import Any, Mapping
 
 from .config import EcuConfig
 from .controller import FallbackParams, fallback_brake, follower_stopper
-from .guard import Guard, GuardState
+from .guard import FROM_CONFIG, Guard, GuardState
 from .limiter import CommandLimiter
 from .table import SafetyTable
 
-__all__ = ["EcuState", "Fault", "EcuOutputs", "CoreStats", "EcuCore", "RADAR", "EGO"]
+__all__ = ["EcuState", "Fault", "Inhibit", "EcuOutputs", "CoreStats", "EcuCore", "RADAR", "EGO"]
 
 RADAR = "RADAR_LEAD"
 EGO = "EGO_SPEED"
@@ -64,8 +75,21 @@ class Fault(IntFlag):
     LOG_ERROR = 0x800        # a frame could not be written to --log (set by the node, latched)
 
 
+class Inhibit(IntEnum):
+    """ECU_STATUS.INHIBIT: why the ECU is not engaged (see the DBC comment)."""
+
+    NONE = 0              # engaged
+    SETTLING = 1          # every condition holds; counting the re-engage cycles
+    INPUTS = 2            # an input is stale or invalid
+    OUTSIDE_SAFE_SET = 3  # V <= margin + hysteresis: engaging only inside the safe set
+    UNVERIFIED = 4        # the state is off the table's grid
+    NO_TABLE = 5          # no table, and unverified engagement was not allowed
+    SHUTDOWN = 6
+
+
 _INIT, _ACTIVE, _FAIL_SAFE, _SHUTDOWN = 0, 1, 2, 3
-_OVERRIDE, _UNVERIFIED = int(GuardState.OVERRIDE), int(GuardState.UNVERIFIED)
+_OVERRIDE, _UNVERIFIED, _OUTSIDE_FS = int(GuardState.OVERRIDE), int(GuardState.UNVERIFIED), int(GuardState.OUTSIDE_FS)
+_IN_NONE, _IN_SETTLING, _IN_INPUTS, _IN_OUTSIDE, _IN_UNVERIFIED, _IN_NO_TABLE, _IN_SHUTDOWN = range(7)
 _F_RADAR_STALE, _F_EGO_STALE, _F_RADAR_INVALID, _F_EGO_INVALID = 0x1, 0x2, 0x4, 0x8
 _F_FRAME_REJECTED, _F_GUARD_OVERRIDE, _F_GUARD_UNVERIFIED, _F_NO_TABLE = 0x10, 0x20, 0x40, 0x80
 _F_TX_ERROR, _F_LATE_CYCLE = 0x100, 0x200
@@ -101,7 +125,9 @@ class CoreStats:
 class EcuCore:
     """Freshness, fault flags, state machine, controller, guard and limiter."""
 
-    def __init__(self, config: EcuConfig, table: SafetyTable | None = None, *, allow_unverified: bool = False) -> None:
+    def __init__(self, config: EcuConfig, table: SafetyTable | None = None, *, allow_unverified: bool = False,
+                 fallback_table: SafetyTable | str | None = FROM_CONFIG) -> None:
+        config.check_command_period()
         self.config = config
         ecu = config.ecu
         self.controller = config.controller
@@ -111,7 +137,7 @@ class EcuCore:
         self.reengage_cycles = int(ecu.reengage_cycles)
         self.stale_after = {RADAR: ecu.stale_periods * ecu.radar_period_s + _EPS,
                             EGO: ecu.stale_periods * ecu.ego_period_s + _EPS}
-        self.guard = Guard(config, table, allow_unverified)
+        self.guard = Guard(config, table, allow_unverified, fallback_table)
         self.allow_unverified = bool(allow_unverified)
         self.limiter = CommandLimiter(self.r, ecu.max_accel, ecu.max_jerk, ecu.failsafe_decel)
         self.stats = CoreStats()
@@ -130,6 +156,7 @@ class EcuCore:
         self.ego_speed = 0.0
         self.region = 0
         self.target = 0.0
+        self.inhibit = _IN_INPUTS
         self._command: dict[str, float] = {"SPEED_CMD": 0.0, "ENGAGED": 0, "REGION": 0,
                                            "GUARD_STATE": self.guard.state}
 
@@ -196,6 +223,7 @@ class EcuCore:
             faults |= _F_NO_TABLE
 
         prev_guard = guard.state
+        may_engage = False
         if faults & 0xF:
             gstate = guard.unusable()
             ok = False
@@ -208,27 +236,36 @@ class EcuCore:
             gstate = guard.evaluate(gap, rel, ego, self.lead_valid)
             if gstate == _OVERRIDE:
                 u = fallback_brake(gap, rel, ego, self.fallback)[0]
+                region = 0
                 faults |= _F_GUARD_OVERRIDE
                 if prev_guard != _OVERRIDE:
                     self.stats.overrides += 1
+            elif gstate == _OUTSIDE_FS:
+                faults |= _F_GUARD_OVERRIDE   # outside the safe set; the FollowerStopper's worst case is better
             elif gstate == _UNVERIFIED and guard.has_table:
                 faults |= _F_GUARD_UNVERIFIED
             self.region = region
             self.target = u
             # no table: never engage unless allowed, also with no lead (NO_LEAD would pass otherwise)
             ok = gstate != _UNVERIFIED and (guard.has_table or self.allow_unverified)
+            may_engage = ok and guard.may_engage()
         self.faults = faults
 
-        # state machine
-        self._good = self._good + 1 if ok else 0
+        # state machine: staying engaged needs `ok`; (re-)engaging needs `may_engage` for
+        # reengage_cycles consecutive cycles (inside the safe set with the hysteresis)
         state = self.state
         if state == _ACTIVE:
+            self._good = 0
             if not ok:
                 self._transition(_FAIL_SAFE)
-        elif self._good >= self.reengage_cycles:
-            self._transition(_ACTIVE)
-            # start from the ego's speed: engaging never commands a step
-            self.limiter.reset(self.ego_speed)
+        else:
+            self._good = self._good + 1 if may_engage else 0
+            if self._good >= self.reengage_cycles:
+                self._good = 0
+                self._transition(_ACTIVE)
+                # start from the ego's speed: engaging never commands a step
+                self.limiter.reset(self.ego_speed)
+        self.inhibit = self._inhibit_reason(faults, gstate, may_engage)
 
         if self.state == _ACTIVE:
             cmd = self.limiter.engaged(self.target, dt)
@@ -240,6 +277,17 @@ class EcuCore:
         command = {"SPEED_CMD": cmd, "ENGAGED": engaged, "REGION": self.region, "GUARD_STATE": gstate}
         self._command = command
         return EcuOutputs(command, self.status())
+
+    def _inhibit_reason(self, faults: int, gstate: int, may_engage: bool) -> int:
+        if self.state == _ACTIVE:
+            return _IN_NONE
+        if faults & 0xF:
+            return _IN_INPUTS
+        if may_engage:
+            return _IN_SETTLING
+        if gstate == _UNVERIFIED:
+            return _IN_UNVERIFIED if self.guard.has_table else _IN_NO_TABLE
+        return _IN_OUTSIDE
 
     def _transition(self, new: int) -> None:
         self.stats.transitions[(EcuState(self.state).name, EcuState(new).name)] += 1
@@ -253,6 +301,7 @@ class EcuCore:
             "FAULT": self.faults | self._latched,
             "GUARD_VALUE": self.guard.published_value(),
             "TABLE_ID": self.guard.table_id,
+            "INHIBIT": self.inhibit,
         }
 
     def clear_latched(self) -> None:
@@ -276,6 +325,7 @@ class EcuCore:
                 dt = now - self._last_step
             cmd = self.limiter.disengaged(dt)
             self._transition(_SHUTDOWN)
+            self.inhibit = _IN_SHUTDOWN
             self._command = {"SPEED_CMD": cmd, "ENGAGED": 0, "REGION": self.region,
                              "GUARD_STATE": self._command["GUARD_STATE"]}
             if now is not None:

@@ -1,16 +1,33 @@
-"""Runtime safety guard: the HJ value table consulted every command cycle.
+"""Runtime safety guard: the supervisor around the FollowerStopper, decided by HJ tables.
 
-States (published as CRUISE_CMD.GUARD_STATE):
+Two tables, each the worst case of one policy from the current state: V_fs of
+the FollowerStopper (the profile's table) and V_fb of the fallback, full
+braking at the vehicle's u_min (its own table). States (CRUISE_CMD.GUARD_STATE):
 
-* NOMINAL    V(gap, rel, ego) > margin: the FollowerStopper's command goes out.
-* OVERRIDE   V <= margin: the fallback braking command goes out until
-             V > margin + hysteresis (the hysteresis stops chattering at the
-             boundary).
+* NOMINAL    V_fs > margin (> margin + hysteresis after having been outside):
+             the FollowerStopper's command goes out. The ECU (re-)engages only
+             here, with V_fs > margin + hysteresis.
+* OVERRIDE   outside the safe set, and the fallback's worst case is at least
+             the FollowerStopper's (V_fb >= V_fs): the fallback goes out.
+* OUTSIDE_FS outside the safe set, and the FollowerStopper's worst case is the
+             better one (V_fs > V_fb): its command goes out. Either way the
+             guarded loop does no worse than the FollowerStopper alone.
 * UNVERIFIED the state is off the table grid, the inputs are not usable, or
              there is no table and engagement without one was not allowed:
              the ECU does not actuate.
 * NO_LEAD    no radar target (LEAD_VALID = 0): nothing to guard.
 * DISABLED   no table, run with --allow-unverified: the command is unchecked.
+
+Why the fallback brakes at u_min: any speed command gives an acceleration
+>= u_min, so full braking leaves the ego, for every lead behaviour, no faster
+and no farther ahead than any other command would: gap and gap - h*v_ego are
+at least as large at every instant (docs/fs_ecu.md, "The supervisor"). A
+comfort deceleration loses that, and did: it crashed where the
+FollowerStopper, commanding 0, would have braked harder.
+
+Beyond a far edge of the grid (a farther lead, a lead pulling away faster) a
+table is read at the edge when its build checked that this is sound
+(``SafetyTable.edge_clamps``); other off-grid states are UNVERIFIED.
 
 A table is accepted only if its params_sha256 matches the running closed loop
 (controller, vehicle, disturbance, criterion): a table certifies one loop.
@@ -26,13 +43,17 @@ from typing import Callable
 import numpy as np
 
 from .config import EcuConfig
-from .table import SafetyTable, TableError, blend_corners, default_table_path
+from .table import SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table
 
-__all__ = ["GuardState", "Guard", "load_guard_table", "fast_lookup", "TableError", "GUARD_VALUE_MIN", "GUARD_VALUE_MAX"]
+__all__ = ["GuardState", "Guard", "load_guard_table", "load_fallback_table", "fast_lookup", "TableError",
+           "GUARD_VALUE_MIN", "GUARD_VALUE_MAX", "FROM_CONFIG"]
 
 # ECU_STATUS.GUARD_VALUE signal range (DBC: 16 bit signed, 0.01 m).
 GUARD_VALUE_MIN = -327.68
 GUARD_VALUE_MAX = 327.67
+
+#: Guard(fallback_table=FROM_CONFIG): resolve the fallback table from config.guard.fallback_table.
+FROM_CONFIG = "from-config"
 
 
 class GuardState(IntEnum):
@@ -41,9 +62,19 @@ class GuardState(IntEnum):
     UNVERIFIED = 2
     NO_LEAD = 3
     DISABLED = 4
+    OUTSIDE_FS = 5
 
 
-_NOMINAL, _OVERRIDE, _UNVERIFIED, _NO_LEAD, _DISABLED = 0, 1, 2, 3, 4
+_NOMINAL, _OVERRIDE, _UNVERIFIED, _NO_LEAD, _DISABLED, _OUTSIDE_FS = 0, 1, 2, 3, 4, 5
+
+
+def _resolve_path(text: str, relative_to: str | Path | None) -> Path:
+    path = Path(text).expanduser()
+    if not path.is_absolute() and relative_to is not None:
+        candidate = Path(relative_to) / path
+        if candidate.is_file():
+            return candidate
+    return path
 
 
 def load_guard_table(config: EcuConfig, spec: str | Path | None, *,
@@ -66,13 +97,26 @@ def load_guard_table(config: EcuConfig, spec: str | Path | None, *,
         if not path.is_file():
             return None
     else:
-        path = Path(text).expanduser()
-        if not path.is_absolute() and relative_to is not None:
-            candidate = Path(relative_to) / path
-            if candidate.is_file():
-                path = candidate
+        path = _resolve_path(text, relative_to)
     table = SafetyTable.load(path)
     table.check_matches(config)
+    return table
+
+
+def load_fallback_table(config: EcuConfig, spec: str | Path | None, *,
+                        relative_to: str | Path | None = None) -> SafetyTable | None:
+    """The fallback's own table: 'default' (the shipped one of this loop, by hash) | a path | None."""
+    if spec is None or str(spec).lower() in ("none", "null", ""):
+        return None
+    fallback_cfg = config.with_controller(config.fallback())
+    if str(spec) == "default":
+        path = find_shipped_table(fallback_cfg.params_sha256())
+        if path is None:
+            return None
+    else:
+        path = _resolve_path(str(spec), relative_to)
+    table = SafetyTable.load(path)
+    table.check_matches(fallback_cfg)
     return table
 
 
@@ -82,11 +126,15 @@ def fast_lookup(table: SafetyTable) -> Callable[[float, float, float], float]:
     Solver grids are uniform, so the cell index is one multiplication instead
     of a bisection per axis; a one-step correction makes the index (and so the
     result) identical to the bisection's. Non-uniform tables use value_at.
+    States beyond a clamped far edge (``table.edge_clamps``) are read at it.
     """
     axes = (table.gap, table.rel_speed, table.ego_speed)
+    clamp_gap, clamp_rel = table.edge_clamps
     for a in axes:
         d = np.diff(a)
         if not np.allclose(d, d.mean(), rtol=1e-9, atol=0.0):
+            if clamp_gap or clamp_rel:
+                return lambda gap, rel, ego: table.value_at(*table.clamp_query(gap, rel), ego)
             return table.value_at
     (g0, g1, gi, gp), (r0, r1, ri, rp), (e0, e1, ei, ep) = (
         (float(a[0]), float(a[-1]), (a.size - 1) / float(a[-1] - a[0]), tuple(float(x) for x in a)) for a in axes)
@@ -97,6 +145,10 @@ def fast_lookup(table: SafetyTable) -> Callable[[float, float, float], float]:
     nan = math.nan
 
     def lookup(gap: float, rel: float, ego: float) -> float:
+        if clamp_gap and gap > g1:
+            gap = g1
+        if clamp_rel and rel > r1:
+            rel = r1
         if not (g0 <= gap <= g1 and r0 <= rel <= r1 and e0 <= ego <= e1):  # also NaN
             return nan
         i = int((gap - g0) * gi)
@@ -126,23 +178,32 @@ def fast_lookup(table: SafetyTable) -> Callable[[float, float, float], float]:
 
 
 class Guard:
-    """Per-cycle guard decision; plain floats on the hot path."""
+    """Per-cycle supervisor decision; plain floats on the hot path."""
 
-    __slots__ = ("table", "allow_unverified", "margin", "release", "state", "value", "_latched", "_lookup",
-                 "table_id", "has_table")
+    __slots__ = ("table", "fallback_table", "allow_unverified", "margin", "release", "state", "value",
+                 "fallback_value", "_latched", "_lookup", "_fallback_lookup", "table_id", "has_table")
 
-    def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False) -> None:
+    def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False,
+                 fallback_table: SafetyTable | str | None = FROM_CONFIG) -> None:
         if table is not None:
             table.check_matches(config)
+        if isinstance(fallback_table, str):
+            # only a guarded ECU compares the two policies; without a table there is nothing to compare with
+            fallback_table = load_fallback_table(config, config.guard.fallback_table) if table is not None else None
+        elif fallback_table is not None:
+            fallback_table.check_matches(config.with_controller(config.fallback()))
         self.table = table
+        self.fallback_table = fallback_table
         self.allow_unverified = bool(allow_unverified)
         self.margin = float(config.guard.margin)
         self.release = float(config.guard.margin + config.guard.hysteresis)
         self.state = _UNVERIFIED if table is not None or not allow_unverified else _DISABLED
-        self.value = math.nan
-        # OVERRIDE (and UNVERIFIED, where V was unknown) leave only above margin + hysteresis.
-        self._latched = False
+        self.value = math.nan           # V_fs at the last evaluated state (NaN: unknown)
+        self.fallback_value = math.nan  # V_fb there, when it was needed (outside the safe set)
+        # Start latched: the first NOMINAL, like leaving OVERRIDE, needs V > margin + hysteresis.
+        self._latched = True
         self._lookup = fast_lookup(table) if table is not None else None
+        self._fallback_lookup = fast_lookup(fallback_table) if fallback_table is not None else None
         self.has_table = table is not None
         self.table_id = table.table_id if table is not None else 0
 
@@ -169,8 +230,18 @@ class Guard:
             self.state = _NOMINAL
             return _NOMINAL
         self._latched = True
-        self.state = _OVERRIDE
-        return _OVERRIDE
+        # Outside the safe set: the policy with the better worst case from here. The fallback wins
+        # ties and wherever its value is unknown (it is never worse along any lead trajectory).
+        fb = self._fallback_lookup
+        vf = fb(gap, rel_speed, ego_speed) if fb is not None else math.nan
+        self.fallback_value = vf
+        self.state = _OUTSIDE_FS if v > vf else _OVERRIDE   # NaN vf: False -> OVERRIDE
+        return self.state
+
+    def may_engage(self) -> bool:
+        """(Re-)engagement: no lead, no table where allowed, or V_fs > margin + hysteresis."""
+        s = self.state
+        return s == _NO_LEAD or s == _DISABLED or (s == _NOMINAL and self.value > self.release)
 
     def unusable(self) -> int:
         """Inputs stale or invalid: nothing can be verified."""

@@ -32,6 +32,7 @@ import can
 from .codec import EncodeError, FsCodec
 from .config import EcuConfig
 from .core import EcuCore, Fault
+from .guard import FROM_CONFIG
 from .packer import FramePacker
 from .table import SafetyTable
 
@@ -107,12 +108,12 @@ class EcuNode:
 
     def __init__(self, bus: can.BusABC, config: EcuConfig, table: SafetyTable | None = None, *,
                  allow_unverified: bool = False, log: can.Listener | None = None,
-                 late_tolerance: float = 0.1) -> None:
+                 late_tolerance: float = 0.1, fallback_table: SafetyTable | str | None = FROM_CONFIG) -> None:
         self.bus = bus
         self.config = config
         self.log = log
         self.codec = FsCodec()
-        self._core = EcuCore(config, table, allow_unverified=allow_unverified)
+        self._core = EcuCore(config, table, allow_unverified=allow_unverified, fallback_table=fallback_table)
         smax = self.codec.tx_specs[CMD].msg.get_signal_by_name("SPEED_CMD").maximum
         if self._core.r > smax:
             raise ValueError(f"controller.r = {self._core.r} m/s exceeds the CRUISE_CMD.SPEED_CMD range (<= {smax})")

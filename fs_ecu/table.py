@@ -31,9 +31,13 @@ import numpy as np
 from .atomic import atomic_output
 from .config import EcuConfig, params_sha256
 
-__all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "AXES", "trilinear", "blend_corners"]
+__all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "find_shipped_table", "AXES",
+           "EDGE_AXES", "trilinear", "blend_corners"]
 
 AXES = ("gap", "rel_speed", "ego_speed")
+#: The far edges beyond which a table may be clamped (meta['edges'][axis]['clamp']): a farther lead
+#: and a lead pulling away faster. The near edges are never clamped: V falls towards them.
+EDGE_AXES = ("gap", "rel_speed")
 REQUIRED_META = (
     "controller", "vehicle", "disturbance", "criterion",
     "horizon_s", "scheme", "solver_version", "created", "params_sha256",
@@ -95,6 +99,30 @@ def default_table_path(name: str) -> Path:
     return Path(str(resources.files("fs_ecu") / "tables" / f"{name}.npz"))
 
 
+_SHIPPED_BY_HASH: dict[str, Path] | None = None
+
+
+def find_shipped_table(params_sha256: str) -> Path | None:
+    """The shipped table that certifies the closed loop with this hash, if any.
+
+    Only each file's small ``meta`` member is read (npz members load lazily),
+    once per process; a file that cannot be read is skipped here and refused
+    with its reason when it is loaded by name.
+    """
+    global _SHIPPED_BY_HASH
+    if _SHIPPED_BY_HASH is None:
+        found: dict[str, Path] = {}
+        for path in sorted(default_table_path("x").parent.glob("*.npz")):
+            try:
+                with np.load(path, allow_pickle=False) as npz:
+                    sha = json.loads(str(npz["meta"].item()))["params_sha256"]
+            except Exception:
+                continue
+            found.setdefault(str(sha), path)
+        _SHIPPED_BY_HASH = found
+    return _SHIPPED_BY_HASH.get(params_sha256)
+
+
 @dataclass
 class SafetyTable:
     gap: np.ndarray
@@ -150,6 +178,29 @@ class SafetyTable:
         if self.meta["params_sha256"] != expected:
             raise TableError(src, "meta.params_sha256 does not match its own controller/vehicle/"
                                   "disturbance/criterion blocks (edited or corrupt meta)")
+
+    @property
+    def edge_clamps(self) -> tuple[bool, bool]:
+        """(gap, rel_speed): whether V beyond that axis's far edge may be read at the edge.
+
+        Set by the build (offline_reach.edges) only after V was checked non-decreasing towards
+        the edge on the whole safe part of the edge face and states beyond it were simulated.
+        """
+        edges = self.meta.get("edges")
+        if not isinstance(edges, Mapping):
+            return (False, False)
+        return tuple(bool(isinstance(edges.get(a), Mapping) and edges[a].get("clamp") is True)  # type: ignore[return-value]
+                     for a in EDGE_AXES)
+
+    def clamp_query(self, gap: Any, rel_speed: Any) -> tuple[Any, Any]:
+        """Move states beyond a clamped far edge onto it (arrays or floats); others unchanged."""
+        cg, cr = self.edge_clamps
+        if cg:
+            gap = np.minimum(gap, self.gap[-1]) if isinstance(gap, np.ndarray) else min(gap, float(self.gap[-1]))
+        if cr:
+            rel_speed = (np.minimum(rel_speed, self.rel_speed[-1]) if isinstance(rel_speed, np.ndarray)
+                         else min(rel_speed, float(self.rel_speed[-1])))
+        return gap, rel_speed
 
     @property
     def params_sha256(self) -> str:
@@ -209,8 +260,13 @@ class SafetyTable:
         return path
 
     # --------------------------------------------------------------- lookup
-    def interpolate(self, gap: Any, rel_speed: Any, ego_speed: Any) -> np.ndarray:
-        """Trilinear V at arbitrary states (arrays); NaN outside the grid."""
+    def interpolate(self, gap: Any, rel_speed: Any, ego_speed: Any, *, clamp_edges: bool = False) -> np.ndarray:
+        """Trilinear V at arbitrary states (arrays); NaN outside the grid.
+
+        `clamp_edges`: read states beyond a clamped far edge at the edge (the guard's rule).
+        """
+        if clamp_edges:
+            gap, rel_speed = self.clamp_query(np.asarray(gap, float), np.asarray(rel_speed, float))
         return trilinear((self.gap, self.rel_speed, self.ego_speed), self.value, gap, rel_speed, ego_speed)
 
     def value_at(self, gap: float, rel_speed: float, ego_speed: float) -> float:

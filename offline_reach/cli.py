@@ -4,6 +4,7 @@
     fs-reach verify TABLE [--samples N] [--seed S] [--hold SECONDS] [--json OUT]
     fs-reach show TABLE -o fig.png [--data CSV ...]
     fs-reach export TABLE --format c -o table.h
+    fs-reach edges TABLE [-o OUT]        check the far-edge clamps, re-verify, write the record
     fs-reach data-fractions [TABLE ...] --data CSV ...
 
 Exit status: 0 success, 1 the table failed verification, 2 bad input (usage,
@@ -132,6 +133,10 @@ def build_table(config: str, out: str | Path, *, tighten: bool = True, verify_sa
               f" margin mean {record['margin_mean_m']:.3f} m / max {record['margin_max_m']:.3f} m,"
               f" {record['wall_s']:.0f} s", file=stream)
         steps.append(("tighten", record["wall_s"]))
+    from .edges import with_edge_record
+    table = with_edge_record(table)
+    print(f"[build] far edges: " + ", ".join(f"{a} clamp={'yes' if r['clamp'] else 'no'}"
+                                             for a, r in table.meta["edges"].items()), file=stream)
     verification = None
     passed = True
     if verify_samples > 0:
@@ -184,6 +189,28 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     if a.json:
         _write_json(a.json, rep.to_dict())
     return EXIT_OK if rep.passed else EXIT_FAILED
+
+
+def _cmd_edges(a: argparse.Namespace) -> int:
+    """Add (or renew) a table's far-edge record, re-verify it (beyond-edge samples included), write it."""
+    from .edges import with_edge_record
+    from .verify import DEFAULT_SEED, verify_table
+    table = with_edge_record(_load_table(a.table))
+    for axis, rec in table.meta["edges"].items():
+        print(f"{axis:9s} edge {rec['edge']:g}: clamp {'yes' if rec['clamp'] else 'NO'} "
+              f"({rec['monotone_violations']} of {rec['face_nodes_safe']} safe edge nodes decrease towards it)")
+    rep = verify_table(table, n_samples=a.samples, seed=DEFAULT_SEED if a.seed is None else a.seed,
+                       progress=_bar("verify", a.quiet))
+    print(rep.summary())
+    if not rep.passed:
+        print("edges: verification FAILED; nothing written")
+        return EXIT_FAILED
+    meta = dict(table.meta)
+    meta["verification"] = {k: v for k, v in rep.to_dict().items() if k not in ("false_safe_examples", "table")}
+    out = a.output or table.source
+    SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=str(out)).save(out)
+    print(f"wrote {out}")
+    return EXIT_OK
 
 
 def _load_drives(paths: Sequence[str]) -> list:
@@ -285,6 +312,15 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("-o", "--output", required=True, help="header to write")
     e.add_argument("--prefix", default="fs_table", help="C identifier prefix (default fs_table)")
     e.set_defaults(func=_cmd_export)
+
+    g = sub.add_parser("edges", help="check a table's far-edge clamps, re-verify (beyond the edges too), "
+                                     "write the record into the table")
+    g.add_argument("table", help="table path or shipped name")
+    g.add_argument("-o", "--output", help="table to write (default: in place)")
+    g.add_argument("--samples", type=int, default=100_000, help="verification samples (default 100000)")
+    g.add_argument("--seed", type=int, default=None, help="verification seed")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    g.set_defaults(func=_cmd_edges)
 
     d = sub.add_parser("data-fractions", help="fractions of driving-data states inside each safe set")
     d.add_argument("tables", nargs="*", help="tables (default: shipped original_distance original_headway paper)")

@@ -14,7 +14,10 @@ table's own gradient), and three figures are reported:
    violation.
 
 A table fails when the excess exceeds `excess_tol` (0.05 m) or any state is
-false-safe.
+false-safe. A table with far-edge clamps (:mod:`offline_reach.edges`) is also
+sampled beyond them (`edge_frac` of the samples, drawn after the in-grid ones
+from their own stream, so the in-grid samples of a seed never change), read
+there the way the guard reads it, and counted in the same figures.
 """
 
 from __future__ import annotations
@@ -30,11 +33,27 @@ from fs_ecu.table import SafetyTable
 
 from .simulate import ClosedLoop, ProgressFn, default_adversaries, hold_steps, simulate_min_target
 
-__all__ = ["VerifyReport", "sample_states", "boundary_cells", "verify_table", "EXCESS_TOL", "DEFAULT_SEED"]
+__all__ = ["VerifyReport", "sample_states", "sample_beyond_edges", "boundary_cells", "verify_table", "EXCESS_TOL", "DEFAULT_SEED"]
 
 EXCESS_TOL = 0.05        # m, the largest tolerated unsafe-side excess
 DEFAULT_SEED = 20260715  # verify's default seed; the tightening (and the first check, 20260714) used others
 DEFAULT_DT = 0.01        # s, simulation step (dt = 0.005 changes min l by < 0.02 m)
+
+
+def sample_beyond_edges(table: SafetyTable, n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """n states beyond the table's clamped far edges (each sample beyond one of them, uniform)."""
+    from .edges import BEYOND
+    axes = {"gap": table.gap, "rel_speed": table.rel_speed, "ego_speed": table.ego_speed}
+    clamped = [name for name, on in zip(("gap", "rel_speed"), table.edge_clamps) if on]
+    if not clamped or n < 1:
+        return tuple(np.zeros(0) for _ in range(3))
+    which = rng.integers(0, len(clamped), n)
+    out = {name: rng.uniform(a[0], a[-1], n) for name, a in axes.items()}
+    for i, name in enumerate(clamped):
+        a = axes[name]
+        m = which == i
+        out[name][m] = rng.uniform(a[-1], a[-1] + BEYOND[name](a), int(m.sum()))
+    return out["gap"], out["rel_speed"], out["ego_speed"]
 
 
 def boundary_cells(value: np.ndarray) -> np.ndarray:
@@ -96,6 +115,9 @@ class VerifyReport:
     passed: bool
     wall_s: float
     hold_s: float = 0.0   # command zero-order hold actually simulated (whole dt steps; 0 = every step)
+    n_beyond_edges: int = 0          # of n_samples: drawn beyond the clamped far edges
+    edge_excess_max: float | None = None
+    edge_false_safe: int = 0
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
@@ -114,6 +136,8 @@ class VerifyReport:
             f"ego={ex.get('ego_speed', float('nan')):.3f}: V={ex.get('V', float('nan')):.4f}, "
             f"min l={ex.get('min_l', float('nan')):.4f} ({ex.get('adversary', '')})",
             f"(2) false-safe states   {self.n_false_safe}",
+            *([f"    beyond the clamped far edges: {self.n_beyond_edges} samples, excess max "
+               f"{self.edge_excess_max:+.4f} m, {self.edge_false_safe} false-safe"] if self.n_beyond_edges else []),
             f"(3) conservatism        {self.conservatism * 100:.2f}% of the {self.n_unsafe_table} V<=0 states "
             f"had no violation found",
             f"    safe share {self.safe_share * 100:.1f}%, wall {self.wall_s:.1f} s",
@@ -130,9 +154,11 @@ def _state(g: np.ndarray, r: np.ndarray, e: np.ndarray, v: np.ndarray, s: np.nda
 
 def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAULT_SEED, dt: float = DEFAULT_DT,
                  boundary_frac: float = 0.5, excess_tol: float = EXCESS_TOL, horizon_s: float | None = None,
-                 progress: ProgressFn | None = None, chunk: int = 2000, hold_s: float = 0.0) -> VerifyReport:
+                 progress: ProgressFn | None = None, chunk: int = 2000, hold_s: float = 0.0,
+                 edge_frac: float = 0.1) -> VerifyReport:
     """Simulate sampled states under the adversary set; return the figures.
 
+    With far-edge clamps, n_samples * edge_frac more states are drawn beyond them.
     `hold_s` > 0 holds the controller command over each command period (the
     ECU's sampling), rounded to a whole number of dt steps; 0 re-evaluates
     it every step (the loop the tables were solved for).
@@ -145,7 +171,12 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
         raise ValueError(f"table horizon_s must be a positive number, got {T!r}")
     rng = np.random.default_rng(seed)
     g, r, e, near = sample_states(table, n_samples, rng, boundary_frac)
-    v = table.interpolate(g, r, e)
+    n_in = g.size
+    eg, er, ee = sample_beyond_edges(table, int(round(n_samples * edge_frac)), np.random.default_rng([seed, 1]))
+    if eg.size:
+        g, r, e = np.concatenate([g, eg]), np.concatenate([r, er]), np.concatenate([e, ee])
+        near = np.concatenate([near, np.zeros(eg.size, bool)])
+    v = table.interpolate(g, r, e, clamp_edges=True)
     advs = default_adversaries(loop.disturbance, T, table)
     sim = simulate_min_target(loop, g, r, e, advs, T, dt=dt, chunk=chunk, progress=progress,
                               hold_s=hold_s)
@@ -160,8 +191,9 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
     confirmed = int((unsafe & (worst <= 0)).sum())
     counts = np.bincount(who, minlength=len(names))
     ex_max = float(excess[i_max])
+    beyond = slice(n_in, g.size)
     report = VerifyReport(
-        table=table.source, n_samples=int(n_samples), n_near_boundary=int(near.sum()), seed=int(seed),
+        table=table.source, n_samples=int(g.size), n_near_boundary=int(near.sum()), seed=int(seed),
         dt=float(dt), horizon_s=T, adversaries=names,
         excess_max=ex_max, excess_state=_state(g, r, e, v, worst, names, who, i_max),
         excess_p99=float(np.percentile(excess, 99)),
@@ -175,6 +207,9 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
         passed=bool(ex_max <= excess_tol and false_safe.size == 0),
         wall_s=time.monotonic() - t0,
         hold_s=float(k_hold * dt) if hold_s > 0 else 0.0,
+        n_beyond_edges=int(g.size - n_in),
+        edge_excess_max=float(excess[beyond].max()) if g.size > n_in else None,
+        edge_false_safe=int(((v[beyond] > 0) & (worst[beyond] <= 0)).sum()),
     )
     if hold_s > 0 and not math.isclose(report.hold_s, hold_s, rel_tol=1e-9, abs_tol=1e-12):
         report.notes.append(f"hold {hold_s:g} s rounded to {k_hold} step(s) of dt {dt:g} s = {k_hold * dt:g} s")

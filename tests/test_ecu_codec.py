@@ -76,7 +76,10 @@ def test_dbc_layout_ids_cycle_times_and_ranges() -> None:
     assert msgs["CRUISE_CMD"].senders == ["FS_ECU"] and msgs["ECU_STATUS"].senders == ["FS_ECU"]
     gs = sig("CRUISE_CMD", "GUARD_STATE").choices
     assert {int(k): str(v) for k, v in gs.items()} == {0: "NOMINAL", 1: "OVERRIDE", 2: "UNVERIFIED", 3: "NO_LEAD",
-                                                       4: "DISABLED"}
+                                                       4: "DISABLED", 5: "OUTSIDE_FS"}
+    inhibit = {int(k): str(v) for k, v in sig("ECU_STATUS", "INHIBIT").choices.items()}
+    assert inhibit == {0: "NONE", 1: "SETTLING", 2: "INPUTS", 3: "OUTSIDE_SAFE_SET", 4: "UNVERIFIED", 5: "NO_TABLE",
+                       6: "SHUTDOWN"}
 
 
 def _q(x: float, scale: float = 0.01) -> float:
@@ -89,10 +92,10 @@ MESSAGES = {
                                          "LEAD_REL_SPEED": st.floats(-50, 50).map(_q),
                                          "LEAD_VALID": st.integers(0, 1)}),
     "CRUISE_CMD": st.fixed_dictionaries({"SPEED_CMD": st.floats(0, 60).map(_q), "ENGAGED": st.integers(0, 1),
-                                         "REGION": st.integers(0, 3), "GUARD_STATE": st.integers(0, 4)}),
+                                         "REGION": st.integers(0, 3), "GUARD_STATE": st.integers(0, 5)}),
     "ECU_STATUS": st.fixed_dictionaries({"STATE": st.integers(0, 3), "FAULT": st.integers(0, 4095),
                                          "GUARD_VALUE": st.floats(-327.68, 327.67).map(_q),
-                                         "TABLE_ID": st.integers(0, 65535)}),
+                                         "TABLE_ID": st.integers(0, 65535), "INHIBIT": st.integers(0, 6)}),
 }
 
 

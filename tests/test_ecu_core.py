@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fs_ecu.controller import follower_stopper
-from fs_ecu.core import EGO, RADAR, EcuCore, EcuState, Fault
+from fs_ecu.core import EGO, RADAR, EcuCore, EcuState, Fault, Inhibit
 from fs_ecu.guard import GuardState
 from fs_ecu.limiter import CommandLimiter
 
@@ -79,18 +79,49 @@ def test_fallback_profile_controller_is_supported() -> None:
     cfg = config_with(reengage_cycles=1).with_controller(FallbackParams())
     core = EcuCore(cfg, allow_unverified=True)
     _feed(core, 0.0, ego=10.0)
-    assert core.step(0.0).command["SPEED_CMD"] == pytest.approx(10.0 - 3.0 * 0.1)
+    assert core.step(0.0).command["SPEED_CMD"] == pytest.approx(10.0 - 5.3 * (0.1 + 0.05))
 
 
 def test_table_override_uses_fallback_in_core() -> None:
     cfg = config_with(reengage_cycles=1)
-    core = EcuCore(cfg, linear_gap_table(cfg))
-    _feed(core, 0.0, gap=8.0, ego=10.0)
-    out = core.step(0.0)
+    core = EcuCore(cfg, linear_gap_table(cfg), fallback_table=None)
+    _feed(core, 0.0, gap=20.0, ego=10.0)           # V = 10: inside, engages
+    assert core.step(0.0).command["ENGAGED"] == 1
+    _feed(core, 0.05, gap=8.0, ego=10.0)           # V = -2: outside while engaged
+    out = core.step(0.05)
     assert out.command["GUARD_STATE"] == GuardState.OVERRIDE and out.command["ENGAGED"] == 1
-    assert out.command["SPEED_CMD"] == pytest.approx(9.7)
+    # full braking (u_min = -5.3), period-aware: v_ego - 5.3 * (tau + hold_s)
+    assert out.command["SPEED_CMD"] == pytest.approx(10.0 - 5.3 * 0.15)
     assert out.status["GUARD_VALUE"] == pytest.approx(-2.0) and out.status["FAULT"] & Fault.GUARD_OVERRIDE
-    assert core.stats.overrides == 1
+    assert core.stats.overrides == 1 and out.status["INHIBIT"] == Inhibit.NONE
+
+
+@pytest.mark.parametrize("gap", [8.0, 10.0, 10.5])   # V = -2, 0 (= margin), 0.5 (= margin + hysteresis)
+def test_never_engages_outside_the_safe_set_with_hysteresis(gap) -> None:
+    cfg = config_with(reengage_cycles=1)
+    core = EcuCore(cfg, linear_gap_table(cfg), fallback_table=None)
+    for k in range(40):
+        _feed(core, k * 0.05, gap=gap, ego=10.0)
+        out = core.step(k * 0.05)
+        assert out.command["ENGAGED"] == 0 and out.status["STATE"] == EcuState.INIT
+        assert out.status["INHIBIT"] == Inhibit.OUTSIDE_SAFE_SET and out.status["FAULT"] & Fault.GUARD_OVERRIDE
+    _feed(core, 2.0, gap=10.6, ego=10.0)           # V = 0.6 > margin + hysteresis
+    out = core.step(2.0)
+    assert out.command["ENGAGED"] == 1 and out.command["GUARD_STATE"] == GuardState.NOMINAL
+
+
+def test_inhibit_reasons_follow_the_cause() -> None:
+    cfg = config_with(reengage_cycles=3)
+    core = EcuCore(cfg, linear_gap_table(cfg), fallback_table=None)
+    assert core.step(0.0).status["INHIBIT"] == Inhibit.INPUTS          # nothing received yet
+    _feed(core, 0.05, gap=20.0, ego=10.0)
+    assert core.step(0.05).status["INHIBIT"] == Inhibit.SETTLING       # counting the re-engage cycles
+    _feed(core, 0.10, gap=20.0, ego=99.0)                              # off the table's ego axis
+    assert core.step(0.10).status["INHIBIT"] == Inhibit.UNVERIFIED
+    assert core.shutdown(0.15).status["INHIBIT"] == Inhibit.SHUTDOWN
+    bare = EcuCore(cfg)                                                # no table, not allowed
+    _feed(bare, 0.0, gap=20.0, ego=10.0)
+    assert bare.step(0.0).status["INHIBIT"] == Inhibit.NO_TABLE
 
 
 # ------------------------------------------------------------------ limiter

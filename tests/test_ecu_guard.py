@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -177,5 +178,72 @@ def test_shipped_default_table_loads_and_guards(profile) -> None:
     with Harness(cfg, table=table, allow_unverified=False) as h:
         h.drive(1.5, gap=40.0, rel=0.0, ego=10.0)   # a comfortable state, inside any sensible grid
         assert h.last_status()["TABLE_ID"] == table.table_id
-        assert h.last_cmd()["GUARD_STATE"] in (GuardState.NOMINAL, GuardState.OVERRIDE)
-        assert h.last_cmd()["ENGAGED"] == 1
+        # engaged exactly when the state is inside the safe set with the hysteresis (the original
+        # FollowerStopper at 10 m/s, 40 m, is not safe under the 0.4 s headway criterion)
+        inside = table.value_at(40.0, 0.0, 10.0) > cfg.guard.margin + cfg.guard.hysteresis
+        assert h.last_cmd()["ENGAGED"] == int(inside) and (inside or profile == "original_headway")
+        expected = GuardState.NOMINAL if inside else (GuardState.OVERRIDE, GuardState.OUTSIDE_FS)
+        assert h.last_cmd()["GUARD_STATE"] in (expected if isinstance(expected, tuple) else (expected,))
+
+
+# ---------------------------------------------------------------- supervisor: two tables, far edges
+def _const_table(cfg, value, controller=None, edges=None):
+    gap = np.linspace(0.0, 100.0, 11)
+    rel = np.linspace(-20.0, 15.0, 8)
+    ego = np.linspace(0.0, 40.0, 5)
+    val = np.broadcast_to(np.float32(value), (gap.size, rel.size, ego.size)).astype(np.float32)
+    extra = {"edges": edges} if edges else None
+    return SafetyTable.from_config(cfg, gap, rel, ego, val, horizon_s=1.0, scheme="t", solver_version="t",
+                                   created="t", controller=controller, extra=extra)
+
+
+@pytest.mark.parametrize("v_fs, v_fb, expected", [
+    (-1.0, 2.0, GuardState.OVERRIDE),       # the fallback's worst case is better
+    (-1.0, -1.0, GuardState.OVERRIDE),      # a tie goes to the fallback (never worse along any lead)
+    (-1.0, -3.0, GuardState.OUTSIDE_FS),    # the FollowerStopper's worst case is better: keep it
+    (1.0, -3.0, GuardState.NOMINAL),        # inside the safe set (first time: V > margin + hysteresis)
+])
+def test_outside_the_safe_set_the_policy_with_the_better_worst_case_wins(v_fs, v_fb, expected) -> None:
+    cfg = config_with()
+    g = Guard(cfg, _const_table(cfg, v_fs), fallback_table=_const_table(cfg, v_fb, controller=cfg.fallback()))
+    assert g.evaluate(50.0, 0.0, 10.0, True) == expected
+    assert g.may_engage() == (expected == GuardState.NOMINAL)
+
+
+def test_without_the_fallback_table_outside_means_the_fallback() -> None:
+    cfg = config_with()
+    g = Guard(cfg, _const_table(cfg, -1.0), fallback_table=None)
+    assert g.evaluate(50.0, 0.0, 10.0, True) == GuardState.OVERRIDE and math.isnan(g.fallback_value)
+
+
+def test_a_fallback_table_of_another_loop_is_refused() -> None:
+    cfg = config_with()
+    with pytest.raises(TableError, match="does not match"):
+        Guard(cfg, _const_table(cfg, 1.0), fallback_table=_const_table(cfg, 1.0))   # an FS table, not the fallback's
+
+
+def test_shipped_fallback_tables_are_found_by_their_loop() -> None:
+    from fs_ecu.guard import load_fallback_table
+    for profile, name in (("paper", "fallback_headway"), ("original_headway", "fallback_headway"),
+                          ("original_distance", "fallback_distance")):
+        t = load_fallback_table(config_with(profile), "default")
+        if t is None:
+            pytest.skip("fallback tables not shipped")
+        assert t.source.endswith(f"{name}.npz")
+    assert load_fallback_table(config_with("paper_literal"), "default") is None   # no table of that loop shipped
+
+
+@pytest.mark.parametrize("clamp", [True, False])
+def test_far_edges_are_read_at_the_edge_only_where_the_build_allowed_it(clamp) -> None:
+    cfg = config_with()
+    edges = {"gap": {"clamp": clamp}, "rel_speed": {"clamp": clamp}}
+    t = _const_table(cfg, 3.0, edges=edges)
+    g = Guard(cfg, t, fallback_table=None)
+    for state in ((150.0, 0.0, 10.0), (50.0, 22.0, 10.0), (150.0, 22.0, 10.0)):
+        s = g.evaluate(*state, True)
+        assert s == (GuardState.NOMINAL if clamp else GuardState.UNVERIFIED)
+        assert (g.value == 3.0) if clamp else math.isnan(g.value)
+        assert math.isnan(t.value_at(*state)) and (t.interpolate(*state, clamp_edges=True) == 3.0) == clamp
+    # the near edges are never clamped
+    assert g.evaluate(50.0, -25.0, 10.0, True) == GuardState.UNVERIFIED
+    assert g.evaluate(50.0, 0.0, 45.0, True) == GuardState.UNVERIFIED

@@ -16,9 +16,9 @@ PACKERS = {n: FramePacker(s.msg) for n, s in CODEC.tx_specs.items()}
 
 SIGNALS = {
     "CRUISE_CMD": st.fixed_dictionaries({"SPEED_CMD": st.floats(0, 60), "ENGAGED": st.integers(0, 1),
-                                         "REGION": st.integers(0, 3), "GUARD_STATE": st.integers(0, 4)}),
+                                         "REGION": st.integers(0, 3), "GUARD_STATE": st.integers(0, 5)}),
     "ECU_STATUS": st.fixed_dictionaries({"STATE": st.integers(0, 3), "FAULT": st.integers(0, 4095),
-                                         "GUARD_VALUE": st.floats(-327.68, 327.67), "TABLE_ID": st.integers(0, 65535)}),
+                                         "GUARD_VALUE": st.floats(-327.68, 327.67), "TABLE_ID": st.integers(0, 65535), "INHIBIT": st.integers(0, 6)}),
     "EGO_SPEED": st.fixed_dictionaries({"SPEED": st.floats(0, 70)}),
     "RADAR_LEAD": st.fixed_dictionaries({"LEAD_GAP": st.floats(0, 300), "LEAD_REL_SPEED": st.floats(-50, 50),
                                          "LEAD_VALID": st.integers(0, 1)}),

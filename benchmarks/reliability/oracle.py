@@ -8,9 +8,14 @@ and checks after each service:
   than max_accel; disengaged, never rising;
 * ``engaged_bad_input``: ENGAGED=1 only if both inputs are fresh (a valid
   frame within stale_periods of their period) and valid (the newest frame on
-  the ID was not rejected), the state is on the table grid (or no lead) and
-  the table is present (or --allow-unverified); a 0 -> 1 transition only after
-  reengage_cycles such cycles;
+  the ID was not rejected), the state is on the table grid, read beyond a
+  clamped far edge at the edge (or no lead) and the table is present (or
+  --allow-unverified); a 0 -> 1 transition only after reengage_cycles cycles
+  that were also inside the safe set with the hysteresis (V > margin +
+  hysteresis, or no lead);
+* outside the safe set (V <= margin) the guard must say OVERRIDE (the
+  fallback's target) or OUTSIDE_FS (the FollowerStopper's, allowed only where
+  the fallback's own table gives the fallback the worse worst case);
 * ``fault_hidden``: each ECU_STATUS carries the stale / invalid bits of every
   command cycle since the last ECU_STATUS (a fault that has already cleared
   included) and FRAME_REJECTED for every rejected input frame since then
@@ -34,6 +39,7 @@ import can
 
 from fs_ecu.config import EcuConfig
 from fs_ecu.controller import fallback_brake, follower_stopper
+from fs_ecu.guard import load_fallback_table
 from fs_ecu.table import SafetyTable
 
 __all__ = ["Oracle", "crc8_j1850", "EGO_ID", "RADAR_ID", "CMD_ID", "STATUS_ID"]
@@ -94,7 +100,9 @@ class Oracle:
         self.cmd_period = 1.0 / ecu.cmd_rate_hz
         self.reengage = int(ecu.reengage_cycles)
         self.margin = float(self.config.guard.margin)
+        self.release = self.margin + float(self.config.guard.hysteresis)
         self.fallback = self.config.fallback()
+        self.fallback_table = load_fallback_table(self.config, "default") if self.table is not None else None
         self.inputs = {EGO_ID: _Input(), RADAR_ID: _Input()}
         self.ego = 0.0
         self.gap, self.rel, self.lead_valid = math.inf, 0.0, False
@@ -113,6 +121,11 @@ class Oracle:
         self.violations[kind] += 1
         if len(self.examples) < 20:
             self.examples.append(f"t={t:.4f} {kind}: {detail}")
+
+    def value(self, table: SafetyTable, gap: float, rel: float, ego: float) -> float:
+        """V as the guard reads it: beyond a clamped far edge, at the edge; NaN off the grid."""
+        g, r = table.clamp_query(gap, rel)
+        return table.value_at(g, r, ego)
 
     def fresh(self, fid: int, now: float) -> bool:
         last = self.inputs[fid].last_valid_t
@@ -178,18 +191,20 @@ class Oracle:
         if self.inputs[EGO_ID].invalid:
             flags |= 0x8
         good = flags == 0
+        may_engage = good
         if good and self.lead_valid:
             if self.table is not None:
-                v = self.table.value_at(self.gap, self.rel, self.ego)
+                v = self.value(self.table, self.gap, self.rel, self.ego)
                 good = v == v
+                may_engage = v > self.release
             else:
-                good = self.allow_unverified
+                good = may_engage = self.allow_unverified
         elif good and self.table is None:
-            good = self.allow_unverified
+            good = may_engage = self.allow_unverified
         self.last_flags = flags
         self.flags_since_status |= flags
         self.last_good = good
-        self.streak = self.streak + 1 if good else 0
+        self.streak = self.streak + 1 if may_engage else 0
         self.cycles += 1
         self.good_cycles += good
 
@@ -205,7 +220,8 @@ class Oracle:
                 self.fail("engaged_bad_input", now, f"ENGAGED=1 with flags 0x{self.last_flags:X} lead_valid="
                           f"{self.lead_valid} state=({self.gap}, {self.rel}, {self.ego})")
             elif (prev is None or not prev[2]) and self.streak < self.reengage:
-                self.fail("engaged_bad_input", now, f"engaged after {self.streak} good cycles < {self.reengage}")
+                self.fail("engaged_bad_input", now, f"engaged after {self.streak} good cycles inside the safe set "
+                                                    f"< {self.reengage}")
             gstate = int(sig["GUARD_STATE"])
             if gstate == 2:
                 self.fail("engaged_bad_input", now, "ENGAGED=1 with GUARD_STATE UNVERIFIED")
@@ -229,10 +245,16 @@ class Oracle:
         gap, rel, ego = self.gap, self.rel, self.ego
         u = follower_stopper(gap, rel, ego, self.config.controller)[0]
         if self.lead_valid and self.table is not None:
-            v = self.table.value_at(gap, rel, ego)
+            v = self.value(self.table, gap, rel, ego)
             if v == v and v <= self.margin:
+                if gstate == 5:
+                    vf = self.value(self.fallback_table, gap, rel, ego) if self.fallback_table is not None else math.nan
+                    if not vf < v:
+                        self.fail("limits", now, f"OUTSIDE_FS at V={v:.3f} although the fallback's V={vf:.3f} "
+                                                 "is not worse")
+                    return u
                 if gstate != 1:
-                    self.fail("limits", now, f"V={v:.3f} <= margin but GUARD_STATE={gstate}, not OVERRIDE")
+                    self.fail("limits", now, f"V={v:.3f} <= margin but GUARD_STATE={gstate}, not OVERRIDE/OUTSIDE_FS")
                 return fallback_brake(gap, rel, ego, self.fallback)[0]
         if gstate == 1:
             return fallback_brake(gap, rel, ego, self.fallback)[0]
