@@ -205,7 +205,10 @@ def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = No
     n_ticks = int(math.floor((float(drive.t[-1]) - t0) / dt + 1e-9)) + 1
     ticks_t = t0 + dt * np.arange(n_ticks)
     present, seen, lead_pos, lead_spd, seg = lead.sample(ticks_t)
-    human_v = np.interp(ticks_t, drive.t, drive.ego_speed)
+    # The driver commands the recorded speed one lag time constant ahead: through the plant's lag
+    # a = (v_cmd - v)/tau that reproduces the recorded speed (a ramp exactly), not a copy tau late,
+    # which would leave the replayed driver ~v*tau closer to the lead than the real one was.
+    human_v = np.interp(ticks_t + config.vehicle.tau, drive.t, drive.ego_speed)
     human_x = np.interp(ticks_t, drive.t, ego_position(drive))
     x0 = float(ego_position(drive)[0])
     plant = Plant(config.vehicle, x=x0, v=float(drive.ego_speed[0]))
@@ -403,7 +406,7 @@ def _loop(drive: Drive, setup: EcuSetup, opt: ReplayOptions, label: str, bus: ca
                         events.append({"t": t, "event": "re_engaged"})
                     ecu_state = st
                     fault = int(sig["FAULT"])
-            # the recorded driver: its speed, pulled to its position
+            # the recorded driver: its speed (tau ahead, see run_replay), pulled to its position
             driver = hv_l[k] + (hx_l[k] - x) * inv_sync
             if driver < 0.0:
                 driver = 0.0

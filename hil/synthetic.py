@@ -11,7 +11,11 @@ Built-ins: ``stop_and_go`` (a traffic wave), ``hard_brake`` (a lead braking
 at 6 m/s^2 from 30 m/s), ``emergency_brake`` (9 m/s^2, beyond the
 disturbance bound d_min = -3.5 m/s^2 the tables assume), ``cut_in``,
 ``lead_lost`` (the radar loses the lead for 8 s, then finds it slower and
-closer) and ``demo`` (all of these in one 6-minute drive; the default).
+closer), ``demo`` (all of these in one 6-minute drive; the default), and two
+supervisor regressions: ``close_brake`` (:func:`close_brake_drive`: a driver
+1.2 m behind a lead at 6 m/s when the lead brakes at d_min; engaging there
+once crashed) and ``cut_in_close`` (:func:`cut_in_drive`: a car cuts in
+outside the safe set and brakes).
 """
 
 from __future__ import annotations
@@ -24,7 +28,8 @@ import numpy as np
 
 from .drives import Drive
 
-__all__ = ["BUILTIN", "builtin_drive", "Vehicle", "Scenario", "simulate_human", "speed_profile"]
+__all__ = ["BUILTIN", "builtin_drive", "Vehicle", "Scenario", "simulate_human", "speed_profile",
+           "close_brake_drive", "cut_in_drive"]
 
 SpeedFn = Callable[[float], float]
 
@@ -162,19 +167,63 @@ def _scenarios() -> dict[str, Scenario]:
     return {s.name: s for s in (demo, sg, hb, eb, ci, ll)}
 
 
+def close_brake_drive(gap0: float = 1.2, v_lead: float = 6.0, closing: float = 0.05, t_brake: float = 0.5,
+                      d_lead: float = 3.5, gap_end: float = 1.03, duration: float = 20.0) -> Drive:
+    """A driver closing slowly on a lead `gap0` m ahead when the lead brakes at `d_lead` to a stop.
+
+    The recorded driver brakes from `t_brake` on at the constant deceleration that stops it
+    `gap_end` m behind the stopped lead (the recording the supervisor issue was found with:
+    1.03 m). Engaging the ECU here is engaging outside the safe set.
+    """
+    t = np.arange(0.0, duration + 1e-9, 0.1)
+    vl = np.where(t < t_brake, v_lead, np.maximum(v_lead - d_lead * (t - t_brake), 0.0))
+    ve0 = v_lead + closing
+    stop_room = (gap0 - closing * t_brake) + v_lead ** 2 / (2.0 * d_lead) - gap_end
+    if stop_room <= 0:
+        raise ValueError(f"close_brake_drive: no room to stop {gap_end} m behind the lead")
+    ve = np.where(t < t_brake, ve0, np.maximum(ve0 - ve0 ** 2 / (2.0 * stop_room) * (t - t_brake), 0.0))
+    step = lambda v: np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 0.1)])  # noqa: E731
+    gap = gap0 + step(vl) - step(ve)
+    return Drive("close_brake", t, ve, gap, vl - ve, np.gradient(ve, t), source="builtin:close_brake",
+                 description=f"driver {gap0:g} m behind a lead at {v_lead:g} m/s that brakes at {d_lead:g} m/s^2 "
+                             f"at t = {t_brake:g} s (engaging here is engaging outside the safe set)",
+                 gap_resolution=0.0)
+
+
+def cut_in_drive(v: float = 20.0, gap: float = 10.0, rel: float = -2.0, t_cut: float = 10.0,
+                 t_brake: float = 1.0, d_lead: float = 3.5, duration: float = 40.0) -> Drive:
+    """Free road at `v`, then a car cuts in `gap` m ahead at `v + rel` and brakes at `d_lead` after `t_brake` s."""
+    v_cut = max(v + rel, 0.0)
+    car = Vehicle(_join(lambda t: v_cut, brake_profile(t_cut + t_brake, v_cut, d_lead, duration), t_cut + t_brake),
+                  t_enter=t_cut, entry_gap=gap)
+    sc = Scenario("cut_in_close", duration, (car,), v,
+                  description=f"a car cuts in {gap:g} m ahead at {v_cut:g} m/s (ego {v:g} m/s) at t = {t_cut:g} s "
+                              f"and brakes at {d_lead:g} m/s^2 {t_brake:g} s later")
+    return simulate_human(sc, v_des=v)   # the driver cruises at v until the cut-in
+
+
 def _join(first: SpeedFn, second: SpeedFn, t_switch: float) -> SpeedFn:
     return lambda t: first(t) if t < t_switch else second(t)
 
 
 _SCENARIOS = _scenarios()
-BUILTIN: dict[str, str] = {name: sc.description for name, sc in _SCENARIOS.items()}
+_BUILDERS: dict[str, Callable[[], Drive]] = {
+    **{name: (lambda sc=sc: simulate_human(sc)) for name, sc in _SCENARIOS.items()},
+    "close_brake": close_brake_drive,
+    "cut_in_close": cut_in_drive,
+}
+BUILTIN: dict[str, str] = {
+    **{name: sc.description for name, sc in _SCENARIOS.items()},
+    "close_brake": "a driver 1.2 m behind a lead at 6 m/s when the lead brakes at 3.5 m/s^2 (supervisor regression)",
+    "cut_in_close": "a car cuts in 10 m ahead at 18 m/s (ego 20 m/s), outside the safe set, then brakes at 3.5 m/s^2",
+}
 _CACHE: dict[str, Drive] = {}
 
 
 def builtin_drive(name: str) -> Drive:
     """One of :data:`BUILTIN`, generated (once per process) deterministically."""
-    if name not in _SCENARIOS:
+    if name not in _BUILDERS:
         raise KeyError(f"no built-in drive {name!r}; built-ins: {sorted(BUILTIN)}")
     if name not in _CACHE:
-        _CACHE[name] = simulate_human(_SCENARIOS[name])
+        _CACHE[name] = _BUILDERS[name]()
     return _CACHE[name]
