@@ -3,17 +3,22 @@
 Used for every artefact a user may rely on (tables, C headers, JSON reports, figures): the
 data goes to a temp file beside the target, is fsynced and renamed over it; any exception,
 Ctrl-C included, removes the temp file and leaves the target untouched.
+:func:`atomic_folder` does the same for a folder of outputs (a HIL report): it is built in a
+temp folder and swapped in whole, so no reader sees new files beside stale ones.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
+import signal
 import tempfile
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Iterator
 
-__all__ = ["atomic_output"]
+__all__ = ["atomic_output", "atomic_folder"]
 
 
 @contextmanager
@@ -35,4 +40,48 @@ def atomic_output(path: str | Path, mode: str = "wb", encoding: str | None = Non
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        raise
+
+
+@contextmanager
+def _sigint_blocked() -> Iterator[None]:
+    """Hold back SIGINT for a few system calls, so Ctrl-C cannot land between two renames."""
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is None:  # pragma: no cover - not on Linux
+        yield
+        return
+    old = mask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        mask(signal.SIG_SETMASK, old)
+
+
+@contextmanager
+def atomic_folder(path: str | Path) -> Iterator[Path]:
+    """Yield an empty temp folder beside `path`; on a clean exit it replaces `path` (mode 0755).
+
+    Any exception (Ctrl-C included) removes the temp folder and leaves `path` as it was. The
+    caller decides whether an existing `path` may be replaced (see fs_ecu.cli_paths).
+    """
+    path = Path(path)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        yield tmp
+        os.chmod(tmp, 0o755)  # mkdtemp makes 0700
+        old = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.old")
+        with _sigint_blocked():
+            had_old = path.exists()
+            if had_old:
+                os.rename(path, old)
+            try:
+                os.rename(tmp, path)
+            except BaseException:
+                if had_old:
+                    os.rename(old, path)
+                raise
+        if had_old:
+            shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
         raise

@@ -2,6 +2,7 @@
 
 Each module in :data:`SUBCOMMAND_MODULES` has ``register(subparsers)``, which
 adds its subcommands and sets ``func`` (``args -> exit code``) on each.
+:func:`fs_ecu.cli_runner.run_cli` maps errors and Ctrl-C to one line and an exit status.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import sys
 from typing import Sequence
 
 from . import __version__
+from .cli_runner import run_cli
 
 __all__ = ["build_parser", "main", "SUBCOMMAND_MODULES"]
 
@@ -35,13 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    func = getattr(args, "func", None)
-    if func is None:
-        parser.print_help(sys.stderr)
-        return 2
-    return int(func(args) or 0)
+    return run_cli("fs-ecu", build_parser(), argv)
 
 
 if __name__ == "__main__":  # python -m fs_ecu.cli

@@ -1,8 +1,9 @@
 """`fs-ecu run` (the ECU on a python-can bus) and `fs-ecu demo` (a scripted run on the virtual bus).
 
-Exit codes: 0 normal end (also after SIGINT/SIGTERM), 1 the CAN bus could not
-be opened, 2 invalid config, table, log file or arguments (message on stderr,
-no traceback).
+Exit codes (fs_ecu.cli_runner): 0 normal end (`run` also after SIGINT/SIGTERM: that is how
+an ECU is stopped), 1 the CAN bus could not be opened, 2 invalid config, table, log file or
+arguments, 130 Ctrl-C before `run` is running; one line on stderr, no traceback. Everything
+is checked before the bus is opened, and the --log file is opened only after the bus.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from typing import Any, Callable
 
 import can
 
+from .cli_paths import check_figure_file, check_log_file
+from .cli_runner import RunFailure, UsageError
 from .config import ConfigError, EcuConfig, load_config
 from .controller import ParameterError
 from .figures import save_figure
@@ -27,18 +30,6 @@ from .guard import GuardState, load_guard_table
 from .table import SafetyTable, TableError
 
 __all__ = ["register", "bus_config", "prepare", "cmd_run", "cmd_demo", "set_realtime", "UsageError"]
-
-
-class UsageError(Exception):
-    """A user-facing error: printed as one line on stderr, exit code `code`."""
-
-    def __init__(self, message: str, code: int = 2) -> None:
-        super().__init__(message)
-        self.code = code
-
-
-def _err(msg: str) -> None:
-    print(f"fs-ecu: error: {msg}", file=sys.stderr, flush=True)
 
 
 def _info(msg: str) -> None:
@@ -72,7 +63,11 @@ def register(subparsers: Any) -> None:
     run.add_argument("--can-context", metavar="SECTION", default=None, help="section of the python-can config file")
     _add_common(run)
     run.add_argument("--log", metavar="FILE", default=None,
-                     help="record all RX/TX frames with python-can's Logger (format by suffix: .log .asc .blf .csv ...)")
+                     help="record all RX/TX frames with python-can's Logger (format by suffix: .log .asc .blf .csv "
+                          "...); an existing FILE is refused unless --log-append or --overwrite")
+    run.add_argument("--log-append", action="store_true",
+                     help="add to an existing --log (python-can append=True: .log .csv .blf .txt .db)")
+    run.add_argument("--overwrite", action="store_true", help="replace an existing --log")
     run.add_argument("--duration", type=float, metavar="S", default=None, help="stop after S seconds")
     run.add_argument("--rt-priority", type=int, metavar="N", default=None,
                      help="run the ECU loop under SCHED_FIFO priority N (1..99; Linux, needs root or "
@@ -134,29 +129,17 @@ def bus_config(args: argparse.Namespace) -> dict[str, Any]:
     return cfg
 
 
-def _open_log(path: str | None) -> can.Listener | None:
-    if path is None:
-        return None
+def _open_log(path: str, options: dict[str, Any], channel: Any) -> can.Listener:
+    """The recording, opened only once the bus is open (a failed start must not touch FILE)."""
+    if Path(path).name.lower().endswith((".log", ".log.gz")) and channel is not None:
+        options = {**options, "channel": str(channel)}  # candump names TX frames by this channel
     try:
-        return can.Logger(path)
+        return can.Logger(path, **options)
     except (ValueError, OSError, ImportError) as exc:
-        raise UsageError(f"--log {path}: {exc}") from None
-
-
-def _guarded(fn: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-    def wrapper(args: argparse.Namespace) -> int:
-        try:
-            return fn(args)
-        except UsageError as exc:
-            _err(str(exc))
-            return exc.code
-    wrapper.__name__ = fn.__name__
-    wrapper.__doc__ = fn.__doc__
-    return wrapper
+        raise RunFailure(f"--log {path}: {exc}") from None
 
 
 # --------------------------------------------------------------------- run
-@_guarded
 def cmd_run(args: argparse.Namespace) -> int:
     """`fs-ecu run`: the ECU on a real (or virtual) bus until SIGINT/SIGTERM or --duration."""
     from .node import EcuNode
@@ -167,22 +150,25 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise UsageError(f"--rt-priority must be in 1..99, got {args.rt_priority}")
     config, table = prepare(args)
     kwargs = bus_config(args)
-    log = _open_log(args.log)
+    log_options = check_log_file(args.log, overwrite=args.overwrite, append=args.log_append) if args.log else {}
+    if (args.overwrite or args.log_append) and not args.log:
+        raise UsageError("--overwrite / --log-append need --log FILE")
+    # Receive filters for our two input IDs: in the kernel on SocketCAN.
+    from .node import rx_filters
     try:
-        # Receive filters for our two input IDs: in the kernel on SocketCAN.
-        from .node import rx_filters
-        try:
-            bus = can.Bus(can_filters=rx_filters(), **kwargs)
-        except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
-            raise UsageError(f"cannot open CAN bus {kwargs}: {exc}", code=1) from None
-        try:
-            node = EcuNode(bus, config, table, allow_unverified=args.allow_unverified, log=log)
-        except ValueError as exc:
-            bus.shutdown()
-            raise UsageError(str(exc)) from None
-    except BaseException:
+        bus = can.Bus(can_filters=rx_filters(), **kwargs)
+    except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
+        raise RunFailure(f"cannot open CAN bus {kwargs}: {exc}") from None
+    log = None
+    try:
+        log = _open_log(args.log, log_options, kwargs.get("channel")) if args.log else None
+        node = EcuNode(bus, config, table, allow_unverified=args.allow_unverified, log=log)
+    except BaseException as exc:
         if log is not None:
             log.stop()
+        bus.shutdown()
+        if isinstance(exc, ValueError):
+            raise UsageError(str(exc)) from None
         raise
 
     stop = threading.Event()
@@ -252,7 +238,6 @@ SCENARIOS = {
 }
 
 
-@_guarded
 def cmd_demo(args: argparse.Namespace) -> int:
     """`fs-ecu demo`: closed loop in lockstep on the virtual bus; prints a trace."""
     from .codec import FsCodec
@@ -261,6 +246,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.seconds) and 0 < args.seconds <= 600):
         raise UsageError(f"--seconds must be in (0, 600], got {args.seconds}")
+    if args.plot:
+        check_figure_file(args.plot, "--plot")
     config, table = prepare(args)
     allow = args.allow_unverified or table is None
     if table is None and not args.allow_unverified:

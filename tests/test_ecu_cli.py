@@ -127,7 +127,7 @@ def test_invalid_input_exits_2_with_clear_message(tmp_path, capsys, argv_fn, nee
     rc = main(argv)
     err = capsys.readouterr().err
     assert rc == 2
-    assert needle in err and err.startswith("fs-ecu: error: ") and "Traceback" not in err
+    assert needle in err and err.startswith("fs-ecu run: error: ") and "Traceback" not in err
     if "bad.yaml" in " ".join(argv):
         assert "bad.yaml" in err
 
