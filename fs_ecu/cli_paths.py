@@ -18,7 +18,7 @@ from typing import Any, Callable, Iterable
 
 from .cli_runner import UsageError
 
-__all__ = ["check_output_file", "check_figure_file", "check_output_folder", "check_log_file", "APPENDABLE_LOGS",
+__all__ = ["check_parent_folder", "check_output_file", "check_figure_file", "check_output_folder", "check_log_file", "APPENDABLE_LOGS",
            "FIGURE_SUFFIXES"]
 
 # formats fs_ecu.figures.save_figure writes (matplotlib's, by suffix)
@@ -28,7 +28,7 @@ FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 APPENDABLE_LOGS = (".blf", ".csv", ".log", ".txt", ".db")
 
 
-def _check_parent(path: Path, flag: str) -> None:
+def check_parent_folder(path: Path, flag: str) -> None:
     parent = path.parent
     if not parent.is_dir():
         raise UsageError(f"{flag} {path}: folder {parent} does not exist (output folders are not created)")
@@ -46,7 +46,7 @@ def check_output_file(path: str | Path, flag: str, suffixes: Iterable[str] | Non
         if p.suffix.lower() not in allowed:
             raise UsageError(f"{flag} {p}: expected a {'/'.join(allowed)} file, got "
                              f"{repr(p.suffix) if p.suffix else 'no suffix'}")
-    _check_parent(p, flag)
+    check_parent_folder(p, flag)
     return p
 
 
@@ -67,7 +67,7 @@ def check_output_folder(path: str | Path, flag: str, ours: Callable[[str], bool]
             raise UsageError(f"{flag} {p}: the folder holds files an earlier run did not write "
                              f"({', '.join(foreign[:3])}{more}); it would be replaced as a whole: "
                              f"choose a new or empty folder")
-    _check_parent(p, flag)
+    check_parent_folder(p, flag)
     return p
 
 

@@ -18,6 +18,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .atomic import atomic_output
 from .table import SafetyTable
 
 __all__ = ["DataSet", "load_data", "evaluate_table", "overlay_report", "DEFAULT_SPEEDS", "format_report"]
@@ -47,8 +48,10 @@ class DataSet:
 
 
 def load_data(paths: Sequence[str | Path], profile: str | None = None) -> list[DataSet]:
-    """Decoded series (.csv/.npz), drive CSVs, or raw CAN logs (decoded in memory with `profile`)."""
+    """Decoded series (.csv/.npz), drive CSVs, or raw CAN logs (decoded in memory with `profile`,
+    detected from the log's IDs when None)."""
     from .logdecode import decode_log, load_series
+    from .logdecode.detect import detect_profile
     from .logdecode.readers import is_drive_csv
 
     out = []
@@ -60,9 +63,7 @@ def load_data(paths: Sequence[str | Path], profile: str | None = None) -> list[D
         if suf == ".npz" or (suf == ".csv" and (is_drive_csv(p) or _is_series_csv(p))):
             cols, _ = load_series(p)
         else:
-            if profile is None:
-                raise ValueError(f"{p}: a raw CAN log needs --profile to be decoded")
-            cols = decode_log(p, profile=profile).series
+            cols = decode_log(p, profile=profile or detect_profile(p)).series
         out.append(DataSet.from_columns(p.name, cols))
     return out
 
@@ -143,7 +144,8 @@ def format_report(rep: dict[str, Any]) -> str:
 
 
 def write_json(rep: dict[str, Any], path: str | Path) -> Path:
+    """Write the report atomically (a reader never sees half of it)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(rep, indent=2) + "\n")
+    with atomic_output(path, "w", encoding="utf-8") as fh:
+        fh.write(json.dumps(rep, indent=2) + "\n")
     return path

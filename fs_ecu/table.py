@@ -31,7 +31,7 @@ import numpy as np
 from .atomic import atomic_output
 from .config import EcuConfig, params_sha256
 
-__all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "AXES", "trilinear", "blend_corners"]
+__all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "resolve_table", "AXES", "trilinear", "blend_corners"]
 
 AXES = ("gap", "rel_speed", "ego_speed")
 REQUIRED_META = (
@@ -93,6 +93,16 @@ def blend_corners(flat: Sequence[float], base: int, s0: int, s1: int, tx: float,
 def default_table_path(name: str) -> Path:
     """Path of a table shipped with the package (may not exist)."""
     return Path(str(resources.files("fs_ecu") / "tables" / f"{name}.npz"))
+
+
+def resolve_table(spec: str | Path) -> Path:
+    """A table path, or the name of a shipped table ('paper', 'original_distance', ...)."""
+    path = Path(spec)
+    if not path.exists() and not path.suffix:
+        shipped = default_table_path(str(spec))
+        if shipped.exists():
+            return shipped
+    return path
 
 
 @dataclass
@@ -179,6 +189,11 @@ class SafetyTable:
         src = str(path)
         if not Path(path).is_file():
             raise TableError(src, "no such table file")
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+        if head != b"PK\x03\x04":  # every .npz is a zip archive
+            raise TableError(src, f"not a safety table: expected a .npz (zip) file written by fs-reach build, "
+                                  f"found {_describe(head, path)}")
         try:
             with np.load(path, allow_pickle=False) as npz:
                 missing = [k for k in (*AXES, "value", "meta") if k not in npz.files]
@@ -249,3 +264,18 @@ class SafetyTable:
             raise ValueError("horizon_s must be finite")
         return cls(np.asarray(gap, float), np.asarray(rel_speed, float), np.asarray(ego_speed, float),
                    np.asarray(value, dtype=np.float32), meta)
+
+
+def _describe(head: bytes, path: str | Path) -> str:
+    """A few words on what a non-table file is, for the error message."""
+    if not head:
+        return "an empty file"
+    if head.startswith(b"\x93NUM"):
+        return "a single .npy array"
+    with open(path, "rb") as fh:
+        start = fh.read(64)
+    try:
+        text = start.decode("utf-8")
+    except UnicodeDecodeError:
+        return f"binary data starting {start[:8].hex(' ')}"
+    return f"a text file starting {text.splitlines()[0][:40]!r}" if text.strip() else "a blank text file"

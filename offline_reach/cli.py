@@ -23,7 +23,7 @@ from typing import Any, Callable, Sequence
 from fs_ecu.atomic import atomic_output
 from fs_ecu.config import ConfigError
 from fs_ecu.controller import ParameterError
-from fs_ecu.table import SafetyTable, TableError, default_table_path
+from fs_ecu.table import SafetyTable, TableError, resolve_table
 
 __all__ = ["main", "build_table", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT", "EXIT_INTERRUPTED"]
 
@@ -44,13 +44,8 @@ def _write_json(path: str | Path, data: Any) -> None:
 
 def _load_table(spec: str) -> SafetyTable:
     """A table by path, or a shipped one by name ('paper', 'original_distance', ...)."""
-    path = Path(spec)
-    if not path.exists() and not path.suffix:
-        shipped = default_table_path(spec)
-        if shipped.exists():
-            path = shipped
     try:
-        return SafetyTable.load(path)
+        return SafetyTable.load(resolve_table(spec))
     except TableError as exc:
         raise InputError(f"cannot use table: {exc}") from None
 

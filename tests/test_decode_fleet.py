@@ -55,10 +55,10 @@ def test_cli_single_file_and_errors(logs, tmp_path, capsys):
     assert logs_main(["decode", str(logs[0]), "-o", str(tmp_path / "one.npz"), "--profile", "fs_ecu", "--plot"]) == 0
     assert (tmp_path / "one.npz").is_file()
     assert (tmp_path / "one.png").read_bytes()[:4] == b"\x89PNG"
-    assert logs_main(["decode", str(logs[0]), str(logs[1]), "-o", str(tmp_path / "x.csv")]) == 1
+    assert logs_main(["decode", str(logs[0]), str(logs[1]), "-o", str(tmp_path / "x.csv")]) == 2
     assert "output folder" in capsys.readouterr().err
-    assert logs_main(["decode", str(tmp_path / "nope.log"), "-o", str(tmp_path)]) == 1
-    assert "no such log file" in capsys.readouterr().err
+    assert logs_main(["decode", str(tmp_path / "nope.log"), "-o", str(tmp_path)]) == 2
+    assert "no such file" in capsys.readouterr().err
 
 
 def test_plan_refuses_colliding_outputs(tmp_path):

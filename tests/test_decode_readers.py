@@ -126,8 +126,9 @@ def test_empty_log_and_wrong_profile(tmp_path, capsys):
     with pytest.raises(LogFormatError, match="no CAN frames"):
         decode_log(empty)
     log = write_log(fs_drive(duration=2.0).messages, tmp_path / "fs.log")
-    assert logs_main(["decode", str(log), "-o", str(tmp_path / "o.csv"), "--profile", "toyota_rav4_tssp"]) == 0
-    assert "wrong --profile" in capsys.readouterr().err
+    # a log with none of the profile's IDs is bad input (exit 2), not a NaN series
+    assert logs_main(["decode", str(log), "-o", str(tmp_path / "o.csv"), "--profile", "toyota_rav4_tssp"]) == 2
+    assert "wrong --profile" in capsys.readouterr().err and not (tmp_path / "o.csv").exists()
 
 
 def test_varying_widths_take_the_token_path_and_match(tmp_path):

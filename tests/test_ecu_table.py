@@ -131,5 +131,5 @@ def test_missing_truncated_and_garbage_files(tmp_path) -> None:
         SafetyTable.load(trunc)
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"not a zip file at all")
-    with pytest.raises(TableError, match="not a readable"):
+    with pytest.raises(TableError, match="not a safety table"):
         SafetyTable.load(junk)

@@ -93,13 +93,14 @@ def test_cli_errors_name_the_problem(tmp_path, capsys):
     bad.write_bytes(b"not a table")
     d = tmp_path / "d.csv"
     d.write_text("t_s,ego_speed_mps,lead_gap_m,rel_speed_mps,ego_accel_mps2\n0,10,20,0,0\n")
-    assert logs_main(["overlay", str(d), "--table", str(bad), "-o", str(tmp_path / "x.png")]) == 1
-    assert "t.npz" in capsys.readouterr().err
+    assert logs_main(["overlay", str(d), "--table", str(bad), "-o", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert "t.npz" in err and "not a safety table" in err and "a text file" in err
     good = str(_table(1.0, "paper").save(tmp_path / "g.npz"))
     raw = tmp_path / "r.log"
     raw.write_text("(1.0) can0 0C0#0011\n")
-    assert logs_main(["overlay", str(raw), "--table", good, "-o", str(tmp_path / "x.png")]) == 1
-    assert "--profile" in capsys.readouterr().err
+    assert logs_main(["overlay", str(raw), "--table", good, "-o", str(tmp_path / "x.png")]) == 2
+    assert "r.log" in capsys.readouterr().err and not (tmp_path / "x.png").exists()
 
 
 def test_shipped_tables_on_the_real_drives(shared_data):

@@ -83,15 +83,16 @@ def decode_log(
         if writer is not None:
             writer.abort()
         raise
-    if reader.frames_read == 0:
+    if reader.frames_read == 0 or (not prof.accepted and not prof.rejected):
         if writer is not None:
             writer.abort()
-        raise LogFormatError(str(path), "no CAN frames in this log")
+        if reader.frames_read == 0:
+            raise LogFormatError(str(path), "no CAN frames in this log")
+        raise LogFormatError(str(path), f"none of its {reader.frames_read} frames has an ID of the {prof.name} "
+                                        f"profile ({prof.dbc.name}): wrong --profile? (--profile auto detects it)")
     elapsed = time.perf_counter() - t_start
     warnings = []
-    if not prof.accepted and not prof.rejected:
-        warnings.append(f"no frame of the {prof.name} profile's IDs in this log: wrong --profile?")
-    elif prof.rejected and sum(prof.rejected.values()) > sum(prof.accepted.values()):
+    if prof.rejected and sum(prof.rejected.values()) > sum(prof.accepted.values()):
         warnings.append(f"more frames rejected ({sum(prof.rejected.values())}) than accepted: wrong --profile?")
     meta: dict[str, Any] = {
         "source": str(path), "profile": prof.name, "dbc": prof.dbc.name,
@@ -112,6 +113,8 @@ def decode_log(
 
 def _from_drive_csv(path: Path, out: str | Path | None, fmt: str | None, keep: bool) -> DecodeResult:
     cols, meta = load_series(path)
+    if cols["t"].size == 0:
+        raise LogFormatError(str(path), "a drive CSV with a header but no data rows")
     columns = ("t", "gap", "rel_speed", "ego_speed", "lead_valid", "ego_valid", "lead_source", "n_rejected")
     series = {c: cols[c] for c in columns}
     meta = {**meta, "frames": 0, "rows": int(series["t"].size), "columns": list(columns),

@@ -11,11 +11,25 @@ most one per log).
 from __future__ import annotations
 
 import os
+import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-__all__ = ["decode_one", "decode_many", "plan_outputs"]
+__all__ = ["decode_one", "decode_many", "plan_outputs", "DecodeFailed"]
+
+
+class DecodeFailed(RuntimeError):
+    """Some logs failed; `bad_input` is True when every failure was an unreadable or wrong log."""
+
+    def __init__(self, errors: list[str], bad_input: bool) -> None:
+        super().__init__(f"{len(errors)} log(s) failed to decode: " + "; ".join(errors))
+        self.errors, self.bad_input = errors, bad_input
+
+
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent (which stops them), instead of each printing a traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def decode_one(log: str, out: str, profile: str, fmt: str | None, rate_hz: float,
@@ -63,25 +77,38 @@ def plan_outputs(logs: Sequence[str | Path], out: str | Path, fmt: str | None) -
 
 
 def decode_many(
-    logs: Sequence[str | Path], out: str | Path, *, profile: str = "toyota_rav4_tssp", fmt: str | None = None,
+    logs: Sequence[str | Path], out: str | Path, *, profile: str | Sequence[str] = "toyota_rav4_tssp",
+    fmt: str | None = None,
     rate_hz: float = 20.0, workers: int | None = None, scheduler: str | None = None,
     progress: Callable[[dict[str, Any], int, int], None] | None = None, progress_every_s: float = 0.0,
 ) -> list[dict[str, Any]]:
-    """Decode every log; results in the order of `logs`. A failed log raises after the others finish."""
+    """Decode every log; results in the order of `logs`. A failed log raises after the others finish.
+
+    `profile` is one name for all logs, or one per log.
+    """
     pairs = plan_outputs(logs, out, fmt)
     for log, _ in pairs:
         if not Path(log).is_file():
             raise FileNotFoundError(f"no such log file: {log}")
+    profiles = [profile] * len(pairs) if isinstance(profile, str) else list(profile)
+    if len(profiles) != len(pairs):
+        raise ValueError(f"{len(profiles)} profiles for {len(pairs)} logs")
     results: list[dict[str, Any] | None] = [None] * len(pairs)
     errors: list[str] = []
+    all_input = [True]
+
+    def failed(log: str, exc: BaseException) -> None:
+        text = str(exc) if isinstance(exc, ValueError) else f"{type(exc).__name__}: {exc}"
+        errors.append(text if text.startswith(str(log)) else f"{log}: {text}")
+        all_input[0] = all_input[0] and isinstance(exc, ValueError)
     if scheduler:
         try:
             from distributed import Client
         except ImportError:
             raise RuntimeError("--scheduler needs dask.distributed: pip install 'fs-ecu[fleet]'") from None
         with Client(scheduler, timeout="30s") as client:
-            futures = [client.submit(decode_one, log, o, profile, fmt, rate_hz, progress_every_s, pure=False)
-                       for log, o in pairs]
+            futures = [client.submit(decode_one, log, o, prof, fmt, rate_hz, progress_every_s, pure=False)
+                       for (log, o), prof in zip(pairs, profiles)]
             index = {f.key: i for i, f in enumerate(futures)}
             from distributed import as_completed as dask_completed
 
@@ -90,7 +117,7 @@ def decode_many(
                 try:
                     results[i] = fut.result()
                 except Exception as exc:
-                    errors.append(f"{pairs[i][0]}: {type(exc).__name__}: {exc}")
+                    failed(pairs[i][0], exc)
                     continue
                 if progress:
                     progress(results[i], sum(r is not None for r in results), len(pairs))
@@ -99,15 +126,15 @@ def decode_many(
         if n <= 1:
             for i, (log, o) in enumerate(pairs):
                 try:
-                    results[i] = decode_one(log, o, profile, fmt, rate_hz, progress_every_s)
+                    results[i] = decode_one(log, o, profiles[i], fmt, rate_hz, progress_every_s)
                 except Exception as exc:
-                    errors.append(f"{log}: {type(exc).__name__}: {exc}")
+                    failed(log, exc)
                     continue
                 if progress:
                     progress(results[i], i + 1, len(pairs))
         else:
-            with ProcessPoolExecutor(max_workers=n) as pool:
-                futs = {pool.submit(decode_one, log, o, profile, fmt, rate_hz, progress_every_s): i
+            with ProcessPoolExecutor(max_workers=n, initializer=_ignore_sigint) as pool:
+                futs = {pool.submit(decode_one, log, o, profiles[i], fmt, rate_hz, progress_every_s): i
                         for i, (log, o) in enumerate(pairs)}
                 done = 0
                 for fut in as_completed(futs):
@@ -115,11 +142,11 @@ def decode_many(
                     try:
                         results[i] = fut.result()
                     except Exception as exc:
-                        errors.append(f"{pairs[i][0]}: {type(exc).__name__}: {exc}")
+                        failed(pairs[i][0], exc)
                         continue
                     done += 1
                     if progress:
                         progress(results[i], done, len(pairs))
     if errors:
-        raise RuntimeError("some logs failed to decode:\n  " + "\n  ".join(errors))
+        raise DecodeFailed(errors, all_input[0])
     return [r for r in results if r is not None]

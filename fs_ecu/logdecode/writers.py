@@ -83,6 +83,7 @@ class CsvSeriesWriter(SeriesWriter):
 
     def close(self, meta: Mapping[str, Any]) -> Path:
         self._fh.close()
+        os.chmod(self._tmp, 0o644)  # mkstemp makes 0600; outputs are ordinary user files
         os.replace(self._tmp, self.path)
         self._write_sidecar(meta)
         return self.path
@@ -116,6 +117,7 @@ class NpzSeriesWriter(SeriesWriter):
                     shutil.copyfileobj(src, out, 1 << 20)
             with zf.open("meta.npy", "w") as out:
                 np.lib.format.write_array(out, np.array(json.dumps(meta, sort_keys=True, default=str)))
+        os.chmod(tmp_zip, 0o644)
         os.replace(tmp_zip, self.path)
         shutil.rmtree(self._dir, ignore_errors=True)
         self._write_sidecar(meta)
