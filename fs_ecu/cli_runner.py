@@ -21,7 +21,7 @@ import sys
 from typing import Sequence
 
 __all__ = ["CliError", "UsageError", "RunFailure", "run_cli", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT",
-           "EXIT_INTERRUPTED"]
+           "EXIT_INTERRUPTED", "one_line"]
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -52,7 +52,14 @@ def _prefix(prog: str, args: argparse.Namespace | None) -> str:
     return f"{prog} {command}" if command else prog
 
 
+def one_line(text: str) -> str:
+    """A message on one line: libraries (YAML, python-can) put context on lines of their own."""
+    parts = [ln.strip() for ln in str(text).splitlines()]
+    return " ".join(p for p in parts if p and set(p) != {"^"})
+
+
 def _say(prefix: str, text: str) -> None:
+    text = one_line(text)
     try:
         print(f"{prefix}: {text}", file=sys.stderr, flush=True)
     except (OSError, ValueError):  # stderr gone: nothing left to tell

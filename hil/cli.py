@@ -4,9 +4,10 @@
     fs-hil play LOG            play a CAN log onto a bus with its original timing
     fs-hil drives              list the built-in drives
 
-Exit codes: 0 done, 1 the CAN bus could not be opened, 2 bad arguments or
-input (one line on stderr, no traceback), 3 a collision occurred and
---fail-on-collision was given.
+Exit codes (fs_ecu.cli_runner): 0 done, 1 the CAN bus could not be opened, 2 bad
+arguments or input (checked before any simulation), 3 a collision occurred and
+--fail-on-collision was given, 130 Ctrl-C; one line on stderr, no traceback. The --out
+folder is written as a whole (temp folder + rename) or not at all.
 """
 
 from __future__ import annotations
@@ -18,11 +19,9 @@ import time
 from pathlib import Path
 from typing import Sequence
 
+from fs_ecu.cli_runner import RunFailure, UsageError, run_cli
+
 __all__ = ["main", "build_parser"]
-
-
-def _err(msg: str) -> None:
-    print(f"fs-hil: error: {msg}", file=sys.stderr, flush=True)
 
 
 def _info(msg: str) -> None:
@@ -65,7 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--require-table", action="store_true",
                     help="do not engage without a table (the ECU's own default)")
     rp.add_argument("--cmd-rate", type=float, default=None, metavar="HZ", help="CRUISE_CMD rate (1..100 Hz)")
-    rp.add_argument("--out", default="hil_out", metavar="DIR", help="output folder (default: ./hil_out)")
+    rp.add_argument("--out", default="hil_out", metavar="DIR",
+                    help="output folder (default: ./hil_out), replaced as a whole when the run ends; it may "
+                         "only hold an earlier report")
     rp.add_argument("--no-plots", action="store_true", help="skip the PNGs")
     rp.add_argument("--low-excerpt", type=_interval, default=None, metavar="T0:T1",
                     help="window of the low-speed excerpt plot (default: picked automatically)")
@@ -103,7 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "implies --realtime and a single column")
     rp.add_argument("--channel", default=None, help="python-can channel (vcan0, ...)")
     rp.add_argument("--log", default=None, metavar="FILE",
-                    help="record the bus of the --config run (python-can Logger; .log .asc .blf .csv ...)")
+                    help="record the bus of the --config run (python-can Logger; .log .asc .blf .csv ...); an "
+                         "existing FILE is refused unless --overwrite")
+    rp.add_argument("--overwrite", action="store_true", help="replace an existing --log FILE")
     rp.add_argument("--quiet", "-q", action="store_true", help="no progress messages")
     rp.set_defaults(func=cmd_replay)
 
@@ -134,24 +137,58 @@ def cmd_drives(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_drive_file(spec: str) -> None:
+    """A drive given as a file (optionally FILE@T0:T1): not empty, and a CSV of a kind we read."""
+    from fs_ecu.logdecode.frames import LogFormatError
+    from fs_ecu.logdecode.sniff import check_input
+
+    from .synthetic import BUILTIN
+
+    text = spec.rpartition("@")[0] if "@" in spec else spec
+    if text in BUILTIN or not Path(text).exists():
+        return  # a built-in, or load_drive's "no such file" message
+    try:
+        check_input(text, accept=("drive", "can"))
+    except LogFormatError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _check_replay_outputs(args: argparse.Namespace) -> None:
+    from fs_ecu.cli_paths import check_log_file, check_output_folder
+
+    from .report import report_file
+
+    out = check_output_folder(args.out, "--out", report_file)
+    if args.log:
+        check_log_file(args.log, overwrite=args.overwrite, can_append=False)
+        if out.resolve() in Path(args.log).resolve().parents:
+            raise UsageError(f"--log {args.log}: must not be inside --out {args.out} (that folder is replaced "
+                             f"as a whole)")
+    elif args.overwrite:
+        raise UsageError("--overwrite needs --log FILE")
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     import can
 
+    from fs_ecu.atomic import atomic_folder
     from fs_ecu.config import ConfigError
     from fs_ecu.controller import ParameterError
     from fs_ecu.table import TableError
 
     from .drives import DriveError, load_drive
     from .harness import HarnessError, ReplayOptions
-    from .report import format_table, run_comparison, write_report
+    from .report import format_table, resolve_columns, run_comparison, write_report
     from .sensors import RadarModel, SpeedSensorModel
 
     say = (lambda _m: None) if args.quiet else _info
+    # everything is checked before the first simulated second
+    _check_replay_outputs(args)
+    _check_drive_file(args.drive)
     try:
         drive = load_drive(args.drive)
     except (DriveError, KeyError) as exc:
-        _err(str(exc))
-        return 2
+        raise UsageError(str(exc)) from None
     external = args.interface not in (None, "virtual")
     try:
         radar = RadarModel(gap_quant=args.radar_quant, gap_noise=args.radar_noise, rel_noise=args.rel_noise,
@@ -173,39 +210,47 @@ def cmd_replay(args: argparse.Namespace) -> int:
                                 cut_in_headway_s=args.cut_in_headway,
                                 progress=None if args.quiet else progress)
     except (HarnessError, ValueError) as exc:
-        _err(str(exc))
-        return 2
+        raise UsageError(str(exc)) from None
     allow = True if args.allow_unverified else (False if args.require_table else None)
     original = None if str(args.original).lower() in ("none", "") else args.original
-    say(f"drive {drive.name}: {drive.duration:.0f} s, {drive.t.size} samples ({drive.source})")
     if external:
         original = None  # the external process runs one profile: compare it with the human only
+    try:
+        columns = resolve_columns(args.config, original, table=args.table, original_table=args.original_table,
+                                  allow_unverified=allow, cmd_rate_hz=args.cmd_rate)
+    except (ConfigError, TableError, ParameterError, HarnessError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    say(f"drive {drive.name}: {drive.duration:.0f} s, {drive.t.size} samples ({drive.source})")
+    if external:
         say(f"ECU: a separate process on {args.interface}:{args.channel}; it must run --config {args.config}")
     try:
-        cmp = run_comparison(drive, modified=args.config, original=original, table=args.table,
-                             original_table=args.original_table, allow_unverified=allow,
-                             cmd_rate_hz=args.cmd_rate, options=options, log_path=args.log, say=say)
+        cmp = run_comparison(drive, columns=columns, options=options, log_path=args.log, say=say)
     except (ConfigError, TableError, ParameterError, HarnessError) as exc:
-        _err(str(exc))
-        return 2
+        raise UsageError(str(exc)) from None
     except (can.CanError, OSError) as exc:
-        _err(f"CAN bus or I/O error: {exc}")
-        return 1
-    except ValueError as exc:  # e.g. python-can refusing a --log suffix or an interface argument
-        _err(str(exc))
-        return 2
-    print(format_table(cmp))
+        raise RunFailure(f"CAN bus or I/O error: {exc}") from None
+    except ValueError as exc:  # e.g. python-can refusing an interface argument
+        raise UsageError(str(exc)) from None
     windows = {k: w for k, w in (("low_speed", args.low_excerpt), ("high_speed", args.high_excerpt)) if w}
-    paths = write_report(cmp, args.out, plots=not args.no_plots, windows=windows)
-    say("wrote " + ", ".join(str(p) for p in paths.values()))
-    if args.fail_on_collision and (cmp.metrics["modified_fs"].get("collisions") or 0) > 0:
-        _err(f"the {args.config} run collided")
+    try:
+        with atomic_folder(args.out) as tmp:
+            paths = write_report(cmp, tmp, plots=not args.no_plots, windows=windows)
+    except OSError as exc:
+        raise RunFailure(f"cannot write --out {args.out}: {exc}") from None
+    print(format_table(cmp))
+    say("wrote " + ", ".join(str(Path(args.out) / p.name) for p in paths.values()))
+    tested = columns[-1][0]
+    if args.fail_on_collision and (cmp.metrics[tested].get("collisions") or 0) > 0:
+        print(f"fs-hil replay: error: the {args.config} run collided", file=sys.stderr, flush=True)
         return 3
     return 0
 
 
 def cmd_play(args: argparse.Namespace) -> int:
     import can
+
+    from fs_ecu.logdecode.frames import LogFormatError
+    from fs_ecu.logdecode.sniff import check_input
 
     from .play import play_log
 
@@ -214,28 +259,30 @@ def cmd_play(args: argparse.Namespace) -> int:
         try:
             ids = {int(x, 16) for x in args.ids.split(",") if x.strip()}
         except ValueError:
-            _err(f"--ids must be hex IDs separated by commas, got {args.ids!r}")
-            return 2
+            raise UsageError(f"--ids must be hex IDs separated by commas, got {args.ids!r}") from None
     if not Path(args.log).is_file():
-        _err(f"no such CAN log: {args.log}")
-        return 2
+        raise UsageError(f"no such CAN log: {args.log}")
+    try:
+        check_input(args.log, accept=("can",))
+    except LogFormatError as exc:
+        raise UsageError(str(exc)) from None
     if args.speed < 0:
-        _err("--speed must be >= 0")
-        return 2
+        raise UsageError(f"--speed must be >= 0, got {args.speed}")
+    if args.limit is not None and args.limit < 1:
+        raise UsageError(f"--limit must be >= 1, got {args.limit}")
     kwargs = {"interface": args.interface, "channel": args.channel}
     if args.bitrate:
         kwargs["bitrate"] = args.bitrate
     try:
         bus = can.Bus(**kwargs)
     except (can.CanError, OSError, ValueError, ImportError) as exc:
-        _err(f"cannot open the CAN bus {kwargs}: {exc}")
-        return 1
+        raise RunFailure(f"cannot open the CAN bus {kwargs}: {exc}") from None
+    _info(f"playing {args.log} onto {args.interface}:{args.channel} at speed {args.speed:g}")
     try:
         stats = play_log(args.log, bus, speed=args.speed, ids=ids, limit=args.limit, skip_gaps_s=args.max_gap,
                          on_progress=lambda n: _info(f"  {n} frames"))
     except (ValueError, OSError) as exc:
-        _err(f"cannot play {args.log}: {exc}")
-        return 2
+        raise UsageError(f"cannot play {args.log}: {exc}") from None
     finally:
         bus.shutdown()
     print(json.dumps({"log": args.log, "sent": stats.sent, "errors": stats.errors, "skipped": stats.skipped,
@@ -244,13 +291,7 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    func = getattr(args, "func", None)
-    if func is None:
-        parser.print_help(sys.stderr)
-        return 2
-    return int(func(args) or 0)
+    return run_cli("fs-hil", build_parser(), argv)
 
 
 if __name__ == "__main__":  # python -m hil.cli

@@ -20,8 +20,10 @@ if TYPE_CHECKING:
 
 __all__ = ["plot_comparison", "pick_excerpts"]
 
-COLORS = {"human": "tab:blue", "original_fs": "tab:red", "modified_fs": "tab:green", "lead": "tab:orange"}
-NAMES = {"human": "human (recorded)", "original_fs": "original FS", "modified_fs": "modified FS"}
+COLORS = {"human": "tab:blue", "original_fs": "tab:red", "modified_fs": "tab:green", "lead": "tab:orange",
+          "tested_fs": "tab:green", "comparison_fs": "tab:red"}
+NAMES = {"human": "human (recorded)", "original_fs": "original FS", "modified_fs": "modified FS",
+         "tested_fs": "FS under test", "comparison_fs": "comparison FS"}
 
 
 def _mpl():
@@ -59,7 +61,9 @@ def _draw(cmp: "Comparison", ax_gap, ax_v, window: tuple[float, float] | None) -
     lo, hi = window if window else (d.t[0], d.t[-1])
     m = (d.t >= lo) & (d.t <= hi)
     ax_gap.plot(d.t[m], d.gap[m], color=COLORS["human"], lw=1.4, label=NAMES["human"])
-    ax_v.plot(d.t[m], (d.ego_speed + d.rel_speed)[m], color=COLORS["lead"], lw=1.2, label="lead (recorded)")
+    # the recorded lead on top of the other lines (it is what every column follows)
+    ax_v.plot(d.t[m], (d.ego_speed + d.rel_speed)[m], color=COLORS["lead"], lw=1.8, ls=(0, (4, 2)), zorder=5,
+              label="lead (recorded)")
     ax_v.plot(d.t[m], d.ego_speed[m], color=COLORS["human"], lw=1.4, label=NAMES["human"])
     for key, res in cmp.results.items():
         tr = res.trace
@@ -67,7 +71,8 @@ def _draw(cmp: "Comparison", ax_gap, ax_v, window: tuple[float, float] | None) -
         step = max(1, int(k.sum() // 4000))   # keep the PNGs light
         tt = tr["t"][k][::step]
         c = COLORS.get(key, None)
-        ax_gap.plot(tt, tr["gap"][k][::step], color=c, lw=1.1, label=NAMES.get(key, key))
+        # after a collision the simulated gap goes negative: the cars touch, draw it at 0
+        ax_gap.plot(tt, np.clip(tr["gap"][k][::step], 0.0, None), color=c, lw=1.1, label=NAMES.get(key, key))
         ax_v.plot(tt, tr["v"][k][::step], color=c, lw=1.1, label=f"{NAMES.get(key, key)} speed")
         ax_v.plot(tt, tr["v_cmd"][k][::step], color=c, lw=0.8, ls="--", alpha=0.8,
                   label=f"{NAMES.get(key, key)} command")

@@ -21,11 +21,43 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .drives import Drive
-from .harness import ReplayOptions, ReplayResult, resolve_ecu, run_replay
+from .harness import EcuSetup, ReplayOptions, ReplayResult, resolve_ecu, run_replay
 from .lead import LeadTrajectory
 from .metrics import human_metrics, replay_metrics
 
-__all__ = ["run_comparison", "format_table", "write_report", "ROWS", "Comparison"]
+__all__ = ["run_comparison", "resolve_columns", "format_table", "write_report", "report_file", "ROWS",
+           "Comparison"]
+
+# names write_report puts in its folder (the folder is replaced as a whole, see hil.cli)
+REPORT_FILES = ("metrics.json", "report.txt", "overview.png", "excerpt_low_speed.png", "excerpt_high_speed.png",
+                "headway_vs_speed.png")
+
+
+def report_file(name: str) -> bool:
+    """True for a file name a report folder holds."""
+    return name in REPORT_FILES
+
+
+def _is_modified(setup: EcuSetup) -> bool:
+    return any(float(h) != 0.0 for h in getattr(setup.config.controller, "h", (0.0,)))
+
+
+def resolve_columns(modified: str = "paper", original: str | None = "original_distance", *,
+                    table: str | None = "default", original_table: str | None = "default",
+                    allow_unverified: bool | None = None,
+                    cmd_rate_hz: float | None = None) -> list[tuple[str, EcuSetup]]:
+    """Load every column's profile and table before any simulation (bad input fails in a second).
+
+    Keys say what runs: 'modified_fs' / 'original_fs' only when the controller is that one
+    (h != 0 / h = 0); otherwise 'tested_fs' (the --config column) and 'comparison_fs'.
+    """
+    cols: list[tuple[str, EcuSetup]] = []
+    if original:
+        setup = resolve_ecu(original, original_table, allow_unverified=allow_unverified, cmd_rate_hz=cmd_rate_hz)
+        cols.append(("comparison_fs" if _is_modified(setup) else "original_fs", setup))
+    setup = resolve_ecu(modified, table, allow_unverified=allow_unverified, cmd_rate_hz=cmd_rate_hz)
+    cols.append(("modified_fs" if _is_modified(setup) else "tested_fs", setup))
+    return cols
 
 # (key, label) in the order of the printed table
 ROWS: tuple[tuple[str, str], ...] = (
@@ -82,24 +114,25 @@ def run_comparison(drive: Drive, *, modified: str = "paper", original: str | Non
                    table: str | None = "default", original_table: str | None = "default",
                    allow_unverified: bool | None = None, cmd_rate_hz: float | None = None,
                    options: ReplayOptions | None = None, log_path: str | None = None,
-                   say: Callable[[str], None] | None = None) -> Comparison:
+                   say: Callable[[str], None] | None = None,
+                   columns: list[tuple[str, EcuSetup]] | None = None) -> Comparison:
     """Replay `drive` against the modified and the original FollowerStopper; add the human.
 
-    `log_path` records the bus of the modified run only.
+    `columns` (from :func:`resolve_columns`) replaces the profile/table arguments. `log_path`
+    records the bus of the last column (the --config run) only.
     """
     opt = options or ReplayOptions()
     lead = LeadTrajectory(drive)
     say = say or (lambda _m: None)
-    runs: list[tuple[str, str, str | None]] = []
-    if original:
-        runs.append(("original_fs", original, original_table))
-    runs.append(("modified_fs", modified, table))
+    if columns is None:
+        columns = resolve_columns(modified, original, table=table, original_table=original_table,
+                                  allow_unverified=allow_unverified, cmd_rate_hz=cmd_rate_hz)
     results: dict[str, ReplayResult] = {}
     metrics: dict[str, dict[str, Any]] = {"human": human_metrics(drive)}
-    for column, profile, tspec in runs:
-        setup = resolve_ecu(profile, tspec, allow_unverified=allow_unverified, cmd_rate_hz=cmd_rate_hz)
+    tested = columns[-1][0]
+    for column, setup in columns:
         say(f"{column}: profile {setup.config.name}, {setup.table_note}")
-        run_opt = replace(opt, log_path=log_path) if (log_path and column == "modified_fs") else opt
+        run_opt = replace(opt, log_path=log_path) if (log_path and column == tested) else opt
         res = run_replay(drive, setup, run_opt, lead=lead, label=column)
         results[column] = res
         metrics[column] = replay_metrics(res, drive)

@@ -6,9 +6,12 @@
     fs-reach export TABLE --format c -o table.h
     fs-reach data-fractions [TABLE ...] --data CSV ...
 
-Exit status: 0 success, 1 the table failed verification, 2 bad input (usage,
-missing or corrupt table/config/data file), 130 interrupted (Ctrl-C; no
-partial table is ever left behind: writes are temp file + rename).
+Exit status (fs_ecu.cli_runner): 0 success, 1 the table failed verification,
+2 bad input (usage, missing or corrupt table/config/data file, an output that
+cannot be written; all checked before any work), 130 interrupted (Ctrl-C; no
+partial table is ever left behind: writes are temp file + rename). `verify`
+and `build` say up front how long the sampled checks will take; `--quick`
+makes them a smoke test of seconds.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from fs_ecu.atomic import atomic_output
+from fs_ecu.cli_paths import check_figure_file, check_output_file
+from fs_ecu.cli_runner import UsageError, run_cli
 from fs_ecu.config import ConfigError
 from fs_ecu.controller import ParameterError
 from fs_ecu.table import SafetyTable, TableError, resolve_table
@@ -31,8 +36,12 @@ EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 ProgressFn = Callable[[float, str], None]
 
+# --quick: a smoke test of seconds, not a certification (the shipped tables use the defaults)
+QUICK_VERIFY_SAMPLES = 3_000
+QUICK_TIGHTEN_SAMPLES = 3_000
 
-class InputError(Exception):
+
+class InputError(UsageError):
     """Bad input the user can fix; printed without a traceback, exit status 2."""
 
 
@@ -84,6 +93,8 @@ def build_table(config: str, out: str | Path, *, tighten: bool = True, verify_sa
         raise InputError(f"{cfg.source}: system is {cfg.system!r}; only closed_loop solves make a guard table")
     print(f"[build] {cfg.name}: grid {cfg.grid.n} over {cfg.grid.lo}..{cfg.grid.hi}, horizon {cfg.horizon_s} s, "
           f"{cfg.scheme}/{cfg.dissipation}", file=stream)
+    _say_expected("[build]", cfg.horizon_s, verify_samples,
+                  (rounds or 1) * (samples_per_round or 30_000) if tighten else 0, stream)
     if from_hj is not None:
         try:
             table = SafetyTable.load(from_hj)
@@ -153,8 +164,32 @@ def build_table(config: str, out: str | Path, *, tighten: bool = True, verify_sa
     return table, verification, written
 
 
+def _say_expected(tag: str, horizon_s: float, verify_samples: int, tighten_samples: int, stream: Any,
+                  dt: float = 0.01) -> None:
+    """One line with the expected time of the sampled checks (they dominate on small grids)."""
+    from .eta import describe, expected_seconds
+
+    parts = []
+    if tighten_samples:
+        parts.append(f"tightening {tighten_samples:,} samples {describe(expected_seconds(tighten_samples, horizon_s, dt))}")
+    if verify_samples:
+        parts.append(f"verification {verify_samples:,} samples {describe(expected_seconds(verify_samples, horizon_s, dt))}")
+    if parts:
+        print(f"{tag} expected: {'; '.join(parts)} on a 2-core machine (plus the solve); --quick or fewer "
+              f"--samples for a quick check", file=stream, flush=True)
+
+
 # ------------------------------------------------------------------ commands
 def _cmd_build(a: argparse.Namespace) -> int:
+    check_output_file(a.output, "-o", (".npz",))
+    if a.save_hj:
+        check_output_file(a.save_hj, "--save-hj", (".npz",))
+    if a.verify_samples is None:
+        a.verify_samples = QUICK_VERIFY_SAMPLES if a.quick else 100_000
+    if a.samples_per_round is None and a.quick:
+        a.samples_per_round = QUICK_TIGHTEN_SAMPLES
+    if a.verify_samples < 0:
+        raise InputError(f"--verify-samples must be >= 0, got {a.verify_samples}")
     _, verification, written = build_table(
         a.config, a.output, tighten=not a.no_tighten, verify_samples=a.verify_samples, verify_seed=a.seed,
         rounds=a.rounds, samples_per_round=a.samples_per_round, keep_failed=a.keep_failed, quiet=a.quiet,
@@ -165,12 +200,22 @@ def _cmd_build(a: argparse.Namespace) -> int:
 
 
 def _cmd_verify(a: argparse.Namespace) -> int:
-    from .verify import verify_table
+    from .verify import DEFAULT_SEED, verify_table
+    if a.samples is None:
+        a.samples = QUICK_VERIFY_SAMPLES if a.quick else 100_000
+    if a.seed is None:
+        a.seed = DEFAULT_SEED
     if a.samples < 1:
         raise InputError(f"--samples must be >= 1, got {a.samples}")
     if not (a.hold >= 0 and a.hold < float("inf")):
         raise InputError(f"--hold must be a finite number >= 0, got {a.hold}")
+    if not (a.dt > 0 and a.dt < float("inf")):
+        raise InputError(f"--dt must be a finite number > 0, got {a.dt}")
+    if a.json:
+        check_output_file(a.json, "--json")
     table = _load_table(a.table)
+    if not a.quiet:
+        _say_expected("verify", float(table.meta["horizon_s"]), a.samples, 0, sys.stderr, dt=a.dt)
     rep = verify_table(table, n_samples=a.samples, seed=a.seed, dt=a.dt, progress=_bar("verify", a.quiet),
                        hold_s=a.hold)
     print(rep.summary())
@@ -184,15 +229,23 @@ def _cmd_verify(a: argparse.Namespace) -> int:
 def _load_drives(paths: Sequence[str]) -> list:
     from .data_fractions import DataError, load_drive
     try:
-        return [load_drive(p) for p in paths]
+        drives = [load_drive(p) for p in paths]
     except DataError as exc:
         raise InputError(str(exc)) from None
+    for p, d in zip(paths, drives):
+        if d.rows_total == 0:
+            raise InputError(f"{p}: a drive CSV with a header but no data rows")
+    if not any(d.n for d in drives):
+        raise InputError(f"no state with a lead in {', '.join(paths)} ({sum(d.rows_total for d in drives)} rows, "
+                         f"all without a gap)")
+    return drives
 
 
 def _cmd_show(a: argparse.Namespace) -> int:
     import numpy as np
 
     from .show import save_figure
+    check_figure_file(a.output, "-o")
     table = _load_table(a.table)
     data = None
     if a.data:
@@ -205,6 +258,7 @@ def _cmd_show(a: argparse.Namespace) -> int:
 
 def _cmd_export(a: argparse.Namespace) -> int:
     from .export_c import write_header
+    check_output_file(a.output, "-o")
     table = _load_table(a.table)
     try:
         path = write_header(table, a.output, prefix=a.prefix)
@@ -224,6 +278,8 @@ def _cmd_data_fractions(a: argparse.Namespace) -> int:
         paths += sorted(str(p) for p in folder.glob("*_1hz.csv"))
     if not paths:
         raise InputError("give driving data with --data CSV ... or --data-dir DIR (e.g. ../shared/data)")
+    if a.json:
+        check_output_file(a.json, "--json")
     drives = _load_drives(paths)
     tables = [_load_table(t) for t in (a.tables or ["original_distance", "original_headway", "paper"])]
     results = [fractions(t, drives) for t in tables]
@@ -245,8 +301,14 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("-o", "--output", required=True, help="table file to write (.npz)")
     b.add_argument("--no-tighten", action="store_true", help="skip the soundness tightening (raw HJ table)")
     b.add_argument("--rounds", type=int, default=None, help="between-node sampling rounds (default 1)")
-    b.add_argument("--samples-per-round", type=int, default=None, help="samples per round (default 30000)")
-    b.add_argument("--verify-samples", type=int, default=100_000, help="verification samples (0: skip)")
+    b.add_argument("--samples-per-round", type=int, default=None,
+                   help="tightening samples per round (default 30000)")
+    b.add_argument("--verify-samples", type=int, default=None,
+                   help="verification samples (default 100000, about 4 min on 2 cores; 0: skip; a few "
+                        "thousand for a quick check)")
+    b.add_argument("--quick", action="store_true",
+                   help=f"smoke test: {QUICK_VERIFY_SAMPLES} verification and {QUICK_TIGHTEN_SAMPLES} tightening "
+                        "samples (seconds, not a certification); explicit options win")
     b.add_argument("--seed", type=int, default=None, help="verification seed (default: verify's default)")
     b.add_argument("--keep-failed", action="store_true", help="write the table even if verification fails")
     b.add_argument("--save-hj", help="also write the raw (untightened) solve here")
@@ -256,7 +318,11 @@ def _parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("verify", help="adversarial closed-loop simulation check of a table")
     v.add_argument("table", help="table path or shipped name")
-    v.add_argument("--samples", type=int, default=100_000, help="sampled states (default 100000)")
+    v.add_argument("--samples", type=int, default=None,
+                   help="sampled states (default 100000: about 4 min on a shipped table on 2 cores; "
+                        "2000-5000 for a quick check)")
+    v.add_argument("--quick", action="store_true",
+                   help=f"smoke test with {QUICK_VERIFY_SAMPLES} samples (seconds); --samples wins")
     v.add_argument("--seed", type=int, default=None, help="sampling seed")
     v.add_argument("--dt", type=float, default=0.01, help="simulation step, s (default 0.01)")
     v.add_argument("--hold", type=float, default=0.0, metavar="SECONDS",
@@ -291,18 +357,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    if getattr(args, "seed", None) is None and args.command == "verify":
-        from .verify import DEFAULT_SEED
-        args.seed = DEFAULT_SEED
-    try:
-        return int(args.func(args))
-    except InputError as exc:
-        print(f"fs-reach {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except KeyboardInterrupt:
-        print(f"\nfs-reach {args.command}: interrupted; nothing was written", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    return run_cli("fs-reach", _parser(), argv)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,27 @@
+"""Expected wall time of the sampled closed-loop checks, said before they start.
+
+Why: `fs-reach verify` and `build` run for minutes on a shipped table; a user who is told
+up front can pick `--quick` or fewer samples instead of waiting blind. The rate is measured
+on the project's reference machine (2 shared cores, 100,000 samples x 16 adversaries x 1,000
+steps in about 240 s); faster machines finish sooner.
+"""
+
+from __future__ import annotations
+
+__all__ = ["expected_seconds", "describe"]
+
+SAMPLE_STEPS_PER_S = 100_000 * 1_000 / 240.0   # samples x simulation steps per second (all adversaries)
+
+
+def expected_seconds(n_samples: int, horizon_s: float, dt: float) -> float:
+    """Seconds to simulate `n_samples` states over `horizon_s` at step `dt` (reference machine)."""
+    return n_samples * (horizon_s / dt) / SAMPLE_STEPS_PER_S
+
+
+def describe(seconds: float) -> str:
+    """'about 20 s' / 'about 4 min' / 'about 1.5 h'."""
+    if seconds < 90:
+        return f"about {max(1, round(seconds))} s"
+    if seconds < 5400:
+        return f"about {round(seconds / 60)} min"
+    return f"about {seconds / 3600:.1f} h"
