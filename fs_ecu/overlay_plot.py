@@ -42,7 +42,8 @@ def plot_overlay(tables: Sequence[SafetyTable], data: Sequence[DataSet], out: st
     which = np.concatenate([np.full(d.gap.size, min(i, len(_DATA_COLORS) - 1)) for i, d in enumerate(data)]) \
         if data else np.zeros(0, int)
     t0 = tables[0] if tables else None
-    v0 = t0.interpolate(gap, rel, ego) if t0 is not None else np.full(gap.shape, np.nan)
+    vals = [t.interpolate(gap, rel, ego) for t in tables]
+    v0 = vals[0] if vals else np.full(gap.shape, np.nan)
     rmin = min([float(t.rel_speed[0]) for t in tables] + ([float(rel.min())] if rel.size else []))
     rmax = max([float(t.rel_speed[-1]) for t in tables] + ([float(rel.max())] if rel.size else []))
     gmax = max([min(float(t.gap[-1]), 120.0) for t in tables] + ([float(gap.max()) * 1.05] if gap.size else []))
@@ -58,13 +59,15 @@ def plot_overlay(tables: Sequence[SafetyTable], data: Sequence[DataSet], out: st
             if t is t0:
                 ax.contourf(R, G, V, levels=[np.nanmin(V) - 1, 0.0], colors=["#f4cccc"], alpha=0.6)
         sel = np.abs(ego - s) <= band
-        safe = sel & (v0 > 0)
-        bad = sel & (v0 <= 0)
-        off = sel & ~np.isfinite(v0)
+        # a point is drawn as data when every table has it inside; outside any table: an x in that table's color
+        inside_all = sel & np.logical_and.reduce([v > 0 for v in vals]) if vals else sel
         for k, color in enumerate(_DATA_COLORS[: len(data)]):
-            m = safe & (which == k)
+            m = inside_all & (which == k)
             ax.scatter(rel[m], gap[m], s=6, c=color, alpha=0.55, lw=0)
-        ax.scatter(rel[bad], gap[bad], s=14, c="red", marker="x", lw=1)
+        for i, (v, color) in enumerate(zip(vals, _COLORS)):
+            bad = sel & (v <= 0)
+            ax.scatter(rel[bad], gap[bad], s=14 + 10 * i, c=color, marker="x", lw=1)
+        off = sel & np.logical_or.reduce([~np.isfinite(v) for v in vals]) if vals else sel & False
         ax.scatter(rel[off], gap[off], s=10, facecolors="none", edgecolors="gray", lw=0.8)
         ax.set_title(f"ego {s:g} ± {band:g} m/s   (n = {int(sel.sum())})", fontsize=10)
         ax.set_xlim(rmin, rmax)
@@ -77,10 +80,11 @@ def plot_overlay(tables: Sequence[SafetyTable], data: Sequence[DataSet], out: st
     handles = [Line2D([], [], color=c, lw=1.8, label=f"V = 0: {_label(t)}") for t, c in zip(tables, _COLORS)]
     if t0 is not None:
         handles.append(Line2D([], [], color="#f4cccc", lw=8, label=f"V <= 0 of {_label(t0)}"))
-    handles += [Line2D([], [], ls="", marker="o", color=c, ms=4, alpha=0.7, label=f"{d.name}, V > 0 (first table)")
+    handles += [Line2D([], [], ls="", marker="o", color=c, ms=4, alpha=0.7, label=f"{d.name}, V > 0 (every table)")
                 for d, c in zip(data, _DATA_COLORS)]
-    handles += [Line2D([], [], ls="", marker="x", color="red", ms=6, label="data, V <= 0 (first table)"),
-                Line2D([], [], ls="", marker="o", mfc="none", mec="gray", ms=5, label="data off the grid")]
+    handles += [Line2D([], [], ls="", marker="x", color=c, ms=6, label=f"data, V <= 0: {_label(t)}")
+                for t, c in zip(tables, _COLORS)]
+    handles += [Line2D([], [], ls="", marker="o", mfc="none", mec="gray", ms=5, label="data off a grid")]
     fig.legend(handles=handles, loc="lower center", ncol=min(4, len(handles)), fontsize=8, frameon=False)
     fig.suptitle(title or "Driving data on the safe sets (V = 0 boundary slices)", fontsize=12)
     fig.tight_layout(rect=(0, 0.7 / height, 1, 1 - 0.35 / height))

@@ -14,6 +14,14 @@ from fs_ecu.table import SafetyTable
 __all__ = ["stand_in_table", "ecu_setup", "CaseResult"]
 
 
+def hours_text(hours: float) -> str:
+    """A duration for titles: '5 min' for 5/60 h, '1 h', '1.5 h' (never '0.0833333 h')."""
+    if hours < 1.0:
+        minutes = hours * 60.0
+        return f"{minutes:.0f} min" if abs(minutes - round(minutes)) < 1e-6 else f"{minutes:.1f} min"
+    return f"{hours:.4g} h"
+
+
 def stand_in_table(config: EcuConfig) -> SafetyTable:
     """A small table for `config` when no solver table is shipped: V = gap - h*ego - 1 m.
 

@@ -22,7 +22,7 @@ if __package__ in (None, ""):   # run as a script: python benchmarks/reliability
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
     __package__ = "benchmarks.reliability"
 
-from .common import CaseResult, ecu_setup  # noqa: E402
+from .common import CaseResult, ecu_setup, hours_text  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 LATEST = ROOT / "docs" / "reliability_latest.txt"
@@ -93,7 +93,7 @@ def run_all(fuzz_frames: int, seed: int, soak_hours: float, realtime_minutes: fl
     rows.append(cli_table_case())
     rows.append(config_cases(n_text=300 if quick else 2000, seed=seed))
     rows.append(sigkill_case((".log", ".asc", ".csv")))
-    stage(f"soak {soak_hours:g} h lockstep")
+    stage(f"soak {hours_text(soak_hours)} lockstep")
     rows.append(lockstep_soak(soak_hours, progress=_progress("soak s"), ecu=ecu))
     if realtime_minutes > 0:
         stage(f"soak {realtime_minutes:g} min real time")
@@ -127,7 +127,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     header = (f"fs-ecu reliability report ({_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC, "
               f"{platform.node() or 'host'}, Python {platform.python_version()}); "
-              f"fuzz {fuzz:,} frames seed {a.seed}, soak {soak:g} h, real time {rt:g} min"
+              f"fuzz {fuzz:,} frames seed {a.seed}, soak {hours_text(soak)}, real time {rt:g} min"
               f"{', --quick' if a.quick else ''}; guard: {table_note}; {wall:.0f} s wall")
     text = f"{header}\n\n{format_table(rows)}\n\nNotes\n{format_notes(rows)}\n"
     print(text)

@@ -34,7 +34,7 @@ from fs_ecu.codec import FsCodec
 from fs_ecu.node import EcuNode
 from hil.plant import Plant
 
-from .common import CaseResult, ecu_setup
+from .common import CaseResult, ecu_setup, hours_text
 from .oracle import Oracle
 
 __all__ = ["lockstep_soak", "realtime_soak", "rss_mb"]
@@ -157,7 +157,7 @@ def lockstep_soak(hours: float, *, cmd_rate_hz: float = 50.0, log: bool = True,
     if collisions:
         examples.append(f"{collisions} collisions, min gap {min_gap:.2f} m")
     return CaseResult(
-        case=f"soak: {hours:g} h lockstep, {cmd_rate_hz:g} Hz", inputs=sent, violations=violations, lost=lost,
+        case=f"soak: {hours_text(hours)} lockstep, {cmd_rate_hz:g} Hz", inputs=sent, violations=violations, lost=lost,
         note=(f"RSS {base:.1f} -> {rss[-1][1]:.1f} MB (growth {growth:+.2f} MB); frames ECU in {ecu_in}, out {ecu_out}, "
               f"log {log_rx}+{log_tx}; engaged {oracle.engaged_cycles / max(oracle.cycles, 1):.1%}; "
               f"min gap {min_gap:.1f} m; {hours * 3600 / wall:.0f}x real time"),
