@@ -78,7 +78,7 @@ def _decode_output(logs: list[str], out: str, fmt: str | None) -> Path:
 
 def _decode_profiles(logs: list[str], profile: str) -> list[str]:
     """The profile of each log, detected from its IDs with --profile auto; bad logs are exit 2."""
-    from .logdecode.detect import detect_profile
+    from .logdecode.detect import check_profile, detect_profile
     from .logdecode.frames import LogFormatError
     from .logdecode.sniff import check_input
 
@@ -86,12 +86,13 @@ def _decode_profiles(logs: list[str], profile: str) -> list[str]:
     for log in logs:
         try:
             check_input(log, accept=("drive", "can"))
-            if profile != "auto":
-                out.append(profile)
-            elif _is_drive_csv(log):
-                out.append("fs_ecu")  # a time series already: the profile is not used
-            else:
+            if _is_drive_csv(log):
+                out.append("fs_ecu" if profile == "auto" else profile)  # a time series: no profile used
+            elif profile == "auto":
                 out.append(detect_profile(log))
+            else:
+                check_profile(log, profile)
+                out.append(profile)
         except LogFormatError as exc:
             raise UsageError(str(exc)) from None
     return out

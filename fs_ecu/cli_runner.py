@@ -58,10 +58,10 @@ def one_line(text: str) -> str:
     return " ".join(p for p in parts if p and set(p) != {"^"})
 
 
-def _say(prefix: str, text: str) -> None:
+def _say(prefix: str, text: str, lead: str = "") -> None:
     text = one_line(text)
     try:
-        print(f"{prefix}: {text}", file=sys.stderr, flush=True)
+        print(f"{lead}{prefix}: {text}", file=sys.stderr, flush=True)
     except (OSError, ValueError):  # stderr gone: nothing left to tell
         pass
 
@@ -80,7 +80,8 @@ def run_cli(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | No
         _say(_prefix(prog, args), f"error: {exc}")
         return exc.code
     except KeyboardInterrupt:
-        _say(_prefix(prog, args), "interrupted (Ctrl-C); no output file was written or changed")
+        # a newline first: a progress bar may be mid-line
+        _say(_prefix(prog, args), "interrupted (Ctrl-C); no output file was written or changed", lead="\n")
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader of stdout went away (`| head`): stop quietly, as Unix tools do

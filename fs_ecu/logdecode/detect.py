@@ -14,7 +14,7 @@ from .frames import LogFormatError
 from .profiles import PROFILES
 from .readers import FrameReader
 
-__all__ = ["detect_profile", "profile_ids"]
+__all__ = ["detect_profile", "check_profile", "profile_ids"]
 
 
 def profile_ids() -> dict[str, np.ndarray]:
@@ -27,12 +27,27 @@ def _hex_ids(ids: np.ndarray, most: int = 6) -> str:
     return text + (f" ... ({ids.size} IDs)" if ids.size > most else "")
 
 
-def detect_profile(path: str | Path, max_frames: int = 50_000) -> str:
-    """The profile with the most frames among the first `max_frames`; LogFormatError if none matches."""
+def _first_chunk(path: str | Path, max_frames: int) -> np.ndarray:
     reader = FrameReader(path, block_bytes=1 << 20, chunk_frames=max_frames)
     chunk = next(iter(reader), None)
     if chunk is None or len(chunk) == 0:
         raise LogFormatError(str(path), "no CAN frames in this log")
+    return chunk
+
+
+def check_profile(path: str | Path, profile: str, max_frames: int = 50_000) -> None:
+    """Refuse (before decoding) a log whose first frames hold none of `profile`'s IDs."""
+    chunk = _first_chunk(path, max_frames)
+    pid = profile_ids()[profile]
+    if not np.isin(chunk.frame_id, pid).any():
+        raise LogFormatError(str(path), f"none of its first {len(chunk)} frames has an ID of the {profile} profile "
+                                        f"({_hex_ids(pid)}); IDs found: {_hex_ids(np.unique(chunk.frame_id))}: "
+                                        f"wrong --profile? (--profile auto detects it)")
+
+
+def detect_profile(path: str | Path, max_frames: int = 50_000) -> str:
+    """The profile with the most frames among the first `max_frames`; LogFormatError if none matches."""
+    chunk = _first_chunk(path, max_frames)
     ids = profile_ids()
     hits = {name: int(np.isin(chunk.frame_id, pid).sum()) for name, pid in ids.items()}
     best = max(hits, key=lambda n: hits[n])

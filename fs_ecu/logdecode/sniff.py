@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .frames import LogFormatError
-from .readers import DRIVE_CSV_COLUMNS, _first_line, _suffixes
+from .readers import DRIVE_CSV_COLUMNS, _first_line, _open_binary, _suffixes
 
 __all__ = ["csv_kind", "check_input", "CAN_CSV_HEADER", "SERIES_CSV_COLUMNS"]
 
@@ -54,3 +54,17 @@ def check_input(path: str | Path, accept: tuple[str, ...]) -> None:
     if kind not in accept:
         found = f"{_EXPECTED[kind].split(' (')[0]}" if kind in _EXPECTED else f"a CSV with header {line[:80]!r}"
         raise LogFormatError(str(p), f"expected {expected}; found {found}")
+    if not _has_data_row(p):
+        raise LogFormatError(str(p), f"{_EXPECTED[kind].split(' (')[0]} with a header but no data rows")
+
+
+def _has_data_row(path: Path) -> bool:
+    """A non-blank line after the header."""
+    with _open_binary(path) as fh:
+        seen = 0
+        for raw in fh:
+            if raw.strip():
+                seen += 1
+                if seen == 2:
+                    return True
+    return False
