@@ -202,7 +202,7 @@ def cli_table_case(subprocess_check: bool = True, work: str | None = None) -> Ca
                 violations += 1
                 examples.append(f"subprocess: rc={proc.returncode} stderr={proc.stderr.strip()[:300]!r}")
     return CaseResult("files: fs-ecu run --table BAD", tried, violations, lost=None,
-                      note="exit 2, one 'fs-ecu: error: invalid safety table: ...' line, no traceback",
+                      note="exit 2, one 'fs-ecu run: error: invalid safety table: ...' line, no traceback",
                       examples=examples)
 
 
