@@ -77,7 +77,7 @@ def test_ctrl_c_keeps_the_previous_table(tiny_config, tmp_path, monkeypatch, cap
 
     monkeypatch.setattr(soundness, "tighten_table", boom)
     assert main(["build", str(tiny_config), "-o", str(out), "-q"]) == EXIT_INTERRUPTED
-    assert "interrupted; nothing was written" in capsys.readouterr().err
+    assert "interrupted (Ctrl-C); no output file was written" in capsys.readouterr().err
     assert out.read_bytes() == before
 
 
