@@ -235,10 +235,16 @@ def _cmd_edges(a: argparse.Namespace) -> int:
     """Add (or renew) a table's far-edge record, re-verify it (beyond-edge samples included), write it."""
     from .edges import with_edge_record
     from .verify import DEFAULT_SEED, verify_table
+    if a.samples < 1:
+        raise InputError(f"--samples must be >= 1, got {a.samples}")
+    if a.output:
+        check_output_file(a.output, "-o", (".npz",))
     table = with_edge_record(_load_table(a.table))
     for axis, rec in table.meta["edges"].items():
         print(f"{axis:9s} edge {rec['edge']:g}: clamp {'yes' if rec['clamp'] else 'NO'} "
               f"({rec['monotone_violations']} of {rec['face_nodes_safe']} safe edge nodes decrease towards it)")
+    if not a.quiet:
+        _say_expected("edges", float(table.meta["horizon_s"]), int(a.samples * 1.1), 0, sys.stderr)
     rep = verify_table(table, n_samples=a.samples, seed=DEFAULT_SEED if a.seed is None else a.seed,
                        progress=_bar("verify", a.quiet))
     print(rep.summary())
