@@ -262,3 +262,14 @@ def test_bus_that_cannot_open_exits_1(capsys) -> None:
     rc = main(["run", "--interface", "socketcan", "--channel", "fsecu_nonexist0", "--table", "none"])
     err = capsys.readouterr().err
     assert rc == 1 and "cannot open CAN bus" in err and "Traceback" not in err
+
+
+def test_cut_in_demo_with_the_shipped_table_stays_verified_and_ends_engaged(capsys) -> None:
+    # before the far-edge clamps the gap grew past the grid's +15 m/s rel_speed edge: UNVERIFIED,
+    # FAIL_SAFE, the ego held at 6.9 m/s while the lead drove away
+    rc = main(["demo", "--scenario", "cut-in", "--seconds", "40", "--every", "1"])
+    out = capsys.readouterr().out
+    rows = [ln.split() for ln in out.splitlines() if ln[:5].strip().replace(".", "").isdigit()]
+    assert rc == 0 and "paper.npz" in out and rows
+    assert not any("UNVERIFIED" in r or "FAIL_SAFE" in r for r in rows[3:])
+    assert rows[-1][-1] == "ACTIVE" and rows[-1][5] == "1"      # ENGAGED
