@@ -36,8 +36,8 @@ sys.path.insert(0, str(ROOT))
 import can  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fs_ecu.codec import dbc_path, load_dbc  # noqa: E402
-from fs_ecu.logdecode import decode_log  # noqa: E402
+from fs_ecu.can.dbc import dbc_path, load_dbc  # noqa: E402
+from fs_ecu.logs.decode import decode_log  # noqa: E402
 
 SHARED_LOG = ROOT.parent / "shared" / "data" / "rav4_2017_tssp_60s.candump.log"
 

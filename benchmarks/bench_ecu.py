@@ -41,10 +41,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from fs_ecu.codec import FsCodec  # noqa: E402
-from fs_ecu.config import load_config  # noqa: E402
-from fs_ecu.node import EcuNode  # noqa: E402
-from fs_ecu.table import SafetyTable, default_table_path  # noqa: E402
+from fs_ecu.can.codec import FsCodec  # noqa: E402
+from fs_ecu.model.config import load_config  # noqa: E402
+from fs_ecu.ecu.node import EcuNode  # noqa: E402
+from fs_ecu.model.table import SafetyTable, default_table_path  # noqa: E402
 
 TARGET_P99_US = 100.0
 TARGET_RATIO = 2.0

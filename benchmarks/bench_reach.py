@@ -38,7 +38,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from fs_ecu.figures import save_figure  # noqa: E402
+from fs_ecu.plots import save_figure  # noqa: E402
 from offline_reach.closed_form import both_brake_value  # noqa: E402
 from offline_reach.reach_config import GridSpec, ReachConfig, load_reach_config  # noqa: E402
 from offline_reach.solver import SolveResult, solve  # noqa: E402

@@ -12,15 +12,16 @@ import importlib
 import sys
 from typing import Sequence
 
-from . import __version__
-from .cli_runner import run_cli
+from fs_ecu import __version__
+from fs_ecu.cli_runner import run_cli
 
 __all__ = ["build_parser", "main", "SUBCOMMAND_MODULES"]
 
-# One line per subcommand module (run + demo; decode/overlay come from fs_ecu.cli_logs).
+# One line per subcommand module.
 SUBCOMMAND_MODULES: tuple[str, ...] = (
-    "fs_ecu.cli_run",
-    "fs_ecu.cli_logs",   # decode, overlay
+    "fs_ecu.ecu.run",    # run: the ECU on a bus
+    "hil.demo",          # demo: a scripted vehicle side against it
+    "fs_ecu.logs.cli",   # decode, overlay
 )
 
 

@@ -16,12 +16,12 @@ import os
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from .cli_runner import UsageError
+from fs_ecu.cli_runner import UsageError
 
 __all__ = ["check_parent_folder", "check_output_file", "check_figure_file", "check_output_folder", "check_log_file", "APPENDABLE_LOGS",
            "FIGURE_SUFFIXES"]
 
-# formats fs_ecu.figures.save_figure writes (matplotlib's, by suffix)
+# formats fs_ecu.plots.save_figure writes (matplotlib's, by suffix)
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".jpg", ".jpeg")
 
 # python-can writers that take append=True (the others would truncate: refused with --log-append)

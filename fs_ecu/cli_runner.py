@@ -9,7 +9,7 @@ Why one place: every command must fail the same way, whatever goes wrong.
 * none of these prints a traceback. A closed stdout (``| head``) ends quietly with exit 1.
 
 Commands validate everything before they start any work (see :mod:`fs_ecu.cli_paths`), and
-write files atomically (:mod:`fs_ecu.atomic`), so a failure or Ctrl-C changes no output.
+write files atomically (:mod:`fs_ecu.model.atomic`), so a failure or Ctrl-C changes no output.
 Syntax errors stay argparse's (usage line + error line, exit 2).
 """
 

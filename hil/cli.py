@@ -139,8 +139,8 @@ def cmd_drives(args: argparse.Namespace) -> int:
 
 def _check_drive_file(spec: str) -> None:
     """A drive given as a file (optionally FILE@T0:T1): not empty, and a CSV of a kind we read."""
-    from fs_ecu.logdecode.frames import LogFormatError
-    from fs_ecu.logdecode.sniff import check_input
+    from fs_ecu.logs.decode.frames import LogFormatError
+    from fs_ecu.logs.decode.sniff import check_input
 
     from .synthetic import BUILTIN
 
@@ -171,10 +171,10 @@ def _check_replay_outputs(args: argparse.Namespace) -> None:
 def cmd_replay(args: argparse.Namespace) -> int:
     import can
 
-    from fs_ecu.atomic import atomic_folder
-    from fs_ecu.config import ConfigError
-    from fs_ecu.controller import ParameterError
-    from fs_ecu.table import TableError
+    from fs_ecu.model.atomic import atomic_folder
+    from fs_ecu.model.config import ConfigError
+    from fs_ecu.model.controller import ParameterError
+    from fs_ecu.model.table import TableError
 
     from .drives import DriveError, load_drive
     from .harness import HarnessError, ReplayOptions
@@ -249,8 +249,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_play(args: argparse.Namespace) -> int:
     import can
 
-    from fs_ecu.logdecode.frames import LogFormatError
-    from fs_ecu.logdecode.sniff import check_input
+    from fs_ecu.logs.decode.frames import LogFormatError
+    from fs_ecu.logs.decode.sniff import check_input
 
     from .play import play_log
 

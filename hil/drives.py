@@ -9,7 +9,7 @@ lead (NaN where there was no target). Three sources:
 * CAN logs in the fs_ecu DBC format (EGO_SPEED / RADAR_LEAD frames), read with
   python-can's readers (.asc, .blf, .csv, .log, .trc, ...) and checked with
   the fs_ecu codec (CRC, counter, ranges); raw vehicle logs that
-  ``fs_ecu.logdecode`` decodes (the Toyota RAV4 TSS-P candump) as a fallback;
+  ``fs_ecu.logs.decode`` decodes (the Toyota RAV4 TSS-P candump) as a fallback;
 * built-in synthetic drives (:mod:`hil.synthetic`), so the project runs
   without ``../shared``.
 """
@@ -166,7 +166,7 @@ def load_drive_canlog(path: str | Path, name: str | None = None) -> Drive:
     """
     import can
 
-    from fs_ecu.codec import FsCodec
+    from fs_ecu.can.codec import FsCodec
 
     src = str(path)
     if not Path(path).is_file():
@@ -194,7 +194,7 @@ def load_drive_canlog(path: str | Path, name: str | None = None) -> Drive:
     except (ValueError, OSError, NotImplementedError) as exc:
         raise DriveError(src, f"python-can cannot read this log: {exc}") from None
     if len(ego_t) < 2 or len(radar) < 2:
-        vehicle = _vehicle_log(path, name)   # not the fs_ecu DBC: a vehicle log fs_ecu.logdecode knows?
+        vehicle = _vehicle_log(path, name)   # not the fs_ecu DBC: a vehicle log fs_ecu.logs.decode knows?
         if vehicle is not None:
             return vehicle
         raise DriveError(src, f"needs >= 2 valid EGO_SPEED and RADAR_LEAD frames (fs_ecu DBC); found "
@@ -215,9 +215,9 @@ def load_drive_canlog(path: str | Path, name: str | None = None) -> Drive:
 
 def _vehicle_log(path: str | Path, name: str | None, profile: str = "toyota_rav4_tssp",
                  rate_hz: float = 10.0) -> Drive | None:
-    """A raw vehicle log (e.g. the Toyota RAV4 TSS-P candump) via fs_ecu.logdecode, at `rate_hz`; None if not."""
+    """A raw vehicle log (e.g. the Toyota RAV4 TSS-P candump) via fs_ecu.logs.decode, at `rate_hz`; None if not."""
     try:
-        from fs_ecu.logdecode import decode_log
+        from fs_ecu.logs.decode import decode_log
         res = decode_log(path, profile=profile, rate_hz=rate_hz)
     except Exception:  # not that kind of log either: the caller reports the fs_ecu DBC finding
         return None
@@ -231,7 +231,7 @@ def _vehicle_log(path: str | Path, name: str | None, profile: str = "toyota_rav4
     t = s["t"][ok]
     return Drive(name or Path(path).stem, t - t[0], s["ego_speed"][ok], np.where(lead, s["gap"], np.nan)[ok],
                  np.where(lead, s["rel_speed"], np.nan)[ok], None, source=str(path),
-                 description=f"vehicle CAN log decoded by fs_ecu.logdecode ({profile}, {rate_hz:g} Hz)",
+                 description=f"vehicle CAN log decoded by fs_ecu.logs.decode ({profile}, {rate_hz:g} Hz)",
                  gap_resolution=0.01, info={"frames": res.meta.get("frames"), "rejected": res.meta.get("rejected")})
 
 

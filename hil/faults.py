@@ -37,8 +37,8 @@ from typing import Callable, Sequence
 
 import can
 
-from fs_ecu.codec import FsCodec
-from fs_ecu.crc import frame_crc
+from fs_ecu.can.codec import FsCodec
+from fs_ecu.can.crc import frame_crc
 
 __all__ = ["Fault", "FaultStats", "FaultInjector", "FaultyBus", "KINDS", "FaultError"]
 

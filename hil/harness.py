@@ -1,6 +1,6 @@
 """The closed loop: recorded lead -> emulated sensors -> CAN -> ECU -> CAN -> plant.
 
-The ECU is the real, unchanged :class:`fs_ecu.node.EcuNode`; the harness only
+The ECU is the real, unchanged :class:`fs_ecu.ecu.node.EcuNode`; the harness only
 plays the vehicle side of the bus (RADAR_LEAD and EGO_SPEED out, CRUISE_CMD
 and ECU_STATUS in).
 
@@ -46,11 +46,11 @@ from typing import Any, Callable
 import can
 import numpy as np
 
-from fs_ecu.codec import FsCodec, Reject
-from fs_ecu.config import EcuConfig, load_config
-from fs_ecu.guard import load_guard_table
-from fs_ecu.node import EcuNode
-from fs_ecu.table import SafetyTable
+from fs_ecu.can.codec import FsCodec, Reject
+from fs_ecu.model.config import EcuConfig, load_config
+from fs_ecu.ecu.guard import load_guard_table
+from fs_ecu.ecu.node import EcuNode
+from fs_ecu.model.table import SafetyTable
 
 from .drives import Drive
 from .lead import LeadTrajectory, ego_position

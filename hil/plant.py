@@ -1,6 +1,6 @@
 """The simulated ego vehicle: the shared vehicle model driven by CRUISE_CMD.
 
-It uses :func:`fs_ecu.vehicle.ego_accel` and :func:`fs_ecu.vehicle.integrate_speed`
+It uses :func:`fs_ecu.model.vehicle.ego_accel` and :func:`fs_ecu.model.vehicle.integrate_speed`
 (the model the ECU's guard tables were computed for), so the plant and the
 analysis agree by construction. Position is integrated with the trapezoid
 rule. The harness decides which speed it tracks (SPEED_CMD while engaged, the
@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from fs_ecu.vehicle import VehicleParams, ego_accel, integrate_speed
+from fs_ecu.model.vehicle import VehicleParams, ego_accel, integrate_speed
 
 __all__ = ["Plant"]
 

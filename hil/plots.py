@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from fs_ecu.figures import save_figure
+from fs_ecu.plots import save_figure
 
 if TYPE_CHECKING:
     from .report import Comparison

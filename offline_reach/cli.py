@@ -24,12 +24,12 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from fs_ecu.atomic import atomic_output
+from fs_ecu.model.atomic import atomic_output
 from fs_ecu.cli_paths import check_figure_file, check_output_file
 from fs_ecu.cli_runner import UsageError, run_cli
-from fs_ecu.config import ConfigError
-from fs_ecu.controller import ParameterError
-from fs_ecu.table import SafetyTable, TableError, resolve_table
+from fs_ecu.model.config import ConfigError
+from fs_ecu.model.controller import ParameterError
+from fs_ecu.model.table import SafetyTable, TableError, resolve_table
 
 __all__ = ["main", "build_table", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT", "EXIT_INTERRUPTED"]
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fs_ecu.config import EcuConfig
+from fs_ecu.model.config import EcuConfig
 
 __all__ = ["both_brake_value"]
 

@@ -22,7 +22,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from fs_ecu.table import SafetyTable
+from fs_ecu.model.table import SafetyTable
 
 from .simulate import ClosedLoop
 

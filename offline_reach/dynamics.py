@@ -17,7 +17,7 @@ Both are stored in one control/disturbance-affine form: per grid point the
 interval [lead_lo, lead_hi] of lead accelerations actually applied and the
 interval [ego_lo, ego_hi] of ego accelerations (a point interval in closed
 loop). Every model detail (lead speed clamp, lambda factors of the literal
-model, saturation) comes from fs_ecu.vehicle / fs_ecu.controller.
+model, saturation) comes from fs_ecu.model.vehicle / fs_ecu.model.controller.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fs_ecu.config import EcuConfig
-from fs_ecu.controller import ControllerParams, controller_command
-from fs_ecu.vehicle import ego_accel, lead_accel, lead_speed
+from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.controller import ControllerParams, controller_command
+from fs_ecu.model.vehicle import ego_accel, lead_accel, lead_speed
 
 from .grid import Grid
 from .reach_config import ReachConfig

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from fs_ecu.table import EDGE_AXES, SafetyTable
+from fs_ecu.model.table import EDGE_AXES, SafetyTable
 
 __all__ = ["edge_record", "with_edge_record", "BEYOND"]
 

@@ -5,7 +5,7 @@ arrays (C order [gap][rel_speed][ego_speed]) and one function
 
     float <prefix>_lookup(float gap, float rel_speed, float ego_speed);
 
-the trilinear lookup of :meth:`fs_ecu.table.SafetyTable.interpolate`: the
+the trilinear lookup of :meth:`fs_ecu.model.table.SafetyTable.interpolate`: the
 same cell search (last axis point <= x, clamped to the last cell) and the same
 weights, in float arithmetic, returning NAN off the grid (or for NaN input).
 No allocation, no libc beyond <math.h>'s NAN: fit for an embedded target.
@@ -20,8 +20,8 @@ from typing import Iterable
 
 import numpy as np
 
-from fs_ecu.atomic import atomic_output
-from fs_ecu.table import SafetyTable
+from fs_ecu.model.atomic import atomic_output
+from fs_ecu.model.table import SafetyTable
 
 __all__ = ["header_text", "write_header"]
 

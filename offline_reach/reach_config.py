@@ -18,7 +18,7 @@ disturbance, criterion) and adds what only the offline solver needs. YAML::
     conv_tol: null              # stop early once max |dV/dt| < conv_tol (m/s); null: run to horizon_s
     backend: numba              # numba (fused, parallel kernel) | numpy (reference implementation)
 
-Errors are :class:`fs_ecu.config.ConfigError` naming the file, the key and the reason.
+Errors are :class:`fs_ecu.model.config.ConfigError` naming the file, the key and the reason.
 """
 
 from __future__ import annotations
@@ -29,8 +29,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
-from fs_ecu.config import ConfigError, EcuConfig, load_config, read_yaml
-from fs_ecu.controller import ControllerParams
+from fs_ecu.model.config import ConfigError, EcuConfig, load_config, read_yaml
+from fs_ecu.model.controller import ControllerParams
 
 __all__ = [
     "GridSpec", "ReachConfig", "load_reach_config", "reach_config_from_mapping", "list_reach_configs",

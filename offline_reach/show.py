@@ -20,8 +20,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fs_ecu.figures import save_figure as write_figure  # noqa: E402
-from fs_ecu.table import SafetyTable  # noqa: E402
+from fs_ecu.plots import save_figure as write_figure  # noqa: E402
+from fs_ecu.model.table import SafetyTable  # noqa: E402
 
 __all__ = ["SLICE_SPEEDS", "boundary_gap", "render", "save_figure"]
 

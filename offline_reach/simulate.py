@@ -36,10 +36,10 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from fs_ecu.config import Criterion, EcuConfig
-from fs_ecu.controller import ControllerParams, controller_command, controller_from_mapping
-from fs_ecu.table import SafetyTable, trilinear
-from fs_ecu.vehicle import DisturbanceParams, VehicleParams, ego_accel, lead_accel, lead_speed
+from fs_ecu.model.config import Criterion, EcuConfig
+from fs_ecu.model.controller import ControllerParams, controller_command, controller_from_mapping
+from fs_ecu.model.table import SafetyTable, trilinear
+from fs_ecu.model.vehicle import DisturbanceParams, VehicleParams, ego_accel, lead_accel, lead_speed
 
 __all__ = [
     "ClosedLoop",

@@ -21,7 +21,7 @@ from typing import Callable
 
 import numpy as np
 
-from fs_ecu.table import SafetyTable
+from fs_ecu.model.table import SafetyTable
 
 from .derivatives import upwind1, weno5
 from .dissipation import cfl_time_step, dissipation_coefficients

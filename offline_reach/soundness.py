@@ -56,8 +56,8 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import maximum_filter
 
-from fs_ecu.controller import FallbackParams
-from fs_ecu.table import SafetyTable
+from fs_ecu.model.controller import FallbackParams
+from fs_ecu.model.table import SafetyTable
 
 from .simulate import ClosedLoop, ConstantAdversary, ProgressFn, default_adversaries, simulate_min_target
 from .verify import sample_states

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from fs_ecu.table import SafetyTable
+from fs_ecu.model.table import SafetyTable
 
 from .simulate import ClosedLoop, ProgressFn, default_adversaries, hold_steps, simulate_min_target
 

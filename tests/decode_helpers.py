@@ -8,8 +8,8 @@ from pathlib import Path
 
 import can
 
-from fs_ecu.codec import FsCodec
-from fs_ecu.crc import frame_crc
+from fs_ecu.can.codec import FsCodec
+from fs_ecu.can.crc import frame_crc
 
 
 @dataclass

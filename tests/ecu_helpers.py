@@ -14,10 +14,10 @@ from typing import Any
 import can
 import numpy as np
 
-from fs_ecu.codec import FsCodec
-from fs_ecu.config import EcuConfig, load_config
-from fs_ecu.node import EcuNode
-from fs_ecu.table import SafetyTable
+from fs_ecu.can.codec import FsCodec
+from fs_ecu.model.config import EcuConfig, load_config
+from fs_ecu.ecu.node import EcuNode
+from fs_ecu.model.table import SafetyTable
 
 
 DT = 0.01  # harness tick (s)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fs_ecu.config import load_config
-from fs_ecu.table import SafetyTable
+from fs_ecu.model.config import load_config
+from fs_ecu.model.table import SafetyTable
 
 
 def target_table(profile: str = "paper", offset: float = 0.0, horizon_s: float = 2.0,

@@ -11,10 +11,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from fs_ecu.config import EcuConfig
-from fs_ecu.core import EGO, RADAR, EcuCore
-from fs_ecu.table import SafetyTable
-from fs_ecu.vehicle import ego_accel, integrate_speed, lead_accel, lead_speed
+from fs_ecu.model.config import EcuConfig
+from fs_ecu.ecu.core import EGO, RADAR, EcuCore
+from fs_ecu.model.table import SafetyTable
+from fs_ecu.model.vehicle import ego_accel, integrate_speed, lead_accel, lead_speed
 
 LeadAccel = Callable[[float], float]
 

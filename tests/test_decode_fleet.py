@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from fs_ecu.cli_logs import main as logs_main
-from fs_ecu.logdecode import decode_log, decode_many, load_series
-from fs_ecu.logdecode.fleet import plan_outputs
+from fs_ecu.logs.cli import main as logs_main
+from fs_ecu.logs.decode import decode_log, decode_many, load_series
+from fs_ecu.logs.decode.fleet import plan_outputs
 
 from decode_helpers import fs_drive, write_log
 

@@ -8,10 +8,10 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from fs_ecu.codec import FsCodec, Reject
-from fs_ecu.logdecode import decode_log, load_series
-from fs_ecu.logdecode.profiles import FsEcuProfile, fs_crc_vectorized
-from fs_ecu.crc import frame_crc
+from fs_ecu.can.codec import FsCodec, Reject
+from fs_ecu.logs.decode import decode_log, load_series
+from fs_ecu.logs.decode.profiles import FsEcuProfile, fs_crc_vectorized
+from fs_ecu.can.crc import frame_crc
 
 from decode_helpers import ego_speed, fs_drive, lead_gap, lead_rel, write_log
 
@@ -124,7 +124,7 @@ def test_profile_state_is_per_id_and_resyncs():
     frames = [codec.encode("EGO_SPEED", {"SPEED": 10.0}) for _ in range(6)]
     del frames[2]                                    # counter jump 1 -> 3
     prof = FsEcuProfile()
-    from fs_ecu.logdecode.frames import FrameChunk
+    from fs_ecu.logs.decode.frames import FrameChunk
     n = len(frames)
     chunk = FrameChunk(np.arange(n, dtype=float), np.full(n, 0x0C0, np.uint32), np.full(n, 8, np.int16),
                        np.array([list(f.data) for f in frames], np.uint8), *(np.zeros(n, bool),) * 4,

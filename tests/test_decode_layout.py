@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings, strategies as st
 
-from fs_ecu.codec import dbc_path, load_dbc
-from fs_ecu.logdecode.layout import LayoutError, MessageLayout
+from fs_ecu.can.dbc import dbc_path, load_dbc
+from fs_ecu.logs.decode.layout import LayoutError, MessageLayout
 
 
 @pytest.mark.parametrize("dbc", ["fs_ecu.dbc", "toyota_rav4_tssp.dbc"])

@@ -8,8 +8,8 @@ import can
 import numpy as np
 import pytest
 
-from fs_ecu.logdecode import FrameReader, LogFormatError, decode_log
-from fs_ecu.logdecode.readers import is_drive_csv
+from fs_ecu.logs.decode import FrameReader, LogFormatError, decode_log
+from fs_ecu.logs.decode.readers import is_drive_csv
 
 from decode_helpers import fs_drive, write_log
 
@@ -119,7 +119,7 @@ def test_drive_csv_is_a_series_not_frames(shared_data, tmp_path):
 
 
 def test_empty_log_and_wrong_profile(tmp_path, capsys):
-    from fs_ecu.cli_logs import main as logs_main
+    from fs_ecu.logs.cli import main as logs_main
 
     empty = tmp_path / "empty.log"
     empty.write_text("")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import tracemalloc
 
-from fs_ecu.logdecode import decode_log
+from fs_ecu.logs.decode import decode_log
 
 from decode_helpers import fs_drive, write_log
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fs_ecu.logdecode import LeadSelector, LeadSelectorParams, decode_log, get_profile
-from fs_ecu.logdecode.profiles import toyota_checksum_vectorized
-from fs_ecu.logdecode.readers import FrameReader
+from fs_ecu.logs.decode import LeadSelector, LeadSelectorParams, decode_log, get_profile
+from fs_ecu.logs.decode.profiles import toyota_checksum_vectorized
+from fs_ecu.logs.decode.readers import FrameReader
 
 LOG = "rav4_2017_tssp_60s.candump.log"
 

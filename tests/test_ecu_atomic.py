@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from fs_ecu.atomic import atomic_output
+from fs_ecu.model.atomic import atomic_output
 
 
 def test_clean_exit_replaces_target_with_readable_mode(tmp_path) -> None:
@@ -33,7 +33,7 @@ def test_save_figure_writes_a_png_and_closes_the_figure(tmp_path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from fs_ecu.figures import save_figure
+    from fs_ecu.plots import save_figure
 
     fig, ax = plt.subplots()
     ax.plot([0, 1], [0, 1])

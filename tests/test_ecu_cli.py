@@ -17,10 +17,10 @@ import pytest
 import yaml
 
 from fs_ecu.cli import build_parser, main
-from fs_ecu.cli_run import UsageError, bus_config
-from fs_ecu.codec import FsCodec
-from fs_ecu.config import load_config
-from fs_ecu.core import EcuState
+from fs_ecu.ecu.run import UsageError, bus_config
+from fs_ecu.can.codec import FsCodec
+from fs_ecu.model.config import load_config
+from fs_ecu.ecu.core import EcuState
 
 from ecu_helpers import Harness, config_with, linear_gap_table
 
@@ -234,7 +234,7 @@ def test_demo_with_table_shows_guard(tmp_path, capsys) -> None:
 
 
 def test_rx_filters_pass_only_our_inputs() -> None:
-    from fs_ecu.node import rx_filters
+    from fs_ecu.ecu.node import rx_filters
     ch = f"cli-filt-{uuid.uuid4().hex}"
     rx = can.Bus(interface="virtual", channel=ch, receive_own_messages=False, can_filters=rx_filters())
     tx = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)

@@ -8,8 +8,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fs_ecu.codec import EncodeError, FrameRejected, FsCodec, Reject, dbc_path, load_dbc
-from fs_ecu.crc import crc8_sae_j1850, frame_crc
+from fs_ecu.can.codec import EncodeError, FrameRejected, FsCodec, Reject
+from fs_ecu.can.dbc import dbc_path, load_dbc
+from fs_ecu.can.crc import crc8_sae_j1850, frame_crc
 
 
 def _crc_bitwise(data: bytes) -> int:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fs_ecu.config import ConfigError, list_profiles, load_config
+from fs_ecu.model.config import ConfigError, list_profiles, load_config
 
 PAPER = yaml.safe_load(Path(load_config("paper").source).read_text())
 

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fs_ecu.controller import (FallbackParams, FollowerStopperParams, ParameterError, controller_command,
+from fs_ecu.model.controller import (FallbackParams, FollowerStopperParams, ParameterError, controller_command,
                                controller_from_mapping, fallback_brake, follower_stopper, switching_gaps)
 
 MOD = FollowerStopperParams.modified()

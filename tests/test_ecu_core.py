@@ -8,10 +8,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fs_ecu.controller import follower_stopper
-from fs_ecu.core import EGO, RADAR, EcuCore, EcuState, Fault, Inhibit
-from fs_ecu.guard import GuardState
-from fs_ecu.limiter import CommandLimiter
+from fs_ecu.model.controller import follower_stopper
+from fs_ecu.ecu.core import EGO, RADAR, EcuCore, EcuState, Fault, Inhibit
+from fs_ecu.ecu.guard import GuardState
+from fs_ecu.ecu.limiter import CommandLimiter
 
 from ecu_helpers import config_with, linear_gap_table
 
@@ -75,7 +75,7 @@ def test_engaging_starts_from_ego_speed_not_from_zero() -> None:
 
 
 def test_fallback_profile_controller_is_supported() -> None:
-    from fs_ecu.controller import FallbackParams
+    from fs_ecu.model.controller import FallbackParams
     cfg = config_with(reengage_cycles=1).with_controller(FallbackParams())
     core = EcuCore(cfg, allow_unverified=True)
     _feed(core, 0.0, ego=10.0)

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fs_ecu.config import load_config
-from fs_ecu.controller import fallback_brake
-from fs_ecu.core import EcuState, Fault
-from fs_ecu.guard import GUARD_VALUE_MAX, GUARD_VALUE_MIN, Guard, GuardState, fast_lookup, load_guard_table
-from fs_ecu.table import SafetyTable, TableError
+from fs_ecu.model.config import load_config
+from fs_ecu.model.controller import fallback_brake
+from fs_ecu.ecu.core import EcuState, Fault
+from fs_ecu.ecu.guard import GUARD_VALUE_MAX, GUARD_VALUE_MIN, Guard, GuardState, fast_lookup, load_guard_table
+from fs_ecu.model.table import SafetyTable, TableError
 
 from ecu_helpers import Harness, config_guard, config_with, linear_gap_table
 
@@ -169,7 +169,7 @@ def test_fast_lookup_equals_value_at_bit_for_bit(g, r, e, uniform, on_grid) -> N
 @pytest.mark.parametrize("profile", ["paper", "original_distance", "original_headway"])
 def test_shipped_default_table_loads_and_guards(profile) -> None:
     """Once offline_reach ships fs_ecu/tables/<profile>.npz: 'default' loads it and the ECU engages."""
-    from fs_ecu.table import default_table_path
+    from fs_ecu.model.table import default_table_path
     cfg = config_with(profile)
     if not default_table_path(cfg.name).is_file():
         pytest.skip(f"no shipped table for {profile!r} yet (written by the offline_reach part)")
@@ -223,7 +223,7 @@ def test_a_fallback_table_of_another_loop_is_refused() -> None:
 
 
 def test_shipped_fallback_tables_are_found_by_their_loop() -> None:
-    from fs_ecu.guard import load_fallback_table
+    from fs_ecu.ecu.guard import load_fallback_table
     for profile, name in (("paper", "fallback_headway"), ("original_headway", "fallback_headway"),
                           ("original_distance", "fallback_distance")):
         t = load_fallback_table(config_with(profile), "default")

@@ -6,8 +6,8 @@ import can
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fs_ecu.codec import FsCodec, Reject
-from fs_ecu.crc import frame_crc
+from fs_ecu.can.codec import FsCodec, Reject
+from fs_ecu.can.crc import frame_crc
 
 from ecu_helpers import DT, Harness, config_with
 

@@ -9,11 +9,11 @@ import pytest
 
 from can.interfaces.virtual import VirtualBus
 
-from fs_ecu.codec import FsCodec, Reject
-from fs_ecu.controller import follower_stopper
-from fs_ecu.core import EcuState, Fault
-from fs_ecu.guard import GuardState
-from fs_ecu.node import EcuNode
+from fs_ecu.can.codec import FsCodec, Reject
+from fs_ecu.model.controller import follower_stopper
+from fs_ecu.ecu.core import EcuState, Fault
+from fs_ecu.ecu.guard import GuardState
+from fs_ecu.ecu.node import EcuNode
 
 from ecu_helpers import DT, Harness, config_with, vbus
 
@@ -250,7 +250,7 @@ def test_lockstep_is_deterministic() -> None:
 
 def test_node_refuses_r_outside_speed_cmd_range() -> None:
     from dataclasses import replace
-    from fs_ecu.controller import FollowerStopperParams
+    from fs_ecu.model.controller import FollowerStopperParams
     cfg = config_with()
     cfg = cfg.with_controller(replace(cfg.controller, r=65.0))
     bus = vbus("ecu-r-range")

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fs_ecu.codec import EncodeError, FsCodec
-from fs_ecu.packer import FramePacker
+from fs_ecu.can.codec import EncodeError, FsCodec
+from fs_ecu.can.packer import FramePacker
 
 CODEC = FsCodec(tx=("CRUISE_CMD", "ECU_STATUS", "EGO_SPEED", "RADAR_LEAD"))
 PACKERS = {n: FramePacker(s.msg) for n, s in CODEC.tx_specs.items()}

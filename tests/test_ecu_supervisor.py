@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fs_ecu.config import load_config
-from fs_ecu.guard import GuardState, load_fallback_table, load_guard_table
+from fs_ecu.model.config import load_config
+from fs_ecu.ecu.guard import GuardState, load_fallback_table, load_guard_table
 
 from supervisor_helpers import lead_schedules, run_cut_in
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fs_ecu.config import load_config
-from fs_ecu.table import SafetyTable, TableError
+from fs_ecu.model.config import load_config
+from fs_ecu.model.table import SafetyTable, TableError
 
 from ecu_helpers import linear_gap_table
 

@@ -141,9 +141,9 @@ def test_cli_play_and_drives(tmp_path, capsys):
 
 
 def test_raw_vehicle_log_is_a_drive_via_logdecode(shared_data):
-    """The 2017 RAV4 candump (Toyota DBC, not ours) falls back to fs_ecu.logdecode and replays."""
+    """The 2017 RAV4 candump (Toyota DBC, not ours) falls back to fs_ecu.logs.decode and replays."""
     d = load_drive(shared_data / "rav4_2017_tssp_60s.candump.log")
-    assert "logdecode" in d.description and 55 < d.duration < 61
+    assert "fs_ecu.logs.decode" in d.description and 55 < d.duration < 61
     assert d.has_lead.mean() > 0.9 and 5.0 < d.ego_speed.max() < 30.0
     res = run_replay(d.excerpt(0, 20), resolve_ecu("paper"))
     assert res.frames["lost"] == 0 and res.sim_s > 19.0

@@ -163,8 +163,8 @@ def test_real_drive_excerpt(shared_data, tmp_path):
 
 def test_guard_overrides_are_counted_from_the_bus(tmp_path):
     """A hand-made (not HJ) table whose V is low on a closing cut-in: the guard overrides, the HIL counts it."""
-    from fs_ecu.config import load_config
-    from fs_ecu.table import SafetyTable
+    from fs_ecu.model.config import load_config
+    from fs_ecu.model.table import SafetyTable
 
     cfg = load_config("paper")
     gap, rel, ego = np.linspace(0, 300, 61), np.linspace(-50, 50, 41), np.linspace(0, 40, 21)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fs_ecu.guard import GuardState
+from fs_ecu.ecu.guard import GuardState
 from hil.harness import ReplayOptions, resolve_ecu, run_replay
 from hil.synthetic import close_brake_drive, cut_in_drive
 

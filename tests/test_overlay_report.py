@@ -7,11 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from fs_ecu.cli_logs import main as logs_main
-from fs_ecu.config import load_config
-from fs_ecu.overlay import DataSet, evaluate_table, overlay_report
-from fs_ecu.overlay_plot import plot_overlay
-from fs_ecu.table import SafetyTable
+from fs_ecu.logs.cli import main as logs_main
+from fs_ecu.model.config import load_config
+from fs_ecu.logs.overlay import DataSet, evaluate_table, overlay_report
+from fs_ecu.logs.overlay_plot import plot_overlay
+from fs_ecu.model.table import SafetyTable
 
 GAP = np.linspace(0.0, 100.0, 51)
 REL = np.linspace(-10.0, 10.0, 21)
@@ -106,8 +106,8 @@ def test_cli_errors_name_the_problem(tmp_path, capsys):
 def test_shipped_tables_on_the_real_drives(shared_data):
     """The study's finding on both drives: all points inside the original FollowerStopper's distance
     safe set; for the modified one (headway), every point outside already has headway < h."""
-    from fs_ecu.overlay import load_data
-    from fs_ecu.table import default_table_path
+    from fs_ecu.logs.overlay import load_data
+    from fs_ecu.model.table import default_table_path
 
     paths = {n: default_table_path(n) for n in ("paper", "original_distance")}
     missing = [str(p) for p in paths.values() if not p.is_file()]

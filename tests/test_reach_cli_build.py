@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from fs_ecu.table import SafetyTable
+from fs_ecu.model.table import SafetyTable
 from offline_reach.cli import EXIT_INTERRUPTED, EXIT_OK, build_table, main
 
 TINY = """\

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from fs_ecu.table import SafetyTable, default_table_path
+from fs_ecu.model.table import SafetyTable, default_table_path
 from offline_reach.cli import EXIT_OK, main
 from offline_reach.data_fractions import DataError, fractions, load_drive
 

@@ -33,7 +33,7 @@ def _table():
     # a non-trivial, non-separable value field (so the trilinear weights all matter)
     G, R, E = np.meshgrid(t.gap, t.rel_speed, t.ego_speed, indexing="ij")
     value = (np.sin(G / 7.0) * 20 + R * np.cos(E / 5.0) + 0.01 * G * E).astype(np.float32)
-    from fs_ecu.table import SafetyTable
+    from fs_ecu.model.table import SafetyTable
     return SafetyTable(t.gap, t.rel_speed, t.ego_speed, value, t.meta)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fs_ecu.config import load_config
+from fs_ecu.model.config import load_config
 from offline_reach.closed_form import both_brake_value
 from offline_reach.derivatives import upwind1, weno5
 from offline_reach.dissipation import cfl_time_step, dissipation_coefficients

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fs_ecu.config import load_config
-from fs_ecu.controller import FallbackParams, controller_command
-from fs_ecu.table import SafetyTable, TableError
-from fs_ecu.vehicle import ego_accel
+from fs_ecu.model.config import load_config
+from fs_ecu.model.controller import FallbackParams, controller_command
+from fs_ecu.model.table import SafetyTable, TableError
+from fs_ecu.model.vehicle import ego_accel
 from offline_reach.closed_form import both_brake_value
 from offline_reach.dynamics import build_dynamics
 from offline_reach.grid import Grid

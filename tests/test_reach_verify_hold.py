@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fs_ecu.config import load_config
-from fs_ecu.controller import controller_command
-from fs_ecu.vehicle import ego_accel
+from fs_ecu.model.config import load_config
+from fs_ecu.model.controller import controller_command
+from fs_ecu.model.vehicle import ego_accel
 from offline_reach.cli import main
 from offline_reach.simulate import ClosedLoop, ConstantAdversary, default_adversaries, hold_steps, simulate_min_target
 from offline_reach.verify import verify_table
@@ -96,7 +96,7 @@ def test_frozen_fallback_command_is_a_first_order_lag():
     # re-evaluated. Held for the whole horizon, v_cmd = c = v0 - decel * tau and the ego follows the
     # Euler-discretised lag v_k = c + (v0 - c) (1 - dt/tau)^k: it sheds only decel * tau of speed (why the
     # hold matters, and why the fallback is now period-aware).
-    from fs_ecu.controller import FallbackParams
+    from fs_ecu.model.controller import FallbackParams
     cfg = load_config("paper")
     loop = ClosedLoop(FallbackParams(decel=3.0, tau=0.1, hold_s=0.0), cfg.vehicle, cfg.disturbance, cfg.criterion)
     g, r, e, T, dt = 40.0, -2.0, 10.0, 3.0, 0.01     # lead at 8 m/s

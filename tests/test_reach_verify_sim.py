@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fs_ecu.config import load_config
+from fs_ecu.model.config import load_config
 from offline_reach.simulate import (ClosedLoop, ConstantAdversary, ScheduleAdversary, default_adversaries,
                                     simulate_min_target)
 from offline_reach.verify import boundary_cells, sample_states, verify_table

@@ -51,7 +51,7 @@ def test_tightened_table_passes_independent_verification():
 
 
 def test_fallback_tightening_uses_the_exact_worst_case_only():
-    from fs_ecu.config import load_config
+    from fs_ecu.model.config import load_config
     cfg = load_config("paper")
     raw = target_table(horizon_s=2.0, controller=cfg.fallback())
     loop = ClosedLoop.from_meta(raw.meta)

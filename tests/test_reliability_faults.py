@@ -7,7 +7,7 @@ import pytest
 
 import reliability_helpers  # noqa: F401  (puts benchmarks/ on sys.path)
 from benchmarks.reliability.faultcases import run_fault_cases
-from fs_ecu.codec import FsCodec, Reject
+from fs_ecu.can.codec import FsCodec, Reject
 from hil.faults import Fault, FaultError, FaultInjector
 
 

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from benchmarks.reliability.files import cli_table_case, config_cases, sigkill_case, table_cases
-from fs_ecu.config import ConfigError, config_from_mapping, load_config
+from fs_ecu.model.config import ConfigError, config_from_mapping, load_config
 
 
 def test_damaged_tables_are_refused_or_identical() -> None:

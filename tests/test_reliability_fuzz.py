@@ -12,10 +12,10 @@ import reliability_helpers  # noqa: F401  (puts benchmarks/ on sys.path)
 from benchmarks.reliability.common import ecu_setup, stand_in_table
 from benchmarks.reliability.fuzz import FrameGenerator, run_fuzz
 from benchmarks.reliability.oracle import EGO_ID, RADAR_ID, Oracle, crc8_j1850
-from fs_ecu.codec import FsCodec
-from fs_ecu.config import load_config
-from fs_ecu.core import EcuCore
-from fs_ecu.crc import frame_crc
+from fs_ecu.can.codec import FsCodec
+from fs_ecu.model.config import load_config
+from fs_ecu.ecu.core import EcuCore
+from fs_ecu.can.crc import frame_crc
 
 CONFIG, TABLE, _ = ecu_setup()
 
@@ -116,7 +116,7 @@ def test_a_fault_between_two_ecu_status_frames_is_still_reported() -> None:
     """Regression: a stale cycle that cleared before the next ECU_STATUS (10 Hz) never showed in FAULT."""
     import uuid
 
-    from fs_ecu.node import EcuNode
+    from fs_ecu.ecu.node import EcuNode
 
     cfg = load_config("paper")
     ch = f"transient-{uuid.uuid4().hex}"

@@ -15,7 +15,7 @@ import can
 import pytest
 from can.interfaces.socketcan import CyclicSendTask
 
-from fs_ecu.codec import FsCodec, Reject
+from fs_ecu.can.codec import FsCodec, Reject
 
 from socketcan_helpers import CHANNEL, QUIET, RECV_TIMEOUT, collect, drain, vcan_bus  # noqa: F401
 

@@ -16,9 +16,9 @@ from pathlib import Path
 import can
 import pytest
 
-from fs_ecu.codec import FsCodec, Reject
-from fs_ecu.config import load_config
-from fs_ecu.controller import follower_stopper
+from fs_ecu.can.codec import FsCodec, Reject
+from fs_ecu.model.config import load_config
+from fs_ecu.model.controller import follower_stopper
 
 from socketcan_helpers import CHANNEL, EcuProcess, collect, report
 

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from fs_ecu.config import EcuConfig, load_config
-from fs_ecu.guard import load_guard_table
-from fs_ecu.table import SafetyTable
+from fs_ecu.model.config import EcuConfig, load_config
+from fs_ecu.ecu.guard import load_guard_table
+from fs_ecu.model.table import SafetyTable
 
 __all__ = ["stand_in_table", "ecu_setup", "CaseResult"]
 

@@ -32,7 +32,7 @@ from hil.faults import Fault, FaultInjector
 from hil.harness import EcuSetup, ReplayOptions, ReplayResult, run_replay
 from hil.synthetic import Scenario, Vehicle, simulate_human, speed_profile
 
-from fs_ecu.codec import FsCodec
+from fs_ecu.can.codec import FsCodec
 
 from .common import CaseResult, ecu_setup
 from .oracle import Oracle

@@ -35,10 +35,10 @@ import can
 import numpy as np
 import yaml
 
-from fs_ecu.codec import FsCodec
-from fs_ecu.config import ConfigError, load_config
-from fs_ecu.guard import load_guard_table
-from fs_ecu.table import SafetyTable, TableError
+from fs_ecu.can.codec import FsCodec
+from fs_ecu.model.config import ConfigError, load_config
+from fs_ecu.ecu.guard import load_guard_table
+from fs_ecu.model.table import SafetyTable, TableError
 
 from .common import CaseResult, stand_in_table
 

@@ -2,7 +2,7 @@
 
 A seeded generator (``random.Random``: fast, and the same seed gives the same
 frames) writes frames onto the bus the ECU listens on, the ECU
-(:class:`fs_ecu.node.EcuNode`, logging to a python-can ``.log`` file) is
+(:class:`fs_ecu.ecu.node.EcuNode`, logging to a python-can ``.log`` file) is
 serviced on a simulated clock, and :class:`~.oracle.Oracle` checks every
 frame it sends. Frame classes:
 
@@ -36,10 +36,10 @@ from typing import Callable
 
 import can
 
-from fs_ecu.codec import FsCodec
-from fs_ecu.config import EcuConfig
-from fs_ecu.node import EcuNode
-from fs_ecu.table import SafetyTable
+from fs_ecu.can.codec import FsCodec
+from fs_ecu.model.config import EcuConfig
+from fs_ecu.ecu.node import EcuNode
+from fs_ecu.model.table import SafetyTable
 
 from .common import CaseResult
 from .oracle import EGO_ID, RADAR_ID, Oracle, crc8_j1850

@@ -37,10 +37,10 @@ from typing import Any
 
 import can
 
-from fs_ecu.config import EcuConfig
-from fs_ecu.controller import fallback_brake, follower_stopper
-from fs_ecu.guard import load_fallback_table
-from fs_ecu.table import SafetyTable
+from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.controller import fallback_brake, follower_stopper
+from fs_ecu.ecu.guard import load_fallback_table
+from fs_ecu.model.table import SafetyTable
 
 __all__ = ["Oracle", "crc8_j1850", "EGO_ID", "RADAR_ID", "CMD_ID", "STATUS_ID"]
 

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fs_ecu.figures import save_figure  # noqa: E402
+from fs_ecu.plots import save_figure  # noqa: E402
 from hil.harness import EcuSetup  # noqa: E402
 
 from .common import CaseResult, ecu_setup  # noqa: E402

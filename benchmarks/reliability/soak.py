@@ -30,8 +30,8 @@ from typing import Callable
 
 import can
 
-from fs_ecu.codec import FsCodec
-from fs_ecu.node import EcuNode
+from fs_ecu.can.codec import FsCodec
+from fs_ecu.ecu.node import EcuNode
 from hil.plant import Plant
 
 from .common import CaseResult, ecu_setup, hours_text

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .frames import LogFormatError
-from .readers import DRIVE_CSV_COLUMNS, _first_line, _open_binary, _suffixes
+from fs_ecu.logs.decode.frames import LogFormatError
+from fs_ecu.logs.decode.readers import DRIVE_CSV_COLUMNS, _first_line, _open_binary, _suffixes
 
 __all__ = ["csv_kind", "check_input", "CAN_CSV_HEADER", "SERIES_CSV_COLUMNS"]
 

@@ -1,4 +1,4 @@
-"""EcuNode: the thin bus shell around :class:`fs_ecu.core.EcuCore`.
+"""EcuNode: the thin bus shell around :class:`fs_ecu.ecu.core.EcuCore`.
 
 Two ways to drive it:
 
@@ -29,12 +29,12 @@ from typing import Any
 
 import can
 
-from .codec import EncodeError, FsCodec
-from .config import EcuConfig
-from .core import EcuCore, Fault
-from .guard import FROM_CONFIG
-from .packer import FramePacker
-from .table import SafetyTable
+from fs_ecu.can.codec import EncodeError, FsCodec
+from fs_ecu.model.config import EcuConfig
+from fs_ecu.ecu.core import EcuCore, Fault
+from fs_ecu.ecu.guard import FROM_CONFIG
+from fs_ecu.can.packer import FramePacker
+from fs_ecu.model.table import SafetyTable
 
 __all__ = ["EcuNode", "NodeStats", "rx_filters", "CMD", "STATUS"]
 

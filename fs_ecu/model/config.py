@@ -19,8 +19,8 @@ from typing import Any, Mapping
 
 import yaml
 
-from .controller import ControllerParams, FallbackParams, ParameterError, controller_from_mapping
-from .vehicle import DisturbanceParams, VehicleParams
+from fs_ecu.model.controller import ControllerParams, FallbackParams, ParameterError, controller_from_mapping
+from fs_ecu.model.vehicle import DisturbanceParams, VehicleParams
 
 __all__ = [
     "ConfigError",

@@ -6,7 +6,7 @@ V <= 0 is outside; points off the table's grid (NaN) are counted apart and
 never as safe (``fraction_safe`` divides by *all* points). Per speed band
 (each panel speed +- band) the same counts; the worst points are the lowest V
 with their source and time stamp. The figure is drawn by
-:mod:`fs_ecu.overlay_plot`.
+:mod:`fs_ecu.logs.overlay_plot`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .atomic import atomic_output
-from .table import SafetyTable
+from fs_ecu.model.atomic import atomic_output
+from fs_ecu.model.table import SafetyTable
 
 __all__ = ["DataSet", "load_data", "evaluate_table", "overlay_report", "DEFAULT_SPEEDS", "format_report"]
 
@@ -50,9 +50,9 @@ class DataSet:
 def load_data(paths: Sequence[str | Path], profile: str | None = None) -> list[DataSet]:
     """Decoded series (.csv/.npz), drive CSVs, or raw CAN logs (decoded in memory with `profile`,
     detected from the log's IDs when None)."""
-    from .logdecode import decode_log, load_series
-    from .logdecode.detect import detect_profile
-    from .logdecode.readers import is_drive_csv
+    from fs_ecu.logs.decode import decode_log, load_series
+    from fs_ecu.logs.decode.detect import detect_profile
+    from fs_ecu.logs.decode.readers import is_drive_csv
 
     out = []
     for p in paths:

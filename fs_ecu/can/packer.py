@@ -6,7 +6,7 @@ fixed-layout frames every cycle, so :class:`FramePacker` compiles each DBC
 message once into a tuple of (bit position, mask, cantools' own scaled->raw
 conversion, physical range) and packs with integer shifts. The layout comes
 from the DBC through cantools, never from hand-written offsets, and the tests
-check byte-for-byte equality with :meth:`fs_ecu.codec.FsCodec.encode_data`.
+check byte-for-byte equality with :meth:`fs_ecu.can.codec.FsCodec.encode_data`.
 Only little-endian, non-multiplexed integer signals are supported (all of
 ``dbc/fs_ecu.dbc``); anything else is refused at construction.
 """
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from .codec import EncodeError
-from .crc import frame_crc
+from fs_ecu.can.codec import EncodeError
+from fs_ecu.can.crc import frame_crc
 
 __all__ = ["FramePacker"]
 

@@ -27,7 +27,7 @@ from typing import Any, Literal, Mapping
 
 import numpy as np
 
-from .controller import ParameterError
+from fs_ecu.model.controller import ParameterError
 
 __all__ = ["VehicleParams", "DisturbanceParams", "ego_accel", "lead_accel", "lead_speed", "integrate_speed"]
 

@@ -20,8 +20,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .assemble import INT_COLUMNS
-from .readers import is_drive_csv, read_drive_csv
+from fs_ecu.logs.decode.assemble import INT_COLUMNS
+from fs_ecu.logs.decode.readers import is_drive_csv, read_drive_csv
 
 __all__ = ["SeriesWriter", "CsvSeriesWriter", "NpzSeriesWriter", "open_writer", "load_series",
            "FORMATS", "SeriesFormatError"]

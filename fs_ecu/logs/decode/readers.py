@@ -25,7 +25,7 @@ from typing import IO, Iterator
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from .frames import FrameChunk, LogFormatError
+from fs_ecu.logs.decode.frames import FrameChunk, LogFormatError
 
 __all__ = [
     "iter_chunks", "FrameReader", "is_candump", "is_drive_csv", "read_drive_csv",

@@ -15,14 +15,13 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
-from importlib import resources
-from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import can
 import cantools
 
-from .crc import frame_crc
+from fs_ecu.can.crc import frame_crc
+from fs_ecu.can.dbc import load_dbc
 
 __all__ = [
     "Reject",
@@ -30,8 +29,6 @@ __all__ = [
     "EncodeError",
     "CodecStats",
     "FsCodec",
-    "load_dbc",
-    "dbc_path",
     "RX_MESSAGES",
     "TX_MESSAGES",
 ]
@@ -63,24 +60,6 @@ class FrameRejected(Exception):
 
 class EncodeError(ValueError):
     """A transmit frame could not be encoded (a value outside its DBC range, NaN, ...)."""
-
-
-def dbc_path(name: str = "fs_ecu.dbc") -> Path:
-    """Path of a DBC shipped with the package (``dbc/`` in the source tree)."""
-    try:
-        candidate = Path(str(resources.files("fs_ecu._dbc") / name))
-        if candidate.exists():
-            return candidate
-    except ModuleNotFoundError:
-        pass
-    candidate = Path(__file__).resolve().parent.parent / "dbc" / name
-    if candidate.exists():
-        return candidate
-    raise FileNotFoundError(f"DBC {name!r} not found in the package or in ./dbc")
-
-
-def load_dbc(path: str | Path | None = None) -> cantools.database.can.Database:
-    return cantools.database.load_file(str(path or dbc_path()), strict=True)
 
 
 @dataclass

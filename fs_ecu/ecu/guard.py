@@ -42,8 +42,8 @@ from typing import Callable
 
 import numpy as np
 
-from .config import EcuConfig
-from .table import SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table
+from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.table import SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table
 
 __all__ = ["GuardState", "Guard", "load_guard_table", "load_fallback_table", "fast_lookup", "TableError",
            "GUARD_VALUE_MIN", "GUARD_VALUE_MAX", "FROM_CONFIG"]

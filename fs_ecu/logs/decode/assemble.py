@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import EcuSettings
-from .lead import LeadSelector, LeadSelectorParams
-from .profiles import Decoded, FsEcuProfile, Profile, ToyotaRav4Profile
+from fs_ecu.model.config import EcuSettings
+from fs_ecu.logs.decode.lead import LeadSelector, LeadSelectorParams
+from fs_ecu.logs.decode.profiles import Decoded, FsEcuProfile, Profile, ToyotaRav4Profile
 
 __all__ = ["SeriesAssembler", "BASE_COLUMNS", "KMH"]
 

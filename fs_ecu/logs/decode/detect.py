@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .frames import LogFormatError
-from .profiles import PROFILES
-from .readers import FrameReader
+from fs_ecu.logs.decode.frames import LogFormatError
+from fs_ecu.logs.decode.profiles import PROFILES
+from fs_ecu.logs.decode.readers import FrameReader
 
 __all__ = ["detect_profile", "check_profile", "profile_ids"]
 

@@ -12,8 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .cli_paths import check_figure_file, check_output_file, check_parent_folder
-from .cli_runner import UsageError, run_cli
+from fs_ecu.cli_paths import check_figure_file, check_output_file, check_parent_folder
+from fs_ecu.cli_runner import UsageError, run_cli
 
 __all__ = ["register", "cmd_decode", "cmd_overlay"]
 
@@ -78,9 +78,9 @@ def _decode_output(logs: list[str], out: str, fmt: str | None) -> Path:
 
 def _decode_profiles(logs: list[str], profile: str) -> list[str]:
     """The profile of each log, detected from its IDs with --profile auto; bad logs are exit 2."""
-    from .logdecode.detect import check_profile, detect_profile
-    from .logdecode.frames import LogFormatError
-    from .logdecode.sniff import check_input
+    from fs_ecu.logs.decode.detect import check_profile, detect_profile
+    from fs_ecu.logs.decode.frames import LogFormatError
+    from fs_ecu.logs.decode.sniff import check_input
 
     out = []
     for log in logs:
@@ -99,13 +99,13 @@ def _decode_profiles(logs: list[str], profile: str) -> list[str]:
 
 
 def _is_drive_csv(path: str) -> bool:
-    from .logdecode.readers import is_drive_csv
+    from fs_ecu.logs.decode.readers import is_drive_csv
     return is_drive_csv(Path(path))
 
 
 def cmd_decode(args: argparse.Namespace) -> int:
-    from .logdecode import decode_many
-    from .logdecode.fleet import DecodeFailed, plan_outputs
+    from fs_ecu.logs.decode import decode_many
+    from fs_ecu.logs.decode.fleet import DecodeFailed, plan_outputs
 
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
@@ -141,8 +141,8 @@ def cmd_decode(args: argparse.Namespace) -> int:
     except RuntimeError as exc:  # --scheduler without dask.distributed
         raise UsageError(str(exc)) from None
     if args.plot:
-        from .logdecode import load_series
-        from .logdecode.plot import plot_series
+        from fs_ecu.logs.decode import load_series
+        from fs_ecu.logs.decode.plot import plot_series
 
         for res in results:
             cols, _ = load_series(res["output"])
@@ -153,9 +153,9 @@ def cmd_decode(args: argparse.Namespace) -> int:
 
 def _overlay_data(paths: list[str], profile: str) -> list:
     """The DATA files as DataSets; a missing, empty or header-only file is exit 2."""
-    from .logdecode.frames import LogFormatError
-    from .logdecode.sniff import check_input
-    from .overlay import load_data
+    from fs_ecu.logs.decode.frames import LogFormatError
+    from fs_ecu.logs.decode.sniff import check_input
+    from fs_ecu.logs.overlay import load_data
 
     try:
         for p in paths:
@@ -174,9 +174,9 @@ def _overlay_data(paths: list[str], profile: str) -> list:
 
 
 def cmd_overlay(args: argparse.Namespace) -> int:
-    from .overlay import DEFAULT_SPEEDS, format_report, overlay_report, write_json
-    from .overlay_plot import plot_overlay
-    from .table import SafetyTable, TableError, resolve_table
+    from fs_ecu.logs.overlay import DEFAULT_SPEEDS, format_report, overlay_report, write_json
+    from fs_ecu.logs.overlay_plot import plot_overlay
+    from fs_ecu.model.table import SafetyTable, TableError, resolve_table
 
     speeds = tuple(args.speeds) if args.speeds else DEFAULT_SPEEDS
     if not all(math.isfinite(s) and s >= 0 for s in speeds):
@@ -205,7 +205,7 @@ def cmd_overlay(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`python -m fs_ecu.cli_logs decode|overlay ...` (the same commands without fs_ecu.cli)."""
+    """`python -m fs_ecu.logs.cli decode|overlay ...` (the same commands without fs_ecu.cli)."""
     parser = argparse.ArgumentParser(prog="fs-ecu")
     register(parser.add_subparsers(dest="command", required=True))
     return run_cli("fs-ecu", parser, argv)

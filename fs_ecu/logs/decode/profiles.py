@@ -2,7 +2,7 @@
 
 A profile turns a :class:`FrameChunk` into accepted, decoded samples per
 message (vectorized per message ID) and counts every rejected frame of its IDs
-by reason, in the order :class:`fs_ecu.codec.FsCodec` checks them: frame type,
+by reason, in the order :class:`fs_ecu.can.codec.FsCodec` checks them: frame type,
 DLC, checksum, counter, range. Frames of other IDs are only counted.
 
 * ``fs_ecu``: ``dbc/fs_ecu.dbc``; CRC-8/SAE-J1850 over the ID and bytes 0..6,
@@ -20,10 +20,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..codec import Reject, dbc_path, load_dbc
-from ..crc import CRC_TABLE
-from .frames import FrameChunk
-from .layout import MessageLayout
+from fs_ecu.can.codec import Reject
+from fs_ecu.can.dbc import dbc_path, load_dbc
+from fs_ecu.can.crc import CRC_TABLE
+from fs_ecu.logs.decode.frames import FrameChunk
+from fs_ecu.logs.decode.layout import MessageLayout
 
 __all__ = ["Decoded", "Profile", "FsEcuProfile", "ToyotaRav4Profile", "get_profile", "PROFILES",
            "fs_crc_vectorized", "toyota_checksum_vectorized"]
@@ -33,7 +34,7 @@ E2E = ("COUNTER", "CHECKSUM")
 
 
 def fs_crc_vectorized(frame_id: int, data: np.ndarray) -> np.ndarray:
-    """fs_ecu frame CRC (see fs_ecu.crc.frame_crc) of every row: one table lookup per byte column."""
+    """fs_ecu frame CRC (see fs_ecu.can.crc.frame_crc) of every row: one table lookup per byte column."""
     n = data.shape[0]
     crc = np.full(n, _CRC[0xFF ^ (frame_id & 0xFF)], np.uint8)
     crc = _CRC[crc ^ np.uint8((frame_id >> 8) & 0x07)]

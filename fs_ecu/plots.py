@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .atomic import atomic_output
+from fs_ecu.model.atomic import atomic_output
 
 __all__ = ["save_figure"]
 

@@ -8,7 +8,7 @@ A table file holds
 * ``meta``: a JSON string with ``controller``, ``vehicle``, ``disturbance``,
   ``criterion`` (the closed loop), ``horizon_s``, ``scheme``,
   ``solver_version``, ``created`` and ``params_sha256`` (the hash of the four
-  closed-loop blocks, see :func:`fs_ecu.config.params_sha256`).
+  closed-loop blocks, see :func:`fs_ecu.model.config.params_sha256`).
 
 Loading validates all of it and refuses, with :class:`TableError`, a file that
 is missing, truncated, corrupt, inconsistent or whose hash does not match its
@@ -28,8 +28,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .atomic import atomic_output
-from .config import EcuConfig, params_sha256
+from fs_ecu.model.atomic import atomic_output
+from fs_ecu.model.config import EcuConfig, params_sha256
 
 __all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "find_shipped_table", "resolve_table",
            "AXES", "EDGE_AXES", "trilinear", "blend_corners"]

@@ -7,9 +7,9 @@ from typing import Sequence
 
 import numpy as np
 
-from .figures import save_figure
-from .overlay import DataSet
-from .table import SafetyTable
+from fs_ecu.plots import save_figure
+from fs_ecu.logs.overlay import DataSet
+from fs_ecu.model.table import SafetyTable
 
 __all__ = ["plot_overlay"]
 

@@ -5,14 +5,14 @@ See docs/log_decoding.md. Entry points: :func:`decode_log` (one log),
 :func:`load_series` (read a decoded series or a drive CSV back).
 """
 
-from .decode import DecodeResult, decode_log, output_name
-from .fleet import decode_many
-from .frames import FrameChunk, LogFormatError
-from .layout import LayoutError, MessageLayout, SignalLayout
-from .lead import LeadSelector, LeadSelectorParams
-from .profiles import PROFILES, FsEcuProfile, ToyotaRav4Profile, get_profile
-from .readers import FrameReader, iter_chunks
-from .writers import SeriesFormatError, load_series
+from fs_ecu.logs.decode.decode import DecodeResult, decode_log, output_name
+from fs_ecu.logs.decode.fleet import decode_many
+from fs_ecu.logs.decode.frames import FrameChunk, LogFormatError
+from fs_ecu.logs.decode.layout import LayoutError, MessageLayout, SignalLayout
+from fs_ecu.logs.decode.lead import LeadSelector, LeadSelectorParams
+from fs_ecu.logs.decode.profiles import PROFILES, FsEcuProfile, ToyotaRav4Profile, get_profile
+from fs_ecu.logs.decode.readers import FrameReader, iter_chunks
+from fs_ecu.logs.decode.writers import SeriesFormatError, load_series
 
 __all__ = [
     "DecodeResult", "decode_log", "decode_many", "output_name", "FrameChunk", "LogFormatError",

@@ -7,7 +7,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..figures import save_figure
+from fs_ecu.plots import save_figure
 
 __all__ = ["plot_series"]
 

@@ -41,7 +41,7 @@ def decode_one(log: str, out: str, profile: str, fmt: str | None, rate_hz: float
     import sys
     import time
 
-    from .decode import decode_log
+    from fs_ecu.logs.decode.decode import decode_log
 
     last = [time.perf_counter()]
 
@@ -60,7 +60,7 @@ def decode_one(log: str, out: str, profile: str, fmt: str | None, rate_hz: float
 
 def plan_outputs(logs: Sequence[str | Path], out: str | Path, fmt: str | None) -> list[tuple[str, str]]:
     """(log, output) pairs: `out` is a file for one log with a .csv/.npz suffix, else a folder."""
-    from .decode import output_name
+    from fs_ecu.logs.decode.decode import output_name
 
     out = Path(out)
     if len(logs) == 1 and out.suffix.lower() in (".csv", ".npz"):

@@ -4,7 +4,7 @@
 rejections (:meth:`EcuCore.reject`) with the time they were received, and
 computes one command cycle per :meth:`EcuCore.step`. Because time only enters
 through the ``now`` arguments, the same core runs on a real bus in real time
-(:class:`fs_ecu.node.EcuNode.run`) and in lockstep under a simulated clock
+(:class:`fs_ecu.ecu.node.EcuNode.run`) and in lockstep under a simulated clock
 (HIL), with identical results for identical inputs.
 
 State machine (ECU_STATUS.STATE)::
@@ -19,7 +19,7 @@ Engaging and staying engaged are different tests:
 * to (re-)engage, ``reengage_cycles`` consecutive cycles must have both
   inputs fresh (a valid frame within ``stale_periods`` of its period) and
   valid (the newest frame on the ID was not rejected), and the guard must
-  allow it (:meth:`fs_ecu.guard.Guard.may_engage`: inside the safe set with
+  allow it (:meth:`fs_ecu.ecu.guard.Guard.may_engage`: inside the safe set with
   the hysteresis, V > margin + hysteresis, or no lead, or no table where
   ``allow_unverified``). Until then the driver keeps control, and
   ECU_STATUS.INHIBIT says why;
@@ -39,11 +39,11 @@ from dataclasses import dataclass, field
 from enum import IntEnum, IntFlag
 from typing import Any, Mapping
 
-from .config import EcuConfig
-from .controller import FallbackParams, fallback_brake, follower_stopper
-from .guard import FROM_CONFIG, Guard, GuardState
-from .limiter import CommandLimiter
-from .table import SafetyTable
+from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.controller import FallbackParams, fallback_brake, follower_stopper
+from fs_ecu.ecu.guard import FROM_CONFIG, Guard, GuardState
+from fs_ecu.ecu.limiter import CommandLimiter
+from fs_ecu.model.table import SafetyTable
 
 __all__ = ["EcuState", "Fault", "Inhibit", "EcuOutputs", "CoreStats", "EcuCore", "RADAR", "EGO"]
 

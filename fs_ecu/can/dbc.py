@@ -1,0 +1,28 @@
+"""Loading the DBC files shipped with the package (``dbc/`` in the source tree, ``fs_ecu._dbc`` installed)."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import cantools
+
+__all__ = ["dbc_path", "load_dbc"]
+
+
+def dbc_path(name: str = "fs_ecu.dbc") -> Path:
+    """Path of a DBC shipped with the package (``dbc/`` in the source tree)."""
+    try:
+        candidate = Path(str(resources.files("fs_ecu._dbc") / name))
+        if candidate.exists():
+            return candidate
+    except ModuleNotFoundError:
+        pass
+    candidate = Path(__file__).resolve().parents[2] / "dbc" / name
+    if candidate.exists():
+        return candidate
+    raise FileNotFoundError(f"DBC {name!r} not found in the package or in ./dbc")
+
+
+def load_dbc(path: str | Path | None = None) -> cantools.database.can.Database:
+    return cantools.database.load_file(str(path or dbc_path()), strict=True)
