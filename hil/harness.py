@@ -50,9 +50,9 @@ from fs_ecu.can.codec import FsCodec, Reject
 from fs_ecu.model.config import EcuConfig, load_config
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.ecu.node import EcuNode
+from fs_ecu.logs.drive import Drive
 from fs_ecu.model.table import SafetyTable
 
-from .drives import Drive
 from .lead import LeadTrajectory, ego_position
 from .plant import Plant
 from .sensors import RadarModel, SpeedSensorModel

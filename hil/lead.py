@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .drives import Drive
+from fs_ecu.logs.drive import Drive
 
 __all__ = ["LeadTrajectory", "Segment", "segment_drive", "ego_position"]
 

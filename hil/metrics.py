@@ -24,7 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from .drives import Drive
+from fs_ecu.logs.drive import Drive
+
 from .harness import ReplayResult
 
 __all__ = ["replay_metrics", "human_metrics", "headway_by_speed", "SPEED_BINS", "MIN_HEADWAY_SPEED"]

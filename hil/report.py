@@ -20,7 +20,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable
 
-from .drives import Drive
+from fs_ecu.logs.drive import Drive
+
 from .harness import EcuSetup, ReplayOptions, ReplayResult, resolve_ecu, run_replay
 from .lead import LeadTrajectory
 from .metrics import human_metrics, replay_metrics

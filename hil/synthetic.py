@@ -26,7 +26,7 @@ from typing import Callable
 
 import numpy as np
 
-from .drives import Drive
+from fs_ecu.logs.drive import Drive
 
 __all__ = ["BUILTIN", "builtin_drive", "Vehicle", "Scenario", "simulate_human", "speed_profile",
            "close_brake_drive", "cut_in_drive"]

@@ -1,8 +1,9 @@
 """Fractions of real driving-data states inside a table's safe set (the paper's test).
 
 The drives (`../shared/data/rav4_drive_*_1hz.csv`, not shipped) have columns
-t_s, ego_speed_mps, lead_gap_m, rel_speed_mps, ego_accel_mps2; rows with an
-empty gap have no lead and are excluded. Each remaining state (gap,
+t_s, ego_speed_mps, lead_gap_m, rel_speed_mps, ego_accel_mps2 and are read by
+the shared reader :func:`fs_ecu.logs.drive.read_drive_csv`; rows with an empty
+gap have no lead and are excluded. Each remaining state (gap,
 rel_speed, ego_speed) is looked up in the table and counted as
 
 * inside: V > 0 (the safe set);
@@ -15,20 +16,18 @@ a time headway below h) is given: such a state can be in no safe set.
 
 from __future__ import annotations
 
-import csv
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from fs_ecu.logs.drive import DriveError, read_drive_csv
 from fs_ecu.model.table import SafetyTable
 
 from .simulate import ClosedLoop
 
 __all__ = ["Drive", "DataError", "load_drive", "Fractions", "fractions", "fractions_table"]
-
-REQUIRED_COLUMNS = ("ego_speed_mps", "lead_gap_m", "rel_speed_mps")
 
 
 class DataError(ValueError):
@@ -37,6 +36,8 @@ class DataError(ValueError):
 
 @dataclass
 class Drive:
+    """The states with a lead of one drive (what the safe sets are tested on)."""
+
     name: str
     gap: np.ndarray
     rel_speed: np.ndarray
@@ -49,27 +50,16 @@ class Drive:
 
 
 def load_drive(path: str | Path) -> Drive:
-    """Read one drive CSV; keep the rows with a lead (non-empty gap and rel_speed)."""
+    """Read one drive CSV with the shared reader (:mod:`fs_ecu.logs.drive`); keep the rows with a lead."""
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{path}: no such driving-data file")
-    gap, rel, ego = [], [], []
-    total = 0
-    with path.open(newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        missing = [c for c in REQUIRED_COLUMNS if c not in (reader.fieldnames or [])]
-        if missing:
-            raise DataError(f"{path}: missing columns {missing}; has {reader.fieldnames}")
-        for lineno, row in enumerate(reader, start=2):
-            total += 1
-            g, r, e = row["lead_gap_m"].strip(), row["rel_speed_mps"].strip(), row["ego_speed_mps"].strip()
-            if not g or not r:
-                continue
-            try:
-                gap.append(float(g)); rel.append(float(r)); ego.append(float(e))
-            except ValueError:
-                raise DataError(f"{path}:{lineno}: not a number in {row}") from None
-    return Drive(path.name, np.array(gap), np.array(rel), np.array(ego), total)
+    try:
+        drive = read_drive_csv(path)
+    except DriveError as exc:
+        raise DataError(str(exc)) from None
+    lead = drive.has_lead
+    return Drive(path.name, drive.gap[lead], drive.rel_speed[lead], drive.ego_speed[lead], int(drive.t.size))
 
 
 @dataclass

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fs_ecu.logs.decode import FrameReader, LogFormatError, decode_log
-from fs_ecu.logs.decode.readers import is_drive_csv
+from fs_ecu.logs.formats import is_drive_csv
 
 from decode_helpers import fs_drive, write_log
 

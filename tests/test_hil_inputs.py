@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from hil.cli import main as hil_main
-from hil.drives import DriveError, load_drive, load_drive_canlog, load_drive_csv
+from fs_ecu.logs.drive import read_drive_csv as load_drive_csv
+from hil.drives import DriveError, load_drive, load_drive_canlog
 from hil.harness import ReplayOptions, resolve_ecu, run_replay
 from hil.lead import LeadTrajectory, ego_position, segment_drive
 from hil.play import play_log

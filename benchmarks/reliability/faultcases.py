@@ -27,12 +27,11 @@ from typing import Callable
 import can
 import numpy as np
 
-from hil.drives import Drive
+from fs_ecu.can.codec import FsCodec
+from fs_ecu.logs.drive import Drive
 from hil.faults import Fault, FaultInjector
 from hil.harness import EcuSetup, ReplayOptions, ReplayResult, run_replay
 from hil.synthetic import Scenario, Vehicle, simulate_human, speed_profile
-
-from fs_ecu.can.codec import FsCodec
 
 from .common import CaseResult, ecu_setup
 from .oracle import Oracle

@@ -81,12 +81,13 @@ def _decode_profiles(logs: list[str], profile: str) -> list[str]:
     from fs_ecu.logs.decode.detect import check_profile, detect_profile
     from fs_ecu.logs.decode.frames import LogFormatError
     from fs_ecu.logs.decode.sniff import check_input
+    from fs_ecu.logs.formats import is_drive_csv
 
     out = []
     for log in logs:
         try:
             check_input(log, accept=("drive", "can"))
-            if _is_drive_csv(log):
+            if is_drive_csv(log):
                 out.append("fs_ecu" if profile == "auto" else profile)  # a time series: no profile used
             elif profile == "auto":
                 out.append(detect_profile(log))
@@ -96,11 +97,6 @@ def _decode_profiles(logs: list[str], profile: str) -> list[str]:
         except LogFormatError as exc:
             raise UsageError(str(exc)) from None
     return out
-
-
-def _is_drive_csv(path: str) -> bool:
-    from fs_ecu.logs.decode.readers import is_drive_csv
-    return is_drive_csv(Path(path))
 
 
 def cmd_decode(args: argparse.Namespace) -> int:

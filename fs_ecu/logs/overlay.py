@@ -52,7 +52,7 @@ def load_data(paths: Sequence[str | Path], profile: str | None = None) -> list[D
     detected from the log's IDs when None)."""
     from fs_ecu.logs.decode import decode_log, load_series
     from fs_ecu.logs.decode.detect import detect_profile
-    from fs_ecu.logs.decode.readers import is_drive_csv
+    from fs_ecu.logs.formats import csv_kind
 
     out = []
     for p in paths:
@@ -60,18 +60,12 @@ def load_data(paths: Sequence[str | Path], profile: str | None = None) -> list[D
         if not p.is_file():
             raise FileNotFoundError(f"no such data file: {p}")
         suf = p.suffix.lower()
-        if suf == ".npz" or (suf == ".csv" and (is_drive_csv(p) or _is_series_csv(p))):
+        if suf == ".npz" or (suf == ".csv" and csv_kind(p)[0] in ("drive", "series")):
             cols, _ = load_series(p)
         else:
             cols = decode_log(p, profile=profile or detect_profile(p)).series
         out.append(DataSet.from_columns(p.name, cols))
     return out
-
-
-def _is_series_csv(p: Path) -> bool:
-    with open(p, errors="replace") as fh:
-        head = fh.readline().strip().split(",")
-    return head[:1] == ["t"] and "gap" in head
 
 
 def evaluate_table(table: SafetyTable, data: Sequence[DataSet], speeds: Sequence[float] = DEFAULT_SPEEDS,

@@ -13,7 +13,8 @@ from fs_ecu.logs.decode.assemble import AssemblyParams, SeriesAssembler
 from fs_ecu.logs.decode.lead import LeadSelectorParams
 from fs_ecu.logs.decode.profiles import get_profile
 from fs_ecu.logs.decode.frames import LogFormatError
-from fs_ecu.logs.decode.readers import DEFAULT_BLOCK_BYTES, DEFAULT_CHUNK_FRAMES, FrameReader, is_drive_csv
+from fs_ecu.logs.decode.readers import DEFAULT_BLOCK_BYTES, DEFAULT_CHUNK_FRAMES, FrameReader
+from fs_ecu.logs.formats import is_drive_csv
 from fs_ecu.logs.decode.writers import load_series, open_writer
 
 __all__ = ["DecodeResult", "decode_log", "output_name"]

@@ -6,16 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fs_ecu.logs.formats import LogFormatError
+
 __all__ = ["FrameChunk", "LogFormatError"]
-
-
-class LogFormatError(ValueError):
-    """A log that cannot be read: names the file, and the line where known."""
-
-    def __init__(self, source: str, reason: str, line: int | None = None) -> None:
-        self.source, self.reason, self.line = source, reason, line
-        where = f"{source}:{line}" if line is not None else source
-        super().__init__(f"{where}: {reason}")
 
 
 @dataclass

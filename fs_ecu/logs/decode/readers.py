@@ -10,14 +10,13 @@
   their ``.gz`` where python-can allows, ``.mf4`` with asammdf, ``.db``):
   ``can.LogReader``, batched into chunks of ``chunk_frames``.
 * the 1 Hz drive CSV of ``shared/data`` (header ``t_s,ego_speed_mps,...``) is a
-  time series, not frames: :func:`is_drive_csv` / :func:`read_drive_csv`.
+  time series, not frames: it is refused here (:mod:`fs_ecu.logs.drive` reads it).
 
 Memory is O(chunk), never O(log).
 """
 
 from __future__ import annotations
 
-import csv
 import gzip
 from pathlib import Path
 from typing import IO, Iterator
@@ -26,16 +25,13 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from fs_ecu.logs.decode.frames import FrameChunk, LogFormatError
+from fs_ecu.logs.formats import is_drive_csv, open_binary, suffixes
 
-__all__ = [
-    "iter_chunks", "FrameReader", "is_candump", "is_drive_csv", "read_drive_csv",
-    "DRIVE_CSV_COLUMNS", "DEFAULT_BLOCK_BYTES", "DEFAULT_CHUNK_FRAMES",
-]
+__all__ = ["iter_chunks", "FrameReader", "is_candump", "DEFAULT_BLOCK_BYTES", "DEFAULT_CHUNK_FRAMES"]
 
 DEFAULT_BLOCK_BYTES = 4 << 20        # ~100k candump lines
 DEFAULT_CHUNK_FRAMES = 100_000
 CAN_ERR_FLAG = 0x20000000
-DRIVE_CSV_COLUMNS = ("t_s", "ego_speed_mps", "lead_gap_m", "rel_speed_mps")
 
 _NIB = np.full(256, 255, np.uint8)
 for _c in b"0123456789":
@@ -53,63 +49,11 @@ for _c in b"0123456789":
     _DIG[_c] = _c - 48
 
 
-def _suffixes(path: Path) -> list[str]:
-    return [s.lower() for s in path.suffixes]
-
-
-def _open_binary(path: Path) -> IO[bytes]:
-    return gzip.open(path, "rb") if _suffixes(path)[-1:] == [".gz"] else open(path, "rb")
-
-
-def _first_line(path: Path) -> bytes:
-    try:
-        with _open_binary(path) as fh:
-            for raw in fh:
-                line = raw.strip()
-                if line:
-                    return line
-    except (OSError, EOFError) as exc:
-        raise LogFormatError(str(path), f"cannot read: {exc}") from None
-    return b""
-
-
 def is_candump(path: Path) -> bool:
-    suf = _suffixes(path)
+    suf = suffixes(path)
     if suf[-1:] == [".gz"]:
         suf = suf[:-1]
     return suf[-1:] == [".log"]
-
-
-def is_drive_csv(path: Path) -> bool:
-    """The shared/data drive format: a CSV whose header starts with t_s,ego_speed_mps."""
-    suf = _suffixes(path)
-    if ".csv" not in suf[-2:]:
-        return False
-    head = _first_line(path).decode("utf-8", "replace").replace(" ", "").split(",")
-    return tuple(head[:2]) == DRIVE_CSV_COLUMNS[:2]
-
-
-def read_drive_csv(path: str | Path) -> dict[str, np.ndarray]:
-    """Columns of a drive CSV; empty gap/rel cells (no lead) become NaN."""
-    path = Path(path)
-    cols: dict[str, list[float]] = {}
-    with (gzip.open(path, "rt", newline="") if _suffixes(path)[-1:] == [".gz"]
-          else open(path, newline="")) as fh:
-        reader = csv.DictReader(fh)
-        fields = [f.strip() for f in (reader.fieldnames or [])]
-        missing = [c for c in DRIVE_CSV_COLUMNS if c not in fields]
-        if missing:
-            raise LogFormatError(str(path), f"drive CSV lacks columns {missing}")
-        for name in fields:
-            cols[name] = []
-        for lineno, row in enumerate(reader, start=2):
-            for name in fields:
-                cell = (row.get(name) or "").strip()
-                try:
-                    cols[name].append(float(cell) if cell else np.nan)
-                except ValueError:
-                    raise LogFormatError(str(path), f"column {name!r}: not a number: {cell!r}", lineno) from None
-    return {k: np.asarray(v, float) for k, v in cols.items()}
 
 
 class FrameReader:
@@ -151,7 +95,7 @@ class FrameReader:
         line_no = 1
         rest = b""
         try:
-            with _open_binary(self.path) as fh:
+            with open_binary(self.path) as fh:
                 while True:
                     block = fh.read(self.block_bytes)
                     if not block:

@@ -21,7 +21,9 @@ from typing import Any, Mapping
 import numpy as np
 
 from fs_ecu.logs.decode.assemble import INT_COLUMNS
-from fs_ecu.logs.decode.readers import is_drive_csv, read_drive_csv
+from fs_ecu.logs.decode.frames import LogFormatError
+from fs_ecu.logs.drive import DriveError, read_drive_csv
+from fs_ecu.logs.formats import SERIES_CSV_COLUMNS, csv_kind, is_drive_csv
 
 __all__ = ["SeriesWriter", "CsvSeriesWriter", "NpzSeriesWriter", "open_writer", "load_series",
            "FORMATS", "SeriesFormatError"]
@@ -154,19 +156,22 @@ def load_series(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]
         except Exception as exc:
             raise SeriesFormatError(f"{path}: not a readable decoded .npz: {exc}") from None
     elif is_drive_csv(path):
-        raw = read_drive_csv(path)
-        gap, rel, ego = raw["lead_gap_m"], raw["rel_speed_mps"], raw["ego_speed_mps"]
-        lead = np.isfinite(gap) & np.isfinite(rel)
-        cols = {"t": raw["t_s"], "gap": gap, "rel_speed": rel, "ego_speed": ego,
+        try:
+            drive = read_drive_csv(path)
+        except DriveError as exc:
+            raise LogFormatError(exc.source, exc.reason) from None
+        gap, rel, ego = drive.gap, drive.rel_speed, drive.ego_speed
+        lead = drive.has_lead
+        cols = {"t": drive.t, "gap": gap, "rel_speed": rel, "ego_speed": ego,
                 "lead_valid": lead.astype(np.int8), "ego_valid": np.isfinite(ego).astype(np.int8),
                 "lead_source": np.where(lead, 0, -1).astype(np.int16),
                 "n_rejected": np.zeros(gap.size, np.int32)}
         meta = {"profile": "drive_csv", "source": str(path), "lead_source_names": ["drive_csv"]}
     elif path.suffix.lower() == ".csv":
-        with open(path) as fh:
-            header = fh.readline().strip().split(",")
-        need = {"t", "gap", "rel_speed", "ego_speed", "lead_valid"}
-        if not need <= set(header):
+        kind, line = csv_kind(path)
+        header = [c.strip() for c in line.split(",")]
+        if kind != "series":
+            need = set(SERIES_CSV_COLUMNS)
             raise SeriesFormatError(f"{path}: not a decoded series or drive CSV (header lacks {sorted(need - set(header))})")
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
         cols = {c: (data[:, i].astype(_dtype(c)) if c in INT_COLUMNS else data[:, i]) for i, c in enumerate(header)}

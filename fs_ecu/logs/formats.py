@@ -1,0 +1,90 @@
+"""What a data file is, told from its name and first line: the one sniffer of fs_ecu.logs, hil and offline_reach.
+
+Why one: the decoder, the overlay, the HIL and data-fractions all take "a drive CSV, a decoded series or a
+CAN log"; each used to guess on its own, and a file one of them took was refused by another. This module
+imports nothing of the decoder, so the drive reader (:mod:`fs_ecu.logs.drive`) and the decoder's readers
+both build on it without an import cycle.
+"""
+
+from __future__ import annotations
+
+import gzip
+from pathlib import Path
+from typing import IO
+
+__all__ = ["LogFormatError", "csv_kind", "is_drive_csv", "is_csv", "first_line", "open_binary", "open_text",
+           "suffixes", "DRIVE_CSV_COLUMNS", "CAN_CSV_HEADER", "SERIES_CSV_COLUMNS", "KIND_NAMES"]
+
+DRIVE_CSV_COLUMNS = ("t_s", "ego_speed_mps", "lead_gap_m", "rel_speed_mps")                  # ../shared/data
+CAN_CSV_HEADER = ("timestamp", "arbitration_id", "extended", "remote", "error", "dlc", "data")  # python-can
+SERIES_CSV_COLUMNS = ("t", "gap", "rel_speed", "ego_speed", "lead_valid")                  # fs-ecu decode
+
+KIND_NAMES = {
+    "drive": f"a drive CSV (header {','.join(DRIVE_CSV_COLUMNS)},...)",
+    "can": f"a python-can CSV log (header {','.join(CAN_CSV_HEADER)})",
+    "series": f"a decoded series CSV from fs-ecu decode (header {','.join(SERIES_CSV_COLUMNS)},...)",
+}
+
+
+class LogFormatError(ValueError):
+    """A log or data file that cannot be read: names the file, and the line where known."""
+
+    def __init__(self, source: str, reason: str, line: int | None = None) -> None:
+        self.source, self.reason, self.line = source, reason, line
+        where = f"{source}:{line}" if line is not None else source
+        super().__init__(f"{where}: {reason}")
+
+
+def suffixes(path: Path) -> list[str]:
+    return [s.lower() for s in path.suffixes]
+
+
+def open_binary(path: Path) -> IO[bytes]:
+    """The file's bytes, gunzipped for a ``.gz`` name."""
+    return gzip.open(path, "rb") if suffixes(path)[-1:] == [".gz"] else open(path, "rb")
+
+
+def open_text(path: Path) -> IO[str]:
+    """The file as UTF-8 text for the csv module, gunzipped for a ``.gz`` name."""
+    if suffixes(path)[-1:] == [".gz"]:
+        return gzip.open(path, "rt", newline="", encoding="utf-8")
+    return open(path, newline="", encoding="utf-8")
+
+
+def first_line(path: Path) -> bytes:
+    """The first non-blank line, stripped (b'' for a file of blank lines)."""
+    try:
+        with open_binary(path) as fh:
+            for raw in fh:
+                line = raw.strip()
+                if line:
+                    return line
+    except (OSError, EOFError) as exc:
+        raise LogFormatError(str(path), f"cannot read: {exc}") from None
+    return b""
+
+
+def is_csv(path: Path) -> bool:
+    """A ``.csv`` or ``.csv.gz`` name."""
+    return ".csv" in suffixes(path)[-2:]
+
+
+def csv_kind(path: str | Path) -> tuple[str, str]:
+    """('drive' | 'can' | 'series' | 'empty' | 'other', first line) of a CSV file."""
+    line = first_line(Path(path)).decode("utf-8", "replace")
+    head = [c.strip() for c in line.split(",")]
+    if not line:
+        return "empty", line
+    if tuple(head[:2]) == DRIVE_CSV_COLUMNS[:2]:
+        return "drive", line
+    if tuple(head) == CAN_CSV_HEADER:
+        return "can", line
+    if set(SERIES_CSV_COLUMNS) <= set(head):
+        return "series", line
+    return "other", line
+
+
+def is_drive_csv(path: str | Path) -> bool:
+    """The shared/data drive format: a CSV whose header starts with t_s,ego_speed_mps."""
+    p = Path(path)
+    return is_csv(p) and csv_kind(p)[0] == "drive"
