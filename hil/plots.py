@@ -9,14 +9,12 @@ fastest stretch with a lead most of the time), ``headway_vs_speed.png``
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from fs_ecu.plots import save_figure
 
-if TYPE_CHECKING:
-    from .report import Comparison
+from .comparison import Comparison
 
 __all__ = ["plot_comparison", "pick_excerpts"]
 
@@ -56,7 +54,7 @@ def pick_excerpts(t: np.ndarray, v: np.ndarray, has_lead: np.ndarray, length: fl
     return out
 
 
-def _draw(cmp: "Comparison", ax_gap, ax_v, window: tuple[float, float] | None) -> None:
+def _draw(cmp: Comparison, ax_gap, ax_v, window: tuple[float, float] | None) -> None:
     d = cmp.drive
     lo, hi = window if window else (d.t[0], d.t[-1])
     m = (d.t >= lo) & (d.t <= hi)
@@ -91,7 +89,7 @@ def _draw(cmp: "Comparison", ax_gap, ax_v, window: tuple[float, float] | None) -
     ax_v.legend(fontsize=6, loc="upper left", ncol=2)
 
 
-def _figure(cmp: "Comparison", path: Path, title: str, window: tuple[float, float] | None) -> Path:
+def _figure(cmp: Comparison, path: Path, title: str, window: tuple[float, float] | None) -> Path:
     plt = _mpl()
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 7), sharex=True)
     _draw(cmp, a1, a2, window)
@@ -100,7 +98,7 @@ def _figure(cmp: "Comparison", path: Path, title: str, window: tuple[float, floa
     return save_figure(fig, path)
 
 
-def _headway(cmp: "Comparison", path: Path) -> Path:
+def _headway(cmp: Comparison, path: Path) -> Path:
     plt = _mpl()
     fig, ax = plt.subplots(figsize=(8, 5))
     d = cmp.drive
@@ -123,7 +121,7 @@ def _headway(cmp: "Comparison", path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def plot_comparison(cmp: "Comparison", out_dir: str | Path, excerpt_s: float | None = None,
+def plot_comparison(cmp: Comparison, out_dir: str | Path, excerpt_s: float | None = None,
                     windows: dict[str, tuple[float, float]] | None = None) -> dict[str, Path]:
     """Write the PNGs; `windows` ({'low_speed': (t0, t1), 'high_speed': ...}) overrides the automatic pick."""
     out = Path(out_dir)

@@ -15,13 +15,14 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any, Callable
 
 from fs_ecu.logs.drive import Drive
+from fs_ecu.model.atomic import atomic_output
 
+from .comparison import Comparison
 from .harness import EcuSetup, ReplayOptions, ReplayResult, resolve_ecu, run_replay
 from .lead import LeadTrajectory
 from .metrics import human_metrics, replay_metrics
@@ -87,28 +88,6 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("frames_lost", "frames lost"),
     ("sim_per_wall", "replay speed (sim s / wall s)"),
 )
-
-
-class Comparison:
-    """Results of one drive replayed against several ECU profiles, plus the human."""
-
-    def __init__(self, drive: Drive, results: dict[str, ReplayResult], metrics: dict[str, dict[str, Any]],
-                 options: ReplayOptions) -> None:
-        self.drive = drive
-        self.results = results
-        self.metrics = metrics
-        self.options = options
-
-    def as_json(self) -> dict[str, Any]:
-        return {
-            "drive": {"name": self.drive.name, "source": self.drive.source, "duration_s": round(self.drive.duration, 3),
-                      "samples": int(self.drive.t.size), "description": self.drive.description},
-            "columns": self.metrics,
-            "setup": {k: r.setup for k, r in self.results.items()},
-            "frames": {k: r.frames for k, r in self.results.items()},
-            "ecu_stats": {k: r.ecu_stats for k, r in self.results.items()},
-            "events": {k: r.events for k, r in self.results.items()},
-        }
 
 
 def run_comparison(drive: Drive, *, modified: str = "paper", original: str | None = "original_distance",
@@ -184,12 +163,13 @@ def write_report(cmp: Comparison, out_dir: str | Path, *, plots: bool = True,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Path] = {}
-    p = out / "metrics.json"
-    p.write_text(json.dumps(_finite(cmp.as_json()), indent=1, default=_json_default, allow_nan=False) + "\n")
-    paths["metrics"] = p
-    p = out / "report.txt"
-    p.write_text(format_table(cmp) + "\n")
-    paths["report"] = p
+    texts = {"metrics": ("metrics.json", json.dumps(_finite(cmp.as_json()), indent=1, default=_json_default,
+                                                   allow_nan=False)),
+             "report": ("report.txt", format_table(cmp))}
+    for key, (name, text) in texts.items():
+        with atomic_output(out / name, "w", encoding="utf-8") as fh:   # a reader never sees half a report
+            fh.write(text + "\n")
+        paths[key] = out / name
     if plots:
         from .plots import plot_comparison
         paths.update(plot_comparison(cmp, out, windows=windows))
@@ -217,7 +197,3 @@ def _json_default(o: Any) -> Any:
     if isinstance(o, float) and not math.isfinite(o):
         return None
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def print_err(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
