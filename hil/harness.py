@@ -39,14 +39,12 @@ from __future__ import annotations
 import math
 import threading
 import time
-import uuid
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Callable
 
 import can
 import numpy as np
 
-from fs_ecu.can.codec import FsCodec, Reject
 from fs_ecu.model.config import EcuConfig, load_config
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.ecu.node import EcuNode
@@ -56,11 +54,12 @@ from fs_ecu.model.table import SafetyTable
 from .lead import LeadTrajectory, ego_position
 from .plant import Plant
 from .sensors import RadarModel, SpeedSensorModel
+from .vehicle_side import BusPair, FsVehicleSide, PeriodError, sensor_periods
 
-__all__ = ["ReplayOptions", "ReplayResult", "EcuSetup", "resolve_ecu", "run_replay", "HarnessError"]
+__all__ = ["ReplayOptions", "ReplayResult", "EcuSetup", "resolve_ecu", "run_replay", "ReplayLoop", "HarnessError"]
 
 TRACE_FIELDS = ("t", "x", "v", "a", "v_cmd", "v_applied", "engaged", "guard_state", "ecu_state", "fault",
-                "present", "visible", "gap", "lead_v", "segment", "collision")
+                "region", "guard_value", "present", "visible", "gap", "lead_v", "segment", "collision")
 
 
 class HarnessError(ValueError):
@@ -169,348 +168,300 @@ class ReplayResult:
     sim_s: float
 
 
-def _periods(config: EcuConfig, dt: float) -> tuple[int, int]:
-    out = []
-    for name, period in (("ecu.ego_period_s", config.ecu.ego_period_s), ("ecu.radar_period_s", config.ecu.radar_period_s)):
-        n = period / dt
-        if abs(n - round(n)) > 1e-6 or round(n) < 1:
-            raise HarnessError(f"{name} = {period} s is not a whole number of ticks of dt = {dt} s; choose another dt")
-        out.append(int(round(n)))
-    for name, hz in (("ecu.cmd_rate_hz", config.ecu.cmd_rate_hz), ("ecu.status_rate_hz", config.ecu.status_rate_hz)):
-        n = 1.0 / hz / dt
-        if abs(n - round(n)) > 1e-6 or round(n) < 1:
-            raise HarnessError(f"{name} = {hz} Hz: its period is not a whole number of ticks of dt = {dt} s; "
-                               "choose another dt (e.g. 0.001)")
-    return out[0], out[1]
-
-
-class _Counting:
-    """Frame bookkeeping of the harness endpoint."""
-
-    def __init__(self) -> None:
-        self.sent: dict[str, int] = {"EGO_SPEED": 0, "RADAR_LEAD": 0}
-        self.corrupted = 0
-        self.tx_errors = 0
-
-
 def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = None, *,
                lead: LeadTrajectory | None = None, label: str | None = None) -> ReplayResult:
     """Replay `drive` in closed loop against an EcuNode configured by `setup`."""
     opt = options or ReplayOptions()
-    config = setup.config
-    n_ego, n_radar = _periods(config, opt.dt)
+    try:
+        periods = sensor_periods(setup.config, opt.dt)
+    except PeriodError as exc:
+        raise HarnessError(str(exc)) from None
     lead = lead or LeadTrajectory(drive)
-    dt = opt.dt
-    t0 = float(drive.t[0])
-    n_ticks = int(math.floor((float(drive.t[-1]) - t0) / dt + 1e-9)) + 1
-    ticks_t = t0 + dt * np.arange(n_ticks)
-    present, seen, lead_pos, lead_spd, seg = lead.sample(ticks_t)
-    # The driver commands the recorded speed one lag time constant ahead: through the plant's lag
-    # a = (v_cmd - v)/tau that reproduces the recorded speed (a ramp exactly), not a copy tau late,
-    # which would leave the replayed driver ~v*tau closer to the lead than the real one was.
-    human_v = np.interp(ticks_t + config.vehicle.tau, drive.t, drive.ego_speed)
-    human_x = np.interp(ticks_t, drive.t, ego_position(drive))
-    x0 = float(ego_position(drive)[0])
-    plant = Plant(config.vehicle, x=x0, v=float(drive.ego_speed[0]))
-
-    # no trailing digits: python-can log writers (BLF) turn them into a 16-bit channel number
-    channel = opt.channel or f"fs-hil-{uuid.uuid4().hex}-bus"
-    interface = opt.interface or "virtual"
-    bus_kwargs: dict[str, Any] = {"interface": interface, "channel": channel}
-    if interface == "virtual":
-        bus_kwargs["preserve_timestamps"] = True
-    hil_bus = can.Bus(**bus_kwargs)
-    if opt.bus_hook is not None:
-        hil_bus = opt.bus_hook("sensors", hil_bus)
-    ecu_bus = None
-    node: EcuNode | None = None
+    buses = BusPair.open(opt.interface or "virtual", opt.channel, prefix="fs-hil", with_ecu=not opt.external_ecu,
+                         preserve_timestamps=True, hook=opt.bus_hook)
     logger = None
     try:
         logger = can.Logger(opt.log_path) if opt.log_path else None
-        if not opt.external_ecu:
-            ecu_bus = can.Bus(**bus_kwargs)
-            if opt.bus_hook is not None:
-                ecu_bus = opt.bus_hook("ecu", ecu_bus)
-            node = EcuNode(ecu_bus, config, setup.table, allow_unverified=setup.allow_unverified)
-        result = _loop(drive, setup, opt, label or config.name, hil_bus, node, plant, ticks_t,
-                       present, seen, lead_pos, lead_spd, seg, human_v, human_x, n_ego, n_radar, logger)
+        node = None
+        if buses.ecu is not None:
+            node = EcuNode(buses.ecu, setup.config, setup.table, allow_unverified=setup.allow_unverified)
+        loop = ReplayLoop(drive, setup, opt, lead, buses.car, node, periods, logger, label or setup.config.name)
+        return loop.run()
     finally:
         if logger is not None:
             logger.stop()
-        hil_bus.shutdown()
-        if ecu_bus is not None:
-            ecu_bus.shutdown()
-    return result
+        buses.shutdown()
 
 
-def _loop(drive: Drive, setup: EcuSetup, opt: ReplayOptions, label: str, bus: can.BusABC,
-          node: EcuNode | None, plant: Plant, ticks_t: np.ndarray, present: np.ndarray, seen: np.ndarray,
-          lead_pos: np.ndarray, lead_spd: np.ndarray, seg: np.ndarray, human_v: np.ndarray, human_x: np.ndarray,
-          n_ego: int, n_radar: int,
-          logger: can.Listener | None) -> ReplayResult:
-    dt = opt.dt
-    n_ticks = ticks_t.size
-    codec = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=("EGO_SPEED", "RADAR_LEAD"))
-    counts = _Counting()
-    rng = np.random.default_rng(opt.seed)
-    noisy = bool(opt.radar.gap_noise or opt.radar.rel_noise or opt.speed.noise)
-    noise_rng = rng if noisy else None
-    corrupt_rng = np.random.default_rng([opt.seed, 1]) if opt.corrupt_prob > 0 else None
-    radar, speed = opt.radar, opt.speed
-    radar_silent = radar.silent if radar.dropouts else (lambda _t: False)
+class _BitFlipper:
+    """Flips one random bit of a share of the sensor frames (the ECU must reject each one)."""
 
-    # trace buffers (plain lists: appending floats is the cheapest per-tick record)
-    tr: dict[str, list] = {k: [] for k in TRACE_FIELDS}
-    rec_t, rec_x, rec_v, rec_a = tr["t"], tr["x"], tr["v"], tr["a"]
-    rec_cmd, rec_eng, rec_guard, rec_state, rec_fault = tr["v_cmd"], tr["engaged"], tr["guard_state"], tr["ecu_state"], tr["fault"]
-    rec_pres, rec_gap, rec_lv, rec_seg, rec_col = tr["present"], tr["gap"], tr["lead_v"], tr["segment"], tr["collision"]
-    rec_app = tr["v_applied"]
-    rec_vis = tr["visible"]
-    events: list[dict[str, Any]] = []
+    def __init__(self, prob: float, seed: int) -> None:
+        self.prob = prob
+        self.rng = np.random.default_rng([seed, 1])
 
-    v_cmd = math.nan
-    engaged = 0
-    guard_state = -1
-    ecu_state = -1
-    fault = 0
-    ever_engaged = False
-    in_collision = False
-    prev_seg = -1
+    def __call__(self, msg: can.Message) -> bool:
+        if self.rng.random() >= self.prob:
+            return False
+        bit = int(self.rng.integers(0, 56))
+        msg.data[bit // 8] ^= 1 << (bit % 8)
+        return True
 
-    pres_l = present.tolist()
-    seen_l = seen.tolist()
-    pos_l = lead_pos.tolist()
-    spd_l = lead_spd.tolist()
-    seg_l = seg.tolist()
-    hv_l = human_v.tolist()
-    hx_l = human_x.tolist()
-    cap_free = opt.free_road == "human"
-    ramp_off = opt.disengaged == "ramp"
-    inv_sync = 1.0 / opt.sync_s
-    defer = opt.acquire == "defer"
-    cut_gap, cut_hw = opt.cut_in_gap_m, opt.cut_in_headway_s
-    known: set[int] = set()       # vehicle ids met so far
-    deferred: set[int] = set()    # met behind the ego, not (yet) in front of it
-    max_range = radar.max_range
-    v_applied = math.nan
-    encode = codec.encode
-    send = bus.send
-    recv = bus.recv
-    receive = codec.receive
-    log_rx = logger.on_message_received if logger is not None else None
 
-    def tx(name: str, signals: dict[str, float], t_now: float) -> None:
-        msg = encode(name, signals, t_now)
-        if corrupt_rng is not None and corrupt_rng.random() < opt.corrupt_prob:
-            bit = int(corrupt_rng.integers(0, 56))
-            msg.data[bit // 8] ^= 1 << (bit % 8)
-            counts.corrupted += 1
-        try:
-            send(msg)
-        except (can.CanError, OSError) as exc:
-            counts.tx_errors += 1
-            if counts.tx_errors <= 3:
-                events.append({"t": t_now, "event": "tx_error", "detail": str(exc)})
-            return
-        counts.sent[name] += 1
-        if log_rx is not None:
-            log_rx(msg)
+class ReplayLoop:
+    """One replay, tick by tick; each tick runs the named steps in this order:
 
-    realtime = opt.realtime
-    lockstep_node = node if (node is not None and not realtime) else None
-    next_deadline = node.next_deadline if node is not None else (lambda: math.inf)
-    stop_event = threading.Event()
-    ecu_thread = None
-    wall0 = time.perf_counter()
-    clock0 = 0.0
-    if realtime:
-        clock0 = time.monotonic()
-        if node is not None:
-            ecu_thread = threading.Thread(target=node.run, args=(stop_event,), daemon=True, name="fs-ecu")
-            ecu_thread.start()
-    progress = opt.progress
-    progress_every = max(1, int(round(10.0 / dt)))
-    t_first = float(ticks_t[0])
-    t_end = float(ticks_t[-1])
-    k_done = 0
-    try:
-        for k in range(n_ticks):
-            t = t_first + k * dt
-            if realtime:
-                wait = clock0 + (t - t_first) - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
-            x, v = plant.x, plant.v
-            pres = pres_l[k]
-            cur_seg = seg_l[k]
-            gap = pos_l[k] - x if pres else math.nan
-            if pres:
-                if cur_seg not in known:
-                    known.add(cur_seg)
-                    room = cut_gap + cut_hw * v
-                    if defer and (gap <= 0.0 or (gap < room and gap < pos_l[k] - hx_l[k] - 0.5)):
-                        # the recorded target enters where the simulated ego (ahead of the recorded
-                        # car) already is: at or behind our bumper, or closer than any car would cut
-                        # in. It enters our lane once there is room (below).
-                        deferred.add(cur_seg)
-                        events.append({"t": t, "event": "target_behind_deferred", "gap_m": gap, "segment": cur_seg})
-                if cur_seg in deferred:
-                    if gap >= cut_gap + cut_hw * v or gap >= pos_l[k] - hx_l[k]:
-                        # it is ahead now, with room to cut in: from here on a target like any other
-                        deferred.discard(cur_seg)
-                        events.append({"t": t, "event": "deferred_target_cut_in", "gap_m": gap, "segment": cur_seg})
-                    else:
-                        pres = False
-                        gap = math.nan
-            visible = pres and seen_l[k] and gap <= max_range
-            due = False
-            if k % n_ego == 0:
-                tx("EGO_SPEED", speed.signals(v, noise_rng), t)
-                due = True
-            if k % n_radar == 0 and not radar_silent(t):
-                tx("RADAR_LEAD", radar.signals(visible, gap, spd_l[k] - v if visible else 0.0, noise_rng), t)
-                due = True
-            if lockstep_node is not None:
-                # service only when a frame arrived or a transmission is due: an idle service
-                # would only drain an empty bus, so skipping it changes nothing
-                if due or t + 1e-9 >= next_deadline():
-                    lockstep_node.service(t)
-                    due = True
+    1. :meth:`target`: the recorded lead at this tick, acquired or deferred (see the module doc);
+    2. :meth:`send_sensors`: the EGO_SPEED / RADAR_LEAD frames due, through the vehicle side;
+    3. :meth:`service_ecu`: the in-process ECU, when a frame arrived or a transmission is due;
+    4. :meth:`drain_commands`: CRUISE_CMD / ECU_STATUS from the bus, with their events;
+    5. :meth:`drive`: who has authority (ECU or recorded driver) commands the plant;
+    6. :meth:`record`: collisions and the trace; then the plant steps.
+
+    Nothing in a step reads the wall clock (except pacing in real time), and the noise is
+    seeded, so a lockstep replay is bit-identical run to run.
+    """
+
+    def __init__(self, drive: Drive, setup: EcuSetup, opt: ReplayOptions, lead: LeadTrajectory, bus: can.BusABC,
+                 node: EcuNode | None, periods: tuple[int, int], logger: can.Listener | None, label: str) -> None:
+        self.drive_rec, self.setup, self.opt, self.node, self.label = drive, setup, opt, node, label
+        config = setup.config
+        self.dt = dt = opt.dt
+        self.n_ego, self.n_radar = periods
+        t0 = float(drive.t[0])
+        n_ticks = int(math.floor((float(drive.t[-1]) - t0) / dt + 1e-9)) + 1
+        ticks_t = t0 + dt * np.arange(n_ticks)
+        self.ticks_t = ticks_t
+        present, seen, lead_pos, lead_spd, seg = lead.sample(ticks_t)
+        # The driver commands the recorded speed one lag time constant ahead: through the plant's lag
+        # a = (v_cmd - v)/tau that reproduces the recorded speed (a ramp exactly), not a copy tau late,
+        # which would leave the replayed driver ~v*tau closer to the lead than the real one was.
+        human_v = np.interp(ticks_t + config.vehicle.tau, drive.t, drive.ego_speed)
+        positions = ego_position(drive)
+        human_x = np.interp(ticks_t, drive.t, positions)
+        self.plant = Plant(config.vehicle, x=float(positions[0]), v=float(drive.ego_speed[0]))
+        # plain lists: indexing them per tick is cheaper than numpy scalars
+        self.pres_l, self.seen_l, self.pos_l = present.tolist(), seen.tolist(), lead_pos.tolist()
+        self.spd_l, self.seg_l, self.hv_l, self.hx_l = lead_spd.tolist(), seg.tolist(), human_v.tolist(), human_x.tolist()
+        self.inv_sync = 1.0 / opt.sync_s
+        self.defer, self.cap_free, self.ramp_off = opt.acquire == "defer", opt.free_road == "human", opt.disengaged == "ramp"
+        self.events: list[dict[str, Any]] = []
+        self.side = FsVehicleSide(bus, log=logger,
+                                  corrupt=_BitFlipper(opt.corrupt_prob, opt.seed) if opt.corrupt_prob > 0 else None,
+                                  on_tx_error=self._tx_error)
+        noisy = bool(opt.radar.gap_noise or opt.radar.rel_noise or opt.speed.noise)
+        self.noise_rng = np.random.default_rng(opt.seed) if noisy else None
+        self.radar_silent = opt.radar.silent if opt.radar.dropouts else (lambda _t: False)
+        # what the car last heard from the ECU
+        self.v_cmd = math.nan
+        self.v_applied = math.nan
+        self.engaged = 0
+        self.ever_engaged = False
+        self.guard_state = self.ecu_state = self.region = -1
+        self.fault = 0
+        self.guard_value = math.nan
+        # targets
+        self.known: set[int] = set()       # vehicle ids met so far
+        self.deferred: set[int] = set()    # met behind the ego, not (yet) in front of it
+        self.in_collision = False
+        self.prev_seg = -1
+        self.rows: list[tuple] = []        # one per tick, in TRACE_FIELDS order (one append is the cheapest record)
+        self.lockstep_node = node if (node is not None and not opt.realtime) else None
+        self.next_deadline = node.next_deadline if node is not None else (lambda: math.inf)
+
+    def _tx_error(self, t: float, exc: Exception) -> None:
+        if self.side.tx_errors <= 3:
+            self.events.append({"t": t, "event": "tx_error", "detail": str(exc)})
+
+    # ------------------------------------------------------------------------------ steps
+    def target(self, k: int, t: float, x: float, v: float) -> tuple[bool, float]:
+        """(present, gap) of the recorded target at tick k, after acquisition / deferral."""
+        if not self.pres_l[k]:
+            return False, math.nan
+        cur_seg = self.seg_l[k]
+        lead_x = self.pos_l[k]
+        gap = lead_x - x
+        if cur_seg not in self.known:
+            self.known.add(cur_seg)
+            room = self.opt.cut_in_gap_m + self.opt.cut_in_headway_s * v
+            if self.defer and (gap <= 0.0 or (gap < room and gap < lead_x - self.hx_l[k] - 0.5)):
+                # the recorded target enters where the simulated ego (ahead of the recorded car)
+                # already is: at or behind our bumper, or closer than any car would cut in. It
+                # enters our lane once there is room (below).
+                self.deferred.add(cur_seg)
+                self.events.append({"t": t, "event": "target_behind_deferred", "gap_m": gap, "segment": cur_seg})
+        if self.deferred and cur_seg in self.deferred:
+            if gap >= self.opt.cut_in_gap_m + self.opt.cut_in_headway_s * v or gap >= lead_x - self.hx_l[k]:
+                # it is ahead now, with room to cut in: from here on a target like any other
+                self.deferred.discard(cur_seg)
+                self.events.append({"t": t, "event": "deferred_target_cut_in", "gap_m": gap, "segment": cur_seg})
             else:
-                due = True
-            while due:
-                msg = recv(timeout=0)
-                if msg is None:
+                return False, math.nan
+        return True, gap
+
+    def send_sensors(self, k: int, t: float, v: float, visible: bool, gap: float) -> bool:
+        """The sensor frames due at tick k (EGO_SPEED first); True if any was sent."""
+        due = False
+        if k % self.n_ego == 0:
+            self.side.send_ego(self.opt.speed.measure(v, self.noise_rng), t)
+            due = True
+        if k % self.n_radar == 0 and not self.radar_silent(t):
+            g, r, valid = self.opt.radar.measure(visible, gap, self.spd_l[k] - v if visible else 0.0, self.noise_rng)
+            self.side.send_radar(g, r, valid, t)
+            due = True
+        return due
+
+    def service_ecu(self, t: float, due: bool) -> bool:
+        """Service a lockstep ECU; True if its outputs must be drained.
+
+        Only when a frame arrived or a transmission is due: an idle service would only drain an
+        empty bus, so skipping it changes nothing. An ECU in a thread or process: always drain.
+        """
+        node = self.lockstep_node
+        if node is None:
+            return True
+        if due or t + 1e-9 >= self.next_deadline():
+            node.service(t)
+            return True
+        return False
+
+    def drain_commands(self, t: float) -> None:
+        """Every CRUISE_CMD / ECU_STATUS on the bus: the last values, and the events they mark."""
+        recv = self.side.recv
+        while (got := recv()) is not None:
+            name, sig = got
+            if name == "CRUISE_CMD":
+                self.v_cmd = sig["SPEED_CMD"]
+                self.engaged = engaged = int(sig["ENGAGED"])
+                g = int(sig["GUARD_STATE"])
+                if g == 1 and self.guard_state != 1:
+                    self.events.append({"t": t, "event": "guard_override"})
+                self.guard_state = g
+                self.region = int(sig["REGION"])
+                if engaged:
+                    self.ever_engaged = True
+                self.v_applied = float(self.v_cmd)
+            else:
+                st = int(sig["STATE"])
+                if st == 2 and self.ecu_state != 2:
+                    self.events.append({"t": t, "event": "fail_safe", "fault": int(sig["FAULT"])})
+                elif st == 1 and self.ecu_state == 2:
+                    self.events.append({"t": t, "event": "re_engaged"})
+                self.ecu_state = st
+                self.fault = int(sig["FAULT"])
+                self.guard_value = sig["GUARD_VALUE"]
+
+    def drive(self, k: int, x: float, visible: bool) -> None:
+        """Command the plant: SPEED_CMD while engaged (capped on free road), else the recorded driver."""
+        # the recorded driver: its speed (tau ahead, see __init__), pulled to its position
+        driver = self.hv_l[k] + (self.hx_l[k] - x) * self.inv_sync
+        if driver < 0.0:
+            driver = 0.0
+        ramp_off = self.ramp_off
+        if self.engaged or (ramp_off and self.ever_engaged):
+            # the vehicle tracks SPEED_CMD; without a target the driver's set speed caps it
+            cap = self.cap_free and not visible and self.v_applied > driver
+            self.plant.command(driver if cap else self.v_applied)
+        elif not ramp_off:
+            self.plant.command(driver)   # ECU disengaged (INIT, FAIL_SAFE): the driver has authority
+
+    def record(self, k: int, t: float, x: float, v: float, pres: bool, visible: bool, gap: float) -> bool:
+        """Collision bookkeeping and the trace row of tick k; True on a contact (gap <= 0)."""
+        cur_seg = self.seg_l[k]
+        hit = pres and gap <= 0.0
+        if hit and not self.in_collision:
+            self.events.append({"t": t, "event": "collision", "gap_m": gap, "ego_speed": v,
+                                "closing_speed": v - self.spd_l[k], "at_acquisition": cur_seg != self.prev_seg,
+                                "segment": cur_seg})
+        self.in_collision = hit
+        self.prev_seg = cur_seg if pres else -1
+        plant = self.plant
+        self.rows.append((t, x, v, plant.a, self.v_cmd, plant.v_cmd, self.engaged, self.guard_state, self.ecu_state,
+                          self.fault, self.region, self.guard_value, pres, visible, gap,
+                          self.spd_l[k] if pres else math.nan, cur_seg, hit))
+        return hit
+
+    # ------------------------------------------------------------------------------- run
+    def run(self) -> ReplayResult:
+        opt, dt, plant = self.opt, self.dt, self.plant
+        target, send_sensors, service_ecu = self.target, self.send_sensors, self.service_ecu
+        drain, drive, record = self.drain_commands, self.drive, self.record
+        max_range = opt.radar.max_range
+        seen_l = self.seen_l
+        realtime = opt.realtime
+        stop_event = threading.Event()
+        ecu_thread = None
+        wall0 = time.perf_counter()
+        clock0 = time.monotonic() if realtime else 0.0
+        if realtime and self.node is not None:
+            ecu_thread = threading.Thread(target=self.node.run, args=(stop_event,), daemon=True, name="fs-ecu")
+            ecu_thread.start()
+        progress = opt.progress
+        progress_every = max(1, int(round(10.0 / dt)))
+        t_first, t_end = float(self.ticks_t[0]), float(self.ticks_t[-1])
+        k_done = 0
+        try:
+            for k in range(self.ticks_t.size):
+                t = t_first + k * dt
+                if realtime:
+                    wait = clock0 + (t - t_first) - time.monotonic()
+                    if wait > 0:
+                        time.sleep(wait)
+                x, v = plant.x, plant.v
+                pres, gap = target(k, t, x, v)
+                visible = pres and seen_l[k] and gap <= max_range
+                if service_ecu(t, send_sensors(k, t, v, visible, gap)):
+                    drain(t)
+                drive(k, x, visible)
+                hit = record(k, t, x, v, pres, visible, gap)
+                k_done = k + 1
+                if hit and opt.stop_on_collision:
                     break
-                if log_rx is not None:
-                    log_rx(msg)
-                got = receive(msg)
-                if got is None:
-                    continue
-                name, sig = got
-                if name == "CRUISE_CMD":
-                    v_cmd = sig["SPEED_CMD"]
-                    engaged = int(sig["ENGAGED"])
-                    g = int(sig["GUARD_STATE"])
-                    if g == 1 and guard_state != 1:
-                        events.append({"t": t, "event": "guard_override"})
-                    guard_state = g
-                    if engaged:
-                        ever_engaged = True
-                    v_applied = float(v_cmd)
-                else:
-                    st = int(sig["STATE"])
-                    if st == 2 and ecu_state != 2:
-                        events.append({"t": t, "event": "fail_safe", "fault": int(sig["FAULT"])})
-                    elif st == 1 and ecu_state == 2:
-                        events.append({"t": t, "event": "re_engaged"})
-                    ecu_state = st
-                    fault = int(sig["FAULT"])
-            # the recorded driver: its speed (tau ahead, see run_replay), pulled to its position
-            driver = hv_l[k] + (hx_l[k] - x) * inv_sync
-            if driver < 0.0:
-                driver = 0.0
-            if engaged or (ramp_off and ever_engaged):
-                # the vehicle tracks SPEED_CMD; without a target the driver's set speed caps it
-                plant.command(driver if (cap_free and not visible and v_applied > driver) else v_applied)
-            elif not ramp_off:
-                plant.command(driver)   # ECU disengaged (INIT, FAIL_SAFE): the driver has authority
-            # collision bookkeeping: a target at or behind the bumper
-            hit = pres and gap <= 0.0
-            if hit and not in_collision:
-                acq = cur_seg != prev_seg
-                events.append({"t": t, "event": "collision", "gap_m": gap, "ego_speed": v,
-                               "closing_speed": v - spd_l[k], "at_acquisition": acq, "segment": cur_seg})
-            in_collision = hit
-            prev_seg = cur_seg if pres else -1
-            rec_t.append(t); rec_x.append(x); rec_v.append(v); rec_a.append(plant.a); rec_app.append(plant.v_cmd)
-            rec_cmd.append(v_cmd); rec_eng.append(engaged); rec_guard.append(guard_state)
-            rec_state.append(ecu_state); rec_fault.append(fault)
-            rec_pres.append(pres); rec_vis.append(visible); rec_gap.append(gap); rec_lv.append(spd_l[k] if pres else math.nan)
-            rec_seg.append(cur_seg); rec_col.append(hit)
-            k_done = k + 1
-            if hit and opt.stop_on_collision:
-                break
-            plant.step(dt)
-            if progress is not None and k % progress_every == 0:
-                progress(t, t_end)
-    finally:
-        if ecu_thread is not None:
-            stop_event.set()
-            ecu_thread.join(timeout=5.0)
-    t_last = t_first + (k_done - 1) * dt
-    if node is not None and not realtime:
-        node.shutdown(t_last + dt)
-    # the last frames (the ECU's shutdown frames, anything in flight)
-    deadline = time.monotonic() + (0.2 if realtime else 0.0)
-    while True:
-        msg = recv(timeout=0 if not realtime else 0.02)
-        if msg is None:
-            if time.monotonic() >= deadline:
-                break
-            continue
-        if log_rx is not None:
-            log_rx(msg)
-        codec.receive(msg)
-    if node is not None:
-        # nothing should be left; a real-time ECU thread may have stopped before reading the
-        # harness's last frames: they are received here, so the accounting still closes
-        node.drain(t_last + dt if not realtime else time.monotonic())
-    wall = time.perf_counter() - wall0
+                plant.step(dt)
+                if progress is not None and k % progress_every == 0:
+                    progress(t, t_end)
+        finally:
+            if ecu_thread is not None:
+                stop_event.set()
+                ecu_thread.join(timeout=5.0)
+        self._finish(t_first + (k_done - 1) * dt)
+        return self._result(time.perf_counter() - wall0, (k_done - 1) * dt if k_done else 0.0)
 
-    trace = {k: np.asarray(vals) for k, vals in tr.items()}
-    trace["v_cmd"] = trace["v_cmd"].astype(float)
-    trace["v_applied"] = np.array([math.nan if a is None else a for a in tr["v_applied"]], dtype=float)
-    frames = _frame_accounting(counts, codec, node)
-    ecu_stats = node.stats.as_dict() if node is not None else {}
-    return ReplayResult(
-        label=label, drive=drive.name,
-        setup={"profile": setup.config.name, "controller": setup.config.controller.to_meta(),
-               "table": setup.table.source if setup.table is not None else None,
-               "table_note": setup.table_note, "allow_unverified": setup.allow_unverified,
-               "cmd_rate_hz": setup.config.ecu.cmd_rate_hz,
-               "mode": "realtime" if opt.realtime else "lockstep",
-               "bus": opt.interface or "virtual", "external_ecu": opt.external_ecu,
-               "dt": dt, "seed": opt.seed, "radar": asdict(opt.radar), "speed_sensor": asdict(opt.speed),
-               "corrupt_prob": opt.corrupt_prob, "free_road": opt.free_road, "sync_s": opt.sync_s, "disengaged": opt.disengaged,
-               "acquire": opt.acquire, "cut_in_headway_s": opt.cut_in_headway_s, "cut_in_gap_m": opt.cut_in_gap_m},
-        trace=trace, frames=frames, ecu_stats=ecu_stats, events=events,
-        wall_s=wall, sim_s=(k_done - 1) * dt if k_done else 0.0,
-    )
+    def _finish(self, t_last: float) -> None:
+        """The ECU's shutdown frames and anything in flight, so the frame accounting closes."""
+        node, realtime = self.node, self.opt.realtime
+        if node is not None and not realtime:
+            node.shutdown(t_last + self.dt)
+        if realtime:
+            deadline = time.monotonic() + 0.2
+            while time.monotonic() < deadline:
+                self.side.drain(timeout=0.02)
+        else:
+            self.side.drain()
+        if node is not None:
+            # nothing should be left; a real-time ECU thread may have stopped before reading the
+            # harness's last frames: they are received here, so the accounting still closes
+            node.drain(t_last + self.dt if not realtime else time.monotonic())
 
-
-def _frame_accounting(counts: _Counting, hil_codec: FsCodec, node: EcuNode | None) -> dict[str, Any]:
-    """sent = accepted + rejected in both directions; 'lost' is the remainder (must be 0)."""
-    to_ecu_sent = sum(counts.sent.values())
-    from_ecu_acc = sum(hil_codec.stats.accepted.values())
-    # frames on IDs the harness does not receive (its own echoed back by some interfaces, other
-    # nodes on a real bus) are not the ECU's: counted apart, not as rejected
-    from_ecu_rej = hil_codec.stats.rejected_total
-    out: dict[str, Any] = {
-        "to_ecu": {"sent": dict(counts.sent), "sent_total": to_ecu_sent, "corrupted": counts.corrupted,
-                   "tx_errors": counts.tx_errors},
-        "from_ecu": {"accepted": dict(hil_codec.stats.accepted), "accepted_total": from_ecu_acc,
-                     "rejected": {r.value: n for r, n in hil_codec.stats.rejected.items() if r is not Reject.UNKNOWN_ID},
-                     "rejected_total": from_ecu_rej, "foreign_frames": hil_codec.stats.unknown_ids},
-    }
-    if node is not None:
-        ecu_codec = node.codec.stats
-        acc = sum(ecu_codec.accepted.values())
-        rej = sum(ecu_codec.rejected.values())
-        out["to_ecu"].update(accepted_total=acc, rejected_total=rej,
-                             rejected={r.value: n for r, n in ecu_codec.rejected.items()},
-                             lost=to_ecu_sent - acc - rej)
-        ecu_sent = sum(ecu_codec.sent.values())
-        out["from_ecu"].update(sent=dict(ecu_codec.sent), sent_total=ecu_sent,
-                               lost=ecu_sent - from_ecu_acc - from_ecu_rej)
-        out["sent"] = to_ecu_sent + ecu_sent
-        out["received"] = acc + from_ecu_acc
-        out["rejected"] = rej + from_ecu_rej
-        out["lost"] = out["sent"] - out["received"] - out["rejected"]
-    else:
-        out["sent"] = to_ecu_sent
-        out["received"] = from_ecu_acc
-        out["rejected"] = from_ecu_rej
-        out["lost"] = None  # not observable with the ECU in another process
-        out["from_ecu"]["counter_jumps"] = hil_codec.stats.rejected.get(Reject.COUNTER, 0)
-    return out
+    def _result(self, wall: float, sim_s: float) -> ReplayResult:
+        opt, setup, node = self.opt, self.setup, self.node
+        columns = list(zip(*self.rows)) if self.rows else [()] * len(TRACE_FIELDS)
+        trace = {k: np.asarray(vals) for k, vals in zip(TRACE_FIELDS, columns)}
+        for key in ("v_cmd", "v_applied", "guard_value"):
+            trace[key] = np.array([math.nan if a is None else a for a in trace[key].tolist()], dtype=float)
+        return ReplayResult(
+            label=self.label, drive=self.drive_rec.name,
+            setup={"profile": setup.config.name, "controller": setup.config.controller.to_meta(),
+                   "table": setup.table.source if setup.table is not None else None,
+                   "table_note": setup.table_note, "allow_unverified": setup.allow_unverified,
+                   "cmd_rate_hz": setup.config.ecu.cmd_rate_hz,
+                   "mode": "realtime" if opt.realtime else "lockstep",
+                   "bus": opt.interface or "virtual", "external_ecu": opt.external_ecu,
+                   "dt": opt.dt, "seed": opt.seed, "radar": asdict(opt.radar), "speed_sensor": asdict(opt.speed),
+                   "corrupt_prob": opt.corrupt_prob, "free_road": opt.free_road, "sync_s": opt.sync_s,
+                   "disengaged": opt.disengaged, "acquire": opt.acquire, "cut_in_headway_s": opt.cut_in_headway_s,
+                   "cut_in_gap_m": opt.cut_in_gap_m},
+            trace=trace, frames=self.side.accounting(node.codec.stats if node is not None else None),
+            ecu_stats=node.stats.as_dict() if node is not None else {}, events=self.events,
+            wall_s=wall, sim_s=sim_s,
+        )

@@ -1,8 +1,8 @@
 """Emulated sensors: what the radar and the speed sensor put on the bus.
 
-The harness asks each sensor for its signals at its DBC rate (RADAR_LEAD
+The harness asks each sensor what it measures at its DBC rate (RADAR_LEAD
 20 Hz, EGO_SPEED 50 Hz; the periods come from the ECU profile, which mirrors
-the DBC) and encodes them with the fs_ecu codec (counter, CRC). Options model
+the DBC) and the vehicle side (:mod:`hil.vehicle_side`) encodes it (counter, CRC). Options model
 real sensors: quantisation (the recorded radar reports whole metres), Gaussian
 noise from a seeded generator (so lockstep runs stay bit-identical), a radar
 range beyond which there is no target, and dropouts (intervals in which the
@@ -46,10 +46,11 @@ class RadarModel:
     def silent(self, t: float) -> bool:
         return any(a <= t < b for a, b in self.dropouts)
 
-    def signals(self, present: bool, gap: float, rel: float, rng: np.random.Generator | None) -> dict[str, float]:
-        """RADAR_LEAD signals for a true gap / relative speed (gap may be <= 0 in a collision)."""
+    def measure(self, present: bool, gap: float, rel: float,
+                rng: np.random.Generator | None = None) -> tuple[float, float, int]:
+        """(gap, rel, valid) the radar reports for a true gap / relative speed (gap <= 0 in a collision)."""
         if not present or gap > self.max_range:
-            return {"LEAD_GAP": 0.0, "LEAD_REL_SPEED": 0.0, "LEAD_VALID": 0}
+            return 0.0, 0.0, 0
         if rng is not None and (self.gap_noise or self.rel_noise):
             gap += self.gap_noise * float(rng.standard_normal())
             rel += self.rel_noise * float(rng.standard_normal())
@@ -58,7 +59,7 @@ class RadarModel:
         # the signal range is 0..300 m / -50..50 m/s: a target at or behind the bumper reads 0
         gap = min(max(gap, 0.0), 300.0)
         rel = min(max(rel, -50.0), 50.0)
-        return {"LEAD_GAP": round(gap, 2), "LEAD_REL_SPEED": round(rel, 2), "LEAD_VALID": 1}
+        return round(gap, 2), round(rel, 2), 1
 
 
 @dataclass(frozen=True)
@@ -66,8 +67,9 @@ class SpeedSensorModel:
     quant: float = 0.0
     noise: float = 0.0
 
-    def signals(self, v: float, rng: np.random.Generator | None) -> dict[str, float]:
+    def measure(self, v: float, rng: np.random.Generator | None = None) -> float:
+        """The speed the sensor reports (0.01 m/s steps, 0..70 m/s) for a true speed."""
         if rng is not None and self.noise:
             v += self.noise * float(rng.standard_normal())
         v = quantise(v, self.quant)
-        return {"SPEED": round(min(max(v, 0.0), 70.0), 2)}
+        return round(min(max(v, 0.0), 70.0), 2)

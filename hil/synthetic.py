@@ -15,7 +15,8 @@ closer), ``demo`` (all of these in one 6-minute drive; the default), and two
 supervisor regressions: ``close_brake`` (:func:`close_brake_drive`: a driver
 1.2 m behind a lead at 6 m/s when the lead brakes at d_min; engaging there
 once crashed) and ``cut_in_close`` (:func:`cut_in_drive`: a car cuts in
-outside the safe set and brakes).
+outside the safe set and brakes). ``demo_braking`` and ``demo_cut_in`` are the
+scenarios of ``fs-ecu demo`` (:func:`demo_drive`, any duration).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 from fs_ecu.logs.drive import Drive
 
 __all__ = ["BUILTIN", "builtin_drive", "Vehicle", "Scenario", "simulate_human", "speed_profile",
-           "close_brake_drive", "cut_in_drive"]
+           "close_brake_drive", "cut_in_drive", "demo_drive", "DEMO_SCENARIOS"]
 
 SpeedFn = Callable[[float], float]
 
@@ -206,16 +207,41 @@ def _join(first: SpeedFn, second: SpeedFn, t_switch: float) -> SpeedFn:
     return lambda t: first(t) if t < t_switch else second(t)
 
 
+DEMO_SCENARIOS: dict[str, str] = {
+    "braking": "lead at 20 m/s brakes at 3.5 m/s^2 to 2.5 m/s (3..8 s), accelerates (10..15 s)",
+    "cut-in": "no lead, the driver cruises at 25 m/s; at t = 3 s a lead at 22 m/s cuts in 20 m ahead",
+}
+
+
+def demo_drive(scenario: str, seconds: float = 16.0) -> Drive:
+    """A scenario of ``fs-ecu demo`` (:data:`DEMO_SCENARIOS`) as a drive of `seconds`."""
+    if scenario == "braking":
+        lead = speed_profile([(0.0, 20.0), (3.0, 20.0), (8.0, 2.5), (10.0, 2.5), (15.0, 10.0),
+                              (max(seconds, 15.0) + 1.0, 10.0)], smooth_s=0.0)
+        sc = Scenario("demo_braking", seconds, (Vehicle(lead, 0.0, 35.0),), 20.0,
+                      description=DEMO_SCENARIOS["braking"])
+        return simulate_human(sc)
+    if scenario == "cut-in":
+        sc = Scenario("demo_cut_in", seconds, (Vehicle(lambda t: 22.0, 3.0, 20.0),), 25.0,
+                      description=DEMO_SCENARIOS["cut-in"])
+        return simulate_human(sc, v_des=25.0)   # the driver cruises at 25 m/s until the cut-in
+    raise KeyError(f"no demo scenario {scenario!r}; scenarios: {sorted(DEMO_SCENARIOS)}")
+
+
 _SCENARIOS = _scenarios()
 _BUILDERS: dict[str, Callable[[], Drive]] = {
     **{name: (lambda sc=sc: simulate_human(sc)) for name, sc in _SCENARIOS.items()},
     "close_brake": close_brake_drive,
     "cut_in_close": cut_in_drive,
+    "demo_braking": lambda: demo_drive("braking"),
+    "demo_cut_in": lambda: demo_drive("cut-in"),
 }
 BUILTIN: dict[str, str] = {
     **{name: sc.description for name, sc in _SCENARIOS.items()},
     "close_brake": "a driver 1.2 m behind a lead at 6 m/s when the lead brakes at 3.5 m/s^2 (supervisor regression)",
     "cut_in_close": "a car cuts in 10 m ahead at 18 m/s (ego 20 m/s), outside the safe set, then brakes at 3.5 m/s^2",
+    "demo_braking": f"fs-ecu demo (16 s): {DEMO_SCENARIOS['braking']}",
+    "demo_cut_in": f"fs-ecu demo --scenario cut-in (16 s): {DEMO_SCENARIOS['cut-in']}",
 }
 _CACHE: dict[str, Drive] = {}
 
