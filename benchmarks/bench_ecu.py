@@ -32,7 +32,6 @@ import os
 import sys
 import threading
 import time
-import uuid
 from dataclasses import replace
 from pathlib import Path
 
@@ -41,10 +40,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from fs_ecu.can.codec import FsCodec  # noqa: E402
-from fs_ecu.model.config import load_config  # noqa: E402
 from fs_ecu.ecu.node import EcuNode  # noqa: E402
+from fs_ecu.model.config import load_config  # noqa: E402
 from fs_ecu.model.table import SafetyTable, default_table_path  # noqa: E402
+from hil.vehicle_side import BusPair, FsVehicleSide, virtual_channel  # noqa: E402
 
 TARGET_P99_US = 100.0
 TARGET_RATIO = 2.0
@@ -94,11 +93,9 @@ class _NullBus(can.BusABC):
 def bench_processing(n: int) -> dict[str, float]:
     cfg = load_config("paper")
     table = _table(cfg)
-    car = FsCodec(rx=(), tx=("EGO_SPEED", "RADAR_LEAD"))
-    frames = []
-    for g, r, e in _inputs(n):
-        frames.append((car.encode("RADAR_LEAD", {"LEAD_GAP": g, "LEAD_REL_SPEED": r, "LEAD_VALID": 1}),
-                       car.encode("EGO_SPEED", {"SPEED": e})))
+    car = FsVehicleSide(_NullBus())
+    frames = [(car.radar_frame(g, r, 1, 0.0), car.ego_frame(e, 0.0)) for g, r, e in _inputs(n)]
+    car.bus.shutdown()
     node = EcuNode(_NullBus(), cfg, table)
     core = node.core
     period = 1.0 / cfg.ecu.cmd_rate_hz
@@ -170,28 +167,26 @@ def _can_fifo() -> bool:
 def bench_jitter(rate_hz: float, seconds: float, rt: bool = False) -> dict[str, float]:
     cfg = load_config("paper")
     cfg = replace(cfg, ecu=replace(cfg.ecu, cmd_rate_hz=rate_hz))
-    ch = f"bench-{uuid.uuid4().hex}"
-    ecu_bus = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
-    car_bus = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
-    node = EcuNode(ecu_bus, cfg, None, allow_unverified=True)
-    car = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=("EGO_SPEED", "RADAR_LEAD"))
+    buses = BusPair.open(prefix="bench")
+    node = EcuNode(buses.ecu, cfg, None, allow_unverified=True)
+    car = FsVehicleSide(buses.car)
     stop = threading.Event()
     stamps: list[float] = []
 
     def feeder() -> None:
         k, t0 = 0, time.monotonic()
         while not stop.is_set():
-            car_bus.send(car.encode("EGO_SPEED", {"SPEED": 12.0}))
+            car.send_ego(12.0, 0.0)
             if k % 5 == 0:
-                car_bus.send(car.encode("RADAR_LEAD", {"LEAD_GAP": 25.0, "LEAD_REL_SPEED": -1.0, "LEAD_VALID": 1}))
+                car.send_radar(25.0, -1.0, 1, 0.0)
             k += 1
             stop.wait(max(0.0, t0 + k * 0.01 - time.monotonic()))  # inputs at 100 Hz ticks: ego 100 Hz, radar 20 Hz
 
     def receiver() -> None:
         while not stop.is_set():
-            m = car_bus.recv(timeout=0.05)
-            if m is not None and m.arbitration_id == 0x1A0:
-                stamps.append(m.timestamp)
+            got = car.recv_frame(timeout=0.05)
+            if got is not None and got[0].arbitration_id == car.cmd_id:
+                stamps.append(got[0].timestamp)
 
     if rt:  # the node's thread only (as `fs-ecu run --rt-priority 10`); the feeder threads stay normal
         old_sched = os.sched_getscheduler(0), os.sched_getparam(0)
@@ -210,8 +205,7 @@ def bench_jitter(rate_hz: float, seconds: float, rt: bool = False) -> dict[str, 
         stop.set()
         for th in threads:
             th.join()
-        ecu_bus.shutdown()
-        car_bus.shutdown()
+        buses.shutdown()
     period = 1.0 / rate_hz
     d = np.diff(np.array(stamps[1:-1]))  # drop the first and the final (shutdown) frame
     jit_ms = np.abs(d - period) * 1e3
@@ -235,11 +229,14 @@ def bench_jitter_process(rate_hz: float, seconds: float) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "run.csv"
         cmd = [sys.executable, "-m", "fs_ecu.cli", "run", "--interface", "virtual", "--channel",
-               f"bench-{uuid.uuid4().hex}", "--table", "none", "--cmd-rate", f"{rate_hz:g}",
+               virtual_channel("bench"), "--table", "none", "--cmd-rate", f"{rate_hz:g}",
                "--duration", f"{seconds:g}", "--log", str(log)]
         subprocess.run(cmd, check=True, capture_output=True, timeout=seconds + 60,
                        cwd=Path(__file__).resolve().parent.parent)
-        stamps = [m.timestamp for m in can.LogReader(str(log)) if m.arbitration_id == 0x1A0]
+        side = FsVehicleSide(_NullBus())
+        side.bus.shutdown()
+        cmd_id = side.cmd_id
+        stamps = [m.timestamp for m in can.LogReader(str(log)) if m.arbitration_id == cmd_id]
     period = 1.0 / rate_hz
     d = np.diff(np.array(stamps[1:-1]))
     jit_ms = np.abs(d - period) * 1e3

@@ -32,6 +32,7 @@ from fs_ecu.logs.drive import Drive
 from hil.faults import Fault, FaultInjector
 from hil.harness import EcuSetup, ReplayOptions, ReplayResult, run_replay
 from hil.synthetic import Scenario, Vehicle, simulate_human, speed_profile
+from hil.vehicle_side import FsVehicleSide
 
 from .common import CaseResult, ecu_setup
 from .oracle import Oracle
@@ -113,13 +114,14 @@ class _OracleTap:
 
     def __init__(self, setup: EcuSetup) -> None:
         self.oracle = Oracle(setup.config, setup.table, setup.allow_unverified)
-        self.codec = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=())
+        self.codec = FsCodec(rx=FsVehicleSide.RX, tx=())
+        self.cmd_id = self.codec.frame_id("CRUISE_CMD")
 
     def __call__(self, side: str, msg: can.Message, delivered: bool, t: float) -> None:
         if side == "sensors":
             self.oracle.on_frame(msg, t)
             return
-        if msg.arbitration_id == 0x1A0:
+        if msg.arbitration_id == self.cmd_id:
             self.oracle.on_step(t)          # the ECU stepped, whether or not the frame got out
         if not delivered:
             return

@@ -27,7 +27,6 @@ import math
 import random
 import tempfile
 import time
-import uuid
 import zlib
 from collections import Counter
 from dataclasses import dataclass, field
@@ -36,10 +35,10 @@ from typing import Callable
 
 import can
 
-from fs_ecu.can.codec import FsCodec
-from fs_ecu.model.config import EcuConfig
 from fs_ecu.ecu.node import EcuNode
+from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable
+from hil.vehicle_side import BusPair, FsVehicleSide
 
 from .common import CaseResult
 from .oracle import EGO_ID, RADAR_ID, Oracle, crc8_j1850
@@ -253,14 +252,12 @@ def run_fuzz(n_frames: int, seed: int, config: EcuConfig, table: SafetyTable | N
     """Fuzz `n_frames` frames into an EcuNode; one report row."""
     gen = FrameGenerator(seed)
     oracle = Oracle(config, table, allow_unverified)
-    channel = f"fuzz-{uuid.uuid4().hex}"
-    ecu_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
-    car_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    buses = BusPair.open(prefix="fuzz")
     tmp = tempfile.TemporaryDirectory(dir=log_dir)
     log_path = Path(tmp.name) / "fuzz.log"
     log = can.Logger(str(log_path))
-    node = EcuNode(ecu_bus, config, table, allow_unverified=allow_unverified, log=log)
-    peer = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=())
+    node = EcuNode(buses.ecu, config, table, allow_unverified=allow_unverified, log=log)
+    peer = FsVehicleSide(buses.car)
     st = FuzzStats()
     rx_hash = tx_hash = 0
     t = 0.0
@@ -271,7 +268,7 @@ def run_fuzz(n_frames: int, seed: int, config: EcuConfig, table: SafetyTable | N
         while st.frames < n_frames:
             frames, dt = gen.group()
             for msg in frames:
-                car_bus.send(msg)
+                peer.send_raw(msg)
                 oracle.on_frame(msg, t)
                 rx_hash = zlib.crc32(_frame_key(msg), rx_hash)
             st.frames += len(frames)
@@ -281,9 +278,9 @@ def run_fuzz(n_frames: int, seed: int, config: EcuConfig, table: SafetyTable | N
                 st.crashes += 1
                 oracle.fail("crash", t, f"{type(exc).__name__}: {exc}")
             st.services += 1
-            while (out := car_bus.recv(timeout=0)) is not None:
+            while (frame := peer.recv_frame()) is not None:
+                out, got = frame
                 tx_hash = zlib.crc32(_frame_key(out), tx_hash)
-                got = peer.receive(out)
                 if got is None:
                     oracle.fail("bad_frame_out", t, f"the ECU sent a frame its peer rejects: {out}")
                     continue
@@ -304,14 +301,14 @@ def run_fuzz(n_frames: int, seed: int, config: EcuConfig, table: SafetyTable | N
                 progress(st.frames, n_frames)
                 next_progress += max(1, n_frames // 20)
         node.shutdown(t)
-        while (out := car_bus.recv(timeout=0)) is not None:
+        while (frame := peer.recv_frame()) is not None:
+            out = frame[0]
             tx_hash = zlib.crc32(_frame_key(out), tx_hash)
-            st.cmd_frames += out.arbitration_id == 0x1A0
-            st.status_frames += out.arbitration_id == 0x1B0
+            st.cmd_frames += out.arbitration_id == peer.cmd_id
+            st.status_frames += out.arbitration_id == peer.status_id
     finally:
         node.shutdown(t)
-        ecu_bus.shutdown()
-        car_bus.shutdown()
+        buses.shutdown()
     st.wall_s = time.perf_counter() - wall0
     st.sim_s = t
     # the log, read back: every frame in, every frame out, in order

@@ -23,16 +23,16 @@ import statistics
 import tempfile
 import threading
 import time
-import uuid
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
 import can
 
-from fs_ecu.can.codec import FsCodec
 from fs_ecu.ecu.node import EcuNode
 from hil.plant import Plant
+from hil.sensors import RadarModel, SpeedSensorModel
+from hil.vehicle_side import BusPair, FsVehicleSide
 
 from .common import CaseResult, ecu_setup, hours_text
 from .oracle import Oracle
@@ -64,18 +64,17 @@ def lockstep_soak(hours: float, *, cmd_rate_hz: float = 50.0, log: bool = True,
     n_ticks = int(round(hours * 3600.0 / dt))
     n_ego = int(round(config.ecu.ego_period_s / dt))
     n_radar = int(round(config.ecu.radar_period_s / dt))
-    channel = f"soak-{uuid.uuid4().hex}"
-    ecu_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
-    car_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+    buses = BusPair.open(prefix="soak")
     tmp = tempfile.TemporaryDirectory()
     log_path = Path(tmp.name) / "soak.log"
     logger = can.Logger(str(log_path)) if log else None
-    node = EcuNode(ecu_bus, config, table, allow_unverified=False, log=logger)
-    car = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=("EGO_SPEED", "RADAR_LEAD"))
+    node = EcuNode(buses.ecu, config, table, allow_unverified=False, log=logger)
+    car = FsVehicleSide(buses.car)
+    speed, radar = SpeedSensorModel(), RadarModel(max_range=300.0)
     oracle = Oracle(config, table, False)
     plant = Plant(config.vehicle, x=0.0, v=10.0)
     lead_x, lead_v = 30.0, 10.0
-    sent = received = collisions = 0
+    received = collisions = 0
     v_cmd: float | None = None
     rss: list[tuple[float, float]] = []
     min_gap = math.inf
@@ -86,21 +85,14 @@ def lockstep_soak(hours: float, *, cmd_rate_hz: float = 50.0, log: bool = True,
             t = k * dt
             gap = lead_x - plant.x
             if k % n_ego == 0:
-                msg = car.encode("EGO_SPEED", {"SPEED": round(min(max(plant.v, 0.0), 70.0), 2)}, t)
-                car_bus.send(msg)
-                oracle.on_frame(msg, t)
-                sent += 1
+                oracle.on_frame(car.send_ego(speed.measure(plant.v), t), t)
             if k % n_radar == 0:
-                msg = car.encode("RADAR_LEAD", {"LEAD_GAP": round(min(max(gap, 0.0), 300.0), 2),
-                                                "LEAD_REL_SPEED": round(min(max(lead_v - plant.v, -50.0), 50.0), 2),
-                                                "LEAD_VALID": 1}, t)
-                car_bus.send(msg)
-                oracle.on_frame(msg, t)
-                sent += 1
+                g, r, valid = radar.measure(True, gap, lead_v - plant.v)
+                oracle.on_frame(car.send_radar(g, r, valid, t), t)
             node.service(t)
-            while (out := car_bus.recv(timeout=0)) is not None:
+            while (out := car.recv_frame()) is not None:
                 received += 1
-                got = car.receive(out)
+                got = out[1]
                 if got is None:
                     oracle.fail("bad_frame_out", t, "the ECU sent a frame its peer rejects")
                     continue
@@ -126,18 +118,16 @@ def lockstep_soak(hours: float, *, cmd_rate_hz: float = 50.0, log: bool = True,
                 if progress is not None:
                     progress(t, n_ticks * dt)
         node.shutdown(n_ticks * dt)
-        while (out := car_bus.recv(timeout=0)) is not None:
-            received += 1
-            car.receive(out)
+        received += car.drain()
     finally:
         node.shutdown(n_ticks * dt)
-        ecu_bus.shutdown()
-        car_bus.shutdown()
+        buses.shutdown()
     wall = time.perf_counter() - wall0
     rss.append((n_ticks * dt, rss_mb()))
     codec = node.codec.stats
     ecu_in = sum(codec.accepted.values()) + sum(codec.rejected.values())
     ecu_out = sum(codec.sent.values())
+    sent = sum(car.sent.values())
     lost = abs(sent - ecu_in) + abs(ecu_out - received)
     log_rx = log_tx = 0
     if log:
@@ -174,15 +164,12 @@ def realtime_soak(minutes: float, *, cmd_rate_hz: float = 50.0,
     config, table, note = ecu or ecu_setup()
     config = replace(config, ecu=replace(config.ecu, cmd_rate_hz=cmd_rate_hz))
     period = 1.0 / cmd_rate_hz
-    channel = f"rt-soak-{uuid.uuid4().hex}"
-    ecu_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
-    car_bus = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
-    node = EcuNode(ecu_bus, config, table, allow_unverified=False)
-    car = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=("EGO_SPEED", "RADAR_LEAD"))
+    buses = BusPair.open(prefix="rt-soak")
+    node = EcuNode(buses.ecu, config, table, allow_unverified=False)
+    car = FsVehicleSide(buses.car)
     stop = threading.Event()
     thread = threading.Thread(target=node.run, args=(stop,), name="fs-ecu-soak", daemon=True)
     arrivals: list[float] = []
-    sent = 0
     rss0 = rss_mb()
     duration = minutes * 60.0
     thread.start()
@@ -196,31 +183,27 @@ def realtime_soak(minutes: float, *, cmd_rate_hz: float = 50.0,
             if now - t0 >= duration:
                 break
             if now >= next_ego:
-                car_bus.send(car.encode("EGO_SPEED", {"SPEED": 15.0}, now))
-                sent += 1
+                car.send_ego(15.0, now)
                 next_ego += config.ecu.ego_period_s
             if now >= next_radar:
-                car_bus.send(car.encode("RADAR_LEAD", {"LEAD_GAP": 30.0, "LEAD_REL_SPEED": 0.0, "LEAD_VALID": 1}, now))
-                sent += 1
+                car.send_radar(30.0, 0.0, 1, now)
                 next_radar += config.ecu.radar_period_s
             wait = min(next_ego, next_radar) - mono()
-            msg = car_bus.recv(timeout=max(wait, 0.0))
-            while msg is not None:
-                if msg.arbitration_id == 0x1A0:
+            got = car.recv_frame(timeout=max(wait, 0.0))
+            while got is not None:
+                if got[0].arbitration_id == car.cmd_id:
                     arrivals.append(mono())
-                car.receive(msg)
-                msg = car_bus.recv(timeout=0)
+                got = car.recv_frame()
             if progress is not None and now >= next_progress:
                 progress(now - t0, duration)
                 next_progress += 60.0
     finally:
         stop.set()
         thread.join(timeout=5.0)
-        while (msg := car_bus.recv(timeout=0.05)) is not None:   # the final (shutdown) frames
-            if msg.arbitration_id == 0x1A0:
+        while (got := car.recv_frame(timeout=0.05)) is not None:   # the final (shutdown) frames
+            if got[0].arbitration_id == car.cmd_id:
                 arrivals.append(mono())
-        ecu_bus.shutdown()
-        car_bus.shutdown()
+        buses.shutdown()
     if arrivals and len(arrivals) > 1:
         arrivals.pop()   # the shutdown frame is off the schedule
     rss1 = rss_mb()
@@ -240,7 +223,7 @@ def realtime_soak(minutes: float, *, cmd_rate_hz: float = 50.0,
         examples.append(f"mean arrival offset drifted {drift_ms:+.2f} ms from the first to the last minute")
     lost = abs(st.cmd_sent - 1 - len(arrivals)) if not st.tx_errors else None
     return CaseResult(
-        case=f"soak: {minutes:g} min real time, {cmd_rate_hz:g} Hz", inputs=sent, violations=violations,
+        case=f"soak: {minutes:g} min real time, {cmd_rate_hz:g} Hz", inputs=sum(car.sent.values()), violations=violations,
         lost=lost,
         note=(f"{len(arrivals)} CRUISE_CMD of ~{expected}; offset per minute mean "
               f"{means[0] if means else math.nan:.2f}..{means[-1] if means else math.nan:.2f} ms "
