@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,8 @@ from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.model.table import SafetyTable
 
 __all__ = ["stand_in_table", "ecu_setup", "CaseResult"]
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def hours_text(hours: float) -> str:
@@ -45,8 +48,17 @@ def ecu_setup(profile: str = "paper") -> tuple[EcuConfig, SafetyTable, str]:
     config = load_config(profile)
     table = load_guard_table(config, "default")
     if table is not None:
-        return config, table, f"shipped table {table.source}"
+        return config, table, f"shipped table {_shown(table.source)}"
     return config, stand_in_table(config), "stand-in table (no shipped table for the profile)"
+
+
+def _shown(path: str) -> str:
+    """A path relative to the project (fs_ecu/tables/paper.npz), never this machine's absolute path."""
+    p = Path(path)
+    try:
+        return p.resolve().relative_to(ROOT).as_posix()
+    except ValueError:
+        return p.name
 
 
 @dataclass

@@ -1,8 +1,12 @@
-"""`python -m benchmarks.reliability`: every reliability case, one table, the latest output in docs/.
+"""`python -m benchmarks.reliability`: every reliability case, one table, written to an output folder.
 
     python -m benchmarks.reliability                      # 1,000,000 fuzz frames, 1 h soak, 10 min real time
     python -m benchmarks.reliability --quick              # minutes: 50,000 frames, 5 min soak, 0.5 min real time
     python -m benchmarks.reliability --fuzz-frames 200000 --soak-hours 0.25 --realtime-minutes 2
+    python -m benchmarks.reliability --write-docs         # also update docs/reliability_latest.txt and its figures
+
+The report (reliability_latest.txt, the figures, --json) goes to --out (default ./bench_out, ignored by
+git); the tracked copies in docs/ change only with --write-docs, so a benchmark run leaves the tree clean.
 
 Exit status 1 if any case found an invariant violation or a lost frame.
 """
@@ -22,10 +26,14 @@ if __package__ in (None, ""):   # run as a script: python benchmarks/reliability
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
     __package__ = "benchmarks.reliability"
 
+from fs_ecu.model.atomic import atomic_output  # noqa: E402
+
 from .common import CaseResult, ecu_setup, hours_text  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-LATEST = ROOT / "docs" / "reliability_latest.txt"
+DOCS = ROOT / "docs"
+LATEST = "reliability_latest.txt"
+FIGURES = ("reliability_faults.png", "reliability_reactions.png", "reliability_soak_rss.png")
 
 
 def _fmt_s(x: float | None) -> str:
@@ -110,10 +118,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--realtime-minutes", type=float, default=None,
                    help="minutes of real-time soak (default 10; quick 0.5; 0 skips it)")
     p.add_argument("--quick", action="store_true", help="small counts: a few minutes in all")
-    p.add_argument("--output", default=str(LATEST), help=f"where to write the latest output (default {LATEST})")
-    p.add_argument("--json", default=None, help="also write every row with details as JSON")
-    p.add_argument("--plots", default=str(ROOT / "docs" / "figures"),
-                   help="folder for the PNG figures (default docs/figures; 'none' to skip)")
+    p.add_argument("--out", default="bench_out", metavar="DIR",
+                   help=f"output folder for {LATEST} and the figures (default ./bench_out)")
+    p.add_argument("--json", default=None, help="also write every row with details as JSON (a path)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--write-docs", action="store_true",
+                   help=f"also copy the report to docs/{LATEST} and the figures to docs/figures/")
     a = p.parse_args(argv)
     fuzz = a.fuzz_frames if a.fuzz_frames is not None else (50_000 if a.quick else 1_000_000)
     soak = a.soak_hours if a.soak_hours is not None else (5 / 60 if a.quick else 1.0)
@@ -131,22 +141,38 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"{', --quick' if a.quick else ''}; guard: {table_note}; {wall:.0f} s wall")
     text = f"{header}\n\n{format_table(rows)}\n\nNotes\n{format_notes(rows)}\n"
     print(text)
-    out = Path(a.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
-    if a.plots.lower() != "none":
-        from .plots import plot_fault_timelines, plot_reactions, plot_soak_rss
-        folder = Path(a.plots)
-        figs = [plot_fault_timelines(folder / "reliability_faults.png", ecu),
-                plot_reactions(rows, folder / "reliability_reactions.png")]
-        soak = [r for r in rows if r.case.startswith("soak:") and "rss_mb" in r.details]
-        if soak:
-            figs.append(plot_soak_rss(soak[0], folder / "reliability_soak_rss.png"))
-        print("figures: " + ", ".join(str(f) for f in figs))
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [_write(out / LATEST, text)]
+    if not a.no_plots:
+        written += _figures(rows, ecu, out)
     if a.json:
-        Path(a.json).write_text(json.dumps([r.__dict__ for r in rows], indent=1, default=str))
+        written.append(_write(Path(a.json), json.dumps([r.__dict__ for r in rows], indent=1, default=str)))
+    if a.write_docs:
+        written.append(_write(DOCS / LATEST, text))
+        for fig in list(written):
+            if fig.name in FIGURES:
+                written.append(_write(DOCS / "figures" / fig.name, fig.read_bytes()))
+    print("wrote " + ", ".join(str(p) for p in written))
     bad = [r for r in rows if r.violations or (r.lost or 0)]
     return 1 if bad else 0
+
+
+def _write(path: Path, data: str | bytes) -> Path:
+    """Write atomically: a report is either the old one or the new one, never half of each."""
+    with atomic_output(path, "wb") as fh:
+        fh.write(data.encode("utf-8") if isinstance(data, str) else data)
+    return path
+
+
+def _figures(rows: Sequence[CaseResult], ecu: tuple, folder: Path) -> list[Path]:
+    from .plots import plot_fault_timelines, plot_reactions, plot_soak_rss
+
+    figs = [plot_fault_timelines(folder / FIGURES[0], ecu), plot_reactions(rows, folder / FIGURES[1])]
+    soak = [r for r in rows if r.case.startswith("soak:") and "rss_mb" in r.details]
+    if soak:
+        figs.append(plot_soak_rss(soak[0], folder / FIGURES[2]))
+    return [Path(f) for f in figs]
 
 
 if __name__ == "__main__":
