@@ -14,8 +14,8 @@ warm-up solve first; the compile/load time is printed separately.
 
 The peer is hj_reachability 0.7.0 on JAX (CPU), run on the same problem by
 benchmarks/hj_peer.py in another interpreter: set FS_REACH_PEER_PYTHON (or
---peer-python) to that interpreter, e.g. /work/team/venv-hj/bin/python; if
-unset, /work/team/venv-hj/bin/python is used when it exists. The benchmark
+--peer-python) to that interpreter (a venv with hj_reachability, jax and this
+project); without it the peer is skipped. The benchmark
 prints the speed ratio and, on the both-brake game at 61^3 / T = 4 s, both
 solvers' errors against the closed form ("equal or better accuracy").
 Our solve and the peer's are interleaved, so both see similar machine load;
@@ -41,9 +41,8 @@ sys.path.insert(0, str(ROOT))
 from fs_ecu.plots import save_figure  # noqa: E402
 from offline_reach.closed_form import both_brake_value  # noqa: E402
 from offline_reach.reach_config import GridSpec, ReachConfig, load_reach_config  # noqa: E402
-from offline_reach.solver import SolveResult, solve  # noqa: E402
-
-DEFAULT_PEER = Path("/work/team/venv-hj/bin/python")
+from offline_reach.reach_solve import solve_config  # noqa: E402
+from offline_reach.solver import SolveResult  # noqa: E402
 
 
 def _load() -> str:
@@ -66,9 +65,7 @@ def _errors(cfg: ReachConfig, axes: tuple, value: np.ndarray) -> tuple[float, fl
 
 def _peer_python(arg: str | None) -> Path | None:
     cand = arg or os.environ.get("FS_REACH_PEER_PYTHON")
-    if cand:
-        return Path(cand)
-    return DEFAULT_PEER if DEFAULT_PEER.exists() else None
+    return Path(cand) if cand else None
 
 
 def _run_peer(py: Path, config: str, n: tuple[int, int, int], horizon: float, out: str | None = None) -> dict | None:
@@ -85,7 +82,7 @@ def _run_peer(py: Path, config: str, n: tuple[int, int, int], horizon: float, ou
 
 
 def _ours(cfg: ReachConfig) -> SolveResult:
-    return solve(cfg, progress=False)
+    return solve_config(cfg, progress=False)
 
 
 def timed(args: argparse.Namespace) -> None:

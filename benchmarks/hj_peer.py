@@ -35,10 +35,9 @@ def main() -> None:
     import jax.numpy as jnp
     import hj_reachability as hj
 
-    from offline_reach.dynamics import build_dynamics
     from offline_reach.grid import Grid
     from offline_reach.reach_config import GridSpec, load_reach_config
-    from offline_reach.solver import target_values
+    from offline_reach.reach_solve import target_values
 
     cfg = load_reach_config(args.config)
     n = tuple(args.n) * 3 if len(args.n) == 1 else tuple(args.n)
@@ -46,7 +45,7 @@ def main() -> None:
     if cfg.grid.gap_grading != 1.0:
         raise SystemExit("hj_peer: graded gap axes are not supported by the peer (uniform grids only)")
     grid = Grid.from_spec(cfg.grid)
-    dyn = build_dynamics(cfg, grid)
+    dyn = cfg.dynamics.on_grid(grid)
     lo = jnp.array(cfg.grid.lo)
     dx = jnp.array(grid.spacing)
     tables = [jnp.asarray(a) for a in (dyn.gap_rate, dyn.lead_lo, dyn.lead_hi, dyn.ego_lo, dyn.ego_hi)]

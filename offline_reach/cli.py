@@ -63,8 +63,8 @@ def _load_table(spec: str) -> SafetyTable:
 def _bar(title: str, quiet: bool) -> ProgressFn | None:
     if quiet:
         return None
-    from .simulate import ProgressBar
-    return ProgressBar(title)
+    from .progress import TqdmProgress
+    return TqdmProgress(title)
 
 
 def build_table(config: str, out: str | Path, *, tighten: bool = True, verify_samples: int = 100_000,
@@ -80,7 +80,7 @@ def build_table(config: str, out: str | Path, *, tighten: bool = True, verify_sa
     dict or None, written).
     """
     from .reach_config import load_reach_config
-    from .solver import solve, to_table
+    from .reach_solve import solve_config, to_table
     from .soundness import TightenSettings, tighten_table
     from .verify import DEFAULT_SEED, verify_table
 
@@ -107,7 +107,7 @@ def build_table(config: str, out: str | Path, *, tighten: bool = True, verify_sa
         solve_wall = float(table.meta.get("solve", {}).get("wall_s", 0.0))
         print(f"[build] reusing the solve in {from_hj}", file=stream)
     else:
-        result = solve(cfg, progress=not quiet)
+        result = solve_config(cfg, progress=not quiet)
         table = to_table(cfg, result)
         solve_wall = result.wall_s
         print(f"[build] solve: {result.steps} steps, t={result.t_reached:.3f} s, converged={result.converged}, "

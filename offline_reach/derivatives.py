@@ -1,25 +1,33 @@
-"""One-sided first derivatives on a padded (ghost-celled) array.
+"""One-sided first derivatives on a padded (ghost-celled) array: the upwind schemes.
 
-Both functions take the padded array `vp` (GHOST layers per face, see grid.py)
-and return (left, right) derivative approximations D-V, D+V along `axis` at
-the interior points.
+A scheme is a value, :class:`UpwindScheme`, that :class:`~offline_reach.settings.SolverSettings`
+holds (as hj_reachability's ``upwind_scheme``). Called, it takes the padded
+array `vp` (GHOST layers per face, see grid.py) and returns the (left, right)
+approximations D-V, D+V along `axis` at the interior points:
 
 * ``upwind1``: first-order one-sided differences.
 * ``weno5``: fifth-order WENO (Jiang & Peng 2000; Osher & Fedkiw, Level Set
   Methods, sec. 3.4) with epsilon = 1e-6 as in hj_reachability.
 
-These numpy versions are the readable reference; kernels.py fuses the same
-formulas (`weno5_side` below is shared) into one compiled pass per stage and
-the tests check both agree.
+The numpy functions are the readable reference. Each value also names its
+fused compiled stage (kernels.py, the same formulas in one pass per stage:
+`weno5_side` below is shared), so the solver picks the kernel from the value
+itself; the tests check both agree.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from .grid import GHOST
 
-__all__ = ["upwind1", "weno5", "WENO_EPS", "weno5_side"]
+__all__ = ["UpwindScheme", "upwind1", "weno5", "WENO_EPS", "weno5_side"]
+
+#: (vp, axis, dx) -> (D-V, D+V) at the interior points
+Derivative = Callable[[np.ndarray, int, float], tuple[np.ndarray, np.ndarray]]
 
 WENO_EPS = 1e-6
 
@@ -34,7 +42,7 @@ def _shifted(vp: np.ndarray, axis: int, offset: int) -> np.ndarray:
     return vp[tuple(idx)]
 
 
-def upwind1(vp: np.ndarray, axis: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
+def _upwind1(vp: np.ndarray, axis: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
     c, m, p = _shifted(vp, axis, 0), _shifted(vp, axis, -1), _shifted(vp, axis, 1)
     return (c - m) / dx, (p - c) / dx
 
@@ -56,9 +64,38 @@ def weno5_side(v1, v2, v3, v4, v5):  # type: ignore[no-untyped-def]
     return (a1 * phi1 + a2 * phi2 + a3 * phi3) / (a1 + a2 + a3)
 
 
-def weno5(vp: np.ndarray, axis: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
+def _weno5(vp: np.ndarray, axis: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
     # d[k] = (V[i+k-2] - V[i+k-3]) / dx for k = 0..5: differences around point i
     d = [(_shifted(vp, axis, k - 2) - _shifted(vp, axis, k - 3)) / dx for k in range(6)]
     left = weno5_side(d[0], d[1], d[2], d[3], d[4])
     right = weno5_side(d[5], d[4], d[3], d[2], d[1])
     return left, right
+
+
+@dataclass(frozen=True)
+class UpwindScheme:
+    """A one-sided derivative scheme: the numpy reference and the loader of its fused stage kernel.
+
+    The loader is called only by the compiled path, so the numpy path never imports numba.
+    """
+
+    name: str
+    reference: Derivative
+    stage_kernel: Callable[[], Callable[..., None]]
+
+    def __call__(self, vp: np.ndarray, axis: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
+        return self.reference(vp, axis, dx)
+
+
+def _weno5_stage() -> Callable[..., None]:
+    from .kernels import stage_weno5_nb
+    return stage_weno5_nb
+
+
+def _upwind1_stage() -> Callable[..., None]:
+    from .kernels import stage_upwind1_nb
+    return stage_upwind1_nb
+
+
+upwind1 = UpwindScheme("upwind1", _upwind1, _upwind1_stage)
+weno5 = UpwindScheme("weno5", _weno5, _weno5_stage)

@@ -13,16 +13,26 @@ acceleration a is either
 * ``both_brake``: a free control u in [u_min, u_max] that maximises V (with the
   vehicle model's standstill rule: a stopped ego cannot brake further).
 
-Both are stored in one control/disturbance-affine form: per grid point the
-interval [lead_lo, lead_hi] of lead accelerations actually applied and the
-interval [ego_lo, ego_hi] of ego accelerations (a point interval in closed
-loop). Every model detail (lead speed clamp, lambda factors of the literal
-model, saturation) comes from fs_ecu.model.vehicle / fs_ecu.model.controller.
+Both are stored in one control/disturbance-affine form, :class:`GridDynamics`:
+per grid point the interval [lead_lo, lead_hi] of lead accelerations actually
+applied and the interval [ego_lo, ego_hi] of ego accelerations (a point
+interval in closed loop). Every model detail (lead speed clamp, lambda factors
+of the literal model, saturation) comes from fs_ecu.model.vehicle /
+fs_ecu.model.controller.
+
+The solver takes any :class:`Dynamics`: an object whose ``on_grid(grid)``
+gives that form on the grid (the solver samples it once per solve; f does not
+depend on V). :class:`ClosedLoopDynamics` and :class:`BothBrakeDynamics` are
+the two of this project; a GridDynamics built by hand is one too. The form is
+the one the fused kernels evaluate, so a model outside it (a state other than
+(gap, rel_speed, ego_speed), a Hamiltonian not of this interval shape) needs
+its own Hamiltonian, which is out of scope here.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -31,16 +41,26 @@ from fs_ecu.model.controller import ControllerParams, controller_command
 from fs_ecu.model.vehicle import ego_accel, lead_accel, lead_speed
 
 from .grid import Grid
-from .reach_config import ReachConfig
 
-__all__ = ["GridDynamics", "closed_loop_dynamics", "both_brake_dynamics", "build_dynamics"]
+__all__ = ["Dynamics", "GridDynamics", "ClosedLoopDynamics", "BothBrakeDynamics", "closed_loop_dynamics",
+           "both_brake_dynamics"]
+
+
+class Dynamics(Protocol):
+    """What the solver needs of a model: its interval form sampled on a grid."""
+
+    def on_grid(self, grid: Grid) -> "GridDynamics": ...
 
 
 @dataclass(frozen=True)
 class GridDynamics:
-    """Per-point rates and control/disturbance intervals; arrays are C-contiguous float64."""
+    """Per-point rates and control/disturbance intervals; arrays are C-contiguous float64.
 
-    system: str
+    The lead's acceleration (the adversary, minimising) lies in [lead_lo, lead_hi], the ego's
+    (the control, maximising; a point in closed loop) in [ego_lo, ego_hi]:
+    gap' = gap_rate, rel' = lead - ego, ego' = ego.
+    """
+
     gap_rate: np.ndarray   # (n_rel, n_ego): lead_speed(v_lead) - v_ego
     lead_lo: np.ndarray    # (n_rel, n_ego): lead_accel(d_min, v_lead)
     lead_hi: np.ndarray    # (n_rel, n_ego): lead_accel(d_max, v_lead)
@@ -62,6 +82,17 @@ class GridDynamics:
         a1 = np.maximum(np.abs(self.lead_hi - self.ego_lo), np.abs(self.lead_lo - self.ego_hi))
         a2 = np.maximum(np.abs(self.ego_lo), np.abs(self.ego_hi))
         return a0, a1, a2
+
+    def on_grid(self, grid: Grid) -> "GridDynamics":
+        """Already sampled: itself, once its arrays are checked against `grid`'s shape."""
+        n_gap, n_rel, n_ego = grid.shape
+        want = {"gap_rate": (n_rel, n_ego), "lead_lo": (n_rel, n_ego), "lead_hi": (n_rel, n_ego),
+                "ego_lo": grid.shape, "ego_hi": grid.shape, "gap_scale": (n_gap,)}
+        for name, shape in want.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise ValueError(f"GridDynamics.{name} has shape {np.shape(getattr(self, name))}, "
+                                 f"the grid needs {shape}")
+        return self
 
 
 def _gap_scale(grid: Grid) -> np.ndarray:
@@ -85,7 +116,7 @@ def closed_loop_dynamics(cfg: EcuConfig, controller: ControllerParams, grid: Gri
     g, r, e = grid.mesh()
     v_cmd, _region = controller_command(g, r, e, controller)
     a = np.ascontiguousarray(ego_accel(v_cmd, e, cfg.vehicle), dtype=np.float64)
-    return GridDynamics("closed_loop", gap_rate, lo, hi, a, a, _gap_scale(grid))
+    return GridDynamics(gap_rate, lo, hi, a, a, _gap_scale(grid))
 
 
 def both_brake_dynamics(cfg: EcuConfig, grid: Grid) -> GridDynamics:
@@ -100,11 +131,26 @@ def both_brake_dynamics(cfg: EcuConfig, grid: Grid) -> GridDynamics:
     else:
         u_lo = np.where(stopped, 0.0, veh.u_min)
         u_hi = np.full(grid.shape, veh.u_max)
-    return GridDynamics("both_brake", gap_rate, lo, hi, np.ascontiguousarray(u_lo, dtype=np.float64),
+    return GridDynamics(gap_rate, lo, hi, np.ascontiguousarray(u_lo, dtype=np.float64),
                         np.ascontiguousarray(u_hi, dtype=np.float64), _gap_scale(grid))
 
 
-def build_dynamics(cfg: ReachConfig, grid: Grid) -> GridDynamics:
-    if cfg.system == "both_brake":
-        return both_brake_dynamics(cfg.ecu, grid)
-    return closed_loop_dynamics(cfg.ecu, cfg.closed_loop_controller, grid)
+@dataclass(frozen=True)
+class ClosedLoopDynamics:
+    """The closed loop of `controller` (the FollowerStopper or the guard's fallback) and the vehicle."""
+
+    ecu: EcuConfig
+    controller: ControllerParams
+
+    def on_grid(self, grid: Grid) -> GridDynamics:
+        return closed_loop_dynamics(self.ecu, self.controller, grid)
+
+
+@dataclass(frozen=True)
+class BothBrakeDynamics:
+    """The both-brake game: free ego control against the lead (the accuracy reference)."""
+
+    ecu: EcuConfig
+
+    def on_grid(self, grid: Grid) -> GridDynamics:
+        return both_brake_dynamics(self.ecu, grid)

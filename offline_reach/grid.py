@@ -1,4 +1,4 @@
-"""Uniform Cartesian grid over (gap, rel_speed, ego_speed) and its ghost cells.
+"""The grid over (gap, rel_speed, ego_speed): its spec, its axes and its ghost cells.
 
 Boundary handling: every face gets ``GHOST`` ghost layers filled by *linear
 extrapolation* of the two outermost grid values (``V[-k] = V[0] - k (V[1] -
@@ -7,21 +7,74 @@ lead (V = gap - g(rel, ego) for the both-brake game, exactly), so at the large
 gap face linear extrapolation is exact, and at the other faces it adds no
 artificial zero crossing that a constant pad would. Where characteristics
 leave the domain (information flows outward) the ghost values do not matter;
-where they enter, extrapolation is an assumption whose effect the tests bound
-by enlarging the domain (tests/test_reach_solver_boundary.py).
+where they enter, extrapolation is an assumption whose effect a test bounds
+by enlarging the domain (``test_enlarging_the_domain_does_not_change_the_result_inside``
+in tests/test_reach_solver_solve.py).
+
+This module imports nothing else from offline_reach, so every other module
+(the schemes, the dynamics, the config layer) can build on it.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from .reach_config import GridSpec
+__all__ = ["Grid", "GridSpec", "GHOST", "AXIS_NAMES", "pad_extrapolate"]
 
-__all__ = ["Grid", "GHOST", "pad_extrapolate"]
-
+AXIS_NAMES = ("gap", "rel_speed", "ego_speed")
 GHOST = 3  # WENO5 needs 3 values each side; first-order upwind uses 1 of them
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """Uniform grid over (gap m, rel_speed m/s, ego_speed m/s): bounds and point counts per axis."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+    n: tuple[int, int, int]
+    # Gap-axis grading beta in (0, 1]: the gap spacing at lo is beta x the uniform spacing and
+    # grows linearly to (2 - beta) x at hi (1.0 = uniform). The solver works on a uniform
+    # computational coordinate and maps it (grid.py), so small gaps, where the controller
+    # switches within ~1.5 m at standstill, get finer cells without more points.
+    gap_grading: float = 1.0
+
+    def __post_init__(self) -> None:
+        lo = tuple(float(x) for x in self.lo)
+        hi = tuple(float(x) for x in self.hi)
+        n = tuple(int(x) for x in self.n)
+        if not (len(lo) == len(hi) == len(n) == 3):
+            raise ValueError(f"grid needs 3 axes {AXIS_NAMES}, got lo={self.lo}, hi={self.hi}, n={self.n}")
+        for name, a, b, m, raw in zip(AXIS_NAMES, lo, hi, n, self.n):
+            if not (math.isfinite(a) and math.isfinite(b) and a < b):
+                raise ValueError(f"grid.{name}: need finite lo < hi, got [{a}, {b}]")
+            if m != raw or m < 7:
+                raise ValueError(f"grid.{name}: n must be an integer >= 7 (WENO5 stencil), got {raw!r}")
+        beta = self.gap_grading
+        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not (0.0 < beta <= 1.0):
+            raise ValueError(f"grid.gap_grading must be a number in (0, 1], got {beta!r}")
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+        object.__setattr__(self, "n", n)
+        object.__setattr__(self, "gap_grading", float(beta))
+
+    @property
+    def spacing(self) -> tuple[float, float, float]:
+        """Computational spacing per axis (the gap's is the uniform one even when graded)."""
+        return tuple((b - a) / (m - 1) for a, b, m in zip(self.lo, self.hi, self.n))  # type: ignore[return-value]
+
+    @property
+    def size(self) -> int:
+        return self.n[0] * self.n[1] * self.n[2]
+
+    def to_meta(self) -> dict[str, Any]:
+        meta: dict[str, Any] = {name: [a, b, m] for name, a, b, m in zip(AXIS_NAMES, self.lo, self.hi, self.n)}
+        if self.gap_grading != 1.0:
+            meta["gap_grading"] = self.gap_grading
+        return meta
 
 
 @dataclass(frozen=True)

@@ -18,15 +18,23 @@ to tau): with left/right one-sided derivatives p-, p+,
     H_LF = H(z, (p- + p+)/2) + sum_i alpha_i (p+_i - p-_i) / 2,
 
 alpha_i >= max |dH/dp_i| (see dissipation.py). The + sign is diffusion in tau.
+
+The postprocessors (hj_reachability's ``hamiltonian_postprocessor``) are
+values: ``backwards_reachable_tube`` (min(0, H), the tables' choice) and
+``identity`` (the backward reachable set at exactly T). Both are
+H -> min(H, cap), which is the form the fused kernels take.
 """
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from .dynamics import GridDynamics
 
-__all__ = ["hamiltonian", "lax_friedrichs", "tube_rate"]
+__all__ = ["hamiltonian", "lax_friedrichs", "Postprocess", "backwards_reachable_tube", "identity"]
 
 
 def hamiltonian(dyn: GridDynamics, p_gap: np.ndarray, p_rel: np.ndarray, p_ego: np.ndarray) -> np.ndarray:
@@ -47,6 +55,16 @@ def lax_friedrichs(dyn: GridDynamics, left: tuple[np.ndarray, ...], right: tuple
     return h
 
 
-def tube_rate(h_lf: np.ndarray) -> np.ndarray:
-    """dV/dtau of the backward reachable tube: min(0, H_LF)."""
-    return np.minimum(h_lf, 0.0)
+@dataclass(frozen=True)
+class Postprocess:
+    """dV/dtau from H_LF: min(H_LF, cap); cap = 0 is the tube, cap = inf leaves H as it is."""
+
+    name: str
+    cap: float
+
+    def __call__(self, h_lf: np.ndarray) -> np.ndarray:
+        return np.minimum(h_lf, self.cap)
+
+
+backwards_reachable_tube = Postprocess("backwards_reachable_tube", 0.0)
+identity = Postprocess("identity", math.inf)

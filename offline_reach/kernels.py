@@ -3,10 +3,10 @@
 The numpy reference (derivatives.py + hamiltonian.py + time_integration.py)
 allocates a dozen grid-sized temporaries per stage. Here one pass per stage
 reads the padded values, forms the WENO5 (or first-order) one-sided
-derivatives on all three axes, the Lax-Friedrichs Hamiltonian, the tube
-restriction min(0, .) and the stage combination
+derivatives on all three axes, the Lax-Friedrichs Hamiltonian, the
+postprocessor min(cap, .) (cap = 0: the tube) and the stage combination
 
-    out = c0 * v0 + c1 * (v + dt * min(0, H_LF(v)))
+    out = c0 * v0 + c1 * (v + dt * min(cap, H_LF(v)))
 
 in parallel over the gap axis, with no branch in the inner loop so LLVM
 vectorises it (AVX2: 4 points per instruction). The WENO5 weights are
@@ -55,7 +55,7 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
 
 F = np.float32
 _C1_3, _C7_6, _C11_6, _C1_6, _C5_6 = F(1.0 / 3.0), F(7.0 / 6.0), F(11.0 / 6.0), F(1.0 / 6.0), F(5.0 / 6.0)
-_C13_12, _Q, _HALF, _ONE, _TWO, _THREE, _FOUR, _ZERO = F(13.0 / 12.0), F(0.25), F(0.5), F(1.0), F(2.0), F(3.0), F(4.0), F(0.0)
+_C13_12, _Q, _HALF, _ONE, _TWO, _THREE, _FOUR = F(13.0 / 12.0), F(0.25), F(0.5), F(1.0), F(2.0), F(3.0), F(4.0)
 _W1, _W2, _W3, _EPS32 = F(0.1), F(0.6), F(0.3), F(_EPS)
 
 
@@ -103,8 +103,11 @@ def _weno_pair(d0, d1, d2, d3, d4, d5):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, fastmath=True, inline="always")
 def _tube_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi,
-               ag, ar, ae, local):  # type: ignore[no-untyped-def]
-    """min(0, H_LF) at one point from right (p*) and left (l*) derivatives; local is 0 or 1."""
+               ag, ar, ae, local, cap):  # type: ignore[no-untyped-def]
+    """min(cap, H_LF) at one point from right (p*) and left (l*) derivatives; local is 0 or 1.
+
+    cap is the postprocessor (hamiltonian.Postprocess): 0 for the tube, float32 max for none.
+    """
     mg = _HALF * (pg + lg)
     mr = _HALF * (pr + lr)
     me = _HALF * (pe + le)
@@ -118,13 +121,13 @@ def _tube_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
     a1 = local * la1 + (_ONE - local) * ar
     a2 = local * la2 + (_ONE - local) * ae
     h += _HALF * (a0 * (pg - lg) + a1 * (pr - lr) + a2 * (pe - le))
-    return min(h, _ZERO)
+    return min(h, cap)
 
 
 @njit(parallel=True, cache=True, fastmath=True)
 def stage_weno5_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
-                   alpha, inv_dx, local):  # type: ignore[no-untyped-def]
-    """out = c0 * v0 + c1 * (v + dt * min(0, H_LF(v))), v = interior of vp, WENO5 derivatives.
+                   alpha, inv_dx, local, cap):  # type: ignore[no-untyped-def]
+    """out = c0 * v0 + c1 * (v + dt * min(cap, H_LF(v))), v = interior of vp, WENO5 derivatives.
 
     All arrays and scalars float32 (see module docstring); gap_scale (n_gap,) divides the
     gap rate on a graded gap axis (ones when uniform).
@@ -160,13 +163,13 @@ def stage_weno5_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, 
                                     (vp[ii, jj, kk + 2] - vp[ii, jj, kk + 1]) * ie,
                                     (vp[ii, jj, kk + 3] - vp[ii, jj, kk + 2]) * ie)
                 r = _tube_rate(pg, pr, pe, lg, lr, le, gap_rate[j, k] * gs, lead_lo[j, k], lead_hi[j, k],
-                               ego_lo[i, j, k], ego_hi[i, j, k], ag, ar, ae, local)
+                               ego_lo[i, j, k], ego_hi[i, j, k], ag, ar, ae, local, cap)
                 out[i, j, k] = c0 * v0[i, j, k] + c1 * (c + dt * r)
 
 
 @njit(parallel=True, cache=True, fastmath=True)
 def stage_upwind1_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
-                     alpha, inv_dx, local):  # type: ignore[no-untyped-def]
+                     alpha, inv_dx, local, cap):  # type: ignore[no-untyped-def]
     """As stage_weno5_nb with first-order one-sided differences."""
     n0, n1, n2 = out.shape
     g = 3
@@ -187,7 +190,7 @@ def stage_upwind1_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo
                 le = (c - vp[ii, jj, kk - 1]) * ie
                 pe = (vp[ii, jj, kk + 1] - c) * ie
                 r = _tube_rate(pg, pr, pe, lg, lr, le, gap_rate[j, k] * gs, lead_lo[j, k], lead_hi[j, k],
-                               ego_lo[i, j, k], ego_hi[i, j, k], ag, ar, ae, local)
+                               ego_lo[i, j, k], ego_hi[i, j, k], ag, ar, ae, local, cap)
                 out[i, j, k] = c0 * v0[i, j, k] + c1 * (c + dt * r)
 
 

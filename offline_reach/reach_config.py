@@ -19,6 +19,10 @@ disturbance, criterion) and adds what only the offline solver needs. YAML::
     backend: numba              # numba (fused, parallel kernel) | numpy (reference implementation)
 
 Errors are :class:`fs_ecu.model.config.ConfigError` naming the file, the key and the reason.
+
+This is the config layer: the only place where the YAML's names become the
+solver's values (:attr:`ReachConfig.settings`, :attr:`ReachConfig.dynamics`,
+:attr:`ReachConfig.compiled`). The solver itself takes values only.
 """
 
 from __future__ import annotations
@@ -27,77 +31,33 @@ import math
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from fs_ecu.model.config import ConfigError, EcuConfig, load_config, read_yaml
 from fs_ecu.model.controller import ControllerParams
+
+from .dissipation import LaxFriedrichs, global_lax_friedrichs, local_lax_friedrichs
+from .dynamics import BothBrakeDynamics, ClosedLoopDynamics, Dynamics
+from .grid import AXIS_NAMES, GridSpec
+from .settings import MAX_CFL, SolverSettings
 
 __all__ = [
     "GridSpec", "ReachConfig", "load_reach_config", "reach_config_from_mapping", "list_reach_configs",
     "SCHEMES", "DISSIPATIONS", "SYSTEMS", "BACKENDS", "AXIS_NAMES", "MAX_CFL",
 ]
 
-AXIS_NAMES = ("gap", "rel_speed", "ego_speed")
-SCHEMES = ("weno5_rk3", "upwind1_euler")
-DISSIPATIONS = ("global", "local")
+#: the YAML's `scheme:` names and the presets they stand for
+SCHEMES: dict[str, Callable[..., SolverSettings]] = {
+    "weno5_rk3": SolverSettings.weno5_rk3,
+    "upwind1_euler": SolverSettings.upwind_euler,
+}
+#: the YAML's `dissipation:` names and their values
+DISSIPATIONS: dict[str, LaxFriedrichs] = {"global": global_lax_friedrichs, "local": local_lax_friedrichs}
 SYSTEMS = ("closed_loop", "both_brake")
 BACKENDS = ("numba", "numpy")
 CONTROLLERS = ("fs", "fallback")
-MAX_CFL = 0.8
 _KEYS = ("name", "description", "profile", "controller", "system", "grid", "horizon_s", "scheme",
          "dissipation", "cfl", "conv_tol", "backend")
-
-
-@dataclass(frozen=True)
-class GridSpec:
-    """Uniform grid over (gap m, rel_speed m/s, ego_speed m/s): bounds and point counts per axis."""
-
-    lo: tuple[float, float, float]
-    hi: tuple[float, float, float]
-    n: tuple[int, int, int]
-    # Gap-axis grading beta in (0, 1]: the gap spacing at lo is beta x the uniform spacing and
-    # grows linearly to (2 - beta) x at hi (1.0 = uniform). The solver works on a uniform
-    # computational coordinate and maps it (grid.py), so small gaps, where the controller
-    # switches within ~1.5 m at standstill, get finer cells without more points.
-    gap_grading: float = 1.0
-
-    def __post_init__(self) -> None:
-        lo = tuple(float(x) for x in self.lo)
-        hi = tuple(float(x) for x in self.hi)
-        n = tuple(int(x) for x in self.n)
-        if not (len(lo) == len(hi) == len(n) == 3):
-            raise ValueError(f"grid needs 3 axes {AXIS_NAMES}, got lo={self.lo}, hi={self.hi}, n={self.n}")
-        for name, a, b, m, raw in zip(AXIS_NAMES, lo, hi, n, self.n):
-            if not (math.isfinite(a) and math.isfinite(b) and a < b):
-                raise ValueError(f"grid.{name}: need finite lo < hi, got [{a}, {b}]")
-            if m != raw or m < 7:
-                raise ValueError(f"grid.{name}: n must be an integer >= 7 (WENO5 stencil), got {raw!r}")
-        beta = self.gap_grading
-        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not (0.0 < beta <= 1.0):
-            raise ValueError(f"grid.gap_grading must be a number in (0, 1], got {beta!r}")
-        object.__setattr__(self, "lo", lo)
-        object.__setattr__(self, "hi", hi)
-        object.__setattr__(self, "n", n)
-        object.__setattr__(self, "gap_grading", float(beta))
-
-    @property
-    def spacing(self) -> tuple[float, float, float]:
-        """Computational spacing per axis (the gap's is the uniform one even when graded)."""
-        return tuple((b - a) / (m - 1) for a, b, m in zip(self.lo, self.hi, self.n))  # type: ignore[return-value]
-
-    @property
-    def size(self) -> int:
-        return self.n[0] * self.n[1] * self.n[2]
-
-    @classmethod
-    def cube(cls, lo: tuple[float, float, float], hi: tuple[float, float, float], n: int) -> "GridSpec":
-        return cls(lo, hi, (n, n, n))
-
-    def to_meta(self) -> dict[str, Any]:
-        meta: dict[str, Any] = {name: [a, b, m] for name, a, b, m in zip(AXIS_NAMES, self.lo, self.hi, self.n)}
-        if self.gap_grading != 1.0:
-            meta["gap_grading"] = self.gap_grading
-        return meta
 
 
 @dataclass(frozen=True)
@@ -120,8 +80,8 @@ class ReachConfig:
     def __post_init__(self) -> None:
         checks = (
             ("system", self.system in SYSTEMS, f"must be one of {SYSTEMS}"),
-            ("scheme", self.scheme in SCHEMES, f"must be one of {SCHEMES}"),
-            ("dissipation", self.dissipation in DISSIPATIONS, f"must be one of {DISSIPATIONS}"),
+            ("scheme", self.scheme in SCHEMES, f"must be one of {tuple(SCHEMES)}"),
+            ("dissipation", self.dissipation in DISSIPATIONS, f"must be one of {tuple(DISSIPATIONS)}"),
             ("controller", self.controller in CONTROLLERS, f"must be one of {CONTROLLERS}"),
             ("backend", self.backend in BACKENDS, f"must be one of {BACKENDS}"),
         )
@@ -145,6 +105,23 @@ class ReachConfig:
     def closed_loop_controller(self) -> ControllerParams:
         """The controller analysed: the profile's FollowerStopper or the guard's fallback brake."""
         return self.ecu.fallback() if self.controller == "fallback" else self.ecu.controller
+
+    @property
+    def settings(self) -> SolverSettings:
+        """The solver settings the `scheme`, `dissipation` and `cfl` keys stand for."""
+        return SCHEMES[self.scheme](dissipation=DISSIPATIONS[self.dissipation], cfl=self.cfl)
+
+    @property
+    def dynamics(self) -> Dynamics:
+        """The model the `system` (and `controller`) keys stand for."""
+        if self.system == "both_brake":
+            return BothBrakeDynamics(self.ecu)
+        return ClosedLoopDynamics(self.ecu, self.closed_loop_controller)
+
+    @property
+    def compiled(self) -> bool:
+        """`backend: numba` runs the fused kernels, `numpy` the reference path."""
+        return self.backend == "numba"
 
     def replace(self, **changes: Any) -> "ReachConfig":
         """A copy with some fields changed (e.g. a finer grid or another horizon)."""

@@ -29,10 +29,8 @@ re-evaluates every step, exactly the analysed continuous-time loop.
 from __future__ import annotations
 
 import math
-import sys
-import time
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -40,6 +38,8 @@ from fs_ecu.model.config import Criterion, EcuConfig
 from fs_ecu.model.controller import ControllerParams, controller_command, controller_from_mapping
 from fs_ecu.model.table import SafetyTable, trilinear
 from fs_ecu.model.vehicle import DisturbanceParams, VehicleParams, ego_accel, lead_accel, lead_speed
+
+from .progress import ProgressFn
 
 __all__ = [
     "ClosedLoop",
@@ -50,39 +50,8 @@ __all__ = [
     "default_adversaries",
     "simulate_min_target",
     "SimResult",
-    "ProgressFn",
-    "ProgressBar",
     "hold_steps",
 ]
-
-#: progress callback: (fraction done in [0, 1], short label). May raise
-#: KeyboardInterrupt to abort (used by tests of the atomic write).
-ProgressFn = Callable[[float, str], None]
-
-
-class ProgressBar:
-    """A dependency-free text progress bar on stderr (rate-limited)."""
-
-    def __init__(self, title: str, stream: Any = None, width: int = 30, min_interval_s: float = 0.5) -> None:
-        self.title, self.width, self.min_interval = title, width, min_interval_s
-        self.stream = sys.stderr if stream is None else stream
-        self.t0 = time.monotonic()
-        self._last = -1.0
-
-    def __call__(self, frac: float, label: str = "") -> None:
-        now = time.monotonic()
-        if frac < 1.0 and now - self._last < self.min_interval:
-            return
-        self._last = now
-        frac = min(max(frac, 0.0), 1.0)
-        n = int(round(frac * self.width))
-        el = now - self.t0
-        eta = f" eta {el / frac - el:5.0f}s" if 0.0 < frac < 1.0 else ""
-        self.stream.write(f"\r{self.title} [{'#' * n}{'.' * (self.width - n)}] {frac * 100:5.1f}% "
-                          f"{el:6.0f}s{eta} {label[:40]:<40}")
-        if frac >= 1.0:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 @dataclass(frozen=True)

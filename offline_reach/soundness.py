@@ -59,7 +59,8 @@ from scipy.ndimage import maximum_filter
 from fs_ecu.model.controller import FallbackParams
 from fs_ecu.model.table import SafetyTable
 
-from .simulate import ClosedLoop, ConstantAdversary, ProgressFn, default_adversaries, simulate_min_target
+from .progress import ProgressFn
+from .simulate import ClosedLoop, ConstantAdversary, default_adversaries, simulate_min_target
 from .verify import sample_states
 
 __all__ = ["TightenSettings", "tighten_table", "tightening_adversaries", "convexity", "far_field_shift",

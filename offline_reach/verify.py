@@ -31,7 +31,8 @@ import numpy as np
 
 from fs_ecu.model.table import SafetyTable
 
-from .simulate import ClosedLoop, ProgressFn, default_adversaries, hold_steps, simulate_min_target
+from .progress import ProgressFn
+from .simulate import ClosedLoop, default_adversaries, hold_steps, simulate_min_target
 
 __all__ = ["VerifyReport", "sample_states", "sample_beyond_edges", "boundary_cells", "verify_table", "EXCESS_TOL", "DEFAULT_SEED"]
 

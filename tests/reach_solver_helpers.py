@@ -6,7 +6,8 @@ import numpy as np
 
 from offline_reach.closed_form import both_brake_value
 from offline_reach.reach_config import GridSpec, ReachConfig, load_reach_config
-from offline_reach.solver import SolveResult, solve
+from offline_reach.reach_solve import solve_config
+from offline_reach.solver import SolveResult
 
 
 def both_brake_cfg(n: int, **changes: object) -> ReachConfig:
@@ -23,4 +24,4 @@ def closed_form_errors(cfg: ReachConfig, result: SolveResult) -> tuple[float, fl
 
 
 def quiet_solve(cfg: ReachConfig) -> SolveResult:
-    return solve(cfg, progress=False)
+    return solve_config(cfg, progress=False)

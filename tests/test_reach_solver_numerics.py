@@ -8,13 +8,13 @@ import pytest
 from fs_ecu.model.config import load_config
 from offline_reach.closed_form import both_brake_value
 from offline_reach.derivatives import upwind1, weno5
-from offline_reach.dissipation import cfl_time_step, dissipation_coefficients
-from offline_reach.dynamics import build_dynamics
+from offline_reach.dissipation import cfl_time_step, global_lax_friedrichs, local_lax_friedrichs
 from offline_reach.grid import GHOST, Grid, pad_extrapolate
 from offline_reach.hamiltonian import hamiltonian
 from offline_reach.kernels import pad_extrapolate_nb, padded_empty
 from offline_reach.reach_config import GridSpec, load_reach_config
-from offline_reach.solver import make_stepper, target_values
+from offline_reach.reach_solve import target_values
+from offline_reach.stepper import make_stepper
 
 SMALL = GridSpec((0.0, -10.0, 0.0), (60.0, 10.0, 30.0), (13, 11, 12))
 
@@ -87,7 +87,7 @@ def test_weno5_converges_at_high_order_on_smooth_data() -> None:
 def test_hamiltonian_matches_brute_force_over_controls_and_disturbances() -> None:
     cfg = load_reach_config("both_brake").replace(grid=SMALL)
     grid = Grid.from_spec(SMALL)
-    dyn = build_dynamics(cfg, grid)
+    dyn = cfg.dynamics.on_grid(grid)
     rng = np.random.default_rng(2)
     p = [rng.normal(size=grid.shape) for _ in range(3)]
     h = hamiltonian(dyn, *p)
@@ -109,9 +109,9 @@ def test_hamiltonian_matches_brute_force_over_controls_and_disturbances() -> Non
 def test_local_dissipation_is_smaller_and_allows_no_smaller_step() -> None:
     cfg = load_reach_config("paper").replace(grid=SMALL)
     grid = Grid.from_spec(SMALL)
-    dyn = build_dynamics(cfg, grid)
-    glob = dissipation_coefficients(dyn, "global")
-    loc = dissipation_coefficients(dyn, "local")
+    dyn = cfg.dynamics.on_grid(grid)
+    glob = global_lax_friedrichs(dyn)
+    loc = local_lax_friedrichs(dyn)
     for a_g, a_l in zip(glob, loc):
         assert np.all(a_l <= a_g + 1e-12) and np.max(a_l) == pytest.approx(a_g)
     assert cfl_time_step(loc, grid.spacing, 0.75) >= cfl_time_step(glob, grid.spacing, 0.75)
@@ -124,11 +124,11 @@ def test_local_dissipation_is_smaller_and_allows_no_smaller_step() -> None:
 def test_compiled_step_matches_numpy_reference(scheme: str, dissipation: str, profile: str) -> None:
     base = load_reach_config(profile).replace(grid=SMALL, scheme=scheme, dissipation=dissipation)
     grid = Grid.from_spec(SMALL)
-    dyn = build_dynamics(base, grid)
+    dyn = base.dynamics.on_grid(grid)
     g, r, e = grid.mesh()
     v = target_values(base, grid) + 3.0 * np.sin(0.3 * r) * np.cos(0.2 * e) - 0.01 * (g - 30.0) ** 2
-    fast, dt_fast = make_stepper(base.replace(backend="numba"), grid, dyn)
-    ref, dt_ref = make_stepper(base.replace(backend="numpy"), grid, dyn)
+    fast, dt_fast = make_stepper(base.settings, dyn, grid, compiled=True)
+    ref, dt_ref = make_stepper(base.settings, dyn, grid, compiled=False)
     assert dt_fast == dt_ref
     a, b = fast(v, dt_fast), ref(v, dt_ref)
     assert np.max(np.abs(a - v)) > 1e-3  # the step does something

@@ -20,10 +20,9 @@ from fs_ecu.model.controller import FallbackParams, controller_command
 from fs_ecu.model.table import SafetyTable, TableError
 from fs_ecu.model.vehicle import ego_accel
 from offline_reach.closed_form import both_brake_value
-from offline_reach.dynamics import build_dynamics
 from offline_reach.grid import Grid
 from offline_reach.reach_config import GridSpec, load_reach_config
-from offline_reach.solver import solve, to_table
+from offline_reach.reach_solve import solve_config, to_table
 
 from reach_solver_helpers import both_brake_cfg, closed_form_errors, quiet_solve
 
@@ -86,15 +85,18 @@ def test_convergence_stops_early_at_the_infinite_horizon_value() -> None:
     assert not full.converged and full.t_reached == pytest.approx(5.0)
 
 
-def test_progress_callable_and_text_bar(capsys: pytest.CaptureFixture[str]) -> None:
-    seen: list[tuple[float, float, int, float]] = []
+def test_progress_callable_and_tqdm_bar(capsys: pytest.CaptureFixture[str]) -> None:
+    seen: list[tuple[float, str]] = []
     cfg = both_brake_cfg(11, horizon_s=0.5)
-    res = solve(cfg, progress=lambda *a: seen.append(a))
-    assert len(seen) == res.steps and seen[-1][0] == pytest.approx(0.5) and seen[-1][2] == res.steps
+    res = solve_config(cfg, progress=lambda *a: seen.append(a))
+    assert len(seen) == res.steps and seen[-1][0] == pytest.approx(1.0)
+    assert f"steps={res.steps:5d}" in seen[-1][1] and "t=  0.50/0.50 s" in seen[-1][1]
     assert all(b[0] > a[0] for a, b in zip(seen, seen[1:]))
-    solve(cfg, progress=True)
+    solve_config(cfg, progress=True)
     err = capsys.readouterr().err
-    assert "t=  0.50/0.50 s" in err and "max|dV/dt|" in err
+    assert "t=  0.50/0.50 s" in err and "max|dV/dt|" in err and "100.0%" in err
+    solve_config(cfg, progress=False)
+    assert capsys.readouterr().err == ""
 
 
 def _fallback_cfg(decel: float, n: int = 41):
@@ -127,7 +129,7 @@ def test_solver_uses_the_fs_ecu_fallback_controller_as_predicted() -> None:
 def test_closed_loop_acceleration_is_the_fs_ecu_controller() -> None:
     cfg = load_reach_config("paper").replace(grid=GridSpec((0, -20, 0), (160, 15, 35), (9, 8, 8)))
     grid = Grid.from_spec(cfg.grid)
-    dyn = build_dynamics(cfg, grid)
+    dyn = cfg.dynamics.on_grid(grid)
     rng = np.random.default_rng(3)
     for _ in range(20):
         i, j, k = (int(rng.integers(n)) for n in grid.shape)
