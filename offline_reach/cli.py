@@ -1,4 +1,4 @@
-"""`fs-reach`: build, verify, show and export safety tables.
+"""`fs-reach`: build, verify, show and export safety tables (argument parsing and printing only).
 
     fs-reach build CONFIG -o TABLE       solve (HJ) + tighten (soundness) + verify, atomic write
     fs-reach verify TABLE [--samples N] [--seed S] [--hold SECONDS] [--json OUT]
@@ -12,7 +12,8 @@ Exit status (fs_ecu.cli_runner): 0 success, 1 the table failed verification,
 cannot be written; all checked before any work), 130 interrupted (Ctrl-C; no
 partial table is ever left behind: writes are temp file + rename). `verify`
 and `build` say up front how long the sampled checks will take; `--quick`
-makes them a smoke test of seconds.
+makes them a smoke test of seconds. The build pipeline itself is
+offline_reach/build.py; progress bars (tqdm, stderr) are silent with -q.
 """
 
 from __future__ import annotations
@@ -20,22 +21,19 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 from fs_ecu.model.atomic import atomic_output
 from fs_ecu.cli_paths import check_figure_file, check_output_file
 from fs_ecu.cli_runner import UsageError, run_cli
-from fs_ecu.model.config import ConfigError
-from fs_ecu.model.controller import ParameterError
 from fs_ecu.model.table import SafetyTable, TableError, resolve_table
 
-__all__ = ["main", "build_table", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT", "EXIT_INTERRUPTED"]
+from .progress import progress_bar
+
+__all__ = ["main", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT", "EXIT_INTERRUPTED"]
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-ProgressFn = Callable[[float, str], None]
 
 # --quick: a smoke test of seconds, not a certification (the shipped tables use the defaults)
 QUICK_VERIFY_SAMPLES = 3_000
@@ -60,128 +58,16 @@ def _load_table(spec: str) -> SafetyTable:
         raise InputError(f"cannot use table: {exc}") from None
 
 
-def _bar(title: str, quiet: bool) -> ProgressFn | None:
-    if quiet:
-        return None
-    from .progress import TqdmProgress
-    return TqdmProgress(title)
+def _say(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
 
 
-def build_table(config: str, out: str | Path, *, tighten: bool = True, verify_samples: int = 100_000,
-                verify_seed: int | None = None, rounds: int | None = None, samples_per_round: int | None = None,
-                keep_failed: bool = False, quiet: bool = False, progress: ProgressFn | None = None,
-                stream: Any = None, save_hj: str | Path | None = None, from_hj: str | Path | None = None) -> tuple[SafetyTable, dict[str, Any] | None, bool]:
-    """Solve, tighten, verify, then write `out` atomically (nothing on failure or interrupt).
-
-    `progress(frac, label)` (optional, called during tightening and
-    verification) may raise KeyboardInterrupt to abort. `save_hj` also writes
-    the raw solve; `from_hj` reuses such a file instead of solving (it must
-    match the config's closed loop and grid). Returns (table, verification
-    dict or None, written).
-    """
-    from .reach_config import load_reach_config
-    from .reach_solve import solve_config, to_table
-    from .soundness import TightenSettings, tighten_table
-    from .verify import DEFAULT_SEED, verify_table
-
-    stream = sys.stderr if stream is None else stream
-    t0 = time.monotonic()
-    try:
-        cfg = load_reach_config(config)
-    except (ConfigError, ParameterError) as exc:
-        raise InputError(f"cannot use reach config: {exc}") from None
-    if cfg.system != "closed_loop":
-        raise InputError(f"{cfg.source}: system is {cfg.system!r}; only closed_loop solves make a guard table")
-    print(f"[build] {cfg.name}: grid {cfg.grid.n} over {cfg.grid.lo}..{cfg.grid.hi}, horizon {cfg.horizon_s} s, "
-          f"{cfg.scheme}/{cfg.dissipation}", file=stream)
-    _say_expected("[build]", cfg.horizon_s, verify_samples,
-                  (rounds or 1) * (samples_per_round or 30_000) if tighten else 0, stream)
-    if from_hj is not None:
-        try:
-            table = SafetyTable.load(from_hj)
-            table.check_matches(cfg.ecu, controller=cfg.closed_loop_controller)
-        except TableError as exc:
-            raise InputError(f"cannot reuse the solve: {exc}") from None
-        if table.meta.get("reach", {}).get("grid") != cfg.grid.to_meta() or "soundness" in table.meta:
-            raise InputError(f"{from_hj}: not a raw solve of this config's grid {cfg.grid.to_meta()}")
-        solve_wall = float(table.meta.get("solve", {}).get("wall_s", 0.0))
-        print(f"[build] reusing the solve in {from_hj}", file=stream)
-    else:
-        result = solve_config(cfg, progress=not quiet)
-        table = to_table(cfg, result)
-        solve_wall = result.wall_s
-        print(f"[build] solve: {result.steps} steps, t={result.t_reached:.3f} s, converged={result.converged}, "
-              f"{result.wall_s:.1f} s", file=stream)
-        if save_hj is not None:
-            table.save(save_hj)
-    steps = [("solve", solve_wall)]
-
-    def chain(title: str) -> ProgressFn | None:
-        bar = _bar(title, quiet)
-        if progress is None:
-            return bar
-        if bar is None:
-            return progress
-
-        def both(f: float, label: str) -> None:
-            bar(f, label)
-            progress(f, label)  # type: ignore[misc]
-        return both
-
-    if tighten:
-        kw = {}
-        if rounds is not None:
-            kw["rounds"] = rounds
-        if samples_per_round is not None:
-            kw["samples_per_round"] = samples_per_round
-        table, record = tighten_table(table, TightenSettings(**kw), progress=chain("[build] tighten"))
-        print(f"[build] tighten: {record['nodes_lowered']} nodes lowered (max {record['node_lowering_max_m']:.3f} m),"
-              f" margin mean {record['margin_mean_m']:.3f} m / max {record['margin_max_m']:.3f} m,"
-              f" {record['wall_s']:.0f} s", file=stream)
-        steps.append(("tighten", record["wall_s"]))
-    from .edges import with_edge_record
-    table = with_edge_record(table)
-    print(f"[build] far edges: " + ", ".join(f"{a} clamp={'yes' if r['clamp'] else 'no'}"
-                                             for a, r in table.meta["edges"].items()), file=stream)
-    verification = None
-    passed = True
-    if verify_samples > 0:
-        rep = verify_table(table, n_samples=verify_samples, seed=DEFAULT_SEED if verify_seed is None else verify_seed,
-                           progress=chain("[build] verify"))
-        print(rep.summary(), file=stream)
-        verification = {k: v for k, v in rep.to_dict().items() if k not in ("false_safe_examples", "table")}
-        passed = rep.passed
-        steps.append(("verify", rep.wall_s))
-    meta = dict(table.meta)
-    meta["build"] = {"config": cfg.to_meta(), "steps_wall_s": {k: round(v, 1) for k, v in steps},
-                     "total_wall_s": round(time.monotonic() - t0, 1), "tightened": bool(tighten)}
-    if verification is not None:
-        meta["verification"] = verification
-    table = SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=str(out))
-    written = False
-    if passed or keep_failed:
-        table.save(out)
-        written = True
-        print(f"[build] wrote {out} ({Path(out).stat().st_size / 1e6:.2f} MB)", file=stream)
-    else:
-        print(f"[build] verification FAILED: {out} not written (use --keep-failed to write it anyway)",
-              file=stream)
-    return table, verification, written
-
-
-def _say_expected(tag: str, horizon_s: float, verify_samples: int, tighten_samples: int, stream: Any,
-                  dt: float = 0.01) -> None:
-    """One line with the expected time of the sampled checks (they dominate on small grids)."""
-    from .eta import describe, expected_seconds
-
-    parts = []
-    if tighten_samples:
-        parts.append(f"tightening {tighten_samples:,} samples {describe(expected_seconds(tighten_samples, horizon_s, dt))}")
-    if verify_samples:
-        parts.append(f"verification {verify_samples:,} samples {describe(expected_seconds(verify_samples, horizon_s, dt))}")
-    if parts:
-        print(f"{tag} expected: {'; '.join(parts)} on a 2-core machine (plus the solve); --quick or fewer "
-              f"--samples for a quick check", file=stream, flush=True)
+def _say_expected(tag: str, horizon_s: float, samples: int, dt: float = 0.01) -> None:
+    """The expected time of the sampled checks, before they start (they dominate on small grids)."""
+    from .eta import expected_line
+    line = expected_line(tag, horizon_s, samples, 0, dt)
+    if line:
+        _say(line)
 
 
 # ------------------------------------------------------------------ commands
@@ -195,13 +81,15 @@ def _cmd_build(a: argparse.Namespace) -> int:
         a.samples_per_round = QUICK_TIGHTEN_SAMPLES
     if a.verify_samples < 0:
         raise InputError(f"--verify-samples must be >= 0, got {a.verify_samples}")
-    _, verification, written = build_table(
-        a.config, a.output, tighten=not a.no_tighten, verify_samples=a.verify_samples, verify_seed=a.seed,
-        rounds=a.rounds, samples_per_round=a.samples_per_round, keep_failed=a.keep_failed, quiet=a.quiet,
-        save_hj=a.save_hj, from_hj=a.from_hj)
-    if verification is not None and not verification["passed"]:
-        return EXIT_FAILED
-    return EXIT_OK if written else EXIT_FAILED
+    from .build import BuildInputError, build_table
+    try:
+        result = build_table(
+            a.config, a.output, tighten=not a.no_tighten, verify_samples=a.verify_samples, verify_seed=a.seed,
+            rounds=a.rounds, samples_per_round=a.samples_per_round, keep_failed=a.keep_failed, quiet=a.quiet,
+            say=_say, save_hj=a.save_hj, from_hj=a.from_hj)
+    except BuildInputError as exc:
+        raise InputError(str(exc)) from None
+    return EXIT_OK if result.passed and result.written else EXIT_FAILED
 
 
 def _cmd_verify(a: argparse.Namespace) -> int:
@@ -220,9 +108,9 @@ def _cmd_verify(a: argparse.Namespace) -> int:
         check_output_file(a.json, "--json")
     table = _load_table(a.table)
     if not a.quiet:
-        _say_expected("verify", float(table.meta["horizon_s"]), a.samples, 0, sys.stderr, dt=a.dt)
-    rep = verify_table(table, n_samples=a.samples, seed=a.seed, dt=a.dt, progress=_bar("verify", a.quiet),
-                       hold_s=a.hold)
+        _say_expected("verify", float(table.meta["horizon_s"]), a.samples, dt=a.dt)
+    with progress_bar("verify", a.quiet) as bar:
+        rep = verify_table(table, n_samples=a.samples, seed=a.seed, dt=a.dt, progress=bar, hold_s=a.hold)
     print(rep.summary())
     for note in rep.notes:
         print(f"note: {note}")
@@ -244,9 +132,10 @@ def _cmd_edges(a: argparse.Namespace) -> int:
         print(f"{axis:9s} edge {rec['edge']:g}: clamp {'yes' if rec['clamp'] else 'NO'} "
               f"({rec['monotone_violations']} of {rec['face_nodes_safe']} safe edge nodes decrease towards it)")
     if not a.quiet:
-        _say_expected("edges", float(table.meta["horizon_s"]), int(a.samples * 1.1), 0, sys.stderr)
-    rep = verify_table(table, n_samples=a.samples, seed=DEFAULT_SEED if a.seed is None else a.seed,
-                       progress=_bar("verify", a.quiet))
+        _say_expected("edges", float(table.meta["horizon_s"]), int(a.samples * 1.1))
+    with progress_bar("verify", a.quiet) as bar:
+        rep = verify_table(table, n_samples=a.samples, seed=DEFAULT_SEED if a.seed is None else a.seed,
+                           progress=bar)
     print(rep.summary())
     if not rep.passed:
         print("edges: verification FAILED; nothing written")

@@ -8,7 +8,7 @@ steps in about 240 s); faster machines finish sooner.
 
 from __future__ import annotations
 
-__all__ = ["expected_seconds", "describe"]
+__all__ = ["expected_seconds", "describe", "expected_line"]
 
 SAMPLE_STEPS_PER_S = 100_000 * 1_000 / 240.0   # samples x simulation steps per second (all adversaries)
 
@@ -25,3 +25,17 @@ def describe(seconds: float) -> str:
     if seconds < 5400:
         return f"about {round(seconds / 60)} min"
     return f"about {seconds / 3600:.1f} h"
+
+
+def expected_line(tag: str, horizon_s: float, verify_samples: int, tighten_samples: int = 0,
+                  dt: float = 0.01) -> str | None:
+    """The line said before the sampled checks start (None when there are none)."""
+    parts = []
+    if tighten_samples:
+        parts.append(f"tightening {tighten_samples:,} samples {describe(expected_seconds(tighten_samples, horizon_s, dt))}")
+    if verify_samples:
+        parts.append(f"verification {verify_samples:,} samples {describe(expected_seconds(verify_samples, horizon_s, dt))}")
+    if not parts:
+        return None
+    return (f"{tag} expected: {'; '.join(parts)} on a 2-core machine (plus the solve); --quick or fewer "
+            f"--samples for a quick check")

@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from fs_ecu.model.table import SafetyTable
-from offline_reach.cli import EXIT_INTERRUPTED, EXIT_OK, build_table, main
+from offline_reach.build import build_table
+from offline_reach.cli import EXIT_INTERRUPTED, EXIT_OK, main
 
 TINY = """\
 name: tiny
@@ -34,9 +35,8 @@ def tiny_config(tmp_path: Path) -> Path:
 
 def test_build_writes_a_tightened_verified_table(tiny_config, tmp_path):
     out = tmp_path / "tiny.npz"
-    table, verification, written = build_table(str(tiny_config), out, verify_samples=1500,
-                                               samples_per_round=1500, quiet=True)
-    assert written and out.exists()
+    result = build_table(str(tiny_config), out, verify_samples=1500, samples_per_round=1500, quiet=True)
+    assert result.written and result.passed and out.exists()
     loaded = SafetyTable.load(out)
     meta = loaded.meta
     assert meta["soundness"]["method"].startswith("node_min_with_simulation")
@@ -70,12 +70,12 @@ def test_ctrl_c_keeps_the_previous_table(tiny_config, tmp_path, monkeypatch, cap
     target_table().save(out)
     before = out.read_bytes()
 
-    import offline_reach.soundness as soundness
+    import offline_reach.build as build
 
     def boom(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(soundness, "tighten_table", boom)
+    monkeypatch.setattr(build, "tighten_table", boom)
     assert main(["build", str(tiny_config), "-o", str(out), "-q"]) == EXIT_INTERRUPTED
     assert "interrupted (Ctrl-C); no output file was written" in capsys.readouterr().err
     assert out.read_bytes() == before
@@ -88,12 +88,57 @@ def test_build_refuses_the_both_brake_config(tmp_path, capsys):
 
 def test_reusing_a_saved_solve_gives_the_same_tightened_table(tiny_config, tmp_path):
     hj = tmp_path / "tiny_hj.npz"
-    a, _, _ = build_table(str(tiny_config), tmp_path / "a.npz", verify_samples=0, samples_per_round=300,
-                          quiet=True, save_hj=hj)
+    a = build_table(str(tiny_config), tmp_path / "a.npz", verify_samples=0, samples_per_round=300,
+                    quiet=True, save_hj=hj).table
     raw = SafetyTable.load(hj)
     assert "soundness" not in raw.meta and (a.value <= raw.value).all()
-    b, _, _ = build_table(str(tiny_config), tmp_path / "b.npz", verify_samples=0, samples_per_round=300,
-                          quiet=True, from_hj=hj)
+    b = build_table(str(tiny_config), tmp_path / "b.npz", verify_samples=0, samples_per_round=300,
+                    quiet=True, from_hj=hj).table
     assert (a.value == b.value).all()
     with pytest.raises(Exception, match="not a raw solve"):
         build_table(str(tiny_config), tmp_path / "c.npz", verify_samples=0, quiet=True, from_hj=tmp_path / "a.npz")
+
+
+def test_build_result_reports_steps_messages_and_a_failed_verification(tiny_config, tmp_path):
+    """A deliberately overstated raw solve fails verification: BuildResult says so, nothing is written."""
+    import numpy as np
+
+    from offline_reach.build import BuildResult
+
+    hj = tmp_path / "tiny_hj.npz"
+    said: list[str] = []
+    ok = build_table(str(tiny_config), tmp_path / "ok.npz", verify_samples=300, samples_per_round=300, quiet=True,
+                     save_hj=hj, say=said.append)
+    assert isinstance(ok, BuildResult) and ok.written and ok.passed and ok.out == tmp_path / "ok.npz"
+    assert set(ok.steps_wall_s) == {"solve", "tighten", "verify"} and all(v >= 0 for v in ok.steps_wall_s.values())
+    assert said == ok.messages
+    assert ok.messages[1].startswith("[build] expected: tightening 300 samples about")
+    assert ok.messages[-1].startswith(f"[build] wrote {tmp_path / 'ok.npz'}")
+    assert ok.verification is not None and ok.verification["n_samples"] >= 300
+    assert ok.table.meta["build"]["steps_wall_s"].keys() == ok.steps_wall_s.keys()
+
+    raw = SafetyTable.load(hj)
+    high = tmp_path / "high_hj.npz"
+    SafetyTable(raw.gap, raw.rel_speed, raw.ego_speed, raw.value + np.float32(5.0), raw.meta).save(high)
+    bad = build_table(str(tiny_config), tmp_path / "bad.npz", tighten=False, verify_samples=300, quiet=True,
+                      from_hj=high)
+    assert not bad.passed and not bad.written and not (tmp_path / "bad.npz").exists()
+    assert bad.verification["n_false_safe"] > 0 and "tighten" not in bad.steps_wall_s
+    assert "verification FAILED" in bad.messages[-1]
+    kept = build_table(str(tiny_config), tmp_path / "kept.npz", tighten=False, verify_samples=300, quiet=True,
+                       from_hj=high, keep_failed=True)
+    assert kept.written and not kept.passed and (tmp_path / "kept.npz").exists()
+
+
+def test_cli_build_prints_the_result_and_is_silent_with_q(tiny_config, tmp_path, capsys):
+    out = tmp_path / "tiny.npz"
+    assert main(["build", str(tiny_config), "-o", str(out), "--verify-samples", "300", "--samples-per-round", "300",
+                 "-q"]) == EXIT_OK
+    err = capsys.readouterr().err
+    assert "[build] expected: tightening 300 samples" in err and f"[build] wrote {out}" in err
+    assert "[build] solve [" not in err and "█" not in err     # no progress bar with -q
+    assert main(["build", str(tiny_config), "-o", str(out), "--verify-samples", "300", "--samples-per-round",
+                 "300"]) == EXIT_OK
+    err = capsys.readouterr().err
+    for bar in ("[build] solve [", "[build] tighten [", "[build] verify ["):
+        assert bar in err and "100.0%" in err, bar
