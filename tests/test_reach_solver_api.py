@@ -3,17 +3,21 @@
 * presets reproduce the old string-selected schemes bit for bit (numpy path: digests of the
   values the old code produced; compiled path: a frozen copy of the old string dispatch);
 * a custom dynamics object goes through solve() and meets its closed form;
-* the compiled path refuses custom callables, the numpy path takes them.
+* the compiled path refuses custom callables, the numpy path takes them;
+* the package exports the API without importing numba or scipy up front.
 """
 
 from __future__ import annotations
 
 import hashlib
+import subprocess
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
+import offline_reach
 from offline_reach.derivatives import weno5
 from offline_reach.dissipation import cfl_time_step, global_lax_friedrichs, local_lax_friedrichs
 from offline_reach.dynamics import BothBrakeDynamics, GridDynamics
@@ -199,3 +203,14 @@ def test_ctrl_c_in_a_progress_callback_stops_the_solve() -> None:
     with pytest.raises(KeyboardInterrupt):
         solve_config(cfg, progress=interrupt)
     assert len(seen) == 3
+
+
+def test_the_package_exports_the_api_lazily() -> None:
+    assert offline_reach.SolverSettings is SolverSettings and offline_reach.solve is solve
+    for name in offline_reach.__all__:
+        assert getattr(offline_reach, name) is not None, name
+    with pytest.raises(AttributeError):
+        offline_reach.no_such_name  # noqa: B018
+    code = "import sys, offline_reach, offline_reach.cli; print(sorted({'numba', 'scipy'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
