@@ -52,7 +52,8 @@ def test_ctrl_c_during_build_leaves_no_table(tiny_config, tmp_path):
     calls = []
 
     def interrupt(frac: float, label: str) -> None:
-        calls.append(frac)
+        if label.startswith("sim"):          # the tightening's simulation (the solve reports "t=...")
+            calls.append(frac)
         if len(calls) == 2:
             raise KeyboardInterrupt
 
