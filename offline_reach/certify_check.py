@@ -48,3 +48,38 @@ def check_closed_loop(res: CertifyResult, n: int = 2000, horizon_s: float = 60.0
             "fs_share": float(fs_periods.sum() / periods), "wall_s": round(time.perf_counter() - t0, 2),
             "lead": "bang-bang d_min/d_max, random switching 0.1-3 /s", "ages": "at their bounds",
             "noise": "at +-bound, random sign", "limiter": "rise-limited (max_accel, max_jerk)"}
+
+
+def one_period_escapes(res: CertifyResult, config: EcuConfig, n: int, seed: int = 0) -> dict[str, Any]:
+    """Dense sampling of one period per action (certify_sim.sample_period): escapes from the successor
+    box and violations of the between-sample criterion bound."""
+    from offline_reach.certify_flow import period_boxes
+    from offline_reach.certify_sim import sample_period
+    rng = np.random.default_rng(seed)
+    axes = (res.gap, res.rel_speed, res.ego_speed)
+    out: dict[str, Any] = {"samples": 0, "escapes": 0, "criterion_violations": 0}
+    for action in (0, 1):
+        s = sample_period(rng, n // 2, res.p, axes, action, config.controller, config.fallback())
+        i, j, k = res.cell_index(s.start[:, 0], s.start[:, 1], s.start[:, 2])
+        ok = i >= 0
+        i, j, k = i[ok], j[ok], k[ok]
+        boxes = np.stack([res.gap[i], res.gap[i + 1], res.rel_speed[j], res.rel_speed[j + 1],
+                          res.ego_speed[k], res.ego_speed[k + 1]], axis=1)
+        nb, lb = period_boxes(boxes, action, res.p)
+        end = s.end[ok]
+        esc = np.zeros(len(end), bool)
+        for q in range(3):
+            esc |= (end[:, q] < nb[:, 2 * q]) | (end[:, q] > nb[:, 2 * q + 1])
+        out["samples"] += int(ok.sum())
+        out["escapes"] += int(esc.sum())
+        out["criterion_violations"] += int((s.lmin[ok] < lb).sum())
+    return out
+
+
+def record_soundness(res: CertifyResult, config: EcuConfig, n_period: int = 200_000, n_loop: int = 2000,
+                     seed: int = 0) -> dict[str, Any]:
+    """Run both checks and store their figures in res.meta['soundness_tests'] (for the table file)."""
+    rec = {"one_period": one_period_escapes(res, config, n_period, seed),
+           "closed_loop": check_closed_loop(res, n=n_loop, seed=seed, config=config)}
+    res.meta["soundness_tests"] = rec
+    return rec

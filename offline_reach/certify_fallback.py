@@ -39,7 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from offline_reach.certify_flow import P_CRIT_H, P_DMIN, P_FB_OFFSET, P_LAT_E, P_N_E, P_T, P_TAU, P_UMAX, P_UMIN, ego_delta, ego_delta_integral
+from offline_reach.certify_flow import (P_CRIT_H, P_DMIN, P_FB_OFFSET, P_LAT_E, P_N_E, P_T, P_TAU, P_UMAX,
+                                        P_UMIN, ego_delta, ego_delta_integral)
 
 __all__ = ["FallbackBound", "fallback_bound", "envelope"]
 

@@ -10,8 +10,6 @@ not in W, queried at the box's index range.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit, prange
 

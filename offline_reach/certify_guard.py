@@ -18,11 +18,10 @@ Each test is O(1): prefix sums of "not FS" and "not W" over the cells.
 from __future__ import annotations
 
 import numpy as np
-
-from offline_reach.certify_flow import P_DMAX, P_DMIN, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R, P_UMAX, P_UMIN
 from numba import njit
 
 from offline_reach.certify_fallback import lookup
+from offline_reach.certify_flow import P_DMAX, P_DMIN, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R, P_UMAX, P_UMIN
 from offline_reach.certify_game import box_count, index_range
 
 __all__ = ["candidate_box", "decide", "DECIDE_FS", "DECIDE_FB", "DECIDE_OUTSIDE"]

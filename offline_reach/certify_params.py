@@ -23,10 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from offline_reach.certify_flow import P_AL1, P_AL2, P_AL3, P_CRIT_H, P_DMAX, P_DMIN, P_EPS, P_FB_OFFSET, P_H1, P_H2, P_H3, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R, P_OM1, P_OM2, P_OM3, P_R, P_SIZE, P_SUBSTEPS, P_T, P_TAU, P_UMAX, P_UMIN
-
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.controller import FollowerStopperParams
+from offline_reach.certify_flow import (P_AL1, P_AL2, P_AL3, P_CRIT_H, P_DMAX, P_DMIN, P_EPS, P_FB_OFFSET,
+                                        P_H1, P_H2, P_H3, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R, P_OM1,
+                                        P_OM2, P_OM3, P_R, P_SIZE, P_SUBSTEPS, P_T, P_TAU, P_UMAX, P_UMIN)
 
 __all__ = ["CertifyParams", "pack"]
 

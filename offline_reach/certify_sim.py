@@ -23,7 +23,7 @@ from fs_ecu.model.controller import FallbackParams, FollowerStopperParams, fallb
 from offline_reach.certify_fallback import lookup
 from offline_reach.certify_flow import (P_DMAX, P_DMIN, P_FB_OFFSET, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R,
                                         P_T, P_TAU, P_UMAX, P_UMIN, P_CRIT_H, fs_command)
-from offline_reach.certify_guard import DECIDE_FS, DECIDE_OUTSIDE, decide
+from offline_reach.certify_guard import DECIDE_FS, decide
 
 __all__ = ["ego_step", "lead_step", "PeriodSamples", "sample_period", "closed_loop"]
 
