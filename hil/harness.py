@@ -79,6 +79,7 @@ class ReplayOptions:
     external_ecu: bool = False           # the ECU is another process on (interface, channel)
     stop_on_collision: bool = False
     disengaged: str = "driver"           # ECU not engaged: the recorded 'driver' drives, or the vehicle follows the 'ramp'
+    driver_tau: float = 0.1              # s, the lag of the car under the driver's own feet (not the ECU's velocity loop)
     free_road: str = "human"             # no radar target: 'human' caps the speed to drive where the recorded car did
     sync_s: float = 5.0                  # time constant of that pull back to the recorded car's position
     acquire: str = "defer"               # a new target entering at/behind the ego: 'defer' it, or 'collide'
@@ -96,6 +97,8 @@ class ReplayOptions:
             raise HarnessError(f"corrupt_prob must be in [0, 1], got {self.corrupt_prob!r}")
         if self.free_road not in ("human", "ecu"):
             raise HarnessError(f"free_road must be 'human' or 'ecu', got {self.free_road!r}")
+        if not (math.isfinite(self.driver_tau) and 0.01 <= self.driver_tau <= 2.0):
+            raise HarnessError(f"driver_tau must be in [0.01, 2] s, got {self.driver_tau!r}")
         if self.disengaged not in ("driver", "ramp"):
             raise HarnessError(f"disengaged must be 'driver' or 'ramp', got {self.disengaged!r}")
         if self.acquire not in ("defer", "collide"):
@@ -233,13 +236,15 @@ class ReplayLoop:
         ticks_t = t0 + dt * np.arange(n_ticks)
         self.ticks_t = ticks_t
         present, seen, lead_pos, lead_spd, seg = lead.sample(ticks_t)
-        # The driver commands the recorded speed one lag time constant ahead: through the plant's lag
-        # a = (v_cmd - v)/tau that reproduces the recorded speed (a ramp exactly), not a copy tau late,
-        # which would leave the replayed driver ~v*tau closer to the lead than the real one was.
-        human_v = np.interp(ticks_t + config.vehicle.tau, drive.t, drive.ego_speed)
+        # The driver drives the car directly, not through the ECU's velocity loop (the profile's tau):
+        # its own car's response is a lag of opt.driver_tau. It commands the recorded speed one such
+        # lag ahead, which reproduces the recorded speed (a ramp exactly), not a copy driver_tau late
+        # that would leave the replayed driver ~v*driver_tau closer to the lead than the real one was.
+        human_v = np.interp(ticks_t + opt.driver_tau, drive.t, drive.ego_speed)
         positions = ego_position(drive)
         human_x = np.interp(ticks_t, drive.t, positions)
-        self.plant = Plant(config.vehicle, x=float(positions[0]), v=float(drive.ego_speed[0]))
+        self.plant = Plant(config.vehicle, x=float(positions[0]), v=float(drive.ego_speed[0]),
+                           driver=replace(config.vehicle, tau=opt.driver_tau))
         # plain lists: indexing them per tick is cheaper than numpy scalars
         self.pres_l, self.seen_l, self.pos_l = present.tolist(), seen.tolist(), lead_pos.tolist()
         self.spd_l, self.seg_l, self.hv_l, self.hx_l = lead_spd.tolist(), seg.tolist(), human_v.tolist(), human_x.tolist()
@@ -353,7 +358,7 @@ class ReplayLoop:
 
     def drive(self, k: int, x: float, visible: bool) -> None:
         """Command the plant: SPEED_CMD while engaged (capped on free road), else the recorded driver."""
-        # the recorded driver: its speed (tau ahead, see __init__), pulled to its position
+        # the recorded driver: its speed (driver_tau ahead, see __init__), pulled to its position
         driver = self.hv_l[k] + (self.hx_l[k] - x) * self.inv_sync
         if driver < 0.0:
             driver = 0.0
@@ -363,7 +368,7 @@ class ReplayLoop:
             cap = self.cap_free and not visible and self.v_applied > driver
             self.plant.command(driver if cap else self.v_applied)
         elif not ramp_off:
-            self.plant.command(driver)   # ECU disengaged (INIT, FAIL_SAFE): the driver has authority
+            self.plant.command(driver, by_driver=True)   # ECU disengaged (INIT, FAIL_SAFE): the driver has authority
 
     def record(self, k: int, t: float, x: float, v: float, pres: bool, visible: bool, gap: float) -> bool:
         """Collision bookkeeping and the trace row of tick k; True on a contact (gap <= 0)."""

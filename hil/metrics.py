@@ -27,6 +27,7 @@ import numpy as np
 from fs_ecu.logs.drive import Drive
 
 from .harness import ReplayResult
+from .quality import limit_cycle_metrics
 
 __all__ = ["replay_metrics", "human_metrics", "headway_by_speed", "SPEED_BINS", "MIN_HEADWAY_SPEED"]
 
@@ -114,6 +115,7 @@ def replay_metrics(res: ReplayResult, drive: Drive) -> dict[str, Any]:
     out["engaged_share"] = _f(float(np.mean(tr["engaged"] == 1)), 4)
     grid = drive.t[(drive.t >= t[0]) & (drive.t <= t[-1])]
     out.update(_motion_metrics(grid, np.interp(grid, t, v)))
+    out.update(limit_cycle_metrics(t, v, grid))
     out["distance_m"] = _f(float(tr["x"][-1] - tr["x"][0]), 1)
     fr = res.frames
     out["frames_sent"] = fr["sent"]
@@ -143,5 +145,6 @@ def human_metrics(drive: Drive) -> dict[str, Any]:
                 "frames_sent", "frames_received", "frames_rejected", "frames_lost", "wall_s", "sim_per_wall"):
         out[key] = None
     out.update(_motion_metrics(t, v))
+    out.update(limit_cycle_metrics(t, v, t))
     out["distance_m"] = _f(float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t))), 1)
     return out

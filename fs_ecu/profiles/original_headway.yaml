@@ -9,7 +9,7 @@ controller:
   r: 30.0                     # m/s, paper sec. II-B ("r is 30 m/s")
 vehicle:
   model: corrected            # lead speed clamped at 0, ego may pull away (README: vehicle model)
-  tau: 0.1                    # s, speed-lag time constant of the study's reachability code
+  tau: 1.0                    # s; the explicit velocity loop a = (v_cmd - v)/tau, gain 1/tau = 1.0 s^-1 (the study's on-car P controller, 0.8-1.0): the 0.1 s of the study's reachability code drives a 2 Hz stop-go limit cycle (docs/hil.md, "Drive quality")
   u_min: -5.3                 # m/s^2, the study's reachability code
   u_max: 3.5                  # m/s^2, the study's reachability code
 disturbance:
