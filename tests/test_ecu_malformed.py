@@ -100,7 +100,7 @@ def test_faults_in_valid_stream_never_engage_on_invalid_input(plan, gap, rel, eg
     with Harness(cfg) as h:
         last_good = {0x0C0: None, 0x0D0: None}   # time of the last frame the ECU must accept
         latest_bad = {0x0C0: False, 0x0D0: False}  # the newest frame on the ID is a rejected one
-        jump_pending = {0x0C0: False, 0x0D0: False}
+        dropped = {0x0C0: 0, 0x0D0: 0}          # genuine frames dropped since the last one sent
         for k, f in enumerate(plan):
             t = k * DT
             for fid, every in ((0x0C0, 2), (0x0D0, 5)):
@@ -113,15 +113,15 @@ def test_faults_in_valid_stream_never_engage_on_invalid_input(plan, gap, rel, eg
                         h.send_raw(msg)
                 fresh = last_good[fid] is not None and t - last_good[fid] <= stale[fid] + 1e-9
                 if fid == 0x0D0 and f == "drop":
-                    jump_pending[fid] = True
+                    dropped[fid] += 1
                     continue
-                # the genuine frame: accepted unless its counter jumped over a dropped one
-                # (and the ECU did not re-sync because the input had gone stale)
-                if jump_pending[fid] and fresh:
+                # the genuine frame: accepted unless its counter jumped by more than max_delta_counter
+                # over dropped ones (and the ECU did not re-sync because the input had gone stale)
+                if dropped[fid] + 1 > cfg.ecu.max_delta_counter and fresh:
                     latest_bad[fid] = True
                 else:
                     last_good[fid], latest_bad[fid] = t, False
-                jump_pending[fid] = False
+                dropped[fid] = 0
                 if f == "replay":
                     h.send_raw(msg)
                     latest_bad[fid] = True

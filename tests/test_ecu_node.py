@@ -137,15 +137,18 @@ def test_corrupted_frame_disengages_at_next_cycle_and_reengages_after_n_cycles()
         h.k = 106
         assert h.last_cmd()["ENGAGED"] == 0
         assert h.node.codec.stats.rejected[Reject.CHECKSUM] == 1
-        h.drive(1.1)  # next radar frame: its counter jumped over the corrupted one -> rejected too
-        assert h.node.codec.stats.rejected[Reject.COUNTER] == 1
+        # next radar frame: its counter jumped over the corrupted one (delta 2 <= max_delta_counter):
+        # accepted as "OK, data lost", so the corrupted frame costs one cycle, not two
+        h.drive(1.1)
+        assert h.node.codec.stats.rejected[Reject.COUNTER] == 0
+        assert h.node.codec.stats.data_lost == {"RADAR_LEAD": 1}
         h.drive(2.5)
         st = [s for _, s in h.statuses if s["FAULT"] & Fault.RADAR_INVALID]
         assert st and all(s["FAULT"] & Fault.FRAME_REJECTED for s in st)
         assert h.last_cmd()["ENGAGED"] == 1
-        # re-engaged exactly reengage_cycles good cycles after the last bad one (t = 1.10)
+        # re-engaged exactly reengage_cycles good cycles after the last bad one (t = 1.05)
         t_on = next(t for t, s in h.commands if t > 1.05 and s["ENGAGED"])
-        assert t_on == pytest.approx(1.10 + cfg.ecu.reengage_cycles / cfg.ecu.cmd_rate_hz, abs=1e-9)
+        assert t_on == pytest.approx(1.05 + cfg.ecu.reengage_cycles / cfg.ecu.cmd_rate_hz, abs=1e-9)
         assert h.node.stats.transitions[("FAIL_SAFE", "ACTIVE")] == 1
 
 

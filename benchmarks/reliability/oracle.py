@@ -24,8 +24,10 @@ and checks after each service:
 
 Frame validity is decided here from the bytes, with our own CRC and bit
 layout, following the DBC and the codec's documented rules (DLC 8, CRC-8
-SAE-J1850, counter +1 mod 16 where every CRC-correct frame re-syncs it and a
-stale input forgets it, DBC ranges), not by calling the codec.
+SAE-J1850, the AUTOSAR E2E counter rule: a step of +1 mod 16 is OK, a jump of
+up to ecu.max_delta_counter is "OK, data lost", a repeat or a larger jump is an
+error, every CRC-correct frame re-syncs it and a stale input forgets it; DBC
+ranges), not by calling the codec.
 """
 
 from __future__ import annotations
@@ -103,6 +105,8 @@ class Oracle:
         self.release = self.margin + float(self.config.guard.hysteresis)
         self.fallback = self.config.fallback()
         self.fallback_table = load_fallback_table(self.config, "default") if self.table is not None else None
+        self.max_delta_counter = int(ecu.max_delta_counter)
+        self.data_lost = 0   # frames skipped by accepted counter jumps
         self.inputs = {EGO_ID: _Input(), RADAR_ID: _Input()}
         self.ego = 0.0
         self.gap, self.rel, self.lead_valid = math.inf, 0.0, False
@@ -159,8 +163,11 @@ class Oracle:
             return False
         counter = data[6] & 0x0F
         prev, st.last_counter = st.last_counter, counter
-        if prev is not None and counter != (prev + 1) & 0x0F:
-            return False
+        if prev is not None:
+            delta = (counter - prev) % 16
+            if delta == 0 or delta > self.max_delta_counter:   # a repeat, or more lost than tolerated
+                return False
+            self.data_lost += delta - 1
         if fid == EGO_ID:
             speed = (data[0] | data[1] << 8) * 0.01
             if not 0.0 <= speed <= 70.0:

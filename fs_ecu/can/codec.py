@@ -5,6 +5,13 @@ frame is checked for frame type, DLC, checksum and counter; after it, every
 signal for NaN and its DBC range. The receive path (:meth:`FsCodec.receive`)
 never raises: a rejected frame is counted by reason and dropped.
 
+Each received ID has one :class:`fs_ecu.can.rx_state.MessageState` (``FsCodec.rx_states``):
+its counter, the time of its last valid frame, its invalid flag and its timeout. The counter
+rule is AUTOSAR E2E's: a jump of up to ``max_delta_counter`` (default 2: one frame lost) is
+accepted and counted in ``stats.data_lost``; a repeat or a larger jump rejects the frame. Given
+the receive time (``receive(msg, now)``), a stale input forgets its counter, so the first frame
+after a dropout re-syncs.
+
 Encoding sets ``COUNTER`` (+1 mod 16 per frame of that ID) and ``CHECKSUM``
 (the last byte of the frame).
 """
@@ -22,6 +29,7 @@ import cantools
 
 from fs_ecu.can.crc import frame_crc
 from fs_ecu.can.dbc import load_dbc
+from fs_ecu.can.rx_state import MAX_DELTA_COUNTER_DEFAULT, CounterStatus, MessageState
 
 __all__ = [
     "Reject",
@@ -45,7 +53,7 @@ class Reject(str, Enum):
     FRAME_TYPE = "frame_type"      # extended ID, remote, error or CAN FD frame on one of our IDs
     DLC = "dlc"
     CHECKSUM = "checksum"
-    COUNTER = "counter"            # repeated or jumped alive counter
+    COUNTER = "counter"            # repeated alive counter, or a jump beyond max_delta_counter
     DECODE = "decode"              # cantools could not decode
     NAN = "nan"
     RANGE = "range"                # a signal outside its DBC [min|max]
@@ -67,6 +75,7 @@ class CodecStats:
     accepted: Counter = field(default_factory=Counter)   # by message name
     rejected: Counter = field(default_factory=Counter)   # by Reject
     sent: Counter = field(default_factory=Counter)       # by message name
+    data_lost: Counter = field(default_factory=Counter)  # by message name: frames an accepted counter jump skipped
 
     @property
     def unknown_ids(self) -> int:
@@ -82,6 +91,7 @@ class CodecStats:
             "accepted": dict(self.accepted),
             "rejected": {r.value: n for r, n in self.rejected.items()},
             "sent": dict(self.sent),
+            "data_lost": dict(self.data_lost),
         }
 
 
@@ -117,8 +127,10 @@ class _MessageSpec:
 class FsCodec:
     """Encoder/decoder for the fs_ecu DBC with counter and CRC.
 
-    One instance holds the receive-side counter state of each RX ID and the
-    transmit-side counter of each TX ID, so use one per bus endpoint.
+    One instance holds the receive state (:class:`MessageState`) of each RX ID and the
+    transmit-side counter of each TX ID it encodes, so use one per bus endpoint. `timeouts`
+    (s, by RX message name; default: never stale) and `max_delta_counter` set the receive
+    states' rules.
     """
 
     def __init__(
@@ -126,28 +138,37 @@ class FsCodec:
         db: cantools.database.can.Database | None = None,
         rx: Iterable[str] = RX_MESSAGES,
         tx: Iterable[str] = TX_MESSAGES,
+        *,
+        max_delta_counter: int = MAX_DELTA_COUNTER_DEFAULT,
+        timeouts: Mapping[str, float] | None = None,
     ) -> None:
         self.db = db or load_dbc()
         self.rx_specs = {s.frame_id: s for s in (_MessageSpec(self.db.get_message_by_name(n)) for n in rx)}
         self.tx_specs = {n: _MessageSpec(self.db.get_message_by_name(n)) for n in tx}
+        timeouts = dict(timeouts or {})
+        unknown = set(timeouts) - {s.name for s in self.rx_specs.values()}
+        if unknown:
+            raise ValueError(f"timeouts for messages this codec does not receive: {sorted(unknown)}")
+        self.rx_states = {fid: MessageState(s.name, fid, timeouts.get(s.name, math.inf), max_delta_counter)
+                          for fid, s in self.rx_specs.items()}
         self.stats = CodecStats()
-        self._last_rx_counter: dict[int, int] = {}
         self._tx_counter: dict[str, int] = {n: 0 for n in self.tx_specs}
 
     # ----------------------------------------------------------------- receive
     def reset_counter(self, frame_id: int | None = None) -> None:
-        """Forget the last counter (after a stale period the next frame re-syncs)."""
-        if frame_id is None:
-            self._last_rx_counter.clear()
-        else:
-            self._last_rx_counter.pop(frame_id, None)
+        """Forget the last counter (the next frame re-syncs); receive(msg, now) does it after staleness."""
+        for fid, state in self.rx_states.items():
+            if frame_id is None or fid == frame_id:
+                state.reset()
 
     def check(self, frame_id: int, data: bytes | bytearray, *, is_extended: bool = False,
-              is_remote: bool = False, is_error: bool = False, is_fd: bool = False) -> tuple[str, dict[str, float]]:
+              is_remote: bool = False, is_error: bool = False, is_fd: bool = False,
+              now: float | None = None) -> tuple[str, dict[str, float]]:
         """Validate and decode one frame; raise :class:`FrameRejected` with the reason.
 
-        The counter check is stateful: a rejected frame still re-syncs the
-        counter, so one glitch costs one frame, not the stream.
+        The counter check is stateful (see :mod:`fs_ecu.can.rx_state`): a rejected frame
+        still re-syncs the counter, so one glitch costs one frame, not the stream; with `now`
+        a stale input forgets its counter first.
         """
         spec = self.rx_specs.get(frame_id)
         if spec is None:
@@ -159,10 +180,14 @@ class FsCodec:
         if frame_crc(frame_id, data[:-1]) != data[-1]:
             raise FrameRejected(Reject.CHECKSUM, spec.name)
         counter = (data[spec.counter_byte] >> spec.counter_shift) & 0x0F
-        last = self._last_rx_counter.get(frame_id)
-        self._last_rx_counter[frame_id] = counter
-        if last is not None and counter != ((last + 1) & 0x0F):
-            raise FrameRejected(Reject.COUNTER, f"{spec.name}: {last} -> {counter}")
+        state = self.rx_states[frame_id]
+        last, lost = state.counter, state.lost
+        status = state.check_counter(counter, now)
+        if status > CounterStatus.OK:
+            if status is CounterStatus.OK_SOME_LOST:
+                self.stats.data_lost[spec.name] += state.lost - lost
+            else:
+                raise FrameRejected(Reject.COUNTER, f"{spec.name}: {last} -> {counter} ({status.name.lower()})")
         try:
             signals = spec.msg.decode(bytes(data), decode_choices=False, scaling=True)
         except Exception as exc:  # cantools raises several types; none may escape
@@ -175,20 +200,29 @@ class FsCodec:
                 raise FrameRejected(Reject.RANGE, f"{spec.name}.{name}={value}")
         return spec.name, signals
 
-    def receive(self, msg: can.Message) -> tuple[str, dict[str, float]] | None:
-        """Check and decode a received frame; None if rejected. Never raises."""
+    def receive(self, msg: can.Message, now: float | None = None) -> tuple[str, dict[str, float]] | None:
+        """Check and decode a received frame at `now`; None if rejected. Never raises.
+
+        The frame's receive state is updated: accepted -> last valid time `now`, valid;
+        rejected on one of our IDs -> invalid. Without `now` nothing goes stale.
+        """
         try:
+            frame_id = msg.arbitration_id
             name, signals = self.check(
-                msg.arbitration_id, msg.data,
+                frame_id, msg.data,
                 is_extended=msg.is_extended_id, is_remote=msg.is_remote_frame,
-                is_error=msg.is_error_frame, is_fd=msg.is_fd,
+                is_error=msg.is_error_frame, is_fd=msg.is_fd, now=now,
             )
         except FrameRejected as exc:
             self.stats.rejected[exc.reason] += 1
+            state = self.rx_states.get(frame_id)
+            if state is not None:
+                state.reject()
             return None
         except Exception:  # defensive: malformed objects from exotic interfaces
             self.stats.rejected[Reject.DECODE] += 1
             return None
+        self.rx_states[frame_id].accept(now)
         self.stats.accepted[name] += 1
         return name, signals
 

@@ -94,6 +94,9 @@ class EcuSettings:
     max_accel: float = 2.0             # bound on the rise of SPEED_CMD (m/s^2)
     max_jerk: float = 5.0              # bound on the change of that rise (m/s^3)
     failsafe_decel: float = 2.0        # ramp-down of SPEED_CMD when disengaged (m/s^2)
+    # largest accepted alive-counter jump (AUTOSAR E2E MaxDeltaCounter): 2 accepts one lost frame
+    # as "OK, data lost"; 1 is the strict +1 rule. A repeat (0) is always an error.
+    max_delta_counter: int = 2
 
     _limits = {
         "cmd_rate_hz": (1.0, 100.0),
@@ -105,12 +108,14 @@ class EcuSettings:
         "max_accel": (0.01, 20.0),
         "max_jerk": (0.01, 1000.0),
         "failsafe_decel": (0.01, 20.0),
+        "max_delta_counter": (1, 14),   # a 4-bit counter: a jump of 15 is a step back by one
     }
 
     def __post_init__(self) -> None:
         for f in fields(self):
             lo, hi = self._limits[f.name]
-            val = _check_number("ecu", f.name, getattr(self, f.name), lo, hi, integer=f.name == "reengage_cycles")
+            val = _check_number("ecu", f.name, getattr(self, f.name), lo, hi,
+                                integer=f.name in ("reengage_cycles", "max_delta_counter"))
             object.__setattr__(self, f.name, val)
 
 
