@@ -13,10 +13,21 @@ from hypothesis import strategies as st
 from fs_ecu.model.config import load_config
 from fs_ecu.model.controller import fallback_brake
 from fs_ecu.ecu.core import EcuState, Fault
-from fs_ecu.ecu.guard import GUARD_VALUE_MAX, GUARD_VALUE_MIN, Guard, GuardState, fast_lookup, load_guard_table
+from fs_ecu.can.dbc import load_dbc
+from fs_ecu.ecu.guard import Guard, GuardState, fast_lookup, load_guard_table
+from fs_ecu.ecu.vehicles.fs_ecu import FsEcuInterface
 from fs_ecu.model.table import SafetyTable, TableError
 
 from ecu_helpers import Harness, config_guard, config_with, linear_gap_table
+
+# ECU_STATUS.GUARD_VALUE's range, from the DBC (the interface saturates the guard's V to it)
+_SIG = load_dbc().get_message_by_name("ECU_STATUS").get_signal_by_name("GUARD_VALUE")
+GUARD_VALUE_MIN, GUARD_VALUE_MAX = float(_SIG.minimum), float(_SIG.maximum)
+_IFACE = FsEcuInterface(load_config("paper"))
+
+
+def _published(g: Guard) -> float:
+    return _IFACE.saturate_guard_value(g.value)
 
 
 def test_load_guard_table_specs(tmp_path) -> None:
@@ -61,21 +72,22 @@ def test_guard_transitions_unit() -> None:
     assert g.evaluate(10.4, 0.0, 10.0, True) == GuardState.OVERRIDE          # back from UNVERIFIED: latched
     assert g.evaluate(30.0, 25.0, 10.0, True) == GuardState.UNVERIFIED       # rel_speed off the grid
     assert g.evaluate(5.0, 0.0, 10.0, False) == GuardState.NO_LEAD
-    assert g.published_value() == GUARD_VALUE_MAX
-    assert g.unusable() == GuardState.UNVERIFIED and g.published_value() == GUARD_VALUE_MIN
+    assert _published(g) == GUARD_VALUE_MAX
+    assert g.unusable() == GuardState.UNVERIFIED and _published(g) == GUARD_VALUE_MIN
     nt = Guard(cfg, None, allow_unverified=True)
     assert nt.evaluate(30.0, 0.0, 10.0, True) == GuardState.DISABLED and nt.table_id == 0
     assert Guard(cfg, None).evaluate(30.0, 0.0, 10.0, True) == GuardState.UNVERIFIED
 
 
 def test_guard_value_saturates_to_signal_range() -> None:
+    assert _IFACE.guard_value_range == (GUARD_VALUE_MIN, GUARD_VALUE_MAX) == (-327.68, 327.67)
     cfg = load_config("paper")
     g = Guard(cfg, linear_gap_table(cfg, offset=0.0, slope=100.0))
     g.evaluate(50.0, 0.0, 10.0, True)
-    assert g.value == pytest.approx(5000.0) and g.published_value() == GUARD_VALUE_MAX
+    assert g.value == pytest.approx(5000.0) and _published(g) == GUARD_VALUE_MAX
     g = Guard(cfg, linear_gap_table(cfg, offset=100.0, slope=100.0))
     g.evaluate(50.0, 0.0, 10.0, True)
-    assert g.published_value() == GUARD_VALUE_MIN
+    assert _published(g) == GUARD_VALUE_MIN
 
 
 def test_guard_on_the_bus_nominal_override_hysteresis_unverified() -> None:

@@ -46,11 +46,7 @@ from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table
 
 __all__ = ["GuardState", "Guard", "load_guard_table", "load_fallback_table", "fast_lookup", "TableError",
-           "GUARD_VALUE_MIN", "GUARD_VALUE_MAX", "FROM_CONFIG"]
-
-# ECU_STATUS.GUARD_VALUE signal range (DBC: 16 bit signed, 0.01 m).
-GUARD_VALUE_MIN = -327.68
-GUARD_VALUE_MAX = 327.67
+           "FROM_CONFIG"]
 
 #: Guard(fallback_table=FROM_CONFIG): resolve the fallback table from config.guard.fallback_table.
 FROM_CONFIG = "from-config"
@@ -64,8 +60,6 @@ class GuardState(IntEnum):
     DISABLED = 4
     OUTSIDE_FS = 5
 
-
-_NOMINAL, _OVERRIDE, _UNVERIFIED, _NO_LEAD, _DISABLED, _OUTSIDE_FS = 0, 1, 2, 3, 4, 5
 
 
 def _resolve_path(text: str, relative_to: str | Path | None) -> Path:
@@ -197,7 +191,7 @@ class Guard:
         self.allow_unverified = bool(allow_unverified)
         self.margin = float(config.guard.margin)
         self.release = float(config.guard.margin + config.guard.hysteresis)
-        self.state = _UNVERIFIED if table is not None or not allow_unverified else _DISABLED
+        self.state = GuardState.UNVERIFIED if table is not None or not allow_unverified else GuardState.DISABLED
         self.value = math.nan           # V_fs at the last evaluated state (NaN: unknown)
         self.fallback_value = math.nan  # V_fb there, when it was needed (outside the safe set)
         # Start latched: the first NOMINAL, like leaving OVERRIDE, needs V > margin + hysteresis.
@@ -207,59 +201,49 @@ class Guard:
         self.has_table = table is not None
         self.table_id = table.table_id if table is not None else 0
 
-    def evaluate(self, gap: float, rel_speed: float, ego_speed: float, lead_valid: bool) -> int:
+    def evaluate(self, gap: float, rel_speed: float, ego_speed: float, lead_valid: bool) -> GuardState:
         """Guard state for one valid input state; also sets ``self.value`` (NaN if unknown)."""
         if not lead_valid:
             self.value = math.inf
             self._latched = False
-            self.state = _NO_LEAD
-            return _NO_LEAD
+            self.state = GuardState.NO_LEAD
+            return GuardState.NO_LEAD
         lookup = self._lookup
         if lookup is None:
             self.value = math.nan
-            self.state = _DISABLED if self.allow_unverified else _UNVERIFIED
+            self.state = GuardState.DISABLED if self.allow_unverified else GuardState.UNVERIFIED
             return self.state
         v = lookup(gap, rel_speed, ego_speed)
         self.value = v
         if v != v:  # off the grid
             self._latched = True
-            self.state = _UNVERIFIED
-            return _UNVERIFIED
+            self.state = GuardState.UNVERIFIED
+            return GuardState.UNVERIFIED
         if v > (self.release if self._latched else self.margin):
             self._latched = False
-            self.state = _NOMINAL
-            return _NOMINAL
+            self.state = GuardState.NOMINAL
+            return GuardState.NOMINAL
         self._latched = True
         # Outside the safe set: the policy with the better worst case from here. The fallback wins
         # ties and wherever its value is unknown (it is never worse along any lead trajectory).
         fb = self._fallback_lookup
         vf = fb(gap, rel_speed, ego_speed) if fb is not None else math.nan
         self.fallback_value = vf
-        self.state = _OUTSIDE_FS if v > vf else _OVERRIDE   # NaN vf: False -> OVERRIDE
+        self.state = GuardState.OUTSIDE_FS if v > vf else GuardState.OVERRIDE   # NaN vf: False -> OVERRIDE
         return self.state
 
     def may_engage(self) -> bool:
         """(Re-)engagement: no lead, no table where allowed, or V_fs > margin + hysteresis."""
         s = self.state
-        return s == _NO_LEAD or s == _DISABLED or (s == _NOMINAL and self.value > self.release)
+        return (s is GuardState.NO_LEAD or s is GuardState.DISABLED
+                or (s is GuardState.NOMINAL and self.value > self.release))
 
-    def unusable(self) -> int:
+    def unusable(self) -> GuardState:
         """Inputs stale or invalid: nothing can be verified."""
         self.value = math.nan
         if self._lookup is None and self.allow_unverified:
-            self.state = _DISABLED
+            self.state = GuardState.DISABLED
         else:
             self._latched = self._lookup is not None or self._latched
-            self.state = _UNVERIFIED
+            self.state = GuardState.UNVERIFIED
         return self.state
-
-    def published_value(self) -> float:
-        """GUARD_VALUE for ECU_STATUS: saturated; +max with no lead, -max when unknown."""
-        v = self.value
-        if v != v:
-            return GUARD_VALUE_MIN
-        if v >= GUARD_VALUE_MAX:
-            return GUARD_VALUE_MAX
-        if v <= GUARD_VALUE_MIN:
-            return GUARD_VALUE_MIN
-        return v

@@ -1,4 +1,9 @@
-"""EcuNode: the thin bus shell around :class:`fs_ecu.ecu.core.EcuCore`.
+"""EcuNode: the thin bus shell around the core (:class:`fs_ecu.ecu.controls.Controls`).
+
+The node owns no protocol state: frames go to the vehicle interface (one receive state per
+input: counter, last valid time, invalid flag, timeout), the interface's CarState goes to the
+core, and the core's CarControl goes back to the interface's outputs (one transmit channel per
+output, whose counter advances only on a successful send).
 
 Two ways to drive it:
 
@@ -15,8 +20,9 @@ ECU_STATUS (ecu.status_rate_hz), t0 = the first service. A service later than
 slots missed entirely count as skipped and are not sent in a burst. A failing
 ``bus.send`` is caught and counted as a tx error (TX_ERROR fault); it never
 stops the loop, and the frame's alive counter is not consumed (a frame that
-never left must not look like a lost frame to the receiver). The node
-transmits only CRUISE_CMD and ECU_STATUS.
+never left must not look like a lost frame to the receiver). The node transmits
+only the interface's outputs (fs_ecu: CRUISE_CMD each command cycle, ECU_STATUS
+at the status rate).
 """
 
 from __future__ import annotations
@@ -24,23 +30,25 @@ from __future__ import annotations
 import math
 import threading
 import time
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping
 
 import can
 
 from fs_ecu.can.codec import EncodeError, FsCodec
-from fs_ecu.model.config import EcuConfig
-from fs_ecu.ecu.core import EcuCore, Fault
+from fs_ecu.ecu.controls import Controls
+from fs_ecu.ecu.core import EcuCore
 from fs_ecu.ecu.guard import FROM_CONFIG
-from fs_ecu.can.packer import FramePacker
+from fs_ecu.ecu.interface import CarControl, Output, VehicleInterface
+from fs_ecu.ecu.states import Fault
+from fs_ecu.ecu.vehicles.fs_ecu import CMD, STATUS, FsEcuInterface
+from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable
 
 __all__ = ["EcuNode", "NodeStats", "rx_filters", "CMD", "STATUS"]
 
-CMD = "CRUISE_CMD"
-STATUS = "ECU_STATUS"
 _EPS = 1e-9
+_LOG_ERROR = int(Fault.LOG_ERROR)
 
 
 @dataclass
@@ -85,7 +93,7 @@ class NodeStats:
 
 
 def rx_filters(codec: FsCodec | None = None) -> list[dict[str, Any]]:
-    """python-can ``can_filters`` for the ECU's input IDs (standard frames only)."""
+    """python-can ``can_filters`` for the fs_ecu input IDs (standard frames only)."""
     codec = codec or FsCodec()
     return [{"can_id": fid, "can_mask": 0x7FF, "extended": False} for fid in codec.rx_specs]
 
@@ -104,48 +112,53 @@ class _Schedule:
 
 
 class EcuNode:
-    """ECU on a python-can bus: receive, step the core, transmit on schedule."""
+    """ECU on a python-can bus: receive, step the core, transmit on schedule.
+
+    `interface` is the vehicle's side of the bus (default: our DBC's, :class:`FsEcuInterface`).
+    """
 
     def __init__(self, bus: can.BusABC, config: EcuConfig, table: SafetyTable | None = None, *,
                  allow_unverified: bool = False, log: can.Listener | None = None,
-                 late_tolerance: float = 0.1, fallback_table: SafetyTable | str | None = FROM_CONFIG) -> None:
+                 late_tolerance: float = 0.1, fallback_table: SafetyTable | str | None = FROM_CONFIG,
+                 interface: VehicleInterface | None = None) -> None:
         self.bus = bus
         self.config = config
         self.log = log
-        self.codec = FsCodec()
-        self._core = EcuCore(config, table, allow_unverified=allow_unverified, fallback_table=fallback_table)
-        smax = self.codec.tx_specs[CMD].msg.get_signal_by_name("SPEED_CMD").maximum
-        if self._core.r > smax:
-            raise ValueError(f"controller.r = {self._core.r} m/s exceeds the CRUISE_CMD.SPEED_CMD range (<= {smax})")
-        self._rx_names = {fid: spec.name for fid, spec in self.codec.rx_specs.items()}
-        self._tx_ids = {name: spec.frame_id for name, spec in self.codec.tx_specs.items()}
-        self._tx_counter = {name: 0 for name in self._tx_ids}
-        self._packers = {name: FramePacker(spec.msg) for name, spec in self.codec.tx_specs.items()}
+        self.interface = interface if interface is not None else FsEcuInterface(config)
+        self.controls = Controls(config, table, allow_unverified=allow_unverified, fallback_table=fallback_table)
+        outputs = self.interface.outputs
+        self._cmd_outputs = tuple(o for o in outputs if o.every == "command")
+        self._status_outputs = tuple(o for o in outputs if o.every == "status")
+        self._channels = {o.channel.name: o.channel for o in outputs}
         self._cmd = _Schedule(1.0 / config.ecu.cmd_rate_hz)
         self._status = _Schedule(1.0 / config.ecu.status_rate_hz)
         self.late_tolerance = float(late_tolerance)
-        self._stats = NodeStats(codec=self.codec.stats, core=self._core.stats)
+        self._stats = NodeStats(codec=self.interface.stats, core=self.controls.stats)
         self._shut = False
         self._time_offset = 0.0  # added to `now` for frame timestamps (run(): wall-clock epoch)
         self._log_dirty = False  # frames written to the log since its last flush
-        self._fault_window = 0   # core fault bits of the command cycles since the last ECU_STATUS went out
+        self._fault_window = 0   # core fault bits of the command cycles since the last status went out
 
     # ------------------------------------------------------------ properties
     @property
     def core(self) -> EcuCore:
-        return self._core
+        """The core with the fs_ecu signal-level API (:class:`EcuCore`), sharing this node's state."""
+        if not isinstance(self.interface, FsEcuInterface):
+            raise AttributeError("EcuNode.core speaks fs_ecu signals; use .controls with this interface")
+        return EcuCore(self.config, interface=self.interface, controls=self.controls)
+
+    @property
+    def codec(self) -> Any:
+        """The interface's codec (frame statistics: ``node.codec.stats``)."""
+        return self.interface.codec  # type: ignore[attr-defined]
 
     @property
     def stats(self) -> NodeStats:
         return self._stats
 
-    @property
-    def rx_ids(self) -> tuple[int, ...]:
-        return tuple(self._rx_names)
-
     def can_filters(self) -> list[dict[str, Any]]:
-        """Receive filters for our two input IDs (kernel-side on SocketCAN)."""
-        return rx_filters(self.codec)
+        """Receive filters for the interface's input IDs (kernel-side on SocketCAN)."""
+        return self.interface.can_filters()
 
     def next_deadline(self) -> float:
         """The next time a frame is due (inf before the first service)."""
@@ -154,16 +167,7 @@ class EcuNode:
     # -------------------------------------------------------------- receive
     def handle(self, msg: can.Message, now: float) -> None:
         """Process one received frame at time `now`."""
-        fid = getattr(msg, "arbitration_id", None)
-        name = self._rx_names.get(fid)  # type: ignore[arg-type]
-        core = self._core
-        if name is not None and not core.is_fresh(name, now):
-            self.codec.reset_counter(fid)  # after staleness the next frame re-syncs
-        res = self.codec.receive(msg)
-        if res is not None:
-            core.feed(res[0], res[1], now)
-        elif name is not None:
-            core.reject(name, now)
+        self.interface.receive(msg, now)
         if self.log is not None:
             self._log(msg, now, True)
 
@@ -179,7 +183,7 @@ class EcuNode:
             self._log_dirty = True
         except Exception:  # a failing log must not stop the ECU, but it must be visible on the bus
             self._stats.log_errors += 1
-            self._fault_window |= Fault.LOG_ERROR
+            self._fault_window |= _LOG_ERROR
 
     def _flush_log(self) -> None:
         # python-can's file writers buffer (8 KiB+) and flush only on stop(): a killed
@@ -192,7 +196,7 @@ class EcuNode:
                 flush()
             except Exception:
                 self._stats.log_errors += 1
-                self._fault_window |= Fault.LOG_ERROR
+                self._fault_window |= _LOG_ERROR
 
     def drain(self, now: float) -> int:
         """Receive every frame available right now; returns how many."""
@@ -211,20 +215,18 @@ class EcuNode:
         return n
 
     # ------------------------------------------------------------- transmit
-    def _send(self, name: str, signals: dict[str, float], now: float) -> bool:
-        # The alive counter advances only when a frame actually left: a frame that
-        # failed to send never reached the bus, so the receiver must not see a jump.
-        counter = self._tx_counter[name]
+    def _send(self, name: str, signals: Mapping[str, float], now: float) -> bool:
+        # The alive counter advances only when a frame actually left: a frame that failed to
+        # send never reached the bus, so the receiver must not see a jump (TxChannel.commit).
+        channel = self._channels[name]
         try:
-            data = self._packers[name].pack(signals, counter)
+            msg = channel.frame(signals, now + self._time_offset)
         except EncodeError as exc:  # cannot happen for the core's outputs; never crash if it does
             self._stats.encode_errors += 1
             if len(self._stats.tx_error_log) < 10:
                 self._stats.tx_error_log.append(f"{name}: {exc}")
-            self._core.note_tx_error()
+            self.controls.note_tx_error()
             return False
-        msg = can.Message(timestamp=now + self._time_offset, arbitration_id=self._tx_ids[name],
-                          data=data, is_extended_id=False, check=False)
         try:
             self.bus.send(msg)
         except (can.CanError, OSError) as exc:
@@ -232,13 +234,28 @@ class EcuNode:
             st.tx_errors += 1
             if len(st.tx_error_log) < 10:
                 st.tx_error_log.append(f"{name}: {exc}")
-            self._core.note_tx_error()
+            self.controls.note_tx_error()
             return False
-        self._tx_counter[name] = (counter + 1) & 0x0F
-        self.codec.stats.sent[name] += 1
+        channel.commit()
+        self.interface.stats.sent[name] += 1
         if self.log is not None:
             self._log(msg, now, False)
         return True
+
+    def _send_outputs(self, outputs: tuple[Output, ...], cc: CarControl, now: float) -> bool:
+        ok = True
+        for out in outputs:
+            ok = self._send(out.channel.name, out.signals(cc), now) and ok
+        return ok
+
+    def _status_control(self) -> CarControl:
+        # the status carries every fault of the command cycles since the last one, also one
+        # that has cleared again (the status is slower than the command: 10 vs 20..100 Hz)
+        cc = self.controls.report()
+        window = self._fault_window
+        if window & ~cc.faults:
+            cc = replace(cc, faults=cc.faults | window)
+        return cc
 
     def _due(self, sched: _Schedule, now: float) -> bool:
         if now + _EPS < sched.next:
@@ -247,7 +264,7 @@ class EcuNode:
         period = sched.period
         if lateness > self.late_tolerance * period:
             self._stats.late_cycles += 1
-            self._core.note_late_cycle()
+            self.controls.note_late_cycle()
         if lateness > self._stats.max_lateness_s:
             self._stats.max_lateness_s = lateness
         # advance to the first slot strictly after now; whole missed slots are skipped
@@ -269,19 +286,17 @@ class EcuNode:
             self._cmd.start(now)
             self._status.start(now)
         self.drain(now)
+        controls = self.controls
         if self._due(self._cmd, now):
-            out = self._core.step(now)
-            self._fault_window |= self._core.faults
-            if self._send(CMD, out.command, now):
+            cc = controls.step(self.interface.car_state(now), now)
+            self._fault_window |= controls.faults
+            if self._send_outputs(self._cmd_outputs, cc, now):
                 self._stats.cmd_sent += 1
         if self._due(self._status, now):
-            # FAULT carries every fault of the command cycles since the last ECU_STATUS, also one
-            # that has cleared again (ECU_STATUS is slower than CRUISE_CMD: 10 vs 20..100 Hz)
-            status = self._core.status()
-            status["FAULT"] = int(status["FAULT"]) | self._fault_window
-            if self._send(STATUS, status, now):
-                self._stats.status_sent += 1
-                self._core.clear_latched()
+            # a vehicle without a status frame still starts a new fault window each status period
+            if self._send_outputs(self._status_outputs, self._status_control(), now):
+                self._stats.status_sent += len(self._status_outputs) > 0
+                controls.clear_latched()
                 self._fault_window = 0
         if self._log_dirty:
             self._flush_log()
@@ -323,12 +338,13 @@ class EcuNode:
         if self._shut:
             return
         self._shut = True
+        controls = self.controls
         if now is None:
-            now = self._core._last_step if self._core._last_step is not None else 0.0
-        out = self._core.shutdown(now)
-        if self._send(CMD, out.command, now):
+            now = controls._last_step if controls._last_step is not None else 0.0
+        cc = controls.shutdown(now)
+        if self._send_outputs(self._cmd_outputs, cc, now):
             self._stats.cmd_sent += 1
-        if self._send(STATUS, self._core.status(), now):
+        if self._status_outputs and self._send_outputs(self._status_outputs, controls.report(), now):
             self._stats.status_sent += 1
         if self.log is not None:
             try:

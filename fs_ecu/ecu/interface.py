@@ -1,0 +1,139 @@
+"""The typed boundary between the bus and the core: CarState in, CarControl out.
+
+Named after opendbc's ``CarInterface`` / ``CarState`` / ``CarControl``. A vehicle interface
+turns that vehicle's frames into a :class:`CarState` and packs a :class:`CarControl` into that
+vehicle's frames; the core (:class:`fs_ecu.ecu.controls.Controls`) sees only these two types.
+Why the seam: a second vehicle (the next one is a Toyota RAV4 TSS2 sending ACC_CONTROL) is one
+new :class:`VehicleInterface` under ``fs_ecu/ecu/vehicles/``; the core, the guard, the limiter
+and the node stay as they are.
+
+Plain dataclasses with slots and plain numbers (no enum arithmetic): both are built once per
+command cycle, on the hot path.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, Callable, Literal, Mapping
+
+import can
+
+from fs_ecu.can.codec import CodecStats
+from fs_ecu.can.tx_channel import TxChannel
+from fs_ecu.ecu.guard import GuardState
+from fs_ecu.ecu.states import EcuState, Fault, Inhibit
+
+__all__ = ["CarState", "CarControl", "Output", "VehicleInterface"]
+
+
+@dataclass(slots=True)
+class CarState:
+    """What the vehicle reports at one instant, in SI units, already checked (E2E, ranges).
+
+    Freshness and validity are per input, as the receive states have them: `*_fresh` a valid
+    frame arrived within the input's timeout; `*_valid` the newest frame on it was not
+    rejected. The cruise and pedal fields are for vehicles that report them (None: this
+    vehicle has no such signal, as the fs_ecu DBC has not).
+    """
+
+    ego_speed: float                 # m/s
+    lead_valid: bool                 # a lead target is tracked
+    lead_gap: float                  # m, bumper to bumper (inf without a lead)
+    lead_rel_speed: float            # m/s, lead minus ego (0 without a lead)
+    ego_fresh: bool
+    ego_valid: bool
+    radar_fresh: bool
+    radar_valid: bool
+    frames_rejected: int = 0         # rejected frames on our input IDs so far (monotonic)
+    cruise_available: bool | None = None   # the vehicle's cruise main switch
+    cruise_enabled: bool | None = None     # the vehicle's cruise is engaged
+    gas_pressed: bool | None = None
+    brake_pressed: bool | None = None
+
+
+@dataclass(slots=True)
+class CarControl:
+    """What the core decided for one command cycle; the interface packs it.
+
+    `speed_cmd` is the (rate-limited) speed command; `accel_cmd` the acceleration the shared
+    vehicle model gives for it, a = clip((speed_cmd - ego_speed) / tau, u_min, u_max), for
+    vehicles that take an acceleration (send it only while `engaged`). `faults` is the bit set
+    of :class:`Fault` (an int: IntFlag arithmetic is too slow per cycle; see :attr:`fault_flags`),
+    `guard_value` the guard's V in m (NaN unknown, +inf no lead; the interface saturates it).
+    """
+
+    speed_cmd: float
+    accel_cmd: float
+    engaged: bool
+    region: int
+    guard_state: GuardState
+    state: EcuState
+    faults: int
+    inhibit: Inhibit
+    guard_value: float = math.nan
+    table_id: int = 0
+
+    @property
+    def fault_flags(self) -> Fault:
+        return Fault(self.faults)
+
+
+@dataclass(frozen=True, slots=True)
+class Output:
+    """One transmitted message: its channel, how its signals follow from a CarControl, its schedule.
+
+    every = "command": sent each command cycle (ecu.cmd_rate_hz); "status": at
+    ecu.status_rate_hz, carrying every fault since the previous one (a successful send of
+    every status output clears the latched faults).
+    """
+
+    channel: TxChannel
+    signals: Callable[[CarControl], Mapping[str, float]]
+    every: Literal["command", "status"]
+
+
+class VehicleInterface(ABC):
+    """One vehicle's side of the bus: frames -> :class:`CarState`; :class:`CarControl` -> frames.
+
+    Each input has one receive state (:class:`fs_ecu.can.rx_state.MessageState`), each output
+    one transmit channel (:class:`fs_ecu.can.tx_channel.TxChannel`); the node never touches a
+    counter. IDs, layouts and ranges come from the vehicle's DBC.
+    """
+
+    #: registry name (``fs_ecu.ecu.vehicles.VEHICLES``)
+    name: str = ""
+
+    outputs: tuple[Output, ...] = ()
+
+    @abstractmethod
+    def receive(self, msg: can.Message, now: float) -> bool | None:
+        """One received frame at `now`: True accepted, False rejected (one of our IDs), None not ours.
+
+        Never raises (a malformed frame is counted and dropped).
+        """
+
+    @abstractmethod
+    def car_state(self, now: float) -> CarState:
+        """The state at `now` from the latest accepted frames and the receive states."""
+
+    @property
+    @abstractmethod
+    def stats(self) -> CodecStats:
+        """Frames accepted / rejected (by reason) / sent / lost (counter jumps), live."""
+
+    @property
+    @abstractmethod
+    def rx_ids(self) -> tuple[int, ...]:
+        """The standard IDs this interface receives."""
+
+    def can_filters(self) -> list[dict[str, Any]]:
+        """python-can ``can_filters`` for the input IDs (kernel-side on SocketCAN)."""
+        return [{"can_id": fid, "can_mask": 0x7FF, "extended": False} for fid in self.rx_ids]
+
+    def output(self, name: str) -> Output:
+        for out in self.outputs:
+            if out.channel.name == name:
+                return out
+        raise KeyError(f"{type(self).__name__} sends no {name!r}")
