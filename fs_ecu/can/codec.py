@@ -44,6 +44,7 @@ __all__ = [
 RX_MESSAGES = ("EGO_SPEED", "RADAR_LEAD")
 TX_MESSAGES = ("CRUISE_CMD", "ECU_STATUS")
 E2E_SIGNALS = ("COUNTER", "CHECKSUM")
+_OK, _OK_SOME_LOST = CounterStatus.OK, CounterStatus.OK_SOME_LOST   # bound once (per-frame path)
 
 
 class Reject(str, Enum):
@@ -183,8 +184,8 @@ class FsCodec:
         state = self.rx_states[frame_id]
         last, lost = state.counter, state.lost
         status = state.check_counter(counter, now)
-        if status > CounterStatus.OK:
-            if status is CounterStatus.OK_SOME_LOST:
+        if status > _OK:
+            if status is _OK_SOME_LOST:
                 self.stats.data_lost[spec.name] += state.lost - lost
             else:
                 raise FrameRejected(Reject.COUNTER, f"{spec.name}: {last} -> {counter} ({status.name.lower()})")

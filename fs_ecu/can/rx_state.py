@@ -44,6 +44,12 @@ class CounterStatus(IntEnum):
         return self <= CounterStatus.OK_SOME_LOST
 
 
+# the members bound once: an enum attribute lookup costs ~0.1 us, on every received frame
+_INITIAL, _OK, _OK_SOME_LOST, _REPEATED, _WRONG_SEQUENCE = (
+    CounterStatus.INITIAL, CounterStatus.OK, CounterStatus.OK_SOME_LOST, CounterStatus.REPEATED,
+    CounterStatus.WRONG_SEQUENCE)
+
+
 class MessageState:
     """What the receive side knows about one input ID (plain attributes: it runs per frame)."""
 
@@ -78,16 +84,16 @@ class MessageState:
             last = None
         self.counter = counter
         if last is None:
-            return CounterStatus.INITIAL
+            return _INITIAL
         delta = (counter - last) % COUNTER_MODULO
         if delta == 1:
-            return CounterStatus.OK
+            return _OK
         if delta == 0:
-            return CounterStatus.REPEATED
+            return _REPEATED
         if delta <= self.max_delta_counter:
             self.lost += delta - 1
-            return CounterStatus.OK_SOME_LOST
-        return CounterStatus.WRONG_SEQUENCE
+            return _OK_SOME_LOST
+        return _WRONG_SEQUENCE
 
     def accept(self, now: float | None) -> None:
         """A frame on this ID passed every check (`now` None: a receiver without a clock)."""

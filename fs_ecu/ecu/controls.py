@@ -54,6 +54,9 @@ _RADAR_STALE, _EGO_STALE, _RADAR_INVALID, _EGO_INVALID, _FRAME_REJECTED, _GUARD_
         Fault.GUARD_OVERRIDE, Fault.GUARD_UNVERIFIED, Fault.NO_TABLE, Fault.TX_ERROR, Fault.LATE_CYCLE,
         Fault.LOG_ERROR))
 _INPUT_FAULTS = int(INPUT_FAULTS)
+# The enum members bound once (an enum attribute lookup costs ~0.1 us; the step makes ~15).
+_OVERRIDE, _OUTSIDE_FS, _UNVERIFIED = GuardState.OVERRIDE, GuardState.OUTSIDE_FS, GuardState.UNVERIFIED
+_INIT, _ACTIVE, _FAIL_SAFE, _SHUTDOWN = EcuState.INIT, EcuState.ACTIVE, EcuState.FAIL_SAFE, EcuState.SHUTDOWN
 
 
 @dataclass
@@ -91,7 +94,7 @@ class Controls:
         self.limiter = CommandLimiter(self.r, ecu.max_accel, ecu.max_jerk, ecu.failsafe_decel)
         self.stats = CoreStats()
         self._is_fs = not isinstance(self.controller, FallbackParams)
-        self.state = EcuState.INIT
+        self.state = _INIT
         self.faults = 0            # this cycle's fault bits
         self._latched = 0          # bits kept until clear_latched() (the status frame went out)
         self._rejected_seen = 0    # CarState.frames_rejected at the last cycle
@@ -129,7 +132,7 @@ class Controls:
             dt = 0.0
         self._last_step = now
         self.stats.cycles += 1
-        if self.state is EcuState.SHUTDOWN:
+        if self.state is _SHUTDOWN:
             return self.last
         if cs.frames_rejected != self._rejected_seen:
             self.note_rejected(cs.frames_rejected)
@@ -160,39 +163,39 @@ class Controls:
             else:
                 u, region = fallback_brake(gap, rel, ego, self.controller)
             gstate = guard.evaluate(gap, rel, ego, cs.lead_valid)
-            if gstate is GuardState.OVERRIDE:
+            if gstate is _OVERRIDE:
                 u = fallback_brake(gap, rel, ego, self.fallback)[0]
                 region = 0
                 faults |= _GUARD_OVERRIDE
-                if prev_guard is not GuardState.OVERRIDE:
+                if prev_guard is not _OVERRIDE:
                     self.stats.overrides += 1
-            elif gstate is GuardState.OUTSIDE_FS:
+            elif gstate is _OUTSIDE_FS:
                 faults |= _GUARD_OVERRIDE   # outside the safe set; the FollowerStopper's worst case is better
-            elif gstate is GuardState.UNVERIFIED and guard.has_table:
+            elif gstate is _UNVERIFIED and guard.has_table:
                 faults |= _GUARD_UNVERIFIED
             self.region = region
             self.target = u
             # no table: never engage unless allowed, also with no lead (NO_LEAD would pass otherwise)
-            ok = gstate is not GuardState.UNVERIFIED and (guard.has_table or self.allow_unverified)
+            ok = gstate is not _UNVERIFIED and (guard.has_table or self.allow_unverified)
             may_engage = ok and guard.may_engage()
         self.faults = faults
 
         # state machine: staying engaged needs `ok`; (re-)engaging needs `may_engage` for
         # reengage_cycles consecutive cycles (inside the safe set with the hysteresis)
-        if self.state is EcuState.ACTIVE:
+        if self.state is _ACTIVE:
             self._good = 0
             if not ok:
-                self._transition(EcuState.FAIL_SAFE)
+                self._transition(_FAIL_SAFE)
         else:
             self._good = self._good + 1 if may_engage else 0
             if self._good >= self.reengage_cycles:
                 self._good = 0
-                self._transition(EcuState.ACTIVE)
+                self._transition(_ACTIVE)
                 # start from the ego's speed: engaging never commands a step
                 self.limiter.reset(self.ego_speed)
         self.inhibit = self._inhibit_reason(faults, gstate, may_engage)
 
-        engaged = self.state is EcuState.ACTIVE
+        engaged = self.state is _ACTIVE
         if engaged:
             cmd = self.limiter.engaged(self.target, dt)
             self.stats.engaged_cycles += 1
@@ -204,13 +207,13 @@ class Controls:
         return cc
 
     def _inhibit_reason(self, faults: int, gstate: int, may_engage: bool) -> Inhibit:
-        if self.state is EcuState.ACTIVE:
+        if self.state is _ACTIVE:
             return Inhibit.NONE
         if faults & _INPUT_FAULTS:
             return Inhibit.INPUTS
         if may_engage:
             return Inhibit.SETTLING
-        if gstate is GuardState.UNVERIFIED:
+        if gstate is _UNVERIFIED:
             return Inhibit.UNVERIFIED if self.guard.has_table else Inhibit.NO_TABLE
         return Inhibit.OUTSIDE_SAFE_SET
 
@@ -234,16 +237,16 @@ class Controls:
 
     @property
     def engaged(self) -> bool:
-        return self.state is EcuState.ACTIVE
+        return self.state is _ACTIVE
 
     def shutdown(self, now: float | None = None) -> CarControl:
         """Enter SHUTDOWN: the final, disengaged command (the speed command ramped one cycle)."""
-        if self.state is not EcuState.SHUTDOWN:
+        if self.state is not _SHUTDOWN:
             dt = self.cmd_period
             if now is not None and self._last_step is not None and now >= self._last_step:
                 dt = now - self._last_step
             cmd = self.limiter.disengaged(dt)
-            self._transition(EcuState.SHUTDOWN)
+            self._transition(_SHUTDOWN)
             self.inhibit = Inhibit.SHUTDOWN
             last = self.last
             self.last = CarControl(cmd, ego_accel(cmd, self.ego_speed, self.vehicle), False, self.region,

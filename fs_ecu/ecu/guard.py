@@ -61,6 +61,13 @@ class GuardState(IntEnum):
     OUTSIDE_FS = 5
 
 
+# The members bound once (the enum itself, no second numbering): a class attribute lookup on an
+# enum costs ~0.1 us (measured), and the guard and the core make about 15 of them per cycle.
+_NOMINAL, _OVERRIDE, _UNVERIFIED, _NO_LEAD, _DISABLED, _OUTSIDE_FS = (
+    GuardState.NOMINAL, GuardState.OVERRIDE, GuardState.UNVERIFIED, GuardState.NO_LEAD, GuardState.DISABLED,
+    GuardState.OUTSIDE_FS)
+
+
 
 def _resolve_path(text: str, relative_to: str | Path | None) -> Path:
     path = Path(text).expanduser()
@@ -191,7 +198,7 @@ class Guard:
         self.allow_unverified = bool(allow_unverified)
         self.margin = float(config.guard.margin)
         self.release = float(config.guard.margin + config.guard.hysteresis)
-        self.state = GuardState.UNVERIFIED if table is not None or not allow_unverified else GuardState.DISABLED
+        self.state = _UNVERIFIED if table is not None or not allow_unverified else _DISABLED
         self.value = math.nan           # V_fs at the last evaluated state (NaN: unknown)
         self.fallback_value = math.nan  # V_fb there, when it was needed (outside the safe set)
         # Start latched: the first NOMINAL, like leaving OVERRIDE, needs V > margin + hysteresis.
@@ -206,44 +213,44 @@ class Guard:
         if not lead_valid:
             self.value = math.inf
             self._latched = False
-            self.state = GuardState.NO_LEAD
-            return GuardState.NO_LEAD
+            self.state = _NO_LEAD
+            return _NO_LEAD
         lookup = self._lookup
         if lookup is None:
             self.value = math.nan
-            self.state = GuardState.DISABLED if self.allow_unverified else GuardState.UNVERIFIED
+            self.state = _DISABLED if self.allow_unverified else _UNVERIFIED
             return self.state
         v = lookup(gap, rel_speed, ego_speed)
         self.value = v
         if v != v:  # off the grid
             self._latched = True
-            self.state = GuardState.UNVERIFIED
-            return GuardState.UNVERIFIED
+            self.state = _UNVERIFIED
+            return _UNVERIFIED
         if v > (self.release if self._latched else self.margin):
             self._latched = False
-            self.state = GuardState.NOMINAL
-            return GuardState.NOMINAL
+            self.state = _NOMINAL
+            return _NOMINAL
         self._latched = True
         # Outside the safe set: the policy with the better worst case from here. The fallback wins
         # ties and wherever its value is unknown (it is never worse along any lead trajectory).
         fb = self._fallback_lookup
         vf = fb(gap, rel_speed, ego_speed) if fb is not None else math.nan
         self.fallback_value = vf
-        self.state = GuardState.OUTSIDE_FS if v > vf else GuardState.OVERRIDE   # NaN vf: False -> OVERRIDE
+        self.state = _OUTSIDE_FS if v > vf else _OVERRIDE   # NaN vf: False -> OVERRIDE
         return self.state
 
     def may_engage(self) -> bool:
         """(Re-)engagement: no lead, no table where allowed, or V_fs > margin + hysteresis."""
         s = self.state
-        return (s is GuardState.NO_LEAD or s is GuardState.DISABLED
-                or (s is GuardState.NOMINAL and self.value > self.release))
+        return (s is _NO_LEAD or s is _DISABLED
+                or (s is _NOMINAL and self.value > self.release))
 
     def unusable(self) -> GuardState:
         """Inputs stale or invalid: nothing can be verified."""
         self.value = math.nan
         if self._lookup is None and self.allow_unverified:
-            self.state = GuardState.DISABLED
+            self.state = _DISABLED
         else:
             self._latched = self._lookup is not None or self._latched
-            self.state = GuardState.UNVERIFIED
+            self.state = _UNVERIFIED
         return self.state

@@ -130,6 +130,7 @@ class EcuNode:
         self._cmd_outputs = tuple(o for o in outputs if o.every == "command")
         self._status_outputs = tuple(o for o in outputs if o.every == "status")
         self._channels = {o.channel.name: o.channel for o in outputs}
+        self._sent = self.interface.stats.sent   # live Counter, by message name
         self._cmd = _Schedule(1.0 / config.ecu.cmd_rate_hz)
         self._status = _Schedule(1.0 / config.ecu.status_rate_hz)
         self.late_tolerance = float(late_tolerance)
@@ -237,7 +238,7 @@ class EcuNode:
             self.controls.note_tx_error()
             return False
         channel.commit()
-        self.interface.stats.sent[name] += 1
+        self._sent[name] += 1
         if self.log is not None:
             self._log(msg, now, False)
         return True
