@@ -14,11 +14,11 @@ import can
 import cantools
 import pytest
 
-from fs_ecu.can.codec import CodecStats, FsCodec
+from fs_ecu.can.codec import FsCodec
 from fs_ecu.can.tx_channel import TxChannel
 from fs_ecu.ecu.controls import Controls
 from fs_ecu.ecu.guard import GuardState
-from fs_ecu.ecu.interface import CarControl, CarState, Output, VehicleInterface
+from fs_ecu.ecu.interface import CarControl, CarState, CodecInterface, Output
 from fs_ecu.ecu.node import EcuNode
 from fs_ecu.ecu.states import EcuState, Fault, Inhibit
 from fs_ecu.ecu.vehicles import VEHICLES, FsEcuInterface, make_interface
@@ -56,8 +56,8 @@ def toy_db() -> cantools.database.can.Database:
     return cantools.database.load_string(TOY_DBC, strict=True)
 
 
-class ToyInterface(VehicleInterface):
-    """A second vehicle in 40 lines: acceleration out, only while engaged."""
+class ToyInterface(CodecInterface):
+    """A second vehicle in 30 lines: acceleration out, only while engaged."""
 
     name = "toy"
 
@@ -72,25 +72,12 @@ class ToyInterface(VehicleInterface):
         self.outputs = (Output(TxChannel(self.codec.db.get_message_by_name("ACC_CMD")), self.acc, "command"),)
         self.v, self.lead, self.d, self.vr = 0.0, False, math.inf, 0.0
 
-    @property
-    def stats(self) -> CodecStats:
-        return self.codec.stats
-
-    @property
-    def rx_ids(self) -> tuple[int, ...]:
-        return tuple(self.codec.rx_states)
-
-    def receive(self, msg: can.Message, now: float) -> bool | None:
-        res = self.codec.receive(msg, now)
-        if res is None:
-            return False if msg.arbitration_id in self.codec.rx_states else None
-        name, sig = res
+    def apply_signals(self, name: str, sig) -> None:
         if name == "CAR_SPEED":
             self.v = sig["V"]
         else:
             self.lead = sig["STATUS"] >= 0.5
             self.d, self.vr = (sig["D_REL"], sig["V_REL"]) if self.lead else (math.inf, 0.0)
-        return True
 
     def car_state(self, now: float) -> CarState:
         s, ld = self.speed_state, self.lead_state

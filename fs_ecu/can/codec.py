@@ -29,6 +29,7 @@ import cantools
 
 from fs_ecu.can.crc import frame_crc
 from fs_ecu.can.dbc import load_dbc
+from fs_ecu.model.errors import FsEcuError
 from fs_ecu.can.rx_state import MAX_DELTA_COUNTER_DEFAULT, CounterStatus, MessageState
 
 __all__ = [
@@ -60,15 +61,19 @@ class Reject(str, Enum):
     RANGE = "range"                # a signal outside its DBC [min|max]
 
 
-class FrameRejected(Exception):
-    def __init__(self, reason: Reject, detail: str = "") -> None:
-        self.reason = reason
+class FrameRejected(FsEcuError):
+    """A received frame failed a check: `reason` is the :class:`Reject`, `source` the message."""
+
+    def __init__(self, reason: Reject, detail: str = "", source: str = "") -> None:
         self.detail = detail
-        super().__init__(f"{reason.value}: {detail}" if detail else reason.value)
+        super().__init__(reason, source=source, message=f"{reason.value}: {detail}" if detail else reason.value)
 
 
-class EncodeError(ValueError):
+class EncodeError(FsEcuError, ValueError):
     """A transmit frame could not be encoded (a value outside its DBC range, NaN, ...)."""
+
+    def __init__(self, reason: str, source: str = "", key: str = "") -> None:
+        super().__init__(reason, source=source, key=key, message=reason)
 
 
 @dataclass
@@ -233,13 +238,13 @@ class FsCodec:
         values = dict(signals)
         for key, value in values.items():
             if isinstance(value, float) and not math.isfinite(value):
-                raise EncodeError(f"{name}.{key} is {value}")
+                raise EncodeError(f"{name}.{key} is {value}", name, key)
         values["COUNTER"] = counter & 0x0F
         values["CHECKSUM"] = 0
         try:
             data = bytearray(spec.msg.encode(values, scaling=True, padding=False, strict=True))
         except Exception as exc:
-            raise EncodeError(f"{name}: {exc}") from None
+            raise EncodeError(f"{name}: {exc}", name) from None
         data[-1] = frame_crc(spec.frame_id, data[:-1])
         return data
 
@@ -256,7 +261,7 @@ class FsCodec:
         try:
             spec = _MessageSpec(self.db.get_message_by_name(name))
         except KeyError:
-            raise EncodeError(f"no message {name!r} in the DBC") from None
+            raise EncodeError(f"no message {name!r} in the DBC", name) from None
         self.tx_specs[name] = spec
         self._tx_counter.setdefault(name, 0)
         return spec

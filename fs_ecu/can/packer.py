@@ -60,12 +60,12 @@ class FramePacker:
             try:
                 value = signals[name]
             except KeyError:
-                raise EncodeError(f"{self.name}: missing signal {name}") from None
+                raise EncodeError(f"{self.name}: missing signal {name}", self.name, name) from None
             if not (lo <= value <= hi):  # also NaN
-                raise EncodeError(f"{self.name}.{name} = {value!r} outside [{lo:g}, {hi:g}]")
+                raise EncodeError(f"{self.name}.{name} = {value!r} outside [{lo:g}, {hi:g}]", self.name, name)
             raw = to_raw(value)
             if raw < rmin or raw > rmax:
-                raise EncodeError(f"{self.name}.{name} raw {raw} does not fit")
+                raise EncodeError(f"{self.name}.{name} raw {raw} does not fit", self.name, name)
             acc |= (raw & mask) << start
         data = bytearray(acc.to_bytes(self.length, "little"))
         data[-1] = frame_crc(self.frame_id, memoryview(data)[:-1])

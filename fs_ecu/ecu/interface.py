@@ -20,12 +20,12 @@ from typing import Any, Callable, Literal, Mapping
 
 import can
 
-from fs_ecu.can.codec import CodecStats
+from fs_ecu.can.codec import CodecStats, FsCodec
 from fs_ecu.can.tx_channel import TxChannel
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.states import EcuState, Fault, Inhibit
 
-__all__ = ["CarState", "CarControl", "Output", "VehicleInterface"]
+__all__ = ["CarState", "CarControl", "Output", "VehicleInterface", "CodecInterface"]
 
 
 @dataclass(slots=True)
@@ -137,3 +137,32 @@ class VehicleInterface(ABC):
             if out.channel.name == name:
                 return out
         raise KeyError(f"{type(self).__name__} sends no {name!r}")
+
+
+class CodecInterface(VehicleInterface):
+    """A vehicle whose frames an :class:`FsCodec` checks (E2E counter + CRC, DBC ranges).
+
+    Subclasses set ``self.codec`` (its ``rx_states`` are the receive states) and implement
+    :meth:`apply_signals` (the values of one accepted frame), :meth:`car_state` and ``outputs``.
+    """
+
+    codec: FsCodec
+
+    @property
+    def stats(self) -> CodecStats:
+        return self.codec.stats
+
+    @property
+    def rx_ids(self) -> tuple[int, ...]:
+        return tuple(self.codec.rx_states)
+
+    def receive(self, msg: can.Message, now: float) -> bool | None:
+        res = self.codec.receive(msg, now)
+        if res is None:
+            return False if getattr(msg, "arbitration_id", None) in self.codec.rx_states else None
+        self.apply_signals(res[0], res[1])
+        return True
+
+    @abstractmethod
+    def apply_signals(self, name: str, signals: Mapping[str, float]) -> None:
+        """The decoded, range-checked values of one accepted frame of message `name`."""

@@ -124,8 +124,8 @@ class EcuNode:
         self.bus = bus
         self.config = config
         self.log = log
-        self.interface = interface if interface is not None else FsEcuInterface(config)
         self.controls = Controls(config, table, allow_unverified=allow_unverified, fallback_table=fallback_table)
+        self.interface = interface if interface is not None else FsEcuInterface(config)
         outputs = self.interface.outputs
         self._cmd_outputs = tuple(o for o in outputs if o.every == "command")
         self._status_outputs = tuple(o for o in outputs if o.every == "status")

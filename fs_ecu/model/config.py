@@ -19,6 +19,7 @@ from typing import Any, Mapping
 
 import yaml
 
+from fs_ecu.model.errors import FsEcuError
 from fs_ecu.model.controller import ControllerParams, FallbackParams, ParameterError, controller_from_mapping
 from fs_ecu.model.vehicle import DisturbanceParams, VehicleParams
 
@@ -37,12 +38,11 @@ __all__ = [
 DEFAULT_PROFILE = "paper"
 
 
-class ConfigError(ValueError):
+class ConfigError(FsEcuError, ValueError):
     """An invalid config: names the file, the key and the reason."""
 
     def __init__(self, source: str, key: str, reason: str) -> None:
-        self.source, self.key, self.reason = source, key, reason
-        super().__init__(f"{source}: {key}: {reason}")
+        super().__init__(reason, source=source, key=key)
 
 
 @dataclass(frozen=True)
@@ -54,9 +54,9 @@ class Criterion:
 
     def __post_init__(self) -> None:
         if self.kind not in ("distance", "headway"):
-            raise ParameterError(f"criterion.kind must be 'distance' or 'headway', got {self.kind!r}")
+            raise ParameterError(f"criterion.kind must be 'distance' or 'headway', got {self.kind!r}", key="criterion.kind")
         if isinstance(self.h, bool) or not isinstance(self.h, (int, float)) or not math.isfinite(self.h) or not 0 <= self.h <= 10:
-            raise ParameterError(f"criterion.h must be a number >= 0 and <= 10 s, got {self.h!r}")
+            raise ParameterError(f"criterion.h must be a number >= 0 and <= 10 s, got {self.h!r}", key="criterion.h")
         h = float(self.h) if self.kind == "headway" else 0.0
         object.__setattr__(self, "h", h)
 
@@ -71,13 +71,13 @@ class Criterion:
 def _check_number(block: str, key: str, value: Any, lo: float | None = None, hi: float | None = None,
                   integer: bool = False, strict_lo: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(f"{block}.{key} must be a finite number, got {value!r}")
+        raise ParameterError(f"{block}.{key} must be a finite number, got {value!r}", key=f"{block}.{key}")
     if integer and int(value) != value:
-        raise ParameterError(f"{block}.{key} must be an integer, got {value!r}")
+        raise ParameterError(f"{block}.{key} must be an integer, got {value!r}", key=f"{block}.{key}")
     if lo is not None and (value <= lo if strict_lo else value < lo):
-        raise ParameterError(f"{block}.{key} must be {'>' if strict_lo else '>='} {lo}, got {value!r}")
+        raise ParameterError(f"{block}.{key} must be {'>' if strict_lo else '>='} {lo}, got {value!r}", key=f"{block}.{key}")
     if hi is not None and value > hi:
-        raise ParameterError(f"{block}.{key} must be <= {hi}, got {value!r}")
+        raise ParameterError(f"{block}.{key} must be <= {hi}, got {value!r}", key=f"{block}.{key}")
     return int(value) if integer else float(value)
 
 
@@ -135,7 +135,7 @@ class GuardSettings:
         for key in ("table", "fallback_table"):
             val = getattr(self, key)
             if val is not None and not isinstance(val, str):
-                raise ParameterError(f"guard.{key} must be a path, 'default' or null, got {val!r}")
+                raise ParameterError(f"guard.{key} must be a path, 'default' or null, got {val!r}", key=f"guard.{key}")
         object.__setattr__(self, "margin", _check_number("guard", "margin", self.margin, -10.0, 100.0))
         object.__setattr__(self, "hysteresis", _check_number("guard", "hysteresis", self.hysteresis, 0.0, 100.0))
         object.__setattr__(self, "fallback_hold_s",
@@ -255,12 +255,11 @@ def _build_block(source: str, key: str, builder: Any, block: Any, required: bool
     try:
         return builder(block)
     except ParameterError as exc:
-        msg = str(exc)
-        # ParameterError messages start with the (dotted) key they concern.
-        token = msg.split(" ", 1)[0].rstrip(":")
-        if not token.startswith(key):
-            token = f"{key}.{token}" if token.isidentifier() else key
-        raise ConfigError(source, token, msg) from None
+        # the error carries its key, relative to the block where the block's builder did not know it
+        where = exc.key or key
+        if where != key and not where.startswith(key + "."):
+            where = f"{key}.{where}"
+        raise ConfigError(source, where, exc.reason) from None
     except TypeError as exc:
         raise ConfigError(source, key, f"unknown or invalid key: {exc}") from None
 
@@ -270,7 +269,7 @@ def _dataclass_builder(cls: Any, block_name: str) -> Any:
         names = {f.name for f in fields(cls)}
         extra = set(block) - names
         if extra:
-            raise ParameterError(f"{block_name}: unknown key(s) {sorted(extra)}; known: {sorted(names)}")
+            raise ParameterError(f"{block_name}: unknown key(s) {sorted(extra)}; known: {sorted(names)}", key=f"{block_name}")
         return cls(**dict(block))
     return build
 

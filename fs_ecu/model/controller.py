@@ -29,6 +29,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from fs_ecu.model.errors import FsEcuError
+
 __all__ = [
     "ControllerParams",
     "FollowerStopperParams",
@@ -46,21 +48,25 @@ ORIGINAL_H = (0.0, 0.0, 0.0)
 MODIFIED_H = (0.4, 1.2, 1.8)
 
 
-class ParameterError(ValueError):
-    """A controller, vehicle or config parameter is invalid; the message names it."""
+class ParameterError(FsEcuError, ValueError):
+    """A controller, vehicle or config parameter is invalid: `key` names it (relative to its block
+    where the block is not known here), `reason` is the whole message."""
+
+    def __init__(self, reason: str, key: str = "") -> None:
+        super().__init__(reason, key=key, message=reason)
 
 
 def _triple(name: str, value: Any) -> tuple[float, float, float]:
     try:
         vals = tuple(float(v) for v in value)
     except TypeError as exc:
-        raise ParameterError(f"{name} must be a list of 3 numbers, got {value!r}") from exc
+        raise ParameterError(f"{name} must be a list of 3 numbers, got {value!r}", key=f"{name}") from exc
     except ValueError as exc:
-        raise ParameterError(f"{name} must contain numbers, got {value!r}") from exc
+        raise ParameterError(f"{name} must contain numbers, got {value!r}", key=f"{name}") from exc
     if len(vals) != 3:
-        raise ParameterError(f"{name} must have exactly 3 values, got {len(vals)}")
+        raise ParameterError(f"{name} must have exactly 3 values, got {len(vals)}", key=f"{name}")
     if not all(math.isfinite(v) for v in vals):
-        raise ParameterError(f"{name} must be finite, got {vals}")
+        raise ParameterError(f"{name} must be finite, got {vals}", key=f"{name}")
     return vals  # type: ignore[return-value]
 
 
@@ -79,27 +85,27 @@ class FollowerStopperParams:
         alpha = _triple("alpha", self.alpha)
         h = _triple("h", self.h)
         if isinstance(self.r, (bool, str)):  # float() would take True or "30" silently
-            raise ParameterError(f"r must be a number, got {self.r!r}")
+            raise ParameterError(f"r must be a number, got {self.r!r}", key="r")
         try:
             r = float(self.r)
         except (TypeError, ValueError) as exc:
-            raise ParameterError(f"r must be a number, got {self.r!r}") from exc
+            raise ParameterError(f"r must be a number, got {self.r!r}", key="r") from exc
         if not (omega[0] < omega[1] < omega[2]):
-            raise ParameterError(f"omega must be strictly increasing, got {omega}")
+            raise ParameterError(f"omega must be strictly increasing, got {omega}", key="omega")
         if omega[0] < 0:
-            raise ParameterError(f"omega must be non-negative, got {omega}")
+            raise ParameterError(f"omega must be non-negative, got {omega}", key="omega")
         if not all(a > 0 for a in alpha):
-            raise ParameterError(f"alpha must be > 0, got {alpha}")
+            raise ParameterError(f"alpha must be > 0, got {alpha}", key="alpha")
         if not (h[0] <= h[1] <= h[2]):
-            raise ParameterError(f"h must be non-decreasing, got {h}")
+            raise ParameterError(f"h must be non-decreasing, got {h}", key="h")
         if h[0] < 0:
-            raise ParameterError(f"h must be non-negative, got {h}")
+            raise ParameterError(f"h must be non-negative, got {h}", key="h")
         if not (math.isfinite(r) and r > 0):
-            raise ParameterError(f"r must be > 0, got {self.r!r}")
+            raise ParameterError(f"r must be > 0, got {self.r!r}", key="r")
         # alpha must be non-increasing too, or x_1 < x_2 < x_3 fails at large |v_rel|
         # and the piecewise formula divides by zero or a negative width.
         if not (alpha[0] >= alpha[1] >= alpha[2]):
-            raise ParameterError(f"alpha must be non-increasing so that x_1 < x_2 < x_3, got {alpha}")
+            raise ParameterError(f"alpha must be non-increasing so that x_1 < x_2 < x_3, got {alpha}", key="alpha")
         object.__setattr__(self, "omega", omega)
         object.__setattr__(self, "alpha", alpha)
         object.__setattr__(self, "h", h)
@@ -155,15 +161,15 @@ class FallbackParams:
         for key in ("decel", "tau", "r", "hold_s"):
             val = getattr(self, key)
             if isinstance(val, (bool, str)):
-                raise ParameterError(f"fallback.{key} must be a number, got {val!r}")
+                raise ParameterError(f"fallback.{key} must be a number, got {val!r}", key=key)
             try:
                 fval = float(val)
             except (TypeError, ValueError) as exc:
-                raise ParameterError(f"fallback.{key} must be a number, got {val!r}") from exc
+                raise ParameterError(f"fallback.{key} must be a number, got {val!r}", key=key) from exc
             ok = math.isfinite(fval) and (0.0 <= fval <= 1.0 if key == "hold_s" else fval > 0)
             if not ok:
                 raise ParameterError(f"fallback.{key} must be {'in [0, 1] s' if key == 'hold_s' else '> 0'}, "
-                                     f"got {val!r}")
+                                     f"got {val!r}", key=key)
             object.__setattr__(self, key, fval)
 
     @property
@@ -263,27 +269,27 @@ def controller_command(gap: Any, rel_speed: Any, ego_speed: Any, p: ControllerPa
 def controller_from_mapping(block: Mapping[str, Any], where: str = "controller") -> ControllerParams:
     """Build controller parameters from a config/meta block; errors name the key."""
     if not isinstance(block, Mapping):
-        raise ParameterError(f"{where} must be a mapping, got {type(block).__name__}")
+        raise ParameterError(f"{where} must be a mapping, got {type(block).__name__}", key=f"{where}")
     name = block.get("name", "modified_followerstopper")
     if not isinstance(name, str):
-        raise ParameterError(f"{where}.name must be a string, got {name!r}")
+        raise ParameterError(f"{where}.name must be a string, got {name!r}", key=f"{where}.name")
     known_fs = {"name", "omega", "alpha", "h", "r"}
     known_fb = {"name", "decel", "tau", "r", "hold_s"}
     if name == "fallback_brake":
         extra = set(block) - known_fb
         if extra:
-            raise ParameterError(f"{where}: unknown key(s) {sorted(extra)} for fallback_brake")
+            raise ParameterError(f"{where}: unknown key(s) {sorted(extra)} for fallback_brake", key=f"{where}")
         kwargs = {k: block[k] for k in known_fb - {"name"} if k in block}
         try:
             return FallbackParams(**kwargs)
         except ParameterError as exc:
-            raise ParameterError(f"{where}.{exc}") from None
+            raise ParameterError(f"{where}.{exc}", key=f"{where}.{exc.key}" if exc.key else where) from None
     extra = set(block) - known_fs
     if extra:
-        raise ParameterError(f"{where}: unknown key(s) {sorted(extra)}")
+        raise ParameterError(f"{where}: unknown key(s) {sorted(extra)}", key=f"{where}")
     defaults = FollowerStopperParams()
     kwargs = {k: block.get(k, getattr(defaults, k)) for k in ("omega", "alpha", "h", "r")}
     try:
         return FollowerStopperParams(name=str(name), **kwargs)
     except ParameterError as exc:
-        raise ParameterError(f"{where}.{exc}") from None
+        raise ParameterError(f"{where}.{exc}", key=f"{where}.{exc.key}" if exc.key else where) from None

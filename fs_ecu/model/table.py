@@ -28,6 +28,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from fs_ecu.model.errors import FsEcuError
+
 from fs_ecu.model.atomic import atomic_output
 from fs_ecu.model.config import EcuConfig, params_sha256
 
@@ -44,12 +46,11 @@ REQUIRED_META = (
 )
 
 
-class TableError(ValueError):
+class TableError(FsEcuError, ValueError):
     """A table that cannot be used: the message names the file and the reason."""
 
     def __init__(self, source: str, reason: str) -> None:
-        self.source, self.reason = source, reason
-        super().__init__(f"{source}: {reason}")
+        super().__init__(reason, source=source)
 
 
 def trilinear(axes: Sequence[np.ndarray], values: np.ndarray, gap: Any, rel_speed: Any, ego_speed: Any) -> np.ndarray:

@@ -43,19 +43,19 @@ class VehicleParams:
 
     def __post_init__(self) -> None:
         if self.model not in ("corrected", "literal"):
-            raise ParameterError(f"vehicle.model must be 'corrected' or 'literal', got {self.model!r}")
+            raise ParameterError(f"vehicle.model must be 'corrected' or 'literal', got {self.model!r}", key="vehicle.model")
         for key in ("tau", "u_min", "u_max"):
             val = getattr(self, key)
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-                raise ParameterError(f"vehicle.{key} must be a finite number, got {val!r}")
+                raise ParameterError(f"vehicle.{key} must be a finite number, got {val!r}", key=f"vehicle.{key}")
             object.__setattr__(self, key, float(val))
         # Upper bounds: beyond them a value is a typo, not a vehicle (tau in s, u in m/s^2).
         if not 0 < self.tau <= 10.0:
-            raise ParameterError(f"vehicle.tau must be > 0 and <= 10 s, got {self.tau}")
+            raise ParameterError(f"vehicle.tau must be > 0 and <= 10 s, got {self.tau}", key="vehicle.tau")
         if not -20.0 <= self.u_min < 0:
-            raise ParameterError(f"vehicle.u_min must be in [-20, 0) m/s^2, got {self.u_min}")
+            raise ParameterError(f"vehicle.u_min must be in [-20, 0) m/s^2, got {self.u_min}", key="vehicle.u_min")
         if not 0 < self.u_max <= 20.0:
-            raise ParameterError(f"vehicle.u_max must be in (0, 20] m/s^2, got {self.u_max}")
+            raise ParameterError(f"vehicle.u_max must be in (0, 20] m/s^2, got {self.u_max}", key="vehicle.u_max")
 
     def to_meta(self) -> dict[str, Any]:
         return {"model": self.model, "tau": self.tau, "u_min": self.u_min, "u_max": self.u_max}
@@ -63,10 +63,10 @@ class VehicleParams:
     @classmethod
     def from_mapping(cls, block: Mapping[str, Any], where: str = "vehicle") -> "VehicleParams":
         if not isinstance(block, Mapping):
-            raise ParameterError(f"{where} must be a mapping")
+            raise ParameterError(f"{where} must be a mapping", key=f"{where}")
         extra = set(block) - {"model", "tau", "u_min", "u_max"}
         if extra:
-            raise ParameterError(f"{where}: unknown key(s) {sorted(extra)}")
+            raise ParameterError(f"{where}: unknown key(s) {sorted(extra)}", key=f"{where}")
         return cls(**dict(block))
 
 
@@ -81,10 +81,10 @@ class DisturbanceParams:
         for key in ("d_min", "d_max"):
             val = getattr(self, key)
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-                raise ParameterError(f"disturbance.{key} must be a finite number, got {val!r}")
+                raise ParameterError(f"disturbance.{key} must be a finite number, got {val!r}", key=f"disturbance.{key}")
             object.__setattr__(self, key, float(val))
         if not (-20.0 <= self.d_min <= 0 <= self.d_max <= 20.0) or self.d_min == self.d_max:
-            raise ParameterError(f"disturbance: need -20 <= d_min <= 0 <= d_max <= 20 m/s^2, d_min < d_max, got [{self.d_min}, {self.d_max}]")
+            raise ParameterError(f"disturbance: need -20 <= d_min <= 0 <= d_max <= 20 m/s^2, d_min < d_max, got [{self.d_min}, {self.d_max}]", key="disturbance")
 
     def to_meta(self) -> dict[str, Any]:
         return {"d_min": self.d_min, "d_max": self.d_max}
@@ -92,10 +92,10 @@ class DisturbanceParams:
     @classmethod
     def from_mapping(cls, block: Mapping[str, Any], where: str = "disturbance") -> "DisturbanceParams":
         if not isinstance(block, Mapping):
-            raise ParameterError(f"{where} must be a mapping")
+            raise ParameterError(f"{where} must be a mapping", key=f"{where}")
         extra = set(block) - {"d_min", "d_max"}
         if extra:
-            raise ParameterError(f"{where}: unknown key(s) {sorted(extra)}")
+            raise ParameterError(f"{where}: unknown key(s) {sorted(extra)}", key=f"{where}")
         return cls(**dict(block))
 
 

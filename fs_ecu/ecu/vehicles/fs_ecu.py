@@ -13,12 +13,10 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-import can
-
-from fs_ecu.can.codec import CodecStats, FsCodec
+from fs_ecu.can.codec import FsCodec
 from fs_ecu.can.tx_channel import TxChannel
-from fs_ecu.ecu.interface import CarControl, CarState, Output, VehicleInterface
-from fs_ecu.model.config import EcuConfig
+from fs_ecu.ecu.interface import CarControl, CarState, CodecInterface, Output
+from fs_ecu.model.config import ConfigError, EcuConfig
 
 __all__ = ["FsEcuInterface", "RADAR", "EGO", "CMD", "STATUS"]
 
@@ -31,7 +29,7 @@ def _signal_range(codec: FsCodec, message: str, signal: str) -> tuple[float, flo
     return float(sig.minimum), float(sig.maximum)
 
 
-class FsEcuInterface(VehicleInterface):
+class FsEcuInterface(CodecInterface):
     """Our DBC's frames <-> CarState / CarControl, with one receive state per input."""
 
     name = "fs_ecu"
@@ -47,7 +45,8 @@ class FsEcuInterface(VehicleInterface):
         speed_max = _signal_range(self.codec, CMD, "SPEED_CMD")[1]
         r = float(getattr(config.controller, "r", config.fallback().r))
         if r > speed_max:
-            raise ValueError(f"controller.r = {r} m/s exceeds the {CMD}.SPEED_CMD range (<= {speed_max:g})")
+            raise ConfigError(config.source, "controller.r",
+                              f"controller.r = {r} m/s exceeds the {CMD}.SPEED_CMD range (<= {speed_max:g})")
         db = self.codec.db
         self.outputs = (
             Output(TxChannel(db.get_message_by_name(CMD)), self.command_signals, "command"),
@@ -60,21 +59,6 @@ class FsEcuInterface(VehicleInterface):
         self.lead_rel_speed = 0.0
 
     # ------------------------------------------------------------- receive
-    @property
-    def stats(self) -> CodecStats:
-        return self.codec.stats
-
-    @property
-    def rx_ids(self) -> tuple[int, ...]:
-        return tuple(self.codec.rx_states)
-
-    def receive(self, msg: can.Message, now: float) -> bool | None:
-        res = self.codec.receive(msg, now)
-        if res is None:
-            return False if getattr(msg, "arbitration_id", None) in self.codec.rx_states else None
-        self.apply_signals(res[0], res[1])
-        return True
-
     def apply_signals(self, name: str, signals: Mapping[str, float]) -> None:
         """The values of one accepted frame (decoded, range-checked) of input `name`."""
         if name == RADAR:
