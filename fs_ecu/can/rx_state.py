@@ -80,8 +80,10 @@ class MessageState:
     def check_counter(self, counter: int, now: float | None = None) -> CounterStatus:
         """Check `counter` against the last one and store it; `now` given: a stale input re-syncs."""
         last = self.counter
-        if now is not None and last is not None and not self.fresh(now):
-            last = None
+        if now is not None and last is not None:
+            last_t = self.last_valid_t   # self.fresh(now), inlined: this runs for every frame
+            if last_t is None or now - last_t > self.timeout_s + _EPS:
+                last = None
         self.counter = counter
         if last is None:
             return _INITIAL

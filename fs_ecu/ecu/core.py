@@ -77,7 +77,10 @@ class EcuCore:
 
     def step(self, now: float) -> EcuOutputs:
         """One command cycle at `now`: the interface's CarState through the core."""
-        return self._outputs(self.controls.step(self.interface.car_state(now), now))
+        iface = self.interface
+        cc = self.controls.step(iface.car_state(now), now)
+        # right after the step the cycle's CarControl is the report (nothing latched in between)
+        return EcuOutputs(iface.command_signals(cc), iface.status_signals(cc))
 
     def status(self) -> dict[str, Any]:
         """Current ECU_STATUS signals (latched bits included; see ``clear_latched``)."""

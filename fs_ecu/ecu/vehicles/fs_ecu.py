@@ -22,6 +22,7 @@ __all__ = ["FsEcuInterface", "RADAR", "EGO", "CMD", "STATUS"]
 
 RADAR, EGO = "RADAR_LEAD", "EGO_SPEED"
 CMD, STATUS = "CRUISE_CMD", "ECU_STATUS"
+_EPS = 1e-9   # as MessageState.fresh: float slack on time comparisons
 
 
 def _signal_range(codec: FsCodec, message: str, signal: str) -> tuple[float, float]:
@@ -75,8 +76,10 @@ class FsEcuInterface(CodecInterface):
 
     def car_state(self, now: float) -> CarState:
         r, e = self.radar_state, self.ego_state
+        tr, te = r.last_valid_t, e.last_valid_t   # MessageState.fresh, inlined (once per command cycle)
         return CarState(self.ego_speed, self.lead_valid, self.lead_gap, self.lead_rel_speed,
-                        e.fresh(now), not e.invalid, r.fresh(now), not r.invalid, r.rejected + e.rejected)
+                        te is not None and now - te <= e.timeout_s + _EPS, not e.invalid,
+                        tr is not None and now - tr <= r.timeout_s + _EPS, not r.invalid, r.rejected + e.rejected)
 
     # ------------------------------------------------------------ transmit
     def command_signals(self, cc: CarControl) -> dict[str, Any]:
@@ -86,8 +89,11 @@ class FsEcuInterface(CodecInterface):
 
     def status_signals(self, cc: CarControl) -> dict[str, Any]:
         """ECU_STATUS; GUARD_VALUE saturated to its DBC range (max with no lead, min when unknown)."""
-        return {"STATE": cc.state, "FAULT": cc.faults, "GUARD_VALUE": self.saturate_guard_value(cc.guard_value),
-                "TABLE_ID": cc.table_id, "INHIBIT": cc.inhibit}
+        v = cc.guard_value
+        lo, hi = self.guard_value_range
+        v = lo if v != v else (hi if v >= hi else (lo if v <= lo else v))   # saturate_guard_value, inlined
+        return {"STATE": cc.state, "FAULT": cc.faults, "GUARD_VALUE": v, "TABLE_ID": cc.table_id,
+                "INHIBIT": cc.inhibit}
 
     def saturate_guard_value(self, v: float) -> float:
         lo, hi = self.guard_value_range
