@@ -46,11 +46,7 @@ from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table
 
 __all__ = ["GuardState", "Guard", "load_guard_table", "load_fallback_table", "fast_lookup", "TableError",
-           "GUARD_VALUE_MIN", "GUARD_VALUE_MAX", "FROM_CONFIG"]
-
-# ECU_STATUS.GUARD_VALUE signal range (DBC: 16 bit signed, 0.01 m).
-GUARD_VALUE_MIN = -327.68
-GUARD_VALUE_MAX = 327.67
+           "FROM_CONFIG"]
 
 #: Guard(fallback_table=FROM_CONFIG): resolve the fallback table from config.guard.fallback_table.
 FROM_CONFIG = "from-config"
@@ -65,7 +61,12 @@ class GuardState(IntEnum):
     OUTSIDE_FS = 5
 
 
-_NOMINAL, _OVERRIDE, _UNVERIFIED, _NO_LEAD, _DISABLED, _OUTSIDE_FS = 0, 1, 2, 3, 4, 5
+# The members bound once (the enum itself, no second numbering): a class attribute lookup on an
+# enum costs ~0.1 us (measured), and the guard and the core make about 15 of them per cycle.
+_NOMINAL, _OVERRIDE, _UNVERIFIED, _NO_LEAD, _DISABLED, _OUTSIDE_FS = (
+    GuardState.NOMINAL, GuardState.OVERRIDE, GuardState.UNVERIFIED, GuardState.NO_LEAD, GuardState.DISABLED,
+    GuardState.OUTSIDE_FS)
+
 
 
 def _resolve_path(text: str, relative_to: str | Path | None) -> Path:
@@ -207,7 +208,7 @@ class Guard:
         self.has_table = table is not None
         self.table_id = table.table_id if table is not None else 0
 
-    def evaluate(self, gap: float, rel_speed: float, ego_speed: float, lead_valid: bool) -> int:
+    def evaluate(self, gap: float, rel_speed: float, ego_speed: float, lead_valid: bool) -> GuardState:
         """Guard state for one valid input state; also sets ``self.value`` (NaN if unknown)."""
         if not lead_valid:
             self.value = math.inf
@@ -241,9 +242,10 @@ class Guard:
     def may_engage(self) -> bool:
         """(Re-)engagement: no lead, no table where allowed, or V_fs > margin + hysteresis."""
         s = self.state
-        return s == _NO_LEAD or s == _DISABLED or (s == _NOMINAL and self.value > self.release)
+        return (s is _NO_LEAD or s is _DISABLED
+                or (s is _NOMINAL and self.value > self.release))
 
-    def unusable(self) -> int:
+    def unusable(self) -> GuardState:
         """Inputs stale or invalid: nothing can be verified."""
         self.value = math.nan
         if self._lookup is None and self.allow_unverified:
@@ -252,14 +254,3 @@ class Guard:
             self._latched = self._lookup is not None or self._latched
             self.state = _UNVERIFIED
         return self.state
-
-    def published_value(self) -> float:
-        """GUARD_VALUE for ECU_STATUS: saturated; +max with no lead, -max when unknown."""
-        v = self.value
-        if v != v:
-            return GUARD_VALUE_MIN
-        if v >= GUARD_VALUE_MAX:
-            return GUARD_VALUE_MAX
-        if v <= GUARD_VALUE_MIN:
-            return GUARD_VALUE_MIN
-        return v
