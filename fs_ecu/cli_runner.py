@@ -19,6 +19,7 @@ import argparse
 import os
 import sys
 from typing import Sequence
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["CliError", "UsageError", "RunFailure", "run_cli", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT",
            "EXIT_INTERRUPTED", "one_line"]
@@ -26,7 +27,7 @@ __all__ = ["CliError", "UsageError", "RunFailure", "run_cli", "EXIT_OK", "EXIT_F
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
-class CliError(Exception):
+class CliError(FsEcuError):
     """An error shown as one line on stderr; `code` is the exit status."""
 
     code = EXIT_INPUT

@@ -39,6 +39,7 @@ import can
 
 from fs_ecu.can.codec import FsCodec
 from fs_ecu.can.crc import frame_crc
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["Fault", "FaultStats", "FaultInjector", "FaultyBus", "KINDS", "FaultError"]
 
@@ -47,7 +48,7 @@ KINDS = ("radar_dropout", "ego_dropout", "frozen_counter", "repeat", "replay", "
 _IDS = {"RADAR_LEAD": 0x0D0, "EGO_SPEED": 0x0C0}
 
 
-class FaultError(ValueError):
+class FaultError(FsEcuError, ValueError):
     """An invalid fault specification (the message names the field)."""
 
 

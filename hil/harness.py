@@ -55,6 +55,7 @@ from .lead import LeadTrajectory, ego_position
 from .plant import Plant
 from .sensors import RadarModel, SpeedSensorModel
 from .vehicle_side import BusPair, FsVehicleSide, PeriodError, sensor_periods
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["ReplayOptions", "ReplayResult", "EcuSetup", "resolve_ecu", "run_replay", "ReplayLoop", "HarnessError"]
 
@@ -62,7 +63,7 @@ TRACE_FIELDS = ("t", "x", "v", "a", "v_cmd", "v_applied", "engaged", "guard_stat
                 "region", "guard_value", "present", "visible", "gap", "lead_v", "segment", "collision")
 
 
-class HarnessError(ValueError):
+class HarnessError(FsEcuError, ValueError):
     """Bad replay options (the message names the option)."""
 
 

@@ -22,11 +22,12 @@ import can
 
 from fs_ecu.can.codec import CodecStats, FsCodec, Reject
 from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["VehicleSide", "FsVehicleSide", "BusPair", "virtual_channel", "sensor_periods", "PeriodError"]
 
 
-class PeriodError(ValueError):
+class PeriodError(FsEcuError, ValueError):
     """A rate that is not a whole number of simulation ticks (the message names the config key)."""
 
 

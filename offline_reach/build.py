@@ -33,13 +33,14 @@ from .reach_config import ReachConfig, load_reach_config
 from .reach_solve import solve_config, to_table
 from .soundness import TightenSettings, tighten_table
 from .verify import DEFAULT_SEED, verify_table
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["BuildResult", "BuildInputError", "build_table"]
 
 TAG = "[build]"
 
 
-class BuildInputError(ValueError):
+class BuildInputError(FsEcuError, ValueError):
     """The build cannot use its input (config, saved solve); nothing was done."""
 
 

@@ -26,11 +26,12 @@ from fs_ecu.logs.drive import DriveError, read_drive_csv
 from fs_ecu.model.table import SafetyTable
 
 from .simulate import ClosedLoop
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["Drive", "DataError", "load_drive", "Fractions", "fractions", "fractions_table"]
 
 
-class DataError(ValueError):
+class DataError(FsEcuError, ValueError):
     """A driving-data file that cannot be used; names the file and the reason."""
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import gzip
 from pathlib import Path
 from typing import IO
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["LogFormatError", "csv_kind", "is_drive_csv", "is_csv", "first_line", "open_binary", "open_text",
            "suffixes", "DRIVE_CSV_COLUMNS", "CAN_CSV_HEADER", "SERIES_CSV_COLUMNS", "KIND_NAMES"]
@@ -26,13 +27,13 @@ KIND_NAMES = {
 }
 
 
-class LogFormatError(ValueError):
+class LogFormatError(FsEcuError, ValueError):
     """A log or data file that cannot be read: names the file, and the line where known."""
 
     def __init__(self, source: str, reason: str, line: int | None = None) -> None:
-        self.source, self.reason, self.line = source, reason, line
+        self.line = line
         where = f"{source}:{line}" if line is not None else source
-        super().__init__(f"{where}: {reason}")
+        super().__init__(reason, source=source, message=f"{where}: {reason}")
 
 
 def suffixes(path: Path) -> list[str]:

@@ -15,6 +15,8 @@ import os
 from importlib import resources
 from pathlib import Path
 
+from fs_ecu.model.errors import FsEcuError
+
 from .cpio import CpioWriter
 
 __all__ = ["BOOT_MODULES", "InitramfsError", "resolve_modules", "build_initramfs", "init_script"]
@@ -23,7 +25,7 @@ __all__ = ["BOOT_MODULES", "InitramfsError", "resolve_modules", "build_initramfs
 BOOT_MODULES = ("virtio_pci", "virtio_console", "9pnet_virtio", "9p", "overlay")
 
 
-class InitramfsError(RuntimeError):
+class InitramfsError(FsEcuError, RuntimeError):
     """The kernel tree or busybox cannot make a working initramfs."""
 
 

@@ -20,6 +20,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["Unavailable", "Kernel", "Tools", "cache_dir", "ensure_tools", "ensure_kernel", "cache_lock"]
 
@@ -27,7 +28,7 @@ HOST_PACKAGES = ("qemu-system-x86", "busybox-static", "kmod", "iproute2")
 KERNEL_META = "linux-image-amd64"
 
 
-class Unavailable(RuntimeError):
+class Unavailable(FsEcuError, RuntimeError):
     """vcan0 cannot be had on this host (the reason is for humans: the suite reports it as a skip)."""
 
 

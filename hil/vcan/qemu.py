@@ -19,13 +19,14 @@ from typing import Mapping, Sequence
 
 from .guestcmd import guest_script
 from .provision import Kernel, Tools, Unavailable
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["VmResult", "VmTimeout", "run_in_vm", "overlay_dirs", "qemu_argv"]
 
 BASE_OVERLAYS = ("/tmp", "/root", "/var", "/usr", "/etc", "/home", "/opt", "/srv")
 
 
-class VmTimeout(RuntimeError):
+class VmTimeout(FsEcuError, RuntimeError):
     """The command started in the guest but did not finish in time (a failure, not a skip)."""
 
 

@@ -15,11 +15,12 @@ import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, Callable, Sequence
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["decode_one", "decode_many", "plan_outputs", "DecodeFailed"]
 
 
-class DecodeFailed(RuntimeError):
+class DecodeFailed(FsEcuError, RuntimeError):
     """Some logs failed; `bad_input` is True when every failure was an unreadable or wrong log."""
 
     def __init__(self, errors: list[str], bad_input: bool) -> None:

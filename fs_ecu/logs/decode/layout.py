@@ -17,11 +17,12 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["SignalLayout", "MessageLayout", "LayoutError", "as_u64"]
 
 
-class LayoutError(ValueError):
+class LayoutError(FsEcuError, ValueError):
     """A DBC signal this decoder cannot extract (float, multiplexed, > 64 bits...)."""
 
 

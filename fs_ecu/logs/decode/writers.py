@@ -24,6 +24,7 @@ from fs_ecu.logs.decode.assemble import INT_COLUMNS
 from fs_ecu.logs.decode.frames import LogFormatError
 from fs_ecu.logs.drive import DriveError, read_drive_csv
 from fs_ecu.logs.formats import SERIES_CSV_COLUMNS, csv_kind, is_drive_csv
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["SeriesWriter", "CsvSeriesWriter", "NpzSeriesWriter", "open_writer", "load_series",
            "FORMATS", "SeriesFormatError"]
@@ -31,8 +32,8 @@ __all__ = ["SeriesWriter", "CsvSeriesWriter", "NpzSeriesWriter", "open_writer", 
 FORMATS = ("csv", "npz")
 
 
-class SeriesFormatError(ValueError):
-    pass
+class SeriesFormatError(FsEcuError, ValueError):
+    """A decoded series file that cannot be read back."""
 
 
 def _dtype(col: str) -> np.dtype:
