@@ -17,6 +17,7 @@ import numpy as np
 from fs_ecu.can.codec import FsCodec
 from fs_ecu.model.config import EcuConfig, load_config
 from fs_ecu.ecu.node import EcuNode
+from hil.vehicle_side import FsVehicleSide
 from fs_ecu.model.table import SafetyTable
 
 
@@ -51,7 +52,7 @@ def vbus(channel: str) -> can.BusABC:
 
 @dataclass
 class Harness:
-    """ECU node + vehicle side on one virtual channel, driven by a simulated clock."""
+    """ECU node + the vehicle side (hil.vehicle_side.FsVehicleSide) on one virtual channel, simulated clock."""
 
     config: EcuConfig
     table: SafetyTable | None = None
@@ -60,7 +61,7 @@ class Harness:
     ecu_bus: Any = None
     car_bus: Any = None
     node: Any = None
-    car: FsCodec = field(default_factory=lambda: FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=("EGO_SPEED", "RADAR_LEAD")))
+    side: Any = None
     commands: list = field(default_factory=list)   # (t, signals)
     statuses: list = field(default_factory=list)   # (t, signals)
     raw_out: list = field(default_factory=list)    # every can.Message the ECU sent
@@ -73,22 +74,24 @@ class Harness:
         if self.ecu_bus is None:
             self.ecu_bus = vbus(channel)
         self.car_bus = vbus(channel)
+        self.side = FsVehicleSide(self.car_bus)
         self.node = EcuNode(self.ecu_bus, self.config, self.table,
                             allow_unverified=self.allow_unverified, log=self.log)
 
+    @property
+    def car(self) -> FsCodec:
+        """The vehicle side's codec (tests encode hand-made frames with it)."""
+        return self.side.codec
+
     # vehicle side ------------------------------------------------------
     def send_ego(self, speed: float) -> can.Message:
-        msg = self.car.encode("EGO_SPEED", {"SPEED": speed}, self.t)
-        self.car_bus.send(msg)
-        return msg
+        return self.side.send_ego(speed, self.t)
 
     def send_radar(self, gap: float, rel: float, valid: int = 1) -> can.Message:
-        msg = self.car.encode("RADAR_LEAD", {"LEAD_GAP": gap, "LEAD_REL_SPEED": rel, "LEAD_VALID": valid}, self.t)
-        self.car_bus.send(msg)
-        return msg
+        return self.side.send_radar(gap, rel, valid, self.t)
 
     def send_raw(self, msg: can.Message) -> None:
-        self.car_bus.send(msg)
+        self.side.send_raw(msg)
 
     def service(self, t: float) -> list[tuple[str, dict]]:
         """Service the ECU at t and collect what it sent."""
@@ -98,9 +101,9 @@ class Harness:
 
     def collect(self, t: float) -> list[tuple[str, dict]]:
         got = []
-        while (msg := self.car_bus.recv(timeout=0)) is not None:
+        while (item := self.side.recv_frame()) is not None:
+            msg, res = item
             self.raw_out.append(msg)
-            res = self.car.receive(msg)
             assert res is not None, f"ECU sent a frame its peer rejects: {msg}"
             name, sig = res
             (self.commands if name == "CRUISE_CMD" else self.statuses).append((t, sig))

@@ -21,7 +21,8 @@ def test_all_shipped_profiles_load_and_hash_differently() -> None:
     paper = load_config(None)
     assert paper.name == "paper" and paper.controller.h == (0.4, 1.2, 1.8)
     assert paper.criterion.kind == "headway" and paper.criterion.h == 0.4
-    assert paper.vehicle.tau == 0.1 and (paper.vehicle.u_min, paper.vehicle.u_max) == (-5.3, 3.5)
+    assert paper.vehicle.tau == 1.0 and (paper.vehicle.u_min, paper.vehicle.u_max) == (-5.3, 3.5)   # velocity loop
+    assert load_config("paper_literal").vehicle.tau == 0.1                                         # the study's lag
     assert load_config("original_distance").criterion.h == 0.0
     assert load_config("paper_literal").vehicle.model == "literal"
 
@@ -109,7 +110,7 @@ def test_fallback_and_with_controller() -> None:
     cfg = load_config("paper")
     fb = cfg.fallback()
     # full braking at the vehicle's u_min, period-aware up to the 20 Hz command period
-    assert (fb.decel, fb.tau, fb.r, fb.hold_s) == (5.3, 0.1, 30.0, 0.05)
+    assert (fb.decel, fb.tau, fb.r, fb.hold_s) == (5.3, 1.0, 30.0, 0.05)   # tau: the velocity loop
     assert cfg.with_controller(fb).params_sha256() != cfg.params_sha256()
 
 

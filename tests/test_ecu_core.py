@@ -91,7 +91,7 @@ def test_table_override_uses_fallback_in_core() -> None:
     out = core.step(0.05)
     assert out.command["GUARD_STATE"] == GuardState.OVERRIDE and out.command["ENGAGED"] == 1
     # full braking (u_min = -5.3), period-aware: v_ego - 5.3 * (tau + hold_s)
-    assert out.command["SPEED_CMD"] == pytest.approx(10.0 - 5.3 * 0.15)
+    assert out.command["SPEED_CMD"] == pytest.approx(10.0 - 5.3 * (cfg.vehicle.tau + 0.05))
     assert out.status["GUARD_VALUE"] == pytest.approx(-2.0) and out.status["FAULT"] & Fault.GUARD_OVERRIDE
     assert core.stats.overrides == 1 and out.status["INHIBIT"] == Inhibit.NONE
 

@@ -15,6 +15,8 @@ from fs_ecu.ecu.core import EcuState, Fault
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.node import EcuNode
 
+from hil.vehicle_side import FsVehicleSide
+
 from ecu_helpers import DT, Harness, config_with, vbus
 
 TX_IDS = {0x1A0, 0x1B0}
@@ -211,6 +213,7 @@ def test_tx_errors_are_counted_flagged_and_never_crash() -> None:
     h = Harness(cfg, ecu_bus=bus)
     h.car_bus.shutdown()
     h.car_bus = vbus(ch)
+    h.side = FsVehicleSide(h.car_bus)   # the vehicle side on the flaky bus's channel
     with h:
         h.drive(1.0)
         st = h.node.stats
