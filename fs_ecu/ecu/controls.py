@@ -20,6 +20,8 @@ Engaging and staying engaged are different tests:
   (as the CarState says) and the guard must allow it (:meth:`fs_ecu.ecu.guard.Guard.may_engage`:
   inside the safe set with the hysteresis, V > margin + hysteresis, or no lead, or no table
   where ``allow_unverified``). Until then the driver keeps control, and ``inhibit`` says why;
+* with a certified table, engaging also needs the certified NOMINAL (inside the invariant set W),
+  and outside W the cycle carries FAULT OUTSIDE_CERTIFIED (docs/certify.md);
 * once ACTIVE, the ECU stays engaged while the inputs stay fresh and valid and the state is on
   the table's grid: outside the safe set the guard picks, each cycle, the policy with the
   better worst case (fallback or FollowerStopper), which never does worse than the
@@ -49,10 +51,10 @@ __all__ = ["Controls", "CoreStats"]
 # The fault bits as plain ints, taken from the enum once: `int | Fault.X` dispatches to
 # IntFlag.__ror__ and builds a Flag member, ~1.5 us each (measured), several times per cycle.
 _RADAR_STALE, _EGO_STALE, _RADAR_INVALID, _EGO_INVALID, _FRAME_REJECTED, _GUARD_OVERRIDE, \
-    _GUARD_UNVERIFIED, _NO_TABLE, _TX_ERROR, _LATE_CYCLE, _LOG_ERROR = (int(f) for f in (
+    _GUARD_UNVERIFIED, _NO_TABLE, _TX_ERROR, _LATE_CYCLE, _LOG_ERROR, _OUTSIDE_CERTIFIED = (int(f) for f in (
         Fault.RADAR_STALE, Fault.EGO_STALE, Fault.RADAR_INVALID, Fault.EGO_INVALID, Fault.FRAME_REJECTED,
         Fault.GUARD_OVERRIDE, Fault.GUARD_UNVERIFIED, Fault.NO_TABLE, Fault.TX_ERROR, Fault.LATE_CYCLE,
-        Fault.LOG_ERROR))
+        Fault.LOG_ERROR, Fault.OUTSIDE_CERTIFIED))
 _INPUT_FAULTS = int(INPUT_FAULTS)
 # The enum members bound once (an enum attribute lookup costs ~0.1 us; the step makes ~15).
 _OVERRIDE, _OUTSIDE_FS, _UNVERIFIED = GuardState.OVERRIDE, GuardState.OUTSIDE_FS, GuardState.UNVERIFIED
@@ -79,7 +81,7 @@ class Controls:
     """Fault flags, state machine, controller, guard and limiter, on typed state."""
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None = None, *, allow_unverified: bool = False,
-                 fallback_table: SafetyTable | str | None = FROM_CONFIG) -> None:
+                 fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True) -> None:
         config.check_command_period()
         self.config = config
         ecu = config.ecu
@@ -89,7 +91,7 @@ class Controls:
         self.r = float(getattr(config.controller, "r", self.fallback.r))
         self.cmd_period = 1.0 / ecu.cmd_rate_hz
         self.reengage_cycles = int(ecu.reengage_cycles)
-        self.guard = Guard(config, table, allow_unverified, fallback_table)
+        self.guard = Guard(config, table, allow_unverified, fallback_table, use_certificate)
         self.allow_unverified = bool(allow_unverified)
         self.limiter = CommandLimiter(self.r, ecu.max_accel, ecu.max_jerk, ecu.failsafe_decel)
         self.stats = CoreStats()
@@ -173,6 +175,8 @@ class Controls:
                 faults |= _GUARD_OVERRIDE   # outside the safe set; the FollowerStopper's worst case is better
             elif gstate is _UNVERIFIED and guard.has_table:
                 faults |= _GUARD_UNVERIFIED
+            if guard.outside_certified:
+                faults |= _OUTSIDE_CERTIFIED
             self.region = region
             self.target = u
             # no table: never engage unless allowed, also with no lead (NO_LEAD would pass otherwise)
@@ -201,6 +205,7 @@ class Controls:
             self.stats.engaged_cycles += 1
         else:
             cmd = self.limiter.disengaged(dt)
+            guard.known = False     # the driver drives: the certified rule did not hold this cycle
         self.last = cc = CarControl(cmd, ego_accel(cmd, self.ego_speed, self.vehicle), engaged, self.region,
                                     gstate, self.state, faults | self._latched, self.inhibit, guard.value,
                                     guard.table_id)

@@ -38,9 +38,10 @@ class EcuCore:
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None = None, *, allow_unverified: bool = False,
                  fallback_table: SafetyTable | str | None = FROM_CONFIG,
-                 interface: FsEcuInterface | None = None, controls: Controls | None = None) -> None:
+                 interface: FsEcuInterface | None = None, controls: Controls | None = None,
+                 use_certificate: bool = True) -> None:
         self.controls = controls or Controls(config, table, allow_unverified=allow_unverified,
-                                             fallback_table=fallback_table)
+                                             fallback_table=fallback_table, use_certificate=use_certificate)
         self.interface = interface or FsEcuInterface(config)
 
     def __getattr__(self, name: str) -> Any:  # state, stats, guard, limiter, engaged, faults, inhibit, ...

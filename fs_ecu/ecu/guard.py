@@ -31,6 +31,19 @@ table is read at the edge when its build checked that this is sound
 
 A table is accepted only if its params_sha256 matches the running closed loop
 (controller, vehicle, disturbance, criterion): a table certifies one loop.
+
+With a certificate in the table (``fs-reach certify --write``, docs/certify.md) the decision
+comes from its invariant set W first, O(1) per cycle (:mod:`fs_ecu.model.certificate`):
+
+* NOMINAL    every cell the true state may be in (the measurement moved by the input age and
+             widened by the noise) allows the FollowerStopper;
+* OVERRIDE   otherwise, while the state is known to be in W (it was at the previous, engaged
+             cycle, or every candidate cell is in W): only the fallback keeps W;
+* else       outside W: the HJ rule above, and ``outside_certified`` (FAULT OUTSIDE_CERTIFIED).
+
+Engaging needs both: the certified NOMINAL and V > margin + hysteresis. ``known`` survives a
+cycle only if the ECU was engaged in it (the core clears it otherwise): under the driver the state
+may go anywhere. The HJ value stays the published GUARD_VALUE.
 """
 
 from __future__ import annotations
@@ -42,6 +55,7 @@ from typing import Callable
 
 import numpy as np
 
+from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table
 
@@ -182,10 +196,11 @@ class Guard:
     """Per-cycle supervisor decision; plain floats on the hot path."""
 
     __slots__ = ("table", "fallback_table", "allow_unverified", "margin", "release", "state", "value",
-                 "fallback_value", "_latched", "_lookup", "_fallback_lookup", "table_id", "has_table")
+                 "fallback_value", "_latched", "_lookup", "_fallback_lookup", "table_id", "has_table",
+                 "certificate", "known", "outside_certified")
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False,
-                 fallback_table: SafetyTable | str | None = FROM_CONFIG) -> None:
+                 fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True) -> None:
         if table is not None:
             table.check_matches(config)
         if isinstance(fallback_table, str):
@@ -207,12 +222,17 @@ class Guard:
         self._fallback_lookup = fast_lookup(fallback_table) if fallback_table is not None else None
         self.has_table = table is not None
         self.table_id = table.table_id if table is not None else 0
+        # The certificate (None: today's HJ-only rule). known: the true state is in the invariant.
+        self.certificate = table.certificate() if table is not None and use_certificate else None
+        self.known = False
+        self.outside_certified = False
 
     def evaluate(self, gap: float, rel_speed: float, ego_speed: float, lead_valid: bool) -> GuardState:
         """Guard state for one valid input state; also sets ``self.value`` (NaN if unknown)."""
         if not lead_valid:
             self.value = math.inf
             self._latched = False
+            self.known = self.outside_certified = False
             self.state = _NO_LEAD
             return _NO_LEAD
         lookup = self._lookup
@@ -224,8 +244,24 @@ class Guard:
         self.value = v
         if v != v:  # off the grid
             self._latched = True
+            self.known = self.outside_certified = False
             self.state = _UNVERIFIED
             return _UNVERIFIED
+        cert = self.certificate
+        if cert is not None:
+            d = cert.decide(gap, rel_speed, ego_speed, self.known)
+            if d == DECIDE_FS or d == DECIDE_FB:
+                self.known = True
+                self.outside_certified = False
+                self._latched = not v > (self.release if self._latched else self.margin)
+                self.state = _NOMINAL if d == DECIDE_FS else _OVERRIDE
+                return self.state
+            self.known = False
+            self.outside_certified = True
+        return self._hj_rule(v, gap, rel_speed, ego_speed)
+
+    def _hj_rule(self, v: float, gap: float, rel_speed: float, ego_speed: float) -> GuardState:
+        """The HJ supervisor: NOMINAL inside the safe set (hysteresis), else the better worst case."""
         if v > (self.release if self._latched else self.margin):
             self._latched = False
             self.state = _NOMINAL
@@ -240,14 +276,16 @@ class Guard:
         return self.state
 
     def may_engage(self) -> bool:
-        """(Re-)engagement: no lead, no table where allowed, or V_fs > margin + hysteresis."""
+        """(Re-)engagement: no lead, no table where allowed, or V_fs > margin + hysteresis (and, with a
+        certificate, the certified NOMINAL: inside W)."""
         s = self.state
         return (s is _NO_LEAD or s is _DISABLED
-                or (s is _NOMINAL and self.value > self.release))
+                or (s is _NOMINAL and self.value > self.release and (self.known or self.certificate is None)))
 
     def unusable(self) -> GuardState:
         """Inputs stale or invalid: nothing can be verified."""
         self.value = math.nan
+        self.known = self.outside_certified = False
         if self._lookup is None and self.allow_unverified:
             self.state = _DISABLED
         else:

@@ -33,7 +33,7 @@ class Fault(IntFlag):
     NO_TABLE = 0x80
     TX_ERROR = 0x100         # latched until the next ECU_STATUS went out
     LATE_CYCLE = 0x200       # latched until the next ECU_STATUS went out
-    TABLE_MISMATCH = 0x400   # reserved: a mismatching table is refused at start (TableError)
+    OUTSIDE_CERTIFIED = 0x400  # the table carries a certificate and the state is not known to be in W
     LOG_ERROR = 0x800        # a frame could not be written to --log (set by the node, latched)
 
 

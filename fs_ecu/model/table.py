@@ -31,6 +31,7 @@ import numpy as np
 from fs_ecu.model.errors import FsEcuError
 
 from fs_ecu.model.atomic import atomic_output
+from fs_ecu.model.certificate import Certificate, CertificateError
 from fs_ecu.model.config import EcuConfig, params_sha256
 
 __all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "find_shipped_table", "resolve_table",
@@ -212,6 +213,17 @@ class SafetyTable:
             rel_speed = (np.minimum(rel_speed, self.rel_speed[-1]) if isinstance(rel_speed, np.ndarray)
                          else min(rel_speed, float(self.rel_speed[-1])))
         return gap, rel_speed
+
+    def certificate(self) -> Certificate | None:
+        """The certified invariant set stored by ``fs-reach certify --write`` (None without one).
+
+        Refused (TableError) when it is bound to another closed loop or grid: a certificate, like
+        the table, holds for one loop only.
+        """
+        try:
+            return Certificate.from_table_meta(self.meta)
+        except (CertificateError, KeyError, TypeError, ValueError) as exc:
+            raise TableError(self.source, f"unusable certificate: {exc}") from None
 
     @property
     def params_sha256(self) -> str:
