@@ -85,17 +85,31 @@ def _saved_solve(cfg: ReachConfig, path: str | Path) -> SafetyTable:
     return table
 
 
+def _certified(table: SafetyTable, tell: Callable[[str], None]) -> SafetyTable:
+    """The table with its certificate attached (skipped, said, for loops certify cannot handle)."""
+    from .certify_report import run_certify
+    try:
+        run = run_certify(table)
+    except ValueError as exc:
+        tell(f"{TAG} certify: skipped ({exc})")
+        return table
+    tell(f"{TAG} certify: " + "; ".join(run.lines()[:2]))
+    return run.table
+
+
 def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: bool = True,
                 verify_samples: int = 100_000, verify_seed: int | None = None, rounds: int | None = None,
                 samples_per_round: int | None = None, keep_failed: bool = False, quiet: bool = False,
                 progress: ProgressFn | None = None, say: Callable[[str], None] | None = None,
-                save_hj: str | Path | None = None, from_hj: str | Path | None = None) -> BuildResult:
+                save_hj: str | Path | None = None, from_hj: str | Path | None = None,
+                certify: bool = True) -> BuildResult:
     """Solve, tighten, record the far edges, verify, then write `out` atomically (see the module doc).
 
     config: a shipped reach config name, a YAML path or a ReachConfig. quiet: no progress
     bars. progress(frac, label) also gets every step's progress and may raise
     KeyboardInterrupt to abort. say(message) hears each message as it is made.
     Raises BuildInputError (before any work) for a config or saved solve it cannot use.
+    certify: after a passed verification, attach the sampled-data certificate (docs/certify.md).
     """
     t0 = time.monotonic()
     messages: list[str] = []
@@ -147,6 +161,9 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
         tell(rep.summary())
         verification = {k: v for k, v in rep.to_dict().items() if k not in ("false_safe_examples", "table")}
         steps["verify"] = rep.wall_s
+
+    if certify and (verification is None or verification["passed"]):
+        table = _certified(table, tell)
 
     meta = dict(table.meta)
     meta["build"] = {"config": cfg.to_meta(), "steps_wall_s": {k: round(v, 1) for k, v in steps.items()},

@@ -6,6 +6,7 @@
     fs-reach export TABLE --format c -o table.h
     fs-reach edges TABLE [-o OUT]        check the far-edge clamps, re-verify, write the record
     fs-reach data-fractions [TABLE ...] --data CSV ...
+    fs-reach certify TABLE [--write] [-o OUT]   the sampled-data invariant set W (docs/certify.md)
 
 Exit status (fs_ecu.cli_runner): 0 success, 1 the table failed verification,
 2 bad input (usage, missing or corrupt table/config/data file, an output that
@@ -86,7 +87,7 @@ def _cmd_build(a: argparse.Namespace) -> int:
         result = build_table(
             a.config, a.output, tighten=not a.no_tighten, verify_samples=a.verify_samples, verify_seed=a.seed,
             rounds=a.rounds, samples_per_round=a.samples_per_round, keep_failed=a.keep_failed, quiet=a.quiet,
-            say=_say, save_hj=a.save_hj, from_hj=a.from_hj)
+            say=_say, save_hj=a.save_hj, from_hj=a.from_hj, certify=not a.no_certify)
     except BuildInputError as exc:
         raise InputError(str(exc)) from None
     return EXIT_OK if result.passed and result.written else EXIT_FAILED
@@ -213,6 +214,39 @@ def _cmd_data_fractions(a: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_certify(a: argparse.Namespace) -> int:
+    """Certify a table; print time, iterations, coverage; with --write / -o store the certificate."""
+    from .certify_report import DEFAULT_DATA_DIR, run_certify
+    if a.output:
+        check_output_file(a.output, "-o", (".npz",))
+    for n in (a.soundness_samples, a.soundness_states):
+        if n < 0:
+            raise InputError(f"soundness sample counts must be >= 0, got {n}")
+    table = _load_table(a.table)
+    paths = list(a.data or [])
+    if not paths and a.data is None and DEFAULT_DATA_DIR.is_dir():
+        paths = sorted(str(p) for p in DEFAULT_DATA_DIR.glob("*_1hz.csv"))
+    drives = _load_drives(paths) if paths else ()
+    over = {}
+    if a.latency:
+        over.update(latency_radar_s=a.latency[0], latency_ego_s=a.latency[1])
+    if a.errors:
+        over.update(e_gap=a.errors[0], e_rel=a.errors[1], e_ego=a.errors[2])
+    try:
+        run = run_certify(table, drives=drives, soundness_samples=a.soundness_samples if a.write or a.output else 0,
+                          soundness_states=a.soundness_states if a.write or a.output else 0, **over)
+    except ValueError as exc:
+        raise InputError(f"cannot certify {a.table}: {exc}") from None
+    for line in run.lines():
+        print(line)
+    if a.write or a.output:
+        out = a.output or table.source
+        SafetyTable(run.table.gap, run.table.rel_speed, run.table.ego_speed, run.table.value, run.table.meta,
+                    source=str(out)).save(out)
+        print(f"wrote {out}")
+    return EXIT_OK
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="fs-reach", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -235,6 +269,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--keep-failed", action="store_true", help="write the table even if verification fails")
     b.add_argument("--save-hj", help="also write the raw (untightened) solve here")
     b.add_argument("--from-hj", help="reuse a raw solve written by --save-hj instead of solving")
+    b.add_argument("--no-certify", action="store_true", help="do not attach the certificate (fs-reach certify)")
     b.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     b.set_defaults(func=_cmd_build)
 
@@ -284,6 +319,22 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--data-dir", help="folder of *_1hz.csv drives (e.g. ../shared/data)")
     d.add_argument("--json", help="write the results as JSON here")
     d.set_defaults(func=_cmd_data_fractions)
+    c = sub.add_parser("certify", help="certified invariant set W of the sampled, delayed, noisy loop; "
+                                       "coverage against the HJ set; --write stores it in the table")
+    c.add_argument("table", help="table path or shipped name (= its profile)")
+    c.add_argument("--write", action="store_true", help="store the certificate in the table file (atomic)")
+    c.add_argument("-o", "--output", help="write the certified table here instead (implies --write)")
+    c.add_argument("--latency", type=float, nargs=2, metavar=("RADAR_S", "EGO_S"),
+                   help="oldest input ages (default: the freshness limits, stale_periods x period)")
+    c.add_argument("--errors", type=float, nargs=3, metavar=("GAP_M", "REL_MPS", "EGO_MPS"),
+                   help="measurement error bounds (default 0.01 each: one DBC step)")
+    c.add_argument("--data", nargs="*", help="drive CSVs for the share inside W (default: ../shared/data/*_1hz.csv "
+                                             "when present; --data with no file: none)")
+    c.add_argument("--soundness-samples", type=int, default=200_000,
+                   help="one-period soundness samples recorded with --write (default 200000; 0: skip)")
+    c.add_argument("--soundness-states", type=int, default=2000,
+                   help="closed-loop states x 60 s recorded with --write (default 2000; 0: skip)")
+    c.set_defaults(func=_cmd_certify)
     return p
 
 
