@@ -3,6 +3,7 @@
     python benchmarks/bench_certify.py                    # the three shipped FS tables, 2,000 closed-loop states
     python benchmarks/bench_certify.py --states 100000    # the 10^5-state closed-loop run
     python benchmarks/bench_certify.py --tables paper --variants   # + ego age 20 ms, noisier sensors, no F
+    python benchmarks/bench_certify.py --tables paper --states 100000 --adversary 20   # + optimised leads
 
 The first call compiles the numba kernels (cached on disk); each table is then certified
 twice and the second (warm) time is reported, with the load average before and after.
@@ -24,6 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from fs_ecu.model.table import SafetyTable, resolve_table  # noqa: E402
 from offline_reach.certify import certify  # noqa: E402
+from offline_reach.certify_adversary import adversarial_search  # noqa: E402
 from offline_reach.certify_check import check_closed_loop  # noqa: E402
 
 TABLES = ("paper", "original_distance", "original_headway")
@@ -38,6 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--states", type=int, default=2000, help="closed-loop states (0: skip)")
     ap.add_argument("--horizon", type=float, default=60.0)
     ap.add_argument("--variants", action="store_true")
+    ap.add_argument("--adversary", type=int, default=0,
+                    help="states searched by differential evolution over d(t) (the worst of 20x as many)")
     ap.add_argument("--json", type=Path, help="also write the figures here")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -70,6 +74,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  closed loop, {out['states']} states x {out['horizon_s']:g} s: {out['criterion_violations']} "
                   f"criterion violations, {out['exits_from_invariant']} exits, min l {out['min_criterion_m']:.3f} m, "
                   f"FS in {out['fs_share']:.1%} of periods ({out['wall_s']} s)")
+        if args.adversary:
+            adv = adversarial_search(res, candidates=20 * args.adversary, worst=args.adversary,
+                                     horizon_s=args.horizon, seed=1)
+            row["adversary"] = adv
+            print(f"  optimised leads, {adv['states']} worst states x {adv['horizon_s']:g} s, {adv['pieces']} pieces, "
+                  f"{adv['evaluations']} runs: {adv['criterion_violations']} criterion violations, "
+                  f"{adv['exits_from_invariant']} exits, min l {adv['min_criterion_m']:.3f} m ({adv['wall_s']} s)")
         report[name] = row
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     if args.json:

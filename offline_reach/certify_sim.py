@@ -25,7 +25,7 @@ from offline_reach.certify_flow import (P_DMAX, P_DMIN, P_FB_OFFSET, P_LAT_E, P_
                                         P_T, P_TAU, P_UMAX, P_UMIN, P_CRIT_H, fs_command)
 from offline_reach.certify_guard import DECIDE_FS, decide
 
-__all__ = ["ego_step", "lead_step", "PeriodSamples", "sample_period", "closed_loop"]
+__all__ = ["ego_step", "lead_step", "PeriodSamples", "sample_period", "closed_loop", "scheduled_run"]
 
 
 def ego_step(e: np.ndarray, v: np.ndarray, dt: float, tau: float, umin: float, umax: float
@@ -218,6 +218,100 @@ def _rand(state: np.ndarray, i: int) -> float:
     return float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) / 9007199254740992.0
 
 
+@njit(cache=True)
+def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray, ra: np.ndarray,
+             ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray,
+             mL0: float, me0: float, mstep: float, rate: float, rs: np.ndarray, i: int, sched: np.ndarray,
+             piece_steps: int, signs: np.ndarray, max_accel: float, max_jerk: float) -> tuple:
+    """One guarded run from z: (smallest l, periods outside I, periods with FS).
+
+    The lead plays bang-bang switching at `rate` (per s) when `sched` is empty, else the
+    piecewise-constant d = sched[step // piece_steps]; noise signs are random where signs[q] == 0.
+    """
+    tau, umin, umax, dmin, dmax, T = p[P_TAU], p[P_UMIN], p[P_UMAX], p[P_DMIN], p[P_DMAX], p[P_T]
+    h = p[P_CRIT_H]
+    dt = T / n_sub
+    lag_r = int(round(p[P_LAT_R] / dt))
+    lag_e = int(round(p[P_LAT_E] / dt))
+    H = max(lag_r, lag_e) + 1
+    off = p[P_FB_OFFSET]
+    nr_, ne_ = ra.size - 1, ea.size - 1
+    hg = np.empty(H)
+    hr = np.empty(H)
+    he = np.empty(H)
+    g, e = z[0], z[2]
+    L = z[1] + e
+    scheduled = sched.size > 0
+    d = dmin if _rand(rs, i) < 0.5 else dmax
+    lim_v = e
+    lim_rate = 0.0
+    lo = g - h * e
+    exits = 0
+    fs_periods = 0
+    step = 0
+    for kp in range(n_periods):
+        # state in I at the period start?
+        gi = np.searchsorted(ga, g) - 1
+        ri = np.searchsorted(ra, L - e) - 1
+        ei = np.searchsorted(ea, e) - 1
+        in_w = False
+        if 0 <= gi < ga.size - 1 and 0 <= ri < nr_ and 0 <= ei < ne_:
+            in_w = (mask[gi, ri, ei] & 2) != 0
+        if not in_w and lookup(g, L, e, m, mL0, me0, mstep) < 0.0:
+            exits += 1
+        # measurement: frames as old as allowed (or the oldest there is), noise at its bound
+        if step == 0:
+            hg[0], hr[0], he[0] = g, L - e, e
+        kr = lag_r if step >= lag_r else step
+        ke = lag_e if step >= lag_e else step
+        sg = signs[0] if signs[0] != 0.0 else (1.0 if _rand(rs, i) < 0.5 else -1.0)
+        sr = signs[1] if signs[1] != 0.0 else (1.0 if _rand(rs, i) < 0.5 else -1.0)
+        se = signs[2] if signs[2] != 0.0 else (1.0 if _rand(rs, i) < 0.5 else -1.0)
+        mg = hg[(step - kr) % H] + sg * p[P_N_G]
+        mr = hr[(step - kr) % H] + sr * p[P_N_R]
+        me = he[(step - ke) % H] + se * p[P_N_E]
+        if me < 0.0:
+            me = 0.0
+        dec = decide(mg, mr, me, True, ga, ra, ea, S_not_fs, S_not_w, p, m, mL0, me0, mstep)
+        if dec == DECIDE_FS:
+            target = fs_command(mg, mr, me, p)
+            fs_periods += 1
+        else:
+            target = me - off
+            if target < 0.0:
+                target = 0.0
+        # the ECU's limiter: rise bounded (accel, jerk), fall unlimited
+        if target <= lim_v:
+            v = target
+            lim_rate = 0.0
+        else:
+            rt = lim_rate + max_jerk * T
+            if rt > max_accel:
+                rt = max_accel
+            v = lim_v + rt * T
+            if v >= target:
+                v = target
+                rt = (target - lim_v) / T
+            lim_rate = rt
+        lim_v = v
+        for s in range(n_sub):
+            if scheduled:
+                q = step // piece_steps
+                d = sched[q if q < sched.size else sched.size - 1]
+            elif _rand(rs, i) < rate * dt:
+                d = dmax if d == dmin else dmin
+            L1, dl = _lead_step_s(L, d, dt)
+            e1, de = _ego_step_s(e, v, dt, tau, umin, umax)
+            g = g + dl - de
+            L, e = L1, e1
+            step += 1
+            hg[step % H], hr[step % H], he[step % H] = g, L - e, e
+            l = g - h * e
+            if l < lo:
+                lo = l
+    return lo, exits, fs_periods
+
+
 @njit(cache=True, parallel=True)
 def closed_loop(z0: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray, ra: np.ndarray,
                 ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray,
@@ -231,87 +325,33 @@ def closed_loop(z0: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: n
     nor proven in F) at period starts, periods with FS.
     """
     n = z0.shape[0]
-    tau, umin, umax, dmin, dmax, T = p[P_TAU], p[P_UMIN], p[P_UMAX], p[P_DMIN], p[P_DMAX], p[P_T]
-    h = p[P_CRIT_H]
-    dt = T / n_sub
-    lag_r = int(round(p[P_LAT_R] / dt))
-    lag_e = int(round(p[P_LAT_E] / dt))
-    H = max(lag_r, lag_e) + 1
-    off = p[P_FB_OFFSET]
     lmin = np.empty(n)
     exits = np.zeros(n, dtype=np.int64)
     fs_periods = np.zeros(n, dtype=np.int64)
+    rs = _seeds(n, seed)
+    none = np.empty(0)
+    rand_signs = np.zeros(3)
+    for i in prange(n):
+        lmin[i], exits[i], fs_periods[i] = _run_one(z0[i], n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w,
+                                                    m, mL0, me0, mstep, switch_rate[i], rs, i, none, 1, rand_signs,
+                                                    max_accel, max_jerk)
+    return lmin, exits, fs_periods
+
+
+@njit(cache=True)
+def _seeds(n: int, seed: int) -> np.ndarray:
     rs = np.empty(n, dtype=np.uint64)
     for i in range(n):
         rs[i] = np.uint64(seed * 1000003 + i * 7919 + 1) * np.uint64(0x9E3779B97F4A7C15) | np.uint64(1)
-    nr_, ne_ = ra.size - 1, ea.size - 1
-    for i in prange(n):
-        hg = np.empty(H)
-        hr = np.empty(H)
-        he = np.empty(H)
-        g, e = z0[i, 0], z0[i, 2]
-        L = z0[i, 1] + e
-        d = dmin if _rand(rs, i) < 0.5 else dmax
-        lim_v = e
-        lim_rate = 0.0
-        lo = g - h * e
-        step = 0
-        for kp in range(n_periods):
-            # state in I at the period start?
-            gi = np.searchsorted(ga, g) - 1
-            ri = np.searchsorted(ra, L - e) - 1
-            ei = np.searchsorted(ea, e) - 1
-            in_w = False
-            if 0 <= gi < ga.size - 1 and 0 <= ri < nr_ and 0 <= ei < ne_:
-                in_w = (mask[gi, ri, ei] & 2) != 0
-            if not in_w and lookup(g, L, e, m, mL0, me0, mstep) < 0.0:
-                exits[i] += 1
-            # measurement: frames as old as allowed (or the oldest there is), noise at its bound
-            if step == 0:
-                hg[0], hr[0], he[0] = g, L - e, e
-            kr = lag_r if step >= lag_r else step
-            ke = lag_e if step >= lag_e else step
-            sg = 1.0 if _rand(rs, i) < 0.5 else -1.0
-            sr = 1.0 if _rand(rs, i) < 0.5 else -1.0
-            se = 1.0 if _rand(rs, i) < 0.5 else -1.0
-            mg = hg[(step - kr) % H] + sg * p[P_N_G]
-            mr = hr[(step - kr) % H] + sr * p[P_N_R]
-            me = he[(step - ke) % H] + se * p[P_N_E]
-            if me < 0.0:
-                me = 0.0
-            dec = decide(mg, mr, me, True, ga, ra, ea, S_not_fs, S_not_w, p, m, mL0, me0, mstep)
-            if dec == DECIDE_FS:
-                target = fs_command(mg, mr, me, p)
-                fs_periods[i] += 1
-            else:
-                target = me - off
-                if target < 0.0:
-                    target = 0.0
-            # the ECU's limiter: rise bounded (accel, jerk), fall unlimited
-            if target <= lim_v:
-                v = target
-                lim_rate = 0.0
-            else:
-                rate = lim_rate + max_jerk * T
-                if rate > max_accel:
-                    rate = max_accel
-                v = lim_v + rate * T
-                if v >= target:
-                    v = target
-                    rate = (target - lim_v) / T
-                lim_rate = rate
-            lim_v = v
-            for s in range(n_sub):
-                if _rand(rs, i) < switch_rate[i] * dt:
-                    d = dmax if d == dmin else dmin
-                L1, dl = _lead_step_s(L, d, dt)
-                e1, de = _ego_step_s(e, v, dt, tau, umin, umax)
-                g = g + dl - de
-                L, e = L1, e1
-                step += 1
-                hg[step % H], hr[step % H], he[step % H] = g, L - e, e
-                l = g - h * e
-                if l < lo:
-                    lo = l
-        lmin[i] = lo
-    return lmin, exits, fs_periods
+    return rs
+
+
+@njit(cache=True)
+def scheduled_run(z: np.ndarray, sched: np.ndarray, piece_steps: int, n_periods: int, n_sub: int, p: np.ndarray,
+                  ga: np.ndarray, ra: np.ndarray, ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray,
+                  S_not_w: np.ndarray, m: np.ndarray, mL0: float, me0: float, mstep: float, signs: np.ndarray,
+                  seed: int, max_accel: float, max_jerk: float) -> tuple:
+    """One guarded run against a given piecewise-constant lead (the optimised adversary's objective)."""
+    rs = _seeds(1, seed)
+    return _run_one(z, n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w, m, mL0, me0, mstep, 0.0, rs, 0,
+                    sched, piece_steps, signs, max_accel, max_jerk)

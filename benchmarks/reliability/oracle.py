@@ -15,7 +15,10 @@ and checks after each service:
   hysteresis, or no lead);
 * outside the safe set (V <= margin) the guard must say OVERRIDE (the
   fallback's target) or OUTSIDE_FS (the FollowerStopper's, allowed only where
-  the fallback's own table gives the fallback the worse worst case);
+  the fallback's own table gives the fallback the worse worst case), or, with
+  a certified table, NOMINAL where the certificate's own (offline, numba)
+  decision certifies the FollowerStopper for this measurement; with a
+  certificate, engaging also needs that certified decision (inside W);
 * ``fault_hidden``: each ECU_STATUS carries the stale / invalid bits of every
   command cycle since the last ECU_STATUS (a fault that has already cleared
   included) and FRAME_REJECTED for every rejected input frame since then
@@ -105,6 +108,10 @@ class Oracle:
         self.release = self.margin + float(self.config.guard.hysteresis)
         self.fallback = self.config.fallback()
         self.fallback_table = load_fallback_table(self.config, "default") if self.table is not None else None
+        self.cert = None
+        if self.table is not None and "certificate" in self.table.meta:
+            from offline_reach.certify import read_certificate   # an independent implementation of the rule
+            self.cert = read_certificate(self.table)
         self.max_delta_counter = int(ecu.max_delta_counter)
         self.data_lost = 0   # frames skipped by accepted counter jumps
         self.inputs = {EGO_ID: _Input(), RADAR_ID: _Input()}
@@ -203,7 +210,7 @@ class Oracle:
             if self.table is not None:
                 v = self.value(self.table, self.gap, self.rel, self.ego)
                 good = v == v
-                may_engage = v > self.release
+                may_engage = v > self.release and (self.cert is None or self._certified_fs())
             else:
                 good = may_engage = self.allow_unverified
         elif good and self.table is None:
@@ -248,12 +255,16 @@ class Oracle:
             self.fail("limits", now, f"disengaged SPEED_CMD rose {prev[1]} -> {cmd}")
         self.prev_cmd = (now, cmd, eng)
 
+    def _certified_fs(self) -> bool:
+        """The certificate allows the FollowerStopper for the current measurement (every candidate cell)."""
+        return self.cert is not None and self.cert.decide(self.gap, self.rel, self.ego, False) == 0
+
     def _target(self, gstate: int, now: float) -> float | None:
         gap, rel, ego = self.gap, self.rel, self.ego
         u = follower_stopper(gap, rel, ego, self.config.controller)[0]
         if self.lead_valid and self.table is not None:
             v = self.value(self.table, gap, rel, ego)
-            if v == v and v <= self.margin:
+            if v == v and v <= self.margin and not (gstate == 0 and self._certified_fs()):
                 if gstate == 5:
                     vf = self.value(self.fallback_table, gap, rel, ego) if self.fallback_table is not None else math.nan
                     if not vf < v:
