@@ -47,14 +47,16 @@ def test_runtime_decision_agrees_with_the_offline_one(certified) -> None:
             if a == b:
                 same += 1
                 continue
-            # the allowed differences: no F bound beyond the far edges at run time (unknown state),
-            # a "known" state whose candidate cells are all outside W (a cut-in)
+            # the allowed differences: beyond a far edge the run time hands over to the HJ rule; a
+            # "known" state whose candidate cells are all outside W (a cut-in) is forgotten
             box = res.candidate_box(g, r, e)
             assert (a, b) == (DECIDE_OUTSIDE, DECIDE_FB), (g, r, e, known, a, b)
             assert known or box[1] > res.gap[-1] or box[3] > res.rel_speed[-1]
             looser += 1
     assert same + looser == 2 * n and looser < 0.5 * n
     assert {cert.decide(*p, False) for p in pts[:2000]} == {0, 1, 2}
+    # a lead beyond the far gap edge: the HJ rule decides, never a braking fallback
+    assert cert.decide(170.0, 0.0, 10.0, True) == DECIDE_OUTSIDE
 
 
 def test_guard_states_follow_the_certificate(certified) -> None:

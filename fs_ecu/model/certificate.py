@@ -6,9 +6,12 @@ not import the offline tools (numba), so the decision of ``offline_reach.certify
 re-stated here in plain Python on two prefix sums (cells not allowing FS, cells not in W): a
 handful of comparisons, six bisections and at most two 8-term sums per cycle.
 
-One deliberate difference: the offline decision may accept a box reaching beyond a far edge of the
-grid through the analytic fallback bound F; the run time does not carry that bound and answers
-OUTSIDE there unless the state is already known to be in the invariant. That only says "outside"
+One deliberate difference: a candidate box reaching beyond a far edge of the grid (a lead farther
+than the grid's top gap, or pulling away faster than its top rel speed) is OUTSIDE at run time, even
+for a state known to be in the invariant, where the offline rule keeps the fallback (such states lie
+in F). Braking hard behind a lead 160 m away is no safety gain and was measured to lose the lead
+(HIL, drive 2020-07-08); there the supervisor's HJ rule with the build-checked edge clamps decides,
+and the claim holds while the lead stays within the grid's far edges. This only says "outside"
 more often, never "certified" where the offline rule would not.
 
 A second one: a state "known" to be in W whose candidate box touches no W cell cannot be (the
@@ -129,7 +132,9 @@ class Certificate:
         i0, i1 = max(bisect_left(ga, g_lo) - 1, 0), min(bisect_right(ga, g_hi) - 1, len(ga) - 2)
         j0, j1 = max(bisect_left(ra, r_lo) - 1, 0), min(bisect_right(ra, r_hi) - 1, len(ra) - 2)
         k0, k1 = max(bisect_left(ea, e_lo) - 1, 0), min(bisect_right(ea, e_hi) - 1, len(ea) - 2)
-        beyond_far = g_hi > ga[-1] or r_hi > ra[-1]
+        if g_hi > ga[-1] or r_hi > ra[-1]:
+            return DECIDE_OUTSIDE   # beyond a far edge: the HJ rule (edge clamps), not a braking fallback
+        beyond_far = False
         inside = not beyond_far and g_lo >= ga[0] and r_lo >= ra[0] and e_lo >= ea[0] and e_hi <= ea[-1]
         if inside and self._count(self._s_fs, i0, i1, j0, j1, k0, k1) == 0:
             return DECIDE_FS
