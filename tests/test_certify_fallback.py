@@ -77,8 +77,10 @@ def test_f_is_monotone_and_fails_without_braking(setup):
     g, L, e = 50.0, 10.0, 20.0
     b = fbb.lower(np.array([g, g + 1, g, g]), np.array([L, L, L + 1, L]), np.array([e, e, e, e + 1]))
     assert b[1] >= b[0] and b[2] >= b[0] and b[3] <= b[0]
-    # a fallback that cannot brake through a stale ego reading proves nothing
+    # a fallback that cannot brake through a stale ego reading proves nothing: its command sits
+    # decel * (tau + hold_s) below the reading, so an ego reading older than tau + hold_s may lie
+    # above the held command's reach (with the velocity loop's tau = 1.0 s: older than 1.05 s)
     weak = p.copy()
     from offline_reach.certify_flow import P_LAT_E
-    weak[P_LAT_E] = 0.2
+    weak[P_LAT_E] = cfg.vehicle.tau + cfg.guard.fallback_hold_s + 0.15
     assert np.isneginf(fallback_bound(weak, 30.0, 20.0).m).all()

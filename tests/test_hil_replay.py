@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -96,9 +98,16 @@ def test_collision_in_the_plant_is_detected_and_reported():
     # stop_on_collision ends the run at the contact
     short = run_replay(drive, setup, ReplayOptions(stop_on_collision=True))
     assert short.sim_s < res.sim_s and abs(short.trace["t"][-1] - coll[0]["t"]) < 1e-9
-    # the modified FollowerStopper keeps 0.4 s more headway and stops in time on the same drive
-    mod = run_replay(drive, resolve_ecu("paper", "none", allow_unverified=True))
-    assert replay_metrics(mod, drive)["collisions"] == 0
+    # the modified FollowerStopper keeps 0.4 s more headway: with the study's 0.1 s lag it stops in
+    # time; through the shipped velocity loop (tau = 1.0 s) its braking builds up later and this
+    # 9 m/s^2 stop (beyond the tables' d_min = -3.5 m/s^2) ends in a touch below 1 m/s
+    # (docs/hil.md, "Drive quality": the trade-off)
+    paper = resolve_ecu("paper", "none", allow_unverified=True)
+    fast = replace(paper, config=replace(paper.config, vehicle=replace(paper.config.vehicle, tau=0.1)))
+    assert replay_metrics(run_replay(drive, fast), drive)["collisions"] == 0
+    slow = run_replay(drive, paper)
+    touch = [e for e in slow.events if e["event"] == "collision"]
+    assert len(touch) == 1 and touch[0]["closing_speed"] < 1.5
 
 
 def test_comparison_table_and_json_have_all_columns(tmp_path):

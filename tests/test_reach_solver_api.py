@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import subprocess
 import sys
@@ -50,6 +51,8 @@ DISSIPATION = {"local": local_lax_friedrichs, "global": global_lax_friedrichs}
 
 def _preset_solve(profile: str, scheme: str, dissipation: str, compiled: bool):  # type: ignore[no-untyped-def]
     cfg = load_reach_config(profile).replace(grid=SMALL, horizon_s=1.0, conv_tol=None)
+    # the digests were recorded with the study's 0.1 s lag (the paper profile before its velocity loop)
+    cfg = cfg.replace(ecu=dataclasses.replace(cfg.ecu, vehicle=dataclasses.replace(cfg.ecu.vehicle, tau=0.1)))
     grid = Grid.from_spec(SMALL)
     settings = PRESETS[scheme](dissipation=DISSIPATION[dissipation])
     return cfg, grid, solve(settings, cfg.dynamics, grid, target_values(cfg, grid), 1.0, compiled=compiled,
