@@ -25,6 +25,7 @@ from fs_ecu.can.codec import Reject
 from fs_ecu.can.crc import frame_crc
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.model.config import EcuConfig, load_config
+from fs_ecu.model.certificate import DECIDE_FS
 from fs_ecu.model.table import SafetyTable
 
 from ecu_helpers import DT, Harness, linear_gap_table
@@ -153,11 +154,14 @@ class EcuContract:
         release = cfg.guard.margin + cfg.guard.hysteresis
         states = self._states_around(table, release)
         assert any(v > release for *_, v in states) and any(v <= release for *_, v in states)
+        cert = table.certificate()
         for gap, rel, ego, v in states:
             with self.harness() as h:
                 h.drive(self.T_ENGAGED, gap=gap, rel=rel, ego=ego)
                 engaged = [s["ENGAGED"] for _, s in h.commands]
-                if v > release:
+                # with a certificate, entering also needs every cell the state may be in to allow FS
+                certified = cert is None or cert.decide(gap, rel, ego, False) == DECIDE_FS
+                if v > release and certified:
                     assert engaged[-1] == 1, (gap, rel, ego, v)
                 else:
                     assert not any(engaged), (gap, rel, ego, v)

@@ -197,8 +197,12 @@ def test_shipped_default_table_loads_and_guards(profile) -> None:
         # FollowerStopper at 10 m/s, 40 m, is not safe under the 0.4 s headway criterion)
         inside = table.value_at(40.0, 0.0, 10.0) > cfg.guard.margin + cfg.guard.hysteresis
         assert h.last_cmd()["ENGAGED"] == int(inside) and (inside or profile == "original_headway")
-        expected = GuardState.NOMINAL if inside else (GuardState.OVERRIDE, GuardState.OUTSIDE_FS)
-        assert h.last_cmd()["GUARD_STATE"] in (expected if isinstance(expected, tuple) else (expected,))
+        expected = {GuardState.NOMINAL} if inside else {GuardState.OVERRIDE, GuardState.OUTSIDE_FS}
+        if not inside and table.certificate() is not None:
+            # the certified set may let the FollowerStopper drive where the HJ table alone would not;
+            # engaging still needs the HJ margin too (asserted above)
+            expected.add(GuardState.NOMINAL)
+        assert h.last_cmd()["GUARD_STATE"] in expected
 
 
 # ---------------------------------------------------------------- supervisor: two tables, far edges

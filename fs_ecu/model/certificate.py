@@ -29,6 +29,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from fs_ecu.model.errors import FsEcuError
+
 __all__ = ["Certificate", "CertificateError", "decode_mask", "DECIDE_FS", "DECIDE_FB", "DECIDE_OUTSIDE",
            "BIT_FS", "BIT_W", "BIT_F"]
 
@@ -36,7 +38,7 @@ DECIDE_FS, DECIDE_FB, DECIDE_OUTSIDE = 0, 1, 2
 BIT_FS, BIT_W, BIT_F = 1, 2, 4
 
 
-class CertificateError(ValueError):
+class CertificateError(FsEcuError, ValueError):
     """A certificate record that cannot be used (wrong hash, shape or grid)."""
 
 
