@@ -208,20 +208,29 @@ def hold_steps(hold_s: float, dt: float) -> int:
     return max(1, int(round(hold_s / dt)))
 
 
+ENGINES = ("auto", "numba", "numpy")
+
+
 def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adversaries: Sequence[Adversary],
                         horizon_s: float, dt: float = 0.01, chunk: int = 40_000,
-                        progress: ProgressFn | None = None, hold_s: float = 0.0) -> SimResult:
+                        progress: ProgressFn | None = None, hold_s: float = 0.0,
+                        engine: str = "auto") -> SimResult:
     """min over t in [0, horizon] of l(z(t)) for every sample and adversary.
 
     Samples are processed in chunks of `chunk` (all adversaries at once).
     `progress(frac, label)` is called along the way. `hold_s` > 0 evaluates
     the controller command only every hold_steps(hold_s, dt) steps and holds
     it in between (the ECU's zero-order hold); 0 evaluates it every step.
+    engine: 'numpy' (the reference below), 'numba' (offline_reach.sim_kernels,
+    the same arithmetic compiled, ~50x faster) or 'auto' (numba when it can
+    play the adversary set: open-loop ones plus at most one GradientAdversary).
     """
     if not (math.isfinite(horizon_s) and horizon_s > 0):
         raise ValueError(f"horizon_s must be > 0, got {horizon_s!r}")
     if not (math.isfinite(dt) and 0 < dt <= horizon_s):
         raise ValueError(f"dt must be in (0, horizon], got {dt!r}")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     k_hold = hold_steps(hold_s, dt)
     g0, r0, e0 = (np.ravel(np.asarray(x, float)) for x in np.broadcast_arrays(gap0, rel0, ego0))
     n = g0.size
@@ -232,6 +241,15 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
     sched = np.stack([adversaries[i].schedule(times) for i in open_idx], axis=1) if open_idx else np.zeros((n_steps, 0))
     n_adv = len(adversaries)
     order = open_idx + fb_idx
+    compiled = len(fb_idx) <= 1 and all(isinstance(adversaries[i], GradientAdversary) for i in fb_idx)
+    if engine == "numba" and not compiled:
+        raise ValueError("engine 'numba' plays open-loop adversaries and at most one GradientAdversary")
+    if engine != "numpy" and compiled:
+        from .sim_kernels import run_compiled
+        fb = adversaries[fb_idx[0]] if fb_idx else None
+        out = run_compiled(loop, g0, r0, e0, np.ascontiguousarray(sched, dtype=np.float64), fb, dt, k_hold,
+                           progress, order)
+        return SimResult(out, [a.name for a in adversaries])
     model = loop.vehicle.model
     out = np.empty((n_adv, n))
     total_work = max(n, 1) * n_steps

@@ -1,0 +1,103 @@
+"""The compiled simulator (offline_reach.sim_kernels) against the numpy one, the source of truth.
+
+Both engines must give the same min_t l (<= 1e-9 m) on random states for every
+adversary of the verify set (the grad-V feedback included), with and without
+the command hold, under the FollowerStopper, the fallback and the literal model;
+and the compiled controller must be the numpy follower_stopper on random
+inputs that straddle its region switches.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fs_ecu.model.config import load_config
+from fs_ecu.model.controller import FollowerStopperParams, follower_stopper, switching_gaps
+from offline_reach.sim_kernels import _fs_cmd
+from offline_reach.simulate import ClosedLoop, default_adversaries, simulate_min_target
+from fs_ecu.model.table import SafetyTable
+
+TOL = 1e-9
+
+
+def _wavy_table(profile: str) -> SafetyTable:
+    """A coarse table whose dV/d(rel_speed) changes sign: the grad-V adversary plays both d_min and d_max."""
+    cfg = load_config(profile)
+    axes = [np.linspace(0.0, 60.0, 17), np.linspace(-10.0, 10.0, 13), np.linspace(0.0, 30.0, 13)]
+    G, R, E = np.meshgrid(*axes, indexing="ij")
+    value = cfg.criterion.target(G, E) + 3.0 * np.sin(0.7 * R + 0.1 * G)
+    return SafetyTable.from_config(cfg, *axes, value, horizon_s=7.0, scheme="test/wavy", solver_version="test",
+                                   created="2026-01-01T00:00:00Z")
+
+
+def _states(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    return rng.uniform(0.0, 80.0, n), rng.uniform(-15.0, 10.0, n), rng.uniform(0.0, 32.0, n)
+
+
+def _both(loop: ClosedLoop, advs: list, horizon: float, hold: float, seed: int, dt: float = 0.02) -> tuple:
+    g, r, e = _states(400, seed)
+    ref = simulate_min_target(loop, g, r, e, advs, horizon, dt=dt, hold_s=hold, engine="numpy")
+    fast = simulate_min_target(loop, g, r, e, advs, horizon, dt=dt, hold_s=hold, engine="numba")
+    return ref, fast
+
+
+@pytest.mark.parametrize("profile", ["paper", "original_distance", "paper_literal"])
+@pytest.mark.parametrize("hold", [0.0, 0.1])
+def test_every_adversary_matches_numpy(profile: str, hold: float) -> None:
+    cfg = load_config(profile)
+    loop = ClosedLoop.from_config(cfg)
+    table = _wavy_table(profile)             # a table for the grad-V adversary to read
+    advs = default_adversaries(cfg.disturbance, 7.0, table)
+    assert any(not a.open_loop for a in advs)
+    ref, fast = _both(loop, advs, 7.0, hold, seed=3)
+    assert fast.adversaries == ref.adversaries
+    assert np.abs(fast.min_target - ref.min_target).max() <= TOL
+    # the states reach every controller region, so the switches are exercised
+    assert np.ptp(ref.min_target) > 10.0
+
+
+def test_fallback_controller_matches_numpy() -> None:
+    cfg = load_config("paper")
+    loop = dataclasses.replace(ClosedLoop.from_config(cfg), controller=cfg.fallback())
+    ref, fast = _both(loop, default_adversaries(cfg.disturbance, 5.0), 5.0, 0.05, seed=4)
+    assert np.abs(fast.min_target - ref.min_target).max() <= TOL
+
+
+def test_compiled_controller_is_follower_stopper_across_region_switches() -> None:
+    rng = np.random.default_rng(5)
+    for p in (FollowerStopperParams(), FollowerStopperParams.original(),
+              FollowerStopperParams(h=(0.2, 0.9, 2.4), omega=(3.0, 6.0, 9.0))):
+        rel, ego = rng.uniform(-20.0, 15.0, 4000), rng.uniform(0.0, 35.0, 4000)
+        x = np.stack(switching_gaps(rel, ego, p))
+        # gaps on, just below and just above each switching gap, and uniform ones
+        gap = np.concatenate([x[rng.integers(0, 3, 4000), np.arange(4000)] + rng.choice([-1e-7, 0.0, 1e-7], 4000),
+                              rng.uniform(0.0, 120.0, 4000)])
+        rel2, ego2 = np.tile(rel, 2), np.tile(ego, 2)
+        ref, region = follower_stopper(gap, rel2, ego2, p)
+        inv2a = 1.0 / (2.0 * np.array(p.alpha))
+        got = np.array([_fs_cmd(g, r, e, np.array(p.omega), inv2a, np.array(p.h), p.r)
+                        for g, r, e in zip(gap, rel2, ego2)])
+        assert set(np.unique(region)) == {0, 1, 2, 3}
+        assert np.abs(got - ref).max() <= TOL
+
+
+def test_engine_choice_is_checked() -> None:
+    loop = ClosedLoop.from_config(load_config("paper"))
+    with pytest.raises(ValueError, match="engine"):
+        simulate_min_target(loop, [10.0], [0.0], [5.0], default_adversaries(loop.disturbance, 2.0), 2.0,
+                            engine="gpu")
+
+
+def test_states_on_grid_nodes_match_numpy() -> None:
+    # the tightening starts on the nodes: the grad-V lookup's cell search must break ties like searchsorted
+    cfg = load_config("paper")
+    table = _wavy_table("paper")
+    G, R, E = np.meshgrid(table.gap, table.rel_speed, table.ego_speed, indexing="ij")
+    loop, advs = ClosedLoop.from_config(cfg), default_adversaries(cfg.disturbance, 3.0, table)
+    ref = simulate_min_target(loop, G, R, E, advs, 3.0, dt=0.025, engine="numpy").min_target
+    fast = simulate_min_target(loop, G, R, E, advs, 3.0, dt=0.025, engine="numba").min_target
+    assert np.abs(fast - ref).max() <= TOL
