@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -98,7 +100,9 @@ def test_frozen_fallback_command_is_a_first_order_lag():
     # hold matters, and why the fallback is now period-aware).
     from fs_ecu.model.controller import FallbackParams
     cfg = load_config("paper")
-    loop = ClosedLoop(FallbackParams(decel=3.0, tau=0.1, hold_s=0.0), cfg.vehicle, cfg.disturbance, cfg.criterion)
+    # the fallback's tau is the vehicle's lag (0.1 s here; the shipped profiles model tau = 1 s)
+    vehicle = dataclasses.replace(cfg.vehicle, tau=0.1)
+    loop = ClosedLoop(FallbackParams(decel=3.0, tau=0.1, hold_s=0.0), vehicle, cfg.disturbance, cfg.criterion)
     g, r, e, T, dt = 40.0, -2.0, 10.0, 3.0, 0.01     # lead at 8 m/s
     c = float(controller_command(g, r, e, loop.controller)[0])
     tau = loop.vehicle.tau
