@@ -40,6 +40,8 @@ __all__ = ["min_target_kernel", "run_compiled", "CTRL_FS", "CTRL_FALLBACK"]
 
 #: samples per kernel call: progress is reported between calls (~0.1-1 s each)
 CALL_SAMPLES = 8192
+#: samples advanced together by one thread (their trajectories interleave; see _min_target_block)
+BLOCK = 8
 
 CTRL_FS, CTRL_FALLBACK = 0, 1
 
@@ -140,43 +142,60 @@ def _command(gap: float, rel: float, ve: float, ctrl: int, om: np.ndarray, al: n
 
 
 @njit(cache=True, error_model="numpy")
-def _min_target_sample(n: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, d_sched: np.ndarray, n_fb: int,
-                       ax0: np.ndarray, ax1: np.ndarray, ax2: np.ndarray, dv: np.ndarray, d_min: float,
-                       d_max: float, ctrl: int, om: np.ndarray, al: np.ndarray, hh: np.ndarray, r: float,
-                       fb_offset: float, tau: float, u_min: float, u_max: float, literal: bool, crit_h: float,
-                       dt: float, k_hold: int, out: np.ndarray) -> None:
-    """All adversaries of sample n, advanced together (the independent trajectories hide each step's latency)."""
+def _min_target_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, d_sched: np.ndarray,
+                      n_fb: int, ax0: np.ndarray, ax1: np.ndarray, ax2: np.ndarray, dv: np.ndarray, d_min: float,
+                      d_max: float, ctrl: int, om: np.ndarray, al: np.ndarray, hh: np.ndarray, r: float,
+                      fb_offset: float, tau: float, u_min: float, u_max: float, literal: bool, crit_h: float,
+                      dt: float, k_hold: int, out: np.ndarray) -> None:
+    """All adversaries of samples n0..n1-1, advanced together.
+
+    The open-loop adversaries of a sample run in one branch-free loop
+    (vectorised by LLVM); the feedback trajectories of the block's samples in
+    another, where their independence hides the table lookup's latency.
+    """
     n_open = d_sched.shape[1]
     n_adv = n_open + n_fb
+    nb = n1 - n0
     half_dt = 0.5 * dt
-    gap = np.full(n_adv, g0[n])
-    ve = np.full(n_adv, e0[n])
-    vl = np.full(n_adv, e0[n] + r0[n])
-    lmin = np.full(n_adv, g0[n] - crit_h * e0[n])
-    v_cmd = np.zeros(n_adv)
+    gap = np.empty((nb, n_adv))
+    ve = np.empty((nb, n_adv))
+    vl = np.empty((nb, n_adv))
+    lmin = np.empty((nb, n_adv))
+    v_cmd = np.zeros((nb, n_adv))
+    for b in range(nb):
+        n = n0 + b
+        for a in range(n_adv):
+            gap[b, a] = g0[n]
+            ve[b, a] = e0[n]
+            vl[b, a] = e0[n] + r0[n]
+            lmin[b, a] = g0[n] - crit_h * e0[n]
     for s in range(d_sched.shape[0]):
         sample = s % k_hold == 0
-        for a in range(n_open):      # branch-free body: vectorised over the open-loop adversaries
-            g, l_, e = gap[a], vl[a], ve[a]
-            vc = _command(g, l_ - e, e, ctrl, om, al, hh, r, fb_offset)
-            vc = vc if sample else v_cmd[a]
-            v_cmd[a] = vc
-            g, l_, e = _step(g, l_, e, vc, d_sched[s, a], tau, u_min, u_max, literal, dt, half_dt)
-            gap[a], vl[a], ve[a] = g, l_, e
-            l_now = g - crit_h * e
-            lmin[a] = l_now if l_now < lmin[a] else lmin[a]
-        for a in range(n_open, n_adv):
-            g, l_, e = gap[a], vl[a], ve[a]
+        for b in range(nb):
+            for a in range(n_open):     # branch-free body over the open-loop adversaries: vectorised
+                g, l_, e = gap[b, a], vl[b, a], ve[b, a]
+                vc = _command(g, l_ - e, e, ctrl, om, al, hh, r, fb_offset)
+                vc = vc if sample else v_cmd[b, a]
+                v_cmd[b, a] = vc
+                g, l_, e = _step(g, l_, e, vc, d_sched[s, a], tau, u_min, u_max, literal, dt, half_dt)
+                gap[b, a], vl[b, a], ve[b, a] = g, l_, e
+                l_now = g - crit_h * e
+                lmin[b, a] = l_now if l_now < lmin[b, a] else lmin[b, a]
+        for b in range(nb if n_fb else 0):   # the block's feedback lanes: independent chains, interleaved
+            a = n_open
+            g, l_, e = gap[b, a], vl[b, a], ve[b, a]
             rel = l_ - e
             d = _grad_d(g, rel, e, ax0, ax1, ax2, dv, d_min, d_max)
-            if sample:
-                v_cmd[a] = _command(g, rel, e, ctrl, om, al, hh, r, fb_offset)
-            g, l_, e = _step(g, l_, e, v_cmd[a], d, tau, u_min, u_max, literal, dt, half_dt)
-            gap[a], vl[a], ve[a] = g, l_, e
+            vc = _command(g, rel, e, ctrl, om, al, hh, r, fb_offset)
+            vc = vc if sample else v_cmd[b, a]
+            v_cmd[b, a] = vc
+            g, l_, e = _step(g, l_, e, vc, d, tau, u_min, u_max, literal, dt, half_dt)
+            gap[b, a], vl[b, a], ve[b, a] = g, l_, e
             l_now = g - crit_h * e
-            lmin[a] = l_now if l_now < lmin[a] else lmin[a]
-    for a in range(n_adv):
-        out[a, n] = lmin[a]
+            lmin[b, a] = l_now if l_now < lmin[b, a] else lmin[b, a]
+    for b in range(nb):
+        for a in range(n_adv):
+            out[a, n0 + b] = lmin[b, a]
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -192,9 +211,11 @@ def min_target_kernel(g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, d_sched: n
     simulator's: command sampled every k_hold steps, lag model with
     saturation, speeds stopped at 0, gap by the trapezoid rule.
     """
-    for n in prange(g0.size):
-        _min_target_sample(n, g0, r0, e0, d_sched, n_fb, ax0, ax1, ax2, dv, d_min, d_max, ctrl, om, al, hh, r,
-                           fb_offset, tau, u_min, u_max, literal, crit_h, dt, k_hold, out)
+    n_blocks = (g0.size + BLOCK - 1) // BLOCK
+    for b in prange(n_blocks):
+        n1 = min(g0.size, (b + 1) * BLOCK)
+        _min_target_block(b * BLOCK, n1, g0, r0, e0, d_sched, n_fb, ax0, ax1, ax2, dv, d_min, d_max, ctrl, om, al,
+                          hh, r, fb_offset, tau, u_min, u_max, literal, crit_h, dt, k_hold, out)
 
 
 def run_compiled(loop: "ClosedLoop", g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, d_sched: np.ndarray,
