@@ -4,6 +4,17 @@
     python benchmarks/bench_reach.py --refinement [--plot docs/figures/reach_refinement.png]
                                                      # grid-refinement study vs the both-brake closed form
     python benchmarks/bench_reach.py --quick         # 41^3 instead of 61^3, no default-grid solve
+    python benchmarks/bench_reach.py --build [--out bench_out/build] [--before-frac 0.05 | --before-full]
+                                                     # fs-reach build paper (solve + tighten + verify) at the
+                                                     # shipped grid: compiled simulator vs the numpy one
+
+Build mode: runs the whole build with the compiled simulator (the table goes to
+--out, never over a tracked file, then is re-verified from disk) and the same
+pipeline's simulations with the numpy reference: every simulation stage
+(node screen, node check, sampled round, verification) on a --before-frac share
+of its states (cost is linear in the states, so the time is scaled up and
+labelled 'extrapolated'), or all of it with --before-full (about 10 min on an
+idle 2-core machine). Wall and CPU time (all threads) per step, and the ratios.
 
 Timed solves (WENO5 / TVD-RK3, local Lax-Friedrichs, CFL 0.75, T = 10 s, no
 early stop): the modified FollowerStopper under the time-headway criterion
@@ -180,6 +191,77 @@ def _plot_refinement(rows: dict[str, list[tuple[int, float, float]]], path: str)
     print(f"wrote {path}")
 
 
+def _stage_work(cfg: ReachConfig, table, verify_samples: int) -> list[tuple[str, tuple, float, list]]:
+    """(stage, states, dt, adversaries) of the build's simulations, as tighten_table and verify_table run them."""
+    from offline_reach.simulate import ClosedLoop
+    from offline_reach.soundness import TightenSettings, tightening_adversaries
+    from offline_reach.verify import sample_beyond_edges, sample_states
+    s = TightenSettings()
+    loop = ClosedLoop.from_meta(table.meta)
+    advs = tightening_adversaries(loop, cfg.horizon_s, table)
+    G, R, E = (x.ravel() for x in np.meshgrid(table.gap, table.rel_speed, table.ego_speed, indexing="ij"))
+    rng = np.random.default_rng(0)
+    pick = rng.choice(G.size, size=min(s.check_nodes, G.size), replace=False)
+    g, r, e, _ = sample_states(table, s.samples_per_round, rng, s.boundary_frac)
+    vg, vr, ve, _ = sample_states(table, verify_samples, rng)
+    bg, br, be = sample_beyond_edges(table, verify_samples // 10, rng)
+    return [("tighten: node screen", (G, R, E), s.screen_dt, advs),
+            ("tighten: node check", (G[pick], R[pick], E[pick]), s.dt, advs),
+            ("tighten: sampled round", (g, r, e), s.dt, advs),
+            ("verify", (np.concatenate([vg, bg]), np.concatenate([vr, br]), np.concatenate([ve, be])), 0.01, advs)]
+
+
+def build_bench(args: argparse.Namespace) -> None:
+    from offline_reach.build import build_table
+    from offline_reach.simulate import ClosedLoop, simulate_min_target
+    from offline_reach.verify import verify_table
+    from fs_ecu.model.table import SafetyTable
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = load_reach_config("paper")
+    print(f"fs-reach build benchmark, paper at {cfg.grid.n}; {_load()}; "
+          f"NUMBA_NUM_THREADS={os.environ.get('NUMBA_NUM_THREADS', 'default')}")
+    t0 = time.perf_counter()
+    _ours(_with_n(cfg, (9, 9, 9), horizon_s=0.05))
+    print(f"numba kernels compiled/loaded in {time.perf_counter() - t0:.1f} s")
+    c0, w0 = time.process_time(), time.perf_counter()
+    res = build_table(cfg, out / "paper.npz", quiet=True, save_hj=out / "paper_hj.npz")
+    cpu_after, wall_after = time.process_time() - c0, time.perf_counter() - w0
+    steps = res.steps_wall_s
+    print(f"[after ] build (compiled simulator): wall {wall_after:6.1f} s, cpu {cpu_after:6.1f} s; steps "
+          + ", ".join(f"{k} {v:.1f} s" for k, v in steps.items()) + f"; passed={res.passed}  ({_load()})")
+    c0, w0 = time.process_time(), time.perf_counter()
+    rep = verify_table(SafetyTable.load(out / "paper.npz"))
+    print(f"[after ] fs-reach verify of the written table: wall {time.perf_counter() - w0:.1f} s, cpu "
+          f"{time.process_time() - c0:.1f} s; excess max {rep.excess_max:.3f} m, {rep.n_false_safe} false-safe, "
+          f"passed={rep.passed}")
+    raw = SafetyTable.load(out / "paper_hj.npz")
+    loop = ClosedLoop.from_meta(raw.meta)
+    frac = 1.0 if args.before_full else args.before_frac
+    before: dict[str, float] = {"solve": steps["solve"]}      # the solver is unchanged: the same step
+    cpu_before = 0.0
+    for stage, states, dt, advs in _stage_work(cfg, raw, 100_000):
+        n = max(1, int(round(states[0].size * frac)))
+        c0, w0 = time.process_time(), time.perf_counter()
+        simulate_min_target(loop, *(x[:n] for x in states), advs, cfg.horizon_s, dt=dt, chunk=2000,
+                            engine="numpy")
+        scale = states[0].size / n
+        before[stage] = (time.perf_counter() - w0) * scale
+        cpu_before += (time.process_time() - c0) * scale
+        c0, w0 = time.process_time(), time.perf_counter()
+        simulate_min_target(loop, *(x[:n] for x in states), advs, cfg.horizon_s, dt=dt)
+        print(f"  {stage:24s} {states[0].size:7d} states x {len(advs)} adversaries, dt {dt:g}: numpy "
+              f"{before[stage]:7.1f} s{' (extrapolated)' if frac < 1 else ''}; compiled on the same {n} states "
+              f"{(time.perf_counter() - w0) * scale:6.1f} s (scaled)")
+    wall_before = sum(before.values())
+    tag = "extrapolated from a %.0f%% share of each stage" % (100 * frac) if frac < 1 else "measured"
+    print(f"[before] build (numpy simulator, {tag}): wall {wall_before:6.1f} s, cpu {cpu_before + steps['solve']:6.1f} s"
+          f" (solve counted as in the after run)")
+    print(f"ratio before/after: wall {wall_before / wall_after:.1f}x; verify step "
+          f"{before['verify'] / steps['verify']:.1f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description="HJ reach solver benchmark")
     ap.add_argument("--refinement", action="store_true", help="run the grid-refinement study instead")
@@ -189,8 +271,15 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="41^3, skip the default-grid solve")
     ap.add_argument("--peer-python", default=None, help="interpreter with hj_reachability (or FS_REACH_PEER_PYTHON)")
     ap.add_argument("--no-peer-default", action="store_true", help="skip the peer at the default grid")
+    ap.add_argument("--build", action="store_true", help="time fs-reach build paper: compiled vs numpy simulator")
+    ap.add_argument("--out", default="bench_out/build", help="with --build: folder for the built tables")
+    ap.add_argument("--before-frac", type=float, default=0.05,
+                    help="with --build: share of each stage's states the numpy run simulates (scaled up)")
+    ap.add_argument("--before-full", action="store_true", help="with --build: the whole numpy run (~10 min)")
     args = ap.parse_args()
-    if args.refinement:
+    if args.build:
+        build_bench(args)
+    elif args.refinement:
         refinement(args)
     else:
         timed(args)

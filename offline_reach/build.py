@@ -89,13 +89,15 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
                 verify_samples: int = 100_000, verify_seed: int | None = None, rounds: int | None = None,
                 samples_per_round: int | None = None, keep_failed: bool = False, quiet: bool = False,
                 progress: ProgressFn | None = None, say: Callable[[str], None] | None = None,
-                save_hj: str | Path | None = None, from_hj: str | Path | None = None) -> BuildResult:
+                save_hj: str | Path | None = None, from_hj: str | Path | None = None,
+                engine: str = "auto") -> BuildResult:
     """Solve, tighten, record the far edges, verify, then write `out` atomically (see the module doc).
 
     config: a shipped reach config name, a YAML path or a ReachConfig. quiet: no progress
     bars. progress(frac, label) also gets every step's progress and may raise
     KeyboardInterrupt to abort. say(message) hears each message as it is made.
     Raises BuildInputError (before any work) for a config or saved solve it cannot use.
+    engine: the closed-loop simulator of tighten and verify ('auto': compiled; 'numpy': the reference).
     """
     t0 = time.monotonic()
     messages: list[str] = []
@@ -130,7 +132,7 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
     if tighten:
         kw = {k: v for k, v in (("rounds", rounds), ("samples_per_round", samples_per_round)) if v is not None}
         with progress_bar(f"{TAG} tighten", quiet) as bar:
-            table, record = tighten_table(table, TightenSettings(**kw), progress=tee(bar, progress))
+            table, record = tighten_table(table, TightenSettings(**kw), progress=tee(bar, progress), engine=engine)
         tell(f"{TAG} tighten: {record['nodes_lowered']} nodes lowered (max {record['node_lowering_max_m']:.3f} m),"
              f" margin mean {record['margin_mean_m']:.3f} m / max {record['margin_max_m']:.3f} m,"
              f" {record['wall_s']:.0f} s")
@@ -143,7 +145,7 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
         with progress_bar(f"{TAG} verify", quiet) as bar:
             rep = verify_table(table, n_samples=verify_samples,
                                seed=DEFAULT_SEED if verify_seed is None else verify_seed,
-                               progress=tee(bar, progress))
+                               progress=tee(bar, progress), engine=engine)
         tell(rep.summary())
         verification = {k: v for k, v in rep.to_dict().items() if k not in ("false_safe_examples", "table")}
         steps["verify"] = rep.wall_s

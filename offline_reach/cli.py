@@ -226,7 +226,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--samples-per-round", type=int, default=None,
                    help="tightening samples per round (default 30000)")
     b.add_argument("--verify-samples", type=int, default=None,
-                   help="verification samples (default 100000, about 4 min on 2 cores; 0: skip; a few "
+                   help="verification samples (default 100000, about 20 s on 2 cores; 0: skip; a few "
                         "thousand for a quick check)")
     b.add_argument("--quick", action="store_true",
                    help=f"smoke test: {QUICK_VERIFY_SAMPLES} verification and {QUICK_TIGHTEN_SAMPLES} tightening "
@@ -241,7 +241,7 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", help="adversarial closed-loop simulation check of a table")
     v.add_argument("table", help="table path or shipped name")
     v.add_argument("--samples", type=int, default=None,
-                   help="sampled states (default 100000: about 4 min on a shipped table on 2 cores; "
+                   help="sampled states (default 100000: about 20 s on a shipped table on 2 cores; "
                         "2000-5000 for a quick check)")
     v.add_argument("--quick", action="store_true",
                    help=f"smoke test with {QUICK_VERIFY_SAMPLES} samples (seconds); --samples wins")

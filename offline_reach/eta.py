@@ -2,15 +2,16 @@
 
 Why: `fs-reach verify` and `build` run for minutes on a shipped table; a user who is told
 up front can pick `--quick` or fewer samples instead of waiting blind. The rate is measured
-on the project's reference machine (2 shared cores, 100,000 samples x 16 adversaries x 1,000
-steps in about 240 s); faster machines finish sooner.
+on the project's reference machine (2 shared cores, 110,000 samples x 16 adversaries x 1,000
+steps in about 20 s with the compiled simulator, offline_reach.sim_kernels; 240 s with numpy);
+faster machines finish sooner.
 """
 
 from __future__ import annotations
 
 __all__ = ["expected_seconds", "describe", "expected_line"]
 
-SAMPLE_STEPS_PER_S = 100_000 * 1_000 / 240.0   # samples x simulation steps per second (all adversaries)
+SAMPLE_STEPS_PER_S = 110_000 * 1_000 / 20.0   # samples x simulation steps per second (all adversaries, compiled)
 
 
 def expected_seconds(n_samples: int, horizon_s: float, dt: float) -> float:

@@ -195,8 +195,11 @@ def tightening_adversaries(loop: ClosedLoop, horizon_s: float, table: SafetyTabl
 
 
 def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSettings(),
-                  progress: ProgressFn | None = None) -> tuple[SafetyTable, dict[str, Any]]:
-    """Tighten a solved table (see the module docstring); returns the table and the record."""
+                  progress: ProgressFn | None = None, engine: str = "auto") -> tuple[SafetyTable, dict[str, Any]]:
+    """Tighten a solved table (see the module docstring); returns the table and the record.
+
+    engine: the simulator (simulate_min_target's; the results agree to 1e-9 m).
+    """
     t0 = time.monotonic()
     s = settings
     loop = ClosedLoop.from_meta(table.meta)
@@ -219,7 +222,7 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
     #    V_hj is within screen_delta of (or above) the screened bound.
     G, R, E = np.meshgrid(*axes, indexing="ij")
     advs = tightening_adversaries(loop, T, table)
-    screen = simulate_min_target(loop, G, R, E, advs, T, dt=s.screen_dt, chunk=s.chunk,
+    screen = simulate_min_target(loop, G, R, E, advs, T, dt=s.screen_dt, chunk=s.chunk, engine=engine,
                                  progress=sub(0, n_screen))
     s_screen = screen.worst.reshape(v_hj.shape)
     if s.refine:
@@ -235,7 +238,7 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
             cand = (v_hj > s_screen - delta) & ~done_mask
             total = n_screen + int(done_mask.sum() + cand.sum()) + s.rounds * s.samples_per_round
             if cand.any():
-                fine = simulate_min_target(loop, G[cand], R[cand], E[cand], advs, T, dt=s.dt, chunk=s.chunk,
+                fine = simulate_min_target(loop, G[cand], R[cand], E[cand], advs, T, dt=s.dt, chunk=s.chunk, engine=engine,
                                            progress=sub(n_screen + int(done_mask.sum()), int(cand.sum())))
                 s_node[cand] = fine.worst
                 screen_err_max = max(screen_err_max, float(np.abs(s_screen[cand] - fine.worst).max()))
@@ -253,7 +256,7 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
         pick = rng.choice(n_nodes, size=min(s.check_nodes, n_nodes), replace=False)
         total = n_screen + pick.size + s.rounds * s.samples_per_round
         chk = simulate_min_target(loop, G.ravel()[pick], R.ravel()[pick], E.ravel()[pick], advs, T, dt=s.dt,
-                                  chunk=s.chunk, progress=sub(n_screen, pick.size))
+                                  chunk=s.chunk, engine=engine, progress=sub(n_screen, pick.size))
         err = s_screen.ravel()[pick] - chk.worst
         screen_err_max = float(np.abs(err).max())
         screen_bound = max(s.screen_error, 1.5 * float(err.max()))
@@ -302,7 +305,7 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
         rng = np.random.default_rng(s.seed + rnd)
         g, r, e, _near = sample_states(current, s.samples_per_round, rng, s.boundary_frac)
         advs = tightening_adversaries(loop, T, current)
-        res = simulate_min_target(loop, g, r, e, advs, T, dt=s.dt, chunk=s.chunk,
+        res = simulate_min_target(loop, g, r, e, advs, T, dt=s.dt, chunk=s.chunk, engine=engine,
                                   progress=sub(done, s.samples_per_round))
         done += s.samples_per_round
         before = current.interpolate(g, r, e)

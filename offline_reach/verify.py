@@ -156,9 +156,10 @@ def _state(g: np.ndarray, r: np.ndarray, e: np.ndarray, v: np.ndarray, s: np.nda
 def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAULT_SEED, dt: float = DEFAULT_DT,
                  boundary_frac: float = 0.5, excess_tol: float = EXCESS_TOL, horizon_s: float | None = None,
                  progress: ProgressFn | None = None, chunk: int = 2000, hold_s: float = 0.0,
-                 edge_frac: float = 0.1) -> VerifyReport:
+                 edge_frac: float = 0.1, engine: str = "auto") -> VerifyReport:
     """Simulate sampled states under the adversary set; return the figures.
 
+    engine: the simulator (simulate_min_target's: compiled by default, 'numpy' the reference).
     With far-edge clamps, n_samples * edge_frac more states are drawn beyond them.
     `hold_s` > 0 holds the controller command over each command period (the
     ECU's sampling), rounded to a whole number of dt steps; 0 re-evaluates
@@ -180,7 +181,7 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
     v = table.interpolate(g, r, e, clamp_edges=True)
     advs = default_adversaries(loop.disturbance, T, table)
     sim = simulate_min_target(loop, g, r, e, advs, T, dt=dt, chunk=chunk, progress=progress,
-                              hold_s=hold_s)
+                              hold_s=hold_s, engine=engine)
     worst, who = sim.worst, sim.worst_adversary
     names = sim.adversaries
     excess = v - worst
