@@ -1,0 +1,140 @@
+"""`fs-reach sweep`: specs, a 4-point sweep on a 2-worker LocalCluster, failures, resume after a kill."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from fs_ecu.model.config import ConfigError
+from fs_ecu.model.table import SafetyTable
+from offline_reach.sweep import pending_points, run_sweep
+from offline_reach.sweep_plots import pareto_front
+from offline_reach.sweep_spec import load_sweep_spec, sweep_spec_from_mapping
+
+pytest.importorskip("distributed")
+
+TINY = """\
+name: tiny
+base: paper
+grid: {gap: [0, 160, 13], rel_speed: [-20, 15, 9], ego_speed: [0, 35, 9]}
+horizon_s: 2.0
+build: {verify_samples: 300, samples_per_round: 300}
+axes:
+  controller.h.0: [0.2, 0.4]
+  controller.h.1: {offset_from: controller.h.0, values: [0.8, 1.0]}
+"""
+
+
+def _spec(tmp_path: Path, text: str = TINY) -> Path:
+    p = tmp_path / "spec.yaml"
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def _drive_dir(tmp_path: Path) -> Path:
+    """One short synthetic drive: the ego at 12.5 m/s behind a lead swinging between 10 and 15 m/s."""
+    d = tmp_path / "data"
+    d.mkdir()
+    t = np.arange(0.0, 60.0, 1.0)
+    lead = 12.5 + 2.5 * np.cos(2 * np.pi * t / 30.0)
+    ego = np.full_like(t, 12.5)
+    gap = 25.0 + np.cumsum(lead - ego)
+    with open(d / "synthetic_1hz.csv", "w", encoding="utf-8") as fh:
+        fh.write("t_s,ego_speed_mps,lead_gap_m,rel_speed_mps,ego_accel_mps2\n")
+        for row in zip(t, ego, gap, lead - ego, np.zeros_like(t)):
+            fh.write(",".join(f"{x:.3f}" for x in row) + "\n")
+    return d
+
+
+def test_spec_axes_ranges_offsets_and_errors(tmp_path: Path) -> None:
+    spec = load_sweep_spec(_spec(tmp_path, TINY + "  disturbance.d_min: {start: -4.5, stop: -2.5, num: 3}\n"))
+    pts = spec.points()
+    assert len(pts) == 2 * 2 * 3
+    hs = {tuple(p.blocks["controller"]["h"]) for p in pts}
+    assert (0.4, 1.4, 1.8) in hs and (0.2, 1.0, 1.8) in hs          # h2 = h1 + offset; h3 from the base
+    assert {p.blocks["disturbance"]["d_min"] for p in pts} == {-4.5, -3.5, -2.5}
+    assert len({p.key for p in pts}) == len(pts)
+    assert spec.base.grid.n == (13, 9, 9) and spec.base.horizon_s == 2.0
+    for bad in ("axes: {controller.nope: [1]}", "axes: {engine.h: [1]}",
+                "axes: {controller.h.1: {offset_from: controller.h.0, values: [1]}}", "axes: {controller.r: []}"):
+        with pytest.raises(ConfigError):
+            sweep_spec_from_mapping({"base": "paper", **yaml.safe_load(bad)}, "t.yaml")
+
+
+def test_pareto_front_keeps_the_undominated() -> None:
+    x, y = [1.0, 2.0, 3.0, 2.5, 1.5], [0.5, 0.8, 0.9, 0.7, 0.4]
+    assert sorted(pareto_front(x, y, "min")) == [0, 1, 2]
+    assert sorted(pareto_front(x, y, "max")) == [2]
+
+
+def test_four_points_on_a_two_worker_local_cluster(tmp_path: Path) -> None:
+    spec = load_sweep_spec(_spec(tmp_path))
+    out = tmp_path / "out"
+    said: list[str] = []
+    res = run_sweep(spec, out, data_dir=_drive_dir(tmp_path), workers=2, quiet=True, say=said.append)
+    assert any("dashboard: http" in s for s in said)
+    assert len(res.records) == 4 and not res.failed and len(res.computed) == 4
+    pids = {r["pid"] for r in res.records}
+    assert len(pids) == 2 and os.getpid() not in pids                  # the work ran on both workers
+    for r in res.records:
+        table = SafetyTable.load(out / "points" / r["table"])
+        assert table.meta["params_sha256"].startswith(r["key"])       # named by the tables' params hash
+        assert list(table.meta["controller"]["h"]) == r["blocks"]["controller"]["h"]
+        assert r["verified"] and r["n_false_safe"] == 0
+        assert 0.0 < r["safe_share"] < 1.0 and 0.0 <= r["data_inside"] <= 1.0
+        assert r["hil"]["rms_jerk_mps3"] is not None and r["hil"]["collisions"] == 0
+    rows = list(csv.DictReader(open(res.summary, encoding="utf-8")))
+    assert {row["key"] for row in rows} == {r["key"] for r in res.records}
+    assert {p.name for p in res.plots} == {"pareto.png", "slices.png"}
+    again = run_sweep(spec, out, data_dir=None, workers=2, quiet=True, plots=False, say=said.append)
+    assert again.computed == [] and sorted(again.skipped) == sorted(r["key"] for r in res.records)
+
+
+def test_a_failed_point_is_recorded_and_the_rest_go_on(tmp_path: Path) -> None:
+    text = TINY.replace("controller.h.1: {offset_from: controller.h.0, values: [0.8, 1.0]}",
+                        "controller.h.1: [0.1, 1.0]")                 # h2 = 0.1 < h1: not a valid design
+    spec = load_sweep_spec(_spec(tmp_path, text))
+    res = run_sweep(spec, tmp_path / "out", data_dir=None, workers=1, quiet=True, plots=False, say=lambda s: None)
+    bad = [r for r in res.records if r["status"] == "failed"]
+    assert len(bad) == 2 and all("h must be non-decreasing" in r["error"] for r in bad)
+    assert len([r for r in res.records if r["status"] == "ok"]) == 2
+    assert any("no real drives" in n for r in res.records if r["status"] == "ok" for n in r["notes"])
+
+
+def test_resume_after_kill_computes_no_point_twice(tmp_path: Path) -> None:
+    spec_path = _spec(tmp_path)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "offline_reach.cli", "sweep", str(spec_path), "-o", str(out), "--workers", "1",
+           "--data-dir", str(tmp_path / "none"), "--no-plots", "-q"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 240
+        while not (list((out / "points").glob("*.json")) if (out / "points").is_dir() else []):
+            assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended before a point was done"
+            time.sleep(0.05)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)   # the CLI, its LocalCluster's nanny and worker: one session
+        proc.wait()
+    first = {p.stem: json.loads(p.read_text()) for p in (out / "points").glob("*.json")}
+    assert 1 <= len(first) < 4
+    spec = load_sweep_spec(spec_path)
+    todo, done = pending_points(spec, out)
+    assert sorted(done) == sorted(first) and len(todo) == 4 - len(first)
+    res = run_sweep(spec, out, data_dir=None, workers=1, quiet=True, plots=False, say=lambda s: None)
+    assert sorted(res.skipped) == sorted(first)
+    assert not set(res.computed) & set(first)                       # no point computed twice
+    assert len(res.records) == 4 and not res.failed
+    for key, rec in first.items():                                  # the first run's records are untouched
+        assert json.loads((out / "points" / f"{key}.json").read_text())["run_id"] == rec["run_id"]
+    assert len({r["run_id"] for r in res.records}) == 2
