@@ -258,8 +258,9 @@ def build_bench(args: argparse.Namespace) -> None:
     tag = "extrapolated from a %.0f%% share of each stage" % (100 * frac) if frac < 1 else "measured"
     print(f"[before] build (numpy simulator, {tag}): wall {wall_before:6.1f} s, cpu {cpu_before + steps['solve']:6.1f} s"
           f" (solve counted as in the after run)")
-    print(f"ratio before/after: wall {wall_before / wall_after:.1f}x; verify step "
-          f"{before['verify'] / steps['verify']:.1f}x")
+    print(f"ratio before/after: wall {wall_before / wall_after:.1f}x, cpu "
+          f"{(cpu_before + steps['solve']) / cpu_after:.1f}x (on a shared machine the cpu ratio is the one to trust);"
+          f" verify step wall {before['verify'] / steps['verify']:.1f}x")
 
 
 def main() -> None:
