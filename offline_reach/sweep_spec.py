@@ -91,7 +91,8 @@ class SweepSpec:
             blocks = {k: _deep_copy(v) for k, v in base.items()}
             params: dict[str, Any] = {}
             for axis, val in zip(self.axes, combo):
-                absolute = val if axis.offset_from is None else params[axis.offset_from] + val
+                # offsets are rounded to 1e-12: 0.4 + 0.8 must be the paper's 1.2 (and hash like it)
+                absolute = val if axis.offset_from is None else round(params[axis.offset_from] + val, 12)
                 params[axis.key] = absolute
                 _set(blocks, axis.key, absolute)
             out.append(Point(blocks, {a.label: v for a, v in zip(self.axes, combo)}, params))

@@ -16,7 +16,7 @@ import pytest
 import yaml
 
 from fs_ecu.model.config import ConfigError
-from fs_ecu.model.table import SafetyTable
+from fs_ecu.model.table import SafetyTable, resolve_table
 from offline_reach.sweep import pending_points, run_sweep
 from offline_reach.sweep_plots import pareto_front
 from offline_reach.sweep_spec import load_sweep_spec, sweep_spec_from_mapping
@@ -64,6 +64,10 @@ def test_spec_axes_ranges_offsets_and_errors(tmp_path: Path) -> None:
     assert (0.4, 1.4, 1.8) in hs and (0.2, 1.0, 1.8) in hs          # h2 = h1 + offset; h3 from the base
     assert {p.blocks["disturbance"]["d_min"] for p in pts} == {-4.5, -3.5, -2.5}
     assert len({p.key for p in pts}) == len(pts)
+    # the paper's design, reached through offsets, is named exactly like the shipped paper table
+    paper = load_sweep_spec(_spec(tmp_path, TINY.replace("values: [0.8, 1.0]", "values: [0.8]")))
+    p04 = [p for p in paper.points() if p.blocks["controller"]["h"] == [0.4, 1.2, 1.8]]
+    assert SafetyTable.load(resolve_table("paper")).meta["params_sha256"].startswith(p04[0].key)
     assert spec.base.grid.n == (13, 9, 9) and spec.base.horizon_s == 2.0
     for bad in ("axes: {controller.nope: [1]}", "axes: {engine.h: [1]}",
                 "axes: {controller.h.1: {offset_from: controller.h.0, values: [1]}}", "axes: {controller.r: []}"):
