@@ -7,6 +7,7 @@
     fs-reach edges TABLE [-o OUT]        check the far-edge clamps, re-verify, write the record
     fs-reach data-fractions [TABLE ...] --data CSV ...
     fs-reach certify TABLE [--write] [-o OUT]   the sampled-data invariant set W (docs/certify.md)
+    fs-reach sweep SPEC.yaml -o DIR [--workers N | --scheduler tcp://host:8786] [--data-dir DIR]
 
 Exit status (fs_ecu.cli_runner): 0 success, 1 the table failed verification,
 2 bad input (usage, missing or corrupt table/config/data file, an output that
@@ -247,6 +248,26 @@ def _cmd_certify(a: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(a: argparse.Namespace) -> int:
+    """A design sweep on Dask (offline_reach/sweep.py); exit 1 when a point failed."""
+    from fs_ecu.model.config import ConfigError
+    from .sweep import run_sweep
+    from .sweep_spec import load_sweep_spec
+    if a.workers is not None and a.workers < 1:
+        raise InputError(f"--workers must be >= 1, got {a.workers}")
+    try:
+        spec = load_sweep_spec(a.spec)
+    except ConfigError as exc:
+        raise InputError(f"cannot use sweep spec: {exc}") from None
+    try:   # an absent --data-dir is not an error: the data share and the replays are skipped with a note
+        result = run_sweep(spec, a.output, data_dir=a.data_dir, workers=a.workers, scheduler=a.scheduler,
+                           numba_threads=a.numba_threads, retry_failed=a.retry_failed, plots=not a.no_plots,
+                           quiet=a.quiet, say=_say)
+    except RuntimeError as exc:   # no dask.distributed
+        raise InputError(str(exc)) from None
+    return EXIT_OK if not result.failed else EXIT_FAILED
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="fs-reach", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -260,7 +281,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--samples-per-round", type=int, default=None,
                    help="tightening samples per round (default 30000)")
     b.add_argument("--verify-samples", type=int, default=None,
-                   help="verification samples (default 100000, about 4 min on 2 cores; 0: skip; a few "
+                   help="verification samples (default 100000, about 20 s on 2 cores; 0: skip; a few "
                         "thousand for a quick check)")
     b.add_argument("--quick", action="store_true",
                    help=f"smoke test: {QUICK_VERIFY_SAMPLES} verification and {QUICK_TIGHTEN_SAMPLES} tightening "
@@ -276,7 +297,7 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("verify", help="adversarial closed-loop simulation check of a table")
     v.add_argument("table", help="table path or shipped name")
     v.add_argument("--samples", type=int, default=None,
-                   help="sampled states (default 100000: about 4 min on a shipped table on 2 cores; "
+                   help="sampled states (default 100000: about 20 s on a shipped table on 2 cores; "
                         "2000-5000 for a quick check)")
     v.add_argument("--quick", action="store_true",
                    help=f"smoke test with {QUICK_VERIFY_SAMPLES} samples (seconds); --samples wins")
@@ -335,6 +356,22 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--soundness-states", type=int, default=2000,
                    help="closed-loop states x 60 s recorded with --write (default 2000; 0: skip)")
     c.set_defaults(func=_cmd_certify)
+
+    w = sub.add_parser("sweep", help="design sweep on Dask: a table + figures + HIL replays per parameter point")
+    w.add_argument("spec", help="sweep spec YAML (or a shipped one by name, e.g. headway)")
+    w.add_argument("-o", "--output", required=True, help="output folder (points/, summary.csv, plots)")
+    w.add_argument("--data-dir", default=str(Path("..") / "shared" / "data"),
+                   help="folder of *_1hz.csv real drives (default ../shared/data; skipped with a note if absent)")
+    w.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default 2)")
+    w.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on this dask.distributed scheduler (e.g. tcp://host:8786) instead of a LocalCluster")
+    w.add_argument("--numba-threads", type=int, default=None,
+                   help="numba threads per task (default: cores // workers on a LocalCluster, else the workers' "
+                        "NUMBA_NUM_THREADS)")
+    w.add_argument("--retry-failed", action="store_true", help="compute the failed points again")
+    w.add_argument("--no-plots", action="store_true", help="skip the Pareto and slice figures")
+    w.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    w.set_defaults(func=_cmd_sweep)
     return p
 
 
