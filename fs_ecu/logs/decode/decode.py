@@ -58,7 +58,8 @@ def decode_log(
         return _from_drive_csv(path, out, fmt, keep)
     prof = get_profile(profile)
     asm = SeriesAssembler(prof, AssemblyParams(rate_hz=rate_hz), lead_params)
-    reader = FrameReader(path, block_bytes=block_bytes, chunk_frames=chunk_frames)
+    # the reader parses the payloads of the profile's frames only (the others are counted)
+    reader = FrameReader(path, block_bytes=block_bytes, chunk_frames=chunk_frames, keep_ids=prof.ids)
     writer = open_writer(out, asm.columns, fmt) if out is not None else None
     kept: list[dict[str, np.ndarray]] = []
     t_first = t_last = None
@@ -73,7 +74,7 @@ def decode_log(
 
     try:
         for chunk in reader:
-            tmin, tmax = float(chunk.t.min()), float(chunk.t.max())
+            tmin, tmax = chunk.time_range()
             t_first = tmin if t_first is None else min(t_first, tmin)
             t_last = tmax if t_last is None else max(t_last, tmax)
             sink(asm.feed(prof.decode_chunk(chunk), tmin, tmax))

@@ -57,45 +57,89 @@ class LeadSelector:
         self._challenge_rows = 0
         self.switches = 0
 
-    def step(self, dist: np.ndarray, lat: np.ndarray, usable: np.ndarray) -> np.ndarray:
-        """Lead track index per row (-1: none) for (rows, 16) held track states."""
+    def step(self, dist: np.ndarray, lat: np.ndarray, usable: np.ndarray, skip: bool = True) -> np.ndarray:
+        """Lead track index per row (-1: none) for (rows, 16) held track states.
+
+        The rules run row by row; with `skip`, runs of rows where provably nothing happens (the lead
+        stays usable, does not jump and has no challenger; or there is no lead and no candidate) are
+        filled in whole with numpy, so the Python loop only visits the rows where the state may change.
+        """
         p = self.p
         usable = usable & (dist < NO_TARGET_M)
         absl = np.abs(lat)
         in_entry = usable & (absl <= p.entry_lat_m)
         in_exit = usable & (absl <= p.exit_lat_m)
         masked = np.where(in_entry, dist, np.inf)
-        nearest = np.argmin(masked, axis=1) if masked.size else np.zeros(0, int)
-        nearest_d = masked[np.arange(masked.shape[0]), nearest] if masked.size else np.zeros(0)
-        nearest = np.where(np.isfinite(nearest_d), nearest, -1).tolist()
-        nearest_d = nearest_d.tolist()
-        exit_l = in_exit.tolist()
-        dist_l = dist.tolist()
-        out = np.empty(len(nearest), np.int16)
+        rows = masked.shape[0]
+        nearest = np.argmin(masked, axis=1) if masked.size else np.zeros(0, np.intp)
+        nearest_d = masked[np.arange(rows), nearest] if masked.size else np.zeros(0)
+        nearest = np.where(np.isfinite(nearest_d), nearest, -1)
+        out = np.empty(rows, np.int16)
+        k = 0
+        while k < rows:
+            if skip:
+                k = self._skip_quiet_rows(k, dist, in_exit, nearest, nearest_d, out)
+                if k >= rows:
+                    break
+            out[k] = self._row(dist[k], in_exit[k], int(nearest[k]), float(nearest_d[k]))
+            k += 1
+        return out
+
+    _WINDOW = 256
+
+    def _skip_quiet_rows(self, k: int, dist: np.ndarray, in_exit: np.ndarray, nearest: np.ndarray,
+                         nearest_d: np.ndarray, out: np.ndarray) -> int:
+        """Fill rows from k on where the rules change nothing; return the first row that needs _row."""
+        p, rows = self.p, dist.shape[0]
+        while k < rows:
+            end = min(k + self._WINDOW, rows)
+            cur = self.current
+            near = nearest[k:end]
+            if cur < 0:
+                event = near >= 0                                      # a lead to acquire
+                last = np.nan
+            else:
+                d = dist[k:end, cur]
+                prev = np.concatenate(([self._last_dist], d[:-1]))
+                with np.errstate(invalid="ignore"):
+                    jump = (prev == prev) & (np.abs(d - prev) > p.jump_m)
+                    challenge = (near >= 0) & (near != cur) & (nearest_d[k:end] < d - p.switch_margin_m)
+                event = ~in_exit[k:end, cur] | jump | challenge
+                last = d
+            hit = int(np.argmax(event)) if event.any() else end - k
+            if hit:
+                out[k:k + hit] = cur
+                self._challenger, self._challenge_rows = -1, 0
+                self._last_dist = float(last[hit - 1]) if cur >= 0 else float("nan")
+            k += hit
+            if k < end:
+                return k
+        return k
+
+    def _row(self, dist_row: np.ndarray, exit_row: np.ndarray, near: int, near_d: float) -> int:
+        """The rules for one row (updates the state); the lead's track index or -1."""
+        p = self.p
         cur, last_d = self.current, self._last_dist
         chal, nchal = self._challenger, self._challenge_rows
-        for k in range(len(nearest)):
-            if cur >= 0:
-                d = dist_l[k][cur]
-                if not exit_l[k][cur] or (last_d == last_d and abs(d - last_d) > p.jump_m):
-                    cur = -1
-            if cur < 0:
-                if nearest[k] >= 0:
-                    cur = nearest[k]
+        if cur >= 0:
+            d = float(dist_row[cur])
+            if not exit_row[cur] or (last_d == last_d and abs(d - last_d) > p.jump_m):
+                cur = -1
+        if cur < 0:
+            if near >= 0:
+                cur = near
+                self.switches += 1
+            chal, nchal = -1, 0
+        else:
+            if near >= 0 and near != cur and near_d < float(dist_row[cur]) - p.switch_margin_m:
+                nchal = nchal + 1 if near == chal else 1
+                chal = near
+                if nchal >= p.switch_rows:
+                    cur, chal, nchal = near, -1, 0
                     self.switches += 1
-                chal, nchal = -1, 0
             else:
-                n = nearest[k]
-                if n >= 0 and n != cur and nearest_d[k] < dist_l[k][cur] - p.switch_margin_m:
-                    nchal = nchal + 1 if n == chal else 1
-                    chal = n
-                    if nchal >= p.switch_rows:
-                        cur, chal, nchal = n, -1, 0
-                        self.switches += 1
-                else:
-                    chal, nchal = -1, 0
-            last_d = dist_l[k][cur] if cur >= 0 else float("nan")
-            out[k] = cur
-        self.current, self._last_dist = cur, last_d
+                chal, nchal = -1, 0
+        self.current = cur
+        self._last_dist = float(dist_row[cur]) if cur >= 0 else float("nan")
         self._challenger, self._challenge_rows = chal, nchal
-        return out
+        return cur

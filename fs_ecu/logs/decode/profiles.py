@@ -57,6 +57,15 @@ class Decoded:
     rejected_times: list[np.ndarray] = field(default_factory=list)   # times of rejected frames
 
 
+@dataclass
+class _Group:
+    """The frames of one ID in a chunk: only the columns the checks and the decode read."""
+
+    t: np.ndarray
+    dlc: np.ndarray
+    data: np.ndarray
+
+
 class Profile:
     """Base: per-ID vectorized checks + decode from the DBC layout."""
 
@@ -92,19 +101,21 @@ class Profile:
     def decode_chunk(self, chunk: FrameChunk) -> Decoded:
         out = Decoded()
         ours = np.isin(chunk.frame_id, self.ids)
-        self.other_frames += int(len(chunk) - ours.sum())
+        self.other_frames += int(chunk.frames_read - ours.sum())
         if not ours.any():
             return out
         idx = np.flatnonzero(ours)
         fids = chunk.frame_id[idx]
-        order = np.argsort(fids, kind="stable")
+        # stable sort by ID (11-bit IDs sort as uint16: numpy's radix sort); per ID the frames stay in log order
+        order = np.argsort(fids.astype(np.uint16) if self.ids.max() < 1 << 16 else fids, kind="stable")
         idx, fids = idx[order], fids[order]
         bounds = np.flatnonzero(np.diff(fids)) + 1
+        wrong_type = chunk.is_extended | chunk.is_remote | chunk.is_error | chunk.is_fd
         for group in np.split(idx, bounds):
             layout = self.layouts[int(chunk.frame_id[group[0]])]
-            sub = chunk.select(group)
-            ok = np.ones(len(sub), bool)
-            bad = sub.is_extended | sub.is_remote | sub.is_error | sub.is_fd
+            sub = _Group(chunk.t[group], chunk.dlc[group], chunk.data[group])
+            ok = np.ones(group.size, bool)
+            bad = wrong_type[group]
             self._reject(layout.name, Reject.FRAME_TYPE, int(bad.sum()))
             ok &= ~bad
             bad = ok & (sub.dlc != layout.length)

@@ -22,16 +22,15 @@ from pathlib import Path
 from typing import IO, Iterator
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
+from fs_ecu.logs.decode.candump_block import CAN_ERR_FLAG, parse_uniform_block
 from fs_ecu.logs.decode.frames import FrameChunk, LogFormatError
 from fs_ecu.logs.formats import is_drive_csv, open_binary, suffixes
 
 __all__ = ["iter_chunks", "FrameReader", "is_candump", "DEFAULT_BLOCK_BYTES", "DEFAULT_CHUNK_FRAMES"]
 
-DEFAULT_BLOCK_BYTES = 4 << 20        # ~100k candump lines
+DEFAULT_BLOCK_BYTES = 1 << 20        # ~25k candump lines: the parser's arrays stay in the CPU cache
 DEFAULT_CHUNK_FRAMES = 100_000
-CAN_ERR_FLAG = 0x20000000
 
 _NIB = np.full(256, 255, np.uint8)
 for _c in b"0123456789":
@@ -39,11 +38,6 @@ for _c in b"0123456789":
 for _i, _c in enumerate(b"abcdef"):
     _NIB[_c] = 10 + _i
     _NIB[_c - 32] = 10 + _i
-# byte value of every little-endian pair of ASCII hex digits ("0B" -> 0x0B), -1 if not hex
-_HEXPAIR = np.full(1 << 16, -1, np.int16)
-for _hi in b"0123456789abcdefABCDEF":
-    for _lo in b"0123456789abcdefABCDEF":
-        _HEXPAIR[_hi | (_lo << 8)] = (int(chr(_hi), 16) << 4) | int(chr(_lo), 16)
 _DIG = np.full(256, 255, np.uint8)
 for _c in b"0123456789":
     _DIG[_c] = _c - 48
@@ -60,7 +54,7 @@ class FrameReader:
     """Iterate a CAN log as FrameChunks. ``channel_names[code]`` names the channels."""
 
     def __init__(self, path: str | Path, *, block_bytes: int = DEFAULT_BLOCK_BYTES,
-                 chunk_frames: int = DEFAULT_CHUNK_FRAMES) -> None:
+                 chunk_frames: int = DEFAULT_CHUNK_FRAMES, keep_ids: np.ndarray | None = None) -> None:
         self.path = Path(path)
         if not self.path.is_file():
             raise LogFormatError(str(self.path), "no such log file")
@@ -68,6 +62,8 @@ class FrameReader:
             raise LogFormatError(str(self.path), "this is a drive CSV (a time series), not a CAN log")
         self.block_bytes = int(block_bytes)
         self.chunk_frames = int(chunk_frames)
+        # only these frame IDs come out (what a profile decodes); others are counted in frames_read
+        self.keep_ids = None if keep_ids is None else np.unique(np.asarray(keep_ids, np.uint32))
         self.channel_names: list[str] = []
         self._channel_codes: dict[str, int] = {}
         self.frames_read = 0
@@ -85,10 +81,26 @@ class FrameReader:
 
     def __iter__(self) -> Iterator[FrameChunk]:
         it = self._iter_candump() if is_candump(self.path) else self._iter_python_can()
+        if self.keep_ids is None:
+            for chunk in it:
+                self.frames_read += chunk.frames_read
+                if len(chunk):
+                    yield chunk
+            return
+        # kept frames of several blocks go out together (about chunk_frames): fewer, larger decode steps
+        pending: list[FrameChunk] = []
+        kept = 0
         for chunk in it:
-            self.frames_read += len(chunk)
-            if len(chunk):
-                yield chunk
+            if chunk.n_read is None:
+                chunk = chunk.keep_ids(self.keep_ids)
+            self.frames_read += chunk.frames_read
+            pending.append(chunk)
+            kept += len(chunk)
+            if kept >= self.chunk_frames:
+                yield FrameChunk.concat(pending)
+                pending, kept = [], 0
+        if pending and sum(c.frames_read for c in pending):
+            yield FrameChunk.concat(pending)
 
     # ------------------------------------------------------------- candump
     def _iter_candump(self) -> Iterator[FrameChunk]:
@@ -107,15 +119,16 @@ class FrameReader:
                         continue
                     rest = block[cut + 1:]
                     body = block[:cut + 1]
-                    yield self._parse_block(body, line_no)
-                    line_no += body.count(b"\n")
+                    chunk = self._parse_block(body, line_no)
+                    yield chunk
+                    line_no += chunk.n_read if chunk.n_read is not None else body.count(b"\n")
         except (OSError, EOFError, gzip.BadGzipFile) as exc:
             raise LogFormatError(str(self.path), f"cannot read (truncated or corrupt?): {exc}") from None
         if rest.strip():
             yield self._parse_block(rest + b"\n", line_no)
 
     def _parse_block(self, body: bytes, line_no: int) -> FrameChunk:
-        chunk = self._parse_fixed(body)
+        chunk = parse_uniform_block(body, self._code, self.keep_ids)
         if chunk is not None:
             self.fast_blocks += 1
             return chunk
@@ -125,99 +138,6 @@ class FrameReader:
             return chunk
         self.slow_blocks += 1
         return self._parse_slow(body, line_no)
-
-    def _parse_fixed(self, body: bytes) -> FrameChunk | None:
-        """Fastest path: every line has the first line's column layout up to '#'.
-
-        (The usual case: one timestamp width, same-width channel names, 3-digit
-        IDs.) All fields are then at fixed offsets from each line start and are
-        gathered as small byte matrices. None when any line deviates.
-        """
-        first = body[:body.find(b"\n")].rstrip(b"\r")
-        parts = first.split()
-        if len(parts) not in (3, 4) or b"#" not in parts[2] or not parts[0].startswith(b"("):
-            return None
-        wt, wc = len(parts[0]), len(parts[1])
-        wi = parts[2].index(b"#")
-        dot = parts[0].find(b".")
-        if dot < 2 or wi not in (3, 8) or wt > 30:
-            return None
-        sp2 = wt + 1 + wc
-        hashpos = sp2 + 1 + wi
-        width = hashpos + 1 + 16
-        buf = np.frombuffer(body, np.uint8)
-        nl = np.flatnonzero(buf == 10)
-        n = nl.size
-        starts = np.empty(n, np.int64)
-        starts[0] = 0
-        starts[1:] = nl[:-1] + 1
-        ends = nl.copy()
-        cr = buf[np.maximum(ends - 1, 0)] == 13
-        ends[cr] -= 1
-        if np.any(ends - starts < hashpos + 1):
-            return None
-        # one row gather of each line's first `width` bytes (a sliding-window view: no index matrix)
-        padded = np.frombuffer(body + b"\0" * (width + 1), np.uint8)
-        rows = sliding_window_view(padded, width)[starts]
-        for off, ch in ((0, "("), (wt - 1, ")"), (wt, " "), (sp2, " "), (hashpos, "#"), (dot, ".")):
-            if not np.all(rows[:, off] == ord(ch)):
-                return None
-        if len(parts) == 4:
-            if not (np.all(buf[ends - 2] == 32) and np.all(np.isin(buf[ends - 1], np.frombuffer(b"RTrt", np.uint8)))):
-                return None
-            ends = ends - 2
-        ndig = ends - (starts + hashpos + 1)
-        if np.any(ndig % 2) or np.any(ndig > 16) or np.any(ndig < 0):
-            return None
-        # timestamps: integer and fraction digits as int64 dot products (exact)
-        ni, nf = dot - 1, wt - 2 - dot
-        if ni > 17 or nf > 17:
-            return None
-        di = rows[:, 1:dot] - np.uint8(48)
-        df = rows[:, dot + 1:wt - 1] - np.uint8(48)
-        if (di.size and di.max() > 9) or (df.size and df.max() > 9):
-            return None
-        ip = np.zeros(n, np.int64)
-        for j in range(ni):
-            ip = ip * 10 + di[:, j]
-        fp = np.zeros(n, np.int64)
-        for j in range(nf):
-            fp = fp * 10 + df[:, j]
-        ts = ip.astype(np.float64) + fp / float(10 ** nf)
-        # IDs
-        nid, ok = _hex(rows[:, sp2 + 1:hashpos])
-        if not ok.all():
-            return None
-        ids = np.zeros(n, np.uint64)
-        for j in range(wi):
-            ids = (ids << np.uint64(4)) | nid[:, j].astype(np.uint64)
-        # data
-        pairs = np.ascontiguousarray(rows[:, hashpos + 1:]).view("<u2")     # two hex chars -> one uint16
-        byte = np.take(_HEXPAIR, pairs)                                               # -1 where not two hex digits
-        within = np.arange(8)[None, :] < (ndig // 2)[:, None]
-        if np.any(byte[within] < 0):
-            return None
-        data = np.where(within, byte, 0).astype(np.uint8)
-        # channels: usually one or two names; integer codes of the name bytes
-        chm = np.zeros((n, 8), np.uint8)
-        chm[:, :min(wc, 8)] = rows[:, wt + 1:wt + 1 + min(wc, 8)]
-        if wc > 8:
-            return None
-        key = chm.view("<u8").reshape(-1)
-        codes = np.empty(n, np.int16)
-        first = key[0]
-        same = key == first
-        codes[same] = self._code(bytes(chm[0, :wc]).decode("ascii", "replace"))
-        if not same.all():
-            uk, inv = np.unique(key[~same], return_inverse=True)
-            lut = np.array([self._code(int(u).to_bytes(8, "little")[:wc].decode("ascii", "replace")) for u in uk],
-                           np.int16)
-            codes[~same] = lut[inv.reshape(-1)]
-        ext = np.full(n, wi == 8)
-        err = ext & ((ids & np.uint64(CAN_ERR_FLAG)) != 0)
-        z = np.zeros(n, bool)
-        return FrameChunk(ts, (ids & np.uint64(0x1FFFFFFF)).astype(np.uint32), (ndig // 2).astype(np.int16),
-                          data, ext & ~err, z, err, z.copy(), codes)
 
     def _parse_fast(self, body: bytes) -> FrameChunk | None:
         n = body.count(b"\n")
@@ -330,16 +250,6 @@ def iter_chunks(path: str | Path, **kwargs) -> Iterator[FrameChunk]:
 
 
 # ------------------------------------------------------------------ helpers
-def _hex(chars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Nibble values of ASCII hex digits (uint8 arithmetic, no lookup) and where they were valid."""
-    c = np.asarray(chars, np.uint8)
-    dec = c - np.uint8(48)                      # '0'..'9' -> 0..9 (wraps for smaller codes)
-    low = (c | np.uint8(0x20)) - np.uint8(87)   # 'a'..'f' / 'A'..'F' -> 10..15
-    is_dec = dec <= 9
-    is_hex = (low >= 10) & (low <= 15)
-    return np.where(is_dec, dec, low).astype(np.uint8), is_dec | is_hex
-
-
 def _as_matrix(tokens: list[bytes]) -> np.ndarray:
     arr = np.array(tokens)
     return arr.view(np.uint8).reshape(len(tokens), arr.dtype.itemsize)
