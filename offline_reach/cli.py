@@ -192,17 +192,27 @@ def _cmd_export(a: argparse.Namespace) -> int:
 
 def _cmd_data_fractions(a: argparse.Namespace) -> int:
     from .data_fractions import fractions, fractions_table
+    from fs_ecu.logs.decode.dataset import is_dataset
+
+    from .data_fractions import DataError, load_dataset
     paths = list(a.data or [])
+    decoded = []
     if a.data_dir:
         folder = Path(a.data_dir)
         if not folder.is_dir():
             raise InputError(f"{folder}: no such data folder")
-        paths += sorted(str(p) for p in folder.glob("*_1hz.csv"))
-    if not paths:
+        if is_dataset(folder):          # a Parquet dataset of `fs-ecu decode --format parquet`
+            try:
+                decoded = load_dataset(folder)
+            except DataError as exc:
+                raise InputError(str(exc)) from None
+        else:
+            paths += sorted(str(p) for p in folder.glob("*_1hz.csv"))
+    if not paths and not decoded:
         raise InputError("give driving data with --data CSV ... or --data-dir DIR (e.g. ../shared/data)")
     if a.json:
         check_output_file(a.json, "--json")
-    drives = _load_drives(paths)
+    drives = (_load_drives(paths) if paths else []) + decoded
     tables = [_load_table(t) for t in (a.tables or ["original_distance", "original_headway", "paper"])]
     results = [fractions(t, drives) for t in tables]
     print(f"{sum(d.n for d in drives)} states with a lead from {len(drives)} drive(s) "
@@ -281,7 +291,8 @@ def _parser() -> argparse.ArgumentParser:
     d = sub.add_parser("data-fractions", help="fractions of driving-data states inside each safe set")
     d.add_argument("tables", nargs="*", help="tables (default: shipped original_distance original_headway paper)")
     d.add_argument("--data", nargs="*", help="drive CSVs (t_s, ego_speed_mps, lead_gap_m, rel_speed_mps, ...)")
-    d.add_argument("--data-dir", help="folder of *_1hz.csv drives (e.g. ../shared/data)")
+    d.add_argument("--data-dir", help="folder of *_1hz.csv drives (e.g. ../shared/data), or a Parquet dataset "
+                                      "of fs-ecu decode --format parquet")
     d.add_argument("--json", help="write the results as JSON here")
     d.set_defaults(func=_cmd_data_fractions)
     return p

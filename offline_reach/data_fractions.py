@@ -27,7 +27,7 @@ from fs_ecu.model.table import SafetyTable
 
 from .simulate import ClosedLoop
 
-__all__ = ["Drive", "DataError", "load_drive", "Fractions", "fractions", "fractions_table"]
+__all__ = ["Drive", "DataError", "load_drive", "load_dataset", "Fractions", "fractions", "fractions_table"]
 
 
 class DataError(ValueError):
@@ -60,6 +60,20 @@ def load_drive(path: str | Path) -> Drive:
         raise DataError(str(exc)) from None
     lead = drive.has_lead
     return Drive(path.name, drive.gap[lead], drive.rel_speed[lead], drive.ego_speed[lead], int(drive.t.size))
+
+
+def load_dataset(folder: str | Path) -> list[Drive]:
+    """Every drive of a Parquet dataset of `fs-ecu decode --format parquet`: its rows with a valid lead and
+    ego speed (the overlay's selection, :meth:`fs_ecu.logs.overlay.DataSet.from_columns`)."""
+    from fs_ecu.logs.decode.dataset import read_dataset
+    from fs_ecu.logs.overlay import DataSet
+
+    try:
+        found = read_dataset(folder)
+    except (OSError, ValueError) as exc:
+        raise DataError(str(exc)) from None
+    sets = [DataSet.from_columns(name, cols) for name, (cols, _) in found.items()]
+    return [Drive(d.name, d.gap, d.rel_speed, d.ego_speed, d.n_rows) for d in sets]
 
 
 @dataclass

@@ -29,7 +29,10 @@ def register(subparsers: Any) -> None:
     d.add_argument("--profile", default="auto", choices=("auto", "fs_ecu", "toyota_rav4_tssp"),
                    help="decoding profile (default: auto = the profile whose message IDs the log holds; a log "
                         "with none of a profile's IDs is refused)")
-    d.add_argument("--format", choices=("csv", "npz"), default=None, help="output format in folder mode (default csv)")
+    d.add_argument("--format", choices=("csv", "npz", "parquet"), default=None,
+                   help="output format in folder mode (default csv); parquet: -o is one dataset, partitioned by drive")
+    d.add_argument("--drive-id", default=None, metavar="ID",
+                   help="with --format parquet and one log: the drive's id (default: from the log's file name)")
     d.add_argument("--rate", type=float, default=20.0, help="rows per second of the output grid (default 20)")
     d.add_argument("--workers", type=int, default=None, help="local processes (default: one per CPU)")
     d.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -43,7 +46,8 @@ def register(subparsers: Any) -> None:
         description="Plot the V = 0 slices of each table per ego speed with the data points, and report the "
                     "fraction of points inside each safe set (printed, and as JSON with --json).")
     o.add_argument("data", nargs="+", metavar="DATA",
-                   help="decoded series (.csv/.npz), drive CSVs, or raw logs (with --profile)")
+                   help="decoded series (.csv/.npz), a Parquet dataset folder (fs-ecu decode --format parquet), "
+                        "drive CSVs, or raw logs (with --profile)")
     o.add_argument("--table", action="append", required=True, metavar="T.npz|NAME",
                    help="a safety table: a path or a shipped name (paper, original_distance, ...); repeatable")
     o.add_argument("-o", "--out", required=True, help="figure (.png)")
@@ -60,6 +64,12 @@ def _decode_output(logs: list[str], out: str, fmt: str | None) -> Path:
     """-o: one .csv/.npz file for one log, else a folder (existing, or new in an existing folder)."""
     p = Path(out)
     suffix = p.suffix.lower()
+    if fmt == "parquet":                  # the dataset folder, whatever its name
+        if p.exists() and not p.is_dir():
+            raise UsageError(f"-o {p}: is a file; --format parquet writes a dataset folder")
+        if not p.exists():
+            check_parent_folder(p, "-o")
+        return p
     if p.is_dir():
         return p
     if suffix in (".csv", ".npz"):
@@ -103,12 +113,17 @@ def cmd_decode(args: argparse.Namespace) -> int:
     from fs_ecu.logs.decode import decode_many
     from fs_ecu.logs.decode.fleet import DecodeFailed, plan_outputs
 
+    if args.drive_id is not None and args.format != "parquet":
+        raise UsageError("--drive-id names a partition of a Parquet dataset: use it with --format parquet")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise UsageError(f"--rate must be a number > 0, got {args.rate}")
     out = _decode_output(args.logs, args.out, args.format)
-    pairs = plan_outputs(args.logs, out, args.format)
+    try:
+        pairs = plan_outputs(args.logs, out, args.format, args.drive_id)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     inputs = {Path(log).resolve() for log in args.logs}
     for _, target in pairs:
         if Path(target).resolve() in inputs:
@@ -120,6 +135,9 @@ def cmd_decode(args: argparse.Namespace) -> int:
               f"{' (detected)' if args.profile == 'auto' else ''} -> {out}", file=sys.stderr, flush=True)
 
     def progress(res: dict, done: int, total: int) -> None:
+        if res.get("skipped"):
+            print(f"[{done}/{total}] {res['source']} -> {res['output']}: already in the dataset, skipped", flush=True)
+            return
         rej = res.get("rejected_total") or 0
         fps = res.get("frames_per_second")
         print(f"[{done}/{total}] {res['source']} -> {res['output']}: {res.get('frames')} frames, "
@@ -131,11 +149,13 @@ def cmd_decode(args: argparse.Namespace) -> int:
     try:
         results = decode_many(args.logs, out, profile=profiles, fmt=args.format, rate_hz=args.rate,
                               workers=args.workers, scheduler=args.scheduler, progress=progress,
-                              progress_every_s=0.0 if args.quiet else 5.0)
+                              progress_every_s=0.0 if args.quiet else 5.0, drive_id=args.drive_id)
     except DecodeFailed as exc:
         raise UsageError(str(exc), code=2 if exc.bad_input else 1) from None
     except RuntimeError as exc:  # --scheduler without dask.distributed
         raise UsageError(str(exc)) from None
+    if args.plot and args.format == "parquet":
+        raise UsageError("--plot draws a figure beside a .csv/.npz output; plot a dataset with fs-ecu overlay")
     if args.plot:
         from fs_ecu.logs.decode import load_series
         from fs_ecu.logs.decode.plot import plot_series
@@ -149,12 +169,17 @@ def cmd_decode(args: argparse.Namespace) -> int:
 
 def _overlay_data(paths: list[str], profile: str) -> list:
     """The DATA files as DataSets; a missing, empty or header-only file is exit 2."""
+    from fs_ecu.logs.decode.dataset import is_dataset
     from fs_ecu.logs.decode.frames import LogFormatError
     from fs_ecu.logs.decode.sniff import check_input
     from fs_ecu.logs.overlay import load_data
 
     try:
         for p in paths:
+            if Path(p).is_dir():
+                if not is_dataset(p):
+                    raise UsageError(f"{p}: a folder, but not a decoded dataset (no drive=<id>/part-0.parquet)")
+                continue
             check_input(p, accept=("drive", "series", "can"))
         data = load_data(paths, profile=None if profile == "auto" else profile)
     except (LogFormatError, FileNotFoundError, ValueError, OSError) as exc:

@@ -48,15 +48,20 @@ class DataSet:
 
 
 def load_data(paths: Sequence[str | Path], profile: str | None = None) -> list[DataSet]:
-    """Decoded series (.csv/.npz), drive CSVs, or raw CAN logs (decoded in memory with `profile`,
-    detected from the log's IDs when None)."""
+    """Decoded series (.csv/.npz), Parquet datasets of `fs-ecu decode --format parquet` (one DataSet per
+    drive), drive CSVs, or raw CAN logs (decoded in memory with `profile`, detected from the log's IDs
+    when None)."""
     from fs_ecu.logs.decode import decode_log, load_series
+    from fs_ecu.logs.decode.dataset import read_dataset
     from fs_ecu.logs.decode.detect import detect_profile
     from fs_ecu.logs.formats import csv_kind
 
     out = []
     for p in paths:
         p = Path(p)
+        if p.is_dir():
+            out += [DataSet.from_columns(drive, cols) for drive, (cols, _) in read_dataset(p).items()]
+            continue
         if not p.is_file():
             raise FileNotFoundError(f"no such data file: {p}")
         suf = p.suffix.lower()

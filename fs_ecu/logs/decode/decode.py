@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -9,6 +10,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from fs_ecu import __version__
 from fs_ecu.logs.decode.assemble import AssemblyParams, SeriesAssembler
 from fs_ecu.logs.decode.lead import LeadSelectorParams
 from fs_ecu.logs.decode.profiles import get_profile
@@ -49,13 +51,14 @@ def decode_log(
     chunk_frames: int = DEFAULT_CHUNK_FRAMES,
     keep: bool | None = None,
     progress: Callable[[int, float], None] | None = None,
+    extra_meta: dict[str, Any] | None = None,
 ) -> DecodeResult:
     """Decode `path`. With `out`, stream rows to that file; `keep` (default: no `out`) also returns them."""
     path = Path(path)
     keep = (out is None) if keep is None else keep
     t_start = time.perf_counter()
     if is_drive_csv(path):
-        return _from_drive_csv(path, out, fmt, keep)
+        return _from_drive_csv(path, out, fmt, keep, extra_meta or {})
     prof = get_profile(profile)
     asm = SeriesAssembler(prof, AssemblyParams(rate_hz=rate_hz), lead_params)
     # the reader parses the payloads of the profile's frames only (the others are counted)
@@ -97,12 +100,13 @@ def decode_log(
     if prof.rejected and sum(prof.rejected.values()) > sum(prof.accepted.values()):
         warnings.append(f"more frames rejected ({sum(prof.rejected.values())}) than accepted: wrong --profile?")
     meta: dict[str, Any] = {
-        "source": str(path), "profile": prof.name, "dbc": prof.dbc.name,
+        "source": str(path), "profile": prof.name, "dbc": prof.dbc.name, "dbc_sha256": _sha256(prof.dbc),
+        "fs_ecu_version": __version__,
         "frames": reader.frames_read, "t_first": t_first, "t_last": t_last,
         "decode_seconds": round(elapsed, 4),
         "frames_per_second": round(reader.frames_read / elapsed) if elapsed > 0 else None,
         "channels": reader.channel_names,
-        **prof.stats(), **asm.meta(), "warnings": warnings,
+        **prof.stats(), **asm.meta(), "warnings": warnings, **(extra_meta or {}),
     }
     output = None
     if writer is not None:
@@ -113,14 +117,20 @@ def decode_log(
     return DecodeResult(str(path), meta, output, series)
 
 
-def _from_drive_csv(path: Path, out: str | Path | None, fmt: str | None, keep: bool) -> DecodeResult:
+def _sha256(path: Path) -> str:
+    """The DBC's content hash: which signal definitions produced a decoded series."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _from_drive_csv(path: Path, out: str | Path | None, fmt: str | None, keep: bool,
+                    extra_meta: dict[str, Any]) -> DecodeResult:
     cols, meta = load_series(path)
     if cols["t"].size == 0:
         raise LogFormatError(str(path), "a drive CSV with a header but no data rows")
     columns = ("t", "gap", "rel_speed", "ego_speed", "lead_valid", "ego_valid", "lead_source", "n_rejected")
     series = {c: cols[c] for c in columns}
-    meta = {**meta, "frames": 0, "rows": int(series["t"].size), "columns": list(columns),
-            "rejected": {}, "rejected_total": 0}
+    meta = {**meta, "fs_ecu_version": __version__, "frames": 0, "rows": int(series["t"].size), "columns": list(columns),
+            "rejected": {}, "rejected_total": 0, **extra_meta}
     output = None
     if out is not None:
         w = open_writer(out, columns, fmt)

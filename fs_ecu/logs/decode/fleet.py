@@ -52,17 +52,58 @@ def decode_one(log: str, out: str, profile: str, fmt: str | None, rate_hz: float
             print(f"  {Path(log).name}: {frames:,} frames, {frames / max(elapsed, 1e-9):,.0f} frames/s",
                   file=sys.stderr, flush=True)
 
-    res = decode_log(log, out, profile=profile, fmt=fmt, rate_hz=rate_hz, progress=progress)
-    return {"source": res.source, "output": res.output, **{k: res.meta.get(k) for k in (
-        "profile", "frames", "rows", "rejected", "rejected_total", "decode_seconds", "frames_per_second",
-        "lead_switches", "warnings")}}
+    if fmt == "parquet":
+        from fs_ecu.logs.decode.dataset import PART_FILE
+        from fs_ecu.logs.decode.parquet import PartitionExists
+
+        if (Path(out) / PART_FILE).is_file():
+            return _skipped(log, out)
+        try:
+            res = decode_log(log, out, profile=profile, fmt=fmt, rate_hz=rate_hz, progress=progress,
+                             extra_meta={"drive": Path(out).name[len("drive="):]})
+        except PartitionExists:            # another worker or run published this drive meanwhile
+            return _skipped(log, out)
+    else:
+        res = decode_log(log, out, profile=profile, fmt=fmt, rate_hz=rate_hz, progress=progress)
+    return {"source": res.source, "output": res.output, "skipped": False, **{k: res.meta.get(k) for k in _SUMMARY}}
 
 
-def plan_outputs(logs: Sequence[str | Path], out: str | Path, fmt: str | None) -> list[tuple[str, str]]:
-    """(log, output) pairs: `out` is a file for one log with a .csv/.npz suffix, else a folder."""
+_SUMMARY = ("profile", "frames", "rows", "rejected", "rejected_total", "decode_seconds", "frames_per_second",
+            "lead_switches", "warnings")
+
+
+def _skipped(log: str, out: str) -> dict[str, Any]:
+    """The summary of a drive already in the dataset (a re-run does not decode it again)."""
+    import json
+
+    from fs_ecu.logs.decode.dataset import SUMMARY_FILE
+
+    side = Path(out) / SUMMARY_FILE
+    meta = json.loads(side.read_text()) if side.is_file() else {}
+    return {"source": str(log), "output": str(out), "skipped": True, **{k: meta.get(k) for k in _SUMMARY}}
+
+
+def plan_outputs(logs: Sequence[str | Path], out: str | Path, fmt: str | None,
+                 drive_id: str | None = None) -> list[tuple[str, str]]:
+    """(log, output) pairs: `out` is a file for one log with a .csv/.npz suffix, else a folder.
+
+    With fmt "parquet", `out` is the dataset and each output the drive's partition folder
+    (the drive id from the log's name, or `drive_id` for a single log).
+    """
     from fs_ecu.logs.decode.decode import output_name
 
     out = Path(out)
+    if fmt == "parquet":
+        from fs_ecu.logs.decode.dataset import drive_id as id_of, partition_dir
+
+        if drive_id is not None and len(logs) != 1:
+            raise ValueError(f"--drive-id names one drive; {len(logs)} logs were given")
+        ids = [drive_id] if drive_id is not None else [id_of(log) for log in logs]
+        dup = sorted({d for d in ids if ids.count(d) > 1})
+        if dup:
+            raise ValueError(f"several logs would be the same drive: {dup} (rename them, or decode them apart "
+                             f"with --drive-id)")
+        return [(str(log), str(partition_dir(out, d))) for log, d in zip(logs, ids)]
     if len(logs) == 1 and out.suffix.lower() in (".csv", ".npz"):
         return [(str(logs[0]), str(out))]
     if out.suffix.lower() in (".csv", ".npz"):
@@ -81,12 +122,15 @@ def decode_many(
     fmt: str | None = None,
     rate_hz: float = 20.0, workers: int | None = None, scheduler: str | None = None,
     progress: Callable[[dict[str, Any], int, int], None] | None = None, progress_every_s: float = 0.0,
+    drive_id: str | None = None,
 ) -> list[dict[str, Any]]:
     """Decode every log; results in the order of `logs`. A failed log raises after the others finish.
 
-    `profile` is one name for all logs, or one per log.
+    `profile` is one name for all logs, or one per log. With fmt "parquet" every job (a Dask
+    worker's, a process's) writes its drive's partition of the dataset `out`; drives already
+    present are skipped (``"skipped": True`` in their result).
     """
-    pairs = plan_outputs(logs, out, fmt)
+    pairs = plan_outputs(logs, out, fmt, drive_id)
     for log, _ in pairs:
         if not Path(log).is_file():
             raise FileNotFoundError(f"no such log file: {log}")

@@ -1,4 +1,4 @@
-"""Streaming writers (CSV, .npz) of decoded time series, and a loader for them.
+"""Streaming writers (CSV, .npz; Parquet partitions in parquet.py) of decoded time series, and a loader.
 
 Both writers take row blocks as they come and keep O(block) memory: the CSV
 appends text; the .npz writer spills each column to a raw temp file and at
@@ -28,7 +28,7 @@ from fs_ecu.logs.formats import SERIES_CSV_COLUMNS, csv_kind, is_drive_csv
 __all__ = ["SeriesWriter", "CsvSeriesWriter", "NpzSeriesWriter", "open_writer", "load_series",
            "FORMATS", "SeriesFormatError"]
 
-FORMATS = ("csv", "npz")
+FORMATS = ("csv", "npz", "parquet")
 
 
 class SeriesFormatError(ValueError):
@@ -139,6 +139,10 @@ def open_writer(path: str | Path, columns: tuple[str, ...], fmt: str | None = No
         return CsvSeriesWriter(path, columns)
     if fmt == "npz":
         return NpzSeriesWriter(path, columns)
+    if fmt == "parquet":                  # `path` is the drive's partition folder of the dataset
+        from fs_ecu.logs.decode.parquet import ParquetPartitionWriter
+
+        return ParquetPartitionWriter(path, columns)  # type: ignore[return-value]
     raise SeriesFormatError(f"{path}: output format must be one of {FORMATS} (by suffix or --format), got {fmt!r}")
 
 
