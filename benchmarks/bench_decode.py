@@ -8,7 +8,7 @@ at least --frames frames (written once to --out); with --profile fs_ecu or witho
 a synthetic fs_ecu log (real codec: CRC + counter checked) the same way. Measured back to back:
 
 1. ``fs-ecu decode --help`` (a fresh interpreter: start-up and imports only); goal <= 0.25 s;
-2. the CLI, ``fs-ecu decode LOG -o OUT.csv -q`` (start-up, imports, read, checks, decode, time
+2. the CLI, ``fs-ecu decode LOG -o OUT.csv -q`` (after one warm-up run that lets Python cache bytecode) (start-up, imports, read, checks, decode, time
    series, CSV and JSON written);
 3. the per-frame loop as a script: ``can.LogReader`` + ``db.decode_message`` for every frame whose
    ID is in the DBC (no checks, no time series, nothing written), its start-up included;
@@ -19,7 +19,8 @@ a synthetic fs_ecu log (real codec: CRC + counter checked) the same way. Measure
 Wall times are the best of --runs (the loop: one run; it is the slow one); CPU times (user + sys of
 the process or child) are given beside them, as the machine may be shared (load average printed).
 Results go to OUT/bench_decode.json; --write-docs also rewrites the figures between the
-``<!-- bench_decode -->`` markers in README.md and docs/log_decoding.md (nothing else is touched).
+``<!-- bench_decode -->`` markers in README.md and docs/log_decoding.md (nothing else is touched);
+``--write-docs --from-json OUT/bench_decode.json`` writes them from an earlier run without measuring.
 """
 
 from __future__ import annotations
@@ -120,13 +121,18 @@ def measure(args: argparse.Namespace, out: Path) -> dict:
     log = out / f"bench_{args.frames // 1000}k.log"
     frames = make_log(src, args.frames, log)
     dbc = "toyota_rav4_tssp.dbc" if profile == "toyota_rav4_tssp" else "fs_ecu.dbc"
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    # as users meet it: Python caches the modules' bytecode (a session may disable that; the warm-up writes it)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")
     res: dict = {
         "log": src.name, "frames": frames, "log_mb": round(log.stat().st_size / 1e6, 1), "profile": profile,
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs", "python": platform.python_version(),
         "load_before": [round(x, 2) for x in os.getloadavg()],
     }
     cli = fs_ecu_cmd()
+    warm = out / "warmup.log"
+    make_log(src, 1, warm)
+    run_child(cli + ["decode", str(warm), "-o", str(out / "warmup.csv"), "--profile", profile, "-q"], 1, env=env)
     w, c, _ = run_child(cli + ["decode", "--help"], max(5, args.runs), env=env)
     res["help"] = {"wall_s": round(w, 3), "cpu_s": round(c, 3)}
     print(f"fs-ecu decode --help:                    {w:7.3f} s  (CPU {c:.3f} s)   goal <= 0.25 s", flush=True)
@@ -167,7 +173,7 @@ def docs_block(res: dict) -> str:
     f = res["frames"]
     lines = [
         BEGIN,
-        f"`python benchmarks/bench_decode.py --write-docs` ({f:,} frames, {res['log_mb']} MB: the real 60 s RAV4 log "
+        f"`python benchmarks/bench_decode.py --write-docs` ({f:,} frames, {res['log_mb']} MB: `{res['log']}` "
         f"repeated, profile `{res['profile']}`; {res['machine']}, load average {res['load_before'][0]:.1f} "
         f"before and {res['load_after'][0]:.1f} after; one run, back to back):",
         "",
@@ -180,7 +186,7 @@ def docs_block(res: dict) -> str:
         f"{res['loop']['cpu_s']:.2f} s | {res['loop']['frames_per_s']:,} | |",
         f"| **CLI vs the loop** | **{res['ratio_cli_vs_loop']}x** | {res['ratio_cli_vs_loop_cpu']}x | | >= 10x |",
         f"| `decode_log` (library, in process) | {res['library']['wall_s']:.3f} s | {res['library']['cpu_s']:.3f} s | "
-        f"**{res['library']['frames_per_s']:,}** | >= 4,000,000 |",
+        f"**{res['library']['frames_per_s']:,}** ({res['library']['frames_per_cpu_s']:,} per CPU s) | >= 4,000,000 |",
     ]
     if "cantools_cli" in res:
         c = res["cantools_cli"]
@@ -214,13 +220,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("bench_out"), help="output folder (default ./bench_out)")
     ap.add_argument("--cantools", action="store_true", help="also time the cantools decode CLI (slow)")
     ap.add_argument("--write-docs", action="store_true", help="write the figures into README.md and docs/")
+    ap.add_argument("--from-json", type=Path, default=None,
+                    help="no measuring: take the figures of an earlier run's bench_decode.json (with --write-docs)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    res = measure(args, args.out)
+    res = json.loads(args.from_json.read_text()) if args.from_json else measure(args, args.out)
     print(f"CLI vs per-frame loop: {res['ratio_cli_vs_loop']}x wall, {res['ratio_cli_vs_loop_cpu']}x CPU (goal >= 10x); "
           f"library {res['library']['frames_per_s']:,} frames/s wall, {res['library']['frames_per_cpu_s']:,} per CPU s "
           f"(goal >= 4,000,000); load average {res['load_before']} -> {res['load_after']}")
-    (args.out / "bench_decode.json").write_text(json.dumps(res, indent=2) + "\n")
+    if not args.from_json:
+        (args.out / "bench_decode.json").write_text(json.dumps(res, indent=2) + "\n")
     print(f"results: {args.out / 'bench_decode.json'}")
     if args.write_docs:
         for doc in write_docs(res):

@@ -87,7 +87,9 @@ class FrameReader:
                 if len(chunk):
                     yield chunk
             return
-        # kept frames of several blocks go out together (about chunk_frames): fewer, larger decode steps
+        # kept frames of several blocks go out together: fewer, larger decode steps. At most chunk_frames,
+        # and at most about 4 blocks' worth of memory (28 bytes a frame), so memory still follows the block size
+        merge = min(self.chunk_frames, max(1, 4 * self.block_bytes // 28))
         pending: list[FrameChunk] = []
         kept = 0
         for chunk in it:
@@ -96,7 +98,7 @@ class FrameReader:
             self.frames_read += chunk.frames_read
             pending.append(chunk)
             kept += len(chunk)
-            if kept >= self.chunk_frames:
+            if kept >= merge:
                 yield FrameChunk.concat(pending)
                 pending, kept = [], 0
         if pending and sum(c.frames_read for c in pending):
