@@ -1,4 +1,4 @@
-"""Streaming writers (CSV, .npz) of decoded time series, and a loader for them.
+"""Streaming writers (CSV, .npz; Parquet partitions in parquet.py) of decoded time series, and a loader.
 
 Both writers take row blocks as they come and keep O(block) memory: the CSV
 appends text; the .npz writer spills each column to a raw temp file and at
@@ -29,7 +29,7 @@ from fs_ecu.model.errors import FsEcuError
 __all__ = ["SeriesWriter", "CsvSeriesWriter", "NpzSeriesWriter", "open_writer", "load_series",
            "FORMATS", "SeriesFormatError"]
 
-FORMATS = ("csv", "npz")
+FORMATS = ("csv", "npz", "parquet")
 
 
 class SeriesFormatError(FsEcuError, ValueError):
@@ -80,8 +80,10 @@ class CsvSeriesWriter(SeriesWriter):
     def write(self, block: Mapping[str, np.ndarray]) -> None:
         n = len(block["t"])
         if n:
-            table = np.column_stack([np.asarray(block[c], float) for c in self.columns])
-            np.savetxt(self._fh, table, fmt=self._fmt, delimiter=",")
+            # the text np.savetxt writes, formatted from Python lists (about 4x faster than savetxt's row loop)
+            cols = [np.asarray(block[c], np.int64 if c in INT_COLUMNS else float).tolist() for c in self.columns]
+            fmt = self._fmt
+            self._fh.write("\n".join([fmt % row for row in zip(*cols)]) + "\n")
             self.rows += n
 
     def close(self, meta: Mapping[str, Any]) -> Path:
@@ -138,6 +140,10 @@ def open_writer(path: str | Path, columns: tuple[str, ...], fmt: str | None = No
         return CsvSeriesWriter(path, columns)
     if fmt == "npz":
         return NpzSeriesWriter(path, columns)
+    if fmt == "parquet":                  # `path` is the drive's partition folder of the dataset
+        from fs_ecu.logs.decode.parquet import ParquetPartitionWriter
+
+        return ParquetPartitionWriter(path, columns)  # type: ignore[return-value]
     raise SeriesFormatError(f"{path}: output format must be one of {FORMATS} (by suffix or --format), got {fmt!r}")
 
 
