@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from typing import Sequence
+
 from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["CliError", "UsageError", "RunFailure", "run_cli", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT",
@@ -81,6 +83,10 @@ def run_cli(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | No
         _say(_prefix(prog, args), f"error: {exc}")
         return exc.code
     except KeyboardInterrupt:
+        # From here on the process only exits: a late or repeated SIGINT (worker threads of a
+        # compiled kernel may still be winding down) must not kill it with a signal status
+        # instead of the documented 130.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         # a newline first: a progress bar may be mid-line
         _say(_prefix(prog, args), "interrupted (Ctrl-C); no output file was written or changed", lead="\n")
         return EXIT_INTERRUPTED

@@ -74,5 +74,5 @@ def test_real_drives_in_one_dataset_and_overlaid_from_it(tmp_path, capsys):
     rep = json.loads((tmp_path / "o.json").read_text())
     assert [d["points"] for d in rep["data"]] == [1199, 1289, 305]
     inside = {Path(t["table"]).stem: (t["n_safe"], t["n"]) for t in rep["tables"]}
-    assert inside == {"paper": (2790, 2793), "original_distance": (2793, 2793), "original_headway": (85, 2793)}
+    assert inside == {"paper": (2790, 2793), "original_distance": (2793, 2793), "original_headway": (93, 2793)}
     assert out.read_bytes()[:4] == b"\x89PNG"

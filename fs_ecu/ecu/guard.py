@@ -135,6 +135,18 @@ def load_fallback_table(config: EcuConfig, spec: str | Path | None, *,
     return table
 
 
+def _cell(x: float, x0: float, inv: float, last: int, pts: tuple[float, ...]) -> int:
+    """Index of the cell holding x on a uniform axis: one multiplication, then a one-step correction
+    so that rounding gives exactly the bisection's index (the result is identical to value_at's)."""
+    i = int((x - x0) * inv)
+    i = last if i > last else i
+    if x < pts[i]:
+        return i - 1
+    if i < last and x >= pts[i + 1]:
+        return i + 1
+    return i
+
+
 def fast_lookup(table: SafetyTable) -> Callable[[float, float, float], float]:
     """A scalar V(gap, rel, ego) equal to ``table.value_at``, faster on uniform axes.
 
@@ -166,24 +178,9 @@ def fast_lookup(table: SafetyTable) -> Callable[[float, float, float], float]:
             rel = r1
         if not (g0 <= gap <= g1 and r0 <= rel <= r1 and e0 <= ego <= e1):  # also NaN
             return nan
-        i = int((gap - g0) * gi)
-        i = gn if i > gn else i
-        if gap < gp[i]:
-            i -= 1
-        elif i < gn and gap >= gp[i + 1]:
-            i += 1
-        j = int((rel - r0) * ri)
-        j = rn if j > rn else j
-        if rel < rp[j]:
-            j -= 1
-        elif j < rn and rel >= rp[j + 1]:
-            j += 1
-        k = int((ego - e0) * ei)
-        k = en if k > en else k
-        if ego < ep[k]:
-            k -= 1
-        elif k < en and ego >= ep[k + 1]:
-            k += 1
+        i = _cell(gap, g0, gi, gn, gp)
+        j = _cell(rel, r0, ri, rn, rp)
+        k = _cell(ego, e0, ei, en, ep)
         return blend_corners(flat, i * s0 + j * s1 + k, s0, s1,
                              (gap - gp[i]) / (gp[i + 1] - gp[i]),
                              (rel - rp[j]) / (rp[j + 1] - rp[j]),

@@ -19,6 +19,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from fs_ecu.logs.decode.dataset import META_KEY, PART_FILE, SUMMARY_FILE, TMP_PREFIX
+from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["ParquetPartitionWriter", "PartitionExists", "arrow_schema", "ROW_GROUP_ROWS", "DATASET_COLUMNS"]
 
@@ -29,7 +30,7 @@ DATASET_COLUMNS = ("t", "gap", "rel_speed", "ego_speed", "lead_valid", "ego_vali
                    "lead_age", "ego_age", "n_rejected", "wheel_speed", "lead_lat")
 
 
-class PartitionExists(FileExistsError):
+class PartitionExists(FsEcuError, FileExistsError):
     """The drive's partition was already complete when this one was about to be published."""
 
 
