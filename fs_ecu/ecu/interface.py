@@ -86,12 +86,13 @@ class Output:
 
     every = "command": sent each command cycle (ecu.cmd_rate_hz); "status": at
     ecu.status_rate_hz, carrying every fault since the previous one (a successful send of
-    every status output clears the latched faults).
+    every status output clears the latched faults); a number: its own period in s (frames a car
+    needs at a fixed rate, e.g. the RAV4's STEERING_LKA at 100 Hz), with the last CarControl.
     """
 
     channel: TxChannel
     signals: Callable[[CarControl], Mapping[str, float]]
-    every: Literal["command", "status"]
+    every: Literal["command", "status"] | float
 
 
 class VehicleInterface(ABC):

@@ -129,6 +129,8 @@ class EcuNode:
         outputs = self.interface.outputs
         self._cmd_outputs = tuple(o for o in outputs if o.every == "command")
         self._status_outputs = tuple(o for o in outputs if o.every == "status")
+        # outputs with a period of their own (a car's keep-alive frames), each on its own schedule
+        self._periodic = tuple((o, _Schedule(float(o.every))) for o in outputs if not isinstance(o.every, str))
         self._channels = {o.channel.name: o.channel for o in outputs}
         self._sent = self.interface.stats.sent   # live Counter, by message name
         self._cmd = _Schedule(1.0 / config.ecu.cmd_rate_hz)
@@ -163,7 +165,11 @@ class EcuNode:
 
     def next_deadline(self) -> float:
         """The next time a frame is due (inf before the first service)."""
-        return min(self._cmd.next, self._status.next)
+        nxt = min(self._cmd.next, self._status.next)
+        for _out, sched in self._periodic:
+            if sched.next < nxt:
+                nxt = sched.next
+        return nxt
 
     # -------------------------------------------------------------- receive
     def handle(self, msg: can.Message, now: float) -> None:
@@ -286,6 +292,8 @@ class EcuNode:
         if self._cmd.t0 is None:
             self._cmd.start(now)
             self._status.start(now)
+            for _out, sched in self._periodic:
+                sched.start(now)
         self.drain(now)
         controls = self.controls
         if self._due(self._cmd, now):
@@ -293,6 +301,11 @@ class EcuNode:
             self._fault_window |= controls.faults
             if self._send_outputs(self._cmd_outputs, cc, now):
                 self._stats.cmd_sent += 1
+        for out, sched in self._periodic:
+            if now + _EPS >= sched.next:
+                sched.k = max(int((now + _EPS - sched.t0) / sched.period), sched.k) + 1  # type: ignore[operator]
+                sched.next = sched.t0 + sched.k * sched.period  # type: ignore[operator]
+                self._send(out.channel.name, out.signals(controls.last), now)
         if self._due(self._status, now):
             # a vehicle without a status frame still starts a new fault window each status period
             if self._send_outputs(self._status_outputs, self._status_control(), now):

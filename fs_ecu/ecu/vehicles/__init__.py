@@ -12,12 +12,27 @@ from fs_ecu.ecu.interface import VehicleInterface
 from fs_ecu.ecu.vehicles.fs_ecu import FsEcuInterface
 from fs_ecu.model.config import EcuConfig
 
-__all__ = ["VEHICLES", "make_interface", "FsEcuInterface"]
+__all__ = ["VEHICLES", "make_interface", "FsEcuInterface", "default_profile"]
+
+
+def _toyota_rav4_tss2(config: EcuConfig) -> VehicleInterface:
+    # imported on use: it needs opendbc (the `toyota` extra), which the lean install lacks
+    from fs_ecu.ecu.vehicles.toyota_rav4_tss2 import ToyotaRav4Tss2Interface
+    return ToyotaRav4Tss2Interface(config)
+
 
 #: name -> factory(config)
 VEHICLES: dict[str, Callable[[EcuConfig], VehicleInterface]] = {
     FsEcuInterface.name: FsEcuInterface,
+    "toyota_rav4_tss2": _toyota_rav4_tss2,
 }
+
+#: the profile a vehicle runs when no --config is given (its closed loop, its table)
+DEFAULT_PROFILES: dict[str, str] = {"fs_ecu": "paper", "toyota_rav4_tss2": "toyota_rav4_tss2"}
+
+
+def default_profile(vehicle: str) -> str:
+    return DEFAULT_PROFILES.get(vehicle, "paper")
 
 
 def make_interface(name: str, config: EcuConfig) -> VehicleInterface:

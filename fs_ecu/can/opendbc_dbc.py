@@ -1,0 +1,85 @@
+"""Toyota layouts from the pinned opendbc package (comma.ai, MIT), loaded through cantools.
+
+Why not a DBC of our own: opendbc is the layout openpilot drives these cars with, maintained
+against real cars; a hand-copied layout drifts silently. opendbc 0.3.1 builds its powertrain
+DBCs (``toyota_nodsu_pt_generated`` = the TSS2 RAV4's, ``toyota_new_mc_pt_generated`` = the 2017
+TSS-P RAV4's) in memory with ``generate_all()``; the radar DBCs (``toyota_tss2_adas``,
+``toyota_adas``) ship as files. cantools reads them with ``strict=False`` (opendbc has
+overlapping mux-free signals cantools' strict mode refuses). ``tests/test_toyota_layout.py``
+pins every layout the ECU uses, so an opendbc update that moves a bit fails the suite.
+
+opendbc is an optional dependency (``pip install 'fs-ecu[toyota]'``): the fs_ecu vehicle and
+the lean ECU install do not need it.
+"""
+
+from __future__ import annotations
+
+import functools
+from importlib import metadata, resources
+from pathlib import Path
+
+import cantools
+
+__all__ = ["OPENDBC_VERSION", "OpendbcMissing", "opendbc_text", "load_opendbc", "merged_database",
+           "TSS2_PT", "TSS2_RADAR", "TSSP_PT", "TSSP_RADAR"]
+
+#: the version whose layouts the tests pin (pyproject.toml's `toyota` extra)
+OPENDBC_VERSION = "0.3.1"
+TSS2_PT, TSS2_RADAR = "toyota_nodsu_pt_generated", "toyota_tss2_adas"
+TSSP_PT, TSSP_RADAR = "toyota_new_mc_pt_generated", "toyota_adas"
+
+
+class OpendbcMissing(ImportError):
+    """opendbc is not installed (or not the pinned version's layout source)."""
+
+
+def installed_version() -> str | None:
+    try:
+        return metadata.version("opendbc")
+    except metadata.PackageNotFoundError:
+        return None
+
+
+@functools.lru_cache(maxsize=None)
+def _generated() -> dict[str, str]:
+    try:
+        from opendbc.dbc.generator.generator import generate_all
+    except ImportError as exc:
+        raise OpendbcMissing(f"the Toyota interface needs opendbc=={OPENDBC_VERSION} "
+                             f"(pip install 'fs-ecu[toyota]'): {exc}") from None
+    return generate_all()
+
+
+@functools.lru_cache(maxsize=None)
+def opendbc_text(name: str) -> str:
+    """The DBC text of opendbc's `name`: a generated one (``*_generated``) or a shipped file."""
+    if name.endswith("_generated"):
+        texts = _generated()
+        if name not in texts:
+            raise KeyError(f"opendbc generates no {name!r}")
+        return texts[name]
+    try:
+        folder = Path(str(resources.files("opendbc") / "dbc"))
+    except ModuleNotFoundError as exc:
+        raise OpendbcMissing(f"the Toyota interface needs opendbc=={OPENDBC_VERSION} "
+                             f"(pip install 'fs-ecu[toyota]'): {exc}") from None
+    return (folder / f"{name}.dbc").read_text(encoding="utf-8")
+
+
+@functools.lru_cache(maxsize=None)
+def load_opendbc(name: str) -> cantools.database.can.Database:
+    """cantools database of one opendbc DBC (cached: the layouts never change at run time)."""
+    return cantools.database.load_string(opendbc_text(name), database_format="dbc", strict=False)
+
+
+@functools.lru_cache(maxsize=None)
+def merged_database(*names: str) -> cantools.database.can.Database:
+    """One database with the messages of several opendbc DBCs (later names win on an ID clash)."""
+    db = cantools.database.can.Database(strict=False)
+    by_id: dict[int, object] = {}
+    for name in names:
+        for msg in load_opendbc(name).messages:
+            by_id[msg.frame_id] = msg
+    db.messages.extend(by_id.values())
+    db.refresh()
+    return db

@@ -1,0 +1,125 @@
+"""The Toyota RAV4 TSS2 behind a comma.ai panda in Toyota safety mode: the study's car.
+
+In: SPEED (0x0B4), WHEEL_SPEEDS (0x0AA), PCM_CRUISE (0x1D2), PCM_CRUISE_2 (0x1D3),
+BRAKE_MODULE (0x226) and the radar's TRACK_A_0..15 (0x180-0x18F), checked and held by
+:class:`fs_ecu.ecu.vehicles.toyota_rx.ToyotaReceiver`. Out: ACC_CONTROL (0x343) every command
+cycle (33.3 Hz, as openpilot), its content decided by :class:`ToyotaAccel`; STEERING_LKA
+(0x2E4, 100 Hz, no steering request, rolling counter) and LKAS_HUD (0x412, 1 Hz), which the camera
+no longer sends once the harness cuts it off: without them the car raises an LKAS fault.
+Layouts are opendbc 0.3.1's (:mod:`fs_ecu.can.opendbc_dbc`); nothing here knows a bit position.
+
+The core sees a CarState like any vehicle's: ego = SPEED (fresh only with WHEEL_SPEEDS fresh
+and plausible), radar = every track slot fresh and none invalid, the lead by the log decoder's
+selector. The car's own states (cruise, pedals, ACC fault) gate the actuation here, not in the
+core: the core may be engaged while the driver has not handed over, and then ACCEL_CMD is 0.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import can
+
+from fs_ecu.can.codec import CodecStats
+from fs_ecu.can.toyota_tx import ToyotaTxChannel
+from fs_ecu.ecu.interface import CarControl, CarState, Output, VehicleInterface
+from fs_ecu.ecu.states import EcuState
+from fs_ecu.ecu.vehicles.toyota_accel import AccelLimits, ToyotaAccel
+from fs_ecu.ecu.vehicles.toyota_rx import KPH, ToyotaReceiver
+from fs_ecu.model.config import ConfigError, EcuConfig
+
+__all__ = ["ToyotaRav4Tss2Interface", "ACC", "LKA", "HUD", "LKA_PERIOD_S", "HUD_PERIOD_S"]
+
+ACC, LKA, HUD = "ACC_CONTROL", "STEERING_LKA", "LKAS_HUD"
+LKA_PERIOD_S, HUD_PERIOD_S = 0.01, 1.0
+#: LKAS_HUD as a camera with nothing to show sends it (the static values openpilot's
+#: create_ui_command sends with no lines, no alert)
+HUD_SIGNALS = {"LKAS_STATUS": 1, "LEFT_LINE": 2, "RIGHT_LINE": 2, "BARRIERS": 0, "SET_ME_X01": 1, "SET_ME_X02": 2,
+               "LANE_SWAY_FLD": 7, "LANE_SWAY_SENSITIVITY": 2, "LANE_SWAY_TOGGLE": 1, "LDA_SA_TOGGLE": 1,
+               "LDA_SENSITIVITY": 2, "LDW_EXIST": 1}
+LKA_SIGNALS = {"SET_ME_1": 1, "STEER_REQUEST": 0, "STEER_TORQUE_CMD": 0, "LKA_STATE": 0}
+_FAIL_SAFE = EcuState.FAIL_SAFE
+
+
+class ToyotaRav4Tss2Interface(VehicleInterface):
+    """RAV4 TSS2 frames <-> CarState / CarControl (panda Toyota safety mode on the car side)."""
+
+    name = "toyota_rav4_tss2"
+
+    def __init__(self, config: EcuConfig) -> None:
+        period = 1.0 / config.ecu.cmd_rate_hz
+        if abs(period - 0.03) > 0.0015:
+            raise ConfigError(config.source, "ecu.cmd_rate_hz",
+                              f"ACC_CONTROL goes every 30 ms on this car (33.3 Hz), got {config.ecu.cmd_rate_hz:g} Hz")
+        try:
+            self.accel = ToyotaAccel(AccelLimits(config.vehicle.u_min, config.vehicle.u_max))
+        except ValueError as exc:
+            raise ConfigError(config.source, "vehicle.u_min", str(exc)) from None
+        self.rx = ToyotaReceiver(config)
+        db = self.rx.db
+        self._acc, self._lka, self._hud = (ToyotaTxChannel(db.get_message_by_name(n)) for n in (ACC, LKA, HUD))
+        self.outputs = (
+            Output(self._acc, self.command_signals, "command"),   # type: ignore[arg-type]
+            Output(self._lka, lambda _cc: LKA_SIGNALS, LKA_PERIOD_S),   # type: ignore[arg-type]
+            Output(self._hud, lambda _cc: HUD_SIGNALS, HUD_PERIOD_S),   # type: ignore[arg-type]
+        )
+        self._stats = self.rx.stats
+        self._now = 0.0
+        self._last_cmd: float | None = None
+        self._lead_valid = False
+        self.last_signals: dict[str, float] = {}
+
+    # ------------------------------------------------------------- receive
+    @property
+    def stats(self) -> CodecStats:
+        return self._stats
+
+    @property
+    def rx_ids(self) -> tuple[int, ...]:
+        return tuple(self.rx.layouts)
+
+    def receive(self, msg: can.Message, now: float) -> bool | None:
+        return self.rx.receive(msg, now)
+
+    def car_state(self, now: float) -> CarState:
+        rx = self.rx
+        self._now = now
+        pt_fresh, pt_valid = rx.powertrain_ok(now)
+        radar_fresh, radar_valid = rx.radar_ok(now)
+        speed, wheels = rx.by_name["SPEED"], rx.by_name["WHEEL_SPEEDS"]
+        ego_fresh = speed.fresh(now) and wheels.fresh(now)
+        ego_valid = not speed.invalid and not wheels.invalid
+        self._inputs_ok = pt_fresh and pt_valid and radar_fresh and radar_valid
+        lead_valid, gap, rel = rx.select_lead(now) if radar_fresh else (False, math.inf, 0.0)
+        self._lead_valid = lead_valid
+        ego = rx.speed_kph * KPH
+        self.accel.observe(rx.cruise_active and rx.by_name["PCM_CRUISE"].fresh(now), rx.brake_pressed, ego > 0.0)
+        return CarState(ego, lead_valid, gap, rel, ego_fresh, ego_valid, radar_fresh, radar_valid, rx.rejected,
+                        rx.main_on, rx.cruise_active, not rx.gas_released, rx.brake_pressed)
+
+    # ------------------------------------------------------------ transmit
+    def fault_reason(self, cc: CarControl) -> str | None:
+        """Why the driver's hand-over must be cancelled now (None: no fault)."""
+        if not self._inputs_ok:
+            return "inputs"
+        if self.rx.acc_faulted:
+            return "acc_faulted"
+        if cc.state is _FAIL_SAFE:
+            return "fail_safe"
+        return None
+
+    def command_signals(self, cc: CarControl) -> dict[str, Any]:
+        """ACC_CONTROL for this command cycle (see :mod:`fs_ecu.ecu.vehicles.toyota_accel`)."""
+        now, rx = self._now, self.rx
+        dt = 0.0 if self._last_cmd is None else now - self._last_cmd
+        self._last_cmd = now
+        a, permit, release, cancel = self.accel.command(
+            cc, now, dt, cruise_state=rx.cruise_state, gas_released=rx.gas_released, brake_pressed=rx.brake_pressed,
+            acc_faulted=rx.acc_faulted, inputs_ok=self._inputs_ok, fault_reason=self.fault_reason(cc))
+        sig = {"ACCEL_CMD": a, "PERMIT_BRAKING": permit, "RELEASE_STANDSTILL": release, "CANCEL_REQ": cancel,
+               "ACC_TYPE": 1, "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1 if self._lead_valid else 0, "DISTANCE": 0}
+        self.last_signals = sig
+        return sig
+
+    _inputs_ok = False

@@ -1,0 +1,179 @@
+"""The RAV4 TSS2's receive side: checked frames -> the latest values, per input a receive state.
+
+Every input has one :class:`fs_ecu.can.rx_state.MessageState` (last valid time, invalid flag,
+timeout = ``ecu.stale_periods`` nominal periods). The checks, in the order of the fs_ecu
+codec's, each counted by :class:`fs_ecu.can.codec.Reject` reason: frame type, DLC, the Toyota
+checksum (on every message whose layout has CHECKSUM), then plausibility (RANGE):
+
+* WHEEL_SPEEDS must agree with SPEED (their mean within 2 km/h + 5 %). opendbc 0.3.1's TSS2
+  layout has no wheel-speed fault bits (four 16-bit speeds), so this is the check that catches
+  a failed wheel-speed sensor or a mis-scaled SPEED;
+* a radar track that says VALID must be a possible object: ahead of the bumper (LONG_DIST >=
+  0.5 m) and closing or opening by less than 50 m/s.
+
+The Toyota powertrain frames carry no alive counter: freshness is arrival time only. The lead is
+picked among the 16 TRACK_A slots by the log decoder's selector
+(:class:`fs_ecu.logs.decode.lead.LeadSelector`: nearest usable in-lane track, lateral and
+longitudinal hysteresis), so the car and its logs agree on which car is the lead.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import can
+import numpy as np
+
+from fs_ecu.can.codec import CodecStats, Reject
+from fs_ecu.can.motorola import MotorolaLayout
+from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
+from fs_ecu.can.rx_state import MessageState
+from fs_ecu.can.toyota_checksum import toyota_checksum
+from fs_ecu.logs.decode.lead import NO_TARGET_M, LeadSelector, LeadSelectorParams
+from fs_ecu.model.config import EcuConfig
+
+__all__ = ["ToyotaReceiver", "RX_PERIODS", "N_TRACKS", "KPH"]
+
+KPH = 1.0 / 3.6
+N_TRACKS = 16
+#: nominal periods (s) of the car's frames on a TSS2 RAV4: panda's rx-check rates
+#: (opendbc safety/modes/toyota.h: 0xAA 83 Hz, 0x1D2 33 Hz, 0x226 40 Hz) and SPEED 50 Hz
+RX_PERIODS = {"WHEEL_SPEEDS": 1 / 83.0, "PCM_CRUISE": 1 / 33.0, "PCM_CRUISE_2": 1 / 33.0, "BRAKE_MODULE": 1 / 40.0}
+_FRAME_TYPE, _DLC, _CHECKSUM, _RANGE = Reject.FRAME_TYPE, Reject.DLC, Reject.CHECKSUM, Reject.RANGE
+_EPS = 1e-9
+WHEEL_TOL_KPH, WHEEL_TOL_REL = 2.0, 0.05
+MIN_TRACK_DIST_M, MAX_TRACK_REL_MPS = 0.5, 50.0
+
+
+class ToyotaReceiver:
+    """Frames of the car bus (and the radar bus) -> checked latest values; never raises."""
+
+    def __init__(self, config: EcuConfig, lead_params: LeadSelectorParams | None = None) -> None:
+        ecu = config.ecu
+        self.db = db = merged_database(TSS2_PT, TSS2_RADAR)
+        periods = dict(RX_PERIODS, SPEED=ecu.ego_period_s)
+        periods.update({f"TRACK_A_{i}": ecu.radar_period_s for i in range(N_TRACKS)})
+        self.layouts: dict[int, MotorolaLayout] = {}
+        self.states: dict[int, MessageState] = {}
+        self.by_name: dict[str, MessageState] = {}
+        for name, period in periods.items():
+            lay = MotorolaLayout(db.get_message_by_name(name))
+            st = MessageState(name, lay.frame_id, ecu.stale_periods * period)
+            self.layouts[lay.frame_id], self.states[lay.frame_id], self.by_name[name] = lay, st, st
+        self.track_ids = tuple(db.get_message_by_name(f"TRACK_A_{i}").frame_id for i in range(N_TRACKS))
+        self._track_slot = {fid: i for i, fid in enumerate(self.track_ids)}
+        self.powertrain = tuple(self.by_name[n] for n in ("SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "PCM_CRUISE_2",
+                                                         "BRAKE_MODULE"))
+        self.tracks = tuple(self.states[f] for f in self.track_ids)
+        self.stats = CodecStats()
+        self.selector = LeadSelector(lead_params)
+        # latest accepted values (plain numbers)
+        self.speed_kph = 0.0
+        self.wheels_kph = math.nan
+        self.cruise_active = False
+        self.gas_released = True
+        self.cruise_state = 0
+        self.main_on = False
+        self.acc_faulted = False
+        self.set_speed = 0.0
+        self.brake_pressed = False
+        self.track_dist = np.full(N_TRACKS, NO_TARGET_M)
+        self.track_lat = np.zeros(N_TRACKS)
+        self.track_rel = np.zeros(N_TRACKS)
+        self.track_valid = np.zeros(N_TRACKS, bool)
+        self.lead = -1
+
+    # ---------------------------------------------------------------- receive
+    def receive(self, msg: can.Message, now: float) -> bool | None:
+        """True accepted, False rejected (counted by reason), None not one of our IDs."""
+        fid = msg.arbitration_id
+        lay = self.layouts.get(fid)
+        if lay is None:
+            return None
+        st = self.states[fid]
+        if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
+            return self._reject(st, _FRAME_TYPE)
+        data = msg.data
+        n = len(data)
+        if n != lay.length or msg.dlc != lay.length:
+            return self._reject(st, _DLC)
+        if lay.has_checksum and toyota_checksum(fid, data, n) != data[n - 1]:
+            return self._reject(st, _CHECKSUM)
+        v = lay.unpack(data)
+        name = lay.name
+        slot = self._track_slot.get(fid)
+        if slot is not None:
+            valid = v["VALID"] >= 0.5 and v["LONG_DIST"] < NO_TARGET_M
+            if valid and (v["LONG_DIST"] < MIN_TRACK_DIST_M or abs(v["REL_SPEED"]) > MAX_TRACK_REL_MPS):
+                return self._reject(st, _RANGE)
+            self.track_dist[slot] = v["LONG_DIST"] if valid else NO_TARGET_M
+            self.track_lat[slot] = v["LAT_DIST"]
+            self.track_rel[slot] = v["REL_SPEED"]
+            self.track_valid[slot] = valid
+        elif name == "SPEED":
+            self.speed_kph = v["SPEED"]
+        elif name == "WHEEL_SPEEDS":
+            mean = 0.25 * (v["WHEEL_SPEED_FR"] + v["WHEEL_SPEED_FL"] + v["WHEEL_SPEED_RR"] + v["WHEEL_SPEED_RL"])
+            if abs(mean - self.speed_kph) > WHEEL_TOL_KPH + WHEEL_TOL_REL * self.speed_kph:
+                return self._reject(st, _RANGE)
+            self.wheels_kph = mean
+        elif name == "PCM_CRUISE":
+            self.cruise_active = v["CRUISE_ACTIVE"] >= 0.5
+            self.gas_released = v["GAS_RELEASED"] >= 0.5
+            self.cruise_state = int(v["CRUISE_STATE"])
+        elif name == "PCM_CRUISE_2":
+            self.main_on = v["MAIN_ON"] >= 0.5
+            self.acc_faulted = v["ACC_FAULTED"] >= 0.5
+            self.set_speed = v["SET_SPEED"]
+        elif name == "BRAKE_MODULE":
+            self.brake_pressed = v["BRAKE_PRESSED"] >= 0.5
+        st.last_valid_t = now
+        st.invalid = False
+        self.stats.accepted[name] += 1
+        return True
+
+    def _reject(self, st: MessageState, reason: Reject) -> bool:
+        st.invalid = True
+        st.rejected += 1
+        self.stats.rejected[reason] += 1
+        return False
+
+    # ------------------------------------------------------------------ state
+    @staticmethod
+    def _ok(states: tuple[MessageState, ...], now: float) -> tuple[bool, bool]:
+        """(all fresh, none invalid) over `states`."""
+        fresh = valid = True
+        for st in states:
+            t = st.last_valid_t
+            if t is None or now - t > st.timeout_s + _EPS:
+                fresh = False
+            if st.invalid:
+                valid = False
+        return fresh, valid
+
+    def powertrain_ok(self, now: float) -> tuple[bool, bool]:
+        return self._ok(self.powertrain, now)
+
+    def radar_ok(self, now: float) -> tuple[bool, bool]:
+        return self._ok(self.tracks, now)
+
+    def select_lead(self, now: float) -> tuple[bool, float, float]:
+        """(valid, gap m, relative speed m/s) of the lead among the fresh tracks at `now`."""
+        fresh = np.fromiter((st.last_valid_t is not None and now - st.last_valid_t <= st.timeout_s + _EPS
+                             for st in self.tracks), bool, N_TRACKS)
+        usable = (fresh & self.track_valid)[None, :]
+        k = int(self.selector.step(self.track_dist[None, :], self.track_lat[None, :], usable)[0])
+        self.lead = k
+        if k < 0:
+            return False, math.inf, 0.0
+        return True, float(self.track_dist[k]), float(self.track_rel[k])
+
+    @property
+    def rejected(self) -> int:
+        return self.stats.rejected_total
+
+    def freshness(self, now: float) -> dict[str, Any]:
+        """Per input: age of the last valid frame (s, None never) and the invalid flag (for logs/tests)."""
+        return {st.name: {"age_s": None if st.last_valid_t is None else now - st.last_valid_t,
+                          "invalid": st.invalid} for st in self.states.values()}
