@@ -50,10 +50,24 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("drive", nargs="?", default="demo",
                     help="built-in drive (see `fs-hil drives`), a drive CSV (../shared/data format) or a CAN log "
                          "(fs_ecu DBC); NAME@T0:T1 for an excerpt (default: demo)")
-    rp.add_argument("--config", default="paper", metavar="PROFILE_OR_YAML",
-                    help="the ECU profile under test (default: paper, the modified FollowerStopper)")
-    rp.add_argument("--original", default="original_distance", metavar="PROFILE|none",
-                    help="profile of the comparison column (default: original_distance; see docs/hil.md why)")
+    rp.add_argument("--config", default=None, metavar="PROFILE_OR_YAML",
+                    help="the ECU profile under test (default: paper, the modified FollowerStopper; with "
+                         "--vehicle toyota_rav4_tss2 that vehicle's profile)")
+    rp.add_argument("--original", default=None, metavar="PROFILE|none",
+                    help="profile of the comparison column (default: original_distance; see docs/hil.md why; "
+                         "none with --vehicle toyota_rav4_tss2)")
+    rp.add_argument("--vehicle", choices=("fs_ecu", "toyota_rav4_tss2"), default="fs_ecu",
+                    help="whose bus the HIL plays: our DBC (default) or the RAV4 TSS2's (docs/toyota_rav4.md)")
+    rp.add_argument("--driver-gas", type=_interval, action="append", default=[], metavar="T0:T1",
+                    help="toyota_rav4_tss2: the simulated driver presses the gas from T0 to T1 s (repeatable)")
+    rp.add_argument("--driver-brake", type=float, action="append", default=[], metavar="T",
+                    help="toyota_rav4_tss2: the driver brakes at T s (cruise cancelled; re-engages 3 s later)")
+    rp.add_argument("--driver-cancel", type=float, action="append", default=[], metavar="T",
+                    help="toyota_rav4_tss2: the driver switches cruise off at T s (re-engages 3 s later)")
+    rp.add_argument("--engage-at", type=float, default=3.0, metavar="S",
+                    help="toyota_rav4_tss2: the driver engages cruise S s into the drive (default 3)")
+    rp.add_argument("--lag", type=float, default=0.3, metavar="S",
+                    help="toyota_rav4_tss2: first-order lag of the car's response to ACCEL_CMD (default 0.3 s)")
     rp.add_argument("--table", default="default", metavar="PATH|default|none",
                     help="guard table of --config (default: the one shipped for the profile, if any)")
     rp.add_argument("--original-table", default="default", metavar="PATH|default|none",
@@ -190,7 +204,20 @@ def cmd_replay(args: argparse.Namespace) -> int:
     except (DriveError, KeyError) as exc:
         raise UsageError(str(exc)) from None
     external = args.interface not in (None, "virtual")
+    toyota = args.vehicle != "fs_ecu"
+    if args.config is None:
+        from fs_ecu.ecu.vehicles import default_profile
+        args.config = default_profile(args.vehicle)
+    if args.original is None:
+        args.original = "none" if toyota else "original_distance"
+    if not toyota and (args.driver_gas or args.driver_brake or args.driver_cancel):
+        raise UsageError("--driver-gas / --driver-brake / --driver-cancel need --vehicle toyota_rav4_tss2")
     try:
+        driver = None
+        if toyota:
+            from .toyota_loop import DriverScript
+            driver = DriverScript(engage_at=args.engage_at, gas=tuple(args.driver_gas),
+                                  brake=tuple(args.driver_brake), cancel=tuple(args.driver_cancel))
         radar = RadarModel(gap_quant=args.radar_quant, gap_noise=args.radar_noise, rel_noise=args.rel_noise,
                            dropouts=tuple(args.dropout))
         speed = SpeedSensorModel(noise=args.speed_noise)
@@ -208,7 +235,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
                                 free_road=args.free_road, acquire=args.acquire, sync_s=args.sync,
                                 disengaged=args.disengaged,
                                 cut_in_headway_s=args.cut_in_headway,
-                                progress=None if args.quiet else progress)
+                                progress=None if args.quiet else progress,
+                                vehicle=args.vehicle, lag_s=args.lag, driver=driver)
     except (HarnessError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     allow = True if args.allow_unverified else (False if args.require_table else None)

@@ -59,6 +59,12 @@ def register(subparsers: Any) -> None:
     run.add_argument("--bitrate", type=int, default=None, help="bitrate in bit/s (interfaces that set it)")
     run.add_argument("--can-config", metavar="FILE", default=None, help="python-can config file to read")
     run.add_argument("--can-context", metavar="SECTION", default=None, help="section of the python-can config file")
+    run.add_argument("--vehicle", default="fs_ecu", metavar="NAME",
+                     help="vehicle interface: fs_ecu (our DBC, default) or toyota_rav4_tss2 (ACC_CONTROL through a "
+                          "panda in Toyota safety mode, docs/toyota_rav4.md); its profile is the default --config")
+    run.add_argument("--radar-channel", default=None, metavar="CHANNEL",
+                     help="toyota_rav4_tss2: the radar tracks on another channel of the same interface (TSS2 cars "
+                          "whose radar sits on its own bus); default: the tracks arrive on --channel")
     add_common(run)
     run.add_argument("--log", metavar="FILE", default=None,
                      help="record all RX/TX frames with python-can's Logger (format by suffix: .log .asc .blf .csv "
@@ -76,8 +82,12 @@ def register(subparsers: Any) -> None:
 # -------------------------------------------------------------- preparation
 def prepare(args: argparse.Namespace) -> tuple[EcuConfig, SafetyTable | None]:
     """Config (+ --cmd-rate) and table from the arguments; UsageError (exit 2) on any problem."""
+    spec = args.config
+    if spec is None and getattr(args, "vehicle", None):
+        from fs_ecu.ecu.vehicles import default_profile
+        spec = default_profile(args.vehicle)
     try:
-        config = load_config(args.config)
+        config = load_config(spec)
     except ConfigError as exc:
         raise UsageError(f"invalid config: {exc}") from None
     if args.cmd_rate is not None:
@@ -137,16 +147,24 @@ def cmd_run(args: argparse.Namespace) -> int:
     log_options = check_log_file(args.log, overwrite=args.overwrite, append=args.log_append) if args.log else {}
     if (args.overwrite or args.log_append) and not args.log:
         raise UsageError("--overwrite / --log-append need --log FILE")
-    # Receive filters for our two input IDs: in the kernel on SocketCAN.
-    from fs_ecu.ecu.node import rx_filters
+    from fs_ecu.ecu.vehicles import make_interface
     try:
-        bus = can.Bus(can_filters=rx_filters(), **kwargs)
+        interface = make_interface(args.vehicle, config)
+    except (ConfigError, ValueError) as exc:
+        raise UsageError(f"--vehicle {args.vehicle}: {exc}") from None
+    except ImportError as exc:
+        raise UsageError(f"--vehicle {args.vehicle}: {exc}") from None
+    if args.radar_channel is not None and args.vehicle == "fs_ecu":
+        raise UsageError("--radar-channel is for a vehicle with its radar on its own bus (toyota_rav4_tss2)")
+    # Receive filters for the interface's input IDs: in the kernel on SocketCAN.
+    try:
+        bus = open_buses(kwargs, interface.can_filters(), args.radar_channel)
     except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
         raise RunFailure(f"cannot open CAN bus {kwargs}: {exc}") from None
     log = None
     try:
         log = _open_log(args.log, log_options, kwargs.get("channel")) if args.log else None
-        node = EcuNode(bus, config, table, allow_unverified=args.allow_unverified, log=log)
+        node = EcuNode(bus, config, table, allow_unverified=args.allow_unverified, log=log, interface=interface)
     except BaseException as exc:
         if log is not None:
             log.stop()
@@ -162,7 +180,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     guard = "table " + (f"{table.source} (TABLE_ID 0x{table.table_id:04X})" if table else "none")
-    _info(f"running on {kwargs.get('interface')}:{kwargs.get('channel')} profile={config.name} {guard} "
+    _info(f"running on {kwargs.get('interface')}:{kwargs.get('channel')} vehicle={args.vehicle} profile={config.name} {guard} "
           f"cmd={config.ecu.cmd_rate_hz:g} Hz status={config.ecu.status_rate_hz:g} Hz")
     if table is None:
         _info("no safety table: " + ("engaging unverified (GUARD_STATE=DISABLED)" if args.allow_unverified
@@ -178,6 +196,20 @@ def cmd_run(args: argparse.Namespace) -> int:
             signal.signal(s, h)
     _info("stopped; stats " + json.dumps(node.stats.as_dict(), sort_keys=True))
     return rc
+
+
+def open_buses(kwargs: dict[str, Any], filters: list[dict[str, Any]], radar_channel: str | None) -> can.BusABC:
+    """The car bus with the interface's filters; with `radar_channel`, merged with the radar's bus."""
+    bus = can.Bus(can_filters=filters, **kwargs)
+    if radar_channel is None:
+        return bus
+    from fs_ecu.can.merged_bus import MergedBus
+    try:
+        radar = can.Bus(can_filters=filters, **{**kwargs, "channel": radar_channel})
+    except BaseException:
+        bus.shutdown()
+        raise
+    return MergedBus(bus, radar)
 
 
 def set_realtime(priority: int) -> str:

@@ -10,7 +10,8 @@ so what goes on the bus is the closed loop the table certifies. This module only
   press and on our own cancel), CRUISE_STATE >= 8 (engaged, not standstill), gas released, brake
   not pressed, ACC not faulted, every input fresh and valid, and the core engaged under a guard
   state that actuates (NOMINAL, OVERRIDE = the fallback's braking, OUTSIDE_FS = the supervisor's
-  better worst case, NO_LEAD);
+  better worst case, NO_LEAD; DISABLED only under ``--allow-unverified``); UNVERIFIED never (the
+  core fails safe there, which cancels, below);
 * limits only its rise (4 m/s^3, openpilot's jerk limit); falls pass unlimited for the reason
   :mod:`fs_ecu.ecu.limiter` gives (a lower acceleration is never less safe);
 * clamps to panda's [-3.5, 2.0] m/s^2 as a last line (the profile's [-3.0, 1.5] is inside);
@@ -35,8 +36,9 @@ __all__ = ["ToyotaAccel", "AccelLimits", "PANDA_ACCEL_MIN", "PANDA_ACCEL_MAX", "
 
 #: opendbc safety/modes/toyota.h TOYOTA_LONG_LIMITS (min_accel -3500, max_accel 2000, in mm/s^2)
 PANDA_ACCEL_MIN, PANDA_ACCEL_MAX = -3.5, 2.0
+#: DISABLED exists only under --allow-unverified (no table, the user's explicit choice)
 ACTUATING_GUARD_STATES = frozenset({GuardState.NOMINAL, GuardState.OVERRIDE, GuardState.OUTSIDE_FS,
-                                    GuardState.NO_LEAD})
+                                    GuardState.NO_LEAD, GuardState.DISABLED})
 CRUISE_STATE_STANDSTILL, CRUISE_STATE_ENGAGED = 7, 8
 
 

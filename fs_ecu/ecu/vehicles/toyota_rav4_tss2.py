@@ -76,6 +76,11 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         return self._stats
 
     @property
+    def codec(self) -> ToyotaReceiver:
+        """The receive side (``.stats``, ``.db``), under the name the node and the HIL use for it."""
+        return self.rx
+
+    @property
     def rx_ids(self) -> tuple[int, ...]:
         return tuple(self.rx.layouts)
 

@@ -40,7 +40,8 @@ N_TRACKS = 16
 #: nominal periods (s) of the car's frames on a TSS2 RAV4: panda's rx-check rates
 #: (opendbc safety/modes/toyota.h: 0xAA 83 Hz, 0x1D2 33 Hz, 0x226 40 Hz) and SPEED 50 Hz
 RX_PERIODS = {"WHEEL_SPEEDS": 1 / 83.0, "PCM_CRUISE": 1 / 33.0, "PCM_CRUISE_2": 1 / 33.0, "BRAKE_MODULE": 1 / 40.0}
-_FRAME_TYPE, _DLC, _CHECKSUM, _RANGE = Reject.FRAME_TYPE, Reject.DLC, Reject.CHECKSUM, Reject.RANGE
+_FRAME_TYPE, _DLC, _CHECKSUM, _RANGE, _UNKNOWN = (Reject.FRAME_TYPE, Reject.DLC, Reject.CHECKSUM, Reject.RANGE,
+                                                  Reject.UNKNOWN_ID)
 _EPS = 1e-9
 WHEEL_TOL_KPH, WHEEL_TOL_REL = 2.0, 0.05
 MIN_TRACK_DIST_M, MAX_TRACK_REL_MPS = 0.5, 50.0
@@ -90,6 +91,7 @@ class ToyotaReceiver:
         fid = msg.arbitration_id
         lay = self.layouts.get(fid)
         if lay is None:
+            self.stats.rejected[_UNKNOWN] += 1   # counted as FsCodec does (not an error)
             return None
         st = self.states[fid]
         if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:

@@ -1,0 +1,237 @@
+"""The closed loop on the RAV4's bus: a simulated driver and PCM, ACC_CONTROL through a lagged plant.
+
+:func:`make_toyota_loop` gives the :class:`hil.harness.ReplayLoop` with the car's side swapped:
+
+* **the car's frames** (:class:`hil.toyota_side.ToyotaVehicleSide`): WHEEL_SPEEDS, SPEED,
+  STEER_TORQUE_SENSOR, PCM_CRUISE(_2), BRAKE_MODULE at their rates, the radar's 16 track slots at
+  20 Hz: the lead in lane (when the radar sees it) among clutter (two cars in the next lanes, a
+  guard-rail return, and a car beyond the lead in lane);
+* **the driver** (:class:`DriverScript`): cruise main on from the start, engages at
+  ``engage_at`` s (CRUISE_STATE 8, CRUISE_ACTIVE 1); presses gas over ``gas`` intervals (GAS_RELEASED
+  0: the driver drives; cruise stays on), brakes at ``brake`` instants (BRAKE_PRESSED for
+  ``brake_s``, cruise cancelled) or switches cruise off at ``cancel``; after a cancel of any kind
+  (also the ECU's CANCEL_REQ) engages again ``reengage_s`` later;
+* **the PCM**: CRUISE_STATE 7 (standstill) once stopped under cruise until ACC_CONTROL says
+  RELEASE_STANDSTILL; ACC_FAULTED never;
+* **the plant** (:class:`LaggedPlant`): while cruise is active and the driver's feet are off, the
+  ego's acceleration follows ACCEL_CMD through a first-order lag (``lag_s``, default 0.3 s: the
+  car does not take ACCEL_CMD instantly); otherwise the recorded human drives, as in the fs_ecu HIL.
+
+Every frame of both directions also goes through :class:`hil.panda_toyota.PandaToyota`; its
+verdicts are in ``ReplayResult.frames['panda']``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+import numpy as np
+
+from fs_ecu.model.vehicle import integrate_speed
+
+from .panda_toyota import PandaToyota
+from .plant import Plant
+from .toyota_side import ToyotaVehicleSide
+
+__all__ = ["DriverScript", "LaggedPlant", "make_toyota_loop"]
+
+KPH = 3.6
+
+
+@dataclass(frozen=True)
+class DriverScript:
+    engage_at: float = 3.0                                   # s after the start
+    gas: tuple[tuple[float, float], ...] = ()                # (t0, t1) s after the start
+    brake: tuple[float, ...] = ()
+    cancel: tuple[float, ...] = ()
+    brake_s: float = 1.0
+    reengage_s: float = 3.0
+
+    def gas_at(self, t: float) -> bool:
+        return any(a <= t < b for a, b in self.gas)
+
+
+@dataclass
+class LaggedPlant(Plant):
+    """The Plant with a second mode: acceleration commanded, applied through a first-order lag."""
+
+    lag_s: float = 0.3
+    a_cmd: float | None = None      # None: speed mode (Plant.command)
+    a_act: float = 0.0
+
+    def command_accel(self, a: float) -> None:
+        self.a_cmd = a
+
+    def command(self, v_cmd: float, by_driver: bool = False) -> None:
+        self.a_cmd = None
+        super().command(v_cmd, by_driver)
+
+    def step(self, dt: float) -> None:
+        if self.a_cmd is None:
+            super().step(dt)
+            self.a_act = self.a
+            return
+        k = 1.0 if self.lag_s <= 0.0 else 1.0 - math.exp(-dt / self.lag_s)
+        self.a_act += (self.a_cmd - self.a_act) * k
+        v_new = integrate_speed(self.v, self.a_act, dt)
+        self.x += 0.5 * (self.v + v_new) * dt
+        self.a = (v_new - self.v) / dt
+        self.v = v_new
+        if v_new <= 0.0 and self.a_act < 0.0:
+            self.a_act = 0.0
+
+
+class _Tee(can.Listener):
+    def __init__(self, *listeners: can.Listener | None) -> None:
+        self.listeners = [x for x in listeners if x is not None]
+
+    def on_message_received(self, msg: can.Message) -> None:
+        for x in self.listeners:
+            x.on_message_received(msg)
+
+
+def make_toyota_loop(base: type) -> type:
+    """The ReplayLoop subclass for the RAV4 (a factory: hil.harness imports this module lazily)."""
+
+    class _Loop(base):  # type: ignore[misc, valid-type]
+        def __init__(self, drive: Any, setup: Any, opt: Any, lead: Any, bus: can.BusABC, node: Any,
+                     periods: tuple[int, int], logger: can.Listener | None, label: str) -> None:
+            super().__init__(drive, setup, opt, lead, bus, node, periods, logger, label)
+            self.panda = PandaToyota()
+            self.side = ToyotaVehicleSide(bus, log=_Tee(logger, self.panda), on_tx_error=self._tx_error)
+            p = self.plant
+            self.plant = LaggedPlant(p.params, x=p.x, v=p.v, driver=p.driver, lag_s=opt.lag_s)
+            self.script: DriverScript = opt.driver or DriverScript()
+            t0 = float(self.ticks_t[0])
+            self.engage_t = t0 + self.script.engage_at
+            self.cruise_active = False
+            self.cruise_state = 0
+            self.brake_until = -math.inf
+            self.brakes = sorted(t0 + b for b in self.script.brake)
+            self.cancels = sorted(t0 + c for c in self.script.cancel)
+            self.t0 = t0
+            self.accel_cmd = 0.0
+            self.cancel_req = 0
+            self.release_standstill = 1
+            self.acc_frames = 0
+            self.clutter_rng = np.random.default_rng([opt.seed, 7])
+            self.clutter = [(35.0, 3.6, -2.0), (60.0, -3.7, 1.0), (18.0, 5.5, 0.0)]   # (dist, lat, rel) seeds
+            self.node_controls = node.controls if node is not None else None
+
+        # --------------------------------------------------------------- the driver & PCM
+        def _driver(self, t: float, v: float) -> None:
+            if t >= self.engage_t and not self.cruise_active and t >= self.brake_until:
+                self.cruise_active, self.cruise_state = True, 8
+                self.events.append({"t": t, "event": "cruise_engaged"})
+            while self.brakes and t >= self.brakes[0]:
+                self.brakes.pop(0)
+                self.brake_until = t + self.script.brake_s
+                self._cancel(t, "driver_brake")
+            while self.cancels and t >= self.cancels[0]:
+                self.cancels.pop(0)
+                self._cancel(t, "driver_cancel")
+            if self.cruise_active:
+                if v <= 0.01 and self.accel_cmd <= 0.0 and self.cruise_state == 8:
+                    self.cruise_state = 7
+                elif self.cruise_state == 7 and self.release_standstill:
+                    self.cruise_state = 8
+
+        def _cancel(self, t: float, why: str) -> None:
+            if self.cruise_active:
+                self.events.append({"t": t, "event": why})
+            self.cruise_active, self.cruise_state = False, 0
+            self.engage_t = max(t, self.brake_until) + self.script.reengage_s
+
+        def send_sensors(self, k: int, t: float, v: float, visible: bool, gap: float) -> bool:
+            self._driver(t, v)
+            side = self.side
+            kph = v * KPH
+            gas = self.script.gas_at(t - self.t0)
+            brake = t < self.brake_until
+            due = False
+            for name in side.due(t):
+                due = True
+                if name == "WHEEL_SPEEDS":
+                    sig = dict.fromkeys(("WHEEL_SPEED_FR", "WHEEL_SPEED_FL", "WHEEL_SPEED_RR", "WHEEL_SPEED_RL"), kph)
+                elif name == "SPEED":
+                    sig = {"SPEED": kph}
+                elif name == "PCM_CRUISE":
+                    sig = {"CRUISE_ACTIVE": int(self.cruise_active), "GAS_RELEASED": int(not gas),
+                           "CRUISE_STATE": self.cruise_state}
+                elif name == "PCM_CRUISE_2":
+                    sig = {"MAIN_ON": 1, "ACC_FAULTED": 0, "SET_SPEED": 100}
+                elif name == "BRAKE_MODULE":
+                    sig = {"BRAKE_PRESSED": int(brake)}
+                else:   # STEER_TORQUE_SENSOR: hands off, angle initialised
+                    sig = {"STEER_ANGLE_INITIALIZING": 0}
+                side.send(name, sig, t)
+            if side.radar_due(t):
+                due = True
+                side.send_tracks(self._tracks(visible, gap, self.spd_l[k] - v if visible else 0.0), t)
+            return due
+
+        def _tracks(self, visible: bool, gap: float, rel: float) -> list[tuple[float, float, float]]:
+            rng = self.clutter_rng
+            out = []
+            for i, (d, lat, r) in enumerate(self.clutter):
+                d = d + r * 0.05 + float(rng.normal(0.0, 0.05))
+                if d < 5.0 or d > 150.0:
+                    d = 80.0 if d < 5.0 else 10.0
+                self.clutter[i] = (d, lat, r)
+                out.append((round(d, 2), lat + float(rng.normal(0.0, 0.05)), r))
+            if visible:
+                out.insert(0, (gap, float(rng.normal(0.0, 0.1)), rel))
+                out.append((gap + 25.0, 0.3, rel))   # a car beyond the lead, in lane
+            return out
+
+        # ---------------------------------------------------------------- the ECU's frames
+        def drain_commands(self, t: float) -> None:
+            recv = self.side.recv
+            while (got := recv()) is not None:
+                name, sig = got
+                if name != "ACC_CONTROL":
+                    continue
+                self.acc_frames += 1
+                self.accel_cmd = sig["ACCEL_CMD"]
+                self.release_standstill = int(sig["RELEASE_STANDSTILL"])
+                if sig["CANCEL_REQ"] >= 0.5 and not self.cancel_req:
+                    self.events.append({"t": t, "event": "cancel_req"})
+                    self._cancel(t, "ecu_cancel")
+                self.cancel_req = int(sig["CANCEL_REQ"])
+            c = self.node_controls
+            if c is not None:
+                last = c.last
+                self.guard_state, self.ecu_state = int(last.guard_state), int(last.state)
+                self.fault, self.region, self.guard_value = last.faults, last.region, last.guard_value
+                self.v_cmd = last.speed_cmd
+
+        def drive(self, k: int, x: float, visible: bool) -> None:
+            t = self.t0 + k * self.dt
+            feet = self.script.gas_at(t - self.t0) or t < self.brake_until
+            if self.cruise_active and not feet:
+                self.engaged = 1
+                self.ever_engaged = True
+                self.plant.command_accel(0.0 if self.cruise_state == 7 else self.accel_cmd)
+                self.v_applied = self.accel_cmd
+            else:
+                self.engaged = 0
+                driver = self.hv_l[k] + (self.hx_l[k] - x) * self.inv_sync
+                self.plant.command(max(driver, 0.0), by_driver=True)
+
+        def _result(self, wall: float, sim_s: float) -> Any:
+            self.panda.finish(self.t0 + sim_s)
+            res = super()._result(wall, sim_s)
+            res.frames["panda"] = self.panda.report()
+            res.setup.update(vehicle="toyota_rav4_tss2", lag_s=self.opt.lag_s,
+                             driver={"engage_at": self.script.engage_at, "gas": list(self.script.gas),
+                                     "brake": list(self.script.brake), "cancel": list(self.script.cancel)})
+            if self.node is not None:
+                itf = self.node.interface
+                res.ecu_stats["toyota"] = {"zero_reasons": dict(itf.accel.zero_reasons),
+                                           "faults": dict(itf.accel.faults), "cancels": itf.accel.cancels}
+            return res
+
+    return _Loop

@@ -1,0 +1,122 @@
+"""The RAV4 TSS2's side of the bus in the HIL: the car's frames out, ACC_CONTROL & co. in.
+
+:class:`ToyotaVehicleSide` is a :class:`hil.vehicle_side.VehicleSide` whose codec speaks
+opendbc's Toyota layouts (Toyota checksum, STEERING_LKA's rolling counter, no E2E counter
+otherwise). It sends what the car sends, at the car's rates (:data:`CAR_PERIODS`: the four
+frames panda checks at panda's rates, SPEED, PCM_CRUISE_2 and the radar at 20 Hz); each message
+keeps its own schedule on the simulated clock, so a rate that is no whole number of ticks
+(0x0AA's 83 Hz on 10 ms ticks) still averages right.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import can
+
+from fs_ecu.can.codec import CodecStats, Reject
+from fs_ecu.can.motorola import MotorolaLayout
+from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
+from fs_ecu.can.toyota_checksum import toyota_checksum
+from fs_ecu.ecu.vehicles.toyota_rx import N_TRACKS
+
+from .vehicle_side import VehicleSide
+
+__all__ = ["ToyotaCarCodec", "ToyotaVehicleSide", "CAR_PERIODS", "ECU_MESSAGES"]
+
+#: the car's frames and their periods (s): panda's rx checks (opendbc safety/modes/toyota.h) and the rest
+CAR_PERIODS = {"WHEEL_SPEEDS": 1 / 83.0, "STEER_TORQUE_SENSOR": 1 / 50.0, "PCM_CRUISE": 1 / 33.0,
+               "BRAKE_MODULE": 1 / 40.0, "SPEED": 1 / 50.0, "PCM_CRUISE_2": 1 / 33.0}
+RADAR_PERIOD_S = 0.05
+ECU_MESSAGES = ("ACC_CONTROL", "STEERING_LKA", "LKAS_HUD")
+TRACKS_A = tuple(f"TRACK_A_{i}" for i in range(N_TRACKS))
+TRACKS_B = tuple(f"TRACK_B_{i}" for i in range(N_TRACKS))
+
+
+class ToyotaCarCodec:
+    """encode(name, signals, t) and receive(msg) with the car's checks; counts like FsCodec."""
+
+    def __init__(self, rx: tuple[str, ...], tx: tuple[str, ...]) -> None:
+        db = merged_database(TSS2_PT, TSS2_RADAR)
+        self.layouts = {n: MotorolaLayout(db.get_message_by_name(n)) for n in set(rx) | set(tx)}
+        self.rx_by_id = {self.layouts[n].frame_id: self.layouts[n] for n in rx}
+        self.stats = CodecStats()
+
+    def frame_id(self, name: str) -> int:
+        return self.layouts[name].frame_id
+
+    def encode(self, name: str, signals: dict[str, float], t: float) -> can.Message:
+        lay = self.layouts[name]
+        data = lay.pack(signals)
+        if lay.has_checksum:
+            data[-1] = toyota_checksum(lay.frame_id, data, lay.length)
+        return can.Message(timestamp=t, arbitration_id=lay.frame_id, data=data, is_extended_id=False, check=False)
+
+    def receive(self, msg: can.Message) -> tuple[str, dict[str, float]] | None:
+        lay = self.rx_by_id.get(msg.arbitration_id)
+        st = self.stats
+        if lay is None:
+            st.rejected[Reject.UNKNOWN_ID] += 1
+            return None
+        d = msg.data
+        if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame:
+            st.rejected[Reject.FRAME_TYPE] += 1
+            return None
+        if len(d) != lay.length:
+            st.rejected[Reject.DLC] += 1
+            return None
+        if lay.has_checksum and toyota_checksum(lay.frame_id, d, lay.length) != d[-1]:
+            st.rejected[Reject.CHECKSUM] += 1
+            return None
+        st.accepted[lay.name] += 1
+        return lay.name, lay.unpack(d)
+
+
+class ToyotaVehicleSide(VehicleSide):
+    """The RAV4 on one bus endpoint; `send_due(t, state)` sends every frame due at `t`."""
+
+    TX = tuple(CAR_PERIODS) + TRACKS_A + TRACKS_B
+    RX = ECU_MESSAGES
+
+    def __init__(self, bus: can.BusABC, **kwargs: Any) -> None:
+        super().__init__(bus, **kwargs)
+        self._next = {name: 0.0 for name in CAR_PERIODS}
+        self._radar_next = 0.0
+        self.acc_id = self.codec.frame_id("ACC_CONTROL")
+
+    def make_codec(self) -> ToyotaCarCodec:  # type: ignore[override]
+        return ToyotaCarCodec(self.RX, self.TX)
+
+    def due(self, t: float) -> list[str]:
+        """The car's frames due at `t` (each advanced by its own period)."""
+        out = []
+        for name, nxt in self._next.items():
+            if t + 1e-9 >= nxt:
+                out.append(name)
+                period = CAR_PERIODS[name]
+                k = math.floor((t + 1e-9 - nxt) / period) + 1
+                self._next[name] = nxt + k * period
+        return out
+
+    def radar_due(self, t: float) -> bool:
+        if t + 1e-9 >= self._radar_next:
+            self._radar_next += RADAR_PERIOD_S * (math.floor((t + 1e-9 - self._radar_next) / RADAR_PERIOD_S) + 1)
+            return True
+        return False
+
+    def send_tracks(self, tracks: list[tuple[float, float, float]], t: float) -> None:
+        """All 16 TRACK_A slots (the given (dist, lat, rel) in the first slots, the rest empty),
+        TRACK_B for the occupied ones; the radar's 8-bit COUNTER is its frame count."""
+        for i in range(N_TRACKS):
+            if i < len(tracks):
+                dist, lat, rel = tracks[i]
+                # the radar's ranges: nothing nearer than 0.5 m (contact), |rel| < 50 m/s
+                sig = {"LONG_DIST": min(max(dist, 0.5), 327.0), "LAT_DIST": min(max(lat, -40.0), 40.0),
+                       "REL_SPEED": min(max(rel, -50.0), 50.0), "VALID": 1}
+            else:
+                sig = {"LONG_DIST": 327.0, "LAT_DIST": 0.0, "REL_SPEED": 0.0, "VALID": 0}
+            sig["COUNTER"] = self.sent[TRACKS_A[i]] & 0xFF
+            self.send(TRACKS_A[i], sig, t)
+            if i < len(tracks):
+                self.send(TRACKS_B[i], {"COUNTER": self.sent[TRACKS_B[i]] & 0xFF, "SCORE": 100}, t)
