@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT))
 import can  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fs_ecu.can.dbc import dbc_path, load_dbc  # noqa: E402
+from fs_ecu.logs.decode import get_profile  # noqa: E402
 from fs_ecu.logs.decode import decode_log  # noqa: E402
 
 SHARED_LOG = ROOT.parent / "shared" / "data" / "rav4_2017_tssp_60s.candump.log"
@@ -99,8 +99,7 @@ def run(tmp: Path) -> int:
         profile = args.profile or "toyota_rav4_tssp"
     log = tmp / "bench.log"
     frames = make_log(src, max(1, args.repeat), log)
-    dbc = dbc_path("toyota_rav4_tssp.dbc" if profile == "toyota_rav4_tssp" else "fs_ecu.dbc")
-    db = load_dbc(dbc)
+    db = get_profile(profile).db   # the Toyota layouts come from opendbc (fs_ecu.can.opendbc_dbc)
     known = {m.frame_id for m in db.messages}
 
     print(f"log: {src} x{args.repeat} = {frames:,} frames ({log.stat().st_size / 1e6:.1f} MB), profile {profile}")

@@ -9,15 +9,23 @@ import pytest
 from hypothesis import assume, given, settings, strategies as st
 
 from fs_ecu.can.dbc import dbc_path, load_dbc
+from fs_ecu.logs.decode import get_profile
 from fs_ecu.logs.decode.layout import LayoutError, MessageLayout
 
 
-@pytest.mark.parametrize("dbc", ["fs_ecu.dbc", "toyota_rav4_tssp.dbc"])
+def _db(name):
+    """fs_ecu's own DBC file, or a decode profile's (opendbc) database."""
+    return load_dbc(dbc_path(name)) if name.endswith(".dbc") else get_profile(name).db
+
+
+@pytest.mark.parametrize("dbc", ["fs_ecu.dbc", "toyota_rav4_tssp", "toyota_rav4_tss2"])
 def test_every_shipped_signal_matches_cantools(dbc):
-    db = load_dbc(dbc_path(dbc))
+    db = _db(dbc)
     rng = np.random.default_rng(7)
     data = rng.integers(0, 256, (300, 8), dtype=np.uint8)
-    for msg in db.messages:
+    # our DBC: every message; opendbc's: the messages the profile decodes
+    msgs = db.messages if dbc.endswith(".dbc") else [db.get_message_by_name(n) for n in get_profile(dbc).messages]
+    for msg in msgs:
         got = MessageLayout.from_cantools(msg).decode(data)
         for i in range(0, 300, 7):
             want = msg.decode(bytes(data[i]), decode_choices=False, scaling=True, allow_truncated=True)
@@ -26,7 +34,7 @@ def test_every_shipped_signal_matches_cantools(dbc):
 
 
 def test_hand_computed_frames():
-    db = load_dbc(dbc_path("toyota_rav4_tssp.dbc"))
+    db = _db("toyota_rav4_tssp")
     speed = MessageLayout.from_cantools(db.get_message_by_name("SPEED"))
     frame = np.frombuffer(bytes.fromhex("000000001D0B7A5E"), np.uint8).reshape(1, 8)
     # SPEED: Motorola start 47 = byte 5 bit 7, 16 bits -> bytes 5..6 = 0x0B7A = 2938 -> 29.38 km/h

@@ -8,14 +8,21 @@ DLC, checksum, counter, range. Frames of other IDs are only counted.
 * ``fs_ecu``: ``dbc/fs_ecu.dbc``; CRC-8/SAE-J1850 over the ID and bytes 0..6,
   and the 4-bit alive counter (a repeat or a jump rejects the frame; the
   counter re-syncs on it, exactly like the ECU's codec).
-* ``toyota_rav4_tssp``: ``dbc/toyota_rav4_tssp.dbc``; the Toyota additive
-  checksum on every message that has a CHECKSUM signal (no counter).
+* ``toyota_rav4_tssp`` (2017 RAV4, TSS-P): opendbc's ``toyota_new_mc_pt`` + ``toyota_adas``
+  layouts (radar tracks 0x210-0x21F); the Toyota additive checksum on every message that has a
+  CHECKSUM signal (no counter).
+* ``toyota_rav4_tss2`` (2019-2021 RAV4, TSS2, the study's car): opendbc's ``toyota_nodsu_pt``
+  + ``toyota_tss2_adas`` (tracks 0x180-0x18F), the same checks.
+
+The Toyota layouts come from the pinned opendbc (:mod:`fs_ecu.can.opendbc_dbc`), never from a
+DBC of our own.
 """
 
 from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -26,7 +33,7 @@ from fs_ecu.can.crc import CRC_TABLE
 from fs_ecu.logs.decode.frames import FrameChunk
 from fs_ecu.logs.decode.layout import MessageLayout
 
-__all__ = ["Decoded", "Profile", "FsEcuProfile", "ToyotaRav4Profile", "get_profile", "PROFILES",
+__all__ = ["Decoded", "Profile", "FsEcuProfile", "ToyotaRav4Profile", "ToyotaRav4Tss2Profile", "get_profile", "PROFILES",
            "fs_crc_vectorized", "toyota_checksum_vectorized"]
 
 _CRC = np.asarray(CRC_TABLE, np.uint8)
@@ -63,10 +70,11 @@ class Profile:
     name = "base"
     dbc_file = ""
     messages: tuple[str, ...] = ()
+    #: check every signal against its DBC [min|max] (our DBC's ranges are limits; opendbc's are not)
+    range_checked = True
 
     def __init__(self) -> None:
-        self.dbc = dbc_path(self.dbc_file)
-        self.db = load_dbc(self.dbc)
+        self.dbc, self.db = self.load_database()
         self.layouts: dict[int, MessageLayout] = {}
         for name in self.messages:
             msg = self.db.get_message_by_name(name)
@@ -76,6 +84,11 @@ class Profile:
         self.rejected: Counter = Counter()                       # by Reject value
         self.rejected_by_message: dict[str, Counter] = {}
         self.other_frames = 0
+
+    def load_database(self) -> tuple[Path, Any]:
+        """(a path naming the layout source, the cantools database)."""
+        path = dbc_path(self.dbc_file)
+        return path, load_dbc(path)
 
     # ----------------------------------------------------------- checks
     def checksum_ok(self, layout: MessageLayout, data: np.ndarray) -> np.ndarray | None:
@@ -123,9 +136,10 @@ class Profile:
                     ok[pos[~cnt]] = False
             values = layout.decode(sub.data[ok]) if ok.any() else {k: np.zeros(0) for k in layout.signals}
             in_range = np.ones(int(ok.sum()), bool)
-            for sname, sl in layout.signals.items():
-                if sname not in E2E:
-                    in_range &= sl.in_range(values[sname])
+            if self.range_checked:
+                for sname, sl in layout.signals.items():
+                    if sname not in E2E:
+                        in_range &= sl.in_range(values[sname])
             self._reject(layout.name, Reject.RANGE, int((~in_range).sum()))
             pos = np.flatnonzero(ok)
             ok[pos[~in_range]] = False
@@ -186,10 +200,17 @@ class ToyotaRav4Profile(Profile):
     """2017 RAV4 TSS-P: SPEED, WHEEL_SPEEDS, PCM_CRUISE, ACC_CONTROL and the 16 radar tracks."""
 
     name = "toyota_rav4_tssp"
-    dbc_file = "toyota_rav4_tssp.dbc"
+    opendbc = ("toyota_new_mc_pt_generated", "toyota_adas")
+    # opendbc's [min|max] are display hints, not limits (a no-target track's 327 m exceeds its 300):
+    # the checksum is the Toyota frames' integrity check, as on the car
+    range_checked = False
     tracks = tuple(f"TRACK_A_{i}" for i in range(16))
     messages = ("SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "ACC_CONTROL") + tracks
     lead_messages = tracks
+
+    def load_database(self) -> tuple[Path, Any]:
+        from fs_ecu.can.opendbc_dbc import merged_database
+        return Path("opendbc-" + "+".join(self.opendbc)), merged_database(*self.opendbc)
 
     def checksum_ok(self, layout: MessageLayout, data: np.ndarray) -> np.ndarray | None:
         if "CHECKSUM" not in layout.signals:
@@ -197,9 +218,19 @@ class ToyotaRav4Profile(Profile):
         return toyota_checksum_vectorized(layout.frame_id, data, layout.length) == data[:, layout.length - 1]
 
 
+class ToyotaRav4Tss2Profile(ToyotaRav4Profile):
+    """2019-2021 RAV4 TSS2 (the study's car, libpanda's logs): the same signals, TSS2 layouts and IDs."""
+
+    name = "toyota_rav4_tss2"
+    opendbc = ("toyota_nodsu_pt_generated", "toyota_tss2_adas")
+    messages = ("SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "PCM_CRUISE_2", "BRAKE_MODULE", "ACC_CONTROL") + \
+        ToyotaRav4Profile.tracks
+
+
 PROFILES: dict[str, Callable[[], Profile]] = {
     FsEcuProfile.name: FsEcuProfile,
     ToyotaRav4Profile.name: ToyotaRav4Profile,
+    ToyotaRav4Tss2Profile.name: ToyotaRav4Tss2Profile,
 }
 
 

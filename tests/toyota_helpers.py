@@ -1,0 +1,59 @@
+"""Shared helpers of the tests/test_toyota_*.py files: the layouts the RAV4 interface uses, car frames."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import can
+
+from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
+from fs_ecu.can.motorola import MotorolaLayout
+from fs_ecu.can.toyota_checksum import toyota_checksum
+
+USED = ("ACC_CONTROL", "STEERING_LKA", "LKAS_HUD", "SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "PCM_CRUISE_2",
+        "BRAKE_MODULE", "STEER_TORQUE_SENSOR") + tuple(f"TRACK_A_{i}" for i in range(16)) + ("TRACK_B_0",)
+
+
+def layout_digest(names: tuple[str, ...] = USED) -> str:
+    """sha256 over every used message's ID, length and signal layout (start, length, order, sign, scale, offset)."""
+    db = merged_database(TSS2_PT, TSS2_RADAR)
+    rows = []
+    for name in names:
+        m = db.get_message_by_name(name)
+        rows.append([name, m.frame_id, m.length, sorted(
+            [s.name, s.start, s.length, s.byte_order, bool(s.is_signed), float(s.scale), float(s.offset)]
+            for s in m.signals)])
+    return hashlib.sha256(json.dumps(rows, sort_keys=True).encode()).hexdigest()
+
+
+class Car:
+    """Builds checked car frames for the interface's receive tests."""
+
+    def __init__(self) -> None:
+        db = merged_database(TSS2_PT, TSS2_RADAR)
+        self.layouts = {n: MotorolaLayout(db.get_message_by_name(n)) for n in USED}
+
+    def frame(self, name: str, t: float = 0.0, bad_checksum: bool = False, **signals: float) -> can.Message:
+        lay = self.layouts[name]
+        data = lay.pack(signals)
+        if lay.has_checksum:
+            data[-1] = toyota_checksum(lay.frame_id, data) ^ (0x01 if bad_checksum else 0)
+        return can.Message(timestamp=t, arbitration_id=lay.frame_id, data=data, is_extended_id=False)
+
+    def cycle(self, t: float, *, kph: float = 36.0, cruise: int = 1, gas: int = 0, brake: int = 0, state: int = 8,
+              lead: tuple[float, float, float] | None = (30.0, 0.0, 0.0), faulted: int = 0) -> list[can.Message]:
+        """One of every input frame at `t` (all 16 track slots, the lead in slot 0)."""
+        out = [self.frame("SPEED", t, SPEED=kph),
+               self.frame("WHEEL_SPEEDS", t, WHEEL_SPEED_FR=kph, WHEEL_SPEED_FL=kph, WHEEL_SPEED_RR=kph,
+                          WHEEL_SPEED_RL=kph),
+               self.frame("PCM_CRUISE", t, CRUISE_ACTIVE=cruise, GAS_RELEASED=1 - gas, CRUISE_STATE=state),
+               self.frame("PCM_CRUISE_2", t, MAIN_ON=1, ACC_FAULTED=faulted, SET_SPEED=100),
+               self.frame("BRAKE_MODULE", t, BRAKE_PRESSED=brake)]
+        for i in range(16):
+            if i == 0 and lead is not None:
+                d, lat, rel = lead
+                out.append(self.frame("TRACK_A_0", t, LONG_DIST=d, LAT_DIST=lat, REL_SPEED=rel, VALID=1))
+            else:
+                out.append(self.frame(f"TRACK_A_{i}", t, LONG_DIST=327.0, VALID=0))
+        return out
