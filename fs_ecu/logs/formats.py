@@ -13,15 +13,18 @@ from pathlib import Path
 from typing import IO
 
 __all__ = ["LogFormatError", "csv_kind", "is_drive_csv", "is_csv", "first_line", "open_binary", "open_text",
-           "suffixes", "DRIVE_CSV_COLUMNS", "CAN_CSV_HEADER", "SERIES_CSV_COLUMNS", "KIND_NAMES"]
+           "suffixes", "DRIVE_CSV_COLUMNS", "CAN_CSV_HEADER", "SERIES_CSV_COLUMNS", "KIND_NAMES",
+           "LIBPANDA_CSV_HEADER"]
 
 DRIVE_CSV_COLUMNS = ("t_s", "ego_speed_mps", "lead_gap_m", "rel_speed_mps")                  # ../shared/data
 CAN_CSV_HEADER = ("timestamp", "arbitration_id", "extended", "remote", "error", "dlc", "data")  # python-can
 SERIES_CSV_COLUMNS = ("t", "gap", "rel_speed", "ego_speed", "lead_valid")                  # fs-ecu decode
+LIBPANDA_CSV_HEADER = ("Time", "Bus", "MessageID", "Message", "MessageLength")              # the study's logger
 
 KIND_NAMES = {
     "drive": f"a drive CSV (header {','.join(DRIVE_CSV_COLUMNS)},...)",
     "can": f"a python-can CSV log (header {','.join(CAN_CSV_HEADER)})",
+    "libpanda": f"a libpanda CAN CSV (header {','.join(LIBPANDA_CSV_HEADER)})",
     "series": f"a decoded series CSV from fs-ecu decode (header {','.join(SERIES_CSV_COLUMNS)},...)",
 }
 
@@ -79,6 +82,8 @@ def csv_kind(path: str | Path) -> tuple[str, str]:
         return "drive", line
     if tuple(head) == CAN_CSV_HEADER:
         return "can", line
+    if tuple(head[:5]) == LIBPANDA_CSV_HEADER:
+        return "libpanda", line
     if set(SERIES_CSV_COLUMNS) <= set(head):
         return "series", line
     return "other", line

@@ -95,12 +95,16 @@ def decode_log(
     warnings = []
     if prof.rejected and sum(prof.rejected.values()) > sum(prof.accepted.values()):
         warnings.append(f"more frames rejected ({sum(prof.rejected.values())}) than accepted: wrong --profile?")
+    unparsed = reader.libpanda.bad_rows if reader.libpanda is not None else 0
+    if unparsed:
+        warnings.append(f"{unparsed} row(s) could not be parsed and were skipped: "
+                        + "; ".join(reader.libpanda.bad_examples))
     meta: dict[str, Any] = {
         "source": str(path), "profile": prof.name, "dbc": prof.dbc.name,
         "frames": reader.frames_read, "t_first": t_first, "t_last": t_last,
         "decode_seconds": round(elapsed, 4),
         "frames_per_second": round(reader.frames_read / elapsed) if elapsed > 0 else None,
-        "channels": reader.channel_names,
+        "channels": reader.channel_names, "unparsed_rows": unparsed,
         **prof.stats(), **asm.meta(), "warnings": warnings,
     }
     output = None

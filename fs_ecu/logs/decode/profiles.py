@@ -227,10 +227,12 @@ class ToyotaRav4Tss2Profile(ToyotaRav4Profile):
         ToyotaRav4Profile.tracks
 
 
+# Order matters on a tie of fs_ecu.logs.decode.detect (the first wins): a log with only the
+# powertrain IDs both RAV4s share (libpanda's SPEED-only sample) is the study's TSS2.
 PROFILES: dict[str, Callable[[], Profile]] = {
     FsEcuProfile.name: FsEcuProfile,
-    ToyotaRav4Profile.name: ToyotaRav4Profile,
     ToyotaRav4Tss2Profile.name: ToyotaRav4Tss2Profile,
+    ToyotaRav4Profile.name: ToyotaRav4Profile,
 }
 
 

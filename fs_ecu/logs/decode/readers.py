@@ -25,7 +25,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from fs_ecu.logs.decode.frames import FrameChunk, LogFormatError
-from fs_ecu.logs.formats import is_drive_csv, open_binary, suffixes
+from fs_ecu.logs.formats import csv_kind, is_csv, is_drive_csv, open_binary, suffixes
 
 __all__ = ["iter_chunks", "FrameReader", "is_candump", "DEFAULT_BLOCK_BYTES", "DEFAULT_CHUNK_FRAMES"]
 
@@ -74,6 +74,7 @@ class FrameReader:
         self.fast_blocks = 0      # fixed-layout byte-matrix path
         self.token_blocks = 0     # bytes.split path (uniform tokens, varying widths)
         self.slow_blocks = 0      # line by line
+        self.libpanda = None      # the LibpandaReader of a libpanda CSV (its bad_rows), once iterated
 
     # ------------------------------------------------------------ channels
     def _code(self, name: str) -> int:
@@ -84,7 +85,12 @@ class FrameReader:
         return code
 
     def __iter__(self) -> Iterator[FrameChunk]:
-        it = self._iter_candump() if is_candump(self.path) else self._iter_python_can()
+        if is_csv(self.path) and csv_kind(self.path)[0] == "libpanda":
+            from fs_ecu.logs.decode.libpanda import LibpandaReader
+            self.libpanda = LibpandaReader(self.path, self.chunk_frames, self._code)
+            it: Iterator[FrameChunk] = iter(self.libpanda)
+        else:
+            it = self._iter_candump() if is_candump(self.path) else self._iter_python_can()
         for chunk in it:
             self.frames_read += len(chunk)
             if len(chunk):

@@ -25,6 +25,8 @@ def check_input(path: str | Path, accept: tuple[str, ...]) -> None:
     if not is_csv(p):
         return
     kind, line = csv_kind(p)
+    if kind == "libpanda" and "can" in accept:
+        kind = "can"   # a CAN log of another CSV dialect (fs_ecu.logs.decode.libpanda)
     if kind == "empty":
         raise LogFormatError(str(p), f"the file holds only blank lines; expected {expected}")
     if kind not in accept:
