@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from fs_ecu.logs.drive import Drive, DriveError, read_drive_csv
-from fs_ecu.logs.formats import is_drive_csv
+from fs_ecu.logs.formats import csv_kind, is_csv, is_drive_csv
 
 from .synthetic import BUILTIN, builtin_drive
 
@@ -85,11 +85,14 @@ def load_drive_canlog(path: str | Path, name: str | None = None) -> Drive:
                  description="CAN log (fs_ecu DBC)", gap_resolution=0.01, info=info)
 
 
-def _vehicle_log(path: str | Path, name: str | None, profile: str = "toyota_rav4_tssp",
+def _vehicle_log(path: str | Path, name: str | None, profile: str | None = None,
                  rate_hz: float = 10.0) -> Drive | None:
-    """A raw vehicle log (e.g. the Toyota RAV4 TSS-P candump) via fs_ecu.logs.decode, at `rate_hz`; None if not."""
+    """A raw vehicle log (the RAV4 TSS-P candump, a libpanda CSV of a TSS2 RAV4) via fs_ecu.logs.decode, at
+    `rate_hz`, with `profile` (None: the detected one); None if not."""
     try:
         from fs_ecu.logs.decode import decode_log
+        from fs_ecu.logs.decode.detect import detect_profile
+        profile = profile or detect_profile(path)
         res = decode_log(path, profile=profile, rate_hz=rate_hz)
     except Exception:  # not that kind of log either: the caller reports the fs_ecu DBC finding
         return None
@@ -129,6 +132,10 @@ def load_drive(spec: str | Path) -> Drive:
             raise DriveError(text, f"no such file, and not a built-in drive ({sorted(BUILTIN)})")
         if is_drive_csv(path):
             drive = read_drive_csv(path)
+        elif is_csv(path) and csv_kind(path)[0] == "libpanda":   # the study's logger: a TSS2 RAV4's bus
+            drive = _vehicle_log(path, None)
+            if drive is None:
+                raise DriveError(text, "a libpanda CSV without >= 2 valid SPEED frames")
         else:
             drive = load_drive_canlog(path)
     return drive.excerpt(*window) if window else drive

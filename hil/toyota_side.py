@@ -85,6 +85,21 @@ class ToyotaVehicleSide(VehicleSide):
         self._radar_next = 0.0
         self.acc_id = self.codec.frame_id("ACC_CONTROL")
 
+    def accounting(self, ecu_codec: CodecStats | None = None) -> dict[str, Any]:
+        """As the base's, but the car's frames the ECU does not take as inputs (TRACK_B, the steering
+        sensor: a real car sends them) are counted apart as ``not_inputs``, not as rejected."""
+        out = super().accounting(ecu_codec)
+        if ecu_codec is not None:
+            foreign = ecu_codec.rejected.get(Reject.UNKNOWN_ID, 0)
+            to = out["to_ecu"]
+            to["not_inputs"] = foreign
+            to["rejected_total"] -= foreign
+            to["rejected"].pop(Reject.UNKNOWN_ID.value, None)
+            out["rejected"] -= foreign
+            out["lost"] = out["sent"] - out["received"] - out["rejected"] - foreign
+            to["lost"] = to["sent_total"] - to["accepted_total"] - to["rejected_total"] - foreign
+        return out
+
     def make_codec(self) -> ToyotaCarCodec:  # type: ignore[override]
         return ToyotaCarCodec(self.RX, self.TX)
 

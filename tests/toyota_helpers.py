@@ -33,6 +33,7 @@ class Car:
     def __init__(self) -> None:
         db = merged_database(TSS2_PT, TSS2_RADAR)
         self.layouts = {n: MotorolaLayout(db.get_message_by_name(n)) for n in USED}
+        self.layouts_by_id = {lay.frame_id: n for n, lay in self.layouts.items()}
 
     def frame(self, name: str, t: float = 0.0, bad_checksum: bool = False, **signals: float) -> can.Message:
         lay = self.layouts[name]
@@ -57,3 +58,50 @@ class Car:
             else:
                 out.append(self.frame(f"TRACK_A_{i}", t, LONG_DIST=327.0, VALID=0))
         return out
+
+
+class Rig:
+    """The RAV4 interface in a lockstep EcuNode on a virtual bus; every frame also through PandaToyota."""
+
+    def __init__(self, allow_unverified: bool = True, table=None) -> None:
+        from fs_ecu.ecu.node import EcuNode
+        from fs_ecu.ecu.vehicles.toyota_rav4_tss2 import ToyotaRav4Tss2Interface
+        from fs_ecu.model.config import load_config
+        from hil.panda_toyota import PandaToyota
+        from hil.vehicle_side import virtual_channel
+
+        self.config = load_config("toyota_rav4_tss2")
+        ch = virtual_channel("toyota-test")
+        self.car_bus = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
+        self.ecu_bus = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
+        self.itf = ToyotaRav4Tss2Interface(self.config)
+        self.node = EcuNode(self.ecu_bus, self.config, table, allow_unverified=allow_unverified, interface=self.itf)
+        self.car = Car()
+        self.panda = PandaToyota()
+        self.acc: list[tuple[float, dict[str, float]]] = []
+        self.t = 0.0
+
+    def tick(self, skip: tuple[str, ...] = (), extra: list[can.Message] = (), **state) -> None:
+        """One 10 ms tick: every input frame (but `skip`), `extra`, the ECU serviced, its frames read."""
+        t = round(self.t, 6)
+        frames = [m for m in self.car.cycle(t, **state) if self.car.layouts_by_id.get(m.arbitration_id) not in skip]
+        for msg in frames + list(extra):
+            self.car_bus.send(msg)
+            self.panda.rx(msg)
+        self.node.service(t)
+        while (msg := self.car_bus.recv(timeout=0)) is not None:
+            msg.timestamp = t
+            self.panda.tx(msg)
+            if msg.arbitration_id == 0x343:
+                self.acc.append((t, self.car.layouts["ACC_CONTROL"].unpack(msg.data)))
+        self.t += 0.01
+
+    def run(self, seconds: float, **state) -> list[tuple[float, dict[str, float]]]:
+        n0 = len(self.acc)
+        for _ in range(int(round(seconds / 0.01))):
+            self.tick(**state)
+        return self.acc[n0:]
+
+    def close(self) -> None:
+        self.car_bus.shutdown()
+        self.ecu_bus.shutdown()

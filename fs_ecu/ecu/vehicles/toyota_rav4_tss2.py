@@ -99,7 +99,8 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         lead_valid, gap, rel = rx.select_lead(now) if radar_fresh else (False, math.inf, 0.0)
         self._lead_valid = lead_valid
         ego = rx.speed_kph * KPH
-        self.accel.observe(rx.cruise_active and rx.by_name["PCM_CRUISE"].fresh(now), rx.brake_pressed, ego > 0.0)
+        # a stale PCM_CRUISE is a fault (inputs, below: it cancels), not a driver's disengagement
+        self.accel.observe(rx.cruise_active, rx.brake_pressed, ego > 0.0)
         return CarState(ego, lead_valid, gap, rel, ego_fresh, ego_valid, radar_fresh, radar_valid, rx.rejected,
                         rx.main_on, rx.cruise_active, not rx.gas_released, rx.brake_pressed)
 
