@@ -48,6 +48,7 @@ from hil.vehicle_side import BusPair, FsVehicleSide, virtual_channel  # noqa: E4
 TARGET_P99_US = 100.0
 TARGET_RATIO = 2.0
 TARGET_JITTER_MS = 2.0
+TARGET_TOYOTA_RATIO = 2.0   # the RAV4 interface's processing p99 against the fs_ecu interface's
 
 
 def _table(cfg) -> SafetyTable:
@@ -148,6 +149,90 @@ def bench_processing(n: int) -> dict[str, float]:
         res[f"{k}_p99_us"] = float(np.percentile(v, 99))
     res["ratio_median"] = res["ours_median_us"] / res["bare_median_us"]
     res["ratio_cpu_median"] = res["ours_cpu_median_us"] / res["bare_cpu_median_us"]
+    return res
+
+
+def _toyota_cycles(n: int) -> list[list[can.Message]]:
+    """The RAV4 TSS2 frames that arrive in each 30 ms command period (kernel-filtered to the ECU's
+    inputs: SPEED 50 Hz, WHEEL_SPEEDS 83, PCM_CRUISE 33, PCM_CRUISE_2 33, BRAKE_MODULE 40, the 16
+    TRACK_A slots at 20 Hz), over the same varying drive as the fs_ecu benchmark."""
+    from hil.toyota_side import CAR_PERIODS, RADAR_PERIOD_S, TRACKS_A, ToyotaVehicleSide
+
+    side = ToyotaVehicleSide(_NullBus())
+    inputs = _inputs(int(n * 0.03 / 0.05) + 2)
+    periods = {k: v for k, v in CAR_PERIODS.items() if k != "STEER_TORQUE_SENSOR"}
+    nxt = dict.fromkeys(periods, 0.0)
+    radar_next = 0.0
+    cycles = []
+    for k in range(n):
+        t_end = (k + 1) * 0.03
+        gap, rel, ego = inputs[int(k * 0.03 / 0.05)]
+        kph = ego * 3.6
+        frames = []
+        for name, period in periods.items():
+            while nxt[name] < t_end:
+                sig = {"SPEED": {"SPEED": kph}, "PCM_CRUISE": {"CRUISE_ACTIVE": 1, "GAS_RELEASED": 1, "CRUISE_STATE": 8},
+                       "PCM_CRUISE_2": {"MAIN_ON": 1}, "BRAKE_MODULE": {"BRAKE_PRESSED": 0}}.get(
+                    name, dict.fromkeys(("WHEEL_SPEED_FR", "WHEEL_SPEED_FL", "WHEEL_SPEED_RR", "WHEEL_SPEED_RL"), kph))
+                frames.append(side.frame(name, sig, nxt[name]))
+                nxt[name] += period
+        while radar_next < t_end:
+            for i, name in enumerate(TRACKS_A):
+                sig = {"LONG_DIST": gap, "LAT_DIST": 0.1, "REL_SPEED": rel, "VALID": 1} if i == 0 else \
+                    {"LONG_DIST": 60.0 + i, "LAT_DIST": 3.6 if i % 2 else -3.6, "REL_SPEED": 0.0, "VALID": 1} \
+                    if i < 4 else {"LONG_DIST": 327.0, "VALID": 0}
+                frames.append(side.frame(name, sig, radar_next))
+            radar_next += RADAR_PERIOD_S
+        cycles.append(sorted(frames, key=lambda m: m.timestamp))
+    side.bus.shutdown()
+    return cycles
+
+
+def bench_processing_toyota(n: int) -> dict[str, float]:
+    """One RAV4 command cycle: the period's input frames -> checks, lead selection -> the same core ->
+    ACC_CONTROL (+ the STEERING_LKA frames of the period) as can.Message objects."""
+    from fs_ecu.ecu.vehicles.toyota_rav4_tss2 import ToyotaRav4Tss2Interface
+
+    cfg = load_config("toyota_rav4_tss2")
+    path = default_table_path(cfg.name)
+    table = None
+    if path.is_file():
+        table = SafetyTable.load(path)
+        table.check_matches(cfg)
+    cycles = _toyota_cycles(n)
+    itf = ToyotaRav4Tss2Interface(cfg)
+    node = EcuNode(_NullBus(), cfg, table, allow_unverified=table is None, interface=itf)
+    controls = node.controls
+    handle, send, car_state, step = node.handle, node._send, itf.car_state, controls.step
+    acc_signals = itf.command_signals
+    lka = itf.output("STEERING_LKA").signals
+    period = 0.03
+    ours, ours_cpu, frames = [], [], []
+    pc, tc = time.perf_counter_ns, time.thread_time_ns
+    for k, batch in enumerate(cycles):
+        now = (k + 1) * period
+        c0 = tc()
+        t0 = pc()
+        for msg in batch:
+            handle(msg, now)
+        cc = step(car_state(now), now)
+        send("ACC_CONTROL", acc_signals(cc), now)
+        for _ in range(3):
+            send("STEERING_LKA", lka(cc), now)
+        t1 = pc()
+        c1 = tc()
+        ours.append(t1 - t0)
+        ours_cpu.append(c1 - c0)
+        frames.append(len(batch))
+    node.bus.shutdown()
+    assert itf.stats.rejected_total == 0, itf.stats.as_dict()
+    warm = min(1000, n // 10)
+    res: dict = {"cycles": n - warm, "engaged_fraction": controls.stats.engaged_cycles / n,
+                 "table": table.source if table is not None else None, "frames_per_cycle": float(np.mean(frames))}
+    for key, v in (("ours", ours), ("ours_cpu", ours_cpu)):
+        arr = np.array(v[warm:]) / 1e3
+        res[f"{key}_median_us"] = float(np.median(arr))
+        res[f"{key}_p99_us"] = float(np.percentile(arr, 99))
     return res
 
 
@@ -275,6 +360,15 @@ def main() -> int:
     r = proc["ratio_median"]
     print(f"      ratio ours / bare (medians): {r:.2f} wall, {proc['ratio_cpu_median']:.2f} CPU "
           f"(target <= {TARGET_RATIO}: {'OK' if r <= TARGET_RATIO else 'MISSED'})")
+    print(f"      toyota_rav4_tss2 interface over {n} cycles of 30 ms (the period's input frames, the core, "
+          f"ACC_CONTROL + STEERING_LKA out) ...", flush=True)
+    toy = bench_processing_toyota(n)
+    proc["toyota_rav4_tss2"] = toy
+    for label, key in (("wall clock (perf_counter)", ""), ("CPU time (thread_time)  ", "_cpu")):
+        ratio = toy[f"ours{key}_p99_us"] / proc[f"ours{key}_p99_us"]
+        print(f"      {label}: median {toy[f'ours{key}_median_us']:6.1f} us, p99 {toy[f'ours{key}_p99_us']:7.1f} us "
+              f"({toy['frames_per_cycle']:.1f} frames in per cycle); p99 / fs_ecu's p99 = {ratio:.2f} "
+              f"(target <= {TARGET_TOYOTA_RATIO}: {'OK' if ratio <= TARGET_TOYOTA_RATIO else 'MISSED'})")
     jit = []
     step = 1
     for mode, kind in modes:

@@ -83,6 +83,22 @@ class MotorolaLayout:
             out[name] = r * scale + offset
         return out
 
+    def extractor(self, names: tuple[str, ...]) -> tuple[tuple[int, int, bool, int, float, float], ...]:
+        """The fields of `names` only, in that order, for :meth:`values` (a receive path reads a few)."""
+        return tuple(self.index[n][1:] for n in names)
+
+    @staticmethod
+    def values(fields: tuple[tuple[int, int, bool, int, float, float], ...], data: bytes | bytearray) -> list[float]:
+        """Physical values of the fields from :meth:`extractor`."""
+        acc = int.from_bytes(data, "big")
+        out = []
+        for shift, mask, signed, bits, scale, offset in fields:
+            r = (acc >> shift) & mask
+            if signed and r >> (bits - 1):
+                r -= 1 << bits
+            out.append(r * scale + offset)
+        return out
+
     def getter(self, name: str) -> tuple[int, int, bool, int, float, float]:
         """(shift, mask, signed, bits, scale, offset) of one signal, for a hand-inlined hot path."""
         _, shift, mask, signed, bits, scale, offset = self.index[name]

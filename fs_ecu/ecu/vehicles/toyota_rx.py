@@ -44,6 +44,11 @@ _FRAME_TYPE, _DLC, _CHECKSUM, _RANGE, _UNKNOWN = (Reject.FRAME_TYPE, Reject.DLC,
                                                   Reject.UNKNOWN_ID)
 _EPS = 1e-9
 WHEEL_TOL_KPH, WHEEL_TOL_REL = 2.0, 0.05
+#: the signals each input's frames are read for: (kind code used by receive(), names)
+_READ = {"TRACK_A": (0, ("LONG_DIST", "LAT_DIST", "REL_SPEED", "VALID")), "SPEED": (1, ("SPEED",)),
+         "WHEEL_SPEEDS": (2, ("WHEEL_SPEED_FR", "WHEEL_SPEED_FL", "WHEEL_SPEED_RR", "WHEEL_SPEED_RL")),
+         "PCM_CRUISE": (3, ("CRUISE_ACTIVE", "GAS_RELEASED", "CRUISE_STATE")),
+         "PCM_CRUISE_2": (4, ("MAIN_ON", "ACC_FAULTED", "SET_SPEED")), "BRAKE_MODULE": (5, ("BRAKE_PRESSED",))}
 MIN_TRACK_DIST_M, MAX_TRACK_REL_MPS = 0.5, 50.0
 
 
@@ -67,6 +72,13 @@ class ToyotaReceiver:
         self.powertrain = tuple(self.by_name[n] for n in ("SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "PCM_CRUISE_2",
                                                          "BRAKE_MODULE"))
         self.tracks = tuple(self.states[f] for f in self.track_ids)
+        self._speed = self.by_name["SPEED"]
+        # per ID: (kind, the fields it reads) - only the signals used are extracted, in this order
+        self._fields = {fid: _READ[lay.name if not lay.name.startswith("TRACK_A_") else "TRACK_A"]
+                        for fid, lay in self.layouts.items()}
+        self._fields = {fid: (kind, self.layouts[fid].extractor(names)) for fid, (kind, names) in self._fields.items()}
+        self._scan_new = True     # a track frame arrived since the last lead selection
+        self._lead = (False, math.inf, 0.0)
         self.stats = CodecStats()
         self.selector = LeadSelector(lead_params)
         # latest accepted values (plain numbers)
@@ -102,34 +114,40 @@ class ToyotaReceiver:
             return self._reject(st, _DLC)
         if lay.has_checksum and toyota_checksum(fid, data, n) != data[n - 1]:
             return self._reject(st, _CHECKSUM)
-        v = lay.unpack(data)
+        kind, fields = self._fields[fid]
+        v = MotorolaLayout.values(fields, data)
         name = lay.name
-        slot = self._track_slot.get(fid)
-        if slot is not None:
-            valid = v["VALID"] >= 0.5 and v["LONG_DIST"] < NO_TARGET_M
-            if valid and (v["LONG_DIST"] < MIN_TRACK_DIST_M or abs(v["REL_SPEED"]) > MAX_TRACK_REL_MPS):
+        if kind == 0:     # a track: LONG_DIST, LAT_DIST, REL_SPEED, VALID
+            slot = self._track_slot[fid]
+            dist, lat, rel, vflag = v
+            valid = vflag >= 0.5 and dist < NO_TARGET_M
+            if valid and (dist < MIN_TRACK_DIST_M or abs(rel) > MAX_TRACK_REL_MPS):
                 return self._reject(st, _RANGE)
-            self.track_dist[slot] = v["LONG_DIST"] if valid else NO_TARGET_M
-            self.track_lat[slot] = v["LAT_DIST"]
-            self.track_rel[slot] = v["REL_SPEED"]
+            self.track_dist[slot] = dist if valid else NO_TARGET_M
+            self.track_lat[slot] = lat
+            self.track_rel[slot] = rel
             self.track_valid[slot] = valid
-        elif name == "SPEED":
-            self.speed_kph = v["SPEED"]
-        elif name == "WHEEL_SPEEDS":
-            mean = 0.25 * (v["WHEEL_SPEED_FR"] + v["WHEEL_SPEED_FL"] + v["WHEEL_SPEED_RR"] + v["WHEEL_SPEED_RL"])
-            if abs(mean - self.speed_kph) > WHEEL_TOL_KPH + WHEEL_TOL_REL * self.speed_kph:
+            self._scan_new = True
+        elif kind == 1:
+            self.speed_kph = v[0]
+        elif kind == 2:
+            mean = 0.25 * (v[0] + v[1] + v[2] + v[3])
+            sp = self._speed
+            ts = sp.last_valid_t   # compared only against a fresh SPEED (none yet at start-up)
+            if ts is not None and now - ts <= sp.timeout_s + _EPS and \
+                    abs(mean - self.speed_kph) > WHEEL_TOL_KPH + WHEEL_TOL_REL * self.speed_kph:
                 return self._reject(st, _RANGE)
             self.wheels_kph = mean
-        elif name == "PCM_CRUISE":
-            self.cruise_active = v["CRUISE_ACTIVE"] >= 0.5
-            self.gas_released = v["GAS_RELEASED"] >= 0.5
-            self.cruise_state = int(v["CRUISE_STATE"])
-        elif name == "PCM_CRUISE_2":
-            self.main_on = v["MAIN_ON"] >= 0.5
-            self.acc_faulted = v["ACC_FAULTED"] >= 0.5
-            self.set_speed = v["SET_SPEED"]
-        elif name == "BRAKE_MODULE":
-            self.brake_pressed = v["BRAKE_PRESSED"] >= 0.5
+        elif kind == 3:
+            self.cruise_active = v[0] >= 0.5
+            self.gas_released = v[1] >= 0.5
+            self.cruise_state = int(v[2])
+        elif kind == 4:
+            self.main_on = v[0] >= 0.5
+            self.acc_faulted = v[1] >= 0.5
+            self.set_speed = v[2]
+        else:
+            self.brake_pressed = v[0] >= 0.5
         st.last_valid_t = now
         st.invalid = False
         self.stats.accepted[name] += 1
@@ -161,15 +179,21 @@ class ToyotaReceiver:
         return self._ok(self.tracks, now)
 
     def select_lead(self, now: float) -> tuple[bool, float, float]:
-        """(valid, gap m, relative speed m/s) of the lead among the fresh tracks at `now`."""
+        """(valid, gap m, relative speed m/s) of the lead among the fresh tracks at `now`.
+
+        One selector row per radar scan (as the log decoder has one per sample), not per command
+        cycle: the hysteresis counts scans; between scans the last result holds.
+        """
+        if not self._scan_new:
+            return self._lead
+        self._scan_new = False
         fresh = np.fromiter((st.last_valid_t is not None and now - st.last_valid_t <= st.timeout_s + _EPS
                              for st in self.tracks), bool, N_TRACKS)
         usable = (fresh & self.track_valid)[None, :]
         k = int(self.selector.step(self.track_dist[None, :], self.track_lat[None, :], usable)[0])
         self.lead = k
-        if k < 0:
-            return False, math.inf, 0.0
-        return True, float(self.track_dist[k]), float(self.track_rel[k])
+        self._lead = (False, math.inf, 0.0) if k < 0 else (True, float(self.track_dist[k]), float(self.track_rel[k]))
+        return self._lead
 
     @property
     def rejected(self) -> int:
