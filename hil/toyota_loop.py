@@ -117,6 +117,9 @@ def make_toyota_loop(base: type) -> type:
             self.cancel_req = 0
             self.release_standstill = 1
             self.acc_frames = 0
+            self.acc_last_t: float | None = None
+            self.acc_first_t: float | None = None
+            self.acc_max_gap = 0.0
             self.clutter_rng = np.random.default_rng([opt.seed, 7])
             self.clutter = [(35.0, 3.6, -2.0), (60.0, -3.7, 1.0), (18.0, 5.5, 0.0)]   # (dist, lat, rel) seeds
             self.node_controls = node.controls if node is not None else None
@@ -194,7 +197,7 @@ def make_toyota_loop(base: type) -> type:
                 name, sig = got
                 if name != "ACC_CONTROL":
                     continue
-                self.acc_frames += 1
+                self._acc_timing(t)
                 self.accel_cmd = sig["ACCEL_CMD"]
                 self.release_standstill = int(sig["RELEASE_STANDSTILL"])
                 if sig["CANCEL_REQ"] >= 0.5 and not self.cancel_req:
@@ -207,6 +210,15 @@ def make_toyota_loop(base: type) -> type:
                 self.guard_state, self.ecu_state = int(last.guard_state), int(last.state)
                 self.fault, self.region, self.guard_value = last.faults, last.region, last.guard_value
                 self.v_cmd = last.speed_cmd
+
+        def _acc_timing(self, t: float) -> None:
+            """ACC_CONTROL's rate and largest gap, on the ECU's clock in real time, the tick's in lockstep."""
+            self.acc_frames += 1
+            if self.acc_last_t is not None and t - self.acc_last_t > self.acc_max_gap:
+                self.acc_max_gap = t - self.acc_last_t
+            if self.acc_first_t is None:
+                self.acc_first_t = t
+            self.acc_last_t = t
 
         def drive(self, k: int, x: float, visible: bool) -> None:
             t = self.t0 + k * self.dt
@@ -225,6 +237,9 @@ def make_toyota_loop(base: type) -> type:
             self.panda.finish(self.t0 + sim_s)
             res = super()._result(wall, sim_s)
             res.frames["panda"] = self.panda.report()
+            span = (self.acc_last_t or 0.0) - (self.acc_first_t or 0.0)
+            res.frames["acc_control"] = {"frames": self.acc_frames, "max_gap_ms": round(self.acc_max_gap * 1e3, 3),
+                                         "rate_hz": round((self.acc_frames - 1) / span, 3) if span > 0 else None}
             res.setup.update(vehicle="toyota_rav4_tss2", lag_s=self.opt.lag_s,
                              driver={"engage_at": self.script.engage_at, "gas": list(self.script.gas),
                                      "brake": list(self.script.brake), "cancel": list(self.script.cancel)})

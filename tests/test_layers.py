@@ -1,7 +1,7 @@
 """The layers' import rules (docs/architecture.md), checked on the source and on a running ECU.
 
 fs_ecu.model   the shared model: numpy, PyYAML, the standard library
-fs_ecu.can     frames: + python-can, cantools, fs_ecu.model
+fs_ecu.can     frames: + python-can, cantools, fs_ecu.model; opendbc (the `toyota` extra, imported on use)
 fs_ecu.ecu     the runtime: + fs_ecu.can and the CLI plumbing; never fs_ecu.logs, offline_reach,
                hil, numba, matplotlib or scipy (a vehicle computer installs `fs-ecu` without extras)
 fs_ecu.logs    log tools: anything but offline_reach and hil
@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parent.parent
 STDLIB = set(sys.stdlib_module_names) | {"__future__"}
 RULES = {
     "fs_ecu/model": {"numpy", "yaml", "fs_ecu.model"},
-    "fs_ecu/can": {"can", "cantools", "fs_ecu.can", "fs_ecu.model"},
+    "fs_ecu/can": {"can", "cantools", "fs_ecu.can", "fs_ecu.model", "opendbc"},
     "fs_ecu/ecu": {"can", "cantools", "numpy", "yaml", "fs_ecu.model", "fs_ecu.can", "fs_ecu.ecu",
                    "fs_ecu.cli_runner", "fs_ecu.cli_paths"},
 }

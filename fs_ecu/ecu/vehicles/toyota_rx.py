@@ -30,7 +30,7 @@ from fs_ecu.can.motorola import MotorolaLayout
 from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
 from fs_ecu.can.rx_state import MessageState
 from fs_ecu.can.toyota_checksum import toyota_checksum
-from fs_ecu.logs.decode.lead import NO_TARGET_M, LeadSelector, LeadSelectorParams
+from fs_ecu.model.lead_selection import NO_TARGET_M, LeadSelector, LeadSelectorParams
 from fs_ecu.model.config import EcuConfig
 
 __all__ = ["ToyotaReceiver", "RX_PERIODS", "N_TRACKS", "KPH"]

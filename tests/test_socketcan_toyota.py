@@ -1,0 +1,91 @@
+"""The RAV4 as two processes: `fs-ecu run --vehicle toyota_rav4_tss2` and `fs-hil replay --vehicle
+toyota_rav4_tss2 --realtime`, on python-can's udp_multicast (any host) and on a real vcan0 (SocketCAN suite)."""
+
+from __future__ import annotations
+
+import json
+import random
+import subprocess
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from hil.panda_toyota import PandaToyota
+from socketcan_helpers import CHANNEL, cli_argv
+
+DRIVE = "hard_brake@20:32"      # 12 s: the driver engages at 3 s, the lead's hard stop at 30 s
+ACC_ID = 0x343
+
+
+def _wait_for_acc(interface: str, channel: str, proc: subprocess.Popen, timeout: float = 240.0) -> None:
+    probe = can.Bus(interface=interface, channel=channel)
+    try:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and proc.poll() is None:
+            msg = probe.recv(timeout=0.5)
+            if msg is not None and msg.arbitration_id == ACC_ID:
+                return
+        pytest.fail(f"the ECU process never sent ACC_CONTROL (rc={proc.poll()})")
+    finally:
+        probe.shutdown()
+
+
+def _two_processes(tmp: Path, interface: str, channel: str) -> tuple[dict, list[can.Message], str]:
+    ecu_log = tmp / "ecu.log"
+    ecu = subprocess.Popen(cli_argv("fs-ecu", "fs_ecu.cli") + [
+        "run", "--vehicle", "toyota_rav4_tss2", "--interface", interface, "--channel", channel,
+        "--log", str(ecu_log)], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        _wait_for_acc(interface, channel, ecu)
+        out = tmp / "out"
+        res = subprocess.run(cli_argv("fs-hil", "hil.cli") + [
+            "replay", DRIVE, "--vehicle", "toyota_rav4_tss2", "--interface", interface, "--channel", channel,
+            "--realtime", "--no-plots", "--quiet", "--out", str(out)],
+            capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
+        assert res.returncode == 0, res.stdout + res.stderr
+        time.sleep(0.3)
+    finally:
+        ecu.terminate()
+        try:
+            ecu_out = ecu.communicate(timeout=30)[0]
+        except subprocess.TimeoutExpired:
+            ecu.kill()
+            ecu_out = ecu.communicate()[0]
+    assert ecu.returncode == 0, ecu_out
+    return json.loads((out / "metrics.json").read_text()), list(can.LogReader(str(ecu_log))), ecu_out
+
+
+def _check(data: dict, frames: list[can.Message]) -> None:
+    col, fr = data["columns"]["modified_fs"], data["frames"]["modified_fs"]
+    assert data["setup"]["modified_fs"]["external_ecu"] is True
+    assert col["collisions"] == 0 and col["engaged_share"] > 0.5, col     # the other process drove the car
+    assert fr["panda"]["blocked_total"] == 0 and fr["panda"]["rx_faults_total"] == 0, fr["panda"]
+    assert fr["panda"]["nonzero_accel_frames"] > 0
+    assert fr["from_ecu"]["rejected_total"] == 0
+    # the ECU's own log (its clock): ACC_CONTROL at 33.3 Hz +-5 %, no gap over 60 ms, every frame panda-clean
+    t = np.array([m.timestamp for m in frames if m.arbitration_id == ACC_ID])
+    rate = (t.size - 1) / (t[-1] - t[0])
+    assert abs(rate - 100 / 3) <= 0.05 * 100 / 3 and np.diff(t).max() <= 0.060, (rate, np.diff(t).max())
+    panda = PandaToyota()
+    for m in frames:
+        panda.on_message_received(m)
+    assert panda.report()["blocked_total"] == 0
+
+
+def test_two_processes_on_udp_multicast(tmp_path: Path) -> None:
+    channel = f"239.{random.randint(1, 254)}.{random.randint(1, 254)}.{random.randint(1, 254)}"
+    try:
+        can.Bus(interface="udp_multicast", channel=channel).shutdown()
+    except Exception as exc:  # no msgpack, no multicast route, sandbox without sockets...
+        pytest.skip(f"python-can udp_multicast unavailable here: {type(exc).__name__}: {exc}")
+    data, frames, _ = _two_processes(tmp_path, "udp_multicast", channel)
+    _check(data, frames)
+
+
+@pytest.mark.socketcan
+def test_two_processes_on_vcan0(tmp_path: Path) -> None:
+    data, frames, _ = _two_processes(tmp_path, "socketcan", CHANNEL)
+    _check(data, frames)

@@ -1,0 +1,89 @@
+"""`fs-hil replay --vehicle toyota_rav4_tss2`: the RAV4's bus in closed loop, through the panda rules."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from hil.drives import load_drive
+from hil.harness import ReplayOptions, resolve_ecu, run_replay
+from hil.metrics import replay_metrics
+from hil.panda_toyota import PandaToyota
+from hil.quality import limit_cycle_metrics
+from hil.synthetic import builtin_drive
+from hil.toyota_loop import DriverScript
+
+REAL = "rav4_drive_2020-07-08_1hz.csv"
+
+
+def _setup():
+    return resolve_ecu("toyota_rav4_tss2", "default")
+
+
+def _clean(res) -> None:
+    p = res.frames["panda"]
+    assert p["blocked_total"] == 0 and p["rx_faults_total"] == 0, p
+    assert p["nonzero_accel_frames"] > 0                     # it did actuate
+    assert res.frames["lost"] == 0
+
+
+def test_scenario_replay_logged_and_replayed_through_panda(tmp_path: Path) -> None:
+    log = tmp_path / "bus.asc"
+    drive = load_drive("demo@0:90")
+    res = run_replay(drive, _setup(), ReplayOptions(vehicle="toyota_rav4_tss2", log_path=str(log),
+                                                    driver=DriverScript(gas=((30.0, 32.0),), brake=(60.0,))))
+    _clean(res)
+    events = [e["event"] for e in res.events]
+    assert events.count("cruise_engaged") == 2 and "driver_brake" in events and "collision" not in events
+    # the log holds both directions; replayed through a fresh panda: nothing blocked, no RX fault
+    panda = PandaToyota()
+    ids = set()
+    acc = []
+    for msg in can.LogReader(str(log)):
+        ids.add(msg.arbitration_id)
+        panda.on_message_received(msg)
+        if msg.arbitration_id == 0x343:
+            acc.append((msg.timestamp, int.from_bytes(msg.data[:2], "big", signed=True) / 1000.0))
+    panda.finish(acc[-1][0])
+    rep = panda.report()
+    assert rep["blocked_total"] == 0 and rep["rx_faults_total"] == 0, rep
+    assert {0x343, 0x2E4, 0x412, 0x0AA, 0x0B4, 0x1D2, 0x1D3, 0x226, 0x260, 0x180, 0x190} <= ids
+    # gas from 30 s: ACCEL_CMD 0 from the first ACC_CONTROL after it until released
+    assert all(a == 0.0 for t, a in acc if 30.0 + 0.03 <= t < 32.0)
+    # brake at 60 s: 0 until the driver engages again 3 s after releasing (61 s)
+    assert all(a == 0.0 for t, a in acc if 60.0 + 0.03 <= t < 64.0)
+    assert any(a != 0.0 for t, a in acc if t > 65.0)
+    assert res.ecu_stats["toyota"]["zero_reasons"]["gas"] > 0
+
+
+def test_comfort_with_the_cars_lag() -> None:
+    """As issue 11: no low-speed limit cycle, jerk per band <= 1.5 m/s^3, with a 0.3 s actuator lag."""
+    drive = builtin_drive("stop_and_go")
+    res = run_replay(drive, _setup(), ReplayOptions(vehicle="toyota_rav4_tss2", lag_s=0.3))
+    _clean(res)
+    t, v = res.trace["t"], res.trace["v"]
+    q = limit_cycle_metrics(t, v, drive.t[(drive.t >= t[0]) & (drive.t <= t[-1])])
+    assert q["limit_cycle_share_1_5hz"] < 0.1
+    for band in ("0-5", "5-15", "15+"):
+        assert q[f"rms_jerk_{band}_mps3"] is None or q[f"rms_jerk_{band}_mps3"] <= 1.5, (band, q)
+    assert not [e for e in res.events if e["event"] == "collision"]
+
+
+@pytest.mark.slow
+def test_real_28_minute_drive_rate_and_panda(shared_data: Path) -> None:
+    drive = load_drive(str(shared_data / REAL))
+    assert drive.duration > 27 * 60
+    res = run_replay(drive, _setup(), ReplayOptions(vehicle="toyota_rav4_tss2"))
+    _clean(res)
+    acc = res.frames["acc_control"]
+    assert abs(acc["rate_hz"] - 100.0 / 3.0) <= 0.05 * 100.0 / 3.0 and acc["max_gap_ms"] <= 60.0, acc
+    assert acc["frames"] >= 0.95 * drive.duration / 0.03
+    m = replay_metrics(res, drive)
+    assert m["collisions"] == 0, m
+    assert res.setup["table"] is not None                    # the shipped toyota_rav4_tss2 table guarded it
+    tr = res.trace
+    ok = np.isfinite(tr["gap"]) & (tr["engaged"] == 1)
+    assert np.min(tr["gap"][ok] - 0.4 * tr["v"][ok]) > -2.0  # see docs/toyota_rav4.md for the lag table
