@@ -1,0 +1,63 @@
+"""How the RAV4's actuator lag changes the closed loop's minimum headway margin (docs/toyota_rav4.md).
+
+    python -m hil.toyota_lag ../shared/data/rav4_drive_2020-07-08_1hz.csv ../shared/data/rav4_drive_2020-07-26_1hz.csv
+
+The table certifies the loop a = clip((v_cmd - v)/tau, u_min, u_max) applied instantly; the car
+applies ACCEL_CMD through a first-order lag. Each drive is replayed (lockstep, the shipped
+toyota_rav4_tss2 table guarding) with lags 0, 0.2, 0.5 and 1.0 s; the margin is the criterion
+l = gap - h * v_ego (h = 0.4 s) at its smallest while the ECU drove with a lead ahead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Any
+
+import numpy as np
+
+from .drives import load_drive
+from .harness import ReplayOptions, resolve_ecu, run_replay
+
+__all__ = ["lag_row", "main", "LAGS"]
+
+LAGS = (0.0, 0.2, 0.5, 1.0)
+
+
+def lag_row(drive_spec: str, lag_s: float, profile: str = "toyota_rav4_tss2") -> dict[str, Any]:
+    drive = load_drive(drive_spec)
+    setup = resolve_ecu(profile, "default")
+    res = run_replay(drive, setup, ReplayOptions(vehicle="toyota_rav4_tss2", lag_s=lag_s))
+    tr = res.trace
+    h = float(setup.config.criterion.h)
+    on = np.isfinite(tr["gap"]) & (tr["engaged"] == 1)
+    margin = tr["gap"][on] - h * tr["v"][on]
+    k = int(np.argmin(margin)) if margin.size else -1
+    return {"drive": drive.name, "lag_s": lag_s, "min_margin_m": float(margin[k]) if k >= 0 else math.nan,
+            "at_t_s": float(tr["t"][on][k]) if k >= 0 else math.nan,
+            "min_gap_m": float(np.min(tr["gap"][on])) if margin.size else math.nan,
+            "collisions": sum(e["event"] == "collision" for e in res.events),
+            "overrides": int(res.ecu_stats["core"]["overrides"]),
+            "panda_blocked": res.frames["panda"]["blocked_total"], "engaged_share": float(np.mean(tr["engaged"]))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("drives", nargs="+")
+    ap.add_argument("--lags", default=",".join(str(x) for x in LAGS))
+    a = ap.parse_args(argv)
+    print("| drive | lag (s) | min l = gap - 0.4 v (m) | at t (s) | min gap (m) | collisions | guard overrides | "
+          "panda blocked | engaged |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for spec in a.drives:
+        for lag in (float(x) for x in a.lags.split(",")):
+            r = lag_row(spec, lag)
+            print(f"| {r['drive']} | {lag:g} | {r['min_margin_m']:.2f} | {r['at_t_s']:.1f} | {r['min_gap_m']:.2f} | "
+                  f"{r['collisions']} | {r['overrides']} | {r['panda_blocked']} | {r['engaged_share']:.2f} |",
+                  flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
