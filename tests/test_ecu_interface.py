@@ -154,7 +154,7 @@ def test_fs_ecu_interface_car_state_from_frames_and_frames_from_car_control() ->
         sig = out.signals(cc)
         assert out.channel.frame(sig).data == ref.encode_data(out.channel.name, sig, 0)
     assert iface.status_signals(cc)["GUARD_VALUE"] == 327.67 and cc.fault_flags is Fault.GUARD_OVERRIDE
-    assert make_interface("fs_ecu", cfg).name == "fs_ecu" and set(VEHICLES) == {"fs_ecu"}
+    assert make_interface("fs_ecu", cfg).name == "fs_ecu" and set(VEHICLES) == {"fs_ecu", "toyota_rav4_tss2"}
     with pytest.raises(ValueError, match="no vehicle interface"):
         make_interface("rav4", cfg)
 

@@ -22,7 +22,9 @@ slots missed entirely count as skipped and are not sent in a burst. A failing
 stops the loop, and the frame's alive counter is not consumed (a frame that
 never left must not look like a lost frame to the receiver). The node transmits
 only the interface's outputs (fs_ecu: CRUISE_CMD each command cycle, ECU_STATUS
-at the status rate).
+at the status rate; an output whose ``every`` is a period in seconds goes on its own schedule
+with the last CarControl, e.g. the RAV4's STEERING_LKA at 100 Hz and LKAS_HUD at 1 Hz: keep-alive
+frames the car needs, so a late or skipped slot of theirs is neither a late cycle nor a fault).
 """
 
 from __future__ import annotations
