@@ -23,6 +23,7 @@ from .harness import ReplayOptions, resolve_ecu, run_replay
 __all__ = ["lag_row", "main", "LAGS"]
 
 LAGS = (0.0, 0.2, 0.5, 1.0)
+MIN_SPEED = 5.0     # m/s
 
 
 def lag_row(drive_spec: str, lag_s: float, profile: str = "toyota_rav4_tss2") -> dict[str, Any]:
@@ -34,8 +35,14 @@ def lag_row(drive_spec: str, lag_s: float, profile: str = "toyota_rav4_tss2") ->
     on = np.isfinite(tr["gap"]) & (tr["engaged"] == 1)
     margin = tr["gap"][on] - h * tr["v"][on]
     k = int(np.argmin(margin)) if margin.size else -1
+    moving = on & (tr["v"] > MIN_SPEED)          # as the headway metrics: at a crawl a margin means little
+    m_mov = tr["gap"][moving] - h * tr["v"][moving]
+    j = int(np.argmin(m_mov)) if m_mov.size else -1
     return {"drive": drive.name, "lag_s": lag_s, "min_margin_m": float(margin[k]) if k >= 0 else math.nan,
             "at_t_s": float(tr["t"][on][k]) if k >= 0 else math.nan,
+            "min_margin_moving_m": float(m_mov[j]) if j >= 0 else math.nan,
+            "moving_at_t_s": float(tr["t"][moving][j]) if j >= 0 else math.nan,
+            "min_headway_moving_s": float(np.min(tr["gap"][moving] / tr["v"][moving])) if j >= 0 else math.nan,
             "min_gap_m": float(np.min(tr["gap"][on])) if margin.size else math.nan,
             "collisions": sum(e["event"] == "collision" for e in res.events),
             "overrides": int(res.ecu_stats["core"]["overrides"]),
@@ -47,13 +54,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("drives", nargs="+")
     ap.add_argument("--lags", default=",".join(str(x) for x in LAGS))
     a = ap.parse_args(argv)
-    print("| drive | lag (s) | min l = gap - 0.4 v (m) | at t (s) | min gap (m) | collisions | guard overrides | "
-          "panda blocked | engaged |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| drive | lag (s) | min l (m) | at t (s) | min l above 5 m/s (m) | at t (s) | min headway above 5 m/s (s) "
+          "| min gap (m) | collisions | guard overrides | panda blocked | engaged |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for spec in a.drives:
         for lag in (float(x) for x in a.lags.split(",")):
             r = lag_row(spec, lag)
-            print(f"| {r['drive']} | {lag:g} | {r['min_margin_m']:.2f} | {r['at_t_s']:.1f} | {r['min_gap_m']:.2f} | "
+            print(f"| {r['drive']} | {lag:g} | {r['min_margin_m']:.2f} | {r['at_t_s']:.1f} | "
+                  f"{r['min_margin_moving_m']:.2f} | {r['moving_at_t_s']:.1f} | {r['min_headway_moving_s']:.2f} | "
+                  f"{r['min_gap_m']:.2f} | "
                   f"{r['collisions']} | {r['overrides']} | {r['panda_blocked']} | {r['engaged_share']:.2f} |",
                   flush=True)
     return 0

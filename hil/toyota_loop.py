@@ -16,6 +16,8 @@
 * **the plant** (:class:`LaggedPlant`): while cruise is active and the driver's feet are off, the
   ego's acceleration follows ACCEL_CMD through a first-order lag (``lag_s``, default 0.3 s: the
   car does not take ACCEL_CMD instantly); otherwise the recorded human drives, as in the fs_ecu HIL.
+  Without a visible target the recorded car's speed caps the command (``free_road='human'``:
+  the recording is open loop, so the ego must not run ahead of where its leads were recorded).
 
 Every frame of both directions also goes through :class:`hil.panda_toyota.PandaToyota`; its
 verdicts are in ``ReplayResult.frames['panda']``.
@@ -30,7 +32,7 @@ from typing import Any
 import can
 import numpy as np
 
-from fs_ecu.model.vehicle import integrate_speed
+from fs_ecu.model.vehicle import ego_accel, integrate_speed
 
 from .panda_toyota import PandaToyota
 from .plant import Plant
@@ -223,15 +225,22 @@ def make_toyota_loop(base: type) -> type:
         def drive(self, k: int, x: float, visible: bool) -> None:
             t = self.t0 + k * self.dt
             feet = self.script.gas_at(t - self.t0) or t < self.brake_until
+            driver = max(self.hv_l[k] + (self.hx_l[k] - x) * self.inv_sync, 0.0)
             if self.cruise_active and not feet:
                 self.engaged = 1
                 self.ever_engaged = True
-                self.plant.command_accel(0.0 if self.cruise_state == 7 else self.accel_cmd)
-                self.v_applied = self.accel_cmd
+                a = 0.0 if self.cruise_state == 7 else self.accel_cmd
+                if self.cap_free and not visible:
+                    # an open-loop recording: without a target the driver's set speed (the recorded
+                    # car's) caps the car, as in the fs_ecu HIL (free_road='human'); it only lowers
+                    cap = ego_accel(driver, self.plant.v, self.plant.params)
+                    if cap < a:
+                        a = cap
+                self.plant.command_accel(a)
+                self.v_applied = a
             else:
                 self.engaged = 0
-                driver = self.hv_l[k] + (self.hx_l[k] - x) * self.inv_sync
-                self.plant.command(max(driver, 0.0), by_driver=True)
+                self.plant.command(driver, by_driver=True)
 
         def _result(self, wall: float, sim_s: float) -> Any:
             self.panda.finish(self.t0 + sim_s)
