@@ -21,7 +21,7 @@ Every blocked frame and every RX fault is counted by reason; a clean run has 0 o
 from __future__ import annotations
 
 from collections import Counter
-from typing import Any
+from typing import Any, Callable
 
 import can
 
@@ -46,7 +46,10 @@ def _signed16(hi: int, lo: int) -> int:
 class PandaToyota(can.Listener):
     """Frames in bus order -> panda's verdicts; `blocked` and `rx_faults` count by reason."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], float] | None = None) -> None:
+        # `clock`: the time of a frame, when its timestamp is another process's clock (an external
+        # ECU stamps its frames with its own wall clock, the HIL's car with the simulated one)
+        self._clock = clock
         self.controls_allowed = False
         self.cruise_engaged_prev = False
         self.gas_pressed = False
@@ -69,7 +72,8 @@ class PandaToyota(can.Listener):
             self.rx(msg)
 
     def rx(self, msg: can.Message) -> None:
-        fid, t, d = msg.arbitration_id, float(msg.timestamp), msg.data
+        fid, d = msg.arbitration_id, msg.data
+        t = self._clock() if self._clock is not None else float(msg.timestamp)
         self.rx_frames += 1
         check = RX_CHECKS.get(fid)
         if check is None:
@@ -104,7 +108,7 @@ class PandaToyota(can.Listener):
         """True if panda would send it on; counts the reason otherwise."""
         fid, d = msg.arbitration_id, msg.data
         self.tx_frames += 1
-        self._lag_check(float(msg.timestamp))
+        self._lag_check(self._clock() if self._clock is not None else float(msg.timestamp))
         reason = None
         if TX_WHITELIST.get(fid) != len(d) or msg.is_extended_id:
             reason = f"0x{fid:03X} not whitelisted"

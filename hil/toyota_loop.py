@@ -102,7 +102,8 @@ def make_toyota_loop(base: type) -> type:
         def __init__(self, drive: Any, setup: Any, opt: Any, lead: Any, bus: can.BusABC, node: Any,
                      periods: tuple[int, int], logger: can.Listener | None, label: str) -> None:
             super().__init__(drive, setup, opt, lead, bus, node, periods, logger, label)
-            self.panda = PandaToyota()
+            self._t = 0.0
+            self.panda = PandaToyota(clock=lambda: self._t)   # one timebase: the loop's
             self.side = ToyotaVehicleSide(bus, log=_Tee(logger, self.panda), on_tx_error=self._tx_error)
             p = self.plant
             self.plant = LaggedPlant(p.params, x=p.x, v=p.v, driver=p.driver, lag_s=opt.lag_s)
@@ -151,6 +152,7 @@ def make_toyota_loop(base: type) -> type:
             self.engage_t = max(t, self.brake_until) + self.script.reengage_s
 
         def send_sensors(self, k: int, t: float, v: float, visible: bool, gap: float) -> bool:
+            self._t = t
             self._driver(t, v)
             side = self.side
             kph = v * KPH
