@@ -22,7 +22,7 @@ criterion:
   kind: headway               # l(z) = gap - h * ego_speed, paper eq. (9)
   h: 0.4                      # s, smallest time headway in the study's human driving data
 ecu:
-  cmd_rate_hz: 33.333333333   # ACC_CONTROL every 30 ms, as openpilot sends it (opendbc car/toyota/carcontroller.py: every 3rd 100 Hz frame)
+  cmd_rate_hz: 33.333333333333336   # = 100/3, 1/it is exactly 0.03 in binary floating point: ACC_CONTROL every 30 ms, as openpilot sends it (opendbc car/toyota/carcontroller.py: every 3rd 100 Hz frame)
   status_rate_hz: 10          # no ECU_STATUS on this car; kept for the fs_ecu log view
   radar_period_s: 0.05        # radar TRACK_A/B, 20 Hz (opendbc toyota_tss2_adas.dbc; the 2017 candump)
   ego_period_s: 0.02          # SPEED 0x0B4, 50 Hz (the 2017 RAV4 candump in ../shared/data)
