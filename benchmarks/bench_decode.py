@@ -46,8 +46,8 @@ BEGIN, END = "<!-- bench_decode:begin -->", "<!-- bench_decode:end -->"
 
 LOOP = """
 import sys, can
-from fs_ecu.can.dbc import dbc_path, load_dbc
-db = load_dbc(dbc_path(sys.argv[2]))
+from fs_ecu.logs.decode import get_profile
+db = get_profile(sys.argv[2]).db   # the profile's layouts (the Toyota ones come from opendbc)
 known = {m.frame_id for m in db.messages}
 n = 0
 for msg in can.LogReader(sys.argv[1]):
@@ -120,7 +120,6 @@ def measure(args: argparse.Namespace, out: Path) -> dict:
         synthetic_fs_log(src, 120.0)
     log = out / f"bench_{args.frames // 1000}k.log"
     frames = make_log(src, args.frames, log)
-    dbc = "toyota_rav4_tssp.dbc" if profile == "toyota_rav4_tssp" else "fs_ecu.dbc"
     # as users meet it: Python caches the modules' bytecode (a session may disable that; the warm-up writes it)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")
@@ -141,7 +140,7 @@ def measure(args: argparse.Namespace, out: Path) -> dict:
     res["cli"] = {"wall_s": round(w, 3), "cpu_s": round(c, 3), "frames_per_s": round(frames / w)}
     print(f"fs-ecu decode (CLI, start-up included):  {w:7.3f} s  (CPU {c:.3f} s)  {frames / w:12,.0f} frames/s",
           flush=True)
-    w, c, r = run_child([sys.executable, "-c", LOOP, str(log), dbc], 1, env=env, text=True)
+    w, c, r = run_child([sys.executable, "-c", LOOP, str(log), profile], 1, env=env, text=True)
     res["loop"] = {"wall_s": round(w, 3), "cpu_s": round(c, 3), "frames_per_s": round(frames / w),
                    "decoded": int(r.stdout.strip())}
     print(f"per-frame LogReader + decode_message:    {w:7.3f} s  (CPU {c:.3f} s)  {frames / w:12,.0f} frames/s",
