@@ -155,10 +155,12 @@ def measure(args: argparse.Namespace, out: Path) -> dict:
     print(f"decode_log (library, in process):        {w:7.3f} s  (CPU {c:.3f} s)  {frames / w:12,.0f} frames/s",
           flush=True)
     if args.cantools:
-        from fs_ecu.can.dbc import dbc_path
+        from fs_ecu.logs.decode import get_profile
 
+        dbc_file = out / f"{profile}.dbc"   # the profile's layouts as a file (the Toyota ones are generated)
+        dbc_file.write_text(get_profile(profile).db.as_dbc_string(), encoding="utf-8")
         with open(log, "rb") as fin:
-            w, c, _ = run_child([sys.executable, "-m", "cantools", "decode", "-s", str(dbc_path(dbc))], 1, stdin=fin)
+            w, c, _ = run_child([sys.executable, "-m", "cantools", "decode", "-s", str(dbc_file)], 1, stdin=fin)
         res["cantools_cli"] = {"wall_s": round(w, 3), "cpu_s": round(c, 3), "frames_per_s": round(frames / w)}
         print(f"cantools decode CLI (stdin):             {w:7.3f} s  (CPU {c:.3f} s)", flush=True)
     res["ratio_cli_vs_loop"] = round(res["loop"]["wall_s"] / res["cli"]["wall_s"], 1)
