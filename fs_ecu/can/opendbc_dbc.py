@@ -20,6 +20,8 @@ from pathlib import Path
 
 import cantools
 
+from fs_ecu.model.errors import FsEcuError
+
 __all__ = ["OPENDBC_VERSION", "OpendbcMissing", "opendbc_text", "load_opendbc", "merged_database",
            "TSS2_PT", "TSS2_RADAR", "TSSP_PT", "TSSP_RADAR"]
 
@@ -29,7 +31,7 @@ TSS2_PT, TSS2_RADAR = "toyota_nodsu_pt_generated", "toyota_tss2_adas"
 TSSP_PT, TSSP_RADAR = "toyota_new_mc_pt_generated", "toyota_adas"
 
 
-class OpendbcMissing(ImportError):
+class OpendbcMissing(FsEcuError, ImportError):
     """opendbc is not installed (or not the pinned version's layout source)."""
 
 

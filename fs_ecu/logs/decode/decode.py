@@ -104,7 +104,7 @@ def decode_log(
         warnings.append(f"{unparsed} row(s) could not be parsed and were skipped: "
                         + "; ".join(reader.libpanda.bad_examples))
     meta: dict[str, Any] = {
-        "source": str(path), "profile": prof.name, "dbc": prof.dbc.name, "dbc_sha256": _sha256(prof.dbc),
+        "source": str(path), "profile": prof.name, "dbc": prof.dbc.name, "dbc_sha256": _sha256(prof),
         "fs_ecu_version": __version__,
         "frames": reader.frames_read, "t_first": t_first, "t_last": t_last,
         "decode_seconds": round(elapsed, 4),
@@ -121,9 +121,15 @@ def decode_log(
     return DecodeResult(str(path), meta, output, series)
 
 
-def _sha256(path: Path) -> str:
-    """The DBC's content hash: which signal definitions produced a decoded series."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+def _sha256(prof: Any) -> str:
+    """The layouts' content hash: which signal definitions produced a decoded series.
+
+    A shipped DBC file is hashed as it is; layouts generated from opendbc (the Toyota profiles)
+    have no file, so their generated DBC text is hashed.
+    """
+    path = Path(prof.dbc)
+    data = path.read_bytes() if path.is_file() else prof.db.as_dbc_string().encode("utf-8")
+    return hashlib.sha256(data).hexdigest()
 
 
 def _from_drive_csv(path: Path, out: str | Path | None, fmt: str | None, keep: bool,
