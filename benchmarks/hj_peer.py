@@ -1,7 +1,7 @@
 """The peer solve for bench_reach.py: the same problem in hj_reachability 0.7.0 (JAX, CPU).
 
 Run by bench_reach.py in a separate interpreter that has hj_reachability, jax and
-this project installed (e.g. /work/team/venv-hj/bin/python). It builds the very
+this project installed (e.g. a separate venv's bin/python). It builds the very
 same per-point dynamics arrays (offline_reach.dynamics, numpy only; a(z) from
 the fs_ecu controller) and hands hj_reachability a Dynamics whose Hamiltonian
 and partial max magnitudes look them up at each grid state, with its
