@@ -454,9 +454,7 @@ class ReplayLoop:
         if node is not None and not realtime:
             node.shutdown(t_last + self.dt)
         if realtime:
-            deadline = time.monotonic() + 0.2
-            while time.monotonic() < deadline:
-                self.side.drain(timeout=0.02)
+            self.side.drain(timeout=0.02, until=time.monotonic() + 0.2)
         else:
             self.side.drain()
         if node is not None:

@@ -14,6 +14,7 @@ is another subclass: it names its codec's messages and maps ego speed and lead t
 
 from __future__ import annotations
 
+import time
 import uuid
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -181,10 +182,15 @@ class VehicleSide:
             self._log(msg)
         return msg, self._receive(msg)
 
-    def drain(self, timeout: float = 0.0) -> int:
-        """Receive (and account) everything in flight; the number of frames."""
+    def drain(self, timeout: float = 0.0, until: float | None = None) -> int:
+        """Receive (and account) everything in flight; the number of frames.
+
+        `until` (time.monotonic()): stop then even if frames keep coming. An external ECU never
+        falls silent (it keeps sending its 33-100 Hz frames after the drive), so a drain that
+        waits for a quiet `timeout` would never return.
+        """
         n = 0
-        while self.recv_frame(timeout) is not None:
+        while (until is None or time.monotonic() < until) and self.recv_frame(timeout) is not None:
             n += 1
         return n
 

@@ -90,3 +90,35 @@ def test_hook_wraps_both_endpoints_and_sensor_periods_are_checked() -> None:
     assert sensor_periods(cfg, 0.01) == (2, 5)
     with pytest.raises(PeriodError, match="ecu.ego_period_s"):
         sensor_periods(cfg, 0.03)
+
+
+def test_drain_returns_by_its_deadline_while_an_external_ecu_keeps_sending() -> None:
+    # An ECU in another process never falls silent: a drain waiting for a quiet bus never returned
+    # (the RAV4 two-process replay hung after its drive). `until` bounds it by the wall clock.
+    import threading
+    import time
+
+    with BusPair.open(prefix="vs-chatty") as buses:
+        node = EcuNode(buses.ecu, load_config("paper"), None, allow_unverified=True)
+        side = FsVehicleSide(buses.car)
+        stop = threading.Event()
+
+        def chatter() -> None:
+            t = 0.0
+            while not stop.is_set():
+                node.service(t)             # CRUISE_CMD at 20 Hz, ECU_STATUS at 10 Hz
+                t += 0.005
+                time.sleep(0.002)
+
+        th = threading.Thread(target=chatter, daemon=True)
+        th.start()
+        try:
+            time.sleep(0.1)
+            t0 = time.monotonic()
+            n = side.drain(timeout=0.05, until=t0 + 0.3)
+            took = time.monotonic() - t0
+        finally:
+            stop.set()
+            th.join(timeout=5)
+    assert n > 0                                     # it did receive the frames in flight
+    assert took < 0.3 + 0.05 + 0.5                   # and returned (one recv timeout past `until`, plus slack)
