@@ -44,15 +44,21 @@ SHARED_LOG = ROOT.parent / "shared" / "data" / "rav4_2017_tssp_60s.candump.log"
 DOCS = (ROOT / "README.md", ROOT / "docs" / "log_decoding.md")
 BEGIN, END = "<!-- bench_decode:begin -->", "<!-- bench_decode:end -->"
 
+# A frame whose length is not its layout's (real logs have them: opendbc's TRACK_B is 6 bytes, the
+# 2017 car sends some with 4) raises DecodeError; an analyst's loop skips it, as fs-ecu rejects it.
 LOOP = """
 import sys, can
+from cantools.database import DecodeError
 from fs_ecu.logs.decode import get_profile
 db = get_profile(sys.argv[2]).db   # the profile's layouts (the Toyota ones come from opendbc)
 known = {m.frame_id for m in db.messages}
 n = 0
 for msg in can.LogReader(sys.argv[1]):
     if msg.arbitration_id in known:
-        db.decode_message(msg.arbitration_id, msg.data)
+        try:
+            db.decode_message(msg.arbitration_id, msg.data)
+        except DecodeError:
+            pass
         n += 1
 print(n)
 """
@@ -157,10 +163,11 @@ def measure(args: argparse.Namespace, out: Path) -> dict:
     if args.cantools:
         from fs_ecu.logs.decode import get_profile
 
-        dbc_file = out / f"{profile}.dbc"   # the profile's layouts as a file (the Toyota ones are generated)
+        dbc_file = out / f"{profile}.dbc"   # the profile's layouts as a file (the Toyota ones are generated;
+        # opendbc's have overlapping signals that cantools only loads with --no-strict, as fs-ecu does)
         dbc_file.write_text(get_profile(profile).db.as_dbc_string(), encoding="utf-8")
         with open(log, "rb") as fin:
-            w, c, _ = run_child([sys.executable, "-m", "cantools", "decode", "-s", str(dbc_file)], 1, stdin=fin)
+            w, c, _ = run_child([sys.executable, "-m", "cantools", "decode", "-s", "--no-strict", str(dbc_file)], 1, stdin=fin)
         res["cantools_cli"] = {"wall_s": round(w, 3), "cpu_s": round(c, 3), "frames_per_s": round(frames / w)}
         print(f"cantools decode CLI (stdin):             {w:7.3f} s  (CPU {c:.3f} s)", flush=True)
     res["ratio_cli_vs_loop"] = round(res["loop"]["wall_s"] / res["cli"]["wall_s"], 1)
