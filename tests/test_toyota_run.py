@@ -1,0 +1,45 @@
+"""`fs-ecu run --vehicle toyota_rav4_tss2`: the interface's filters, the merged radar bus (--radar-channel)."""
+
+from __future__ import annotations
+
+import can
+
+from fs_ecu.can.merged_bus import MergedBus
+from fs_ecu.cli import main as ecu_main
+from fs_ecu.ecu.vehicles import default_profile, make_interface
+from fs_ecu.model.config import load_config
+from hil.vehicle_side import virtual_channel
+from toyota_helpers import Car
+
+
+def test_filters_are_the_interfaces_inputs() -> None:
+    itf = make_interface("toyota_rav4_tss2", load_config(default_profile("toyota_rav4_tss2")))
+    ids = {f["can_id"] for f in itf.can_filters()}
+    assert ids == {0x0B4, 0x0AA, 0x1D2, 0x1D3, 0x226} | set(range(0x180, 0x190))
+
+
+def test_merged_bus_reads_both_and_sends_on_the_car_bus() -> None:
+    car_ch, radar_ch = virtual_channel("car"), virtual_channel("radar")
+    car_peer, radar_peer = can.Bus(interface="virtual", channel=car_ch), can.Bus(interface="virtual", channel=radar_ch)
+    merged = MergedBus(can.Bus(interface="virtual", channel=car_ch), can.Bus(interface="virtual", channel=radar_ch))
+    try:
+        car = Car()
+        car_peer.send(car.frame("SPEED", SPEED=36.0))
+        radar_peer.send(car.frame("TRACK_A_0", LONG_DIST=30.0, VALID=1))
+        got = {merged.recv(timeout=0.5).arbitration_id for _ in range(2)}
+        assert got == {0x0B4, 0x180}
+        assert merged.recv(timeout=0.05) is None
+        merged.send(can.Message(arbitration_id=0x343, data=bytes(8), is_extended_id=False))
+        assert car_peer.recv(timeout=0.5).arbitration_id == 0x343 and radar_peer.recv(timeout=0.05) is None
+    finally:
+        merged.shutdown()
+        car_peer.shutdown()
+        radar_peer.shutdown()
+
+
+def test_run_with_a_radar_channel(capsys) -> None:
+    rc = ecu_main(["run", "--vehicle", "toyota_rav4_tss2", "--interface", "virtual", "--channel", virtual_channel("c"),
+                   "--radar-channel", virtual_channel("r"), "--duration", "0.3"])
+    err = capsys.readouterr().err
+    assert rc == 0 and "vehicle=toyota_rav4_tss2 profile=toyota_rav4_tss2" in err and '"ACC_CONTROL"' in err
+    assert ecu_main(["run", "--vehicle", "nope", "--interface", "virtual", "--channel", "x", "--duration", "0.1"]) == 2
