@@ -93,3 +93,19 @@ def test_lead_skipping_quiet_rows_gives_the_row_by_row_result():
         np.testing.assert_array_equal(fast.step(dist[a:b], lat[a:b], usable[a:b]),
                                       slow.step(dist[a:b], lat[a:b], usable[a:b], skip=False))
     assert fast.switches == slow.switches > 5
+
+
+def test_the_ecus_one_row_step_gives_the_decoders_result():
+    # the RAV4 interface calls step_one once per radar scan on plain lists; same rule, same leads
+    rng = np.random.default_rng(5)
+    rows = 3000
+    dist = np.cumsum(rng.normal(0, 0.4, (rows, 16)), axis=0) + rng.uniform(10, 120, 16)
+    dist[rng.random((rows, 16)) < 0.01] += 30
+    dist[rng.random((rows, 16)) < 0.01] = 255.0                 # "no target"
+    lat = np.cumsum(rng.normal(0, 0.05, (rows, 16)), axis=0) + rng.uniform(-3, 3, 16)
+    usable = rng.random((rows, 16)) > 0.02
+    rows_sel, one = LeadSelector(), LeadSelector()
+    want = rows_sel.step(dist, lat, usable)
+    got = [one.step_one(dist[k].tolist(), lat[k].tolist(), usable[k].tolist()) for k in range(rows)]
+    np.testing.assert_array_equal(np.array(got), want)
+    assert one.switches == rows_sel.switches > 5

@@ -89,6 +89,25 @@ def test_steering_lka_counter_rolls_over_six_bits() -> None:
     assert seen[:3] == [0, 1, 2] and seen[63] == 63 and seen[64] == 0
 
 
+def test_constant_frames_packed_once_per_counter_are_the_packed_frames() -> None:
+    # the keep-alive frames come from a per-counter cache when given read-only signals: byte for byte
+    # what packing each time gives, over a full counter cycle and after the mapping changes
+    from types import MappingProxyType
+
+    msg = merged_database(TSS2_PT, TSS2_RADAR).get_message_by_name("STEERING_LKA")
+    cached, packed = ToyotaTxChannel(msg), ToyotaTxChannel(msg)
+    sig = {"SET_ME_1": 1, "STEER_REQUEST": 0, "STEER_TORQUE_CMD": 0, "LKA_STATE": 0}
+    ro = MappingProxyType(dict(sig))
+    for k in range(140):
+        if k == 100:                                 # another constant mapping: the cache follows it
+            sig = {**sig, "LKA_STATE": 5}
+            ro = MappingProxyType(dict(sig))
+        a, b = cached.frame(ro), packed.frame(sig)
+        assert bytes(a.data) == bytes(b.data), k
+        cached.commit()
+        packed.commit()
+
+
 def test_no_hand_written_toyota_layout_ships() -> None:
     from pathlib import Path
     dbc_dir = Path(__file__).resolve().parents[1] / "dbc"

@@ -86,6 +86,21 @@ class LeadSelector:
             k += 1
         return out
 
+    def step_one(self, dist: list[float], lat: list[float], usable: list[bool]) -> int:
+        """One row of :meth:`step` on plain lists: the ECU's once-per-scan call, where building
+        numpy arrays for 16 values costs more than the rule itself."""
+        p = self.p
+        entry, exit_m = p.entry_lat_m, p.exit_lat_m
+        nearest, nearest_d = -1, float("inf")
+        exit_row = []
+        for i, (d, la, u) in enumerate(zip(dist, lat, usable)):
+            ok = u and d < NO_TARGET_M
+            a = abs(la)
+            exit_row.append(ok and a <= exit_m)
+            if ok and a <= entry and d < nearest_d:
+                nearest, nearest_d = i, d
+        return self._row(dist, exit_row, nearest, nearest_d)
+
     _WINDOW = 256
 
     def _skip_quiet_rows(self, k: int, dist: np.ndarray, in_exit: np.ndarray, nearest: np.ndarray,

@@ -17,6 +17,7 @@ core: the core may be engaged while the driver has not handed over, and then ACC
 from __future__ import annotations
 
 import math
+from types import MappingProxyType
 from typing import Any
 
 import can
@@ -35,10 +36,11 @@ ACC, LKA, HUD = "ACC_CONTROL", "STEERING_LKA", "LKAS_HUD"
 LKA_PERIOD_S, HUD_PERIOD_S = 0.01, 1.0
 #: LKAS_HUD as a camera with nothing to show sends it (the static values openpilot's
 #: create_ui_command sends with no lines, no alert)
-HUD_SIGNALS = {"LKAS_STATUS": 1, "LEFT_LINE": 2, "RIGHT_LINE": 2, "BARRIERS": 0, "SET_ME_X01": 1, "SET_ME_X02": 2,
-               "LANE_SWAY_FLD": 7, "LANE_SWAY_SENSITIVITY": 2, "LANE_SWAY_TOGGLE": 1, "LDA_SA_TOGGLE": 1,
-               "LDA_SENSITIVITY": 2, "LDW_EXIST": 1}
-LKA_SIGNALS = {"SET_ME_1": 1, "STEER_REQUEST": 0, "STEER_TORQUE_CMD": 0, "LKA_STATE": 0}
+#: read-only (MappingProxyType): ToyotaTxChannel packs a constant frame once per counter value
+HUD_SIGNALS = MappingProxyType({"LKAS_STATUS": 1, "LEFT_LINE": 2, "RIGHT_LINE": 2, "BARRIERS": 0, "SET_ME_X01": 1,
+                                "SET_ME_X02": 2, "LANE_SWAY_FLD": 7, "LANE_SWAY_SENSITIVITY": 2, "LANE_SWAY_TOGGLE": 1,
+                                "LDA_SA_TOGGLE": 1, "LDA_SENSITIVITY": 2, "LDW_EXIST": 1})
+LKA_SIGNALS = MappingProxyType({"SET_ME_1": 1, "STEER_REQUEST": 0, "STEER_TORQUE_CMD": 0, "LKA_STATE": 0})
 _FAIL_SAFE = EcuState.FAIL_SAFE
 
 
@@ -65,6 +67,7 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
             Output(self._hud, lambda _cc: HUD_SIGNALS, HUD_PERIOD_S),   # type: ignore[arg-type]
         )
         self._stats = self.rx.stats
+        self.receive = self.rx.receive   # type: ignore[method-assign]  # bound once: it runs per frame
         self._now = 0.0
         self._last_cmd: float | None = None
         self._lead_valid = False

@@ -23,8 +23,6 @@ import math
 from typing import Any
 
 import can
-import numpy as np
-
 from fs_ecu.can.codec import CodecStats, Reject
 from fs_ecu.can.motorola import MotorolaLayout
 from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
@@ -91,10 +89,11 @@ class ToyotaReceiver:
         self.acc_faulted = False
         self.set_speed = 0.0
         self.brake_pressed = False
-        self.track_dist = np.full(N_TRACKS, NO_TARGET_M)
-        self.track_lat = np.zeros(N_TRACKS)
-        self.track_rel = np.zeros(N_TRACKS)
-        self.track_valid = np.zeros(N_TRACKS, bool)
+        # plain lists: one slot written per frame, all read once per scan (numpy scalars cost more here)
+        self.track_dist = [NO_TARGET_M] * N_TRACKS
+        self.track_lat = [0.0] * N_TRACKS
+        self.track_rel = [0.0] * N_TRACKS
+        self.track_valid = [False] * N_TRACKS
         self.lead = -1
 
     # ---------------------------------------------------------------- receive
@@ -187,10 +186,10 @@ class ToyotaReceiver:
         if not self._scan_new:
             return self._lead
         self._scan_new = False
-        fresh = np.fromiter((st.last_valid_t is not None and now - st.last_valid_t <= st.timeout_s + _EPS
-                             for st in self.tracks), bool, N_TRACKS)
-        usable = (fresh & self.track_valid)[None, :]
-        k = int(self.selector.step(self.track_dist[None, :], self.track_lat[None, :], usable)[0])
+        valid = self.track_valid
+        usable = [bool(valid[i]) and st.last_valid_t is not None and now - st.last_valid_t <= st.timeout_s + _EPS
+                  for i, st in enumerate(self.tracks)]
+        k = self.selector.step_one(self.track_dist, self.track_lat, usable)
         self.lead = k
         self._lead = (False, math.inf, 0.0) if k < 0 else (True, float(self.track_dist[k]), float(self.track_rel[k]))
         return self._lead
