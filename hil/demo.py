@@ -18,7 +18,7 @@ from fs_ecu.cli_paths import check_figure_file
 from fs_ecu.cli_runner import UsageError
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.core import EcuState
-from fs_ecu.ecu.run import _info, add_common, prepare
+from fs_ecu.ecu.run import add_common, info, prepare
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.plots import save_figure
 
@@ -67,7 +67,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     config, table = prepare(args)
     allow = args.allow_unverified or table is None
     if table is None and not args.allow_unverified:
-        _info("no safety table for this profile yet: demo runs unverified (GUARD_STATE=DISABLED)")
+        info("no safety table for this profile yet: demo runs unverified (GUARD_STATE=DISABLED)")
     note = "no table" if table is None else f"guard table {table.source}"
     setup = EcuSetup(config, table, allow, note)
     dt = _tick(config)

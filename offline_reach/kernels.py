@@ -37,7 +37,7 @@ import os
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 from .derivatives import WENO_EPS
 from .grid import GHOST
@@ -124,74 +124,88 @@ def _tube_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
     return min(h, cap)
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _weno5_derivs(vp, ii, jj, kk, ig, ir, ie):  # type: ignore[no-untyped-def]
+    """(left, right) WENO5 derivatives on the gap, rel and ego axes at padded index (ii, jj, kk)."""
+    c = vp[ii, jj, kk]
+    lg, pg = _weno_pair((vp[ii - 2, jj, kk] - vp[ii - 3, jj, kk]) * ig,
+                        (vp[ii - 1, jj, kk] - vp[ii - 2, jj, kk]) * ig,
+                        (c - vp[ii - 1, jj, kk]) * ig,
+                        (vp[ii + 1, jj, kk] - c) * ig,
+                        (vp[ii + 2, jj, kk] - vp[ii + 1, jj, kk]) * ig,
+                        (vp[ii + 3, jj, kk] - vp[ii + 2, jj, kk]) * ig)
+    lr, pr = _weno_pair((vp[ii, jj - 2, kk] - vp[ii, jj - 3, kk]) * ir,
+                        (vp[ii, jj - 1, kk] - vp[ii, jj - 2, kk]) * ir,
+                        (c - vp[ii, jj - 1, kk]) * ir,
+                        (vp[ii, jj + 1, kk] - c) * ir,
+                        (vp[ii, jj + 2, kk] - vp[ii, jj + 1, kk]) * ir,
+                        (vp[ii, jj + 3, kk] - vp[ii, jj + 2, kk]) * ir)
+    le, pe = _weno_pair((vp[ii, jj, kk - 2] - vp[ii, jj, kk - 3]) * ie,
+                        (vp[ii, jj, kk - 1] - vp[ii, jj, kk - 2]) * ie,
+                        (c - vp[ii, jj, kk - 1]) * ie,
+                        (vp[ii, jj, kk + 1] - c) * ie,
+                        (vp[ii, jj, kk + 2] - vp[ii, jj, kk + 1]) * ie,
+                        (vp[ii, jj, kk + 3] - vp[ii, jj, kk + 2]) * ie)
+    return lg, pg, lr, pr, le, pe
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _upwind1_derivs(vp, ii, jj, kk, ig, ir, ie):  # type: ignore[no-untyped-def]
+    """(left, right) first-order one-sided differences, as _weno5_derivs."""
+    c = vp[ii, jj, kk]
+    return ((c - vp[ii - 1, jj, kk]) * ig, (vp[ii + 1, jj, kk] - c) * ig,
+            (c - vp[ii, jj - 1, kk]) * ir, (vp[ii, jj + 1, kk] - c) * ir,
+            (c - vp[ii, jj, kk - 1]) * ie, (vp[ii, jj, kk + 1] - c) * ie)
+
+
 @njit(parallel=True, cache=True, fastmath=True)
+def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
+              alpha, inv_dx, local, cap, weno5):  # type: ignore[no-untyped-def]
+    """out = c0 * v0 + c1 * (v + dt * min(cap, H_LF(v))), v = interior of vp.
+
+    `weno5` (bool) picks the derivatives. It is compiled as a literal: numba builds one machine
+    code per value and prunes the other branch, so each scheme's loop is the branch-free code a
+    hand-specialised kernel would be (a runtime branch here cost 22 % and changed the rounding).
+    All arrays and scalars float32 (see module docstring); gap_scale (n_gap,) divides the gap rate
+    on a graded gap axis (ones when uniform).
+    """
+    literally(weno5)
+    n0, n1, n2 = out.shape
+    g = 3
+    ig, ir, ie = inv_dx[0], inv_dx[1], inv_dx[2]
+    ag, ar, ae = alpha[0], alpha[1], alpha[2]
+    for i in prange(n0):
+        ii = i + g
+        gs = gap_scale[i]
+        for j in range(n1):
+            jj = j + g
+            for k in range(n2):
+                kk = k + g
+                if weno5:
+                    lg, pg, lr, pr, le, pe = _weno5_derivs(vp, ii, jj, kk, ig, ir, ie)
+                else:
+                    lg, pg, lr, pr, le, pe = _upwind1_derivs(vp, ii, jj, kk, ig, ir, ie)
+                r = _tube_rate(pg, pr, pe, lg, lr, le, gap_rate[j, k] * gs, lead_lo[j, k], lead_hi[j, k],
+                               ego_lo[i, j, k], ego_hi[i, j, k], ag, ar, ae, local, cap)
+                out[i, j, k] = c0 * v0[i, j, k] + c1 * (vp[ii, jj, kk] + dt * r)
+
+
+# The two schemes' kernels: compiled callers that pass the literal (a Python-level call with a
+# plain bool would make numba retry the dispatch for the literal on every call: ~170 ms).
+@njit(cache=True)
 def stage_weno5_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
                    alpha, inv_dx, local, cap):  # type: ignore[no-untyped-def]
-    """out = c0 * v0 + c1 * (v + dt * min(cap, H_LF(v))), v = interior of vp, WENO5 derivatives.
-
-    All arrays and scalars float32 (see module docstring); gap_scale (n_gap,) divides the
-    gap rate on a graded gap axis (ones when uniform).
-    """
-    n0, n1, n2 = out.shape
-    g = 3
-    ig, ir, ie = inv_dx[0], inv_dx[1], inv_dx[2]
-    ag, ar, ae = alpha[0], alpha[1], alpha[2]
-    for i in prange(n0):
-        ii = i + g
-        gs = gap_scale[i]
-        for j in range(n1):
-            jj = j + g
-            for k in range(n2):
-                kk = k + g
-                c = vp[ii, jj, kk]
-                lg, pg = _weno_pair((vp[ii - 2, jj, kk] - vp[ii - 3, jj, kk]) * ig,
-                                    (vp[ii - 1, jj, kk] - vp[ii - 2, jj, kk]) * ig,
-                                    (c - vp[ii - 1, jj, kk]) * ig,
-                                    (vp[ii + 1, jj, kk] - c) * ig,
-                                    (vp[ii + 2, jj, kk] - vp[ii + 1, jj, kk]) * ig,
-                                    (vp[ii + 3, jj, kk] - vp[ii + 2, jj, kk]) * ig)
-                lr, pr = _weno_pair((vp[ii, jj - 2, kk] - vp[ii, jj - 3, kk]) * ir,
-                                    (vp[ii, jj - 1, kk] - vp[ii, jj - 2, kk]) * ir,
-                                    (c - vp[ii, jj - 1, kk]) * ir,
-                                    (vp[ii, jj + 1, kk] - c) * ir,
-                                    (vp[ii, jj + 2, kk] - vp[ii, jj + 1, kk]) * ir,
-                                    (vp[ii, jj + 3, kk] - vp[ii, jj + 2, kk]) * ir)
-                le, pe = _weno_pair((vp[ii, jj, kk - 2] - vp[ii, jj, kk - 3]) * ie,
-                                    (vp[ii, jj, kk - 1] - vp[ii, jj, kk - 2]) * ie,
-                                    (c - vp[ii, jj, kk - 1]) * ie,
-                                    (vp[ii, jj, kk + 1] - c) * ie,
-                                    (vp[ii, jj, kk + 2] - vp[ii, jj, kk + 1]) * ie,
-                                    (vp[ii, jj, kk + 3] - vp[ii, jj, kk + 2]) * ie)
-                r = _tube_rate(pg, pr, pe, lg, lr, le, gap_rate[j, k] * gs, lead_lo[j, k], lead_hi[j, k],
-                               ego_lo[i, j, k], ego_hi[i, j, k], ag, ar, ae, local, cap)
-                out[i, j, k] = c0 * v0[i, j, k] + c1 * (c + dt * r)
+    """One RK stage (as _stage_nb) with WENO5 derivatives."""
+    _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, alpha, inv_dx,
+              local, cap, True)
 
 
-@njit(parallel=True, cache=True, fastmath=True)
+@njit(cache=True)
 def stage_upwind1_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
                      alpha, inv_dx, local, cap):  # type: ignore[no-untyped-def]
-    """As stage_weno5_nb with first-order one-sided differences."""
-    n0, n1, n2 = out.shape
-    g = 3
-    ig, ir, ie = inv_dx[0], inv_dx[1], inv_dx[2]
-    ag, ar, ae = alpha[0], alpha[1], alpha[2]
-    for i in prange(n0):
-        ii = i + g
-        gs = gap_scale[i]
-        for j in range(n1):
-            jj = j + g
-            for k in range(n2):
-                kk = k + g
-                c = vp[ii, jj, kk]
-                lg = (c - vp[ii - 1, jj, kk]) * ig
-                pg = (vp[ii + 1, jj, kk] - c) * ig
-                lr = (c - vp[ii, jj - 1, kk]) * ir
-                pr = (vp[ii, jj + 1, kk] - c) * ir
-                le = (c - vp[ii, jj, kk - 1]) * ie
-                pe = (vp[ii, jj, kk + 1] - c) * ie
-                r = _tube_rate(pg, pr, pe, lg, lr, le, gap_rate[j, k] * gs, lead_lo[j, k], lead_hi[j, k],
-                               ego_lo[i, j, k], ego_hi[i, j, k], ag, ar, ae, local, cap)
-                out[i, j, k] = c0 * v0[i, j, k] + c1 * (c + dt * r)
+    """One RK stage (as _stage_nb) with first-order one-sided differences."""
+    _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, alpha, inv_dx,
+              local, cap, False)
 
 
 @njit(parallel=True, cache=True)

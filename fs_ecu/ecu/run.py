@@ -27,10 +27,11 @@ from fs_ecu.model.controller import ParameterError
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.model.table import SafetyTable, TableError
 
-__all__ = ["register", "add_common", "bus_config", "prepare", "cmd_run", "set_realtime", "UsageError"]
+__all__ = ["register", "add_common", "bus_config", "prepare", "cmd_run", "set_realtime", "info", "UsageError"]
 
 
-def _info(msg: str) -> None:
+def info(msg: str) -> None:
+    """A status line on stderr, prefixed `fs-ecu:` (stdout stays for data; `fs-ecu demo` says its lines the same way)."""
     print(f"fs-ecu: {msg}", file=sys.stderr, flush=True)
 
 
@@ -180,13 +181,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     guard = "table " + (f"{table.source} (TABLE_ID 0x{table.table_id:04X})" if table else "none")
-    _info(f"running on {kwargs.get('interface')}:{kwargs.get('channel')} vehicle={args.vehicle} profile={config.name} {guard} "
+    info(f"running on {kwargs.get('interface')}:{kwargs.get('channel')} vehicle={args.vehicle} profile={config.name} {guard} "
           f"cmd={config.ecu.cmd_rate_hz:g} Hz status={config.ecu.status_rate_hz:g} Hz")
     if table is None:
-        _info("no safety table: " + ("engaging unverified (GUARD_STATE=DISABLED)" if args.allow_unverified
+        info("no safety table: " + ("engaging unverified (GUARD_STATE=DISABLED)" if args.allow_unverified
                                      else "the ECU will not engage (use --allow-unverified)"))
     if args.rt_priority is not None:
-        _info(set_realtime(args.rt_priority))
+        info(set_realtime(args.rt_priority))
     try:
         rc = node.run(stop, duration=args.duration)
     finally:
@@ -194,7 +195,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         bus.shutdown()
         for s, h in old.items():
             signal.signal(s, h)
-    _info("stopped; stats " + json.dumps(node.stats.as_dict(), sort_keys=True))
+    info("stopped; stats " + json.dumps(node.stats.as_dict(), sort_keys=True))
     return rc
 
 
