@@ -42,8 +42,12 @@ def interrupt(module: str, *args: str, cwd: Path, ready: str, timeout: float = 1
 
     Returns (exit status, every stderr line after `ready`).
     """
+    # SIGINT back to its default in the child: a test runner started in the background of a
+    # non-interactive shell inherits SIGINT ignored, and Python then installs no KeyboardInterrupt
+    # handler, so the signal under test would be dropped (rc 0) whatever the CLI does.
     proc = subprocess.Popen([sys.executable, "-m", module, *args], cwd=cwd, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)})
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert proc.stderr is not None
     deadline = time.monotonic() + timeout
     seen = []
