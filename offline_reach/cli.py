@@ -2,7 +2,7 @@
 
     fs-reach build CONFIG -o TABLE       solve (HJ) + tighten (soundness) + verify, atomic write
     fs-reach verify TABLE [--samples N] [--seed S] [--hold SECONDS] [--json OUT]
-    fs-reach show TABLE -o fig.png [--data CSV ...]
+    fs-reach show TABLE -o fig.png [--data CSV ...]   (+ slices of W when the table is certified)
     fs-reach export TABLE --format c -o table.h
     fs-reach edges TABLE [-o OUT]        check the far-edge clamps, re-verify, write the record
     fs-reach data-fractions [TABLE ...] --data CSV ...
@@ -168,15 +168,26 @@ def _load_drives(paths: Sequence[str]) -> list:
 def _cmd_show(a: argparse.Namespace) -> int:
     import numpy as np
 
-    from .show import save_figure
+    from .show import SLICE_SPEEDS, save_figure
     check_figure_file(a.output, "-o")
     table = _load_table(a.table)
     data = None
     if a.data:
         drives = _load_drives(a.data)
         data = tuple(np.concatenate([getattr(d, k) for d in drives]) for k in ("gap", "rel_speed", "ego_speed"))
-    path = save_figure(table, a.output, data=data, gap_max=a.gap_max)
+    # a certificate adds the W row; a table without one keeps the HJ figure (and says so)
+    try:
+        cert = table.certificate()
+        why = "" if cert is not None else "the table has no certificate (fs-reach certify TABLE --write adds one)"
+    except TableError as exc:
+        cert, why = None, str(exc)
+    path = save_figure(table, a.output, data=data, gap_max=a.gap_max, certificate=cert)
     print(f"wrote {path}")
+    if cert is None:
+        print(f"note: W panels skipped: {why}")
+    else:
+        print("W panels: slices of the certified invariant set at ego "
+              + ", ".join(f"{e:g}" for e in SLICE_SPEEDS) + " m/s against the HJ boundary V = 0")
     return EXIT_OK
 
 
@@ -321,7 +332,8 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=_cmd_verify)
 
-    s = sub.add_parser("show", help="PNG: 3-D boundary view and 2-D slices at ego 5..30 m/s")
+    s = sub.add_parser("show", help="PNG: 3-D boundary view and 2-D slices at ego 5..30 m/s; "
+                                    "with a certificate, slices of W too")
     s.add_argument("table", help="table path or shipped name")
     s.add_argument("-o", "--output", required=True, help="PNG to write")
     s.add_argument("--data", nargs="*", help="driving-data CSVs to overlay on the slices")

@@ -7,6 +7,9 @@ slices at many ego speeds stacked on it (no marching cubes needed).
 Right: 2-D slices in the (rel_speed, gap) plane at ego speeds 5, 10, 15,
 20, 25 and 30 m/s: safe region shaded, V = 0 boundary in yellow, and the
 driving-data states within +-2.5 m/s of the slice speed when given.
+With a certificate (`fs-reach certify --write`), a row below adds the same
+slices of the certified invariant set W (offline_reach/show_certificate.py);
+without one the figure is the HJ view alone.
 """
 
 from __future__ import annotations
@@ -20,13 +23,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from fs_ecu.plots import save_figure as write_figure  # noqa: E402
+from fs_ecu.model.certificate import Certificate  # noqa: E402
 from fs_ecu.model.table import SafetyTable  # noqa: E402
+from fs_ecu.plots import save_figure as write_figure  # noqa: E402
+
+from .show_certificate import draw_w_row  # noqa: E402
 
 __all__ = ["SLICE_SPEEDS", "boundary_gap", "render", "save_figure"]
 
 SLICE_SPEEDS = (5.0, 10.0, 15.0, 20.0, 25.0, 30.0)
 DATA_BAND = 2.5  # m/s: data states shown on a slice are within this of its ego speed
+HJ_HEIGHT_IN = 8.5  # the HJ view's height (inches); the W row adds W_HEIGHT_IN below it
+W_HEIGHT_IN = 5.4
 
 
 def boundary_gap(table: SafetyTable) -> np.ndarray:
@@ -64,21 +72,31 @@ def _slice(table: SafetyTable, ego: float, n_rel: int = 241, n_gap: int = 321,
 
 
 def render(table: SafetyTable, data: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-           speeds: Sequence[float] = SLICE_SPEEDS, gap_max: float | None = None, title: str | None = None):
-    """The figure (matplotlib Figure); `data` = (gap, rel_speed, ego_speed) arrays to overlay."""
+           speeds: Sequence[float] = SLICE_SPEEDS, gap_max: float | None = None, title: str | None = None,
+           certificate: Certificate | None = None):
+    """The figure (matplotlib Figure); `data` = (gap, rel_speed, ego_speed) arrays to overlay.
+
+    `certificate` (the table's, `SafetyTable.certificate()`): add a row of W slices at `speeds`.
+    """
     gstar = boundary_gap(table)
     if gap_max is None:
         finite = gstar[np.isfinite(gstar)]
         top = float(np.nanmax(finite)) if finite.size else float(table.gap[-1])
         gap_max = float(min(table.gap[-1], max(20.0, 1.15 * top)))
-    fig = plt.figure(figsize=(17, 8.5))
+    total_in = HJ_HEIGHT_IN + (W_HEIGHT_IN if certificate is not None else 0.0)
+    fig = plt.figure(figsize=(17, total_in))
+    # the HJ view keeps its layout in its own band at the top: y, h given in its 0..1 coordinates
+    band0, band = 1.0 - HJ_HEIGHT_IN / total_in, HJ_HEIGHT_IN / total_in
+
+    def rect(x: float, y: float, w: float, h: float) -> tuple[float, float, float, float]:
+        return (x, band0 + y * band, w, h * band)
     crit = table.meta.get("criterion", {})
     name = table.meta.get("controller", {}).get("name", "?")
     fig.suptitle(title or f"Safe set (V > 0) of {name}, {crit.get('kind', '?')} criterion"
                  + (f" (h = {crit.get('h')} s)" if crit.get("kind") == "headway" else "")
                  + f", horizon {float(table.meta.get('horizon_s', float('nan'))):.4g} s  [{Path(table.source).name}]")
     # --- 3-D boundary view
-    ax3 = fig.add_axes((0.04, 0.06, 0.38, 0.84), projection="3d")
+    ax3 = fig.add_axes(rect(0.04, 0.06, 0.38, 0.84), projection="3d")
     R, E = np.meshgrid(table.rel_speed, table.ego_speed, indexing="ij")
     Z = np.clip(gstar, None, gap_max)
     ax3.plot_surface(R, E, np.ma.masked_invalid(Z), color="tab:red", alpha=0.55, linewidth=0,
@@ -98,7 +116,7 @@ def render(table: SafetyTable, data: tuple[np.ndarray, np.ndarray, np.ndarray] |
     ax3.set_title("V = 0 boundary (safe set above the surface)")
     # --- 2-D slices
     for n, ego in enumerate(speeds):
-        ax = fig.add_axes((0.45 + (n % 3) * 0.185, 0.53 - (n // 3) * 0.45, 0.155, 0.36))
+        ax = fig.add_axes(rect(0.45 + (n % 3) * 0.185, 0.53 - (n // 3) * 0.45, 0.155, 0.36))
         if not (table.ego_speed[0] <= ego <= table.ego_speed[-1]):
             ax.text(0.5, 0.5, f"ego {ego:g} m/s\noff the grid", ha="center", va="center", transform=ax.transAxes)
             continue
@@ -122,6 +140,9 @@ def render(table: SafetyTable, data: tuple[np.ndarray, np.ndarray, np.ndarray] |
         ax.set_ylabel("gap (m)", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
+    if certificate is not None:
+        w_in = W_HEIGHT_IN / total_in
+        draw_w_row(fig, table, certificate, speeds, data, gap_max, bottom=0.12 * w_in, height=0.64 * w_in)
     return fig
 
 
