@@ -369,7 +369,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--write", action="store_true", help="store the certificate in the table file (atomic)")
     c.add_argument("-o", "--output", help="write the certified table here instead (implies --write)")
     c.add_argument("--latency", type=float, nargs=2, metavar=("RADAR_S", "EGO_S"),
-                   help="oldest input ages (default: the freshness limits, stale_periods x period)")
+                   help="oldest input ages, radar and ego speed (default: the freshness limits, stale_periods x "
+                        "period: 0.15 s for the 20 Hz radar, 0.06 s for the 50 Hz EGO_SPEED)")
     c.add_argument("--errors", type=float, nargs=3, metavar=("GAP_M", "REL_MPS", "EGO_MPS"),
                    help="measurement error bounds (default 0.01 each: one DBC step)")
     c.add_argument("--data", nargs="*", help="drive CSVs for the share inside W (default: ../shared/data/*_1hz.csv "
