@@ -117,3 +117,20 @@ def test_certifies_full_grid_and_coverage(small):
     cov = res.coverage(table)
     assert cov["in_W"] >= 0.9 and cov["fs_allowed"] >= 0.9
     assert res.meta["wall_s"]["total"] < 60
+
+
+@pytest.mark.parametrize("name", ["paper", "original_headway"])
+def test_w_does_not_depend_on_the_far_edges(name: str) -> None:
+    # leaving through gap > 160 m or rel > +15 m/s counts as inside only through F (grid-free);
+    # certified on a box 80 m and 10 m/s larger (same cells), W on the shipped cells is unchanged
+    tab = SafetyTable.load(resolve_table(name))
+    base = certify(tab)
+    g, r, e = tab.gap, tab.rel_speed, tab.ego_speed
+    dg, dr = g[1] - g[0], r[1] - r[0]
+    g2 = np.concatenate([g, g[-1] + dg * np.arange(1, int(round(80 / dg)) + 1)])
+    r2 = np.concatenate([r, r[-1] + dr * np.arange(1, int(round(10 / dr)) + 1)])
+    big = certify(tab, axes=(g2, r2, e))
+    sub = big.mask[: base.mask.shape[0], : base.mask.shape[1], :]
+    assert big.mask.shape[0] > base.mask.shape[0] and big.mask.shape[1] > base.mask.shape[1]
+    np.testing.assert_array_equal(sub, base.mask)
+    assert (base.mask & BIT_W).any()
