@@ -1,7 +1,7 @@
 """`fs-reach sweep`: run a design sweep's points as Dask tasks, resumably; write the summary and plots.
 
-Why Dask: a point is minutes of independent work (solve, tighten, verify, HIL
-replays), the natural unit of a task. By default a LocalCluster of
+Why Dask: a point is minutes of independent work (solve, tighten, verify, certify,
+HIL replays), the natural unit of a task. By default a LocalCluster of
 `workers` processes (one thread each) runs them; with `scheduler` they go to
 an existing dask.distributed cluster (`tcp://host:8786`, as `fs-ecu
 decode --scheduler`), whose workers must have fs-ecu installed and see
@@ -14,7 +14,7 @@ workers' environment (or pass numba_threads, applied with
 numba.set_num_threads in every task).
 
 Resume: a point is done when `points/<key>.json` exists with the same
-settings (grid, horizon, sample counts); those are skipped, so a killed
+settings (grid, horizon, sample counts, certificate method); those are skipped, so a killed
 sweep picks up where it stopped. Failed points are recorded and not retried
 unless retry_failed.
 """
@@ -30,13 +30,13 @@ from typing import Any, Callable
 
 from fs_ecu.model.atomic import atomic_output
 
-from .sweep_point import HIL_KEYS, point_paths, read_point, run_point
+from .sweep_point import CERT_KEYS, HIL_KEYS, point_paths, read_point, run_point
 from .sweep_spec import SweepSpec
 
 __all__ = ["SweepResult", "run_sweep", "write_summary", "pending_points", "SUMMARY_COLUMNS"]
 
 SUMMARY_COLUMNS = ("key", "status", "verified", "safe_share", "safe_volume", "data_inside", "data_inside_on_grid",
-                   "conservatism", "excess_max", "n_false_safe") + HIL_KEYS + ("wall_s", "error")
+                   "conservatism", "excess_max", "n_false_safe") + CERT_KEYS + HIL_KEYS + ("wall_s", "error")
 
 
 @dataclass

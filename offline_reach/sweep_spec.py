@@ -6,7 +6,7 @@ YAML::
     base: paper                    # a shipped reach config name, or a YAML path (relative to the spec)
     grid: {gap: [0, 160, 41], rel_speed: [-20, 15, 29], ego_speed: [0, 35, 29]}   # optional
     horizon_s: 10.0                # optional (default: the base config's)
-    build: {verify_samples: 20000, samples_per_round: 10000}                    # optional
+    build: {verify_samples: 20000, samples_per_round: 10000, certify: true}     # optional
     hil: {max_drive_s: null}       # optional: replay only the first max_drive_s of each drive
     axes:                          # BLOCK.KEY[.INDEX]: a list, or {start, stop, num}
       controller.h.0: [0.2, 0.4, 0.6, 0.8, 1.0]
@@ -40,7 +40,7 @@ __all__ = ["Axis", "SweepSpec", "Point", "load_sweep_spec", "sweep_spec_from_map
 
 BLOCKS = ("controller", "vehicle", "disturbance", "criterion")
 _KEYS = ("name", "description", "base", "grid", "horizon_s", "build", "hil", "axes")
-_BUILD_KEYS = {"verify_samples": 100_000, "samples_per_round": 30_000, "rounds": 1}
+_BUILD_KEYS = {"verify_samples": 100_000, "samples_per_round": 30_000, "rounds": 1, "certify": True}
 _HIL_KEYS = {"max_drive_s": None}
 
 
@@ -80,9 +80,14 @@ class SweepSpec:
     hil: dict[str, Any] = field(default_factory=lambda: dict(_HIL_KEYS))
 
     def settings_meta(self) -> dict[str, Any]:
-        """What a finished point must have been computed with to be reused (grid, horizon, sample counts)."""
+        """What a finished point must have been computed with to be reused (grid, horizon, sample counts,
+        the certificate's method). A record without the method (made before points were certified, or
+        by another certify) does not match, so the point is computed again: its replay ran without the
+        certified guard, and its figures would be missing from the summary."""
+        from .certify import METHOD
         return {"grid": self.base.grid.to_meta(), "horizon_s": self.base.horizon_s,
-                "base": self.base.name, "build": dict(self.build), "hil": dict(self.hil)}
+                "base": self.base.name, "build": dict(self.build), "hil": dict(self.hil),
+                "certify": METHOD if self.build.get("certify", True) else None}
 
     def points(self) -> list[Point]:
         base = _blocks(self.base.ecu)
@@ -201,6 +206,8 @@ def sweep_spec_from_mapping(data: Any, source: str = "<mapping>", base_dir: Path
     if changes:
         base = base.replace(**changes)
     build = _options(source, "build", data.get("build"), _BUILD_KEYS)
+    if not isinstance(build["certify"], bool):
+        raise ConfigError(source, "build.certify", f"must be true or false, got {build['certify']!r}")
     hil = _options(source, "hil", data.get("hil"), _HIL_KEYS)
     raw_axes = data.get("axes")
     if not isinstance(raw_axes, Mapping) or not raw_axes:

@@ -15,9 +15,12 @@ import numpy as np
 import pytest
 import yaml
 
+from fs_ecu.ecu.guard import Guard
 from fs_ecu.model.config import ConfigError
 from fs_ecu.model.table import SafetyTable, resolve_table
+from offline_reach.certify import BIT_FS, BIT_W, config_of_table, read_certificate
 from offline_reach.sweep import pending_points, run_sweep
+from offline_reach.sweep_point import CERT_KEYS, point_paths
 from offline_reach.sweep_plots import pareto_front
 from offline_reach.sweep_spec import load_sweep_spec, sweep_spec_from_mapping
 
@@ -97,11 +100,31 @@ def test_four_points_on_a_two_worker_local_cluster(tmp_path: Path) -> None:
         assert r["verified"] and r["n_false_safe"] == 0
         assert 0.0 < r["safe_share"] < 1.0 and 0.0 <= r["data_inside"] <= 1.0
         assert r["hil"]["rms_jerk_mps3"] is not None and r["hil"]["collisions"] == 0
+        _assert_certificate(r, table)
     rows = list(csv.DictReader(open(res.summary, encoding="utf-8")))
     assert {row["key"] for row in rows} == {r["key"] for r in res.records}
+    for row in rows:                                                  # the certificate's figures are columns
+        assert all(row[k] != "" for k in CERT_KEYS) and 0.0 <= float(row["cert_in_W"]) <= 1.0
     assert {p.name for p in res.plots} == {"pareto.png", "slices.png"}
     again = run_sweep(spec, out, data_dir=None, workers=2, quiet=True, plots=False, say=said.append)
     assert again.computed == [] and sorted(again.skipped) == sorted(r["key"] for r in res.records)
+
+
+def _assert_certificate(r: dict, table: SafetyTable) -> None:
+    """The point's certificate: stored in its npz, bound to its table, the figures those of the mask."""
+    guard = Guard(config_of_table(table), table, fallback_table=None)
+    assert r["hil_certified"] and guard.certificate is not None      # the replay's guard reads it
+    cert = read_certificate(table)                                   # refused on another loop or grid
+    assert cert.shape == tuple(n - 1 for n in table.value.shape)
+    cov = cert.coverage(table)                                        # recomputed from the stored mask
+    assert r["cert_in_W"] == pytest.approx(cov["in_W"]) and r["cert_fs_allowed"] == pytest.approx(cov["fs_allowed"])
+    for k in ("cert_in_W", "cert_fs_allowed", "cert_data_in_W", "cert_data_fs"):
+        assert 0.0 <= r[k] <= 1.0, (k, r[k])
+    assert r["cert_fs_allowed"] <= r["cert_in_W"] and r["cert_data_fs"] <= r["cert_data_in_W"]
+    assert r["cert_W_outside_hj"] >= 0.0 and r["cert_iterations"] >= 1 and r["cert_wall_s"] > 0.0
+    fs, w = (cert.mask & BIT_FS) > 0, (cert.mask & BIT_W) > 0
+    assert not (fs & ~w).any()                                        # FS allowed only inside W
+    assert r["certificate"]["cells"]["W"] == int(w.sum()) > 0
 
 
 def test_a_failed_point_is_recorded_and_the_rest_go_on(tmp_path: Path) -> None:
@@ -113,6 +136,29 @@ def test_a_failed_point_is_recorded_and_the_rest_go_on(tmp_path: Path) -> None:
     assert len(bad) == 2 and all("h must be non-decreasing" in r["error"] for r in bad)
     assert len([r for r in res.records if r["status"] == "ok"]) == 2
     assert any("no real drives" in n for r in res.records if r["status"] == "ok" for n in r["notes"])
+
+
+def test_a_point_made_without_the_certificate_is_computed_again(tmp_path: Path) -> None:
+    """Records of an older version (settings without the certificate's method) or of a sweep with
+    build.certify false do not count as done: their replays ran without the certified guard."""
+    spec = load_sweep_spec(_spec(tmp_path))
+    out = tmp_path / "out"
+    (out / "points").mkdir(parents=True)
+    old, same = spec.points()[:2]
+    settings = spec.settings_meta()
+    assert settings["certify"] and settings["build"]["certify"] is True
+    legacy = {k: v for k, v in settings.items() if k != "certify"}
+    legacy["build"] = {k: v for k, v in settings["build"].items() if k != "certify"}
+    for point, s in ((old, legacy), (same, settings)):
+        point_paths(out, point.key)[1].write_text(json.dumps({"key": point.key, "status": "ok", "settings": s}))
+    todo, done = pending_points(spec, out)
+    assert done == [same.key] and old.key in {p.key for p in todo}
+    uncertified = load_sweep_spec(_spec(tmp_path, TINY.replace("samples_per_round: 300}",
+                                                               "samples_per_round: 300, certify: false}")))
+    assert uncertified.settings_meta()["certify"] is None
+    assert pending_points(uncertified, out)[1] == []                  # certified records are not its points
+    with pytest.raises(ConfigError, match="build.certify"):
+        load_sweep_spec(_spec(tmp_path, TINY.replace("samples_per_round: 300}", "samples_per_round: 300, certify: 1}")))
 
 
 def test_resume_after_kill_computes_no_point_twice(tmp_path: Path) -> None:
