@@ -68,8 +68,15 @@ def _plot_fronts(records: Sequence[dict[str, Any]], path: Path) -> Path | None:
         ax.scatter(x, y, s=18, c="0.6", label="designs")
         order = front[np.argsort(x[front])]
         ax.plot(x[order], y[order], "o-", color="C0", label="Pareto front")
+        # front designs that tie (the same figures to plotting precision) share one label, one per line:
+        # drawn one by one they overprint each other and none can be read
+        ties: dict[tuple[float, float], list[int]] = {}
         for i in front:
-            ax.annotate(_h_label(rs[i]), (x[i], y[i]), fontsize=6, xytext=(3, 3), textcoords="offset points")
+            ties.setdefault((round(float(x[i]), 3), round(float(y[i]), 2)), []).append(int(i))
+        for group in ties.values():
+            ax.annotate("\n".join(_h_label(rs[i]) for i in group), (x[group[0]], y[group[0]]), fontsize=6,
+                        xytext=(3, 3), textcoords="offset points", ha="right" if sense == "max" else "left",
+                        va="bottom")
         for i, r in enumerate(rs):
             if is_paper_design(r):
                 ax.scatter([x[i]], [y[i]], marker="*", s=160, color="C3", zorder=5, label="paper (0.4, 1.2, 1.8)")
