@@ -1,8 +1,10 @@
 # The paper's open question: which FollowerStopper headways h = (h1, h2, h3) s keep the human-driving
 # states safe, cost least in conservatism and drive most like a human? The paper picks (0.4, 1.2, 1.8).
 # Coarse grid (41 x 29 x 29, same box as the shipped tables) and 20k verification samples per point:
-# a design study, not a shipped table (`fs-reach build` makes those). 5 x 3 x 3 = 45 points,
-# about 25 CPU-s each (a third build, two thirds the HIL replays of the two real drives).
+# a design study, not a shipped table (`fs-reach build` makes those). 5 x 3 x 3 = 45 points, each
+# certified; about 27 CPU-s each (a third the build, ~1 s the certificate, the rest the HIL replays
+# of the two real drives): 45 points took 17 min on 2 workers at load ~4 on 2 shared cores
+# (~10 min idle). Results: docs/sweeps.md.
 #   fs-reach sweep headway -o out/sweep_headway --workers 2
 name: headway
 base: paper
