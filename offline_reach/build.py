@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from fs_ecu.model.config import ConfigError
+from fs_ecu.model.config import ConfigError, EcuConfig
 from fs_ecu.model.controller import ParameterError
 from fs_ecu.model.table import SafetyTable, TableError
 
@@ -86,11 +86,13 @@ def _saved_solve(cfg: ReachConfig, path: str | Path) -> SafetyTable:
     return table
 
 
-def _certified(table: SafetyTable, tell: Callable[[str], None]) -> SafetyTable:
-    """The table with its certificate attached (skipped, said, for loops certify cannot handle)."""
+def _certified(table: SafetyTable, tell: Callable[[str], None], config: EcuConfig) -> SafetyTable:
+    """The table with its certificate attached (skipped, said, for loops certify cannot handle).
+    config: the reach config's profile: its command period, input ages and resolutions are the
+    certificate's assumptions (the table carries no build record yet to find it by)."""
     from .certify_report import run_certify
     try:
-        run = run_certify(table)
+        run = run_certify(table, config=config)
     except ValueError as exc:
         tell(f"{TAG} certify: skipped ({exc})")
         return table
@@ -165,7 +167,7 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
         steps["verify"] = rep.wall_s
 
     if certify and (verification is None or verification["passed"]):
-        table = _certified(table, tell)
+        table = _certified(table, tell, cfg.ecu)
 
     meta = dict(table.meta)
     meta["build"] = {"config": cfg.to_meta(), "steps_wall_s": {k: round(v, 1) for k, v in steps.items()},

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.config import EcuConfig, list_profiles, load_config
 from fs_ecu.model.table import SafetyTable, resolve_table
 from offline_reach.certify_fallback import FallbackBound, fallback_bound
 from offline_reach.certify_game import fcells, greatest_fixed_point, prefix_sum, transitions
@@ -32,7 +32,7 @@ from offline_reach.certify_params import CertifyParams, pack
 from offline_reach.simulate import ClosedLoop
 
 __all__ = ["certify", "CertifyResult", "CertifyParams", "attach_certificate", "read_certificate",
-           "config_of_table", "BIT_FS", "BIT_W", "BIT_F", "METHOD", "DEFAULT_AXES"]
+           "config_of_table", "profile_of_table", "BIT_FS", "BIT_W", "BIT_F", "METHOD", "DEFAULT_AXES"]
 
 BIT_FS, BIT_W, BIT_F = 1, 2, 4
 METHOD = "cell-abstraction/interval+monotone-corners/fallback-forever-terminal/gfp-prefix-sums"
@@ -40,10 +40,28 @@ METHOD = "cell-abstraction/interval+monotone-corners/fallback-forever-terminal/g
 DEFAULT_AXES = ((0.0, 160.0, 101), (-20.0, 15.0, 71), (0.0, 35.0, 71))
 
 
+def profile_of_table(table: SafetyTable) -> EcuConfig | None:
+    """The shipped profile the table's build record names, when it hashes like the table (else None).
+
+    Why: the certificate's assumptions (command period, input ages, error bounds, the fallback's
+    hold) are run-time settings of the profile, not of the closed loop the hash covers. Without
+    this, every table was certified under EcuConfig()'s defaults, the fs_ecu DBC's 20 Hz, which
+    is not the RAV4's 33.3 Hz ACC_CONTROL nor its radar's resolution.
+    """
+    build = table.meta.get("build")
+    cfg_meta = build.get("config") if isinstance(build, dict) else None
+    name = cfg_meta.get("profile") if isinstance(cfg_meta, dict) else None
+    if not isinstance(name, str) or name not in list_profiles():
+        return None
+    cfg = load_config(name)
+    return cfg if cfg.params_sha256() == table.params_sha256 else None
+
+
 def config_of_table(table: SafetyTable, config: EcuConfig | None = None) -> EcuConfig:
-    """The closed loop a table was built for, with run-time settings from `config` (else defaults)."""
+    """The closed loop a table was built for, with run-time settings from `config`, else from its
+    profile (:func:`profile_of_table`), else EcuConfig()'s defaults."""
     loop = ClosedLoop.from_meta(table.meta)
-    base = config if config is not None else EcuConfig()
+    base = config if config is not None else (profile_of_table(table) or EcuConfig())
     cfg = replace(base, controller=loop.controller, vehicle=loop.vehicle, disturbance=loop.disturbance,
                   criterion=loop.criterion)
     if cfg.params_sha256() != table.params_sha256:
@@ -179,6 +197,7 @@ def certify(source: SafetyTable | EcuConfig | str, *, config: EcuConfig | None =
     mask = (W * BIT_W | (W & ok[0]) * BIT_FS | (W & fcell) * BIT_F).astype(np.uint8).reshape(shape)
     meta = {
         "method": METHOD,
+        "profile": cfg.name,              # whose ecu/guard settings the assumptions below come from
         "T": cp.T, "latency_radar_s": cp.latency_radar_s, "latency_ego_s": cp.latency_ego_s,
         "error_bounds": {"gap": cp.e_gap, "rel_speed": cp.e_rel, "ego_speed": cp.e_ego},
         "params": cp.to_meta(),

@@ -1,18 +1,24 @@
-"""Assumptions of the certificate: one frozen record, defaults traced to the config and the DBC.
+"""Assumptions of the certificate: one frozen record, every default read from the profile's ``ecu`` block.
 
-* T: the command period, 1 / ecu.cmd_rate_hz (0.05 s).
+The profile is the one the table was built for (``certify.config_of_table`` finds it by the table's
+build record and its hash), so a vehicle's certificate rests on its own bus, not on the fs_ecu DBC's:
+
+* T: the command period, 1 / ecu.cmd_rate_hz (fs_ecu 20 Hz: 0.05 s; the RAV4's ACC_CONTROL
+  33.3 Hz: 0.03 s).
 * latency_radar_s: oldest radar frame the ECU still uses, ecu.stale_periods x
-  ecu.radar_period_s (3 x 50 ms = 0.15 s, the freshness limit). It moves the
-  FollowerStopper's inputs only: the fallback reads the ego speed alone.
-* latency_ego_s: the same for EGO_SPEED, stale_periods x ego_period_s
-  (3 x 20 ms = 0.06 s). Kept apart from the radar's because the fallback's
+  ecu.radar_period_s (3 x 50 ms = 0.15 s, the freshness limit, on both vehicles: RADAR_LEAD and the
+  RAV4's TRACK_A are 20 Hz). It moves the FollowerStopper's inputs only: the fallback reads the ego
+  speed alone.
+* latency_ego_s: the same for the ego speed, stale_periods x ego_period_s (3 x 20 ms = 0.06 s:
+  EGO_SPEED, the RAV4's SPEED 0x0B4). Kept apart from the radar's because the fallback's
   braking rests on it: with a 0.15 s old ego speed the held fallback command
   v_ego_meas - decel (tau + hold) may equal the current speed (no braking at all
   for a period), which no certificate can hide.
-* e_gap, e_rel, e_ego: measurement error bounds, one DBC resolution step each
-  (LEAD_GAP 0.01 m, LEAD_REL_SPEED 0.01 m/s, EGO_SPEED 0.01 m/s: twice the
-  rounding error of the quantisation). Real radars are noisier; pass larger
-  bounds (docs/certify.md reports the effect).
+* e_gap, e_rel, e_ego: measurement error bounds, one encoding step of each input
+  (ecu.gap_resolution_m, rel_speed_resolution_mps, ego_speed_resolution_mps: the fs_ecu DBC's
+  0.01 m, 0.01 m/s, 0.01 m/s; the RAV4's TRACK_A 0.04 m, 0.025 m/s and SPEED 0.01 km/h: twice the
+  rounding error of the quantisation). Real radars are noisier; pass larger bounds (docs/certify.md
+  reports the effect).
 """
 
 from __future__ import annotations
@@ -60,7 +66,9 @@ class CertifyParams:
         ecu = config.ecu
         base = dict(T=1.0 / ecu.cmd_rate_hz,
                     latency_radar_s=ecu.stale_periods * ecu.radar_period_s,
-                    latency_ego_s=ecu.stale_periods * ecu.ego_period_s)
+                    latency_ego_s=ecu.stale_periods * ecu.ego_period_s,
+                    e_gap=ecu.gap_resolution_m, e_rel=ecu.rel_speed_resolution_mps,
+                    e_ego=ecu.ego_speed_resolution_mps)
         base.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**base)
 

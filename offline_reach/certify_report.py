@@ -14,6 +14,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable
 from offline_reach.certify import DECIDE_FB, DECIDE_FS, CertifyResult, attach_certificate, certify, config_of_table
 
@@ -65,13 +66,14 @@ def drive_shares(res: CertifyResult, table: SafetyTable, drives: Sequence[Any]) 
 
 
 def run_certify(table: SafetyTable, *, drives: Sequence[Any] = (), soundness_samples: int = 0,
-                soundness_states: int = 0, **overrides: Any) -> CertifyRun:
+                soundness_states: int = 0, config: EcuConfig | None = None, **overrides: Any) -> CertifyRun:
     """Certify `table` (overrides: latency_radar_s, latency_ego_s, e_gap, e_rel, e_ego), optionally
-    record the soundness tests, measure coverage and the drives' shares, attach the certificate."""
-    res = certify(table, **overrides)
+    record the soundness tests, measure coverage and the drives' shares, attach the certificate.
+    config: whose run-time settings the assumptions come from (default: the table's profile)."""
+    res = certify(table, config=config, **overrides)
     if soundness_samples or soundness_states:
         from offline_reach.certify_check import record_soundness
-        record_soundness(res, config_of_table(table), n_period=soundness_samples, n_loop=soundness_states)
+        record_soundness(res, config_of_table(table, config), n_period=soundness_samples, n_loop=soundness_states)
     cov = res.coverage(table)
     res.meta["coverage"] = cov
     shares = drive_shares(res, table, drives) if drives else None

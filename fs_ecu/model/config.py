@@ -97,6 +97,13 @@ class EcuSettings:
     # largest accepted alive-counter jump (AUTOSAR E2E MaxDeltaCounter): 2 accepts one lost frame
     # as "OK, data lost"; 1 is the strict +1 rule. A repeat (0) is always an error.
     max_delta_counter: int = 2
+    # One step of the inputs' encoding on the bus (the fs_ecu DBC: LEAD_GAP, LEAD_REL_SPEED and
+    # EGO_SPEED all 0.01). The certificate's measurement error bounds (offline_reach.certify_params)
+    # are these steps: a vehicle whose layouts are coarser (the RAV4's radar: 0.04 m, 0.025 m/s)
+    # must say so here, or the certified guard would assume less error than its bus carries.
+    gap_resolution_m: float = 0.01
+    rel_speed_resolution_mps: float = 0.01
+    ego_speed_resolution_mps: float = 0.01
 
     _limits = {
         "cmd_rate_hz": (1.0, 100.0),
@@ -109,6 +116,9 @@ class EcuSettings:
         "max_jerk": (0.01, 1000.0),
         "failsafe_decel": (0.01, 20.0),
         "max_delta_counter": (1, 14),   # a 4-bit counter: a jump of 15 is a step back by one
+        "gap_resolution_m": (1e-6, 10.0),
+        "rel_speed_resolution_mps": (1e-6, 10.0),
+        "ego_speed_resolution_mps": (1e-6, 10.0),
     }
 
     def __post_init__(self) -> None:

@@ -25,8 +25,11 @@ ecu:
   cmd_rate_hz: 33.333333333333336   # = 100/3, 1/it is exactly 0.03 in binary floating point: ACC_CONTROL every 30 ms, as openpilot sends it (opendbc car/toyota/carcontroller.py: every 3rd 100 Hz frame)
   status_rate_hz: 10          # no ECU_STATUS on this car; kept for the fs_ecu log view
   radar_period_s: 0.05        # radar TRACK_A/B, 20 Hz (opendbc toyota_tss2_adas.dbc; the 2017 candump)
-  ego_period_s: 0.02          # SPEED 0x0B4, 50 Hz (the 2017 RAV4 candump in ../shared/data)
-  stale_periods: 3            # fresh = a valid frame within 3 periods (issue 15)
+  ego_period_s: 0.02          # SPEED 0x0B4, 50 Hz nominal; the 2017 TSS-P candump in ../shared/data shows 41.5 Hz (median 24 ms, largest gap 39 ms), inside the 60 ms limit below
+  stale_periods: 3            # fresh = a valid frame within 3 periods (issue 15): SPEED 60 ms, TRACK_A 150 ms, the certificate's input ages
+  gap_resolution_m: 0.04      # TRACK_A LONG_DIST step (opendbc toyota_tss2_adas.dbc): the certificate's gap error bound
+  rel_speed_resolution_mps: 0.025   # TRACK_A REL_SPEED step (same DBC): its rel-speed error bound
+  ego_speed_resolution_mps: 0.002777777777777778   # SPEED step 0.01 km/h (opendbc toyota_nodsu_pt): its ego error bound
   reengage_cycles: 17         # 0.5 s of valid inputs at 33.3 Hz before engaging (as paper's 10 at 20 Hz)
   max_accel: 2.0              # m/s^2 bound on the v_cmd rise (paper.yaml; ACCEL_CMD is then limited to rise at 4 m/s^3)
   max_jerk: 5.0               # m/s^3 bound on the change of that rise (paper.yaml)
