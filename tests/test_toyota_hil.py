@@ -13,7 +13,7 @@ from hil.harness import ReplayOptions, resolve_ecu, run_replay
 from hil.metrics import replay_metrics
 from hil.panda_toyota import PandaToyota
 from hil.quality import limit_cycle_metrics
-from hil.synthetic import builtin_drive
+from hil.synthetic import builtin_drive, close_brake_drive
 from hil.toyota_loop import DriverScript
 
 REAL = "rav4_drive_2020-07-08_1hz.csv"
@@ -70,6 +70,23 @@ def test_comfort_with_the_cars_lag() -> None:
     for band in ("0-5", "5-15", "15+"):
         assert q[f"rms_jerk_{band}_mps3"] is None or q[f"rms_jerk_{band}_mps3"] <= 1.5, (band, q)
     assert not [e for e in res.events if e["event"] == "collision"]
+
+
+def test_engaging_cruise_where_the_ecu_cannot_hands_the_car_back() -> None:
+    """The driver engages cruise 1.2 m behind a lead that then brakes: outside the safe set the core
+    does not engage. ACCEL_CMD 0 under the engaged PCM held the speed and collided (before
+    "cannot_engage"); now the ECU cancels within two of its periods and the driver keeps the car."""
+    drive = close_brake_drive(gap0=1.2, v_lead=6.0, t_brake=1.0)
+    res = run_replay(drive, _setup(), ReplayOptions(vehicle="toyota_rav4_tss2", driver=DriverScript(engage_at=0.1)))
+    p = res.frames["panda"]
+    assert p["blocked_total"] == 0 and p["rx_faults_total"] == 0, p
+    assert p["nonzero_accel_frames"] == 0                    # never actuated: the core never engaged
+    ev = [(e["t"], e["event"]) for e in res.events]
+    engaged = [t for t, e in ev if e == "cruise_engaged"]
+    cancels = [t for t, e in ev if e == "cancel_req"]
+    assert engaged and all(any(0.0 <= c - t <= 2 * 0.03 + 0.01 for c in cancels) for t in engaged), ev
+    assert res.ecu_stats["toyota"]["faults"]["cannot_engage"] >= 1
+    assert replay_metrics(res, drive)["collisions"] == 0
 
 
 @pytest.mark.slow

@@ -9,17 +9,17 @@ so what goes on the bus is the closed loop the table certifies. This module only
   controls_allowed: set on the rising edge of CRUISE_ACTIVE, cleared when it drops, on a brake
   press and on our own cancel), CRUISE_STATE >= 8 (engaged, not standstill), gas released, brake
   not pressed, ACC not faulted, every input fresh and valid, and the core engaged under a guard
-  state that actuates (NOMINAL, OVERRIDE = the fallback's braking, OUTSIDE_FS = the supervisor's
-  better worst case, NO_LEAD; DISABLED only under ``--allow-unverified``); UNVERIFIED never (the
-  core fails safe there, which cancels, below);
+  state that actuates: :data:`GUARD_ACTUATION`, one row per :class:`GuardState` member with its
+  reason (UNVERIFIED never; the core failing safe cancels, below);
 * limits only its rise (4 m/s^3, openpilot's jerk limit); falls pass unlimited for the reason
   :mod:`fs_ecu.ecu.limiter` gives (a lower acceleration is never less safe);
 * clamps to panda's [-3.5, 2.0] m/s^2 as a last line (the profile's [-3.0, 1.5] is inside);
 * sets PERMIT_BRAKING with openpilot's hysteresis (1 below 0.2, 0 above 0.3 m/s^2) and
   RELEASE_STANDSTILL (0 while CRUISE_STATE is 7 and the request is <= 0);
 * on a fault while the driver had handed over (inputs stale or invalid, ACC_FAULTED, the core
-  failing safe) sends CANCEL_REQ = 1 with ACCEL_CMD 0 for 1 s: the PCM drops cruise, so the
-  driver must engage again (a new rising edge of CRUISE_ACTIVE).
+  failing safe, or a core that cannot engage: the interface's ``fault_reason``) sends CANCEL_REQ = 1
+  with ACCEL_CMD 0 for 1 s: the PCM drops cruise, so the driver must engage again (a new rising
+  edge of CRUISE_ACTIVE).
 
 Every cycle with ACCEL_CMD 0 is counted by its first reason (:attr:`ToyotaAccel.zero_reasons`).
 """
@@ -28,18 +28,39 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Mapping
 
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.interface import CarControl
+from fs_ecu.ecu.states import EcuState
 
-__all__ = ["ToyotaAccel", "AccelLimits", "PANDA_ACCEL_MIN", "PANDA_ACCEL_MAX", "ACTUATING_GUARD_STATES"]
+__all__ = ["ToyotaAccel", "AccelLimits", "PANDA_ACCEL_MIN", "PANDA_ACCEL_MAX", "GUARD_ACTUATION",
+           "ACTUATING_GUARD_STATES"]
 
 #: opendbc safety/modes/toyota.h TOYOTA_LONG_LIMITS (min_accel -3500, max_accel 2000, in mm/s^2)
 PANDA_ACCEL_MIN, PANDA_ACCEL_MAX = -3.5, 2.0
-#: DISABLED exists only under --allow-unverified (no table, the user's explicit choice)
-ACTUATING_GUARD_STATES = frozenset({GuardState.NOMINAL, GuardState.OVERRIDE, GuardState.OUTSIDE_FS,
-                                    GuardState.NO_LEAD, GuardState.DISABLED})
+#: Per guard state: may ACCEL_CMD be non-zero (every car condition holding), and why. The issue's
+#: list names NOMINAL and OVERRIDE only; it predates OUTSIDE_FS and NO_LEAD. docs/toyota_rav4.md
+#: has the same table. Every GuardState member is a row (checked below): a new guard state must
+#: be classified here before this module imports.
+GUARD_ACTUATION: Mapping[GuardState, tuple[bool, str]] = MappingProxyType({
+    GuardState.NOMINAL: (True, "the FollowerStopper inside the safe set (issue 15's list)"),
+    GuardState.OVERRIDE: (True, "the fallback's full braking (issue 15's list)"),
+    GuardState.OUTSIDE_FS: (True, "outside the safe set, the FollowerStopper has the better worst case "
+                                  "(issue 10): ACCEL_CMD 0 is neither policy and, closing on a lead, worse "
+                                  "than the FollowerStopper alone"),
+    GuardState.NO_LEAD: (True, "no target, nothing to guard: the FollowerStopper's free-road command "
+                               "(ordinary ACC)"),
+    GuardState.DISABLED: (True, "no table, only under --allow-unverified: the user's explicit choice"),
+    GuardState.UNVERIFIED: (False, "off the table's grid or inputs unusable: nothing is verified"),
+})
+if set(GUARD_ACTUATION) != set(GuardState):   # pragma: no cover - a new guard state must be classified
+    raise RuntimeError(f"GUARD_ACTUATION lacks {sorted(set(GuardState) - set(GUARD_ACTUATION))}")
+#: the actuating rows, as the per-cycle test reads them (one set lookup)
+ACTUATING_GUARD_STATES = frozenset(g for g, (on, _why) in GUARD_ACTUATION.items() if on)
 CRUISE_STATE_STANDSTILL, CRUISE_STATE_ENGAGED = 7, 8
+_ACTIVE = EcuState.ACTIVE
 
 
 @dataclass(frozen=True)
@@ -110,7 +131,7 @@ class ToyotaAccel:
             reason = "acc_faulted"
         elif not inputs_ok:
             reason = "inputs"
-        elif not cc.engaged:
+        elif not cc.engaged or cc.state is not _ACTIVE:   # engaged is the core's ACTIVE; a CarControl built elsewhere must not actuate in FAIL_SAFE either
             reason = "not_engaged"
         elif cc.guard_state not in ACTUATING_GUARD_STATES:
             reason = "guard"

@@ -25,7 +25,7 @@ import can
 from fs_ecu.can.codec import CodecStats
 from fs_ecu.can.toyota_tx import ToyotaTxChannel
 from fs_ecu.ecu.interface import CarControl, CarState, Output, VehicleInterface
-from fs_ecu.ecu.states import EcuState
+from fs_ecu.ecu.states import EcuState, Inhibit
 from fs_ecu.ecu.vehicles.toyota_accel import AccelLimits, ToyotaAccel
 from fs_ecu.ecu.vehicles.toyota_rx import KPH, ToyotaReceiver
 from fs_ecu.model.config import ConfigError, EcuConfig
@@ -41,7 +41,10 @@ HUD_SIGNALS = MappingProxyType({"LKAS_STATUS": 1, "LEFT_LINE": 2, "RIGHT_LINE": 
                                 "SET_ME_X02": 2, "LANE_SWAY_FLD": 7, "LANE_SWAY_SENSITIVITY": 2, "LANE_SWAY_TOGGLE": 1,
                                 "LDA_SA_TOGGLE": 1, "LDA_SENSITIVITY": 2, "LDW_EXIST": 1})
 LKA_SIGNALS = MappingProxyType({"SET_ME_1": 1, "STEER_REQUEST": 0, "STEER_TORQUE_CMD": 0, "LKA_STATE": 0})
-_FAIL_SAFE = EcuState.FAIL_SAFE
+_FAIL_SAFE, _ACTIVE = EcuState.FAIL_SAFE, EcuState.ACTIVE
+#: the core's reasons for not engaging that no amount of settling clears by itself
+_CANNOT_ENGAGE = frozenset({Inhibit.OUTSIDE_SAFE_SET, Inhibit.UNVERIFIED, Inhibit.NO_TABLE, Inhibit.INPUTS,
+                            Inhibit.SHUTDOWN})
 
 
 class ToyotaRav4Tss2Interface(VehicleInterface):
@@ -109,13 +112,23 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
 
     # ------------------------------------------------------------ transmit
     def fault_reason(self, cc: CarControl) -> str | None:
-        """Why the driver's hand-over must be cancelled now (None: no fault)."""
+        """Why the driver's hand-over must be cancelled now (None: no fault).
+
+        "cannot_engage": the driver engaged cruise but the core will not engage from here (outside
+        the safe set, off the grid, no table). ACCEL_CMD 0 under an engaged PCM is not the driver
+        driving: it asks for zero acceleration, i.e. holding the speed, which behind a braking lead
+        is worse than either policy (HIL: engaging cruise 1.2 m behind a braking lead collided so).
+        Cancelling hands the car back to the driver. Settling (every condition holds, counting the
+        re-engage cycles: 0.5 s inside the safe set with the hysteresis) is not cancelled.
+        """
         if not self._inputs_ok:
             return "inputs"
         if self.rx.acc_faulted:
             return "acc_faulted"
         if cc.state is _FAIL_SAFE:
             return "fail_safe"
+        if cc.state is not _ACTIVE and cc.inhibit in _CANNOT_ENGAGE:
+            return "cannot_engage"
         return None
 
     def command_signals(self, cc: CarControl) -> dict[str, Any]:
