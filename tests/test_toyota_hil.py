@@ -100,6 +100,10 @@ def test_real_28_minute_drive_rate_and_panda(shared_data: Path) -> None:
     assert acc["frames"] >= 0.95 * drive.duration / 0.03
     m = replay_metrics(res, drive)
     assert m["collisions"] == 0, m
+    # issue 11's comfort bounds on the real drive too, with the default 0.3 s lag
+    assert m["limit_cycle_share_1_5hz"] < 0.1, m
+    for band in ("0-5", "5-15", "15+"):
+        assert m[f"rms_jerk_{band}_mps3"] is None or m[f"rms_jerk_{band}_mps3"] <= 1.5, (band, m)
     assert res.setup["table"] is not None                    # the shipped toyota_rav4_tss2 table guarded it
     tr = res.trace
     ok = np.isfinite(tr["gap"]) & (tr["engaged"] == 1)
