@@ -1,9 +1,10 @@
 """The RAV4 table's certificate (issue 14 on issue 15's car): bound to its loop, on the RAV4's own bus
 timing, and the certified guard in the RAV4 HIL (lockstep, every frame through the panda rules).
 
-The certificate's claim is for the modelled loop: ACCEL_CMD applied at once (no actuator lag), the
-lead's acceleration within [d_min, d_max]. So the HIL checks here run with ``lag_s = 0``; the
-default 0.3 s lag is docs/toyota_rav4.md's lag study, outside the claim.
+The certificate's claim is for the modelled loop: the velocity law applied at once (no actuator
+lag), the lead's acceleration within [d_min, d_max]. So the HIL checks here run with ``lag_s = 0``
+(the default 0.3 s lag is docs/toyota_rav4.md's lag study, outside the claim); what they apply is
+the interface's ACCEL_CMD held for a cycle, which the proof does not cover: these are checks of it.
 """
 
 from __future__ import annotations
