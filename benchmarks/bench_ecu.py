@@ -27,6 +27,7 @@ The figures are noisy on a shared machine; the script prints what it measured.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import os
 import sys
@@ -91,6 +92,14 @@ class _NullBus(can.BusABC):
         return None, False
 
 
+def _freeze() -> None:
+    """As `fs-ecu run` does after start-up (gc.freeze): the set-up, here also the pre-built input
+    frames (30,000 cycles of them), is not walked by the collector during the measured cycles; left
+    in, it made the RAV4 p99 swing 130-200 us between identical runs."""
+    gc.collect()
+    gc.freeze()
+
+
 def bench_processing(n: int) -> dict[str, float]:
     cfg = load_config("paper")
     table = _table(cfg)
@@ -98,6 +107,7 @@ def bench_processing(n: int) -> dict[str, float]:
     frames = [(car.radar_frame(g, r, 1, 0.0), car.ego_frame(e, 0.0)) for g, r, e in _inputs(n)]
     car.bus.shutdown()
     node = EcuNode(_NullBus(), cfg, table)
+    _freeze()
     core = node.core
     period = 1.0 / cfg.ecu.cmd_rate_hz
     handle, step, send = node.handle, core.step, node._send
@@ -143,7 +153,8 @@ def bench_processing(n: int) -> dict[str, float]:
     warm = min(1000, n // 10)
     us = {k: np.array(v[warm:]) / 1e3 for k, v in
           (("ours", ours), ("ours_cpu", ours_cpu), ("bare", bare), ("bare_cpu", bare_cpu))}
-    res: dict = {"cycles": len(us["ours"]), "engaged_fraction": engaged / n, "table": table.source}
+    res: dict = {"cycles": len(us["ours"]), "engaged_fraction": engaged / n, "table": table.source,
+                 "_samples_us": {"ours": us["ours"], "ours_cpu": us["ours_cpu"]}}
     for k, v in us.items():
         res[f"{k}_median_us"] = float(np.median(v))
         res[f"{k}_p99_us"] = float(np.percentile(v, 99))
@@ -202,6 +213,7 @@ def bench_processing_toyota(n: int) -> dict[str, float]:
     cycles = _toyota_cycles(n)
     itf = ToyotaRav4Tss2Interface(cfg)
     node = EcuNode(_NullBus(), cfg, table, allow_unverified=table is None, interface=itf)
+    _freeze()
     controls = node.controls
     handle, send, car_state, step = node.handle, node._send, itf.car_state, controls.step
     acc_signals = itf.command_signals
@@ -229,11 +241,43 @@ def bench_processing_toyota(n: int) -> dict[str, float]:
     warm = min(1000, n // 10)
     res: dict = {"cycles": n - warm, "engaged_fraction": controls.stats.engaged_cycles / n,
                  "table": table.source if table is not None else None, "frames_per_cycle": float(np.mean(frames))}
+    res["_samples_us"] = {}
     for key, v in (("ours", ours), ("ours_cpu", ours_cpu)):
         arr = np.array(v[warm:]) / 1e3
+        res["_samples_us"][key] = arr
         res[f"{key}_median_us"] = float(np.median(arr))
         res[f"{key}_p99_us"] = float(np.percentile(arr, 99))
     return res
+
+
+def bench_toyota_vs_fs(n: int, rounds: int = 5) -> dict:
+    """Both interfaces' cycles in `rounds` alternating runs, percentiles over the pooled samples.
+
+    Why interleaved: a p99 is the tail, and on a shared machine a burst of other work lands in one
+    run or the other; measured back to back the ratio swung from 1.7 to 3.0 on an idle machine.
+    Alternating short runs expose both to the same background, so the ratio measures the code.
+    """
+    per = max(2000, n // rounds)
+    pooled: dict[str, dict[str, list]] = {"fs_ecu": {"ours": [], "ours_cpu": []},
+                                          "toyota_rav4_tss2": {"ours": [], "ours_cpu": []}}
+    last: dict[str, dict] = {}
+    for _ in range(rounds):
+        for name, fn in (("fs_ecu", bench_processing), ("toyota_rav4_tss2", bench_processing_toyota)):
+            r = fn(per)
+            for key in ("ours", "ours_cpu"):
+                pooled[name][key].append(r["_samples_us"][key])
+            last[name] = r
+    out: dict = {"rounds": rounds, "cycles_per_round": per}
+    for name, keys in pooled.items():
+        o = {"frames_per_cycle": last[name].get("frames_per_cycle", 2.0)}
+        for key, parts in keys.items():
+            arr = np.concatenate(parts)
+            o[f"{key}_median_us"] = float(np.median(arr))
+            o[f"{key}_p99_us"] = float(np.percentile(arr, 99))
+        out[name] = o
+    for key in ("", "_cpu"):
+        out[f"p99_ratio{key}"] = out["toyota_rav4_tss2"][f"ours{key}_p99_us"] / out["fs_ecu"][f"ours{key}_p99_us"]
+    return out
 
 
 def _can_fifo() -> bool:
@@ -362,13 +406,16 @@ def main() -> int:
           f"(target <= {TARGET_RATIO}: {'OK' if r <= TARGET_RATIO else 'MISSED'})")
     print(f"      toyota_rav4_tss2 interface over {n} cycles of 30 ms (the period's input frames, the core, "
           f"ACC_CONTROL + STEERING_LKA out) ...", flush=True)
-    toy = bench_processing_toyota(n)
-    proc["toyota_rav4_tss2"] = toy
+    both = bench_toyota_vs_fs(n)
+    toy, fs = both["toyota_rav4_tss2"], both["fs_ecu"]
+    proc["toyota_rav4_tss2"] = both
+    print(f"      ({both['rounds']} alternating runs of {both['cycles_per_round']} cycles per interface, "
+          f"percentiles over the pooled cycles)")
     for label, key in (("wall clock (perf_counter)", ""), ("CPU time (thread_time)  ", "_cpu")):
-        ratio = toy[f"ours{key}_p99_us"] / proc[f"ours{key}_p99_us"]
+        ratio = both[f"p99_ratio{key}"]
         print(f"      {label}: median {toy[f'ours{key}_median_us']:6.1f} us, p99 {toy[f'ours{key}_p99_us']:7.1f} us "
-              f"({toy['frames_per_cycle']:.1f} frames in per cycle); p99 / fs_ecu's p99 = {ratio:.2f} "
-              f"(target <= {TARGET_TOYOTA_RATIO}: {'OK' if ratio <= TARGET_TOYOTA_RATIO else 'MISSED'})")
+              f"({toy['frames_per_cycle']:.1f} frames in per cycle); fs_ecu p99 {fs[f'ours{key}_p99_us']:6.1f} us; "
+              f"ratio {ratio:.2f} (target <= {TARGET_TOYOTA_RATIO}: {'OK' if ratio <= TARGET_TOYOTA_RATIO else 'MISSED'})")
     jit = []
     step = 1
     for mode, kind in modes:
@@ -386,6 +433,7 @@ def main() -> int:
             print(f"      {j['frames']} frames, mean period {j['period_mean_ms']:.3f} ms, |period - T| p99 "
                   f"{j['jitter_p99_ms']:.3f} ms, max {j['jitter_max_ms']:.3f} ms{extra}{ok}")
     if args.json:
+        proc.pop("_samples_us", None)   # raw cycle times stay out of the figures file
         Path(args.json).write_text(json.dumps({"processing": proc, "jitter": jit}, indent=2))
     return 0
 

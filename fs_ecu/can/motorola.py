@@ -19,7 +19,7 @@ __all__ = ["MotorolaLayout"]
 class MotorolaLayout:
     """``pack(values) -> bytearray`` (raw 0 for absent signals) and ``unpack(data) -> dict``."""
 
-    __slots__ = ("name", "frame_id", "length", "fields", "index", "has_checksum")
+    __slots__ = ("name", "frame_id", "length", "fields", "index", "has_checksum", "_pack_fields")
 
     def __init__(self, msg: Any) -> None:
         self.name: str = msg.name
@@ -48,6 +48,10 @@ class MotorolaLayout:
                            float(s.scale), float(s.offset)))
         self.fields = tuple(fields)
         self.index = {f[0]: f for f in fields}
+        # pack() runs per sent frame (ACC_CONTROL at 33 Hz): the raw range of each field precomputed
+        self._pack_fields = tuple((name, shift, mask, -(1 << (bits - 1)) if signed else 0,
+                                   (1 << (bits - 1)) - 1 if signed else mask, bits, scale, offset)
+                                  for name, shift, mask, signed, bits, scale, offset in fields)
 
     def raw(self, name: str, value: float) -> int:
         """The raw integer of `value` for signal `name`, rounded; ValueError if it does not fit."""
@@ -61,12 +65,12 @@ class MotorolaLayout:
     def pack(self, values: Mapping[str, float]) -> bytearray:
         """The frame bytes; the CHECKSUM byte (if any) is left 0 for the caller's checksum."""
         acc = 0
-        for name, shift, mask, signed, bits, scale, offset in self.fields:
-            v = values.get(name)
+        get = values.get
+        for name, shift, mask, lo, hi, bits, scale, offset in self._pack_fields:
+            v = get(name)
             if v is None:
                 continue
             r = int(round((v - offset) / scale))
-            lo, hi = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if signed else (0, mask)
             if not lo <= r <= hi:
                 raise EncodeError(f"{self.name}.{name} = {v!r} does not fit {bits} bits", self.name, name)
             acc |= (r & mask) << shift

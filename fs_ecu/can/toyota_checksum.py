@@ -8,13 +8,18 @@ carry no alive counter, so freshness is judged by arrival time alone.
 
 from __future__ import annotations
 
-__all__ = ["toyota_checksum", "checksum_ok", "with_checksum"]
+__all__ = ["toyota_checksum", "checksum_base", "checksum_ok", "with_checksum"]
+
+
+def checksum_base(frame_id: int, length: int) -> int:
+    """The part of the sum fixed by the ID and length: a receiver adds the data bytes to it, per frame."""
+    return (frame_id & 0xFF) + ((frame_id >> 8) & 0xFF) + length
 
 
 def toyota_checksum(frame_id: int, data: bytes | bytearray | memoryview, length: int | None = None) -> int:
     """The checksum byte for `data` (its last byte excluded) of a frame of `length` bytes."""
     n = len(data) if length is None else length
-    return ((frame_id & 0xFF) + ((frame_id >> 8) & 0xFF) + n + sum(data[: n - 1])) & 0xFF
+    return (checksum_base(frame_id, n) + sum(data[: n - 1])) & 0xFF
 
 
 def checksum_ok(frame_id: int, data: bytes | bytearray | memoryview) -> bool:

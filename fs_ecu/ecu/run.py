@@ -9,6 +9,7 @@ is checked before the bus is opened, and the --log file is opened only after the
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import signal
@@ -188,6 +189,11 @@ def cmd_run(args: argparse.Namespace) -> int:
                                      else "the ECU will not engage (use --allow-unverified)"))
     if args.rt_priority is not None:
         info(set_realtime(args.rt_priority))
+    # Everything built so far (DBC layouts, the table, opendbc's generated database) lives as long as
+    # the process: frozen, the collector's full passes no longer walk it, so a collection during a
+    # command cycle stays short (in bench_ecu.py the RAV4 cycle p99 swung 130-200 us without it).
+    gc.collect()
+    gc.freeze()
     try:
         rc = node.run(stop, duration=args.duration)
     finally:

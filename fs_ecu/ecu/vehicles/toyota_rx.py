@@ -27,7 +27,7 @@ from fs_ecu.can.codec import CodecStats, Reject
 from fs_ecu.can.motorola import MotorolaLayout
 from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
 from fs_ecu.can.rx_state import MessageState
-from fs_ecu.can.toyota_checksum import toyota_checksum
+from fs_ecu.can.toyota_checksum import checksum_base
 from fs_ecu.model.lead_selection import NO_TARGET_M, LeadSelector, LeadSelectorParams
 from fs_ecu.model.config import EcuConfig
 
@@ -75,6 +75,11 @@ class ToyotaReceiver:
         self._fields = {fid: _READ[lay.name if not lay.name.startswith("TRACK_A_") else "TRACK_A"]
                         for fid, lay in self.layouts.items()}
         self._fields = {fid: (kind, self.layouts[fid].extractor(names)) for fid, (kind, names) in self._fields.items()}
+        # one lookup per frame on the hot path: everything receive() needs about an ID
+        # (the checksum's ID-and-length part precomputed; -1: the frame has none)
+        self._rx = {fid: (lay.length, checksum_base(fid, lay.length) if lay.has_checksum else -1, *self._fields[fid],
+                          self.states[fid], lay.name, self._track_slot.get(fid, -1))
+                    for fid, lay in self.layouts.items()}
         self._scan_new = True     # a track frame arrived since the last lead selection
         self._lead = (False, math.inf, 0.0)
         self.stats = CodecStats()
@@ -100,24 +105,21 @@ class ToyotaReceiver:
     def receive(self, msg: can.Message, now: float) -> bool | None:
         """True accepted, False rejected (counted by reason), None not one of our IDs."""
         fid = msg.arbitration_id
-        lay = self.layouts.get(fid)
-        if lay is None:
+        entry = self._rx.get(fid)
+        if entry is None:
             self.stats.rejected[_UNKNOWN] += 1   # counted as FsCodec does (not an error)
             return None
-        st = self.states[fid]
+        length, ck_base, kind, fields, st, name, slot = entry
         if msg.is_extended_id or msg.is_remote_frame or msg.is_error_frame or msg.is_fd:
             return self._reject(st, _FRAME_TYPE)
         data = msg.data
         n = len(data)
-        if n != lay.length or msg.dlc != lay.length:
+        if n != length or msg.dlc != length:
             return self._reject(st, _DLC)
-        if lay.has_checksum and toyota_checksum(fid, data, n) != data[n - 1]:
+        if ck_base >= 0 and (ck_base + sum(data[:-1])) & 0xFF != data[-1]:
             return self._reject(st, _CHECKSUM)
-        kind, fields = self._fields[fid]
         v = MotorolaLayout.values(fields, data)
-        name = lay.name
         if kind == 0:     # a track: LONG_DIST, LAT_DIST, REL_SPEED, VALID
-            slot = self._track_slot[fid]
             dist, lat, rel, vflag = v
             valid = vflag >= 0.5 and dist < NO_TARGET_M
             if valid and (dist < MIN_TRACK_DIST_M or abs(rel) > MAX_TRACK_REL_MPS):
