@@ -1,7 +1,7 @@
 """F: the states from which the fallback, applied from now on, keeps l >= 0 for ever.
 
 Why it exists: a one-period cell abstraction cannot see the fallback make
-progress. In 50 ms the fallback raises rel_speed by ~0.06 m/s, far less than a
+progress. In 50 ms the fallback raises rel_speed by at most ~0.27 m/s, less than a
 0.5 m/s cell, so the successor box always overlaps its own cell and, with
 r < 0, the next lower gap cell: the abstract gap can fall a cell per period for
 ever, and the greatest fixed point loses every closing state (measured:
@@ -42,7 +42,7 @@ from numba import njit, prange
 from offline_reach.certify_flow import (P_CRIT_H, P_DMIN, P_FB_OFFSET, P_LAT_E, P_N_E, P_T, P_TAU, P_UMAX,
                                         P_UMIN, ego_delta, ego_delta_integral)
 
-__all__ = ["FallbackBound", "fallback_bound", "envelope"]
+__all__ = ["FallbackBound", "fallback_bound", "envelope", "point_bound", "curvature"]
 
 
 @njit(cache=True)
@@ -82,6 +82,37 @@ def envelope(e0: float, p: np.ndarray, n_sub: int, e_tail: float, max_periods: i
     return ts[:idx], ints[:idx], es[:idx], tail
 
 
+@njit(cache=True)
+def _m_from_envelope(L0: float, ts: np.ndarray, ints: np.ndarray, es: np.ndarray, tail: float, tau: float,
+                     d_min: float, h: float, corr: float) -> float:
+    """m(L0, e0) = B - g0 for a lead speed L0, given the envelope of e0 (module doc: the bound)."""
+    t_end = ts[ts.size - 1]
+    best = np.inf
+    for q in range(ts.size):
+        t = ts[q]
+        if L0 <= 0.0:
+            phi = 0.0
+        elif d_min < 0.0 and t >= L0 / (-d_min):
+            phi = L0 * L0 / (-2.0 * d_min)
+        else:
+            phi = L0 * t + 0.5 * d_min * t * t
+        lb = phi - ints[q] - h * es[q]
+        if lb < best:
+            best = lb
+    best -= corr
+    # tail: lead contribution only grows, the ego covers at most e*tau more
+    if L0 <= 0.0:
+        phi = 0.0
+    elif d_min < 0.0 and t_end >= L0 / (-d_min):
+        phi = L0 * L0 / (-2.0 * d_min)
+    else:
+        phi = L0 * t_end + 0.5 * d_min * t_end * t_end
+    lt = phi - ints[ts.size - 1] - tail * tau - h * tail
+    if lt < best:
+        best = lt
+    return best
+
+
 @njit(cache=True, parallel=True)
 def _table(L_vals: np.ndarray, e_vals: np.ndarray, p: np.ndarray, n_sub: int, e_tail: float,
            max_periods: int, d_min: float, h: float, K: float) -> np.ndarray:
@@ -96,34 +127,32 @@ def _table(L_vals: np.ndarray, e_vals: np.ndarray, p: np.ndarray, n_sub: int, e_
             for i in range(nl):
                 out[i, j] = -np.inf
             continue
-        t_end = ts[ts.size - 1]
         for i in range(nl):
-            L0 = L_vals[i]
-            best = np.inf
-            for q in range(ts.size):
-                t = ts[q]
-                if L0 <= 0.0:
-                    phi = 0.0
-                elif d_min < 0.0 and t >= L0 / (-d_min):
-                    phi = L0 * L0 / (-2.0 * d_min)
-                else:
-                    phi = L0 * t + 0.5 * d_min * t * t
-                lb = phi - ints[q] - h * es[q]
-                if lb < best:
-                    best = lb
-            best -= corr
-            # tail: lead contribution only grows, the ego covers at most e*tau more
-            if L0 <= 0.0:
-                phi = 0.0
-            elif d_min < 0.0 and t_end >= L0 / (-d_min):
-                phi = L0 * L0 / (-2.0 * d_min)
-            else:
-                phi = L0 * t_end + 0.5 * d_min * t_end * t_end
-            lt = phi - ints[ts.size - 1] - tail * tau - h * tail
-            if lt < best:
-                best = lt
-            out[i, j] = best
+            out[i, j] = _m_from_envelope(L_vals[i], ts, ints, es, tail, tau, d_min, h, corr)
     return out
+
+
+@njit(cache=True)
+def curvature(p: np.ndarray) -> float:
+    """K: the bound on |lb''| within a period (module doc, numerics)."""
+    U = max(-p[P_UMIN], p[P_UMAX])
+    return -p[P_DMIN] + U + p[P_CRIT_H] * U / p[P_TAU]
+
+
+@njit(cache=True)
+def point_bound(gap: float, lead: float, ego: float, p: np.ndarray, K: float, n_sub: int = 10,
+                e_tail: float = 0.01) -> float:
+    """A lower bound of B at one exact state (no lattice rounding): the same bound as the table's,
+    evaluated at (lead, ego) itself. Used where the lattice's rounding reads a state of F as outside
+    (the rounded lookup is not monotone along a trajectory; B itself is, module doc)."""
+    if ego < 0.0 or lead < 0.0:
+        return -np.inf
+    max_periods = int(math.ceil((ego / 0.5 + 5.0) / p[P_T])) + 200
+    ts, ints, es, tail = envelope(ego, p, n_sub, e_tail, max_periods)
+    if tail < 0.0:
+        return -np.inf
+    dt = p[P_T] / n_sub
+    return gap + _m_from_envelope(lead, ts, ints, es, tail, p[P_TAU], p[P_DMIN], p[P_CRIT_H], K * dt * dt / 8.0)
 
 
 @dataclass
@@ -178,9 +207,8 @@ def fallback_bound(p: np.ndarray, lead_max: float, ego_max: float, step: float =
     n_e = int(math.ceil(ego_max / step)) + 1
     L_vals = np.arange(n_l) * step
     e_vals = np.arange(n_e) * step
-    umin, umax, dmin, tau, h = p[P_UMIN], p[P_UMAX], p[P_DMIN], p[P_TAU], p[P_CRIT_H]
-    U = max(-umin, umax)
-    K = -dmin + U + h * U / tau
+    dmin, h = p[P_DMIN], p[P_CRIT_H]
+    K = curvature(p)
     max_periods = int(math.ceil((ego_max / 0.5 + 5.0) / p[P_T])) + 200
     m = _table(L_vals, e_vals, p, substeps, e_tail, max_periods, dmin, h, K)
     return FallbackBound(0.0, 0.0, step, m)

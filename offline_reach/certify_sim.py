@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit, prange
 
 from fs_ecu.model.controller import FallbackParams, FollowerStopperParams, fallback_brake, follower_stopper
-from offline_reach.certify_fallback import lookup
+from offline_reach.certify_fallback import curvature, lookup, point_bound
 from offline_reach.certify_flow import (P_DMAX, P_DMIN, P_FB_OFFSET, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R,
                                         P_T, P_TAU, P_UMAX, P_UMIN, P_CRIT_H, fs_command)
 from offline_reach.certify_guard import DECIDE_FS, decide
@@ -249,6 +249,7 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
     exits = 0
     fs_periods = 0
     step = 0
+    K = curvature(p)
     for kp in range(n_periods):
         # state in I at the period start?
         gi = np.searchsorted(ga, g) - 1
@@ -257,7 +258,10 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
         in_w = False
         if 0 <= gi < ga.size - 1 and 0 <= ri < nr_ and 0 <= ei < ne_:
             in_w = (mask[gi, ri, ei] & 2) != 0
-        if not in_w and lookup(g, L, e, m, mL0, me0, mstep) < 0.0:
+        # outside W's cells: in F if B >= 0. The lattice lookup rounds (lead down, ego up), so along
+        # a trajectory it can dip below 0 for a period while B itself only grows (seen once in
+        # 10^5 RAV4 runs: 0.58 -> -0.14 -> 0.64); an exit needs B's exact bound below 0 too.
+        if not in_w and lookup(g, L, e, m, mL0, me0, mstep) < 0.0 and point_bound(g, L, e, p, K) < 0.0:
             exits += 1
         # measurement: frames as old as allowed (or the oldest there is), noise at its bound
         if step == 0:

@@ -84,3 +84,26 @@ def test_f_is_monotone_and_fails_without_braking(setup):
     from offline_reach.certify_flow import P_LAT_E
     weak[P_LAT_E] = cfg.vehicle.tau + cfg.guard.fallback_hold_s + 0.15
     assert np.isneginf(fallback_bound(weak, 30.0, 20.0).m).all()
+
+
+def test_point_bound_is_the_lattice_bound_without_its_rounding() -> None:
+    # The closed-loop check's exit test falls back on the exact-state bound where the lattice's
+    # rounding (lead down, ego up) reads a state of F as outside: found in 10^5 RAV4 runs, B read
+    # 0.58 -> -0.14 -> 0.64 over three fallback periods (B itself only grows under the fallback).
+    from offline_reach.certify import certify
+    from offline_reach.certify_fallback import curvature, lookup, point_bound
+
+    res = certify("toyota_rav4_tss2")
+    K = curvature(res.p)
+    fb = res.fb
+    for L, e in ((16.5, 21.25), (10.0, 12.0), (0.0, 5.0), (30.0, 30.0)):      # on the lattice: equal
+        i, j = int(round(L / fb.step)), int(round(e / fb.step))
+        assert point_bound(3.0, L, e, res.p, K) == pytest.approx(3.0 + fb.m[i, j], abs=1e-12)
+    g, r, e = 41.2299, -4.5088, 21.1290                                   # the state of that run
+    assert lookup(g, r + e, e, fb.m, fb.L0, fb.e0, fb.step) < 0.0 <= point_bound(g, r + e, e, res.p, K)
+    # and never above the lattice bound's value at a lattice point that dominates the state
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        L, e = rng.uniform(0, 40), rng.uniform(0, 35)
+        up = point_bound(0.0, np.floor(L / fb.step) * fb.step, np.ceil(e / fb.step) * fb.step, res.p, K)
+        assert point_bound(0.0, L, e, res.p, K) >= up - 1e-9        # B monotone: the rounded point is worse
