@@ -102,6 +102,36 @@ def test_run_with_environment_and_duration(clean_can_env, monkeypatch, capsys) -
     assert dec[-1][0] == "ECU_STATUS" and dec[-1][1]["STATE"] == EcuState.SHUTDOWN
 
 
+@pytest.mark.parametrize("rate", [None, 50.0])
+def test_run_at_another_rate_sets_the_certificate_aside_and_says_so(clean_can_env, capsys, rate) -> None:
+    """paper's table is certified for T = 0.05 s: at 50 Hz `fs-ecu run` warns with both values and every
+    ECU_STATUS carries OUTSIDE_CERTIFIED; at its own 20 Hz the certificate is used and nothing is flagged
+    (no inputs arrive: stale inputs alone never set the bit)."""
+    ch = f"cli-cert-{uuid.uuid4().hex}"
+    peer = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
+    extra = [] if rate is None else ["--cmd-rate", f"{rate:g}"]
+    try:
+        rc = main(["run", "--interface", "virtual", "--channel", ch, "--config", "paper", "--duration", "0.35",
+                   *extra])
+        frames = []
+        while (m := peer.recv(timeout=0)) is not None:
+            frames.append(m)
+    finally:
+        peer.shutdown()
+    err = capsys.readouterr().err
+    codec = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=())
+    faults = [int(s["FAULT"]) for n, s in (codec.receive(m) for m in frames) if n == "ECU_STATUS"]
+    assert rc == 0 and len(faults) >= 2
+    if rate is None:
+        assert "certificate=used" in err and "warning" not in err
+        assert not any(f & 0x400 for f in faults)
+    else:
+        assert "certificate=SET-ASIDE" in err
+        warning = next(line for line in err.splitlines() if line.startswith("fs-ecu: warning:"))
+        assert "running 0.02 s (ecu.cmd_rate_hz 50 Hz)" in warning and "certified T = 0.05 s" in warning
+        assert all(f & 0x400 for f in faults)
+
+
 # ------------------------------------------------------------- exit codes
 def _bad_yaml(tmp_path: Path) -> Path:
     data = yaml.safe_load(Path(load_config("paper").source).read_text())

@@ -21,7 +21,9 @@ Engaging and staying engaged are different tests:
   inside the safe set with the hysteresis, V > margin + hysteresis, or no lead, or no table
   where ``allow_unverified``). Until then the driver keeps control, and ``inhibit`` says why;
 * with a certified table, engaging also needs the certified NOMINAL (inside the invariant set W),
-  and outside W the cycle carries FAULT OUTSIDE_CERTIFIED (docs/certify.md);
+  and outside W the cycle carries FAULT OUTSIDE_CERTIFIED (docs/certify.md); a certificate whose
+  assumptions the running loop does not meet is set aside by the guard, and then every cycle
+  carries OUTSIDE_CERTIFIED;
 * once ACTIVE, the ECU stays engaged while the inputs stay fresh and valid and the state is on
   the table's grid: outside the safe set the guard picks, each cycle, the policy with the
   better worst case (fallback or FollowerStopper), which never does worse than the
@@ -92,6 +94,9 @@ class Controls:
         self.cmd_period = 1.0 / ecu.cmd_rate_hz
         self.reengage_cycles = int(ecu.reengage_cycles)
         self.guard = Guard(config, table, allow_unverified, fallback_table, use_certificate)
+        # A set-aside certificate (the loop is not covered by it): the state is never known to be in W,
+        # so every cycle says so on the bus, stale inputs included, like NO_TABLE.
+        self._always = _OUTSIDE_CERTIFIED if self.guard.certificate_mismatches else 0
         self.allow_unverified = bool(allow_unverified)
         self.limiter = CommandLimiter(self.r, ecu.max_accel, ecu.max_jerk, ecu.failsafe_decel)
         self.stats = CoreStats()
@@ -141,7 +146,7 @@ class Controls:
         self.ego_speed = cs.ego_speed
         guard = self.guard
 
-        faults = 0
+        faults = self._always
         if not cs.radar_fresh:
             faults |= _RADAR_STALE
         if not cs.ego_fresh:

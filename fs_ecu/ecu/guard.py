@@ -41,6 +41,12 @@ comes from its invariant set W first, O(1) per cycle (:mod:`fs_ecu.model.certifi
              cycle, or every candidate cell is in W): only the fallback keeps W;
 * else       outside W: the HJ rule above, and ``outside_certified`` (FAULT OUTSIDE_CERTIFIED).
 
+A certificate is used only when the running loop is covered by its assumptions (command period
+= T; freshness limits, error bounds no larger; the fallback no higher:
+:func:`fs_ecu.model.certificate.assumption_mismatches`). Otherwise it is set aside: the HJ rule
+alone decides, as for an uncertified table, ``certificate_mismatches`` says why and the core sets
+FAULT OUTSIDE_CERTIFIED on every cycle (the state is never known to be in W).
+
 Engaging needs both: the certified NOMINAL and V > margin + hysteresis. ``known`` survives a
 cycle only if the ECU was engaged in it (the core clears it otherwise): under the driver the state
 may go anywhere. The HJ value stays the published GUARD_VALUE.
@@ -55,7 +61,7 @@ from typing import Callable
 
 import numpy as np
 
-from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS
+from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, Mismatch, assumption_mismatches
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table
 
@@ -194,7 +200,7 @@ class Guard:
 
     __slots__ = ("table", "fallback_table", "allow_unverified", "margin", "release", "state", "value",
                  "fallback_value", "_latched", "_lookup", "_fallback_lookup", "table_id", "has_table",
-                 "certificate", "known", "outside_certified")
+                 "certificate", "known", "outside_certified", "certificate_mismatches")
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False,
                  fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True) -> None:
@@ -220,7 +226,12 @@ class Guard:
         self.has_table = table is not None
         self.table_id = table.table_id if table is not None else 0
         # The certificate (None: today's HJ-only rule). known: the true state is in the invariant.
-        self.certificate = table.certificate() if table is not None and use_certificate else None
+        cert = table.certificate() if table is not None and use_certificate else None
+        # A certificate proven for another period, older inputs or smaller errors says nothing about
+        # this loop: set it aside (HJ rule only) and keep why, for the start-up warning and the bus.
+        self.certificate_mismatches: tuple[Mismatch, ...] = (
+            tuple(assumption_mismatches(cert, config)) if cert is not None else ())
+        self.certificate = None if self.certificate_mismatches else cert
         self.known = False
         self.outside_certified = False
 

@@ -17,11 +17,19 @@ more often, never "certified" where the offline rule would not.
 A second one: a state "known" to be in W whose candidate box touches no W cell cannot be (the
 measurement contradicts the motion bounds: a cut-in, a new target); the run time then forgets
 it and answers OUTSIDE, where the offline rule, which assumes the bounds, keeps the fallback.
+
+Which loop a certificate covers (:func:`assumption_mismatches`): the table's hash binds it to the
+closed loop (controller, vehicle, disturbance, criterion), but its command period, input ages,
+error bounds and fallback offset are run-time settings of the profile it was computed under. A
+running loop is covered only if its command period equals T and its freshness limits, error bounds
+and fallback command are no worse; otherwise the guard sets the certificate aside (docs/certify.md,
+"Which running loop a certificate covers").
 """
 
 from __future__ import annotations
 
 import base64
+import math
 import zlib
 from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
@@ -29,10 +37,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["Certificate", "CertificateError", "decode_mask", "DECIDE_FS", "DECIDE_FB", "DECIDE_OUTSIDE",
-           "BIT_FS", "BIT_W", "BIT_F"]
+           "BIT_FS", "BIT_W", "BIT_F", "Mismatch", "assumption_mismatches", "set_aside_note"]
 
 DECIDE_FS, DECIDE_FB, DECIDE_OUTSIDE = 0, 1, 2
 BIT_FS, BIT_W, BIT_F = 1, 2, 4
@@ -146,3 +155,86 @@ class Certificate:
         if known_in_invariant and (beyond_far or not_w < (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1)):
             return DECIDE_FB
         return DECIDE_OUTSIDE     # unknown, or "known" but no candidate cell is in W: a cut-in
+
+
+# ------------------------------------------------------------- which loop it covers
+#: Relative slack of the comparisons: the float rounding of deriving the same number twice
+#: (3 x 0.05 = 0.15000000000000002). 1e-9 of a 0.15 s age moves a state by < 1e-8 m, far under
+#: the 1e-7 by which every bound of the certificate is widened; it admits no other setting.
+_ROUND = 1e-9
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """One assumption of a certificate that the running loop does not meet, with both values."""
+
+    key: str            # the certificate's name for it: T, latency_radar_s, e_gap, ..., fallback_offset
+    running: float
+    certified: float
+    text: str           # what to tell the user: the assumption, both values, where the running one comes from
+
+    def __str__(self) -> str:
+        return self.text
+
+
+def assumption_mismatches(cert: Certificate, config: EcuConfig) -> list[Mismatch]:
+    """The certificate's assumptions that the loop `config` runs do not meet (empty: covered).
+
+    Covered means: the command period equals T (another period is another sampled system: the
+    game's transitions are per T, and no direction of a change of T is proven safe); the freshness
+    limits (the largest input age the ECU acts on: ecu.stale_periods x the input's period, as the
+    vehicle interfaces test it) are at most the certified ages; the error bounds (one encoding step
+    of each input, ecu.*_resolution_*) at most the certified ones; and the fallback's offset
+    decel*(tau + guard.fallback_hold_s) at least the certified one (a lower fallback command is
+    covered: the proof takes every command in [0, v_fb]; a higher one is not). The running values
+    are derived with the same arithmetic as offline_reach.certify_params.CertifyParams.from_config,
+    so a certificate computed for this very profile meets them bit for bit.
+    """
+    ecu = config.ecu
+    p = cert.meta["params"]
+    out: list[Mismatch] = []
+
+    def le(running: float, certified: float) -> bool:
+        return running <= certified * (1.0 + _ROUND)
+
+    t_run, t_cert = 1.0 / ecu.cmd_rate_hz, float(p["T"])
+    if abs(t_run - t_cert) > _ROUND * t_cert:
+        out.append(Mismatch("T", t_run, t_cert,
+                            f"command period: running {t_run:.6g} s (ecu.cmd_rate_hz {ecu.cmd_rate_hz:.6g} Hz), "
+                            f"certified T = {t_cert:.6g} s (another period is another sampled system)"))
+    for key, what, period_key, period in (("latency_radar_s", "radar", "radar_period_s", ecu.radar_period_s),
+                                          ("latency_ego_s", "ego speed", "ego_period_s", ecu.ego_period_s)):
+        run, certified = ecu.stale_periods * period, float(p[key])
+        if not le(run, certified):
+            out.append(Mismatch(key, run, certified,
+                                f"{what} input age: running freshness limit {run:.6g} s (ecu.stale_periods "
+                                f"{ecu.stale_periods:g} x ecu.{period_key} {period:.6g} s) > certified "
+                                f"{key} = {certified:.6g} s"))
+    for key, what, ecu_key, unit in (("e_gap", "gap", "gap_resolution_m", "m"),
+                                     ("e_rel", "rel speed", "rel_speed_resolution_mps", "m/s"),
+                                     ("e_ego", "ego speed", "ego_speed_resolution_mps", "m/s")):
+        run, certified = float(getattr(ecu, ecu_key)), float(p[key])
+        if not le(run, certified):
+            out.append(Mismatch(key, run, certified,
+                                f"{what} error bound: running {run:.6g} {unit} (ecu.{ecu_key}) > certified "
+                                f"{key} = {certified:.6g} {unit}"))
+    fb = config.fallback()
+    rec = cert.meta.get("fallback")
+    if not isinstance(rec, Mapping) or not all(k in rec for k in ("decel", "tau", "hold_s")):
+        out.append(Mismatch("fallback_offset", fb.offset, math.nan,
+                            "fallback: the certificate does not record the fallback it was computed with"))
+    else:
+        certified = float(rec["decel"]) * (float(rec["tau"]) + float(rec["hold_s"]))
+        if not fb.offset >= certified * (1.0 - _ROUND):
+            out.append(Mismatch("fallback_offset", fb.offset, certified,
+                                f"fallback offset decel*(tau + hold_s): running {fb.offset:.6g} m/s "
+                                f"(guard.fallback_hold_s {fb.hold_s:.6g} s) < certified {certified:.6g} m/s "
+                                f"(hold_s {float(rec['hold_s']):.6g} s): the fallback would command more"))
+    return out
+
+
+def set_aside_note(mismatches: list[Mismatch]) -> str:
+    """One line for the user: the certificate is not used, why (every mismatch, both values), what runs instead."""
+    return ("the table's certificate does not cover the running loop and is set aside: the guard uses the HJ "
+            "table rules only and FAULT OUTSIDE_CERTIFIED (0x400) is set on every cycle; "
+            + "; ".join(str(m) for m in mismatches))
