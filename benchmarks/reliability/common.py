@@ -9,10 +9,10 @@ from typing import Any
 import numpy as np
 
 from fs_ecu.model.config import EcuConfig, load_config
-from fs_ecu.ecu.guard import load_guard_table
+from fs_ecu.ecu.guard import Guard, load_guard_table
 from fs_ecu.model.table import SafetyTable
 
-__all__ = ["stand_in_table", "ecu_setup", "CaseResult"]
+__all__ = ["stand_in_table", "ecu_setup", "CaseResult", "certificate_status"]
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -23,6 +23,18 @@ def hours_text(hours: float) -> str:
         minutes = hours * 60.0
         return f"{minutes:.0f} min" if abs(minutes - round(minutes)) < 1e-6 else f"{minutes:.1f} min"
     return f"{hours:.4g} h"
+
+
+def certificate_status(guard: Guard) -> tuple[str, str]:
+    """('used' | 'set aside' | 'none', a note for the report): whether the ECU's guard uses the table's
+    certificate; when set aside, each assumption the loop does not meet with both values (a case at
+    another command rate than the certificate's T must say it ran uncertified, not look certified)."""
+    if guard.certificate is not None:
+        return "used", "certificate used"
+    if guard.certificate_mismatches:
+        return "set aside", ("certificate set aside, HJ rule only, OUTSIDE_CERTIFIED on every status: "
+                             + "; ".join(str(m) for m in guard.certificate_mismatches))
+    return "none", "no certificate"
 
 
 def stand_in_table(config: EcuConfig) -> SafetyTable:

@@ -18,7 +18,10 @@ and checks after each service:
   the fallback's own table gives the fallback the worse worst case), or, with
   a certified table, NOMINAL where the certificate's own (offline, numba)
   decision certifies the FollowerStopper for this measurement; with a
-  certificate, engaging also needs that certified decision (inside W);
+  certificate, engaging also needs that certified decision (inside W). A
+  certificate whose assumptions the loop does not meet (:func:`covers`: another
+  command period, older inputs, larger errors) is not used, and then every
+  ECU_STATUS must carry OUTSIDE_CERTIFIED (``fault_hidden`` otherwise);
 * ``fault_hidden``: each ECU_STATUS carries the stale / invalid bits of every
   command cycle since the last ECU_STATUS (a fault that has already cleared
   included) and FRAME_REJECTED for every rejected input frame since then
@@ -47,7 +50,7 @@ from fs_ecu.model.controller import fallback_brake, follower_stopper
 from fs_ecu.ecu.guard import load_fallback_table
 from fs_ecu.model.table import SafetyTable
 
-__all__ = ["Oracle", "crc8_j1850", "EGO_ID", "RADAR_ID", "CMD_ID", "STATUS_ID"]
+__all__ = ["Oracle", "covers", "crc8_j1850", "EGO_ID", "RADAR_ID", "CMD_ID", "STATUS_ID"]
 
 EGO_ID, RADAR_ID, CMD_ID, STATUS_ID = 0x0C0, 0x0D0, 0x1A0, 0x1B0
 _Q = 0.0105          # SPEED_CMD quantisation slack (0.01 m/s resolution, rounding)
@@ -73,6 +76,20 @@ def crc8_j1850(frame_id: int, payload: bytes | bytearray) -> int:
     for b in (frame_id & 0xFF, (frame_id >> 8) & 0xFF, *payload):
         c = _CRC[c ^ b]
     return c ^ 0xFF
+
+
+def covers(cert_meta: dict[str, Any], config: EcuConfig) -> bool:
+    """Whether a certificate's assumptions cover the loop `config` runs (docs/certify.md), re-derived
+    here from the offline side's own record of them (CertifyParams), not by the ECU's comparison: the
+    same period, input ages and error bounds no larger, the fallback's offset no smaller."""
+    from offline_reach.certify_params import CertifyParams
+    run, c = CertifyParams.from_config(config), cert_meta["params"]
+    slack = 1 + 1e-9    # float rounding of the same derivation
+    fb = cert_meta["fallback"]
+    return (math.isclose(run.T, c["T"], rel_tol=1e-9)
+            and all(getattr(run, k) <= c[k] * slack
+                    for k in ("latency_radar_s", "latency_ego_s", "e_gap", "e_rel", "e_ego"))
+            and config.fallback().offset * slack >= fb["decel"] * (fb["tau"] + fb["hold_s"]))
 
 
 @dataclass
@@ -109,9 +126,14 @@ class Oracle:
         self.fallback = self.config.fallback()
         self.fallback_table = load_fallback_table(self.config, "default") if self.table is not None else None
         self.cert = None
+        self.cert_set_aside = False     # the table is certified, but not for this loop: every status says so
         if self.table is not None and "certificate" in self.table.meta:
             from offline_reach.certify import read_certificate   # an independent implementation of the rule
-            self.cert = read_certificate(self.table)
+            cert = read_certificate(self.table)
+            if covers(cert.meta, self.config):
+                self.cert = cert
+            else:
+                self.cert_set_aside = True
         self.max_delta_counter = int(ecu.max_delta_counter)
         self.data_lost = 0   # frames skipped by accepted counter jumps
         self.inputs = {EGO_ID: _Input(), RADAR_ID: _Input()}
@@ -287,6 +309,8 @@ class Oracle:
             if node_stats.tx_errors > self.tx_err_seen:
                 need |= 0x100
             self.late_seen, self.tx_err_seen = node_stats.late_cycles, node_stats.tx_errors
+        if self.cert_set_aside:
+            need |= 0x400           # OUTSIDE_CERTIFIED: the state is never known to be in W
         if fault & need != need:
             self.fail("fault_hidden", now, f"FAULT 0x{fault:X} lacks 0x{need & ~fault:X}")
         prev = self.prev_cmd

@@ -10,6 +10,10 @@ the first simulated minute (< 5 MB), frames in = frames out on every hop and in
 the log read back, the oracle's invariants on every frame the ECU sends, no
 collision. No per-tick trace is kept (it would be the only thing growing).
 
+The 50 Hz default is not the shipped tables' certified period (T = 0.05 s, 20 Hz): there the ECU
+sets the certificate aside and runs the HJ rule alone, flagged OUTSIDE_CERTIFIED on every status;
+the row's note says so (``certificate_status``) and the oracle checks the flag.
+
 Real time (:func:`realtime_soak`): the ECU's own loop (``EcuNode.run`` on
 ``time.monotonic()``) in a thread, sensors paced by the wall clock; per minute
 the CRUISE_CMD count, the mean and worst arrival offset from the ideal
@@ -34,7 +38,7 @@ from hil.plant import Plant
 from hil.sensors import RadarModel, SpeedSensorModel
 from hil.vehicle_side import BusPair, FsVehicleSide
 
-from .common import CaseResult, ecu_setup, hours_text
+from .common import CaseResult, certificate_status, ecu_setup, hours_text
 from .oracle import Oracle
 
 __all__ = ["lockstep_soak", "realtime_soak", "rss_mb"]
@@ -72,6 +76,10 @@ def lockstep_soak(hours: float, *, cmd_rate_hz: float = 50.0, log: bool = True,
     car = FsVehicleSide(buses.car)
     speed, radar = SpeedSensorModel(), RadarModel(max_range=300.0)
     oracle = Oracle(config, table, False)
+    cert_state, cert_note = certificate_status(node.controls.guard)
+    if oracle.cert_set_aside != (cert_state == "set aside"):
+        oracle.fail("certificate", 0.0, f"the ECU's certificate is {cert_state!r}, the oracle's "
+                                        f"{'set aside' if oracle.cert_set_aside else 'not set aside'}")
     plant = Plant(config.vehicle, x=0.0, v=10.0)
     lead_x, lead_v = 30.0, 10.0
     received = collisions = 0
@@ -150,8 +158,8 @@ def lockstep_soak(hours: float, *, cmd_rate_hz: float = 50.0, log: bool = True,
         case=f"soak: {hours_text(hours)} lockstep, {cmd_rate_hz:g} Hz", inputs=sent, violations=violations, lost=lost,
         note=(f"RSS {base:.1f} -> {rss[-1][1]:.1f} MB (growth {growth:+.2f} MB); frames ECU in {ecu_in}, out {ecu_out}, "
               f"log {log_rx}+{log_tx}; engaged {oracle.engaged_cycles / max(oracle.cycles, 1):.1%}; "
-              f"min gap {min_gap:.1f} m; {hours * 3600 / wall:.0f}x real time"),
-        details={"rss_mb": rss, "sent": sent, "received": received, "ecu_in": ecu_in, "ecu_out": ecu_out,
+              f"min gap {min_gap:.1f} m; {hours * 3600 / wall:.0f}x real time; {cert_note}"),
+        details={"certificate": cert_state, "rss_mb": rss, "sent": sent, "received": received, "ecu_in": ecu_in, "ecu_out": ecu_out,
                  "log_rx": log_rx, "log_tx": log_tx, "wall_s": wall, "rss_growth_mb": growth,
                  "violations": dict(oracle.violations), "node": node.stats.as_dict()},
         examples=examples,
@@ -166,6 +174,7 @@ def realtime_soak(minutes: float, *, cmd_rate_hz: float = 50.0,
     period = 1.0 / cmd_rate_hz
     buses = BusPair.open(prefix="rt-soak")
     node = EcuNode(buses.ecu, config, table, allow_unverified=False)
+    cert_state, cert_note = certificate_status(node.controls.guard)
     car = FsVehicleSide(buses.car)
     stop = threading.Event()
     thread = threading.Thread(target=node.run, args=(stop,), name="fs-ecu-soak", daemon=True)
@@ -228,8 +237,8 @@ def realtime_soak(minutes: float, *, cmd_rate_hz: float = 50.0,
         note=(f"{len(arrivals)} CRUISE_CMD of ~{expected}; offset per minute mean "
               f"{means[0] if means else math.nan:.2f}..{means[-1] if means else math.nan:.2f} ms "
               f"(drift {drift_ms:+.2f} ms), worst {max(worst) if worst else math.nan:.1f} ms; late cycles "
-              f"{st.late_cycles}, skipped {st.skipped_cycles}; RSS {rss0:.1f} -> {rss1:.1f} MB"),
-        details={"per_minute_mean_ms": means, "per_minute_worst_ms": worst, "late_cycles": st.late_cycles,
+              f"{st.late_cycles}, skipped {st.skipped_cycles}; RSS {rss0:.1f} -> {rss1:.1f} MB; {cert_note}"),
+        details={"certificate": cert_state, "per_minute_mean_ms": means, "per_minute_worst_ms": worst, "late_cycles": st.late_cycles,
                  "skipped_cycles": st.skipped_cycles, "cmd_sent": st.cmd_sent, "received": len(arrivals)},
         examples=examples,
     )
