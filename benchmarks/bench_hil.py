@@ -39,7 +39,7 @@ def main() -> int:
     print(f"drive {drive.name}: {drive.duration:.0f} s simulated, {drive.t.size} samples; "
           f"lead reconstruction {time.perf_counter() - t0:.2f} s")
     print(f"{'cmd Hz':>7} {'wall s':>8} {'cpu s':>8} {'sim/wall':>9} {'sim/cpu':>8} {'frames/s':>9} "
-          f"{'frames':>8} {'vs 60 s':>8}")
+          f"{'frames':>8} {'vs 60 s':>8}  certificate")
     for rate in (float(r) for r in args.rates.split(",")):
         setup = resolve_ecu(args.profile, cmd_rate_hz=rate)
         c0 = time.process_time()
@@ -48,7 +48,8 @@ def main() -> int:
         frames = res.frames["sent"]
         assert res.frames["lost"] == 0, res.frames
         print(f"{rate:7.0f} {res.wall_s:8.2f} {cpu:8.2f} {res.sim_s / res.wall_s:9.1f} {res.sim_s / cpu:8.1f} "
-              f"{frames / res.wall_s:9.0f} {frames:8d} {TARGET_WALL_S / res.wall_s:7.2f}x")
+              f"{frames / res.wall_s:9.0f} {frames:8d} {TARGET_WALL_S / res.wall_s:7.2f}x  "
+              f"{res.setup['certificate']}")   # another rate than the certificate's T: set aside, said here
     print(f"(ratio 'vs 60 s' > 1: within the issue's {TARGET_WALL_S:.0f} s wall budget; "
           f"{setup.table_note})")
     return 0

@@ -22,7 +22,7 @@ from fs_ecu.ecu.run import add_common, info, prepare
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.plots import save_figure
 
-from .harness import EcuSetup, ReplayOptions, ReplayResult, run_replay
+from .harness import EcuSetup, ReplayOptions, ReplayResult, certificate_note, run_replay
 from .synthetic import DEMO_SCENARIOS, demo_drive
 from .vehicle_side import PeriodError, sensor_periods
 
@@ -69,6 +69,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
     if table is None and not args.allow_unverified:
         info("no safety table for this profile yet: demo runs unverified (GUARD_STATE=DISABLED)")
     note = "no table" if table is None else f"guard table {table.source}"
+    cert_note, warn = certificate_note(config, table)
+    if warn:
+        info("warning: " + cert_note)
     setup = EcuSetup(config, table, allow, note)
     dt = _tick(config)
     drive = demo_drive(args.scenario, args.seconds)

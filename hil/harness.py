@@ -49,6 +49,7 @@ from fs_ecu.model.config import EcuConfig, load_config
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.ecu.node import EcuNode
 from fs_ecu.logs.drive import Drive
+from fs_ecu.model.certificate import assumption_mismatches, set_aside_note
 from fs_ecu.model.table import SafetyTable
 
 from .lead import LeadTrajectory, ego_position
@@ -57,7 +58,8 @@ from .sensors import RadarModel, SpeedSensorModel
 from .vehicle_side import BusPair, FsVehicleSide, PeriodError, sensor_periods
 from fs_ecu.model.errors import FsEcuError
 
-__all__ = ["ReplayOptions", "ReplayResult", "EcuSetup", "resolve_ecu", "run_replay", "ReplayLoop", "HarnessError"]
+__all__ = ["ReplayOptions", "ReplayResult", "EcuSetup", "resolve_ecu", "run_replay", "ReplayLoop", "HarnessError",
+           "certificate_note"]
 
 TRACE_FIELDS = ("t", "x", "v", "a", "v_cmd", "v_applied", "engaged", "guard_state", "ecu_state", "fault",
                 "region", "guard_value", "present", "visible", "gap", "lead_v", "segment", "collision")
@@ -138,6 +140,19 @@ class EcuSetup:
         return self.config.name
 
 
+def certificate_note(config: EcuConfig, table: SafetyTable | None) -> tuple[str, bool]:
+    """(what the ECU's guard will do with the table's certificate, whether that is a warning).
+
+    The guard uses a certificate only for a loop its assumptions cover (another --cmd-rate is another
+    sampled system): a replay that loses it must say so, not look certified.
+    """
+    cert = table.certificate() if table is not None else None
+    if cert is None:
+        return "no certificate", False
+    mismatches = assumption_mismatches(cert, config)
+    return (set_aside_note(mismatches), True) if mismatches else ("certificate used", False)
+
+
 def resolve_ecu(profile: str | EcuConfig, table_spec: str | None = "default", *,
                 allow_unverified: bool | None = None, cmd_rate_hz: float | None = None) -> EcuSetup:
     """Load a profile and its guard table the way ``fs-ecu run`` does.
@@ -152,7 +167,7 @@ def resolve_ecu(profile: str | EcuConfig, table_spec: str | None = "default", *,
         config = replace(config, ecu=replace(config.ecu, cmd_rate_hz=float(cmd_rate_hz)))
     table = load_guard_table(config, table_spec)
     if table is not None:
-        note = f"guard table {table.source} (id 0x{table.table_id:04X})"
+        note = f"guard table {table.source} (id 0x{table.table_id:04X}); {certificate_note(config, table)[0]}"
         allow = bool(allow_unverified)
     else:
         why = "no table requested" if str(table_spec).lower() in ("none", "null", "") else \
@@ -473,6 +488,7 @@ class ReplayLoop:
             setup={"profile": setup.config.name, "controller": setup.config.controller.to_meta(),
                    "table": setup.table.source if setup.table is not None else None,
                    "table_note": setup.table_note, "allow_unverified": setup.allow_unverified,
+                   "certificate": node.controls.guard.certificate_use if node is not None else None,
                    "cmd_rate_hz": setup.config.ecu.cmd_rate_hz,
                    "mode": "realtime" if opt.realtime else "lockstep",
                    "bus": opt.interface or "virtual", "external_ecu": opt.external_ecu,

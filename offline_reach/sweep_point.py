@@ -28,6 +28,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from fs_ecu.model.atomic import atomic_output
+from fs_ecu.model.certificate import assumption_mismatches, set_aside_note
 
 from .sweep_spec import Point, SweepSpec, point_config
 
@@ -171,8 +172,13 @@ def run_point(spec: SweepSpec, point: Point, out_dir: str, data_dir: str | None,
             rec["notes"].append("verification failed: no certificate (as fs-reach build)")
         if drives:
             rec.update(_data_share(table, loaded))
-            # the guard of the replay reads the certificate when the table has one (fs_ecu.ecu.guard)
-            rec["hil_certified"] = table.meta.get("certificate") is not None
+            # the guard of the replay uses the certificate when the table has one and the replayed loop
+            # is covered by its assumptions (fs_ecu.ecu.guard); a set-aside one is said, not hidden
+            cert = table.certificate()
+            mismatches = assumption_mismatches(cert, cfg.ecu) if cert is not None else []
+            rec["hil_certified"] = cert is not None and not mismatches
+            if mismatches:
+                rec["notes"].append("HIL replay uncertified: " + set_aside_note(mismatches))
             rec.update(_replay(cfg, table, drives, spec.hil.get("max_drive_s")))
         else:
             rec["notes"].append(f"no real drives (*_1hz.csv) in {data_dir}: data share and HIL replay skipped")

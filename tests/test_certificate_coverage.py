@@ -38,7 +38,7 @@ def test_every_shipped_certificate_covers_its_own_profile(profile: str) -> None:
     config, table = _setup(profile)
     assert assumption_mismatches(table.certificate(), config) == []
     guard = Guard(config, table)
-    assert guard.certificate is not None and guard.certificate_mismatches == ()
+    assert guard.certificate is not None and guard.certificate_mismatches == () and guard.certificate_use == "used"
 
 
 # (ecu / guard change, mismatch key, the running value's text, the certified value's text)
@@ -89,6 +89,7 @@ def test_uncovered_guard_runs_the_hj_rule(paper) -> None:
     cfg = _with(config, cmd_rate_hz=50.0)
     guard, plain = Guard(cfg, table), Guard(cfg, table, use_certificate=False)
     assert guard.certificate is None and [m.key for m in guard.certificate_mismatches] == ["T"]
+    assert guard.certificate_use == "set aside" and plain.certificate_use == "none"
     for z in [(30.0, 0.0, 10.0), (5.0, -3.0, 15.0), (60.0, 2.0, 25.0), (0.5, -5.0, 20.0), (12.0, -1.0, 8.0)]:
         assert guard.evaluate(*z, True) is plain.evaluate(*z, True) and guard.value == plain.value
         assert not guard.known and not guard.outside_certified

@@ -126,7 +126,7 @@ def test_run_at_another_rate_sets_the_certificate_aside_and_says_so(clean_can_en
         assert "certificate=used" in err and "warning" not in err
         assert not any(f & 0x400 for f in faults)
     else:
-        assert "certificate=SET-ASIDE" in err
+        assert "certificate=set-aside" in err
         warning = next(line for line in err.splitlines() if line.startswith("fs-ecu: warning:"))
         assert "running 0.02 s (ecu.cmd_rate_hz 50 Hz)" in warning and "certified T = 0.05 s" in warning
         assert all(f & 0x400 for f in faults)
@@ -261,6 +261,14 @@ def test_demo_with_table_shows_guard(tmp_path, capsys) -> None:
     out = capsys.readouterr().out
     assert rc == 0 and "NOMINAL" in out and "OVERRIDE" in out
     assert os.path.basename(str(table)) in out
+
+
+def test_demo_at_another_rate_warns_that_the_certificate_is_set_aside(capsys) -> None:
+    assert main(["demo", "--seconds", "1", "--cmd-rate", "50"]) == 0
+    err = capsys.readouterr().err
+    assert "fs-ecu: warning:" in err and "set aside" in err and "certified T = 0.05 s" in err
+    assert main(["demo", "--seconds", "1"]) == 0
+    assert "warning" not in capsys.readouterr().err
 
 
 def test_rx_filters_pass_only_our_inputs() -> None:

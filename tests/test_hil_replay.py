@@ -192,3 +192,24 @@ def test_guard_overrides_are_counted_from_the_bus(tmp_path):
     assert m["guard_overrides"] == res.ecu_stats["core"]["overrides"]
     assert m["collisions"] == 0 and m["frames_lost"] == 0
     assert "crude.npz" in m["guard"]
+
+
+def test_replay_at_another_rate_loses_the_certificate_and_says_so(tmp_path, capsys):
+    """paper's certificate is for T = 0.05 s: at --cmd-rate 50 the replay runs the HJ rule alone, its report
+    names both periods, and every ECU_STATUS on its bus carries OUTSIDE_CERTIFIED."""
+    out = tmp_path / "out"
+    assert hil_main(["replay", "hard_brake", "--cmd-rate", "50", "--original", "none", "--no-plots",
+                     "--out", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    line = next(x for x in printed.splitlines() if x.startswith("modified_fs: guard table"))
+    assert "set aside" in line and "running 0.02 s" in line and "certified T = 0.05 s" in line
+    data = json.loads((out / "metrics.json").read_text())
+    assert "set aside" in data["columns"]["modified_fs"]["guard"]
+    setup = resolve_ecu("paper", cmd_rate_hz=50.0)
+    res = run_replay(builtin_drive("hard_brake"), setup)
+    assert res.setup["certificate"] == "set aside"
+    assert res.trace["engaged"].any()
+    fault = res.trace["fault"][res.trace["t"] >= 0.1]        # from the first ECU_STATUS on
+    assert fault.size and np.all(fault.astype(int) & 0x400)
+    own = resolve_ecu("paper")
+    assert own.table_note.endswith("certificate used")

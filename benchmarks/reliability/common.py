@@ -29,12 +29,11 @@ def certificate_status(guard: Guard) -> tuple[str, str]:
     """('used' | 'set aside' | 'none', a note for the report): whether the ECU's guard uses the table's
     certificate; when set aside, each assumption the loop does not meet with both values (a case at
     another command rate than the certificate's T must say it ran uncertified, not look certified)."""
-    if guard.certificate is not None:
-        return "used", "certificate used"
-    if guard.certificate_mismatches:
-        return "set aside", ("certificate set aside, HJ rule only, OUTSIDE_CERTIFIED on every status: "
-                             + "; ".join(str(m) for m in guard.certificate_mismatches))
-    return "none", "no certificate"
+    use = guard.certificate_use
+    if use == "set aside":
+        return use, ("certificate set aside, HJ rule only, OUTSIDE_CERTIFIED on every status: "
+                     + "; ".join(str(m) for m in guard.certificate_mismatches))
+    return use, "certificate used" if use == "used" else "no certificate"
 
 
 def stand_in_table(config: EcuConfig) -> SafetyTable:

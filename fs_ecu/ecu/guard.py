@@ -235,6 +235,13 @@ class Guard:
         self.known = False
         self.outside_certified = False
 
+    @property
+    def certificate_use(self) -> str:
+        """'used', 'set aside' (the table is certified, but not for the running loop) or 'none'."""
+        if self.certificate is not None:
+            return "used"
+        return "set aside" if self.certificate_mismatches else "none"
+
     def evaluate(self, gap: float, rel_speed: float, ego_speed: float, lead_valid: bool) -> GuardState:
         """Guard state for one valid input state; also sets ``self.value`` (NaN if unknown)."""
         if not lead_valid:

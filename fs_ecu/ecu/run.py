@@ -25,24 +25,16 @@ from fs_ecu.cli_paths import check_log_file
 from fs_ecu.cli_runner import RunFailure, UsageError
 from fs_ecu.model.config import ConfigError, EcuConfig, load_config
 from fs_ecu.model.controller import ParameterError
-from fs_ecu.ecu.guard import Guard, load_guard_table
+from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.model.certificate import set_aside_note
 from fs_ecu.model.table import SafetyTable, TableError
 
-__all__ = ["register", "add_common", "bus_config", "prepare", "cmd_run", "set_realtime", "info", "UsageError",
-           "certificate_word"]
+__all__ = ["register", "add_common", "bus_config", "prepare", "cmd_run", "set_realtime", "info", "UsageError"]
 
 
 def info(msg: str) -> None:
     """A status line on stderr, prefixed `fs-ecu:` (stdout stays for data; `fs-ecu demo` says its lines the same way)."""
     print(f"fs-ecu: {msg}", file=sys.stderr, flush=True)
-
-
-def certificate_word(guard: Guard) -> str:
-    """What the guard does with the table's certificate: 'used', 'SET-ASIDE' (the loop is not covered) or 'none'."""
-    if guard.certificate is not None:
-        return "used"
-    return "SET-ASIDE" if guard.certificate_mismatches else "none"
 
 
 # ------------------------------------------------------------------ arguments
@@ -193,7 +185,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     guard = "table " + (f"{table.source} (TABLE_ID 0x{table.table_id:04X})" if table else "none")
     info(f"running on {kwargs.get('interface')}:{kwargs.get('channel')} vehicle={args.vehicle} profile={config.name} {guard} "
           f"cmd={config.ecu.cmd_rate_hz:g} Hz status={config.ecu.status_rate_hz:g} Hz "
-          f"certificate={certificate_word(node.controls.guard)}")
+          f"certificate={node.controls.guard.certificate_use.replace(' ', '-')}")
     if node.controls.guard.certificate_mismatches:
         info("warning: " + set_aside_note(list(node.controls.guard.certificate_mismatches)))
     if table is None:
