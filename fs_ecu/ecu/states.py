@@ -33,7 +33,7 @@ class Fault(IntFlag):
     NO_TABLE = 0x80
     TX_ERROR = 0x100         # latched until the next ECU_STATUS went out
     LATE_CYCLE = 0x200       # latched until the next ECU_STATUS went out
-    OUTSIDE_CERTIFIED = 0x400  # the table carries a certificate and the state is not known to be in W
+    OUTSIDE_CERTIFIED = 0x400  # the table carries a certificate and the state is not known to be in W (every cycle while set aside)
     LOG_ERROR = 0x800        # a frame could not be written to --log (set by the node, latched)
 
 
