@@ -26,6 +26,7 @@ from fs_ecu.cli_runner import RunFailure, UsageError
 from fs_ecu.model.config import ConfigError, EcuConfig, load_config
 from fs_ecu.model.controller import ParameterError
 from fs_ecu.ecu.guard import load_guard_table
+from fs_ecu.model.certificate import set_aside_note
 from fs_ecu.model.table import SafetyTable, TableError
 
 __all__ = ["register", "add_common", "bus_config", "prepare", "cmd_run", "set_realtime", "info", "UsageError"]
@@ -183,7 +184,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     guard = "table " + (f"{table.source} (TABLE_ID 0x{table.table_id:04X})" if table else "none")
     info(f"running on {kwargs.get('interface')}:{kwargs.get('channel')} vehicle={args.vehicle} profile={config.name} {guard} "
-          f"cmd={config.ecu.cmd_rate_hz:g} Hz status={config.ecu.status_rate_hz:g} Hz")
+          f"cmd={config.ecu.cmd_rate_hz:g} Hz status={config.ecu.status_rate_hz:g} Hz "
+          f"certificate={node.controls.guard.certificate_use.replace(' ', '-')}")
+    if node.controls.guard.certificate_mismatches:
+        info("warning: " + set_aside_note(list(node.controls.guard.certificate_mismatches)))
     if table is None:
         info("no safety table: " + ("engaging unverified (GUARD_STATE=DISABLED)" if args.allow_unverified
                                      else "the ECU will not engage (use --allow-unverified)"))
