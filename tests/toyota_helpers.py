@@ -43,13 +43,14 @@ class Car:
         return can.Message(timestamp=t, arbitration_id=lay.frame_id, data=data, is_extended_id=False)
 
     def cycle(self, t: float, *, kph: float = 36.0, cruise: int = 1, gas: int = 0, brake: int = 0, state: int = 8,
-              lead: tuple[float, float, float] | None = (30.0, 0.0, 0.0), faulted: int = 0) -> list[can.Message]:
-        """One of every input frame at `t` (all 16 track slots, the lead in slot 0)."""
+              lead: tuple[float, float, float] | None = (30.0, 0.0, 0.0), faulted: int = 0,
+              set_kph: float = 100.0) -> list[can.Message]:
+        """One of every input frame at `t` (all 16 track slots, the lead in slot 0; SET_SPEED `set_kph`)."""
         out = [self.frame("SPEED", t, SPEED=kph),
                self.frame("WHEEL_SPEEDS", t, WHEEL_SPEED_FR=kph, WHEEL_SPEED_FL=kph, WHEEL_SPEED_RR=kph,
                           WHEEL_SPEED_RL=kph),
                self.frame("PCM_CRUISE", t, CRUISE_ACTIVE=cruise, GAS_RELEASED=1 - gas, CRUISE_STATE=state),
-               self.frame("PCM_CRUISE_2", t, MAIN_ON=1, ACC_FAULTED=faulted, SET_SPEED=100),
+               self.frame("PCM_CRUISE_2", t, MAIN_ON=1, ACC_FAULTED=faulted, SET_SPEED=set_kph),
                self.frame("BRAKE_MODULE", t, BRAKE_PRESSED=brake)]
         for i in range(16):
             if i == 0 and lead is not None:

@@ -27,7 +27,9 @@ Engaging and staying engaged are different tests:
   better worst case (fallback or FollowerStopper), which never does worse than the
   FollowerStopper alone.
 
-Engaged only in ACTIVE; otherwise the speed command ramps down.
+Engaged only in ACTIVE; otherwise the speed command ramps down. Engaged, the command is never
+above the driver's set speed where the CarState has one (``CarState.set_speed``, lowered in the
+limiter).
 """
 
 from __future__ import annotations
@@ -201,7 +203,9 @@ class Controls:
 
         engaged = self.state is _ACTIVE
         if engaged:
-            cmd = self.limiter.engaged(self.target, dt)
+            # the driver's set speed caps the command (None: the vehicle has none); only lowering,
+            # so the certificate's FS action still covers it (the limiter's docstring says why)
+            cmd = self.limiter.engaged(self.target, dt, cs.set_speed)
             self.stats.engaged_cycles += 1
         else:
             cmd = self.limiter.disengaged(dt)

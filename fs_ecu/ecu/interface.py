@@ -36,6 +36,10 @@ class CarState:
     frame arrived within the input's timeout; `*_valid` the newest frame on it was not
     rejected. The cruise and pedal fields are for vehicles that report them (None: this
     vehicle has no such signal, as the fs_ecu DBC has not).
+
+    `set_speed` is the driver's cruise set speed where one applies now (the interface decides
+    when: the RAV4 only while its cruise is engaged with a set speed > 0); the core never
+    commands more (:meth:`fs_ecu.ecu.limiter.CommandLimiter.engaged`). None: no set speed.
     """
 
     ego_speed: float                 # m/s
@@ -51,6 +55,7 @@ class CarState:
     cruise_enabled: bool | None = None     # the vehicle's cruise is engaged
     gas_pressed: bool | None = None
     brake_pressed: bool | None = None
+    set_speed: float | None = None         # m/s, the driver's cruise set speed (caps the command)
 
 
 @dataclass(slots=True)

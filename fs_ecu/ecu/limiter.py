@@ -14,6 +14,18 @@ break the analysis, so decreases pass through unlimited (the vehicle itself
 saturates at u_min). The guard re-checks V at the actual state every cycle,
 which covers the closed-loop effect of the (slower) limited trajectory.
 
+The driver's set speed (``cap``)
+--------------------------------
+A vehicle whose driver sets a cruise speed (the RAV4's PCM_CRUISE_2.SET_SPEED) must never be
+driven faster than that: :meth:`CommandLimiter.engaged` takes it as ``cap`` and lowers the target
+to it, here, beside the clamp to r, because this is the one place where a command is only ever
+lowered. Lowering is free for the same reason as above: a command at or below the controller's
+gives an acceleration at or below the analysed one. For the certificate (docs/certify.md,
+assumption 4) the FS action's command range is [0, max(v_fs, v_fb)]: the capped command lies in
+it, so the certified guard's claim is kept. The guard decides from the state (gap, rel, ego),
+never from the command, so a cap changes nothing it reads. A cap that rises again (the driver
+raises the set speed) is a rise of the target and goes through the rise limit like any other.
+
 When disengaged the command ramps down from its last value at
 ``failsafe_decel`` (the vehicle does not track it; it tells a gateway that
 keeps following SPEED_CMD what to do). On (re-)engagement the limiter starts
@@ -53,9 +65,12 @@ class CommandLimiter:
             return 0.0
         return v if v < self.r else self.r
 
-    def engaged(self, target: float, dt: float) -> float:
-        """Next command towards `target`: rise limited by accel and jerk, fall unlimited."""
+    def engaged(self, target: float, dt: float, cap: float | None = None) -> float:
+        """Next command towards `target` (lowered to `cap` if given): rise limited by accel and jerk,
+        fall unlimited. `cap` is the driver's set speed (m/s); None or NaN: none."""
         target = self._clamp(target)
+        if cap is not None and cap < target:   # only lowers (a NaN cap compares False: no cap)
+            target = cap if cap > 0.0 else 0.0
         prev = self.value
         if target <= prev or dt <= 0.0:
             out = target if target <= prev else prev

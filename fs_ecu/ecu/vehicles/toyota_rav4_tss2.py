@@ -12,6 +12,8 @@ The core sees a CarState like any vehicle's: ego = SPEED (fresh only with WHEEL_
 and plausible), radar = every track slot fresh and none invalid, the lead by the log decoder's
 selector. The car's own states (cruise, pedals, ACC fault) gate the actuation here, not in the
 core: the core may be engaged while the driver has not handed over, and then ACCEL_CMD is 0.
+The driver's set speed (PCM_CRUISE_2.SET_SPEED, while cruise is engaged) goes to the core as
+``CarState.set_speed``, which caps the speed command (:meth:`ToyotaReceiver.set_speed_cap`).
 """
 
 from __future__ import annotations
@@ -108,7 +110,7 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         # a stale PCM_CRUISE is a fault (inputs, below: it cancels), not a driver's disengagement
         self.accel.observe(rx.cruise_active, rx.brake_pressed, ego > 0.0)
         return CarState(ego, lead_valid, gap, rel, ego_fresh, ego_valid, radar_fresh, radar_valid, rx.rejected,
-                        rx.main_on, rx.cruise_active, not rx.gas_released, rx.brake_pressed)
+                        rx.main_on, rx.cruise_active, not rx.gas_released, rx.brake_pressed, rx.set_speed_cap())
 
     # ------------------------------------------------------------ transmit
     def fault_reason(self, cc: CarControl) -> str | None:

@@ -11,6 +11,11 @@ checksum (on every message whose layout has CHECKSUM), then plausibility (RANGE)
 * a radar track that says VALID must be a possible object: ahead of the bumper (LONG_DIST >=
   0.5 m) and closing or opening by less than 50 m/s.
 
+SET_SPEED (PCM_CRUISE_2) is in km/h whatever the cluster shows: the DBC's unit is km/h and
+opendbc's own carstate converts it with KPH_TO_MS unconditionally; the display unit
+(BODY_CONTROL_STATE_2.UNITS) applies to PCM_CRUISE_SM.UI_SET_SPEED, which is not read. On a car set
+up in mph, SET_SPEED is the set speed in whole km/h (up to 0.5 km/h off the displayed mph value).
+
 The Toyota powertrain frames carry no alive counter: freshness is arrival time only. The lead is
 picked among the 16 TRACK_A slots by the log decoder's selector
 (:class:`fs_ecu.logs.decode.lead.LeadSelector`: nearest usable in-lane track, lateral and
@@ -161,6 +166,21 @@ class ToyotaReceiver:
         return False
 
     # ------------------------------------------------------------------ state
+    def set_speed_cap(self) -> float | None:
+        """The driver's set speed (m/s) while the car's cruise is engaged, else None (no cap).
+
+        Why only while CRUISE_ACTIVE and SET_SPEED > 0: the PCM sends SET_SPEED 0 until cruise is
+        first engaged (opendbc's carstate: "hide until first enable"), and a cap of 0 would make the
+        core command a stop the moment the driver hands over. Before the hand-over ACCEL_CMD is 0
+        whatever the core commands; from the hand-over SET_SPEED is what the driver set (SET: about
+        the car's speed, RES: the last one), and the cap lowers the command at once (a fall, never
+        limited). PCM_CRUISE and PCM_CRUISE_2 arrive apart: for up to one 30 ms period at the
+        hand-over the cap may be the previous one (or none), while ACCEL_CMD rises by at most
+        4 m/s^3 x 30 ms = 0.12 m/s^2 from 0.
+        """
+        sp = self.set_speed
+        return sp * KPH if self.cruise_active and sp > 0.0 else None
+
     @staticmethod
     def _ok(states: tuple[MessageState, ...], now: float) -> tuple[bool, bool]:
         """(all fresh, none invalid) over `states`."""
