@@ -66,6 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="toyota_rav4_tss2: the driver switches cruise off at T s (re-engages 3 s later)")
     rp.add_argument("--engage-at", type=float, default=3.0, metavar="S",
                     help="toyota_rav4_tss2: the driver engages cruise S s into the drive (default 3)")
+    rp.add_argument("--set-speed", type=float, default=None, metavar="KPH",
+                    help="toyota_rav4_tss2: the driver's cruise set speed (km/h, PCM_CRUISE_2.SET_SPEED; the "
+                         "ECU never commands more; default: the drive's top speed rounded up to 5 km/h)")
     rp.add_argument("--lag", type=float, default=0.3, metavar="S",
                     help="toyota_rav4_tss2: first-order lag of the car's response to ACCEL_CMD (default 0.3 s)")
     rp.add_argument("--table", default="default", metavar="PATH|default|none",
@@ -210,14 +213,16 @@ def cmd_replay(args: argparse.Namespace) -> int:
         args.config = default_profile(args.vehicle)
     if args.original is None:
         args.original = "none" if toyota else "original_distance"
-    if not toyota and (args.driver_gas or args.driver_brake or args.driver_cancel):
-        raise UsageError("--driver-gas / --driver-brake / --driver-cancel need --vehicle toyota_rav4_tss2")
+    if not toyota and (args.driver_gas or args.driver_brake or args.driver_cancel or args.set_speed is not None):
+        raise UsageError("--driver-gas / --driver-brake / --driver-cancel / --set-speed need --vehicle "
+                         "toyota_rav4_tss2")
     try:
         driver = None
         if toyota:
             from .toyota_loop import DriverScript
             driver = DriverScript(engage_at=args.engage_at, gas=tuple(args.driver_gas),
-                                  brake=tuple(args.driver_brake), cancel=tuple(args.driver_cancel))
+                                  brake=tuple(args.driver_brake), cancel=tuple(args.driver_cancel),
+                                  set_speed_kph=args.set_speed)
         radar = RadarModel(gap_quant=args.radar_quant, gap_noise=args.radar_noise, rel_noise=args.rel_noise,
                            dropouts=tuple(args.dropout))
         speed = SpeedSensorModel(noise=args.speed_noise)

@@ -11,6 +11,11 @@
   0: the driver drives; cruise stays on), brakes at ``brake`` instants (BRAKE_PRESSED for
   ``brake_s``, cruise cancelled) or switches cruise off at ``cancel``; after a cancel of any kind
   (also the ECU's CANCEL_REQ) engages again ``reengage_s`` later;
+* **the set speed** (PCM_CRUISE_2.SET_SPEED, km/h): 0 until cruise is first engaged, as the car
+  sends it; from then ``set_speed_kph`` (kept over a cancel: the driver resumes). Default: the
+  recording's top speed rounded up to the next 5 km/h, the speed a driver who drove that drive
+  would set, which never caps below what the recorded car drove (so the replay's figures do not
+  depend on a set speed the recording does not know);
 * **the PCM**: CRUISE_STATE 7 (standstill) once stopped under cruise until ACC_CONTROL says
   RELEASE_STANDSTILL; ACC_FAULTED never;
 * **the plant** (:class:`LaggedPlant`): while cruise is active and the driver's feet are off, the
@@ -38,9 +43,15 @@ from .panda_toyota import PandaToyota
 from .plant import Plant
 from .toyota_side import ToyotaVehicleSide
 
-__all__ = ["DriverScript", "LaggedPlant", "make_toyota_loop"]
+__all__ = ["DriverScript", "LaggedPlant", "make_toyota_loop", "default_set_speed_kph"]
 
 KPH = 3.6
+
+
+def default_set_speed_kph(ego_speed: np.ndarray) -> float:
+    """The recording's top speed rounded up to the next 5 km/h (at least 5): the HIL driver's set speed."""
+    top = float(np.max(ego_speed)) * KPH if np.size(ego_speed) else 0.0
+    return float(min(max(5.0 * math.ceil(top / 5.0 - 1e-9), 5.0), 254.0))
 
 
 @dataclass(frozen=True)
@@ -51,6 +62,13 @@ class DriverScript:
     cancel: tuple[float, ...] = ()
     brake_s: float = 1.0
     reengage_s: float = 3.0
+    set_speed_kph: float | None = None                       # the driver's set speed; None: see default_set_speed_kph
+
+    def __post_init__(self) -> None:
+        sp = self.set_speed_kph
+        # SET_SPEED is 8 bits of whole km/h; 0 means "not set" on the car
+        if sp is not None and not (1.0 <= sp <= 254.0):
+            raise ValueError(f"set speed must be in [1, 254] km/h, got {sp!r}")
 
     def gas_at(self, t: float) -> bool:
         return any(a <= t < b for a, b in self.gas)
@@ -110,6 +128,9 @@ def make_toyota_loop(base: type) -> type:
             self.script: DriverScript = opt.driver or DriverScript()
             t0 = float(self.ticks_t[0])
             self.engage_t = t0 + self.script.engage_at
+            sp = self.script.set_speed_kph
+            self.set_kph = default_set_speed_kph(drive.ego_speed) if sp is None else float(round(sp))
+            self.pcm_set_kph = 0.0      # what PCM_CRUISE_2 says: 0 until cruise is first engaged
             self.cruise_active = False
             self.cruise_state = 0
             self.brake_until = -math.inf
@@ -131,6 +152,7 @@ def make_toyota_loop(base: type) -> type:
         def _driver(self, t: float, v: float) -> None:
             if t >= self.engage_t and not self.cruise_active and t >= self.brake_until:
                 self.cruise_active, self.cruise_state = True, 8
+                self.pcm_set_kph = self.set_kph
                 self.events.append({"t": t, "event": "cruise_engaged"})
             while self.brakes and t >= self.brakes[0]:
                 self.brakes.pop(0)
@@ -169,7 +191,7 @@ def make_toyota_loop(base: type) -> type:
                     sig = {"CRUISE_ACTIVE": int(self.cruise_active), "GAS_RELEASED": int(not gas),
                            "CRUISE_STATE": self.cruise_state}
                 elif name == "PCM_CRUISE_2":
-                    sig = {"MAIN_ON": 1, "ACC_FAULTED": 0, "SET_SPEED": 100}
+                    sig = {"MAIN_ON": 1, "ACC_FAULTED": 0, "SET_SPEED": self.pcm_set_kph}
                 elif name == "BRAKE_MODULE":
                     sig = {"BRAKE_PRESSED": int(brake)}
                 else:   # STEER_TORQUE_SENSOR: hands off, angle initialised
@@ -253,7 +275,8 @@ def make_toyota_loop(base: type) -> type:
                                          "rate_hz": round((self.acc_frames - 1) / span, 3) if span > 0 else None}
             res.setup.update(vehicle="toyota_rav4_tss2", lag_s=self.opt.lag_s,
                              driver={"engage_at": self.script.engage_at, "gas": list(self.script.gas),
-                                     "brake": list(self.script.brake), "cancel": list(self.script.cancel)})
+                                     "brake": list(self.script.brake), "cancel": list(self.script.cancel),
+                                     "set_speed_kph": self.set_kph})
             if self.node is not None:
                 itf = self.node.interface
                 res.ecu_stats["toyota"] = {"zero_reasons": dict(itf.accel.zero_reasons),

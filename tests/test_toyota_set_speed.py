@@ -130,3 +130,52 @@ def test_limiter_cap_only_lowers_and_a_raised_cap_is_rate_limited() -> None:
     lim.reset(20.0)
     assert lim.engaged(25.0, 0.03, cap=math.nan) > 20.0              # NaN: no cap (never a cap to NaN)
     assert lim.engaged(25.0, 0.03, cap=-1.0) == 0.0                  # never below 0
+
+
+# ------------------------------------------------------------------------------- the HIL's car
+def test_hil_driver_sets_the_speed_at_engagement_and_the_car_never_exceeds_it(tmp_path) -> None:
+    import can
+    import numpy as np
+    from hil.drives import load_drive
+    from hil.harness import ReplayOptions, resolve_ecu, run_replay
+    from hil.toyota_loop import DriverScript
+
+    log = tmp_path / "bus.asc"
+    drive = load_drive("demo@150:200")                               # highway: the recorded car at up to 28 m/s
+    res = run_replay(drive, resolve_ecu("toyota_rav4_tss2", "default"),
+                     ReplayOptions(vehicle="toyota_rav4_tss2", log_path=str(log),
+                                   driver=DriverScript(set_speed_kph=SET_KPH)))
+    p = res.frames["panda"]
+    assert p["blocked_total"] == 0 and p["rx_faults_total"] == 0 and p["nonzero_accel_frames"] > 0
+    tr = res.trace
+    on = tr["engaged"] == 1
+    assert drive.ego_speed.max() > SET_MPS + 5.0 and on.mean() > 0.9
+    assert tr["v_cmd"][on].max() <= SET_MPS + 1e-9
+    reached = int(np.argmax(on & (tr["v"] <= SET_MPS)))            # it engaged faster and slowed down to it
+    assert reached > 0 and tr["v"][reached:].max() <= SET_MPS + 1e-3
+    # the .asc log's times start at 0 with the drive's first tick
+    engaged_t = next(e["t"] for e in res.events if e["event"] == "cruise_engaged") - float(drive.t[0])
+    set_frames = [(m.timestamp, m.data[2]) for m in can.LogReader(str(log)) if m.arbitration_id == 0x1D3]
+    assert {s for t, s in set_frames if t < engaged_t} == {0}        # not set until the first engagement
+    assert {s for t, s in set_frames if t > engaged_t} == {int(SET_KPH)}
+    assert res.setup["driver"]["set_speed_kph"] == SET_KPH
+
+
+def test_hil_default_set_speed_is_the_drives_top_speed_rounded_up() -> None:
+    import numpy as np
+    from hil.toyota_loop import DriverScript, default_set_speed_kph
+
+    assert default_set_speed_kph(np.array([0.0, 27.9])) == 105.0     # 100.4 km/h
+    assert default_set_speed_kph(np.array([0.0, 25.0])) == 90.0      # exactly 90 km/h stays 90
+    assert default_set_speed_kph(np.array([0.0, 0.0])) == 5.0        # never 0 ("not set")
+    for bad in (0.0, -5.0, 300.0, math.nan):
+        with pytest.raises(ValueError):
+            DriverScript(set_speed_kph=bad)
+
+
+def test_cli_set_speed_needs_the_rav4(tmp_path) -> None:
+    import subprocess
+    import sys
+    out = subprocess.run([sys.executable, "-m", "hil.cli", "replay", "demo_braking", "--set-speed", "60",
+                          "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert out.returncode == 2 and "--set-speed" in out.stderr
