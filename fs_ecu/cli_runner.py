@@ -69,6 +69,14 @@ def _say(prefix: str, text: str, lead: str = "") -> None:
         pass
 
 
+def _flush_std() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+
+
 def run_cli(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | None = None) -> int:
     """Parse `argv`, call ``args.func(args)`` and map every outcome to an exit status."""
     args: argparse.Namespace | None = None
@@ -89,6 +97,13 @@ def run_cli(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | No
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         # a newline first: a progress bar may be mid-line
         _say(_prefix(prog, args), "interrupted (Ctrl-C); no output file was written or changed", lead="\n")
+        if argv is None:
+            # Run as the program (console script, python -m): leave now. Through the interpreter's
+            # normal shutdown a Ctrl-C that landed in compiled code (numba's parallel kernels) made
+            # the process kill itself with SIGINT after this point in 4 of 8 tries (status -2, not
+            # 130); nothing is left to write, every output is atomic and was not committed.
+            _flush_std()
+            os._exit(EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader of stdout went away (`| head`): stop quietly, as Unix tools do
