@@ -82,6 +82,16 @@ def envelope(e0: float, p: np.ndarray, n_sub: int, e_tail: float, max_periods: i
     return ts[:idx], ints[:idx], es[:idx], tail
 
 
+@njit(cache=True, inline="always")
+def _lead_gain(L0: float, t: float, d_min: float) -> float:
+    """Distance covered by the slowest admissible lead in time t: max(L0 + d_min s, 0) integrated."""
+    if L0 <= 0.0:
+        return 0.0
+    if d_min < 0.0 and t >= L0 / (-d_min):
+        return L0 * L0 / (-2.0 * d_min)
+    return L0 * t + 0.5 * d_min * t * t
+
+
 @njit(cache=True)
 def _m_from_envelope(L0: float, ts: np.ndarray, ints: np.ndarray, es: np.ndarray, tail: float, tau: float,
                      d_min: float, h: float, corr: float) -> float:
@@ -89,25 +99,12 @@ def _m_from_envelope(L0: float, ts: np.ndarray, ints: np.ndarray, es: np.ndarray
     t_end = ts[ts.size - 1]
     best = np.inf
     for q in range(ts.size):
-        t = ts[q]
-        if L0 <= 0.0:
-            phi = 0.0
-        elif d_min < 0.0 and t >= L0 / (-d_min):
-            phi = L0 * L0 / (-2.0 * d_min)
-        else:
-            phi = L0 * t + 0.5 * d_min * t * t
-        lb = phi - ints[q] - h * es[q]
+        lb = _lead_gain(L0, ts[q], d_min) - ints[q] - h * es[q]
         if lb < best:
             best = lb
     best -= corr
     # tail: lead contribution only grows, the ego covers at most e*tau more
-    if L0 <= 0.0:
-        phi = 0.0
-    elif d_min < 0.0 and t_end >= L0 / (-d_min):
-        phi = L0 * L0 / (-2.0 * d_min)
-    else:
-        phi = L0 * t_end + 0.5 * d_min * t_end * t_end
-    lt = phi - ints[ts.size - 1] - tail * tau - h * tail
+    lt = _lead_gain(L0, t_end, d_min) - ints[ts.size - 1] - tail * tau - h * tail
     if lt < best:
         best = lt
     return best

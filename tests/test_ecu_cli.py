@@ -77,20 +77,26 @@ def test_bus_config_errors(clean_can_env) -> None:
         bus_config(_run_args("--interface", "no_such_interface", "--channel", "x"))
 
 
-def test_run_with_environment_and_duration(clean_can_env, monkeypatch, capsys) -> None:
-    ch = f"cli-env-{uuid.uuid4().hex}"
-    monkeypatch.setenv("CAN_INTERFACE", "virtual")
-    monkeypatch.setenv("CAN_CHANNEL", ch)
+def _run_and_collect(ch: str, argv: list[str]) -> tuple[int, list[can.Message]]:
+    """`main(argv)` with a peer listening on virtual channel `ch`; (exit status, the frames it saw)."""
     peer = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
     try:
-        t0 = time.monotonic()
-        rc = main(["run", "--duration", "0.5", "--table", "none", "--cmd-rate", "50"])
-        elapsed = time.monotonic() - t0
+        rc = main(argv)
         frames = []
         while (m := peer.recv(timeout=0)) is not None:
             frames.append(m)
     finally:
         peer.shutdown()
+    return rc, frames
+
+
+def test_run_with_environment_and_duration(clean_can_env, monkeypatch, capsys) -> None:
+    ch = f"cli-env-{uuid.uuid4().hex}"
+    monkeypatch.setenv("CAN_INTERFACE", "virtual")
+    monkeypatch.setenv("CAN_CHANNEL", ch)
+    t0 = time.monotonic()
+    rc, frames = _run_and_collect(ch, ["run", "--duration", "0.5", "--table", "none", "--cmd-rate", "50"])
+    elapsed = time.monotonic() - t0
     err = capsys.readouterr().err
     assert rc == 0 and f"running on virtual:{ch}" in err and "will not engage" in err
     assert 0.45 <= elapsed < 5.0
@@ -108,16 +114,9 @@ def test_run_at_another_rate_sets_the_certificate_aside_and_says_so(clean_can_en
     ECU_STATUS carries OUTSIDE_CERTIFIED; at its own 20 Hz the certificate is used and nothing is flagged
     (no inputs arrive: stale inputs alone never set the bit)."""
     ch = f"cli-cert-{uuid.uuid4().hex}"
-    peer = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
     extra = [] if rate is None else ["--cmd-rate", f"{rate:g}"]
-    try:
-        rc = main(["run", "--interface", "virtual", "--channel", ch, "--config", "paper", "--duration", "0.35",
-                   *extra])
-        frames = []
-        while (m := peer.recv(timeout=0)) is not None:
-            frames.append(m)
-    finally:
-        peer.shutdown()
+    rc, frames = _run_and_collect(ch, ["run", "--interface", "virtual", "--channel", ch, "--config", "paper",
+                                       "--duration", "0.35", *extra])
     err = capsys.readouterr().err
     codec = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=())
     faults = [int(s["FAULT"]) for n, s in (codec.receive(m) for m in frames) if n == "ECU_STATUS"]
