@@ -59,7 +59,7 @@ from .vehicle_side import BusPair, FsVehicleSide, PeriodError, sensor_periods
 from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["ReplayOptions", "ReplayResult", "EcuSetup", "resolve_ecu", "run_replay", "ReplayLoop", "HarnessError",
-           "certificate_note"]
+           "certificate_note", "sensor_note"]
 
 TRACE_FIELDS = ("t", "x", "v", "a", "v_cmd", "v_applied", "engaged", "guard_state", "ecu_state", "fault",
                 "region", "guard_value", "present", "visible", "gap", "lead_v", "segment", "collision")
@@ -151,6 +151,30 @@ def certificate_note(config: EcuConfig, table: SafetyTable | None) -> tuple[str,
         return "no certificate", False
     mismatches = assumption_mismatches(cert, config)
     return (set_aside_note(mismatches), True) if mismatches else ("certificate used", False)
+
+
+def sensor_note(opt: "ReplayOptions", table: SafetyTable | None) -> str | None:
+    """What the replay's sensor models do to the certificate's error bounds (None: nothing to say).
+
+    The ECU cannot see that its inputs are noisier than certified, so the replay says it: Gaussian
+    noise is unbounded, and quantisation errs by up to half a step.
+    """
+    cert = table.certificate() if table is not None else None
+    if cert is None:
+        return None
+    r, sp = opt.radar, opt.speed
+    over = []
+    if r.gap_noise or r.rel_noise or sp.noise:
+        over.append("Gaussian sensor noise is unbounded")
+    for what, half_step, bound, unit in (("gap", r.gap_quant / 2, cert.n_g, "m"),
+                                          ("rel speed", r.rel_quant / 2, cert.n_r, "m/s"),
+                                          ("ego speed", sp.quant / 2, cert.n_e, "m/s")):
+        if half_step > bound:
+            over.append(f"{what} quantisation errs by up to {half_step:g} {unit} > certified {bound:g} {unit}")
+    if not over:
+        return None
+    return ("the replay's sensors exceed the certificate's error bounds (" + "; ".join(over) +
+            "): the ECU still uses it, but its claim does not cover this replay")
 
 
 def resolve_ecu(profile: str | EcuConfig, table_spec: str | None = "default", *,
@@ -488,6 +512,7 @@ class ReplayLoop:
             setup={"profile": setup.config.name, "controller": setup.config.controller.to_meta(),
                    "table": setup.table.source if setup.table is not None else None,
                    "table_note": setup.table_note, "allow_unverified": setup.allow_unverified,
+                   "sensor_note": sensor_note(opt, setup.table),
                    "certificate": node.controls.guard.certificate_use if node is not None else None,
                    "cmd_rate_hz": setup.config.ecu.cmd_rate_hz,
                    "mode": "realtime" if opt.realtime else "lockstep",

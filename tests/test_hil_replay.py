@@ -213,3 +213,23 @@ def test_replay_at_another_rate_loses_the_certificate_and_says_so(tmp_path, caps
     assert fault.size and np.all(fault.astype(int) & 0x400)
     own = resolve_ecu("paper")
     assert own.table_note.endswith("certificate used")
+
+
+def test_sensor_models_beyond_the_certificates_error_bounds_are_said():
+    # the ECU cannot tell that its inputs are noisier than certified; the replay's setup says so
+    from hil.harness import sensor_note
+    from hil.sensors import SpeedSensorModel
+
+    setup = resolve_ecu("paper")
+    assert setup.table is not None and setup.table.certificate() is not None
+    assert sensor_note(ReplayOptions(), setup.table) is None                          # the DBC's resolution
+    assert sensor_note(ReplayOptions(radar=RadarModel(gap_quant=0.01)), setup.table) is None   # half a step: 0.005 m
+    noisy = sensor_note(ReplayOptions(radar=RadarModel(gap_noise=0.3)), setup.table)
+    assert noisy is not None and "unbounded" in noisy
+    coarse = sensor_note(ReplayOptions(radar=RadarModel(gap_quant=1.0), speed=SpeedSensorModel(quant=0.1)),
+                         setup.table)
+    assert coarse is not None and "gap quantisation errs by up to 0.5 m > certified 0.01 m" in coarse
+    assert "ego speed quantisation errs by up to 0.05 m/s" in coarse
+    assert sensor_note(ReplayOptions(radar=RadarModel(gap_noise=0.3)), None) is None  # no certificate: nothing
+    res = run_replay(builtin_drive("hard_brake").excerpt(20, 24), setup, ReplayOptions(radar=RadarModel(gap_quant=1.0)))
+    assert "gap quantisation" in res.setup["sensor_note"]
