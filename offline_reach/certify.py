@@ -80,6 +80,8 @@ class CertifyResult:
     meta: dict[str, Any]
     p: np.ndarray = field(repr=False)     # packed parameters (certify_flow.P)
     fb: FallbackBound = field(repr=False)
+    #: the configuration certified (its ecu block: rates, limiter); None when read from a table file
+    config: EcuConfig | None = field(default=None, repr=False)
     _sums: tuple = field(default=(), init=False, repr=False)
 
     # --------------------------------------------------------------- lookup
@@ -209,7 +211,7 @@ def certify(source: SafetyTable | EcuConfig | str, *, config: EcuConfig | None =
                    "fixed_point": round(t_gfp - t_tr, 3), "total": round(t_gfp - t0, 3)},
         "soundness_tests": None,
     }
-    res = CertifyResult(ga, ra, ea, mask, meta, p, fb)
+    res = CertifyResult(ga, ra, ea, mask, meta, p, fb, cfg)
     meta["summary"] = res.summary()
     return res
 

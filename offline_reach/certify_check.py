@@ -29,23 +29,11 @@ def states_in_w(res: CertifyResult, n: int, rng: np.random.Generator) -> np.ndar
     return np.stack(cols, axis=1)
 
 
-def _profile_config(res: CertifyResult) -> EcuConfig:
-    """The profile the certificate was made for (meta['profile']), else the defaults."""
-    name = res.meta.get("profile")
-    if not name:
-        return EcuConfig()
-    from fs_ecu.model.config import load_config
-    try:
-        return load_config(str(name))
-    except (OSError, ValueError):     # a profile of another installation: the defaults, as before
-        return EcuConfig()
-
-
 def check_closed_loop(res: CertifyResult, n: int = 2000, horizon_s: float = 60.0, seed: int = 0,
                       config: EcuConfig | None = None, substeps: int = 10) -> dict[str, Any]:
     """Run the guarded loop; count criterion violations and periods outside the invariant."""
-    # the limiter is the table's own profile's (its ecu block), as the certificate's assumptions are
-    cfg = config if config is not None else _profile_config(res)
+    # the limiter of the configuration certified (the table's own profile), as the assumptions are
+    cfg = config if config is not None else (res.config or EcuConfig())
     rng = np.random.default_rng(seed)
     z0 = states_in_w(res, n, rng)
     rate = rng.uniform(0.1, 3.0, n)             # bang-bang switching rates, 1/s
