@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import pytest
 
 from fs_ecu.model.table import SafetyTable, resolve_table
 from offline_reach.certify import certify, config_of_table
@@ -11,10 +10,7 @@ from offline_reach.certify_adversary import adversarial_search
 
 def test_optimised_leads_find_no_violation_and_no_exit() -> None:
     table = SafetyTable.load(resolve_table("paper"))
-    try:
-        cfg = config_of_table(table)
-    except ValueError:
-        pytest.skip("the shipped paper table does not match its profile (being rebuilt)")
+    cfg = config_of_table(table)           # ValueError (a failure) if the table is not its profile's
     res = certify(table)
     out = adversarial_search(res, candidates=300, worst=2, pieces=8, horizon_s=20.0, maxiter=3, popsize=4,
                              config=cfg)

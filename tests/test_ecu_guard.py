@@ -185,9 +185,7 @@ def test_shipped_default_table_loads_and_guards(profile) -> None:
     cfg = config_with(profile)
     if not default_table_path(cfg.name).is_file():
         pytest.skip(f"no shipped table for {profile!r} yet (written by the offline_reach part)")
-    from fs_ecu.model.table import SafetyTable
-    if SafetyTable.load(default_table_path(cfg.name)).params_sha256 != cfg.params_sha256():
-        pytest.skip(f"the shipped {profile!r} table predates its profile's closed loop (being rebuilt)")
+    # a shipped table out of step with its profile is refused by load_guard_table (a failure here)
     table = load_guard_table(cfg, "default")
     assert table is not None and table.table_id == int(cfg.params_sha256()[:4], 16)
     with Harness(cfg, table=table, allow_unverified=False) as h:

@@ -19,10 +19,7 @@ from offline_reach.certify import BIT_FS, BIT_W, attach_certificate, certify, co
 @pytest.fixture(scope="module")
 def certified():
     table = SafetyTable.load(resolve_table("paper"))
-    try:
-        cfg = config_of_table(table)
-    except ValueError:
-        pytest.skip("the shipped paper table does not match its profile (being rebuilt)")
+    cfg = config_of_table(table)           # ValueError (a failure) if the table is not its profile's
     res = certify(table)
     return attach_certificate(table, res), res, cfg
 
