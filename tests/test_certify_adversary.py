@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 from fs_ecu.model.table import SafetyTable, resolve_table
 from offline_reach.certify import certify, config_of_table
 from offline_reach.certify_adversary import adversarial_search
