@@ -144,6 +144,7 @@ class SafetyTable:
     meta: dict[str, Any]
     source: str = "<memory>"
     _fast: tuple = field(default=(), init=False, repr=False)
+    _cert: tuple = field(default=(), init=False, repr=False, compare=False)   # (stored blob, decoded)
 
     def __post_init__(self) -> None:
         self._validate()
@@ -220,10 +221,17 @@ class SafetyTable:
         Refused (TableError) when it is bound to another closed loop or grid: a certificate, like
         the table, holds for one loop only.
         """
+        # Decoded once per stored certificate (~50 ms: the mask and its prefix sums); the guard, the
+        # HIL's notes and the run's start-up each ask. A certificate put in meta later is another blob.
+        blob = self.meta.get("certificate")
+        if self._cert and self._cert[0] is blob:
+            return self._cert[1]
         try:
-            return Certificate.from_table_meta(self.meta)
+            cert = Certificate.from_table_meta(self.meta)
         except (CertificateError, KeyError, TypeError, ValueError) as exc:
             raise TableError(self.source, f"unusable certificate: {exc}") from None
+        self._cert = (blob, cert)
+        return cert
 
     @property
     def params_sha256(self) -> str:
