@@ -71,20 +71,19 @@ class ToyotaReceiver:
             st = MessageState(name, lay.frame_id, ecu.stale_periods * period)
             self.layouts[lay.frame_id], self.states[lay.frame_id], self.by_name[name] = lay, st, st
         self.track_ids = tuple(db.get_message_by_name(f"TRACK_A_{i}").frame_id for i in range(N_TRACKS))
-        self._track_slot = {fid: i for i, fid in enumerate(self.track_ids)}
         self.powertrain = tuple(self.by_name[n] for n in ("SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "PCM_CRUISE_2",
                                                          "BRAKE_MODULE"))
         self.tracks = tuple(self.states[f] for f in self.track_ids)
         self._speed = self.by_name["SPEED"]
-        # per ID: (kind, the fields it reads) - only the signals used are extracted, in this order
-        self._fields = {fid: _READ[lay.name if not lay.name.startswith("TRACK_A_") else "TRACK_A"]
-                        for fid, lay in self.layouts.items()}
-        self._fields = {fid: (kind, self.layouts[fid].extractor(names)) for fid, (kind, names) in self._fields.items()}
-        # one lookup per frame on the hot path: everything receive() needs about an ID
-        # (the checksum's ID-and-length part precomputed; -1: the frame has none)
-        self._rx = {fid: (lay.length, checksum_base(fid, lay.length) if lay.has_checksum else -1, *self._fields[fid],
-                          self.states[fid], lay.name, self._track_slot.get(fid, -1))
-                    for fid, lay in self.layouts.items()}
+        # One lookup per frame on the hot path: per ID everything receive() needs. The checksum's
+        # ID-and-length part precomputed (-1: the frame has none); the kind code and the fields it
+        # reads (only the signals used, in this order); its track slot (-1: not a track).
+        slot = {fid: i for i, fid in enumerate(self.track_ids)}
+        self._rx: dict[int, tuple] = {}
+        for fid, lay in self.layouts.items():
+            kind, names = _READ["TRACK_A" if lay.name.startswith("TRACK_A_") else lay.name]
+            self._rx[fid] = (lay.length, checksum_base(fid, lay.length) if lay.has_checksum else -1, kind,
+                             lay.extractor(names), self.states[fid], lay.name, slot.get(fid, -1))
         self._scan_new = True     # a track frame arrived since the last lead selection
         self._lead = (False, math.inf, 0.0)
         self.stats = CodecStats()
