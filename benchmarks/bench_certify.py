@@ -24,9 +24,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fs_ecu.model.table import SafetyTable, resolve_table  # noqa: E402
-from offline_reach.certify import certify  # noqa: E402
-from offline_reach.certify_adversary import adversarial_search  # noqa: E402
-from offline_reach.certify_check import check_closed_loop  # noqa: E402
+from offline_reach.certify.core import certify  # noqa: E402
+from offline_reach.certify.adversary import adversarial_search  # noqa: E402
+from offline_reach.certify.check import check_closed_loop  # noqa: E402
 
 TABLES = ("paper", "original_distance", "original_headway")
 VARIANTS = {"ego age 20 ms (1 frame)": {"latency_ego_s": 0.02},

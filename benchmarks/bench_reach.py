@@ -50,10 +50,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fs_ecu.plots import save_figure  # noqa: E402
-from offline_reach.closed_form import both_brake_value  # noqa: E402
-from offline_reach.reach_config import GridSpec, ReachConfig, load_reach_config  # noqa: E402
-from offline_reach.reach_solve import solve_config  # noqa: E402
-from offline_reach.solver import SolveResult  # noqa: E402
+from offline_reach.solver.closed_form import both_brake_value  # noqa: E402
+from offline_reach.tables.config import GridSpec, ReachConfig, load_reach_config  # noqa: E402
+from offline_reach.tables.solve import solve_config  # noqa: E402
+from offline_reach.solver.solve import SolveResult  # noqa: E402
 
 
 def _load() -> str:
@@ -193,9 +193,9 @@ def _plot_refinement(rows: dict[str, list[tuple[int, float, float]]], path: str)
 
 def _stage_work(cfg: ReachConfig, table, verify_samples: int) -> list[tuple[str, tuple, float, list]]:
     """(stage, states, dt, adversaries) of the build's simulations, as tighten_table and verify_table run them."""
-    from offline_reach.simulate import ClosedLoop
-    from offline_reach.soundness import TightenSettings, tightening_adversaries
-    from offline_reach.verify import sample_beyond_edges, sample_states
+    from offline_reach.sim.simulate import ClosedLoop
+    from offline_reach.tables.tighten import TightenSettings, tightening_adversaries
+    from offline_reach.tables.verify import sample_beyond_edges, sample_states
     s = TightenSettings()
     loop = ClosedLoop.from_meta(table.meta)
     advs = tightening_adversaries(loop, cfg.horizon_s, table)
@@ -212,9 +212,9 @@ def _stage_work(cfg: ReachConfig, table, verify_samples: int) -> list[tuple[str,
 
 
 def build_bench(args: argparse.Namespace) -> None:
-    from offline_reach.build import build_table
-    from offline_reach.simulate import ClosedLoop, simulate_min_target
-    from offline_reach.verify import verify_table
+    from offline_reach.tables.build import build_table
+    from offline_reach.sim.simulate import ClosedLoop, simulate_min_target
+    from offline_reach.tables.verify import verify_table
     from fs_ecu.model.table import SafetyTable
 
     out = Path(args.out)

@@ -2,7 +2,7 @@
 
 Run by bench_reach.py in a separate interpreter that has hj_reachability, jax and
 this project installed (e.g. a separate venv's bin/python). It builds the very
-same per-point dynamics arrays (offline_reach.dynamics, numpy only; a(z) from
+same per-point dynamics arrays (offline_reach.solver.dynamics, numpy only; a(z) from
 the fs_ecu controller) and hands hj_reachability a Dynamics whose Hamiltonian
 and partial max magnitudes look them up at each grid state, with its
 'very_high' accuracy (WENO5 + TVD-RK3), local-local Lax-Friedrichs, linear
@@ -35,9 +35,9 @@ def main() -> None:
     import jax.numpy as jnp
     import hj_reachability as hj
 
-    from offline_reach.grid import Grid
-    from offline_reach.reach_config import GridSpec, load_reach_config
-    from offline_reach.reach_solve import target_values
+    from offline_reach.solver.grid import Grid
+    from offline_reach.tables.config import GridSpec, load_reach_config
+    from offline_reach.tables.solve import target_values
 
     cfg = load_reach_config(args.config)
     n = tuple(args.n) * 3 if len(args.n) == 1 else tuple(args.n)

@@ -22,20 +22,20 @@ from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
 _EXPORTS = {
-    "SolverSettings": "settings", "MAX_CFL": "settings",
-    "solve": "solver", "SolveResult": "solver", "SOLVER_VERSION": "solver",
-    "solve_config": "reach_solve", "target_values": "reach_solve", "to_table": "reach_solve",
-    "Grid": "grid", "GridSpec": "grid",
-    "Dynamics": "dynamics", "GridDynamics": "dynamics", "ClosedLoopDynamics": "dynamics",
-    "BothBrakeDynamics": "dynamics",
-    "weno5": "derivatives", "upwind1": "derivatives", "UpwindScheme": "derivatives",
-    "tvd_rk3": "time_integration", "forward_euler": "time_integration", "TimeIntegrator": "time_integration",
-    "local_lax_friedrichs": "dissipation", "global_lax_friedrichs": "dissipation", "LaxFriedrichs": "dissipation",
-    "backwards_reachable_tube": "hamiltonian", "identity": "hamiltonian", "Postprocess": "hamiltonian",
-    "ReachConfig": "reach_config", "load_reach_config": "reach_config", "list_reach_configs": "reach_config",
-    "build_table": "build", "BuildResult": "build", "BuildInputError": "build",
-    "verify_table": "verify", "VerifyReport": "verify",
-    "tighten_table": "soundness", "TightenSettings": "soundness",
+    "SolverSettings": "solver.settings", "MAX_CFL": "solver.settings",
+    "solve": "solver.solve", "SolveResult": "solver.solve", "SOLVER_VERSION": "solver.solve",
+    "solve_config": "tables.solve", "target_values": "tables.solve", "to_table": "tables.solve",
+    "Grid": "solver.grid", "GridSpec": "solver.grid",
+    "Dynamics": "solver.dynamics", "GridDynamics": "solver.dynamics", "ClosedLoopDynamics": "solver.dynamics",
+    "BothBrakeDynamics": "solver.dynamics",
+    "weno5": "solver.derivatives", "upwind1": "solver.derivatives", "UpwindScheme": "solver.derivatives",
+    "tvd_rk3": "solver.time_integration", "forward_euler": "solver.time_integration", "TimeIntegrator": "solver.time_integration",
+    "local_lax_friedrichs": "solver.dissipation", "global_lax_friedrichs": "solver.dissipation", "LaxFriedrichs": "solver.dissipation",
+    "backwards_reachable_tube": "solver.hamiltonian", "identity": "solver.hamiltonian", "Postprocess": "solver.hamiltonian",
+    "ReachConfig": "tables.config", "load_reach_config": "tables.config", "list_reach_configs": "tables.config",
+    "build_table": "tables.build", "BuildResult": "tables.build", "BuildInputError": "tables.build",
+    "verify_table": "tables.verify", "VerifyReport": "tables.verify",
+    "tighten_table": "tables.tighten", "TightenSettings": "tables.tighten",
     "ProgressFn": "progress", "TqdmProgress": "progress",
 }
 
@@ -46,7 +46,7 @@ def __getattr__(name: str) -> Any:
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'offline_reach' has no attribute {name!r}")
-    value = getattr(import_module(f".{module}", __name__), name)
+    value = getattr(import_module(f"offline_reach.{module}"), name)
     globals()[name] = value
     return value
 
@@ -56,16 +56,16 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # the same names, for type checkers and IDEs
-    from .build import BuildInputError, BuildResult, build_table
-    from .derivatives import UpwindScheme, upwind1, weno5
-    from .dissipation import LaxFriedrichs, global_lax_friedrichs, local_lax_friedrichs
-    from .dynamics import BothBrakeDynamics, ClosedLoopDynamics, Dynamics, GridDynamics
-    from .grid import Grid, GridSpec
-    from .hamiltonian import Postprocess, backwards_reachable_tube, identity
-    from .progress import ProgressFn, TqdmProgress
-    from .reach_config import ReachConfig, list_reach_configs, load_reach_config
-    from .reach_solve import solve_config, target_values, to_table
-    from .settings import MAX_CFL, SolverSettings
-    from .solver import SOLVER_VERSION, SolveResult, solve
-    from .soundness import TightenSettings, tighten_table
-    from .verify import VerifyReport, verify_table
+    from offline_reach.tables.build import BuildInputError, BuildResult, build_table
+    from offline_reach.solver.derivatives import UpwindScheme, upwind1, weno5
+    from offline_reach.solver.dissipation import LaxFriedrichs, global_lax_friedrichs, local_lax_friedrichs
+    from offline_reach.solver.dynamics import BothBrakeDynamics, ClosedLoopDynamics, Dynamics, GridDynamics
+    from offline_reach.solver.grid import Grid, GridSpec
+    from offline_reach.solver.hamiltonian import Postprocess, backwards_reachable_tube, identity
+    from offline_reach.progress import ProgressFn, TqdmProgress
+    from offline_reach.tables.config import ReachConfig, list_reach_configs, load_reach_config
+    from offline_reach.tables.solve import solve_config, target_values, to_table
+    from offline_reach.solver.settings import MAX_CFL, SolverSettings
+    from offline_reach.solver.solve import SOLVER_VERSION, SolveResult, solve
+    from offline_reach.tables.tighten import TightenSettings, tighten_table
+    from offline_reach.tables.verify import VerifyReport, verify_table

@@ -3,7 +3,7 @@
 Why: `fs-reach verify` and `build` run for minutes on a shipped table; a user who is told
 up front can pick `--quick` or fewer samples instead of waiting blind. The rate is measured
 on the project's reference machine (2 shared cores, 110,000 samples x 16 adversaries x 1,000
-steps in about 20 s with the compiled simulator, offline_reach.sim_kernels; 240 s with numpy);
+steps in about 20 s with the compiled simulator, offline_reach.sim.kernels; 240 s with numpy);
 faster machines finish sooner.
 """
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from offline_reach.closed_form import both_brake_value
-from offline_reach.reach_config import GridSpec, ReachConfig, load_reach_config
-from offline_reach.reach_solve import solve_config
-from offline_reach.solver import SolveResult
+from offline_reach.solver.closed_form import both_brake_value
+from offline_reach.tables.config import GridSpec, ReachConfig, load_reach_config
+from offline_reach.tables.solve import solve_config
+from offline_reach.solver.solve import SolveResult
 
 
 def both_brake_cfg(n: int, **changes: object) -> ReachConfig:

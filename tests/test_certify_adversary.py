@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from fs_ecu.model.table import SafetyTable, resolve_table
-from offline_reach.certify import certify, config_of_table
-from offline_reach.certify_adversary import adversarial_search
+from offline_reach.certify.core import certify, config_of_table
+from offline_reach.certify.adversary import adversarial_search
 
 
 def test_optimised_leads_find_no_violation_and_no_exit() -> None:

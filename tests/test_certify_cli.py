@@ -15,7 +15,7 @@ import pytest
 
 from cli_failure_helpers import assert_one_line, checksums
 from fs_ecu.model.table import SafetyTable
-from offline_reach.certify import BIT_W, certify
+from offline_reach.certify.core import BIT_W, certify
 from offline_reach.cli import EXIT_INPUT, EXIT_OK, main
 from reach_b2_helpers import target_table
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from fs_ecu.model.table import SafetyTable, resolve_table
-from offline_reach.certify import certify
-from offline_reach.certify_check import check_closed_loop
+from offline_reach.certify.core import certify
+from offline_reach.certify.check import check_closed_loop
 
 
 @pytest.mark.parametrize("name", ["paper", "original_headway"])

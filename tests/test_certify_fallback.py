@@ -7,10 +7,10 @@ import pytest
 
 from fs_ecu.model.controller import fallback_brake
 from fs_ecu.model.table import SafetyTable, resolve_table
-from offline_reach.certify import config_of_table
-from offline_reach.certify_fallback import fallback_bound
-from offline_reach.certify_params import CertifyParams, pack
-from offline_reach.certify_sim import ego_step, lead_step
+from offline_reach.certify.core import config_of_table
+from offline_reach.certify.fallback import fallback_bound
+from offline_reach.certify.params import CertifyParams, pack
+from offline_reach.certify.sim import ego_step, lead_step
 
 
 @pytest.fixture(scope="module", params=["paper", "original_distance"])
@@ -81,7 +81,7 @@ def test_f_is_monotone_and_fails_without_braking(setup):
     # decel * (tau + hold_s) below the reading, so an ego reading older than tau + hold_s may lie
     # above the held command's reach (with the velocity loop's tau = 1.0 s: older than 1.05 s)
     weak = p.copy()
-    from offline_reach.certify_flow import P_LAT_E
+    from offline_reach.certify.flow import P_LAT_E
     weak[P_LAT_E] = cfg.vehicle.tau + cfg.guard.fallback_hold_s + 0.15
     assert np.isneginf(fallback_bound(weak, 30.0, 20.0).m).all()
 
@@ -90,8 +90,8 @@ def test_point_bound_is_the_lattice_bound_without_its_rounding() -> None:
     # The closed-loop check's exit test falls back on the exact-state bound where the lattice's
     # rounding (lead down, ego up) reads a state of F as outside: found in 10^5 RAV4 runs, B read
     # 0.58 -> -0.14 -> 0.64 over three fallback periods (B itself only grows under the fallback).
-    from offline_reach.certify import certify
-    from offline_reach.certify_fallback import curvature, lookup, point_bound
+    from offline_reach.certify.core import certify
+    from offline_reach.certify.fallback import curvature, lookup, point_bound
 
     res = certify("toyota_rav4_tss2")
     K = curvature(res.p)

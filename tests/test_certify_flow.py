@@ -7,10 +7,10 @@ import pytest
 
 from fs_ecu.model.controller import follower_stopper
 from fs_ecu.model.table import SafetyTable, resolve_table
-from offline_reach.certify import config_of_table
-from offline_reach.certify_flow import ACTION_FB, ACTION_FS, ego_delta, ego_delta_integral, fs_command, period_boxes
-from offline_reach.certify_params import CertifyParams, pack
-from offline_reach.certify_sim import ego_step, lead_step, sample_period
+from offline_reach.certify.core import config_of_table
+from offline_reach.certify.flow import ACTION_FB, ACTION_FS, ego_delta, ego_delta_integral, fs_command, period_boxes
+from offline_reach.certify.params import CertifyParams, pack
+from offline_reach.certify.sim import ego_step, lead_step, sample_period
 
 SAMPLES_PER_CASE = 125_000   # 2 profiles x 2 actions x 2 seeds x 125k = 10^6 in this file
 

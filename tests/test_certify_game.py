@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from fs_ecu.model.table import SafetyTable, resolve_table
-from offline_reach.certify import (BIT_F, BIT_FS, BIT_W, DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE, attach_certificate,
+from offline_reach.certify.core import (BIT_F, BIT_FS, BIT_W, DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE, attach_certificate,
                                    certify, read_certificate)
-from offline_reach.certify_flow import ACTION_FB, ACTION_FS, period_boxes
-from offline_reach.certify_game import box_count, prefix_sum
+from offline_reach.certify.flow import ACTION_FB, ACTION_FS, period_boxes
+from offline_reach.certify.game import box_count, prefix_sum
 
 
 @pytest.fixture(scope="module")

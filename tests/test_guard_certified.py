@@ -13,7 +13,7 @@ from fs_ecu.ecu.interface import CarState
 from fs_ecu.ecu.states import Fault
 from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE
 from fs_ecu.model.table import SafetyTable, TableError, resolve_table
-from offline_reach.certify import BIT_FS, BIT_W, attach_certificate, certify, config_of_table
+from offline_reach.certify.core import BIT_FS, BIT_W, attach_certificate, certify, config_of_table
 
 
 @pytest.fixture(scope="module")

@@ -5,6 +5,10 @@ fs_ecu.can     frames: + python-can, cantools, fs_ecu.model; opendbc (the `toyot
 fs_ecu.ecu     the runtime: + fs_ecu.can and the CLI plumbing; never fs_ecu.logs, offline_reach,
                hil, numba, matplotlib or scipy (a vehicle computer installs `fs-ecu` without extras)
 fs_ecu.logs    log tools: anything but offline_reach and hil
+
+offline_reach is rooms whose folders are its layers (solver < sim < data < certify < tables < sweep;
+show beside them): each room imports only the rooms below it, the shared helpers at the top level
+and its own third-party libraries; only data/ reads drive logs (fs_ecu.logs), only sweep/ the HIL.
 """
 
 from __future__ import annotations
@@ -26,6 +30,22 @@ RULES = {
                    "fs_ecu.cli_runner", "fs_ecu.cli_paths"},
 }
 FORBIDDEN = {"fs_ecu/logs": {"offline_reach", "hil"}}
+
+# offline_reach's rooms: what each may import besides the standard library and its own folder.
+REACH_HELPERS = {"offline_reach.progress", "offline_reach.eta", "offline_reach.cli_common"}
+REACH_BASE = {"numpy", "fs_ecu.model"} | REACH_HELPERS
+REACH_ROOMS = {
+    "solver": {"numba"},
+    "sim": {"numba", "offline_reach.solver"},
+    "data": {"offline_reach.sim", "fs_ecu.logs", "fs_ecu.cli_paths"},
+    "certify": {"numba", "scipy", "offline_reach.sim", "offline_reach.data", "fs_ecu.cli_paths"},
+    "tables": {"scipy", "offline_reach.solver", "offline_reach.sim", "offline_reach.certify", "fs_ecu.cli_paths"},
+    "show": {"matplotlib", "fs_ecu.plots", "offline_reach.data", "fs_ecu.cli_paths"},
+    "sweep": {"numba", "matplotlib", "distributed", "tqdm", "fs_ecu.plots", "hil", "offline_reach.data",
+              "offline_reach.certify", "offline_reach.tables"},
+}
+# The top level of offline_reach: the package, the fs-reach dispatcher and the shared helpers.
+REACH_TOP = {"__init__.py", "cli.py", "progress.py", "eta.py", "cli_common.py"}
 
 
 def _imports(path: Path) -> list[tuple[int, str]]:
@@ -60,6 +80,25 @@ def test_layer_avoids_what_it_must_not_import(folder) -> None:
            for p in sorted((ROOT / folder).rglob("*.py")) for line, name in _imports(p)
            if name.split(".")[0] in FORBIDDEN[folder]]
     assert not bad, bad
+
+
+@pytest.mark.parametrize("room", sorted(REACH_ROOMS))
+def test_offline_reach_room_imports_only_the_rooms_below(room) -> None:
+    allowed = REACH_BASE | REACH_ROOMS[room] | {f"offline_reach.{room}"}
+    bad = [f"{p.relative_to(ROOT)}:{line}: {name}"
+           for p in sorted((ROOT / "offline_reach" / room).rglob("*.py")) for line, name in _imports(p)
+           if not _allowed(name, allowed)]
+    assert not bad, bad
+
+
+def test_offline_reach_top_level_is_rooms_and_helpers() -> None:
+    top = ROOT / "offline_reach"
+    files = {p.name for p in top.iterdir() if p.is_file() and p.suffix == ".py"}
+    rooms = {p.name for p in top.iterdir() if p.is_dir() and (p / "__init__.py").is_file()}
+    assert files == REACH_TOP, sorted(files ^ REACH_TOP)
+    assert rooms == set(REACH_ROOMS), sorted(rooms ^ set(REACH_ROOMS))
+    for room in REACH_ROOMS:   # every room but solver and sim registers its fs-reach commands itself
+        assert (top / room / "cli.py").is_file() or room in ("solver", "sim"), room
 
 
 def test_fs_ecu_run_works_without_the_extras() -> None:

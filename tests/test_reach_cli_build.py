@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from fs_ecu.model.table import SafetyTable
-from offline_reach.build import build_table
+from offline_reach.tables.build import build_table
 from offline_reach.cli import EXIT_INTERRUPTED, EXIT_OK, main
 
 TINY = """\
@@ -71,7 +71,7 @@ def test_ctrl_c_keeps_the_previous_table(tiny_config, tmp_path, monkeypatch, cap
     target_table().save(out)
     before = out.read_bytes()
 
-    import offline_reach.build as build
+    import offline_reach.tables.build as build
 
     def boom(*a, **k):
         raise KeyboardInterrupt
@@ -104,7 +104,7 @@ def test_build_result_reports_steps_messages_and_a_failed_verification(tiny_conf
     """A deliberately overstated raw solve fails verification: BuildResult says so, nothing is written."""
     import numpy as np
 
-    from offline_reach.build import BuildResult
+    from offline_reach.tables.build import BuildResult
 
     hj = tmp_path / "tiny_hj.npz"
     said: list[str] = []

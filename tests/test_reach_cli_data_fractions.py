@@ -9,7 +9,7 @@ import pytest
 
 from fs_ecu.model.table import SafetyTable, default_table_path
 from offline_reach.cli import EXIT_OK, main
-from offline_reach.data_fractions import DataError, fractions, load_drive
+from offline_reach.data.fractions import DataError, fractions, load_drive
 
 DRIVES = ("rav4_drive_2020-07-08_1hz.csv", "rav4_drive_2020-07-26_1hz.csv")
 SHIPPED = ("original_distance", "original_headway", "paper")

@@ -80,7 +80,7 @@ def test_show_writes_a_png_and_export_writes_a_header(tmp_path):
 
 def test_boundary_gap_of_a_distance_table_is_zero_gap():
     # l = gap: V > 0 exactly above gap 0, so the boundary gap is gap[0]..gap[1] everywhere
-    from offline_reach.show import boundary_gap
+    from offline_reach.show.figure import boundary_gap
     t = target_table(profile="original_distance")
     gs = boundary_gap(t)
     assert np.all(gs >= t.gap[0]) and np.all(gs <= t.gap[1])

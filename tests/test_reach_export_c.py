@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from offline_reach.export_c import header_text, write_header
+from offline_reach.tables.export_c import header_text, write_header
 from reach_b2_helpers import target_table
 
 MAIN_C = r"""

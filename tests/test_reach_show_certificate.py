@@ -12,13 +12,13 @@ import pytest
 from fs_ecu.model.certificate import BIT_FS, BIT_W, decode_mask
 from fs_ecu.model.table import SafetyTable, resolve_table
 from offline_reach.cli import EXIT_OK, main
-from offline_reach.data_fractions import load_drive
-from offline_reach.show import SLICE_SPEEDS, render
-from offline_reach.show_certificate import (FALLBACK_ONLY, FS_ALLOWED, OUTSIDE, DATA_BAND, cell_classes, layer_of,
+from offline_reach.data.fractions import load_drive
+from offline_reach.show.figure import SLICE_SPEEDS, render
+from offline_reach.show.certificate import (FALLBACK_ONLY, FS_ALLOWED, OUTSIDE, DATA_BAND, cell_classes, layer_of,
                                             w_slice)
 from reach_b2_helpers import target_table
 
-DPI = 90   # offline_reach.show.save_figure
+DPI = 90   # offline_reach.show.figure.save_figure
 
 
 @pytest.fixture(scope="module")

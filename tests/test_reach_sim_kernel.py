@@ -1,4 +1,4 @@
-"""The compiled simulator (offline_reach.sim_kernels) against the numpy one, the source of truth.
+"""The compiled simulator (offline_reach.sim.kernels) against the numpy one, the source of truth.
 
 Both engines must give the same min_t l (<= 1e-9 m) on random states for every
 adversary of the verify set (the grad-V feedback included), with and without
@@ -16,8 +16,8 @@ import pytest
 
 from fs_ecu.model.config import load_config
 from fs_ecu.model.controller import FollowerStopperParams, follower_stopper, switching_gaps
-from offline_reach.sim_kernels import _fs_cmd
-from offline_reach.simulate import ClosedLoop, default_adversaries, simulate_min_target
+from offline_reach.sim.kernels import _fs_cmd
+from offline_reach.sim.simulate import ClosedLoop, default_adversaries, simulate_min_target
 from fs_ecu.model.table import SafetyTable
 
 TOL = 1e-9

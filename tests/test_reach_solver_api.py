@@ -19,16 +19,16 @@ import numpy as np
 import pytest
 
 import offline_reach
-from offline_reach.derivatives import weno5
-from offline_reach.dissipation import cfl_time_step, global_lax_friedrichs, local_lax_friedrichs
-from offline_reach.dynamics import BothBrakeDynamics, GridDynamics
-from offline_reach.grid import Grid, GridSpec
-from offline_reach.hamiltonian import identity
-from offline_reach.reach_config import load_reach_config
-from offline_reach.reach_solve import solve_config, target_values
-from offline_reach.settings import SolverSettings
-from offline_reach.solver import solve
-from offline_reach.time_integration import tvd_rk3
+from offline_reach.solver.derivatives import weno5
+from offline_reach.solver.dissipation import cfl_time_step, global_lax_friedrichs, local_lax_friedrichs
+from offline_reach.solver.dynamics import BothBrakeDynamics, GridDynamics
+from offline_reach.solver.grid import Grid, GridSpec
+from offline_reach.solver.hamiltonian import identity
+from offline_reach.tables.config import load_reach_config
+from offline_reach.tables.solve import solve_config, target_values
+from offline_reach.solver.settings import SolverSettings
+from offline_reach.solver.solve import solve
+from offline_reach.solver.time_integration import tvd_rk3
 
 SMALL = GridSpec((0.0, -10.0, 0.0), (60.0, 10.0, 30.0), (13, 11, 12))
 
@@ -68,7 +68,7 @@ def test_presets_reproduce_the_old_string_schemes_on_the_numpy_path(key: tuple[s
 
 def _old_string_stepper(scheme: str, dissipation: str, dyn: GridDynamics, grid: Grid):  # type: ignore[no-untyped-def]
     """Frozen copy of the compiled stepper as it picked kernels by name (cap = 0: the tube)."""
-    from offline_reach.kernels import pad_extrapolate_nb, padded_empty, stage_upwind1_nb, stage_weno5_nb
+    from offline_reach.solver.kernels import pad_extrapolate_nb, padded_empty, stage_upwind1_nb, stage_weno5_nb
 
     mags = dyn.partial_max_magnitudes()
     local = dissipation == "local"

@@ -8,7 +8,7 @@ import pytest
 
 from fs_ecu.model.config import ConfigError
 from fs_ecu.model.controller import FallbackParams, FollowerStopperParams
-from offline_reach.reach_config import GridSpec, ReachConfig, list_reach_configs, load_reach_config
+from offline_reach.tables.config import GridSpec, ReachConfig, list_reach_configs, load_reach_config
 
 SHIPPED = ("paper", "original_distance", "original_headway", "fallback_headway", "fallback_distance", "both_brake")
 

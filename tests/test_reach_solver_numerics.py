@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 
 from fs_ecu.model.config import load_config
-from offline_reach.closed_form import both_brake_value
-from offline_reach.derivatives import upwind1, weno5
-from offline_reach.dissipation import cfl_time_step, global_lax_friedrichs, local_lax_friedrichs
-from offline_reach.grid import GHOST, Grid, pad_extrapolate
-from offline_reach.hamiltonian import hamiltonian
-from offline_reach.kernels import pad_extrapolate_nb, padded_empty
-from offline_reach.reach_config import GridSpec, load_reach_config
-from offline_reach.reach_solve import target_values
-from offline_reach.stepper import make_stepper
+from offline_reach.solver.closed_form import both_brake_value
+from offline_reach.solver.derivatives import upwind1, weno5
+from offline_reach.solver.dissipation import cfl_time_step, global_lax_friedrichs, local_lax_friedrichs
+from offline_reach.solver.grid import GHOST, Grid, pad_extrapolate
+from offline_reach.solver.hamiltonian import hamiltonian
+from offline_reach.solver.kernels import pad_extrapolate_nb, padded_empty
+from offline_reach.tables.config import GridSpec, load_reach_config
+from offline_reach.tables.solve import target_values
+from offline_reach.solver.stepper import make_stepper
 
 SMALL = GridSpec((0.0, -10.0, 0.0), (60.0, 10.0, 30.0), (13, 11, 12))
 

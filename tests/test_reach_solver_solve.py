@@ -19,10 +19,10 @@ from fs_ecu.model.config import load_config
 from fs_ecu.model.controller import FallbackParams, controller_command
 from fs_ecu.model.table import SafetyTable, TableError
 from fs_ecu.model.vehicle import ego_accel
-from offline_reach.closed_form import both_brake_value
-from offline_reach.grid import Grid
-from offline_reach.reach_config import GridSpec, load_reach_config
-from offline_reach.reach_solve import solve_config, to_table
+from offline_reach.solver.closed_form import both_brake_value
+from offline_reach.solver.grid import Grid
+from offline_reach.tables.config import GridSpec, load_reach_config
+from offline_reach.tables.solve import solve_config, to_table
 
 from reach_solver_helpers import both_brake_cfg, closed_form_errors, quiet_solve
 

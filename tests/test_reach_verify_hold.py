@@ -11,8 +11,8 @@ from fs_ecu.model.config import load_config
 from fs_ecu.model.controller import controller_command
 from fs_ecu.model.vehicle import ego_accel
 from offline_reach.cli import main
-from offline_reach.simulate import ClosedLoop, ConstantAdversary, default_adversaries, hold_steps, simulate_min_target
-from offline_reach.verify import verify_table
+from offline_reach.sim.simulate import ClosedLoop, ConstantAdversary, default_adversaries, hold_steps, simulate_min_target
+from offline_reach.tables.verify import verify_table
 from reach_b2_helpers import target_table
 
 

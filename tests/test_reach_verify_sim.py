@@ -1,4 +1,4 @@
-"""Closed-loop simulation (offline_reach.simulate) and `verify` on small tables."""
+"""Closed-loop simulation (offline_reach.sim.simulate) and `verify` on small tables."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from fs_ecu.model.config import load_config
-from offline_reach.simulate import (ClosedLoop, ConstantAdversary, ScheduleAdversary, default_adversaries,
+from offline_reach.sim.simulate import (ClosedLoop, ConstantAdversary, ScheduleAdversary, default_adversaries,
                                     simulate_min_target)
-from offline_reach.verify import boundary_cells, sample_states, verify_table
+from offline_reach.tables.verify import boundary_cells, sample_states, verify_table
 from reach_b2_helpers import target_table
 
 

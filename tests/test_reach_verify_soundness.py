@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from offline_reach.simulate import ClosedLoop
-from offline_reach.soundness import (TightenSettings, convexity, float32_floor, tighten_table,
+from offline_reach.sim.simulate import ClosedLoop
+from offline_reach.tables.tighten import (TightenSettings, convexity, float32_floor, tighten_table,
                                      tightening_adversaries)
-from offline_reach.verify import DEFAULT_SEED, verify_table
+from offline_reach.tables.verify import DEFAULT_SEED, verify_table
 from reach_b2_helpers import target_table
 
 FAST = TightenSettings(rounds=1, samples_per_round=1500, screen_dt=0.025)
@@ -70,7 +70,7 @@ def test_bad_horizon_is_refused():
 
 
 def test_far_field_shift_keeps_signs_order_and_only_lowers():
-    from offline_reach.soundness import far_field_shift
+    from offline_reach.tables.tighten import far_field_shift
     rng = np.random.default_rng(2)
     v = np.sort(rng.normal(0, 5, 10_000))
     w = far_field_shift(v, 0.75, 1.0)

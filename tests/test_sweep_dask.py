@@ -18,11 +18,11 @@ import yaml
 from fs_ecu.ecu.guard import Guard
 from fs_ecu.model.config import ConfigError
 from fs_ecu.model.table import SafetyTable, resolve_table
-from offline_reach.certify import BIT_FS, BIT_W, config_of_table, read_certificate
-from offline_reach.sweep import pending_points, run_sweep
-from offline_reach.sweep_point import CERT_KEYS, point_paths
-from offline_reach.sweep_plots import pareto_front
-from offline_reach.sweep_spec import load_sweep_spec, sweep_spec_from_mapping
+from offline_reach.certify.core import BIT_FS, BIT_W, config_of_table, read_certificate
+from offline_reach.sweep.run import pending_points, run_sweep
+from offline_reach.sweep.point import CERT_KEYS, point_paths
+from offline_reach.sweep.plots import pareto_front
+from offline_reach.sweep.spec import load_sweep_spec, sweep_spec_from_mapping
 
 pytest.importorskip("distributed")
 

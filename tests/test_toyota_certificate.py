@@ -22,8 +22,8 @@ from hil.drives import load_drive
 from hil.harness import ReplayOptions, resolve_ecu, run_replay
 from hil.metrics import replay_metrics
 from hil.synthetic import builtin_drive
-from offline_reach.certify import BIT_W, certify, config_of_table, read_certificate
-from offline_reach.certify_params import CertifyParams
+from offline_reach.certify.core import BIT_W, certify, config_of_table, read_certificate
+from offline_reach.certify.params import CertifyParams
 
 pytest.importorskip("opendbc", reason="the RAV4 layouts need opendbc (the `toyota` extra)")
 

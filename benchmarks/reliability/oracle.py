@@ -82,7 +82,7 @@ def covers(cert_meta: dict[str, Any], config: EcuConfig) -> bool:
     """Whether a certificate's assumptions cover the loop `config` runs (docs/certify.md), re-derived
     here from the offline side's own record of them (CertifyParams), not by the ECU's comparison: the
     same period, input ages and error bounds no larger, the fallback's offset no smaller."""
-    from offline_reach.certify_params import CertifyParams
+    from offline_reach.certify.params import CertifyParams
     run, c = CertifyParams.from_config(config), cert_meta["params"]
     slack = 1 + 1e-9    # float rounding of the same derivation
     fb = cert_meta["fallback"]
@@ -128,7 +128,7 @@ class Oracle:
         self.cert = None
         self.cert_set_aside = False     # the table is certified, but not for this loop: every status says so
         if self.table is not None and "certificate" in self.table.meta:
-            from offline_reach.certify import read_certificate   # an independent implementation of the rule
+            from offline_reach.certify.core import read_certificate   # an independent implementation of the rule
             cert = read_certificate(self.table)
             if covers(cert.meta, self.config):
                 self.cert = cert

@@ -2,7 +2,7 @@
 
 `fs-reach certify --write` stores, in the table's meta, a per-cell action mask (bit0 FS allowed,
 bit1 in W, bit2 in F) on the table's grid cells, with the assumptions it holds under. The ECU may
-not import the offline tools (numba), so the decision of ``offline_reach.certify_guard.decide`` is
+not import the offline tools (numba), so the decision of ``offline_reach.certify.guard.decide`` is
 re-stated here in plain Python on two prefix sums (cells not allowing FS, cells not in W): a
 handful of comparisons, six bisections and at most two 8-term sums per cycle.
 
@@ -112,7 +112,7 @@ class Certificate:
     # ------------------------------------------------------------- decide
     def candidate_box(self, mg: float, mr: float, me: float) -> tuple[float, float, float, float, float, float]:
         """True states consistent with a measurement: moved by every motion in the input age, widened
-        by the noise (the same bounds as offline_reach.certify_guard.candidate_box)."""
+        by the noise (the same bounds as offline_reach.certify.guard.candidate_box)."""
         umin, umax, ar, ae = self.u_min, self.u_max, self.lat_r, self.lat_e
         fall = umax - self.d_min
         e_lo = me - self.n_e + umin * ae
@@ -187,7 +187,7 @@ def assumption_mismatches(cert: Certificate, config: EcuConfig) -> list[Mismatch
     of each input, ecu.*_resolution_*) at most the certified ones; and the fallback's offset
     decel*(tau + guard.fallback_hold_s) at least the certified one (a lower fallback command is
     covered: the proof takes every command in [0, v_fb]; a higher one is not). The running values
-    are derived with the same arithmetic as offline_reach.certify_params.CertifyParams.from_config,
+    are derived with the same arithmetic as offline_reach.certify.params.CertifyParams.from_config,
     so a certificate computed for this very profile meets them bit for bit.
     """
     ecu = config.ecu

@@ -98,7 +98,7 @@ class EcuSettings:
     # as "OK, data lost"; 1 is the strict +1 rule. A repeat (0) is always an error.
     max_delta_counter: int = 2
     # One step of the inputs' encoding on the bus (the fs_ecu DBC: LEAD_GAP, LEAD_REL_SPEED and
-    # EGO_SPEED all 0.01). The certificate's measurement error bounds (offline_reach.certify_params)
+    # EGO_SPEED all 0.01). The certificate's measurement error bounds (offline_reach.certify.params)
     # are these steps: a vehicle whose layouts are coarser (the RAV4's radar: 0.04 m, 0.025 m/s)
     # must say so here, or the certified guard would assume less error than its bus carries.
     gap_resolution_m: float = 0.01

@@ -196,7 +196,7 @@ class SafetyTable:
     def edge_clamps(self) -> tuple[bool, bool]:
         """(gap, rel_speed): whether V beyond that axis's far edge may be read at the edge.
 
-        Set by the build (offline_reach.edges) only after V was checked non-decreasing towards
+        Set by the build (offline_reach.tables.edges) only after V was checked non-decreasing towards
         the edge on the whole safe part of the edge face and states beyond it were simulated.
         """
         edges = self.meta.get("edges")

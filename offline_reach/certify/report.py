@@ -1,0 +1,82 @@
+"""`fs-reach certify`'s work: certify a table, measure the result, store it (no argument parsing).
+
+Figures (all against the table's own HJ set): the share of the HJ safe set (ego >= 1 m/s) inside W
+and allowing the FollowerStopper, and the share of the real drives' states (1 Hz CSVs) the
+certified guard calls NOMINAL / OVERRIDE / outside. The write is the table's own atomic save, with
+the certificate in meta, hash-bound to the same closed loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.table import SafetyTable
+from offline_reach.certify.core import DECIDE_FB, DECIDE_FS, CertifyResult, attach_certificate, certify, config_of_table
+
+__all__ = ["CertifyRun", "run_certify", "drive_shares", "DEFAULT_DATA_DIR"]
+
+#: The real drives, relative to the repository root (the shared checkout's data folder).
+DEFAULT_DATA_DIR = Path("..") / "shared" / "data"
+
+
+@dataclass
+class CertifyRun:
+    result: CertifyResult
+    table: SafetyTable          # the table with the certificate attached
+    coverage: dict[str, float]
+    drives: dict[str, Any] | None
+
+    def lines(self) -> list[str]:
+        m, c = self.result.meta, self.coverage
+        out = [f"certified {self.result.shape} cells in {m['wall_s']['total']:.2f} s, {m['iterations']} iterations "
+               f"(T {m['T']:g} s, ages radar {m['latency_radar_s']:g} s / ego {m['latency_ego_s']:g} s, errors "
+               + ", ".join(f"{k} {v:g}" for k, v in m["error_bounds"].items()) + ")",
+               f"W covers {c['in_W']:.1%} of the HJ safe set (ego >= 1 m/s, {c['hj_cells']} cells); "
+               f"FS allowed on {c['fs_allowed']:.1%}; W outside the HJ set {c['W_outside_hj']:.1%}"]
+        if self.drives is not None:
+            d = self.drives
+            out.append(f"real drives: {d['states']} states with a lead, {d['in_W']:.1%} inside W "
+                       f"(FS {d['fs']:.1%}, fallback only {d['fallback_only']:.1%}); HJ V > 0 {d['hj_safe']:.1%}")
+        st = m.get("soundness_tests")
+        if st:
+            op, cl = st["one_period"], st["closed_loop"]
+            out.append(f"soundness: one period {op['samples']} samples, {op['escapes']} escapes, "
+                       f"{op['criterion_violations']} criterion violations; closed loop {cl['states']} states x "
+                       f"{cl['horizon_s']:g} s, {cl['criterion_violations']} violations, "
+                       f"{cl['exits_from_invariant']} exits")
+        return out
+
+
+def drive_shares(res: CertifyResult, table: SafetyTable, drives: Sequence[Any]) -> dict[str, Any]:
+    """Shares of the drives' states (with a lead, on the grid or not) by certified decision (entry rule)."""
+    g = np.concatenate([d.gap for d in drives])
+    r = np.concatenate([d.rel_speed for d in drives])
+    e = np.concatenate([d.ego_speed for d in drives])
+    dec = np.array([res.decide(a, b, c, False) for a, b, c in zip(g, r, e)])
+    n = max(len(g), 1)
+    v = table.interpolate(*table.clamp_query(g, r), e)
+    return {"states": int(len(g)), "drives": [d.name for d in drives], "fs": float((dec == DECIDE_FS).sum() / n),
+            "fallback_only": float((dec == DECIDE_FB).sum() / n), "in_W": float((dec != 2).sum() / n),
+            "hj_safe": float((v > 0).sum() / n)}
+
+
+def run_certify(table: SafetyTable, *, drives: Sequence[Any] = (), soundness_samples: int = 0,
+                soundness_states: int = 0, config: EcuConfig | None = None, **overrides: Any) -> CertifyRun:
+    """Certify `table` (overrides: latency_radar_s, latency_ego_s, e_gap, e_rel, e_ego), optionally
+    record the soundness tests, measure coverage and the drives' shares, attach the certificate.
+    config: whose run-time settings the assumptions come from (default: the table's profile)."""
+    res = certify(table, config=config, **overrides)
+    if soundness_samples or soundness_states:
+        from offline_reach.certify.check import record_soundness
+        record_soundness(res, config_of_table(table, config), n_period=soundness_samples, n_loop=soundness_states)
+    cov = res.coverage(table)
+    res.meta["coverage"] = cov
+    shares = drive_shares(res, table, drives) if drives else None
+    if shares is not None:
+        res.meta["drives"] = shares
+    return CertifyRun(res, attach_certificate(table, res), cov, shares)

@@ -1,0 +1,47 @@
+"""fs-reach show: the figure of a table (and of its certificate)."""
+
+from __future__ import annotations
+
+import argparse
+
+from fs_ecu.cli_paths import check_figure_file
+from fs_ecu.model.table import TableError
+from offline_reach.data.cli import load_drives
+from offline_reach.cli_common import EXIT_OK, load_table
+
+
+def _cmd_show(a: argparse.Namespace) -> int:
+    import numpy as np
+
+    from offline_reach.show.figure import SLICE_SPEEDS, save_figure
+    check_figure_file(a.output, "-o")
+    table = load_table(a.table)
+    data = None
+    if a.data:
+        drives = load_drives(a.data)
+        data = tuple(np.concatenate([getattr(d, k) for d in drives]) for k in ("gap", "rel_speed", "ego_speed"))
+    # a certificate adds the W row; a table without one keeps the HJ figure (and says so)
+    try:
+        cert = table.certificate()
+        why = "" if cert is not None else "the table has no certificate (fs-reach certify TABLE --write adds one)"
+    except TableError as exc:
+        cert, why = None, str(exc)
+    path = save_figure(table, a.output, data=data, gap_max=a.gap_max, certificate=cert)
+    print(f"wrote {path}")
+    if cert is None:
+        print(f"note: W panels skipped: {why}")
+    else:
+        print("W panels: slices of the certified invariant set at ego "
+              + ", ".join(f"{e:g}" for e in SLICE_SPEEDS) + " m/s against the HJ boundary V = 0")
+    return EXIT_OK
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add this room's commands to fs-reach."""
+    s = sub.add_parser("show", help="PNG: 3-D boundary view and 2-D slices at ego 5..30 m/s; "
+                                    "with a certificate, slices of W too")
+    s.add_argument("table", help="table path or shipped name")
+    s.add_argument("-o", "--output", required=True, help="PNG to write")
+    s.add_argument("--data", nargs="*", help="driving-data CSVs to overlay on the slices")
+    s.add_argument("--gap-max", type=float, default=None, help="top of the gap axis in the plots (m)")
+    s.set_defaults(func=_cmd_show)

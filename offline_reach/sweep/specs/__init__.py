@@ -1,0 +1,1 @@
+"""The shipped sweep specs (fs-reach sweep NAME)."""

@@ -1,0 +1,1 @@
+"""The reach configs of the shipped tables (fs-reach build NAME)."""
