@@ -1,0 +1,257 @@
+"""panda's own safety code (opendbc's C, built by hil.panda_safety) judging real Toyota frames.
+
+The frames are packed by opendbc's CANPacker (tests/panda_helpers.py) or recorded from the RAV4
+HIL; panda is set up as openpilot sets it up for a TSS2 RAV4 with openpilot longitudinal.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import can
+import pytest
+
+from hil.panda_safety import (LogVerdict, PandaSafety, PandaSafetyError, PandaSafetyUnavailable, build, bus_by_channel,
+                              judge_log, openpilot_safety, tx_ids, verdicts)
+from panda_helpers import ACC_HZ, ECU_IDS, PLATFORM, car_log, one_bus, panda_or_skip, record_hil_log, two_bus
+
+ENGAGE_S = 3.0
+
+
+def _judge(**scene) -> LogVerdict:
+    return judge_log(car_log(**scene), panda_or_skip())
+
+
+def _acc(accel: float, t: float = 0.0) -> can.Message:
+    from opendbc.can.packer import CANPacker
+    addr, data, _ = CANPacker("toyota_nodsu_pt_generated").make_can_msg(
+        "ACC_CONTROL", 0, {"ACCEL_CMD": accel, "PERMIT_BRAKING": 1, "ACC_TYPE": 1})
+    return can.Message(timestamp=t, arbitration_id=addr, data=data, is_extended_id=False, channel=0, is_rx=False)
+
+
+# --------------------------------------------------------------------------- setup
+def test_the_rav4s_param_is_openpilots() -> None:
+    """TSS2 RAV4, openpilot longitudinal: EPS factor 73 %, no ALT_BRAKE / STOCK_LONGITUDINAL / LTA / SECOC."""
+    from opendbc.car.toyota.values import CAR, EPS_SCALE, ToyotaSafetyFlags
+
+    cfg = openpilot_safety(PLATFORM)
+    assert (cfg.mode_name, cfg.mode) == ("toyota", 2)
+    assert cfg.param & 0xFF == EPS_SCALE[CAR.TOYOTA_RAV4_TSS2] == 73
+    assert cfg.param & ~0xFF == 0, [f for f in ToyotaSafetyFlags if cfg.param & f]
+    # a radar-ACC RAV4 (2022) keeps the stock longitudinal unless alpha long is on
+    assert openpilot_safety("TOYOTA_RAV4_TSS2_2022").param & ToyotaSafetyFlags.STOCK_LONGITUDINAL
+    assert not openpilot_safety("TOYOTA_RAV4_TSS2_2022", alpha_long=True).param & ToyotaSafetyFlags.STOCK_LONGITUDINAL
+
+
+def test_the_param_reaches_panda() -> None:
+    """Under STOCK_LONGITUDINAL panda refuses any ACC_CONTROL that is not a cancel; with 73 it sends it."""
+    from opendbc.car.toyota.values import ToyotaSafetyFlags
+
+    base = panda_or_skip()
+    stock = PandaSafety("toyota", base.config.param | ToyotaSafetyFlags.STOCK_LONGITUDINAL)
+    assert base.tx(_acc(0.0)) and not stock.tx(_acc(0.0))
+
+
+def test_two_pandas_keep_their_own_state() -> None:
+    a, b = panda_or_skip(), panda_or_skip()
+    judge_log(car_log(tracks_bus=0), a)
+    assert a.relay_malfunction and not b.relay_malfunction
+    assert b.tx(_acc(0.0)) and not a.tx(_acc(0.0))
+
+
+# ------------------------------------------------------------ (a) the relay check
+def test_0x191_on_bus_0_is_a_relay_malfunction_and_blocks_every_later_tx() -> None:
+    """The radar's TRACK_B_1 is 0x191 = STEERING_LTA: on panda's bus 0 it reads as the stock camera's
+    LTA frame reaching the car past the harness, so panda stops sending anything."""
+    v = _judge(tracks_bus=0)
+    assert v.relay_malfunction and v.relay_malfunction_frame == (0, 0x191)
+    # panda waits out its relay's 1 s transition (mode age > 1 tick): the first 0x191 after that
+    assert v.relay_malfunction_at == 2.0
+    tx_after = sum(1 for m in car_log(tracks_bus=0) if not m.is_rx and m.timestamp >= 2.0)
+    assert v.blocked == {0x343: tx_after} and tx_after == round(4 * ACC_HZ) + 1
+    assert all(t >= 2.0 for t, *_ in v.first_blocked)
+    assert v.invalid_rx_total == 0
+
+
+def test_the_cameras_own_lta_on_bus_0_is_one_too() -> None:
+    v = _judge(camera_lta=True)
+    assert v.relay_malfunction and v.relay_malfunction_frame == (0, 0x191) and v.blocked_total > 0
+
+
+def test_the_same_frames_with_the_tracks_on_bus_1_pass() -> None:
+    one_bus, two_bus = car_log(tracks_bus=0), car_log(tracks_bus=1)
+    assert [(m.arbitration_id, bytes(m.data)) for m in one_bus] == [(m.arbitration_id, bytes(m.data)) for m in two_bus]
+    v = judge_log(two_bus, panda_or_skip())
+    assert not v.relay_malfunction and v.blocked_total == 0 and v.invalid_rx_total == 0
+    assert v.controls_allowed_share == 1.0
+
+
+# ------------------------------------------------------------ (b) controls allowed
+def test_controls_allowed_from_the_pcms_cruise_engaging() -> None:
+    panda = panda_or_skip()
+    seen = [(v.t, v.controls_allowed) for _, v in verdicts(car_log(), panda)]
+    # from PCM_CRUISE's first CRUISE_ACTIVE frame (at 3.0 s) on, not before
+    assert not any(c for t, c in seen if t < ENGAGE_S) and all(c for t, c in seen if t > ENGAGE_S)
+    v = judge_log(car_log(), panda_or_skip())
+    assert v.engaged_at == ENGAGE_S and v.controls_allowed_share == 1.0 == v.controls_allowed_while_cruise_share
+    assert v.blocked_total == 0 and v.rx_checks_valid_from == 1.0 and v.rx_checks_invalid_ticks == 0
+
+
+def test_a_brake_press_ends_controls_until_cruise_engages_again() -> None:
+    v = _judge(cruise=((3.0, 4.0), (5.0, math.inf)), brake=((4.0, 4.5),), accel=lambda t: 0.0)
+    assert v.blocked_total == 0
+    panda = panda_or_skip()
+    allowed = {round(v.t, 3): v.controls_allowed for _, v in verdicts(
+        car_log(cruise=((3.0, 4.0), (5.0, math.inf)), brake=((4.0, 4.5),)), panda) if v.tx}
+    assert allowed[3.03] and not allowed[4.03] and not allowed[4.97] and allowed[5.0]
+
+
+def test_accel_while_the_driver_presses_gas_is_blocked() -> None:
+    v = _judge(gas=((4.0, 5.0),), accel=lambda t: 0.5 if t >= ENGAGE_S else 0.0)
+    # blocked from the frame after the first gas frame (panda acts on gas_pressed_prev) until released
+    assert v.blocked and set(v.blocked) == {0x343}
+    assert all(4.0 <= t <= 5.05 for t, *_ in v.first_blocked)
+    assert v.controls_allowed_while_cruise_share == 1.0      # gas does not end controls on a Toyota
+
+
+# ------------------------------------------------------- (c) ACC_CONTROL's range
+@pytest.mark.parametrize("accel,engaged_ok", [(1.0, True), (-3.0, True), (2.0, True), (-3.5, True),
+                                              (2.5, False), (-4.0, False), (0.0, True)])
+def test_accel_cmd_range_while_controls_allowed(accel: float, engaged_ok: bool) -> None:
+    v = _judge(accel=lambda t: accel)
+    before = sum(1 for m in car_log() if not m.is_rx and m.timestamp < ENGAGE_S)
+    after = sum(1 for m in car_log() if not m.is_rx and m.timestamp >= ENGAGE_S)
+    # not engaged: only the inactive command (0) goes out; engaged: panda's [-3.5, 2.0] m/s^2
+    expected = (0 if accel == 0.0 else before) + (0 if engaged_ok else after)
+    assert v.blocked_total == expected, (accel, v.blocked)
+
+
+# ------------------------------------------------------------ (d) invalid RX
+@pytest.mark.parametrize("name,addr", [("PCM_CRUISE", 0x1D2), ("STEER_TORQUE_SENSOR", 0x260)])
+def test_bad_checksums_are_invalid_rx_and_end_controls(name: str, addr: int) -> None:
+    scene = {"bad_checksum": {name: ((4.0, 4.5),)}, "accel": lambda t: 0.0}
+    log = car_log(**scene)
+    n_bad = sum(1 for m in log if m.arbitration_id == addr and 4.0 <= m.timestamp < 4.5)
+    v = judge_log(log, panda_or_skip())
+    assert v.invalid_rx == {addr: n_bad} and n_bad > 0
+    assert v.controls_allowed_share is not None and v.controls_allowed_share < 0.5   # off from 4.0 s on
+    assert all(4.0 <= t < 4.5 and a == addr for t, _, a, _ in v.first_invalid_rx)
+
+
+def test_messages_without_a_checksum_are_not_checked() -> None:
+    """WHEEL_SPEEDS and BRAKE_MODULE carry no checksum: panda's checks ignore their last byte."""
+    v = _judge(bad_checksum={"WHEEL_SPEEDS": ((4.0, 4.5),), "BRAKE_MODULE": ((4.0, 4.5),)})
+    assert v.invalid_rx_total == 0 and v.blocked_total == 0
+
+
+def test_a_silent_rx_check_lags_at_the_next_tick() -> None:
+    v = _judge(silent={"BRAKE_MODULE": ((3.5, 5.0),)}, accel=lambda t: 0.0)
+    assert v.rx_checks_invalid_ticks >= 1                     # the 5.0 s tick: 1.5 s without it
+    panda = panda_or_skip()
+    ticks: list[tuple[float, bool]] = []
+    list(verdicts(car_log(silent={"BRAKE_MODULE": ((3.5, 5.0),)}), panda,
+                  on_tick=lambda t: ticks.append((t, panda.controls_allowed))))
+    assert dict(ticks)[4.0] and not dict(ticks)[5.0]
+
+
+# --------------------------------------------------------------- the frames' bus
+def test_the_bus_comes_from_the_channel_or_a_map() -> None:
+    log = car_log(duration=2.5)
+    for m in log:
+        m.channel = f"can{m.channel}"
+    with pytest.raises(PandaSafetyError, match="bus_of"):
+        judge_log(log, panda_or_skip())
+    v = judge_log(log, panda_or_skip(), bus_of={"can0": 0, "can1": 1})
+    assert v.rx_frames + v.tx_frames == len(log) and not v.relay_malfunction
+    with pytest.raises(PandaSafetyError, match="does not name"):
+        judge_log(log, panda_or_skip(), bus_of=bus_by_channel({"can0": 0}))
+
+
+def test_a_log_reads_back_with_its_buses(tmp_path: Path) -> None:
+    """ASC and BLF keep the channel: a written log judges as the frames it was written from."""
+    log = car_log(duration=4.0)
+    for suffix in ("asc", "blf"):
+        path = tmp_path / f"bus.{suffix}"
+        with can.Logger(str(path)) as out:
+            for m in log:
+                out.on_message_received(m)
+        back = list(can.LogReader(str(path)))
+        assert {m.channel for m in back} == {0, 1}
+        ours = tx_ids({0x343})                                # ASC/BLF keep Tx/Rx too; the ID rule is for logs that do not
+        assert judge_log(back, panda_or_skip(), is_tx=ours).as_dict() == judge_log(log, panda_or_skip()).as_dict()
+
+
+def test_frames_no_bus_carries_are_refused() -> None:
+    panda = panda_or_skip()
+    with pytest.raises(PandaSafetyError, match="9 data bytes"):
+        panda.rx(can.Message(arbitration_id=0x1D2, data=bytes(9), is_fd=True, check=False))
+    with pytest.raises(PandaSafetyError, match="bus 8"):
+        panda.tx(_acc(0.0), bus=8)
+    with pytest.raises(PandaSafetyError, match="unknown safety mode"):
+        PandaSafety("toyoda")
+    with pytest.raises(PandaSafetyError, match="platform"):
+        PandaSafety.for_platform("TOYOTA_RAV5")
+
+
+def test_error_and_remote_frames_reach_no_hook() -> None:
+    log = car_log(duration=2.0)
+    extra = [can.Message(timestamp=1.0, is_error_frame=True, channel=0),
+             can.Message(timestamp=1.0, arbitration_id=0x191, is_remote_frame=True, dlc=8, channel=0)]
+    v = judge_log(sorted(log + extra, key=lambda m: m.timestamp), panda_or_skip())
+    assert v.skipped == 2 and v.rx_frames + v.tx_frames == len(log)
+
+
+# ------------------------------------------------------------------- the build
+def test_no_compiler_is_a_clear_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("FS_ECU_PANDA_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", "no-such-cc")
+    with pytest.raises(PandaSafetyUnavailable, match="no C compiler"):
+        build.library_path()
+    assert not (tmp_path / "cache").exists() or not list((tmp_path / "cache").iterdir())
+
+
+def test_no_cffi_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "cffi", None)
+    with pytest.raises(PandaSafetyUnavailable, match="cffi"):
+        build.load()
+
+
+def test_the_library_is_built_once_into_the_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    try:
+        build.library_path()
+    except PandaSafetyUnavailable as exc:
+        pytest.skip(str(exc))
+    monkeypatch.setenv("FS_ECU_PANDA_CACHE", str(tmp_path))
+    lib = build.library_path()
+    assert lib.parent == tmp_path and lib.name.startswith("libpanda_safety-opendbc-")
+    stamp = lib.stat().st_mtime_ns
+    assert build.library_path() == lib and lib.stat().st_mtime_ns == stamp
+    assert [p.name for p in tmp_path.iterdir()] == [lib.name]          # no temporary left behind
+    assert not list(Path(build.__file__).parent.glob("*.so"))           # nothing in the source tree
+
+
+# --------------------------------------------------- the ECU's frames from the HIL
+@pytest.fixture(scope="module")
+def hil_log(tmp_path_factory: pytest.TempPathFactory) -> list[can.Message]:
+    panda_or_skip()
+    return record_hil_log(str(tmp_path_factory.mktemp("hil") / "rav4.asc"))
+
+
+def test_the_real_code_passes_the_ecus_frames_on_the_two_bus_layout(hil_log: list[can.Message]) -> None:
+    v = judge_log(hil_log, panda_or_skip(), bus_of=two_bus, is_tx=tx_ids(ECU_IDS))
+    assert v.tx_frames > 3000 and not v.relay_malfunction
+    assert v.blocked_total == 0 and v.invalid_rx_total == 0, (v.first_blocked, v.first_invalid_rx)
+    assert v.rx_checks_valid_from == 1.0 and v.rx_checks_invalid_ticks == 0
+    assert v.engaged_at == pytest.approx(3.0, abs=0.05)
+    # the brake at 25 s ends controls until the driver engages again; while cruise is on they hold
+    assert v.controls_allowed_while_cruise_share is not None and v.controls_allowed_while_cruise_share >= 0.99
+    assert v.controls_allowed_share is not None and 0.8 < v.controls_allowed_share < 0.99
+
+
+def test_the_one_bus_layout_is_a_relay_malfunction(hil_log: list[can.Message]) -> None:
+    v = judge_log(hil_log, panda_or_skip(), bus_of=one_bus, is_tx=tx_ids(ECU_IDS))
+    assert v.relay_malfunction and v.relay_malfunction_frame == (0, 0x191) and v.relay_malfunction_at == 2.0
+    later = sum(1 for m in hil_log if m.arbitration_id in ECU_IDS and m.timestamp >= 2.0)
+    assert v.blocked_total == later > 3000
