@@ -45,13 +45,14 @@ def _times(rate: float, duration: float) -> list[float]:
 def car_log(duration: float = 6.0, *, cruise: tuple[Interval, ...] = ((3.0, math.inf),),
             gas: tuple[Interval, ...] = (), brake: tuple[Interval, ...] = (), speed_kph: float = 30.0,
             tracks_bus: int | None = 1, camera_lta: bool = False,
-            accel: Callable[[float], float] | None = None,
+            accel: Callable[[float], float] | None = None, steer: Callable[[float], float] | None = None,
             bad_checksum: dict[str, tuple[Interval, ...]] | None = None,
             silent: dict[str, tuple[Interval, ...]] | None = None) -> list[can.Message]:
     """The frames of `duration` s in time order (the car's before the ECU's at the same instant).
 
     `accel(t)`: ACCEL_CMD (m/s^2; default 0.5 while cruise is on and no pedal is pressed, else 0).
-    `camera_lta`: the camera's own STEERING_LTA (0x191) reaches bus 0 at 50 Hz, as it would with no
+    `steer(t)`: the ECU also sends STEERING_LKA at 100 Hz with this STEER_TORQUE_CMD (requested when
+    not 0). `camera_lta`: the camera's own STEERING_LTA (0x191) reaches bus 0 at 50 Hz, as it would with no
     panda between camera and car.
     """
     from opendbc.can.packer import CANPacker
@@ -97,6 +98,11 @@ def car_log(duration: float = 6.0, *, cruise: tuple[Interval, ...] = ((3.0, math
         p = pedals(t)
         a = accel(t) if accel is not None else (0.5 if p["cruise"] and not (p["gas"] or p["brake"]) else 0.0)
         add(t, 2, "ACC_CONTROL", pt, {"ACCEL_CMD": a, "PERMIT_BRAKING": 1, "ACC_TYPE": 1}, 0, is_rx=False)
+    if steer is not None:
+        for t in _times(100.0, duration):
+            torque = steer(t)
+            add(t, 3, "STEERING_LKA", pt, {"STEER_TORQUE_CMD": torque, "STEER_REQUEST": int(torque != 0),
+                                           "SET_ME_1": 1}, 0, is_rx=False)
     frames.sort(key=lambda f: (f[0], f[1]))
     return [m for _, _, m in frames]
 

@@ -7,6 +7,7 @@ HIL; panda is set up as openpilot sets it up for a TSS2 RAV4 with openpilot long
 from __future__ import annotations
 
 import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -75,6 +76,26 @@ def test_0x191_on_bus_0_is_a_relay_malfunction_and_blocks_every_later_tx() -> No
     assert v.invalid_rx_total == 0
 
 
+def test_the_relay_test_fails_without_panda_s_relay_check(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A mutant: opendbc's headers with the relay check's one call taken out. The relay test must fail on it."""
+    try:
+        root = build.opendbc_root()
+    except PandaSafetyUnavailable as exc:
+        pytest.skip(str(exc))
+    mutant = tmp_path / "root"
+    shutil.copytree(root / "opendbc" / "safety", mutant / "opendbc" / "safety",
+                    ignore=shutil.ignore_patterns("tests", "*.py", "__pycache__"))
+    header = mutant / "opendbc" / "safety" / "safety.h"
+    call = "stock_ecu_check((m->addr == addr) && (m->bus == msg->bus));"
+    assert header.read_text().count(call) == 1, "panda's relay check moved: update this mutant"
+    header.write_text(header.read_text().replace(call, "(void)m;"))
+    monkeypatch.setattr(build, "opendbc_root", lambda: mutant)
+    monkeypatch.setenv("FS_ECU_PANDA_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(AssertionError):
+        test_0x191_on_bus_0_is_a_relay_malfunction_and_blocks_every_later_tx()
+    assert not judge_log(car_log(tracks_bus=0), panda_or_skip()).relay_malfunction
+
+
 def test_the_cameras_own_lta_on_bus_0_is_one_too() -> None:
     v = _judge(camera_lta=True)
     assert v.relay_malfunction and v.relay_malfunction_frame == (0, 0x191) and v.blocked_total > 0
@@ -121,8 +142,9 @@ def test_accel_while_the_driver_presses_gas_is_blocked() -> None:
                                               (2.5, False), (-4.0, False), (0.0, True)])
 def test_accel_cmd_range_while_controls_allowed(accel: float, engaged_ok: bool) -> None:
     v = _judge(accel=lambda t: accel)
-    before = sum(1 for m in car_log() if not m.is_rx and m.timestamp < ENGAGE_S)
-    after = sum(1 for m in car_log() if not m.is_rx and m.timestamp >= ENGAGE_S)
+    acc_times = [m.timestamp for m in car_log(duration=6.0, tracks_bus=None) if not m.is_rx]
+    before = sum(1 for t in acc_times if t < ENGAGE_S)
+    after = len(acc_times) - before
     # not engaged: only the inactive command (0) goes out; engaged: panda's [-3.5, 2.0] m/s^2
     expected = (0 if accel == 0.0 else before) + (0 if engaged_ok else after)
     assert v.blocked_total == expected, (accel, v.blocked)
