@@ -277,3 +277,25 @@ def test_the_one_bus_layout_is_a_relay_malfunction(hil_log: list[can.Message]) -
     assert v.relay_malfunction and v.relay_malfunction_frame == (0, 0x191) and v.relay_malfunction_at == 2.0
     later = sum(1 for m in hil_log if m.arbitration_id in ECU_IDS and m.timestamp >= 2.0)
     assert v.blocked_total == later > 3000
+
+
+# ------------------------------------------------------------------ the command
+def test_the_command_judges_a_log_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    from hil.panda_safety.__main__ import main
+
+    panda_or_skip()
+    for name, scene, rc in (("two.asc", {}, 0), ("one.asc", {"tracks_bus": 0}, 1)):
+        with can.Logger(str(tmp_path / name)) as out:
+            for m in car_log(duration=4.0, **scene):
+                out.on_message_received(m)
+        assert main([str(tmp_path / name), "--tx-ids", "0x343"]) == rc
+        verdict = json.loads(capsys.readouterr().out)
+        assert verdict["relay_malfunction"] == (rc == 1) and verdict["tx_frames"] == round(4 * ACC_HZ) + 1
+    assert verdict["relay_malfunction_frame"] == [0, "0x191"] and verdict["blocked"] == {"0x343": 67}
+    assert main([str(tmp_path / "missing.asc")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "missing.asc" in err
+    assert main([str(tmp_path / "two.asc"), "--platform", "TOYOTA_RAV5"]) == 2
+    assert "TOYOTA_RAV5" in capsys.readouterr().err

@@ -85,9 +85,15 @@ class LogVerdict:
         return self.tx_allowed_while_cruise / self.tx_while_cruise if self.tx_while_cruise else None
 
     def as_dict(self) -> dict[str, Any]:
+        """Plain JSON types; IDs as hex strings."""
         d = asdict(self)
         d["blocked"] = {f"0x{k:03X}": v for k, v in sorted(self.blocked.items())}
         d["invalid_rx"] = {f"0x{k:03X}": v for k, v in sorted(self.invalid_rx.items())}
+        for key in ("first_blocked", "first_invalid_rx"):
+            d[key] = [[t, bus, f"0x{addr:03X}", data] for t, bus, addr, data in d[key]]
+        if self.relay_malfunction_frame is not None:
+            bus, addr = self.relay_malfunction_frame
+            d["relay_malfunction_frame"] = [bus, f"0x{addr:03X}"]
         d.update(blocked_total=self.blocked_total, invalid_rx_total=self.invalid_rx_total,
                  controls_allowed_share=self.controls_allowed_share,
                  controls_allowed_while_cruise_share=self.controls_allowed_while_cruise_share)
