@@ -299,3 +299,16 @@ def test_the_command_judges_a_log_file(tmp_path: Path, capsys: pytest.CaptureFix
     assert len(err.splitlines()) == 1 and "missing.asc" in err
     assert main([str(tmp_path / "two.asc"), "--platform", "TOYOTA_RAV5"]) == 2
     assert "TOYOTA_RAV5" in capsys.readouterr().err
+
+
+def test_the_clock_follows_the_log_and_refuses_what_no_clock_does() -> None:
+    panda = panda_or_skip()
+    ticks: list[float] = []
+    panda.advance(100.25, ticks.append)
+    panda.advance(103.5, ticks.append)
+    panda.advance(102.0, ticks.append)                     # another process's clock: panda's stays at 103.5
+    assert ticks == [101.25, 102.25, 103.25] and panda.ticks == 3 == panda.mode_age_ticks
+    with pytest.raises(PandaSafetyError, match="not one log's clock"):
+        panda.advance(1.7e9)
+    with pytest.raises(PandaSafetyError, match="timestamp"):
+        panda.advance(math.nan)

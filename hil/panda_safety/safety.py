@@ -11,6 +11,7 @@ first frame and wraps at 2^32 us as panda's does.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -23,6 +24,7 @@ from hil.panda_safety.build import load
 __all__ = ["PandaSafety", "PandaSafetyError", "SafetyConfig", "openpilot_safety", "safety_mode_id"]
 
 TICK_S = 1.0            # panda's safety tick runs at 1 Hz
+MAX_GAP_S = 86400.0     # a longer jump between two frames is not one log's clock (epoch mixed with 0-based)
 _U32 = 1 << 32
 
 
@@ -88,7 +90,7 @@ class PandaSafety:
         self.config = SafetyConfig(mode=mode_id, param=param, mode_name=mode_name, platform=platform)
         self._t0: float | None = None
         self._t_last = 0.0
-        self._next_tick = 0.0
+        self._clock_ticks = 0   # ticks run by advance(): the next is at t0 + (this + 1) s
         self.ticks = 0
 
     @classmethod
@@ -114,16 +116,20 @@ class PandaSafety:
         A timestamp before the last one (two processes' clocks in one log) leaves the clock where
         it was: panda's timer never runs backwards. `on_tick(t_tick)` hears of each tick after it ran.
         """
+        if not math.isfinite(t):
+            raise PandaSafetyError(f"a frame's timestamp is {t!r}", source="panda safety")
         if self._t0 is None:
             self._t0 = self._t_last = t
-            self._next_tick = t + TICK_S
+        if t - self._t_last > MAX_GAP_S:
+            raise PandaSafetyError(f"timestamps jump from {self._t_last:.6f} to {t:.6f} s: not one log's clock",
+                                   source="panda safety")
         t = max(t, self._t_last)
-        while t >= self._next_tick:
-            self._set_log_time(self._next_tick)
+        while t >= (t_tick := self._t0 + (self._clock_ticks + 1) * TICK_S):
+            self._set_log_time(t_tick)
             self.tick()
+            self._clock_ticks += 1
             if on_tick is not None:
-                on_tick(self._next_tick)
-            self._next_tick += TICK_S
+                on_tick(t_tick)
         self._set_log_time(t)
         self._t_last = t
 
