@@ -14,7 +14,7 @@ from pathlib import Path
 import can
 import pytest
 
-from hil.panda_safety import (LogVerdict, PandaSafety, PandaSafetyError, PandaSafetyUnavailable, build, bus_by_channel,
+from hil.panda_safety import (LogJudge, LogVerdict, PandaSafety, PandaSafetyError, PandaSafetyUnavailable, build, bus_by_channel,
                               judge_log, openpilot_safety, tx_ids, verdicts)
 from panda_helpers import ACC_HZ, ECU_IDS, PLATFORM, car_log, one_bus, panda_or_skip, record_hil_log, two_bus
 
@@ -312,3 +312,29 @@ def test_the_clock_follows_the_log_and_refuses_what_no_clock_does() -> None:
         panda.advance(1.7e9)
     with pytest.raises(PandaSafetyError, match="timestamp"):
         panda.advance(math.nan)
+
+
+def test_the_judge_listens_on_real_buses_with_the_runs_clock() -> None:
+    """As the HIL would wire it: python-can virtual buses named per panda bus, the simulated clock."""
+    log = car_log(duration=4.0, silent={"PCM_CRUISE": ((3.5, 4.5),)})
+    buses = {name: (can.Bus(interface="virtual", channel=f"panda-test-{name}"),
+                    can.Bus(interface="virtual", channel=f"panda-test-{name}")) for name in ("pt", "radar")}
+    now = [0.0]
+    judge = LogJudge(panda_or_skip(), bus_of={"panda-test-pt": 0, "panda-test-radar": 1},
+                     is_tx=tx_ids({0x343}), clock=lambda: now[0])
+    try:
+        for m in log:
+            now[0] = m.timestamp
+            tx, rx = buses["radar" if m.channel == 1 else "pt"]
+            tx.send(m)
+            judge.on_message_received(rx.recv(timeout=1.0))
+        assert judge.finish(4.0) is judge.verdict
+        v = judge.verdict
+        assert v.rx_frames + v.tx_frames == len(log) and v.blocked_total == 0 and not v.relay_malfunction
+        assert v.ticks == 4 and v.rx_checks_invalid_ticks == 0
+        judge.finish(5.0)          # PCM_CRUISE silent since 3.5 s: the 5 s tick finds it lagging
+        assert v.ticks == 5 and v.rx_checks_invalid_ticks == 1 and not judge.safety.controls_allowed
+    finally:
+        for pair in buses.values():
+            for bus in pair:
+                bus.shutdown()

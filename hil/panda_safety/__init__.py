@@ -9,8 +9,8 @@ relay malfunction, and how long controls were allowed. The C is compiled on firs
 """
 
 from hil.panda_safety.build import PandaSafetyUnavailable
-from hil.panda_safety.judge import FrameVerdict, LogVerdict, bus_by_channel, judge_log, tx_ids, verdicts
+from hil.panda_safety.judge import FrameVerdict, LogJudge, LogVerdict, bus_by_channel, judge_log, tx_ids, verdicts
 from hil.panda_safety.safety import PandaSafety, PandaSafetyError, SafetyConfig, openpilot_safety, safety_mode_id
 
-__all__ = ["FrameVerdict", "LogVerdict", "PandaSafety", "PandaSafetyError", "PandaSafetyUnavailable", "SafetyConfig",
-           "bus_by_channel", "judge_log", "openpilot_safety", "safety_mode_id", "tx_ids", "verdicts"]
+__all__ = ["FrameVerdict", "LogJudge", "LogVerdict", "PandaSafety", "PandaSafetyError", "PandaSafetyUnavailable",
+           "SafetyConfig", "bus_by_channel", "judge_log", "openpilot_safety", "safety_mode_id", "tx_ids", "verdicts"]

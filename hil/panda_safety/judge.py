@@ -20,7 +20,7 @@ import can
 
 from hil.panda_safety.safety import PandaSafety, PandaSafetyError
 
-__all__ = ["FrameVerdict", "LogVerdict", "bus_by_channel", "judge_log", "tx_ids", "verdicts"]
+__all__ = ["FrameVerdict", "LogJudge", "LogVerdict", "bus_by_channel", "judge_log", "tx_ids", "verdicts"]
 
 BusOf = Callable[[can.Message], int]
 IsTx = Callable[[can.Message], bool]
@@ -134,63 +134,70 @@ def _is_tx(msg: can.Message) -> bool:
     return not msg.is_rx
 
 
-def verdicts(frames: Iterable[can.Message], safety: PandaSafety, *,
-             bus_of: BusOf | Mapping[Any, int] | None = None, is_tx: IsTx | None = None,
-             on_tick: Callable[[float], None] | None = None) -> Iterator[tuple[can.Message, FrameVerdict]]:
-    """Each frame of a log through `safety`, with panda's verdict; error and remote frames are passed over.
+class LogJudge(can.Listener):
+    """panda's verdicts frame by frame, as the frames come (a python-can Listener, so it can sit on a bus).
 
-    The clock follows the frames' timestamps (:meth:`PandaSafety.advance`); `on_tick(t)` hears of each
-    1 Hz tick.
+    `clock()`: the time of a frame when its timestamp is another clock's (the HIL's simulated time
+    while an external ECU stamps its frames with its wall clock); default: the frame's timestamp.
+    `verdict` holds the counts so far; :meth:`finish` runs the ticks up to the end of a run.
     """
-    bus_fn: BusOf = (bus_by_channel(bus_of) if isinstance(bus_of, Mapping) else bus_of) or _channel_bus
-    tx_fn = is_tx or _is_tx
-    for msg in frames:
+
+    def __init__(self, safety: PandaSafety, *, bus_of: BusOf | Mapping[Any, int] | None = None,
+                 is_tx: IsTx | None = None, clock: Callable[[], float] | None = None,
+                 on_tick: Callable[[float], None] | None = None) -> None:
+        self.safety = safety
+        self._bus: BusOf = (bus_by_channel(bus_of) if isinstance(bus_of, Mapping) else bus_of) or _channel_bus
+        self._is_tx = is_tx or _is_tx
+        self._clock = clock
+        self._on_tick = on_tick
+        self.verdict = LogVerdict(mode=safety.config.mode_name, param=safety.config.param)
+        self._blocked: Counter[int] = Counter()
+        self._invalid: Counter[int] = Counter()
+
+    def on_message_received(self, msg: can.Message) -> None:
+        self.judge(msg)
+
+    def judge(self, msg: can.Message) -> FrameVerdict | None:
+        """panda's verdict on `msg` (counted in `verdict`); None for an error or remote frame."""
+        out, safety = self.verdict, self.safety
         if msg.is_error_frame or msg.is_remote_frame:
-            continue
-        t = float(msg.timestamp)
-        safety.advance(t, on_tick)
-        bus = bus_fn(msg)
-        tx = tx_fn(msg)
+            out.skipped += 1
+            return None
+        t = float(self._clock() if self._clock is not None else msg.timestamp)
+        safety.advance(t, self._tick)
+        bus = self._bus(msg)
+        tx = self._is_tx(msg)
         ok = safety.tx(msg, bus) if tx else safety.rx(msg, bus)
-        yield msg, FrameVerdict(t=t, bus=bus, addr=msg.arbitration_id, tx=tx, ok=ok,
-                                controls_allowed=safety.controls_allowed,
-                                relay_malfunction=safety.relay_malfunction, cruise_engaged=safety.cruise_engaged)
+        v = FrameVerdict(t=t, bus=bus, addr=msg.arbitration_id, tx=tx, ok=ok, controls_allowed=safety.controls_allowed,
+                         relay_malfunction=safety.relay_malfunction, cruise_engaged=safety.cruise_engaged)
+        self._count(msg, v)
+        return v
 
+    def finish(self, t: float) -> LogVerdict:
+        """The run ends at `t`: the ticks up to it run (a check that fell silent at the end lags)."""
+        self.safety.advance(t, self._tick)
+        return self.verdict
 
-def judge_log(frames: Iterable[can.Message], safety: PandaSafety, *,
-              bus_of: BusOf | Mapping[Any, int] | None = None, is_tx: IsTx | None = None) -> LogVerdict:
-    """Count panda's verdicts over a log (see the module's docstring for buses and directions).
-
-    `safety` is a fresh panda (e.g. ``PandaSafety.for_platform('TOYOTA_RAV4_TSS2')``); it is left in
-    its state after the last frame.
-    """
-    out = LogVerdict(mode=safety.config.mode_name, param=safety.config.param)
-    blocked: Counter[int] = Counter()
-    invalid: Counter[int] = Counter()
-    n_seen = 0
-
-    def tick(t: float) -> None:
+    def _tick(self, t: float) -> None:
+        out = self.verdict
         out.ticks += 1
         if out.rx_checks_valid_from is None:
-            if safety.rx_checks_valid:
+            if self.safety.rx_checks_valid:
                 out.rx_checks_valid_from = t
-        elif safety.rx_checks_invalid:
+        elif self.safety.rx_checks_invalid:
             out.rx_checks_invalid_ticks += 1
+        if self._on_tick is not None:
+            self._on_tick(t)
 
-    def frames_counted() -> Iterator[can.Message]:
-        nonlocal n_seen
-        for msg in frames:
-            n_seen += 1
-            yield msg
-
-    for msg, v in verdicts(frames_counted(), safety, bus_of=bus_of, is_tx=is_tx, on_tick=tick):
-        example = (v.t, v.bus, v.addr, bytes(msg.data).hex())
+    def _count(self, msg: can.Message, v: FrameVerdict) -> None:
+        out = self.verdict
         if v.tx:
             out.tx_frames += 1
             if not v.ok:
-                blocked[v.addr] += 1
+                self._blocked[v.addr] += 1
+                out.blocked = dict(self._blocked)
                 if len(out.first_blocked) < MAX_EXAMPLES:
-                    out.first_blocked.append(example)
+                    out.first_blocked.append((v.t, v.bus, v.addr, bytes(msg.data).hex()))
             if out.engaged_at is not None:
                 out.tx_after_engaged += 1
                 out.tx_allowed_after_engaged += v.controls_allowed
@@ -200,14 +207,40 @@ def judge_log(frames: Iterable[can.Message], safety: PandaSafety, *,
         else:
             out.rx_frames += 1
             if not v.ok:
-                invalid[v.addr] += 1
+                self._invalid[v.addr] += 1
+                out.invalid_rx = dict(self._invalid)
                 if len(out.first_invalid_rx) < MAX_EXAMPLES:
-                    out.first_invalid_rx.append(example)
+                    out.first_invalid_rx.append((v.t, v.bus, v.addr, bytes(msg.data).hex()))
             if v.relay_malfunction and not out.relay_malfunction:
                 out.relay_malfunction, out.relay_malfunction_at = True, v.t
                 out.relay_malfunction_frame = (v.bus, v.addr)
         if out.engaged_at is None and v.controls_allowed:
             out.engaged_at = v.t
-    out.skipped = n_seen - out.rx_frames - out.tx_frames
-    out.blocked, out.invalid_rx = dict(blocked), dict(invalid)
-    return out
+
+
+def verdicts(frames: Iterable[can.Message], safety: PandaSafety, *,
+             bus_of: BusOf | Mapping[Any, int] | None = None, is_tx: IsTx | None = None,
+             on_tick: Callable[[float], None] | None = None) -> Iterator[tuple[can.Message, FrameVerdict]]:
+    """Each frame of a log through `safety` with panda's verdict; error and remote frames are passed over.
+
+    The clock follows the frames' timestamps (:meth:`PandaSafety.advance`); `on_tick(t)` hears of each
+    1 Hz tick.
+    """
+    judge = LogJudge(safety, bus_of=bus_of, is_tx=is_tx, on_tick=on_tick)
+    for msg in frames:
+        v = judge.judge(msg)
+        if v is not None:
+            yield msg, v
+
+
+def judge_log(frames: Iterable[can.Message], safety: PandaSafety, *,
+              bus_of: BusOf | Mapping[Any, int] | None = None, is_tx: IsTx | None = None) -> LogVerdict:
+    """Count panda's verdicts over a log (see the module's docstring for buses and directions).
+
+    `safety` is a fresh panda (e.g. ``PandaSafety.for_platform('TOYOTA_RAV4_TSS2')``); it is left in
+    its state after the last frame.
+    """
+    judge = LogJudge(safety, bus_of=bus_of, is_tx=is_tx)
+    for msg in frames:
+        judge.judge(msg)
+    return judge.verdict
