@@ -14,8 +14,8 @@ from pathlib import Path
 import can
 import pytest
 
-from hil.panda_safety import (LogJudge, LogVerdict, PandaSafety, PandaSafetyError, PandaSafetyUnavailable, build, bus_by_channel,
-                              judge_log, openpilot_safety, tx_ids, verdicts)
+from hil.panda_safety import (LogJudge, LogVerdict, PandaSafety, PandaSafetyError, PandaSafetyUnavailable, build,
+                              bus_by_channel, judge_log, openpilot_safety, tx_ids, verdicts)
 from panda_helpers import ACC_HZ, ECU_IDS, PLATFORM, car_log, one_bus, panda_or_skip, record_hil_log, two_bus
 
 ENGAGE_S = 3.0
@@ -102,9 +102,9 @@ def test_the_cameras_own_lta_on_bus_0_is_one_too() -> None:
 
 
 def test_the_same_frames_with_the_tracks_on_bus_1_pass() -> None:
-    one_bus, two_bus = car_log(tracks_bus=0), car_log(tracks_bus=1)
-    assert [(m.arbitration_id, bytes(m.data)) for m in one_bus] == [(m.arbitration_id, bytes(m.data)) for m in two_bus]
-    v = judge_log(two_bus, panda_or_skip())
+    on_0, on_1 = car_log(tracks_bus=0), car_log(tracks_bus=1)
+    assert [(m.arbitration_id, bytes(m.data)) for m in on_0] == [(m.arbitration_id, bytes(m.data)) for m in on_1]
+    v = judge_log(on_1, panda_or_skip())
     assert not v.relay_malfunction and v.blocked_total == 0 and v.invalid_rx_total == 0
     assert v.controls_allowed_share == 1.0
 
@@ -130,10 +130,12 @@ def test_a_brake_press_ends_controls_until_cruise_engages_again() -> None:
 
 
 def test_accel_while_the_driver_presses_gas_is_blocked() -> None:
-    v = _judge(gas=((4.0, 5.0),), accel=lambda t: 0.5 if t >= ENGAGE_S else 0.0)
-    # blocked from the frame after the first gas frame (panda acts on gas_pressed_prev) until released
-    assert v.blocked and set(v.blocked) == {0x343}
-    assert all(4.0 <= t <= 5.05 for t, *_ in v.first_blocked)
+    scene = {"gas": ((4.0, 5.0),), "accel": lambda t: 0.5 if t >= ENGAGE_S else 0.0}
+    v = _judge(**scene)
+    # panda's longitudinal_allowed reads the gas of the frame before: every ACC_CONTROL from the first
+    # gas PCM_CRUISE (4.0 s) to the first without it (5.0 s, sent before the ECU's frame of that instant)
+    n_gas = sum(1 for m in car_log(**scene) if not m.is_rx and 4.0 <= m.timestamp < 5.0)
+    assert v.blocked == {0x343: n_gas} and n_gas == 33
     assert v.controls_allowed_while_cruise_share == 1.0      # gas does not end controls on a Toyota
 
 
@@ -170,7 +172,7 @@ def test_messages_without_a_checksum_are_not_checked() -> None:
 
 def test_a_silent_rx_check_lags_at_the_next_tick() -> None:
     v = _judge(silent={"BRAKE_MODULE": ((3.5, 5.0),)}, accel=lambda t: 0.0)
-    assert v.rx_checks_invalid_ticks >= 1                     # the 5.0 s tick: 1.5 s without it
+    assert v.rx_checks_invalid_ticks == 1                     # the 5.0 s tick: 1.5 s without it
     panda = panda_or_skip()
     ticks: list[tuple[float, bool]] = []
     list(verdicts(car_log(silent={"BRAKE_MODULE": ((3.5, 5.0),)}), panda,
@@ -192,7 +194,7 @@ def test_the_bus_comes_from_the_channel_or_a_map() -> None:
 
 
 def test_a_log_reads_back_with_its_buses(tmp_path: Path) -> None:
-    """ASC and BLF keep the channel: a written log judges as the frames it was written from."""
+    """ASC and BLF keep the channel and the direction: a written log judges as the frames it was written from."""
     log = car_log(duration=4.0)
     for suffix in ("asc", "blf"):
         path = tmp_path / f"bus.{suffix}"
@@ -201,8 +203,8 @@ def test_a_log_reads_back_with_its_buses(tmp_path: Path) -> None:
                 out.on_message_received(m)
         back = list(can.LogReader(str(path)))
         assert {m.channel for m in back} == {0, 1}
-        ours = tx_ids({0x343})                                # ASC/BLF keep Tx/Rx too; the ID rule is for logs that do not
-        assert judge_log(back, panda_or_skip(), is_tx=ours).as_dict() == judge_log(log, panda_or_skip()).as_dict()
+        assert sum(not m.is_rx for m in back) == sum(not m.is_rx for m in log) > 0     # and Tx/Rx
+        assert judge_log(back, panda_or_skip()).as_dict() == judge_log(log, panda_or_skip()).as_dict()
 
 
 def test_frames_no_bus_carries_are_refused() -> None:
