@@ -143,13 +143,18 @@ def load() -> tuple[Any, Any]:
     ffi.cdef(CDEF)
     # dlopen maps one path once per process: a copy under its own name gets its own globals. The
     # copy can go as soon as it is mapped.
-    fd, copy = tempfile.mkstemp(suffix=".so", prefix="panda-", dir=lib_path.parent)
-    os.close(fd)
+    copy = None
     try:
+        try:
+            fd, copy = tempfile.mkstemp(suffix=".so", prefix="panda-", dir=lib_path.parent)
+        except OSError:     # a read-only cache (a prebuilt one): the copy goes to the temp folder
+            fd, copy = tempfile.mkstemp(suffix=".so", prefix="panda-")
+        os.close(fd)
         shutil.copyfile(lib_path, copy)
         lib = ffi.dlopen(copy)
     except OSError as exc:
         raise PandaSafetyUnavailable(f"cannot load {lib_path}: {exc}", source="panda safety") from exc
     finally:
-        os.unlink(copy)
+        if copy is not None:
+            os.unlink(copy)
     return ffi, lib
