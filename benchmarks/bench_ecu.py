@@ -42,6 +42,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from fs_ecu.ecu.node import EcuNode  # noqa: E402
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
 from fs_ecu.model.config import load_config  # noqa: E402
 from fs_ecu.model.table import SafetyTable, default_table_path  # noqa: E402
 from hil.vehicle_side import BusPair, FsVehicleSide, virtual_channel  # noqa: E402
@@ -106,11 +107,13 @@ def bench_processing(n: int) -> dict[str, float]:
     car = FsVehicleSide(_NullBus())
     frames = [(car.radar_frame(g, r, 1, 0.0), car.ego_frame(e, 0.0)) for g, r, e in _inputs(n)]
     car.bus.shutdown()
-    node = EcuNode(_NullBus(), cfg, table)
+    itf = FsEcuInterface(cfg)
+    node = EcuNode(_NullBus(), cfg, table, interface=itf)
     _freeze()
-    core = node.core
+    controls = node.controls
     period = 1.0 / cfg.ecu.cmd_rate_hz
-    handle, step, send = node.handle, core.step, node._send
+    handle, step, send = node.handle, controls.step, node._send
+    car_state, cmd_signals, status_signals = itf.car_state, itf.command_signals, itf.status_signals
     outs = []
     ours, ours_cpu = [], []
     pc, tc = time.perf_counter_ns, time.thread_time_ns
@@ -120,17 +123,18 @@ def bench_processing(n: int) -> dict[str, float]:
         t0 = pc()
         handle(radar, now)
         handle(ego, now)
-        out = step(now)
-        send("CRUISE_CMD", out.command, now)
-        send("ECU_STATUS", out.status, now)
+        cc = step(car_state(now), now)
+        cmd, st = cmd_signals(cc), status_signals(cc)
+        send("CRUISE_CMD", cmd, now)
+        send("ECU_STATUS", st, now)
         t1 = pc()
         c1 = tc()
         ours.append(t1 - t0)
         ours_cpu.append(c1 - c0)
-        outs.append((out.command, out.status))
+        outs.append((cmd, st))
     node.bus.shutdown()
     assert node.codec.stats.rejected_total == 0, node.codec.stats.as_dict()
-    engaged = core.stats.engaged_cycles
+    engaged = controls.stats.engaged_cycles
 
     db = node.codec.db
     m_radar, m_ego = db.get_message_by_name("RADAR_LEAD"), db.get_message_by_name("EGO_SPEED")
@@ -167,7 +171,7 @@ def _toyota_cycles(n: int) -> list[list[can.Message]]:
     """The RAV4 TSS2 frames that arrive in each 30 ms command period (kernel-filtered to the ECU's
     inputs: SPEED 50 Hz, WHEEL_SPEEDS 83, PCM_CRUISE 33, PCM_CRUISE_2 33, BRAKE_MODULE 40, the 16
     TRACK_A slots at 20 Hz), over the same varying drive as the fs_ecu benchmark."""
-    from hil.toyota_side import CAR_PERIODS, RADAR_PERIOD_S, TRACKS_A, ToyotaVehicleSide
+    from hil.vehicles.toyota_rav4_tss2.carside import CAR_PERIODS, RADAR_PERIOD_S, TRACKS_A, ToyotaVehicleSide
 
     side = ToyotaVehicleSide(_NullBus())
     inputs = _inputs(int(n * 0.03 / 0.05) + 2)
@@ -202,7 +206,7 @@ def _toyota_cycles(n: int) -> list[list[can.Message]]:
 def bench_processing_toyota(n: int) -> dict[str, float]:
     """One RAV4 command cycle: the period's input frames -> checks, lead selection -> the same core ->
     ACC_CONTROL (+ the STEERING_LKA frames of the period) as can.Message objects."""
-    from fs_ecu.ecu.vehicles.toyota_rav4_tss2 import ToyotaRav4Tss2Interface
+    from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
 
     cfg = load_config("toyota_rav4_tss2")
     path = default_table_path(cfg.name)
@@ -297,7 +301,7 @@ def bench_jitter(rate_hz: float, seconds: float, rt: bool = False) -> dict[str, 
     cfg = load_config("paper")
     cfg = replace(cfg, ecu=replace(cfg.ecu, cmd_rate_hz=rate_hz))
     buses = BusPair.open(prefix="bench")
-    node = EcuNode(buses.ecu, cfg, None, allow_unverified=True)
+    node = EcuNode(buses.ecu, cfg, None, allow_unverified=True, interface=FsEcuInterface(cfg))
     car = FsVehicleSide(buses.car)
     stop = threading.Event()
     stamps: list[float] = []

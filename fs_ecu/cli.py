@@ -22,14 +22,14 @@ __all__ = ["build_parser", "main", "SUBCOMMAND_MODULES", "COMMANDS"]
 
 # One line per subcommand module.
 SUBCOMMAND_MODULES: tuple[str, ...] = (
-    "fs_ecu.ecu.run",    # run: the ECU on a bus
+    "fs_ecu.run",    # run: the ECU on a bus
     "hil.demo",          # demo: a scripted vehicle side against it
     "fs_ecu.logs.cli",   # decode, overlay
 )
 
 # command -> (its module, its one-line help): what `fs-ecu --help` lists without importing the modules
 COMMANDS: dict[str, tuple[str, str]] = {
-    "run": ("fs_ecu.ecu.run", "run the ECU on a CAN bus until SIGINT/SIGTERM"),
+    "run": ("fs_ecu.run", "run the ECU on a CAN bus until SIGINT/SIGTERM"),
     "demo": ("hil.demo", "scripted lead-braking run on the virtual bus, printing a trace"),
     "decode": ("fs_ecu.logs.cli", "decode CAN logs into gap / rel_speed / ego_speed time series"),
     "overlay": ("fs_ecu.logs.cli", "overlay driving data on the safe sets of safety tables"),

@@ -20,8 +20,15 @@ from pathlib import Path
 from typing import Sequence
 
 from fs_ecu.cli_runner import RunFailure, UsageError, run_cli
+from fs_ecu.vehicles import DEFAULT_VEHICLE, default_profile, vehicle_names
+
+from .vehicles import hil_vehicle
 
 __all__ = ["main", "build_parser"]
+
+
+#: a vehicle's own replay option (its dest) -> that vehicle
+_OPTION_OWNER: dict[str, str] = {}
 
 
 def _info(msg: str) -> None:
@@ -52,25 +59,17 @@ def build_parser() -> argparse.ArgumentParser:
                          "(fs_ecu DBC); NAME@T0:T1 for an excerpt (default: demo)")
     rp.add_argument("--config", default=None, metavar="PROFILE_OR_YAML",
                     help="the ECU profile under test (default: paper, the modified FollowerStopper; with "
-                         "--vehicle toyota_rav4_tss2 that vehicle's profile)")
+                         "another --vehicle that vehicle's profile)")
     rp.add_argument("--original", default=None, metavar="PROFILE|none",
-                    help="profile of the comparison column (default: original_distance; see docs/hil.md why; "
-                         "none with --vehicle toyota_rav4_tss2)")
-    rp.add_argument("--vehicle", choices=("fs_ecu", "toyota_rav4_tss2"), default="fs_ecu",
-                    help="whose bus the HIL plays: our DBC (default) or the RAV4 TSS2's (docs/toyota_rav4.md)")
-    rp.add_argument("--driver-gas", type=_interval, action="append", default=[], metavar="T0:T1",
-                    help="toyota_rav4_tss2: the simulated driver presses the gas from T0 to T1 s (repeatable)")
-    rp.add_argument("--driver-brake", type=float, action="append", default=[], metavar="T",
-                    help="toyota_rav4_tss2: the driver brakes at T s (cruise cancelled; re-engages 3 s later)")
-    rp.add_argument("--driver-cancel", type=float, action="append", default=[], metavar="T",
-                    help="toyota_rav4_tss2: the driver switches cruise off at T s (re-engages 3 s later)")
-    rp.add_argument("--engage-at", type=float, default=3.0, metavar="S",
-                    help="toyota_rav4_tss2: the driver engages cruise S s into the drive (default 3)")
-    rp.add_argument("--set-speed", type=float, default=None, metavar="KPH",
-                    help="toyota_rav4_tss2: the driver's cruise set speed (km/h, PCM_CRUISE_2.SET_SPEED; the "
-                         "ECU never commands more; default: the drive's top speed rounded up to 5 km/h)")
-    rp.add_argument("--lag", type=float, default=0.3, metavar="S",
-                    help="toyota_rav4_tss2: first-order lag of the car's response to ACCEL_CMD (default 0.3 s)")
+                    help="profile of the comparison column (default: the vehicle's, original_distance for our "
+                         "DBC; see docs/hil.md why)")
+    rp.add_argument("--vehicle", choices=vehicle_names(), default=DEFAULT_VEHICLE,
+                    help=f"whose bus the HIL plays (fs_ecu/vehicles/NAME, hil/vehicles/NAME; default {DEFAULT_VEHICLE}: "
+                         "our DBC)")
+    for name in vehicle_names():   # each vehicle's own options, in a group of its name
+        group = rp.add_argument_group(f"--vehicle {name}")
+        for dest in hil_vehicle(name).add_replay_arguments(group):
+            _OPTION_OWNER[dest] = name
     rp.add_argument("--table", default="default", metavar="PATH|default|none",
                     help="guard table of --config (default: the one shipped for the profile, if any)")
     rp.add_argument("--original-table", default="default", metavar="PATH|default|none",
@@ -207,22 +206,16 @@ def cmd_replay(args: argparse.Namespace) -> int:
     except (DriveError, KeyError) as exc:
         raise UsageError(str(exc)) from None
     external = args.interface not in (None, "virtual")
-    toyota = args.vehicle != "fs_ecu"
+    vehicle = hil_vehicle(args.vehicle)
     if args.config is None:
-        from fs_ecu.ecu.vehicles import default_profile
         args.config = default_profile(args.vehicle)
     if args.original is None:
-        args.original = "none" if toyota else "original_distance"
-    if not toyota and (args.driver_gas or args.driver_brake or args.driver_cancel or args.set_speed is not None):
-        raise UsageError("--driver-gas / --driver-brake / --driver-cancel / --set-speed need --vehicle "
-                         "toyota_rav4_tss2")
+        args.original = vehicle.DEFAULT_ORIGINAL
+    for dest, owner in _OPTION_OWNER.items():
+        if owner != args.vehicle and getattr(args, dest) not in (None, []):
+            raise UsageError(f"--{dest.replace('_', '-')} is an option of --vehicle {owner}")
     try:
-        driver = None
-        if toyota:
-            from .toyota_loop import DriverScript
-            driver = DriverScript(engage_at=args.engage_at, gas=tuple(args.driver_gas),
-                                  brake=tuple(args.driver_brake), cancel=tuple(args.driver_cancel),
-                                  set_speed_kph=args.set_speed)
+        extra = vehicle.replay_options(args)
         radar = RadarModel(gap_quant=args.radar_quant, gap_noise=args.radar_noise, rel_noise=args.rel_noise,
                            dropouts=tuple(args.dropout))
         speed = SpeedSensorModel(noise=args.speed_noise)
@@ -241,7 +234,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
                                 disengaged=args.disengaged,
                                 cut_in_headway_s=args.cut_in_headway,
                                 progress=None if args.quiet else progress,
-                                vehicle=args.vehicle, lag_s=args.lag, driver=driver)
+                                vehicle=args.vehicle, **extra)
     except (HarnessError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     allow = True if args.allow_unverified else (False if args.require_table else None)

@@ -17,8 +17,8 @@ import numpy as np
 from fs_ecu.cli_paths import check_figure_file
 from fs_ecu.cli_runner import UsageError
 from fs_ecu.ecu.guard import GuardState
-from fs_ecu.ecu.core import EcuState
-from fs_ecu.ecu.run import add_common, info, prepare
+from fs_ecu.ecu.states import EcuState
+from fs_ecu.run import add_common, info, prepare
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.plots import save_figure
 

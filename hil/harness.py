@@ -48,6 +48,7 @@ import numpy as np
 from fs_ecu.model.config import EcuConfig, load_config
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.ecu.node import EcuNode
+from fs_ecu.vehicles import DEFAULT_VEHICLE, make_interface, vehicle_names
 from fs_ecu.logs.drive import Drive
 from fs_ecu.model.certificate import assumption_mismatches, set_aside_note
 from fs_ecu.model.table import SafetyTable
@@ -56,6 +57,7 @@ from .lead import LeadTrajectory, ego_position
 from .plant import Plant
 from .sensors import RadarModel, SpeedSensorModel
 from .vehicle_side import BusPair, FsVehicleSide, PeriodError, sensor_periods
+from .vehicles import hil_vehicle
 from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["ReplayOptions", "ReplayResult", "EcuSetup", "resolve_ecu", "run_replay", "ReplayLoop", "HarnessError",
@@ -92,9 +94,9 @@ class ReplayOptions:
     log_path: str | None = None          # record the bus (python-can Logger, format by suffix)
     progress: Callable[[float, float], None] | None = None   # (sim time, end time)
     bus_hook: Callable[[str, can.BusABC], can.BusABC] | None = None  # ('sensors'|'ecu', bus) -> bus: fault injection (hil.faults)
-    vehicle: str = "fs_ecu"              # whose bus: fs_ecu (our DBC) or toyota_rav4_tss2 (hil.toyota_loop)
-    lag_s: float = 0.3                   # toyota_rav4_tss2: first-order lag of the car's response to ACCEL_CMD (s)
-    driver: Any = None                   # toyota_rav4_tss2: hil.toyota_loop.DriverScript (None: engage at 3 s)
+    vehicle: str = DEFAULT_VEHICLE       # whose bus: a name of fs_ecu.vehicles (its car side: hil.vehicles.NAME)
+    lag_s: float = 0.3                   # a vehicle taking ACCEL_CMD: first-order lag of the car's response (s)
+    driver: Any = None                   # a vehicle with a simulated driver: its script (hil.vehicles.NAME)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and 0.0005 <= self.dt <= 0.1):
@@ -117,8 +119,8 @@ class ReplayOptions:
             raise HarnessError("an external ECU process runs on the wall clock: use realtime=True (--realtime)")
         if self.external_ecu and self.interface in (None, "virtual"):
             raise HarnessError("an external ECU needs a real python-can interface (the virtual bus is in-process only)")
-        if self.vehicle not in ("fs_ecu", "toyota_rav4_tss2"):
-            raise HarnessError(f"vehicle must be 'fs_ecu' or 'toyota_rav4_tss2', got {self.vehicle!r}")
+        if self.vehicle not in vehicle_names():
+            raise HarnessError(f"vehicle must be one of {list(vehicle_names())}, got {self.vehicle!r}")
         if not (math.isfinite(self.lag_s) and 0.0 <= self.lag_s <= 5.0):
             raise HarnessError(f"lag_s must be in [0, 5] s, got {self.lag_s!r}")
         if self.interface not in (None, "virtual") and not self.realtime:
@@ -233,14 +235,9 @@ def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = No
     try:
         logger = can.Logger(opt.log_path) if opt.log_path else None
         node = None
-        loop_cls: type = ReplayLoop
-        interface = None
-        if opt.vehicle != "fs_ecu":
-            from fs_ecu.ecu.vehicles import make_interface
-            from .toyota_loop import make_toyota_loop
-            loop_cls = make_toyota_loop(ReplayLoop)
-            interface = make_interface(opt.vehicle, setup.config) if buses.ecu is not None else None
+        loop_cls: type = hil_vehicle(opt.vehicle).make_loop(ReplayLoop)
         if buses.ecu is not None:
+            interface = make_interface(opt.vehicle, setup.config)
             node = EcuNode(buses.ecu, setup.config, setup.table, allow_unverified=setup.allow_unverified,
                            interface=interface)
         loop = loop_cls(drive, setup, opt, lead, buses.car, node, periods, logger, label or setup.config.name)

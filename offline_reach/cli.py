@@ -371,10 +371,10 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--latency", type=float, nargs=2, metavar=("RADAR_S", "EGO_S"),
                    help="oldest input ages, radar and ego speed (default: the freshness limits of the table's "
                         "profile, stale_periods x period: 0.15 s for the 20 Hz radar, 0.06 s for the 50 Hz "
-                        "EGO_SPEED / the RAV4's SPEED)")
+                        "EGO_SPEED or the vehicle's own speed message)")
     c.add_argument("--errors", type=float, nargs=3, metavar=("GAP_M", "REL_MPS", "EGO_MPS"),
                    help="measurement error bounds (default: one encoding step of each input, the "
-                        "profile's ecu.*_resolution keys: 0.01 each on fs_ecu, 0.04 m / 0.025 m/s / 0.01 km/h on the RAV4)")
+                        "profile's ecu.*_resolution keys: 0.01 each on fs_ecu, a vehicle's own elsewhere)")
     c.add_argument("--data", nargs="*", help="drive CSVs for the share inside W (default: ../shared/data/*_1hz.csv "
                                              "when present; --data with no file: none)")
     c.add_argument("--soundness-samples", type=int, default=200_000,

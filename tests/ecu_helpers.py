@@ -9,19 +9,58 @@ from __future__ import annotations
 
 import uuid
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import can
 import numpy as np
 
 from fs_ecu.can.codec import FsCodec
 from fs_ecu.model.config import EcuConfig, load_config
+from fs_ecu.ecu.controls import Controls
 from fs_ecu.ecu.node import EcuNode
-from hil.vehicle_side import FsVehicleSide
 from fs_ecu.model.table import SafetyTable
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
+from hil.vehicle_side import FsVehicleSide
 
 
 DT = 0.01  # harness tick (s)
+
+
+class Cycle(NamedTuple):
+    """One command cycle's CRUISE_CMD and ECU_STATUS signals."""
+
+    command: dict[str, Any]
+    status: dict[str, Any]
+
+
+@dataclass
+class SignalBench:
+    """The core (Controls) behind our DBC's interface, fed decoded signals instead of frames: no bus.
+
+    ``feed`` / ``reject`` go to the interface's receive states as the codec would; ``step`` is one
+    command cycle, the interface's CarState through the core, its signals back.
+    """
+
+    controls: Controls
+    iface: FsEcuInterface
+
+    @classmethod
+    def make(cls, config: EcuConfig, table: SafetyTable | None = None, **controls: Any) -> "SignalBench":
+        return cls(Controls(config, table, **controls), FsEcuInterface(config))
+
+    def feed(self, name: str, signals: dict[str, float], now: float) -> None:
+        self.iface.feed(name, signals, now)
+
+    def reject(self, name: str) -> None:
+        self.iface.reject(name)
+
+    def step(self, now: float) -> Cycle:
+        cc = self.controls.step(self.iface.car_state(now), now)
+        return Cycle(self.iface.command_signals(cc), self.iface.status_signals(cc))
+
+    def shutdown(self, now: float | None = None) -> Cycle:
+        cc = self.controls.shutdown(now)
+        return Cycle(self.iface.command_signals(cc), self.iface.status_signals(cc))
 
 
 def config_with(profile: str = "paper", **ecu: Any) -> EcuConfig:
@@ -76,7 +115,8 @@ class Harness:
         self.car_bus = vbus(channel)
         self.side = FsVehicleSide(self.car_bus)
         self.node = EcuNode(self.ecu_bus, self.config, self.table,
-                            allow_unverified=self.allow_unverified, log=self.log)
+                            allow_unverified=self.allow_unverified, log=self.log,
+                            interface=FsEcuInterface(self.config))
 
     @property
     def car(self) -> FsCodec:

@@ -1,4 +1,4 @@
-"""Closed loop of the real EcuCore (guard, limiter, state machine) against scripted leads, no bus.
+"""Closed loop of the real core (Controls: guard, limiter, state machine) against scripted leads, no bus.
 
 Used by the supervisor property tests: a core is engaged on a free road (no lead), then a lead
 appears at a chosen state (a cut-in) and drives a chosen acceleration schedule. The plant is the
@@ -12,9 +12,11 @@ from dataclasses import dataclass
 from typing import Callable
 
 from fs_ecu.model.config import EcuConfig
-from fs_ecu.ecu.core import EGO, RADAR, EcuCore
+from fs_ecu.vehicles.fs_ecu.values import EGO, RADAR
 from fs_ecu.model.table import SafetyTable
 from fs_ecu.model.vehicle import ego_accel, integrate_speed, lead_accel, lead_speed
+
+from ecu_helpers import SignalBench
 
 LeadAccel = Callable[[float], float]
 
@@ -31,17 +33,17 @@ def run_cut_in(config: EcuConfig, table: SafetyTable | None, gap: float, rel: fl
                lead: LeadAccel, horizon_s: float = 10.0, dt: float = 0.01,
                fallback_table: SafetyTable | str | None = "from-config") -> Outcome:
     """Engage on a free road at `ego`, then a lead appears at (gap, ego + rel) and accelerates as `lead(t)`."""
-    core = EcuCore(config, table, allow_unverified=table is None, fallback_table=fallback_table)
+    core = SignalBench.make(config, table, allow_unverified=table is None, fallback_table=fallback_table)
     period = 1.0 / config.ecu.cmd_rate_hz
     now = 0.0
-    while not core.engaged:                       # free road: engages with no lead, like a driver would
+    while not core.controls.engaged:                       # free road: engages with no lead, like a driver would
         core.feed(EGO, {"SPEED": ego}, now)
         core.feed(RADAR, {"LEAD_VALID": 0.0, "LEAD_GAP": 0.0, "LEAD_REL_SPEED": 0.0}, now)
         core.step(now)
         now += period
         if now > 5.0:
             raise AssertionError("the core did not engage on a free road")
-    core.limiter.reset(ego)                       # cruising at ego when the lead cuts in
+    core.controls.limiter.reset(ego)                       # cruising at ego when the lead cuts in
     veh, crit = config.vehicle, config.criterion
     v_ego, v_lead = ego, max(ego + rel, 0.0)
     per_cmd = max(1, int(round(period / dt)))

@@ -7,12 +7,13 @@ from dataclasses import replace
 import pytest
 
 from fs_ecu.ecu.controls import Controls
-from fs_ecu.ecu.core import EcuCore
 from fs_ecu.ecu.guard import Guard, load_guard_table
 from fs_ecu.ecu.interface import CarState
 from fs_ecu.ecu.states import Fault
 from fs_ecu.model.certificate import assumption_mismatches, set_aside_note
 from fs_ecu.model.config import EcuConfig, load_config
+
+from ecu_helpers import SignalBench
 
 OC = int(Fault.OUTSIDE_CERTIFIED)
 
@@ -121,7 +122,7 @@ def test_outside_certified_on_every_cycle_while_set_aside(paper) -> None:
 
 def test_the_status_frame_carries_it(paper) -> None:
     config, table = paper
-    core = EcuCore(_with(config, cmd_rate_hz=50.0), table)
+    core = SignalBench.make(_with(config, cmd_rate_hz=50.0), table)
     t = 0.0
     for _ in range(3):
         core.feed("EGO_SPEED", {"SPEED": 10.0}, t)

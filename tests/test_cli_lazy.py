@@ -14,7 +14,7 @@ try:
     main(sys.argv[1:])
 except SystemExit:
     pass
-heavy = sorted(m for m in ("numpy", "can", "cantools", "hil", "fs_ecu.ecu.run", "fs_ecu.logs.decode") if m in sys.modules)
+heavy = sorted(m for m in ("numpy", "can", "cantools", "hil", "fs_ecu.run", "fs_ecu.logs.decode") if m in sys.modules)
 print("HEAVY", heavy)
 """
 

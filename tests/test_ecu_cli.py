@@ -17,10 +17,10 @@ import pytest
 import yaml
 
 from fs_ecu.cli import build_parser, main
-from fs_ecu.ecu.run import UsageError, bus_config
+from fs_ecu.run import UsageError, bus_config
 from fs_ecu.can.codec import FsCodec
 from fs_ecu.model.config import load_config
-from fs_ecu.ecu.core import EcuState
+from fs_ecu.ecu.states import EcuState
 
 from ecu_helpers import Harness, config_with, linear_gap_table
 
@@ -271,9 +271,11 @@ def test_demo_at_another_rate_warns_that_the_certificate_is_set_aside(capsys) ->
 
 
 def test_rx_filters_pass_only_our_inputs() -> None:
-    from fs_ecu.ecu.node import rx_filters
+    from fs_ecu.model.config import load_config
+    from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
     ch = f"cli-filt-{uuid.uuid4().hex}"
-    rx = can.Bus(interface="virtual", channel=ch, receive_own_messages=False, can_filters=rx_filters())
+    filters = FsEcuInterface(load_config("paper")).can_filters()
+    rx = can.Bus(interface="virtual", channel=ch, receive_own_messages=False, can_filters=filters)
     tx = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
     try:
         for fid, ext in ((0x0C0, False), (0x0D0, False), (0x1A0, False), (0x0C0, True), (0x7FF, False)):

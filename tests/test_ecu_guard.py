@@ -12,10 +12,10 @@ from hypothesis import strategies as st
 
 from fs_ecu.model.config import load_config
 from fs_ecu.model.controller import fallback_brake
-from fs_ecu.ecu.core import EcuState, Fault
+from fs_ecu.ecu.states import EcuState, Fault
 from fs_ecu.can.dbc import load_dbc
 from fs_ecu.ecu.guard import Guard, GuardState, fast_lookup, load_guard_table
-from fs_ecu.ecu.vehicles.fs_ecu import FsEcuInterface
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
 from fs_ecu.model.table import SafetyTable, TableError
 
 from ecu_helpers import Harness, config_guard, config_with, linear_gap_table

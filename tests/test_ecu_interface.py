@@ -21,7 +21,8 @@ from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.interface import CarControl, CarState, CodecInterface, Output
 from fs_ecu.ecu.node import EcuNode
 from fs_ecu.ecu.states import EcuState, Fault, Inhibit
-from fs_ecu.ecu.vehicles import VEHICLES, FsEcuInterface, make_interface
+from fs_ecu.vehicles import make_interface, vehicle_names
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
 from fs_ecu.model.vehicle import ego_accel
 
 from ecu_helpers import DT, Harness, config_with, vbus
@@ -121,8 +122,6 @@ def test_a_second_vehicle_runs_on_the_unchanged_core_and_node() -> None:
     assert any(sig["ACCEL"] < -0.1 for _, sig, _ in got)           # closing on a lead at 15 m: braking
     assert iface.stats.unknown_ids > 0 and iface.stats.rejected_total == 0
     assert node.can_filters() == [{"can_id": fid, "can_mask": 0x7FF, "extended": False} for fid in (832, 833)]
-    with pytest.raises(AttributeError):
-        node.core                                                 # the fs_ecu signal view is for our DBC
 
 
 def test_fs_ecu_interface_car_state_from_frames_and_frames_from_car_control() -> None:
@@ -154,7 +153,7 @@ def test_fs_ecu_interface_car_state_from_frames_and_frames_from_car_control() ->
         sig = out.signals(cc)
         assert out.channel.frame(sig).data == ref.encode_data(out.channel.name, sig, 0)
     assert iface.status_signals(cc)["GUARD_VALUE"] == 327.67 and cc.fault_flags is Fault.GUARD_OVERRIDE
-    assert make_interface("fs_ecu", cfg).name == "fs_ecu" and set(VEHICLES) == {"fs_ecu", "toyota_rav4_tss2"}
+    assert make_interface("fs_ecu", cfg).name == "fs_ecu" and set(vehicle_names()) == {"fs_ecu", "toyota_rav4_tss2"}
     with pytest.raises(ValueError, match="no vehicle interface"):
         make_interface("rav4", cfg)
 
@@ -186,5 +185,5 @@ def test_harness_node_exposes_the_interface_and_the_core() -> None:
     with Harness(config_with()) as h:
         h.drive(0.6)
         assert isinstance(h.node.interface, FsEcuInterface)
-        assert h.node.core.stats is h.node.controls.stats
-        assert h.node.core.command == h.node.interface.command_signals(h.node.controls.last)
+        assert h.node.stats.core is h.node.controls.stats
+        assert not hasattr(h.node, "core")                        # one core: the node's Controls

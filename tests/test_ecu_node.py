@@ -11,9 +11,10 @@ from can.interfaces.virtual import VirtualBus
 
 from fs_ecu.can.codec import FsCodec, Reject
 from fs_ecu.model.controller import follower_stopper
-from fs_ecu.ecu.core import EcuState, Fault
+from fs_ecu.ecu.states import EcuState, Fault
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.node import EcuNode
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
 
 from hil.vehicle_side import FsVehicleSide
 
@@ -262,7 +263,7 @@ def test_node_refuses_r_outside_speed_cmd_range() -> None:
     bus = vbus("ecu-r-range")
     try:
         with pytest.raises(ValueError, match="controller.r"):
-            EcuNode(bus, cfg, allow_unverified=True)
+            EcuNode(bus, cfg, allow_unverified=True, interface=FsEcuInterface(cfg))
     finally:
         bus.shutdown()
     assert FollowerStopperParams(r=65.0).r == 65.0
@@ -294,7 +295,7 @@ def test_run_realtime_loop_engages_and_stops(tmp_path) -> None:
     cfg = config_with(cmd_rate_hz=50.0)
     ch = "ecu-rt-" + tmp_path.name
     ecu_bus, car_bus = vbus(ch), vbus(ch)
-    node = EcuNode(ecu_bus, cfg, allow_unverified=True)
+    node = EcuNode(ecu_bus, cfg, allow_unverified=True, interface=FsEcuInterface(cfg))
     stop = threading.Event()
     car = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=("EGO_SPEED", "RADAR_LEAD"))
     got: list = []

@@ -7,6 +7,7 @@ import pytest
 
 from fs_ecu.can.codec import Reject
 from fs_ecu.ecu.node import EcuNode
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
 from fs_ecu.model.config import load_config
 from hil.vehicle_side import BusPair, FsVehicleSide, PeriodError, sensor_periods
 
@@ -27,7 +28,8 @@ def _run(side: FsVehicleSide, node: EcuNode, seconds: float = 1.0) -> list[tuple
 
 def test_frames_reach_the_ecu_and_its_commands_come_back() -> None:
     with BusPair.open(prefix="vs-test") as buses:
-        node = EcuNode(buses.ecu, load_config("paper"), None, allow_unverified=True)
+        cfg = load_config("paper")
+        node = EcuNode(buses.ecu, cfg, None, allow_unverified=True, interface=FsEcuInterface(cfg))
         side = FsVehicleSide(buses.car)
         got = _run(side, node)
         node.shutdown(1.02)
@@ -50,7 +52,8 @@ def test_corrupted_frames_are_counted_and_rejected() -> None:
         return True
 
     with BusPair.open(prefix="vs-test") as buses:
-        node = EcuNode(buses.ecu, load_config("paper"), None, allow_unverified=True)
+        cfg = load_config("paper")
+        node = EcuNode(buses.ecu, cfg, None, allow_unverified=True, interface=FsEcuInterface(cfg))
         side = FsVehicleSide(buses.car, corrupt=flip_radar)
         got = _run(side, node, 0.5)
         frames = side.accounting(node.codec.stats)
@@ -99,7 +102,8 @@ def test_drain_returns_by_its_deadline_while_an_external_ecu_keeps_sending() -> 
     import time
 
     with BusPair.open(prefix="vs-chatty") as buses:
-        node = EcuNode(buses.ecu, load_config("paper"), None, allow_unverified=True)
+        cfg = load_config("paper")
+        node = EcuNode(buses.ecu, cfg, None, allow_unverified=True, interface=FsEcuInterface(cfg))
         side = FsVehicleSide(buses.car)
         stop = threading.Event()
 

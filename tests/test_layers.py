@@ -2,8 +2,12 @@
 
 fs_ecu.model   the shared model: numpy, PyYAML, the standard library
 fs_ecu.can     frames: + python-can, cantools, fs_ecu.model; opendbc (the `toyota` extra, imported on use)
-fs_ecu.ecu     the runtime: + fs_ecu.can and the CLI plumbing; never fs_ecu.logs, offline_reach,
-               hil, numba, matplotlib or scipy (a vehicle computer installs `fs-ecu` without extras)
+fs_ecu.ecu     the runtime: + fs_ecu.can and the CLI plumbing; never fs_ecu.vehicles, fs_ecu.logs,
+               offline_reach, hil, numba, matplotlib or scipy (a vehicle computer installs `fs-ecu`
+               without extras)
+fs_ecu.vehicles  one folder per vehicle: + fs_ecu.ecu (the typed boundary it implements); opendbc
+               (imported on use); never fs_ecu.logs, offline_reach, hil, numba, matplotlib or scipy
+hil.vehicles   each vehicle's emulated car: fs_ecu, hil, python-can, cantools, numpy
 fs_ecu.logs    log tools: anything but offline_reach and hil
 """
 
@@ -24,6 +28,9 @@ RULES = {
     "fs_ecu/can": {"can", "cantools", "fs_ecu.can", "fs_ecu.model", "opendbc"},
     "fs_ecu/ecu": {"can", "cantools", "numpy", "yaml", "fs_ecu.model", "fs_ecu.can", "fs_ecu.ecu",
                    "fs_ecu.cli_runner", "fs_ecu.cli_paths"},
+    "fs_ecu/vehicles": {"can", "cantools", "numpy", "yaml", "fs_ecu.model", "fs_ecu.can", "fs_ecu.ecu",
+                        "fs_ecu.vehicles", "opendbc"},
+    "hil/vehicles": {"can", "cantools", "numpy", "fs_ecu", "hil"},
 }
 FORBIDDEN = {"fs_ecu/logs": {"offline_reach", "hil"}}
 
@@ -72,7 +79,7 @@ def test_fs_ecu_run_works_without_the_extras() -> None:
                 if any(name == b or name.startswith(b + ".") for b in BLOCK):
                     raise ImportError(f"blocked: {name}")
         sys.meta_path.insert(0, Block())
-        from fs_ecu.ecu.run import register
+        from fs_ecu.run import register
         import argparse
         from fs_ecu.cli_runner import run_cli
         p = argparse.ArgumentParser(prog="fs-ecu")

@@ -14,8 +14,10 @@ from benchmarks.reliability.fuzz import FrameGenerator, run_fuzz
 from benchmarks.reliability.oracle import EGO_ID, RADAR_ID, Oracle, crc8_j1850
 from fs_ecu.can.codec import FsCodec
 from fs_ecu.model.config import load_config
-from fs_ecu.ecu.core import EcuCore
 from fs_ecu.can.crc import frame_crc
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
+
+from ecu_helpers import SignalBench
 
 CONFIG, TABLE, _ = ecu_setup()
 
@@ -54,7 +56,7 @@ def test_fuzz_without_table_never_engages() -> None:
 
 def test_no_table_and_no_lead_does_not_engage() -> None:
     """Regression: NO_LEAD used to count as a good cycle without a table or --allow-unverified."""
-    core = EcuCore(load_config("paper"), None, allow_unverified=False)
+    core = SignalBench.make(load_config("paper"), None, allow_unverified=False)
     for k in range(30):
         t = k * 0.05
         core.feed("EGO_SPEED", {"SPEED": 10.0}, t)
@@ -122,7 +124,7 @@ def test_a_fault_between_two_ecu_status_frames_is_still_reported() -> None:
     ch = f"transient-{uuid.uuid4().hex}"
     ecu_bus = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
     car_bus = can.Bus(interface="virtual", channel=ch, receive_own_messages=False)
-    node = EcuNode(ecu_bus, cfg, None, allow_unverified=True)
+    node = EcuNode(ecu_bus, cfg, None, allow_unverified=True, interface=FsEcuInterface(cfg))
     sender = FsCodec(rx=(), tx=("EGO_SPEED", "RADAR_LEAD"))
     peer = FsCodec(rx=("CRUISE_CMD", "ECU_STATUS"), tx=())
     status: list[tuple[int, dict]] = []

@@ -13,7 +13,7 @@ import can
 import numpy as np
 import pytest
 
-from hil.panda_toyota import PandaToyota
+from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota
 from socketcan_helpers import CHANNEL, cli_argv
 
 DRIVE = "hard_brake@20:32"      # 12 s: the driver engages at 3 s, the lead's hard stop at 30 s

@@ -44,8 +44,9 @@ def offline():
 
 def _rav4_steps() -> tuple[float, float, float]:
     """One encoding step of gap, rel speed and ego speed on the RAV4's bus, from the opendbc layouts."""
-    from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
-    db = merged_database(TSS2_PT, TSS2_RADAR)
+    from fs_ecu.can.opendbc_dbc import merged_database
+    from fs_ecu.vehicles.toyota_rav4_tss2.values import PT_DBC, RADAR_DBC
+    db = merged_database(PT_DBC, RADAR_DBC)
     track = db.get_message_by_name("TRACK_A_0")
     speed = db.get_message_by_name("SPEED").get_signal_by_name("SPEED")
     assert speed.unit == "km/h"
@@ -55,7 +56,7 @@ def _rav4_steps() -> tuple[float, float, float]:
 
 # ------------------------------------------------------------------ the stored certificate
 def test_shipped_table_carries_the_certificate_of_its_own_loop() -> None:
-    from fs_ecu.ecu.vehicles.toyota_rx import ToyotaReceiver
+    from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
     cert = TABLE.certificate()
     assert cert is not None
     meta = cert.meta

@@ -23,9 +23,9 @@ from fs_ecu.model.config import load_config
 
 pytest.importorskip("opendbc", reason="the RAV4 layouts need opendbc (the `toyota` extra)")
 
-from fs_ecu.ecu.vehicles.toyota_accel import ACTUATING_GUARD_STATES, GUARD_ACTUATION  # noqa: E402
-from fs_ecu.ecu.vehicles.toyota_rav4_tss2 import ToyotaRav4Tss2Interface  # noqa: E402
-from hil.panda_toyota import PandaToyota  # noqa: E402
+from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import ACTUATING_GUARD_STATES, GUARD_ACTUATION  # noqa: E402
+from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface  # noqa: E402
+from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota  # noqa: E402
 from toyota_helpers import Car  # noqa: E402
 
 #: the rule, written out here (not read from the code): the states whose command goes out

@@ -11,10 +11,10 @@ import pytest
 from hil.drives import load_drive
 from hil.harness import ReplayOptions, resolve_ecu, run_replay
 from hil.metrics import replay_metrics
-from hil.panda_toyota import PandaToyota
+from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota
 from hil.quality import limit_cycle_metrics
 from hil.synthetic import builtin_drive, close_brake_drive
-from hil.toyota_loop import DriverScript
+from hil.vehicles.toyota_rav4_tss2.loop import DriverScript
 
 REAL = "rav4_drive_2020-07-08_1hz.csv"
 

@@ -8,9 +8,10 @@ import cantools
 import pytest
 
 from fs_ecu.can.motorola import MotorolaLayout
-from fs_ecu.can.opendbc_dbc import OPENDBC_VERSION, TSS2_PT, TSS2_RADAR, merged_database, opendbc_text
-from fs_ecu.can.toyota_checksum import checksum_ok, toyota_checksum
-from fs_ecu.can.toyota_tx import ToyotaTxChannel
+from fs_ecu.can.opendbc_dbc import OPENDBC_VERSION, merged_database, opendbc_text
+from fs_ecu.vehicles.toyota_rav4_tss2.values import PT_DBC, RADAR_DBC
+from fs_ecu.vehicles.toyota_rav4_tss2.checksum import checksum_ok, toyota_checksum
+from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
 from toyota_helpers import USED, layout_digest
 
 #: the layouts of opendbc 0.3.1 that the interface, the HIL and the decoder use: a change of any
@@ -28,7 +29,7 @@ def test_used_layouts_are_pinned() -> None:
 
 
 def test_layout_digest_sees_a_moved_bit() -> None:
-    db = merged_database(TSS2_PT, TSS2_RADAR)
+    db = merged_database(PT_DBC, RADAR_DBC)
     sig = db.get_message_by_name("ACC_CONTROL").get_signal_by_name("PERMIT_BRAKING")
     old = sig.start
     try:
@@ -41,14 +42,14 @@ def test_layout_digest_sees_a_moved_bit() -> None:
 
 @pytest.mark.parametrize("accel", sorted(GOLDEN))
 def test_acc_control_golden_frames(accel: float) -> None:
-    ch = ToyotaTxChannel(merged_database(TSS2_PT, TSS2_RADAR).get_message_by_name("ACC_CONTROL"))
+    ch = ToyotaTxChannel(merged_database(PT_DBC, RADAR_DBC).get_message_by_name("ACC_CONTROL"))
     msg = ch.frame({"ACCEL_CMD": accel, "PERMIT_BRAKING": 1, "RELEASE_STANDSTILL": 1, "ACC_TYPE": 1,
                     "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1})
     assert msg.arbitration_id == 0x343 and msg.data.hex(" ") == GOLDEN[accel]
 
 
 def test_speed_golden_frame() -> None:
-    lay = MotorolaLayout(merged_database(TSS2_PT, TSS2_RADAR).get_message_by_name("SPEED"))
+    lay = MotorolaLayout(merged_database(PT_DBC, RADAR_DBC).get_message_by_name("SPEED"))
     data = lay.pack({"SPEED": 72.0})
     data[-1] = toyota_checksum(0xB4, data)
     assert data.hex(" ") == "00 00 00 00 00 1c 20 f8"
@@ -57,8 +58,8 @@ def test_speed_golden_frame() -> None:
 
 def test_packer_matches_cantools_for_every_used_message() -> None:
     """Our compiled layout against cantools' own encode/decode of the same opendbc text."""
-    db = cantools.database.load_string(opendbc_text(TSS2_PT) , database_format="dbc", strict=False)
-    radar = cantools.database.load_string(opendbc_text(TSS2_RADAR), database_format="dbc", strict=False)
+    db = cantools.database.load_string(opendbc_text(PT_DBC) , database_format="dbc", strict=False)
+    radar = cantools.database.load_string(opendbc_text(RADAR_DBC), database_format="dbc", strict=False)
     for name in USED:
         msg = (radar if name.startswith("TRACK") else db).get_message_by_name(name)
         lay = MotorolaLayout(msg)
@@ -79,7 +80,7 @@ def test_packer_matches_cantools_for_every_used_message() -> None:
 
 
 def test_steering_lka_counter_rolls_over_six_bits() -> None:
-    ch = ToyotaTxChannel(merged_database(TSS2_PT, TSS2_RADAR).get_message_by_name("STEERING_LKA"))
+    ch = ToyotaTxChannel(merged_database(PT_DBC, RADAR_DBC).get_message_by_name("STEERING_LKA"))
     seen = []
     for _ in range(70):
         msg = ch.frame({"SET_ME_1": 1, "STEER_REQUEST": 0, "STEER_TORQUE_CMD": 0, "LKA_STATE": 0})
@@ -94,7 +95,7 @@ def test_constant_frames_packed_once_per_counter_are_the_packed_frames() -> None
     # what packing each time gives, over a full counter cycle and after the mapping changes
     from types import MappingProxyType
 
-    msg = merged_database(TSS2_PT, TSS2_RADAR).get_message_by_name("STEERING_LKA")
+    msg = merged_database(PT_DBC, RADAR_DBC).get_message_by_name("STEERING_LKA")
     cached, packed = ToyotaTxChannel(msg), ToyotaTxChannel(msg)
     sig = {"SET_ME_1": 1, "STEER_REQUEST": 0, "STEER_TORQUE_CMD": 0, "LKA_STATE": 0}
     ro = MappingProxyType(dict(sig))

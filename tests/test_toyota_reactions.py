@@ -8,7 +8,7 @@ from fs_ecu.can.codec import Reject
 from fs_ecu.ecu.interface import CarControl
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.states import EcuState, Inhibit
-from fs_ecu.ecu.vehicles.toyota_accel import AccelLimits, ToyotaAccel
+from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import AccelLimits, ToyotaAccel
 from toyota_helpers import Rig
 
 PERIOD = 0.03

@@ -6,7 +6,7 @@ import can
 
 from fs_ecu.can.merged_bus import MergedBus
 from fs_ecu.cli import main as ecu_main
-from fs_ecu.ecu.vehicles import default_profile, make_interface
+from fs_ecu.vehicles import default_profile, make_interface
 from fs_ecu.model.config import load_config
 from hil.vehicle_side import virtual_channel
 from toyota_helpers import Car

@@ -15,8 +15,8 @@ pytest.importorskip("opendbc", reason="the RAV4 layouts need opendbc (the `toyot
 
 from fs_ecu.ecu.guard import GuardState, load_guard_table
 from fs_ecu.ecu.limiter import CommandLimiter
-from fs_ecu.ecu.vehicles.fs_ecu import FsEcuInterface
-from fs_ecu.ecu.vehicles.toyota_rav4_tss2 import ToyotaRav4Tss2Interface
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
+from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
 from fs_ecu.model.config import load_config
 from fs_ecu.model.controller import follower_stopper
 from toyota_helpers import Car, Rig
@@ -138,7 +138,7 @@ def test_hil_driver_sets_the_speed_at_engagement_and_the_car_never_exceeds_it(tm
     import numpy as np
     from hil.drives import load_drive
     from hil.harness import ReplayOptions, resolve_ecu, run_replay
-    from hil.toyota_loop import DriverScript
+    from hil.vehicles.toyota_rav4_tss2.loop import DriverScript
 
     log = tmp_path / "bus.asc"
     drive = load_drive("demo@150:200")                               # highway: the recorded car at up to 28 m/s
@@ -163,7 +163,7 @@ def test_hil_driver_sets_the_speed_at_engagement_and_the_car_never_exceeds_it(tm
 
 def test_hil_default_set_speed_is_the_drives_top_speed_rounded_up() -> None:
     import numpy as np
-    from hil.toyota_loop import DriverScript, default_set_speed_kph
+    from hil.vehicles.toyota_rav4_tss2.loop import DriverScript, default_set_speed_kph
 
     assert default_set_speed_kph(np.array([0.0, 27.9])) == 105.0     # 100.4 km/h
     assert default_set_speed_kph(np.array([0.0, 25.0])) == 90.0      # exactly 90 km/h stays 90

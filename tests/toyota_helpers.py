@@ -7,9 +7,10 @@ import json
 
 import can
 
-from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
+from fs_ecu.can.opendbc_dbc import merged_database
+from fs_ecu.vehicles.toyota_rav4_tss2.values import PT_DBC, RADAR_DBC
 from fs_ecu.can.motorola import MotorolaLayout
-from fs_ecu.can.toyota_checksum import toyota_checksum
+from fs_ecu.vehicles.toyota_rav4_tss2.checksum import toyota_checksum
 
 USED = ("ACC_CONTROL", "STEERING_LKA", "LKAS_HUD", "SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "PCM_CRUISE_2",
         "BRAKE_MODULE", "STEER_TORQUE_SENSOR") + tuple(f"TRACK_A_{i}" for i in range(16)) + ("TRACK_B_0",)
@@ -17,7 +18,7 @@ USED = ("ACC_CONTROL", "STEERING_LKA", "LKAS_HUD", "SPEED", "WHEEL_SPEEDS", "PCM
 
 def layout_digest(names: tuple[str, ...] = USED) -> str:
     """sha256 over every used message's ID, length and signal layout (start, length, order, sign, scale, offset)."""
-    db = merged_database(TSS2_PT, TSS2_RADAR)
+    db = merged_database(PT_DBC, RADAR_DBC)
     rows = []
     for name in names:
         m = db.get_message_by_name(name)
@@ -31,7 +32,7 @@ class Car:
     """Builds checked car frames for the interface's receive tests."""
 
     def __init__(self) -> None:
-        db = merged_database(TSS2_PT, TSS2_RADAR)
+        db = merged_database(PT_DBC, RADAR_DBC)
         self.layouts = {n: MotorolaLayout(db.get_message_by_name(n)) for n in USED}
         self.layouts_by_id = {lay.frame_id: n for n, lay in self.layouts.items()}
 
@@ -66,9 +67,9 @@ class Rig:
 
     def __init__(self, allow_unverified: bool = True, table=None) -> None:
         from fs_ecu.ecu.node import EcuNode
-        from fs_ecu.ecu.vehicles.toyota_rav4_tss2 import ToyotaRav4Tss2Interface
+        from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
         from fs_ecu.model.config import load_config
-        from hil.panda_toyota import PandaToyota
+        from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota
         from hil.vehicle_side import virtual_channel
 
         self.config = load_config("toyota_rav4_tss2")

@@ -36,6 +36,7 @@ from typing import Callable
 import can
 
 from fs_ecu.ecu.node import EcuNode
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable
 from hil.vehicle_side import BusPair, FsVehicleSide
@@ -256,7 +257,7 @@ def run_fuzz(n_frames: int, seed: int, config: EcuConfig, table: SafetyTable | N
     tmp = tempfile.TemporaryDirectory(dir=log_dir)
     log_path = Path(tmp.name) / "fuzz.log"
     log = can.Logger(str(log_path))
-    node = EcuNode(buses.ecu, config, table, allow_unverified=allow_unverified, log=log)
+    node = EcuNode(buses.ecu, config, table, allow_unverified=allow_unverified, log=log, interface=FsEcuInterface(config))
     peer = FsVehicleSide(buses.car)
     st = FuzzStats()
     rx_hash = tx_hash = 0

@@ -34,6 +34,7 @@ from typing import Callable
 import can
 
 from fs_ecu.ecu.node import EcuNode
+from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
 from hil.plant import Plant
 from hil.sensors import RadarModel, SpeedSensorModel
 from hil.vehicle_side import BusPair, FsVehicleSide
@@ -72,7 +73,7 @@ def lockstep_soak(hours: float, *, cmd_rate_hz: float = 50.0, log: bool = True,
     tmp = tempfile.TemporaryDirectory()
     log_path = Path(tmp.name) / "soak.log"
     logger = can.Logger(str(log_path)) if log else None
-    node = EcuNode(buses.ecu, config, table, allow_unverified=False, log=logger)
+    node = EcuNode(buses.ecu, config, table, allow_unverified=False, log=logger, interface=FsEcuInterface(config))
     car = FsVehicleSide(buses.car)
     speed, radar = SpeedSensorModel(), RadarModel(max_range=300.0)
     oracle = Oracle(config, table, False)
@@ -173,7 +174,7 @@ def realtime_soak(minutes: float, *, cmd_rate_hz: float = 50.0,
     config = replace(config, ecu=replace(config.ecu, cmd_rate_hz=cmd_rate_hz))
     period = 1.0 / cmd_rate_hz
     buses = BusPair.open(prefix="rt-soak")
-    node = EcuNode(buses.ecu, config, table, allow_unverified=False)
+    node = EcuNode(buses.ecu, config, table, allow_unverified=False, interface=FsEcuInterface(config))
     cert_state, cert_note = certificate_status(node.controls.guard)
     car = FsVehicleSide(buses.car)
     stop = threading.Event()

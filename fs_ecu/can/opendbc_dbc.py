@@ -1,15 +1,15 @@
-"""Toyota layouts from the pinned opendbc package (comma.ai, MIT), loaded through cantools.
+"""Vehicle layouts from the pinned opendbc package (comma.ai, MIT), loaded through cantools.
 
 Why not a DBC of our own: opendbc is the layout openpilot drives these cars with, maintained
-against real cars; a hand-copied layout drifts silently. opendbc 0.3.1 builds its powertrain
-DBCs (``toyota_nodsu_pt_generated`` = the TSS2 RAV4's, ``toyota_new_mc_pt_generated`` = the 2017
-TSS-P RAV4's) in memory with ``generate_all()``; the radar DBCs (``toyota_tss2_adas``,
-``toyota_adas``) ship as files. cantools reads them with ``strict=False`` (opendbc has
-overlapping mux-free signals cantools' strict mode refuses). ``tests/test_toyota_layout.py``
-pins every layout the ECU uses, so an opendbc update that moves a bit fails the suite.
+against real cars; a hand-copied layout drifts silently. opendbc 0.3.1 builds some DBCs
+(``*_generated``, e.g. a powertrain's) in memory with ``generate_all()``; others (e.g. a radar's)
+ship as files. A vehicle names the ones it reads in its ``values.py`` (``fs_ecu/vehicles/<name>/``).
+cantools reads them with ``strict=False`` (opendbc has overlapping mux-free signals cantools'
+strict mode refuses). The vehicles' layout tests pin every layout the ECU uses, so an opendbc
+update that moves a bit fails the suite.
 
-opendbc is an optional dependency (``pip install 'fs-ecu[toyota]'``): the fs_ecu vehicle and
-the lean ECU install do not need it.
+opendbc is an optional dependency (an extra of pyproject.toml): the fs_ecu vehicle and the lean
+ECU install do not need it.
 """
 
 from __future__ import annotations
@@ -22,13 +22,10 @@ import cantools
 
 from fs_ecu.model.errors import FsEcuError
 
-__all__ = ["OPENDBC_VERSION", "OpendbcMissing", "opendbc_text", "load_opendbc", "merged_database",
-           "TSS2_PT", "TSS2_RADAR", "TSSP_PT", "TSSP_RADAR"]
+__all__ = ["OPENDBC_VERSION", "OpendbcMissing", "opendbc_text", "load_opendbc", "merged_database"]
 
-#: the version whose layouts the tests pin (pyproject.toml's `toyota` extra)
+#: the version whose layouts the tests pin (pyproject.toml's extra that installs opendbc)
 OPENDBC_VERSION = "0.3.1"
-TSS2_PT, TSS2_RADAR = "toyota_nodsu_pt_generated", "toyota_tss2_adas"
-TSSP_PT, TSSP_RADAR = "toyota_new_mc_pt_generated", "toyota_adas"
 
 
 class OpendbcMissing(FsEcuError, ImportError):
@@ -42,13 +39,16 @@ def installed_version() -> str | None:
         return None
 
 
+def _missing(exc: Exception) -> str:
+    return f"these layouts need opendbc=={OPENDBC_VERSION} (pip install opendbc=={OPENDBC_VERSION}): {exc}"
+
+
 @functools.lru_cache(maxsize=None)
 def _generated() -> dict[str, str]:
     try:
         from opendbc.dbc.generator.generator import generate_all
     except ImportError as exc:
-        raise OpendbcMissing(f"the Toyota interface needs opendbc=={OPENDBC_VERSION} "
-                             f"(pip install 'fs-ecu[toyota]'): {exc}") from None
+        raise OpendbcMissing(_missing(exc)) from None
     return generate_all()
 
 
@@ -63,8 +63,7 @@ def opendbc_text(name: str) -> str:
     try:
         folder = Path(str(resources.files("opendbc") / "dbc"))
     except ModuleNotFoundError as exc:
-        raise OpendbcMissing(f"the Toyota interface needs opendbc=={OPENDBC_VERSION} "
-                             f"(pip install 'fs-ecu[toyota]'): {exc}") from None
+        raise OpendbcMissing(_missing(exc)) from None
     return (folder / f"{name}.dbc").read_text(encoding="utf-8")
 
 

@@ -3,9 +3,9 @@
 Named after opendbc's ``CarInterface`` / ``CarState`` / ``CarControl``. A vehicle interface
 turns that vehicle's frames into a :class:`CarState` and packs a :class:`CarControl` into that
 vehicle's frames; the core (:class:`fs_ecu.ecu.controls.Controls`) sees only these two types.
-Why the seam: a second vehicle (the next one is a Toyota RAV4 TSS2 sending ACC_CONTROL) is one
-new :class:`VehicleInterface` under ``fs_ecu/ecu/vehicles/``; the core, the guard, the limiter
-and the node stay as they are.
+Why the seam: a vehicle is one folder ``fs_ecu/vehicles/<name>/`` whose interface is a
+:class:`VehicleInterface`; the core, the guard, the limiter and the node stay as they are and know
+no vehicle (this package never imports ``fs_ecu.vehicles``).
 
 Plain dataclasses with slots and plain numbers (no enum arithmetic): both are built once per
 command cycle, on the hot path.
@@ -108,7 +108,7 @@ class VehicleInterface(ABC):
     counter. IDs, layouts and ranges come from the vehicle's DBC.
     """
 
-    #: registry name (``fs_ecu.ecu.vehicles.VEHICLES``)
+    #: registry name (its folder's in ``fs_ecu.vehicles``)
     name: str = ""
 
     outputs: tuple[Output, ...] = ()

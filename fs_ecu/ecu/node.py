@@ -21,10 +21,11 @@ slots missed entirely count as skipped and are not sent in a burst. A failing
 ``bus.send`` is caught and counted as a tx error (TX_ERROR fault); it never
 stops the loop, and the frame's alive counter is not consumed (a frame that
 never left must not look like a lost frame to the receiver). The node transmits
-only the interface's outputs (fs_ecu: CRUISE_CMD each command cycle, ECU_STATUS
-at the status rate; an output whose ``every`` is a period in seconds goes on its own schedule
-with the last CarControl, e.g. the RAV4's STEERING_LKA at 100 Hz and LKAS_HUD at 1 Hz: keep-alive
-frames the car needs, so a late or skipped slot of theirs is neither a late cycle nor a fault).
+only the interface's outputs (its ``command`` outputs each command cycle, its ``status``
+outputs at the status rate; an output whose ``every`` is a period in seconds goes on its own
+schedule with the last CarControl, e.g. a car's lane-keeping keep-alive frames: frames the car
+needs, so a late or skipped slot of theirs is neither a late cycle nor a fault). The node knows
+no vehicle: its interface comes from ``fs_ecu.vehicles`` (``make_interface(name, config)``).
 """
 
 from __future__ import annotations
@@ -37,17 +38,15 @@ from typing import Any, Mapping
 
 import can
 
-from fs_ecu.can.codec import EncodeError, FsCodec
+from fs_ecu.can.codec import EncodeError
 from fs_ecu.ecu.controls import Controls
-from fs_ecu.ecu.core import EcuCore
 from fs_ecu.ecu.guard import FROM_CONFIG
 from fs_ecu.ecu.interface import CarControl, Output, VehicleInterface
 from fs_ecu.ecu.states import Fault
-from fs_ecu.ecu.vehicles.fs_ecu import CMD, STATUS, FsEcuInterface
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable
 
-__all__ = ["EcuNode", "NodeStats", "rx_filters", "CMD", "STATUS"]
+__all__ = ["EcuNode", "NodeStats"]
 
 _EPS = 1e-9
 _LOG_ERROR = int(Fault.LOG_ERROR)
@@ -94,12 +93,6 @@ class NodeStats:
         }
 
 
-def rx_filters(codec: FsCodec | None = None) -> list[dict[str, Any]]:
-    """python-can ``can_filters`` for the fs_ecu input IDs (standard frames only)."""
-    codec = codec or FsCodec()
-    return [{"can_id": fid, "can_mask": 0x7FF, "extended": False} for fid in codec.rx_specs]
-
-
 class _Schedule:
     __slots__ = ("period", "next", "k", "t0")
 
@@ -116,18 +109,18 @@ class _Schedule:
 class EcuNode:
     """ECU on a python-can bus: receive, step the core, transmit on schedule.
 
-    `interface` is the vehicle's side of the bus (default: our DBC's, :class:`FsEcuInterface`).
+    `interface` is the vehicle's side of the bus (``fs_ecu.vehicles.make_interface``).
     """
 
     def __init__(self, bus: can.BusABC, config: EcuConfig, table: SafetyTable | None = None, *,
                  allow_unverified: bool = False, log: can.Listener | None = None,
                  late_tolerance: float = 0.1, fallback_table: SafetyTable | str | None = FROM_CONFIG,
-                 interface: VehicleInterface | None = None) -> None:
+                 interface: VehicleInterface) -> None:
         self.bus = bus
         self.config = config
         self.log = log
         self.controls = Controls(config, table, allow_unverified=allow_unverified, fallback_table=fallback_table)
-        self.interface = interface if interface is not None else FsEcuInterface(config)
+        self.interface = interface
         outputs = self.interface.outputs
         self._cmd_outputs = tuple(o for o in outputs if o.every == "command")
         self._status_outputs = tuple(o for o in outputs if o.every == "status")
@@ -145,13 +138,6 @@ class EcuNode:
         self._fault_window = 0   # core fault bits of the command cycles since the last status went out
 
     # ------------------------------------------------------------ properties
-    @property
-    def core(self) -> EcuCore:
-        """The core with the fs_ecu signal-level API (:class:`EcuCore`), sharing this node's state."""
-        if not isinstance(self.interface, FsEcuInterface):
-            raise AttributeError("EcuNode.core speaks fs_ecu signals; use .controls with this interface")
-        return EcuCore(self.config, interface=self.interface, controls=self.controls)
-
     @property
     def codec(self) -> Any:
         """The interface's codec (frame statistics: ``node.codec.stats``)."""

@@ -1,5 +1,5 @@
 """Lead selection among the Toyota radar's 16 track slots (TRACK_A_0..15): one rule for the log
-decoder (fs_ecu.logs.decode) and the RAV4 vehicle interface (fs_ecu.ecu.vehicles.toyota_rx).
+decoder (fs_ecu.logs.decode) and the RAV4 vehicle interface (fs_ecu.vehicles.toyota_rav4_tss2.carstate).
 
 Rule (documented in docs/log_decoding.md):
 

@@ -18,7 +18,7 @@ up in mph, SET_SPEED is the set speed in whole km/h (up to 0.5 km/h off the disp
 
 The Toyota powertrain frames carry no alive counter: freshness is arrival time only. The lead is
 picked among the 16 TRACK_A slots by the log decoder's selector
-(:class:`fs_ecu.logs.decode.lead.LeadSelector`: nearest usable in-lane track, lateral and
+(:class:`fs_ecu.model.lead_selection.LeadSelector`: nearest usable in-lane track, lateral and
 longitudinal hysteresis), so the car and its logs agree on which car is the lead.
 """
 
@@ -30,29 +30,24 @@ from typing import Any
 import can
 from fs_ecu.can.codec import CodecStats, Reject
 from fs_ecu.can.motorola import MotorolaLayout
-from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
+from fs_ecu.can.opendbc_dbc import merged_database
 from fs_ecu.can.rx_state import MessageState
-from fs_ecu.can.toyota_checksum import checksum_base
-from fs_ecu.model.lead_selection import NO_TARGET_M, LeadSelector, LeadSelectorParams
 from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.lead_selection import NO_TARGET_M, LeadSelector, LeadSelectorParams
+from fs_ecu.vehicles.toyota_rav4_tss2.checksum import checksum_base
+from fs_ecu.vehicles.toyota_rav4_tss2.values import (KPH, MAX_TRACK_REL_MPS, MIN_TRACK_DIST_M, N_TRACKS, PT_DBC,
+                                                     RADAR_DBC, RX_PERIODS, WHEEL_TOL_KPH, WHEEL_TOL_REL)
 
 __all__ = ["ToyotaReceiver", "RX_PERIODS", "N_TRACKS", "KPH"]
 
-KPH = 1.0 / 3.6
-N_TRACKS = 16
-#: nominal periods (s) of the car's frames on a TSS2 RAV4: panda's rx-check rates
-#: (opendbc safety/modes/toyota.h: 0xAA 83 Hz, 0x1D2 33 Hz, 0x226 40 Hz) and SPEED 50 Hz
-RX_PERIODS = {"WHEEL_SPEEDS": 1 / 83.0, "PCM_CRUISE": 1 / 33.0, "PCM_CRUISE_2": 1 / 33.0, "BRAKE_MODULE": 1 / 40.0}
 _FRAME_TYPE, _DLC, _CHECKSUM, _RANGE, _UNKNOWN = (Reject.FRAME_TYPE, Reject.DLC, Reject.CHECKSUM, Reject.RANGE,
                                                   Reject.UNKNOWN_ID)
 _EPS = 1e-9
-WHEEL_TOL_KPH, WHEEL_TOL_REL = 2.0, 0.05
 #: the signals each input's frames are read for: (kind code used by receive(), names)
 _READ = {"TRACK_A": (0, ("LONG_DIST", "LAT_DIST", "REL_SPEED", "VALID")), "SPEED": (1, ("SPEED",)),
          "WHEEL_SPEEDS": (2, ("WHEEL_SPEED_FR", "WHEEL_SPEED_FL", "WHEEL_SPEED_RR", "WHEEL_SPEED_RL")),
          "PCM_CRUISE": (3, ("CRUISE_ACTIVE", "GAS_RELEASED", "CRUISE_STATE")),
          "PCM_CRUISE_2": (4, ("MAIN_ON", "ACC_FAULTED", "SET_SPEED")), "BRAKE_MODULE": (5, ("BRAKE_PRESSED",))}
-MIN_TRACK_DIST_M, MAX_TRACK_REL_MPS = 0.5, 50.0
 
 
 class ToyotaReceiver:
@@ -60,7 +55,7 @@ class ToyotaReceiver:
 
     def __init__(self, config: EcuConfig, lead_params: LeadSelectorParams | None = None) -> None:
         ecu = config.ecu
-        self.db = db = merged_database(TSS2_PT, TSS2_RADAR)
+        self.db = db = merged_database(PT_DBC, RADAR_DBC)
         periods = dict(RX_PERIODS, SPEED=ecu.ego_period_s)
         periods.update({f"TRACK_A_{i}": ecu.radar_period_s for i in range(N_TRACKS)})
         self.layouts: dict[int, MotorolaLayout] = {}

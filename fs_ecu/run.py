@@ -28,6 +28,7 @@ from fs_ecu.model.controller import ParameterError
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.model.certificate import set_aside_note
 from fs_ecu.model.table import SafetyTable, TableError
+from fs_ecu.vehicles import DEFAULT_VEHICLE, get_vehicle, vehicle_names
 
 __all__ = ["register", "add_common", "bus_config", "prepare", "cmd_run", "set_realtime", "info", "UsageError"]
 
@@ -62,12 +63,12 @@ def register(subparsers: Any) -> None:
     run.add_argument("--bitrate", type=int, default=None, help="bitrate in bit/s (interfaces that set it)")
     run.add_argument("--can-config", metavar="FILE", default=None, help="python-can config file to read")
     run.add_argument("--can-context", metavar="SECTION", default=None, help="section of the python-can config file")
-    run.add_argument("--vehicle", default="fs_ecu", metavar="NAME",
-                     help="vehicle interface: fs_ecu (our DBC, default) or toyota_rav4_tss2 (ACC_CONTROL through a "
-                          "panda in Toyota safety mode, docs/toyota_rav4.md); its profile is the default --config")
+    run.add_argument("--vehicle", default=DEFAULT_VEHICLE, metavar="NAME",
+                     help=f"vehicle interface, one of {', '.join(vehicle_names())} (default {DEFAULT_VEHICLE}: "
+                          "our DBC; fs_ecu/vehicles/NAME, docs/architecture.md); its profile is the default --config")
     run.add_argument("--radar-channel", default=None, metavar="CHANNEL",
-                     help="toyota_rav4_tss2: the radar tracks on another channel of the same interface (TSS2 cars "
-                          "whose radar sits on its own bus); default: the tracks arrive on --channel")
+                     help="a vehicle whose radar may sit on its own bus: the radar's frames on another channel of "
+                          "the same interface; default: they arrive on --channel")
     add_common(run)
     run.add_argument("--log", metavar="FILE", default=None,
                      help="record all RX/TX frames with python-can's Logger (format by suffix: .log .asc .blf .csv "
@@ -87,8 +88,10 @@ def prepare(args: argparse.Namespace) -> tuple[EcuConfig, SafetyTable | None]:
     """Config (+ --cmd-rate) and table from the arguments; UsageError (exit 2) on any problem."""
     spec = args.config
     if spec is None and getattr(args, "vehicle", None):
-        from fs_ecu.ecu.vehicles import default_profile
-        spec = default_profile(args.vehicle)
+        try:
+            spec = get_vehicle(args.vehicle).default_profile
+        except (ValueError, ImportError) as exc:
+            raise UsageError(f"--vehicle {args.vehicle}: {exc}") from None
     try:
         config = load_config(spec)
     except ConfigError as exc:
@@ -150,15 +153,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     log_options = check_log_file(args.log, overwrite=args.overwrite, append=args.log_append) if args.log else {}
     if (args.overwrite or args.log_append) and not args.log:
         raise UsageError("--overwrite / --log-append need --log FILE")
-    from fs_ecu.ecu.vehicles import make_interface
     try:
-        interface = make_interface(args.vehicle, config)
-    except (ConfigError, ValueError) as exc:
+        vehicle = get_vehicle(args.vehicle)
+        interface = vehicle.make(config)
+    except (ConfigError, ValueError, ImportError) as exc:
         raise UsageError(f"--vehicle {args.vehicle}: {exc}") from None
-    except ImportError as exc:
-        raise UsageError(f"--vehicle {args.vehicle}: {exc}") from None
-    if args.radar_channel is not None and args.vehicle == "fs_ecu":
-        raise UsageError("--radar-channel is for a vehicle with its radar on its own bus (toyota_rav4_tss2)")
+    if args.radar_channel is not None and not vehicle.radar_bus:
+        raise UsageError(f"--radar-channel is for a vehicle with its radar on its own bus, not {args.vehicle}")
     # Receive filters for the interface's input IDs: in the kernel on SocketCAN.
     try:
         bus = open_buses(kwargs, interface.can_filters(), args.radar_channel)
@@ -195,7 +196,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         info(set_realtime(args.rt_priority))
     # Everything built so far (DBC layouts, the table, opendbc's generated database) lives as long as
     # the process: frozen, the collector's full passes no longer walk it, so a collection during a
-    # command cycle stays short (in bench_ecu.py the RAV4 cycle p99 swung 130-200 us without it).
+    # command cycle stays short (in bench_ecu.py an opendbc vehicle's cycle p99 swung 130-200 us without it).
     gc.collect()
     gc.freeze()
     try:

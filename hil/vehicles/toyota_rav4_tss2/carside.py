@@ -17,11 +17,11 @@ import can
 
 from fs_ecu.can.codec import CodecStats, Reject
 from fs_ecu.can.motorola import MotorolaLayout
-from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
-from fs_ecu.can.toyota_checksum import toyota_checksum
-from fs_ecu.ecu.vehicles.toyota_rx import N_TRACKS
+from fs_ecu.can.opendbc_dbc import merged_database
+from fs_ecu.vehicles.toyota_rav4_tss2.values import N_TRACKS, PT_DBC, RADAR_DBC
+from fs_ecu.vehicles.toyota_rav4_tss2.checksum import toyota_checksum
 
-from .vehicle_side import VehicleSide
+from hil.vehicle_side import VehicleSide
 
 __all__ = ["ToyotaCarCodec", "ToyotaVehicleSide", "CAR_PERIODS", "ECU_MESSAGES"]
 
@@ -38,7 +38,7 @@ class ToyotaCarCodec:
     """encode(name, signals, t) and receive(msg) with the car's checks; counts like FsCodec."""
 
     def __init__(self, rx: tuple[str, ...], tx: tuple[str, ...]) -> None:
-        db = merged_database(TSS2_PT, TSS2_RADAR)
+        db = merged_database(PT_DBC, RADAR_DBC)
         self.layouts = {n: MotorolaLayout(db.get_message_by_name(n)) for n in set(rx) | set(tx)}
         self.rx_by_id = {self.layouts[n].frame_id: self.layouts[n] for n in rx}
         self.stats = CodecStats()

@@ -14,7 +14,7 @@ from typing import Any, Mapping
 import can
 
 from fs_ecu.can.motorola import MotorolaLayout
-from fs_ecu.can.toyota_checksum import toyota_checksum
+from fs_ecu.vehicles.toyota_rav4_tss2.checksum import toyota_checksum
 
 __all__ = ["ToyotaTxChannel"]
 

@@ -2,7 +2,7 @@
 
 In: SPEED (0x0B4), WHEEL_SPEEDS (0x0AA), PCM_CRUISE (0x1D2), PCM_CRUISE_2 (0x1D3),
 BRAKE_MODULE (0x226) and the radar's TRACK_A_0..15 (0x180-0x18F), checked and held by
-:class:`fs_ecu.ecu.vehicles.toyota_rx.ToyotaReceiver`. Out: ACC_CONTROL (0x343) every command
+:class:`fs_ecu.vehicles.toyota_rav4_tss2.carstate.ToyotaReceiver`. Out: ACC_CONTROL (0x343) every command
 cycle (33.3 Hz, as openpilot), its content decided by :class:`ToyotaAccel`; STEERING_LKA
 (0x2E4, 100 Hz, no steering request, rolling counter) and LKAS_HUD (0x412, 1 Hz), which the camera
 no longer sends once the harness cuts it off: without them the car raises an LKAS fault.
@@ -19,30 +19,23 @@ The driver's set speed (PCM_CRUISE_2.SET_SPEED, while cruise is engaged) goes to
 from __future__ import annotations
 
 import math
-from types import MappingProxyType
 from typing import Any
 
 import can
 
 from fs_ecu.can.codec import CodecStats
-from fs_ecu.can.toyota_tx import ToyotaTxChannel
 from fs_ecu.ecu.interface import CarControl, CarState, Output, VehicleInterface
 from fs_ecu.ecu.states import EcuState, Inhibit
-from fs_ecu.ecu.vehicles.toyota_accel import AccelLimits, ToyotaAccel
-from fs_ecu.ecu.vehicles.toyota_rx import KPH, ToyotaReceiver
 from fs_ecu.model.config import ConfigError, EcuConfig
+from fs_ecu.vehicles import Vehicle
+from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import AccelLimits, ToyotaAccel
+from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
+from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
+from fs_ecu.vehicles.toyota_rav4_tss2.values import (ACC, CMD_PERIOD_S, DEFAULT_PROFILE, HUD, HUD_PERIOD_S,
+                                                     HUD_SIGNALS, KPH, LKA, LKA_PERIOD_S, LKA_SIGNALS)
 
-__all__ = ["ToyotaRav4Tss2Interface", "ACC", "LKA", "HUD", "LKA_PERIOD_S", "HUD_PERIOD_S"]
+__all__ = ["ToyotaRav4Tss2Interface", "VEHICLE", "ACC", "LKA", "HUD", "LKA_PERIOD_S", "HUD_PERIOD_S"]
 
-ACC, LKA, HUD = "ACC_CONTROL", "STEERING_LKA", "LKAS_HUD"
-LKA_PERIOD_S, HUD_PERIOD_S = 0.01, 1.0
-#: LKAS_HUD as a camera with nothing to show sends it (the static values openpilot's
-#: create_ui_command sends with no lines, no alert)
-#: read-only (MappingProxyType): ToyotaTxChannel packs a constant frame once per counter value
-HUD_SIGNALS = MappingProxyType({"LKAS_STATUS": 1, "LEFT_LINE": 2, "RIGHT_LINE": 2, "BARRIERS": 0, "SET_ME_X01": 1,
-                                "SET_ME_X02": 2, "LANE_SWAY_FLD": 7, "LANE_SWAY_SENSITIVITY": 2, "LANE_SWAY_TOGGLE": 1,
-                                "LDA_SA_TOGGLE": 1, "LDA_SENSITIVITY": 2, "LDW_EXIST": 1})
-LKA_SIGNALS = MappingProxyType({"SET_ME_1": 1, "STEER_REQUEST": 0, "STEER_TORQUE_CMD": 0, "LKA_STATE": 0})
 _FAIL_SAFE, _ACTIVE = EcuState.FAIL_SAFE, EcuState.ACTIVE
 #: the core's reasons for not engaging that no amount of settling clears by itself
 _CANNOT_ENGAGE = frozenset({Inhibit.OUTSIDE_SAFE_SET, Inhibit.UNVERIFIED, Inhibit.NO_TABLE, Inhibit.INPUTS,
@@ -56,7 +49,7 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
 
     def __init__(self, config: EcuConfig) -> None:
         period = 1.0 / config.ecu.cmd_rate_hz
-        if abs(period - 0.03) > 0.0015:
+        if abs(period - CMD_PERIOD_S) > 0.05 * CMD_PERIOD_S:
             raise ConfigError(config.source, "ecu.cmd_rate_hz",
                               f"ACC_CONTROL goes every 30 ms on this car (33.3 Hz), got {config.ecu.cmd_rate_hz:g} Hz")
         try:
@@ -134,7 +127,7 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         return None
 
     def command_signals(self, cc: CarControl) -> dict[str, Any]:
-        """ACC_CONTROL for this command cycle (see :mod:`fs_ecu.ecu.vehicles.toyota_accel`)."""
+        """ACC_CONTROL for this command cycle (see :mod:`fs_ecu.vehicles.toyota_rav4_tss2.carcontroller`)."""
         now, rx = self._now, self.rx
         dt = 0.0 if self._last_cmd is None else now - self._last_cmd
         self._last_cmd = now
@@ -147,3 +140,7 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         return sig
 
     _inputs_ok = False
+
+
+VEHICLE = Vehicle(ToyotaRav4Tss2Interface.name, ToyotaRav4Tss2Interface, DEFAULT_PROFILE, radar_bus=True,
+                  summary="ACC_CONTROL through a panda in Toyota safety mode (docs/toyota_rav4.md); needs opendbc")

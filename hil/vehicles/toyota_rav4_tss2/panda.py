@@ -25,7 +25,7 @@ from typing import Any, Callable
 
 import can
 
-from fs_ecu.can.toyota_checksum import checksum_ok
+from fs_ecu.vehicles.toyota_rav4_tss2.checksum import checksum_ok
 
 __all__ = ["PandaToyota", "TX_WHITELIST", "RX_CHECKS"]
 

@@ -1,6 +1,6 @@
 """How the RAV4's actuator lag changes the closed loop's minimum headway margin (docs/toyota_rav4.md).
 
-    python -m hil.toyota_lag ../shared/data/rav4_drive_2020-07-08_1hz.csv ../shared/data/rav4_drive_2020-07-26_1hz.csv
+    python -m hil.vehicles.toyota_rav4_tss2.lag ../shared/data/rav4_drive_2020-07-08_1hz.csv ../shared/data/rav4_drive_2020-07-26_1hz.csv
 
 The table certifies the loop a = clip((v_cmd - v)/tau, u_min, u_max) applied instantly; the car
 applies ACCEL_CMD through a first-order lag. Each drive is replayed (lockstep, the shipped
@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from .drives import load_drive
-from .harness import ReplayOptions, resolve_ecu, run_replay
+from hil.drives import load_drive
+from hil.harness import ReplayOptions, resolve_ecu, run_replay
 
 __all__ = ["lag_row", "main", "LAGS"]
 

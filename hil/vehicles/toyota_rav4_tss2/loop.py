@@ -2,7 +2,7 @@
 
 :func:`make_toyota_loop` gives the :class:`hil.harness.ReplayLoop` with the car's side swapped:
 
-* **the car's frames** (:class:`hil.toyota_side.ToyotaVehicleSide`): WHEEL_SPEEDS, SPEED,
+* **the car's frames** (:class:`hil.vehicles.toyota_rav4_tss2.carside.ToyotaVehicleSide`): WHEEL_SPEEDS, SPEED,
   STEER_TORQUE_SENSOR, PCM_CRUISE(_2), BRAKE_MODULE at their rates, the radar's 16 track slots at
   20 Hz: the lead in lane (when the radar sees it) among clutter (two cars in the next lanes, a
   guard-rail return, and a car beyond the lead in lane);
@@ -24,7 +24,7 @@
   Without a visible target the recorded car's speed caps the command (``free_road='human'``:
   the recording is open loop, so the ego must not run ahead of where its leads were recorded).
 
-Every frame of both directions also goes through :class:`hil.panda_toyota.PandaToyota`; its
+Every frame of both directions also goes through :class:`hil.vehicles.toyota_rav4_tss2.panda.PandaToyota`; its
 verdicts are in ``ReplayResult.frames['panda']``.
 """
 
@@ -39,9 +39,9 @@ import numpy as np
 
 from fs_ecu.model.vehicle import ego_accel, integrate_speed
 
-from .panda_toyota import PandaToyota
-from .plant import Plant
-from .toyota_side import ToyotaVehicleSide
+from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota
+from hil.plant import Plant
+from hil.vehicles.toyota_rav4_tss2.carside import ToyotaVehicleSide
 
 __all__ = ["DriverScript", "LaggedPlant", "make_toyota_loop", "default_set_speed_kph"]
 
