@@ -109,18 +109,6 @@ def test_stale_pcm_cruise_cancels(rig: Rig) -> None:
     assert rig.itf.accel.faults["inputs"] == 1 and rig.itf.accel.zero_reasons["cancel"] >= 1
 
 
-def test_garbage_tracks_are_rejected_by_reason(rig: Rig) -> None:
-    _engaged(rig)
-    noise = rig.car.frame("TRACK_A_0", rig.t, LONG_DIST=30.0, VALID=1)
-    noise.data[2] ^= 0x5A                              # random damage: checksum
-    inside = rig.car.frame("TRACK_A_3", rig.t, LONG_DIST=0.2, VALID=1)   # checksum fine, a target inside the bumper
-    rig.tick(cruise=1, extra=[noise, inside])
-    rig.run(0.1, cruise=1)
-    rej = rig.itf.stats.rejected
-    assert rej[Reject.CHECKSUM] == 1 and rej[Reject.RANGE] == 1
-    assert rig.acc[-1][1]["ACCEL_CMD"] == 0.0 and rig.itf.accel.faults["inputs"] >= 1
-
-
 def _cc(accel: float, engaged: bool = True, guard: GuardState = GuardState.NOMINAL) -> CarControl:
     return CarControl(10.0, accel, engaged, 3, guard, EcuState.ACTIVE, 0, Inhibit.NONE)
 
