@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fs_ecu.logs.decode import LeadSelector, LeadSelectorParams, decode_log, get_profile
-from fs_ecu.logs.decode.profiles import toyota_checksum_vectorized
+from fs_ecu.vehicles.toyota_rav4_tss2.logprofiles import checksum_vectorized as toyota_checksum_vectorized
 from fs_ecu.logs.decode.readers import FrameReader
 
 LOG = "rav4_2017_tssp_60s.candump.log"

@@ -22,10 +22,6 @@ NAMES = re.compile(r"toyota|rav4|tss2", re.IGNORECASE)
 PACKAGES = ("fs_ecu", "hil", "offline_reach")
 #: where vehicle names belong
 OWN = ("fs_ecu/vehicles/", "hil/vehicles/")
-#: still to move into the vehicles' folders: the log decoder's opendbc profiles (a decode profile
-#: per vehicle needs the profile base below fs_ecu.logs, which the vehicles may not import)
-PENDING = {"fs_ecu/logs/decode/profiles.py", "fs_ecu/logs/decode/assemble.py", "fs_ecu/logs/decode/__init__.py",
-           "fs_ecu/logs/decode/decode.py", "fs_ecu/logs/decode/fleet.py", "fs_ecu/logs/cli.py"}
 
 
 def _docstrings(tree: ast.AST) -> set[int]:
@@ -71,20 +67,14 @@ def test_the_checker_sees_identifiers_and_strings_not_docstrings_or_comments() -
 
 
 def test_no_vehicle_name_outside_the_vehicles_folders() -> None:
-    bad, pending_clean = [], []
+    bad = []
     for pkg in PACKAGES:
         for path in sorted((ROOT / pkg).rglob("*.py")):
             rel = path.relative_to(ROOT).as_posix()
             if rel.startswith(OWN):
                 continue
-            hits = vehicle_names_in(path.read_text(encoding="utf-8"))
-            if rel in PENDING:
-                if not hits:
-                    pending_clean.append(rel)
-                continue
-            bad += [f"{rel}:{line}: {text!r}" for line, text in hits]
+            bad += [f"{rel}:{line}: {text!r}" for line, text in vehicle_names_in(path.read_text(encoding="utf-8"))]
     assert not bad, bad
-    assert not pending_clean, f"no vehicle name left: drop from PENDING {pending_clean}"
 
 
 def test_every_vehicle_folder_registers_itself_and_has_a_hil_side() -> None:

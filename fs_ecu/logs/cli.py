@@ -18,6 +18,12 @@ from fs_ecu.cli_runner import UsageError, run_cli
 __all__ = ["register", "cmd_decode", "cmd_overlay"]
 
 
+def _profile_names() -> tuple[str, ...]:
+    """auto, our DBC's, then every vehicle folder's (fs_ecu.vehicles: nothing heavy is imported)."""
+    from fs_ecu.vehicles import log_profiles
+    return ("auto", "fs_ecu", *(p.name for p in log_profiles()))
+
+
 def register(subparsers: Any) -> None:
     d = subparsers.add_parser(
         "decode", help="decode CAN logs into gap / rel_speed / ego_speed time series",
@@ -26,7 +32,7 @@ def register(subparsers: Any) -> None:
     d.add_argument("logs", nargs="+", metavar="LOG")
     d.add_argument("-o", "--out", required=True,
                    help="output file (.csv/.npz) for one log, else a folder (one output per log)")
-    d.add_argument("--profile", default="auto", choices=("auto", "fs_ecu", "toyota_rav4_tssp", "toyota_rav4_tss2"),
+    d.add_argument("--profile", default="auto", choices=_profile_names(),
                    help="decoding profile (default: auto = the profile whose message IDs the log holds; a log "
                         "with none of a profile's IDs is refused)")
     d.add_argument("--format", choices=("csv", "npz", "parquet"), default=None,
@@ -55,7 +61,7 @@ def register(subparsers: Any) -> None:
     o.add_argument("--speeds", type=float, nargs="+", default=None, help="panel ego speeds, m/s (default 5 10 .. 30)")
     o.add_argument("--band", type=float, default=1.0, help="half-width of each speed band, m/s (default 1)")
     o.add_argument("--worst", type=int, default=10, help="number of worst points to report (default 10)")
-    o.add_argument("--profile", default="auto", choices=("auto", "fs_ecu", "toyota_rav4_tssp", "toyota_rav4_tss2"),
+    o.add_argument("--profile", default="auto", choices=_profile_names(),
                    help="profile for raw CAN logs given as DATA (default: auto, from the IDs in each log)")
     o.set_defaults(func=cmd_overlay)
 

@@ -5,9 +5,14 @@ Each vehicle is a subpackage ``fs_ecu.vehicles.<name>`` laid out as opendbc's ``
 ``carcontroller.py`` (transmit: CarControl -> frames) and ``interface.py``, whose ``VEHICLE``
 (a :class:`Vehicle`) registers it. The HIL's emulated car is ``hil.vehicles.<name>``.
 
+A folder may also declare the log decoder's profiles of its layouts (``logprofiles.py``: a
+``LOG_PROFILES`` tuple of :class:`LogProfile`, plain data that ``fs_ecu.logs.decode`` builds its
+decoders from; the vehicles never import the log tools).
+
 The names are the folders' names, listed without importing them; a vehicle's modules are imported
 only when it is asked for by name, so ``fs-ecu run`` loads one vehicle, and a vehicle whose layouts
-come from an optional extra (opendbc) costs nothing to an install without it. Adding a vehicle is
+come from an optional extra (opendbc) costs nothing to an install without it. This module itself
+imports nothing heavy (``fs-ecu decode --help`` lists the profiles through it). Adding a vehicle is
 its folders and nothing else (and its package in pyproject.toml's explicit list).
 """
 
@@ -17,12 +22,14 @@ import importlib
 import pkgutil
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable
 
-from fs_ecu.ecu.interface import VehicleInterface
-from fs_ecu.model.config import EcuConfig
+if TYPE_CHECKING:
+    from fs_ecu.ecu.interface import VehicleInterface
+    from fs_ecu.model.config import EcuConfig
 
-__all__ = ["Vehicle", "vehicle_names", "get_vehicle", "make_interface", "default_profile", "DEFAULT_VEHICLE"]
+__all__ = ["Vehicle", "vehicle_names", "get_vehicle", "make_interface", "default_profile", "DEFAULT_VEHICLE",
+           "LogProfile", "log_profiles", "default_log_profile"]
 
 #: the vehicle of the bus our own DBC describes (dbc/fs_ecu.dbc): every command's default
 DEFAULT_VEHICLE = "fs_ecu"
@@ -61,3 +68,46 @@ def default_profile(name: str) -> str:
 
 def make_interface(name: str, config: EcuConfig) -> VehicleInterface:
     return get_vehicle(name).make(config)
+
+
+@dataclass(frozen=True)
+class LogProfile:
+    """A decode profile of ``fs-ecu decode`` over opendbc layouts: what to read, how to check it.
+
+    The tracks are radar track messages (LONG_DIST, LAT_DIST, REL_SPEED, VALID) among which the
+    lead is selected (:mod:`fs_ecu.model.lead_selection`); `wheels` a message of four wheel speeds
+    (WHEEL_SPEED_FR/FL/RR/RL, the ``wheel_speed`` column), in the ego signal's unit.
+    """
+
+    name: str
+    opendbc: tuple[str, ...]                 # opendbc DBC names, merged (fs_ecu.can.opendbc_dbc)
+    messages: tuple[str, ...]                # every message decoded (tracks included)
+    tracks: tuple[str, ...]
+    ego: tuple[str, str, float]              # (message, signal, factor to m/s)
+    wheels: str
+    periods: tuple[float, float]             # nominal (ego, radar) periods, s: the assembly's staleness
+    #: vectorized integrity check: (frame_id, data rows uint8 [n, 8], length) -> the checksum byte per row;
+    #: applied to every message whose layout has a CHECKSUM signal
+    checksum: Callable[[int, Any, int], Any]
+    #: the default of ``decode_log`` (one profile in all: the shipped sample logs' car)
+    default: bool = False
+
+
+@lru_cache(maxsize=None)
+def log_profiles() -> tuple[LogProfile, ...]:
+    """Every vehicle folder's log profiles, folder by folder, each folder's in its order (detection ties: first wins)."""
+    out: list[LogProfile] = []
+    for name in vehicle_names():
+        try:
+            mod = importlib.import_module(f"{__name__}.{name}.logprofiles")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}.logprofiles":
+                raise
+            continue
+        out += mod.LOG_PROFILES
+    return tuple(out)
+
+
+def default_log_profile() -> str:
+    """The profile ``decode_log`` reads without one (the shipped sample logs')."""
+    return next(p.name for p in log_profiles() if p.default)

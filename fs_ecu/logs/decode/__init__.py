@@ -10,13 +10,13 @@ from fs_ecu.logs.decode.fleet import decode_many
 from fs_ecu.logs.decode.frames import FrameChunk, LogFormatError
 from fs_ecu.logs.decode.layout import LayoutError, MessageLayout, SignalLayout
 from fs_ecu.logs.decode.lead import LeadSelector, LeadSelectorParams
-from fs_ecu.logs.decode.profiles import PROFILES, FsEcuProfile, ToyotaRav4Profile, get_profile
+from fs_ecu.logs.decode.profiles import PROFILES, FsEcuProfile, OpendbcProfile, get_profile
 from fs_ecu.logs.decode.readers import FrameReader, iter_chunks
 from fs_ecu.logs.decode.writers import SeriesFormatError, load_series
 
 __all__ = [
     "DecodeResult", "decode_log", "decode_many", "output_name", "FrameChunk", "LogFormatError",
     "LayoutError", "MessageLayout", "SignalLayout", "LeadSelector", "LeadSelectorParams", "PROFILES",
-    "FsEcuProfile", "ToyotaRav4Profile", "get_profile", "FrameReader", "iter_chunks",
+    "FsEcuProfile", "OpendbcProfile", "get_profile", "FrameReader", "iter_chunks",
     "SeriesFormatError", "load_series",
 ]

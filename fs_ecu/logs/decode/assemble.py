@@ -8,7 +8,7 @@ streams in (a row is emitted once a later frame proves no earlier frame can
 still arrive), so memory does not grow with the log.
 
 Columns: t, gap, rel_speed, ego_speed, lead_valid, ego_valid, lead_source
-(RADAR_LEAD = 0 for fs_ecu; the track slot 0..15 for the Toyota radar; -1
+(RADAR_LEAD = 0 for fs_ecu; the track slot 0..15 for a radar of tracks; -1
 none), lead_age, ego_age, n_rejected (frames of the profile's IDs rejected in
 (previous row, this row]) and per profile extras (Toyota: wheel_speed,
 lead_lat).
@@ -22,7 +22,7 @@ import numpy as np
 
 from fs_ecu.model.config import EcuSettings
 from fs_ecu.logs.decode.lead import LeadSelector, LeadSelectorParams
-from fs_ecu.logs.decode.profiles import Decoded, FsEcuProfile, Profile, ToyotaRav4Profile
+from fs_ecu.logs.decode.profiles import Decoded, FsEcuProfile, OpendbcProfile, Profile
 
 __all__ = ["SeriesAssembler", "BASE_COLUMNS", "KMH"]
 
@@ -91,16 +91,18 @@ class SeriesAssembler:
         self.profile = profile
         self.params = params or AssemblyParams()
         ecu = EcuSettings()
-        if isinstance(profile, ToyotaRav4Profile):
-            ego_period, radar_period = 0.024, 0.05       # SPEED ~41 Hz, tracks 20 Hz (DBC GenMsgCycleTime)
+        self.wheels = ""
+        if isinstance(profile, OpendbcProfile):
+            spec = profile.spec
+            ego_period, radar_period = spec.periods
             self.extra_columns: tuple[str, ...] = ("wheel_speed", "lead_lat")
-            self.ego_msg, self.ego_signal = "SPEED", "SPEED"
-            self.ego_factor = KMH
-            self.tracks = profile.tracks
+            self.ego_msg, self.ego_signal, self.ego_factor = spec.ego
+            self.tracks = spec.tracks
             self.selector: LeadSelector | None = LeadSelector(lead_params)
-            self.lead_source_names = list(profile.tracks)
+            self.lead_source_names = list(spec.tracks)
             self.streams = {name: _Stream(("LONG_DIST", "LAT_DIST", "REL_SPEED", "VALID")) for name in self.tracks}
-            self.streams["WHEEL_SPEEDS"] = _Stream(("WHEEL_SPEED_FR", "WHEEL_SPEED_FL", "WHEEL_SPEED_RR", "WHEEL_SPEED_RL"))
+            self.wheels = spec.wheels
+            self.streams[spec.wheels] = _Stream(("WHEEL_SPEED_FR", "WHEEL_SPEED_FL", "WHEEL_SPEED_RR", "WHEEL_SPEED_RL"))
         elif isinstance(profile, FsEcuProfile):
             ego_period, radar_period = ecu.ego_period_s, ecu.radar_period_s
             self.extra_columns = ()
@@ -189,8 +191,8 @@ class SeriesAssembler:
             cols["lead_age"] = np.where(has, age[r, j], np.inf)
             cols["lead_valid"] = has.astype(np.int8)
             cols["lead_source"] = src.astype(np.int16)
-            wv, wa = self.streams["WHEEL_SPEEDS"].at(grid, self.emitted_until)
-            wheel = np.mean([wv[f] for f in self.streams["WHEEL_SPEEDS"].fields], axis=0) * KMH
+            wv, wa = self.streams[self.wheels].at(grid, self.emitted_until)
+            wheel = np.mean([wv[f] for f in self.streams[self.wheels].fields], axis=0) * self.ego_factor
             cols["wheel_speed"] = np.where(wa <= self.ego_stale * 2, wheel, np.nan)
         else:
             v, a = self.streams["RADAR_LEAD"].at(grid, self.emitted_until)

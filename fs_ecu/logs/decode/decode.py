@@ -14,6 +14,7 @@ from fs_ecu import __version__
 from fs_ecu.logs.decode.assemble import AssemblyParams, SeriesAssembler
 from fs_ecu.logs.decode.lead import LeadSelectorParams
 from fs_ecu.logs.decode.profiles import get_profile
+from fs_ecu.vehicles import default_log_profile
 from fs_ecu.logs.decode.frames import LogFormatError
 from fs_ecu.logs.decode.readers import DEFAULT_BLOCK_BYTES, DEFAULT_CHUNK_FRAMES, FrameReader
 from fs_ecu.logs.formats import is_drive_csv
@@ -43,7 +44,7 @@ def decode_log(
     path: str | Path,
     out: str | Path | None = None,
     *,
-    profile: str = "toyota_rav4_tssp",
+    profile: str | None = None,
     fmt: str | None = None,
     rate_hz: float = 20.0,
     lead_params: LeadSelectorParams | None = None,
@@ -59,7 +60,7 @@ def decode_log(
     t_start = time.perf_counter()
     if is_drive_csv(path):
         return _from_drive_csv(path, out, fmt, keep, extra_meta or {})
-    prof = get_profile(profile)
+    prof = get_profile(default_log_profile() if profile is None else profile)
     asm = SeriesAssembler(prof, AssemblyParams(rate_hz=rate_hz), lead_params)
     # the reader parses the payloads of the profile's frames only (the others are counted)
     reader = FrameReader(path, block_bytes=block_bytes, chunk_frames=chunk_frames, keep_ids=prof.ids)

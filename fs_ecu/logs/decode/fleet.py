@@ -16,6 +16,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, Callable, Sequence
 from fs_ecu.model.errors import FsEcuError
+from fs_ecu.vehicles import default_log_profile
 
 __all__ = ["decode_one", "decode_many", "plan_outputs", "DecodeFailed"]
 
@@ -119,7 +120,7 @@ def plan_outputs(logs: Sequence[str | Path], out: str | Path, fmt: str | None,
 
 
 def decode_many(
-    logs: Sequence[str | Path], out: str | Path, *, profile: str | Sequence[str] = "toyota_rav4_tssp",
+    logs: Sequence[str | Path], out: str | Path, *, profile: str | Sequence[str] | None = None,
     fmt: str | None = None,
     rate_hz: float = 20.0, workers: int | None = None, scheduler: str | None = None,
     progress: Callable[[dict[str, Any], int, int], None] | None = None, progress_every_s: float = 0.0,
@@ -127,7 +128,7 @@ def decode_many(
 ) -> list[dict[str, Any]]:
     """Decode every log; results in the order of `logs`. A failed log raises after the others finish.
 
-    `profile` is one name for all logs, or one per log. With fmt "parquet" every job (a Dask
+    `profile` is one name for all logs, or one per log (None: ``decode_log``'s default). With fmt "parquet" every job (a Dask
     worker's, a process's) writes its drive's partition of the dataset `out`; drives already
     present are skipped (``"skipped": True`` in their result).
     """
@@ -135,6 +136,8 @@ def decode_many(
     for log, _ in pairs:
         if not Path(log).is_file():
             raise FileNotFoundError(f"no such log file: {log}")
+    if profile is None:
+        profile = default_log_profile()
     profiles = [profile] * len(pairs) if isinstance(profile, str) else list(profile)
     if len(profiles) != len(pairs):
         raise ValueError(f"{len(profiles)} profiles for {len(pairs)} logs")

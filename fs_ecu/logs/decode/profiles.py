@@ -8,14 +8,9 @@ DLC, checksum, counter, range. Frames of other IDs are only counted.
 * ``fs_ecu``: ``dbc/fs_ecu.dbc``; CRC-8/SAE-J1850 over the ID and bytes 0..6,
   and the 4-bit alive counter (a repeat or a jump rejects the frame; the
   counter re-syncs on it, exactly like the ECU's codec).
-* ``toyota_rav4_tssp`` (2017 RAV4, TSS-P): opendbc's ``toyota_new_mc_pt`` + ``toyota_adas``
-  layouts (radar tracks 0x210-0x21F); the Toyota additive checksum on every message that has a
-  CHECKSUM signal (no counter).
-* ``toyota_rav4_tss2`` (2019-2021 RAV4, TSS2, the study's car): opendbc's ``toyota_nodsu_pt``
-  + ``toyota_tss2_adas`` (tracks 0x180-0x18F), the same checks.
-
-The Toyota layouts come from the pinned opendbc (:mod:`fs_ecu.can.opendbc_dbc`), never from a
-DBC of our own.
+* every :class:`fs_ecu.vehicles.LogProfile` a vehicle folder declares (its ``logprofiles.py``):
+  opendbc layouts (:mod:`fs_ecu.can.opendbc_dbc`, never a DBC of our own), the vehicle's
+  vectorized checksum on every message that has a CHECKSUM signal (no counter, no range check).
 """
 
 from __future__ import annotations
@@ -32,9 +27,9 @@ from fs_ecu.can.dbc import dbc_path, load_dbc
 from fs_ecu.can.crc import CRC_TABLE
 from fs_ecu.logs.decode.frames import FrameChunk
 from fs_ecu.logs.decode.layout import MessageLayout
+from fs_ecu.vehicles import LogProfile, log_profiles
 
-__all__ = ["Decoded", "Profile", "FsEcuProfile", "ToyotaRav4Profile", "ToyotaRav4Tss2Profile", "get_profile", "PROFILES",
-           "fs_crc_vectorized", "toyota_checksum_vectorized"]
+__all__ = ["Decoded", "Profile", "FsEcuProfile", "OpendbcProfile", "get_profile", "PROFILES", "fs_crc_vectorized"]
 
 _CRC = np.asarray(CRC_TABLE, np.uint8)
 E2E = ("COUNTER", "CHECKSUM")
@@ -48,12 +43,6 @@ def fs_crc_vectorized(frame_id: int, data: np.ndarray) -> np.ndarray:
     for k in range(7):
         crc = _CRC[crc ^ data[:, k]]
     return crc ^ np.uint8(0xFF)
-
-
-def toyota_checksum_vectorized(frame_id: int, data: np.ndarray, length: int) -> np.ndarray:
-    """(id & 0xFF) + (id >> 8) + length + sum(data[:-1]), mod 256 (shared/data/README.md)."""
-    s = data[:, : length - 1].astype(np.int64).sum(axis=1)
-    return ((s + (frame_id & 0xFF) + (frame_id >> 8) + length) & 0xFF).astype(np.uint8)
 
 
 @dataclass
@@ -207,43 +196,38 @@ class FsEcuProfile(Profile):
         return ok
 
 
-class ToyotaRav4Profile(Profile):
-    """2017 RAV4 TSS-P: SPEED, WHEEL_SPEEDS, PCM_CRUISE, ACC_CONTROL and the 16 radar tracks."""
+class OpendbcProfile(Profile):
+    """A vehicle folder's profile (:class:`fs_ecu.vehicles.LogProfile`) over opendbc layouts."""
 
-    name = "toyota_rav4_tssp"
-    opendbc = ("toyota_new_mc_pt_generated", "toyota_adas")
-    # opendbc's [min|max] are display hints, not limits (a no-target track's 327 m exceeds its 300):
-    # the checksum is the Toyota frames' integrity check, as on the car
+    # opendbc's [min|max] are display hints, not limits: the checksum is the frames' integrity check
     range_checked = False
-    tracks = tuple(f"TRACK_A_{i}" for i in range(16))
-    messages = ("SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "ACC_CONTROL") + tracks
-    lead_messages = tracks
+
+    def __init__(self, spec: LogProfile) -> None:
+        self.spec = spec
+        self.name = spec.name
+        self.messages = spec.messages
+        self.lead_messages = self.tracks = spec.tracks
+        super().__init__()
 
     def load_database(self) -> tuple[Path, Any]:
         from fs_ecu.can.opendbc_dbc import merged_database
-        return Path("opendbc-" + "+".join(self.opendbc)), merged_database(*self.opendbc)
+        return Path("opendbc-" + "+".join(self.spec.opendbc)), merged_database(*self.spec.opendbc)
 
     def checksum_ok(self, layout: MessageLayout, data: np.ndarray) -> np.ndarray | None:
         if "CHECKSUM" not in layout.signals:
             return None
-        return toyota_checksum_vectorized(layout.frame_id, data, layout.length) == data[:, layout.length - 1]
+        return self.spec.checksum(layout.frame_id, data, layout.length) == data[:, layout.length - 1]
 
 
-class ToyotaRav4Tss2Profile(ToyotaRav4Profile):
-    """2019-2021 RAV4 TSS2 (the study's car, libpanda's logs): the same signals, TSS2 layouts and IDs."""
-
-    name = "toyota_rav4_tss2"
-    opendbc = ("toyota_nodsu_pt_generated", "toyota_tss2_adas")
-    messages = ("SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "PCM_CRUISE_2", "BRAKE_MODULE", "ACC_CONTROL") + \
-        ToyotaRav4Profile.tracks
+def _opendbc(spec: LogProfile) -> Callable[[], Profile]:
+    return lambda: OpendbcProfile(spec)
 
 
-# Order matters on a tie of fs_ecu.logs.decode.detect (the first wins): a log with only the
-# powertrain IDs both RAV4s share (libpanda's SPEED-only sample) is the study's TSS2.
+# Order matters on a tie of fs_ecu.logs.decode.detect (the first wins): ours, then the vehicles' in
+# their folders' order (each folder says which of its own comes first).
 PROFILES: dict[str, Callable[[], Profile]] = {
     FsEcuProfile.name: FsEcuProfile,
-    ToyotaRav4Tss2Profile.name: ToyotaRav4Tss2Profile,
-    ToyotaRav4Profile.name: ToyotaRav4Profile,
+    **{spec.name: _opendbc(spec) for spec in log_profiles()},
 }
 
 
