@@ -21,4 +21,6 @@ DEFAULT_PROFILE = "paper"
 def signal_range(codec: FsCodec, message: str, signal: str) -> tuple[float, float]:
     """The DBC's [min|max] of one signal."""
     sig = codec.db.get_message_by_name(message).get_signal_by_name(signal)
+    if sig.minimum is None or sig.maximum is None:   # our DBC gives every signal its range
+        raise ValueError(f"{message}.{signal} has no [min|max] in the DBC")
     return float(sig.minimum), float(sig.maximum)
