@@ -109,6 +109,16 @@ def test_stale_pcm_cruise_cancels(rig: Rig) -> None:
     assert rig.itf.accel.faults["inputs"] == 1 and rig.itf.accel.zero_reasons["cancel"] >= 1
 
 
+def test_a_rejected_track_cancels(rig: Rig) -> None:
+    """A track the interface rejects (the reasons: the contract's cases) makes the radar invalid: cancel."""
+    _engaged(rig)
+    inside = rig.car.frame("TRACK_A_3", rig.t, LONG_DIST=0.2, VALID=1)   # a target inside the bumper
+    rig.tick(cruise=1, extra=[inside])
+    rig.run(0.1, cruise=1)
+    assert rig.itf.stats.rejected[Reject.RANGE] == 1
+    assert rig.acc[-1][1]["ACCEL_CMD"] == 0.0 and rig.itf.accel.faults["inputs"] >= 1
+
+
 def _cc(accel: float, engaged: bool = True, guard: GuardState = GuardState.NOMINAL) -> CarControl:
     return CarControl(10.0, accel, engaged, 3, guard, EcuState.ACTIVE, 0, Inhibit.NONE)
 
