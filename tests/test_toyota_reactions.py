@@ -8,7 +8,7 @@ from fs_ecu.can.codec import Reject
 from fs_ecu.ecu.interface import CarControl
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.states import EcuState, Inhibit
-from fs_ecu.ecu.vehicles.toyota_accel import AccelLimits, ToyotaAccel
+from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import AccelLimits, ToyotaAccel
 from toyota_helpers import Rig
 
 PERIOD = 0.03
@@ -109,15 +109,13 @@ def test_stale_pcm_cruise_cancels(rig: Rig) -> None:
     assert rig.itf.accel.faults["inputs"] == 1 and rig.itf.accel.zero_reasons["cancel"] >= 1
 
 
-def test_garbage_tracks_are_rejected_by_reason(rig: Rig) -> None:
+def test_a_rejected_track_cancels(rig: Rig) -> None:
+    """A track the interface rejects (the reasons: the contract's cases) makes the radar invalid: cancel."""
     _engaged(rig)
-    noise = rig.car.frame("TRACK_A_0", rig.t, LONG_DIST=30.0, VALID=1)
-    noise.data[2] ^= 0x5A                              # random damage: checksum
-    inside = rig.car.frame("TRACK_A_3", rig.t, LONG_DIST=0.2, VALID=1)   # checksum fine, a target inside the bumper
-    rig.tick(cruise=1, extra=[noise, inside])
+    inside = rig.car.frame("TRACK_A_3", rig.t, LONG_DIST=0.2, VALID=1)   # a target inside the bumper
+    rig.tick(cruise=1, extra=[inside])
     rig.run(0.1, cruise=1)
-    rej = rig.itf.stats.rejected
-    assert rej[Reject.CHECKSUM] == 1 and rej[Reject.RANGE] == 1
+    assert rig.itf.stats.rejected[Reject.RANGE] == 1
     assert rig.acc[-1][1]["ACCEL_CMD"] == 0.0 and rig.itf.accel.faults["inputs"] >= 1
 
 
