@@ -128,7 +128,7 @@ def record_hil_log(path: str, seconds: float = 45.0) -> list[can.Message]:
     (cruise cancelled, engaged again 3 s after the release); the bus log read back."""
     from hil.drives import load_drive
     from hil.harness import ReplayOptions, resolve_ecu, run_replay
-    from hil.toyota_loop import DriverScript
+    from hil.vehicles.toyota_rav4_tss2.loop import DriverScript
 
     opt = ReplayOptions(vehicle="toyota_rav4_tss2", log_path=path,
                         driver=DriverScript(gas=((15.0, 17.0),), brake=(25.0,)))

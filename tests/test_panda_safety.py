@@ -292,11 +292,11 @@ def test_the_command_judges_a_log_file(tmp_path: Path, capsys: pytest.CaptureFix
         with can.Logger(str(tmp_path / name)) as out:
             for m in car_log(duration=4.0, **scene):
                 out.on_message_received(m)
-        assert main([str(tmp_path / name), "--tx-ids", "0x343"]) == rc
+        assert main([str(tmp_path / name), "--platform", "TOYOTA_RAV4_TSS2", "--tx-ids", "0x343"]) == rc
         verdict = json.loads(capsys.readouterr().out)
         assert verdict["relay_malfunction"] == (rc == 1) and verdict["tx_frames"] == round(4 * ACC_HZ) + 1
     assert verdict["relay_malfunction_frame"] == [0, "0x191"] and verdict["blocked"] == {"0x343": 67}
-    assert main([str(tmp_path / "missing.asc")]) == 2
+    assert main([str(tmp_path / "missing.asc"), "--platform", "TOYOTA_RAV4_TSS2"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "missing.asc" in err
     assert main([str(tmp_path / "two.asc"), "--platform", "TOYOTA_RAV5"]) == 2

@@ -23,7 +23,7 @@ from panda_helpers import ECU_IDS, car_log, one_bus, panda_or_skip, record_hil_l
 
 
 def _model_class() -> Any:
-    for name in ("hil.vehicles.toyota_rav4_tss2.panda_toyota", "hil.panda_toyota"):
+    for name in ("hil.vehicles.toyota_rav4_tss2.panda", "hil.panda_toyota"):
         try:
             return importlib.import_module(name).PandaToyota
         except ImportError:

@@ -36,7 +36,8 @@ def _bus_map(text: str) -> dict[str, int]:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil.panda_safety", description=__doc__.splitlines()[0])
     ap.add_argument("log", help="a python-can log (ASC, BLF, candump, ...): channel = panda's bus")
-    ap.add_argument("--platform", default="TOYOTA_RAV4_TSS2", help="opendbc platform whose panda setup to use")
+    ap.add_argument("--platform", required=True,
+                    help="the opendbc platform whose panda setup to use (a CAR name of opendbc/car/<brand>/values.py)")
     ap.add_argument("--tx-ids", type=_ids, default=None,
                     help="the ECU's IDs, for a log that does not record direction (default: is_rx False = ECU)")
     ap.add_argument("--bus-map", type=_bus_map, default=None, help="channel names to panda buses, e.g. can0=0,can1=1")

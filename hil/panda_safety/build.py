@@ -69,7 +69,8 @@ def opendbc_root() -> Path:
     try:
         import opendbc  # type: ignore[import-untyped]
     except ImportError as exc:
-        raise PandaSafetyUnavailable("opendbc is not installed (pip install 'fs-ecu[toyota]')",
+        from fs_ecu.can.opendbc_dbc import OPENDBC_VERSION
+        raise PandaSafetyUnavailable(f"opendbc is not installed (pip install opendbc=={OPENDBC_VERSION})",
                                      source="panda safety") from exc
     root = Path(opendbc.__file__).resolve().parent.parent
     if not (root / "opendbc" / "safety" / "safety.h").is_file():
