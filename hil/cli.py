@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
+from contextlib import closing
 from pathlib import Path
 from typing import Sequence
 
@@ -282,8 +284,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_play(args: argparse.Namespace) -> int:
     import can
 
+    from fs_ecu.ecu.run import check_bitrate
     from fs_ecu.logs.decode.frames import LogFormatError
     from fs_ecu.logs.decode.sniff import check_input
+    from fs_ecu.logs.formats import can_log_messages
 
     from .play import play_log
 
@@ -299,10 +303,18 @@ def cmd_play(args: argparse.Namespace) -> int:
         check_input(args.log, accept=("can",))
     except LogFormatError as exc:
         raise UsageError(str(exc)) from None
-    if args.speed < 0:
-        raise UsageError(f"--speed must be >= 0, got {args.speed}")
+    if not (math.isfinite(args.speed) and args.speed >= 0):
+        raise UsageError(f"--speed must be a number >= 0, got {args.speed}")
+    if not args.max_gap > 0:   # nan fails too; inf: never shorten a pause
+        raise UsageError(f"--max-gap must be > 0 s, got {args.max_gap}")
     if args.limit is not None and args.limit < 1:
         raise UsageError(f"--limit must be >= 1, got {args.limit}")
+    check_bitrate(args.bitrate)
+    try:   # the first frame before the bus opens: a file python-can cannot read is bad input
+        with closing(can_log_messages(args.log)) as frames:
+            next(frames, None)
+    except LogFormatError as exc:
+        raise UsageError(str(exc)) from None
     kwargs = {"interface": args.interface, "channel": args.channel}
     if args.bitrate:
         kwargs["bitrate"] = args.bitrate
@@ -314,6 +326,8 @@ def cmd_play(args: argparse.Namespace) -> int:
     try:
         stats = play_log(args.log, bus, speed=args.speed, ids=ids, limit=args.limit, skip_gaps_s=args.max_gap,
                          on_progress=lambda n: _info(f"  {n} frames"))
+    except LogFormatError as exc:
+        raise UsageError(str(exc)) from None
     except (ValueError, OSError) as exc:
         raise UsageError(f"cannot play {args.log}: {exc}") from None
     finally:

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from fs_ecu.logs.drive import Drive, DriveError, read_drive_csv
-from fs_ecu.logs.formats import csv_kind, is_csv, is_drive_csv
+from fs_ecu.logs.formats import LogFormatError, can_log_messages, csv_kind, is_csv, is_drive_csv
 
 from .synthetic import BUILTIN, builtin_drive
 
@@ -36,8 +36,6 @@ def load_drive_canlog(path: str | Path, name: str | None = None) -> Drive:
     from the EGO_SPEED frames. Frames rejected by the codec (CRC, counter,
     range) are counted in ``info['rejected']`` and skipped.
     """
-    import can
-
     from fs_ecu.can.codec import FsCodec
 
     src = str(path)
@@ -49,22 +47,21 @@ def load_drive_canlog(path: str | Path, name: str | None = None) -> Drive:
     radar: list[tuple[float, float, float]] = []
     frames = 0
     try:
-        with can.LogReader(path) as reader:
-            for msg in reader:
-                frames += 1
-                got = codec.receive(msg)
-                if got is None:
-                    continue
-                msg_name, sig = got
-                if msg_name == "EGO_SPEED":
-                    ego_t.append(msg.timestamp)
-                    ego_v.append(sig["SPEED"])
-                elif sig["LEAD_VALID"] >= 0.5:
-                    radar.append((msg.timestamp, sig["LEAD_GAP"], sig["LEAD_REL_SPEED"]))
-                else:
-                    radar.append((msg.timestamp, math.nan, math.nan))
-    except (ValueError, OSError, NotImplementedError) as exc:
-        raise DriveError(src, f"python-can cannot read this log: {exc}") from None
+        for msg in can_log_messages(path):
+            frames += 1
+            got = codec.receive(msg)
+            if got is None:
+                continue
+            msg_name, sig = got
+            if msg_name == "EGO_SPEED":
+                ego_t.append(msg.timestamp)
+                ego_v.append(sig["SPEED"])
+            elif sig["LEAD_VALID"] >= 0.5:
+                radar.append((msg.timestamp, sig["LEAD_GAP"], sig["LEAD_REL_SPEED"]))
+            else:
+                radar.append((msg.timestamp, math.nan, math.nan))
+    except LogFormatError as exc:
+        raise DriveError(src, exc.reason) from None
     if len(ego_t) < 2 or len(radar) < 2:
         vehicle = _vehicle_log(path, name)   # not the fs_ecu DBC: a vehicle log fs_ecu.logs.decode knows?
         if vehicle is not None:

@@ -10,11 +10,14 @@ recorded traffic.
 from __future__ import annotations
 
 import time
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
 import can
+
+from fs_ecu.logs.formats import can_log_messages
 
 __all__ = ["PlayStats", "play_log", "scaled"]
 
@@ -50,8 +53,8 @@ def play_log(path: str | Path, bus: can.BusABC, *, speed: float = 1.0, ids: set[
     stats = PlayStats()
     first = last = None
     start = time.perf_counter()
-    with can.LogReader(path) as reader:
-        frames: Iterable[can.Message] = reader
+    with closing(can_log_messages(path)) as frames:   # a corrupt log: LogFormatError (a ValueError)
+
         def filtered() -> Iterator[can.Message]:
             for msg in frames:
                 if msg.is_error_frame or (ids is not None and msg.arbitration_id not in ids):

@@ -65,6 +65,12 @@ class DriverScript:
     set_speed_kph: float | None = None                       # the driver's set speed; None: see default_set_speed_kph
 
     def __post_init__(self) -> None:
+        # times are seconds after the start of the drive: a negative or NaN one would never happen
+        times = [("engage_at", self.engage_at)] + [("brake", t) for t in self.brake] + \
+            [("cancel", t) for t in self.cancel] + [("gas", t) for iv in self.gas for t in iv]
+        for what, t in times:
+            if not (math.isfinite(t) and t >= 0):
+                raise ValueError(f"driver {what} time must be >= 0 s (after the start), got {t!r}")
         sp = self.set_speed_kph
         # SET_SPEED is 8 bits of whole km/h; 0 means "not set" on the car
         if sp is not None and not (1.0 <= sp <= 254.0):

@@ -9,6 +9,7 @@ is checked before the bus is opened, and the --log file is opened only after the
 from __future__ import annotations
 
 import argparse
+import configparser
 import gc
 import json
 import math
@@ -29,7 +30,7 @@ from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.model.certificate import set_aside_note
 from fs_ecu.model.table import SafetyTable, TableError
 
-__all__ = ["register", "add_common", "bus_config", "prepare", "cmd_run", "set_realtime", "info", "UsageError"]
+__all__ = ["register", "add_common", "bus_config", "check_bitrate", "prepare", "cmd_run", "set_realtime", "info", "UsageError"]
 
 
 def info(msg: str) -> None:
@@ -109,8 +110,17 @@ def prepare(args: argparse.Namespace) -> tuple[EcuConfig, SafetyTable | None]:
     return config, table
 
 
+def check_bitrate(bitrate: Any, flag: str = "--bitrate") -> None:
+    """A bitrate, when given, is a positive number of bit/s (python-can passes a wrong one on unchecked)."""
+    if bitrate is not None and not (isinstance(bitrate, (int, float)) and bitrate > 0):
+        raise UsageError(f"{flag} must be > 0 bit/s, got {bitrate!r}")
+
+
 def bus_config(args: argparse.Namespace) -> dict[str, Any]:
     """python-can bus kwargs: the command line, then python-can's env variables and config file."""
+    check_bitrate(args.bitrate)
+    if args.can_config is not None and not Path(args.can_config).is_file():  # python-can skips it silently
+        raise UsageError(f"--can-config {args.can_config}: no such file")
     given = {k: v for k, v in (("interface", args.interface), ("channel", args.channel),
                                ("bitrate", args.bitrate)) if v is not None}
     try:
@@ -120,6 +130,10 @@ def bus_config(args: argparse.Namespace) -> dict[str, Any]:
             cfg = {}
         else:
             raise UsageError(f"CAN interface: {exc}") from None
+    except (UnicodeDecodeError, configparser.Error, ValueError) as exc:  # python-can's INI file, or its values
+        where = f"--can-config {args.can_config}" if args.can_config else "python-can config"
+        raise UsageError(f"{where}: not a python-can config file ({type(exc).__name__}: {exc})") from None
+    check_bitrate(cfg.get("bitrate"), "bitrate (python-can config)")
     if not cfg.get("interface"):
         raise UsageError("no CAN interface: give --interface, set CAN_INTERFACE, or configure python-can's "
                          "config file (~/.canrc)")

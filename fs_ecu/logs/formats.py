@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import gzip
 from pathlib import Path
-from typing import IO
+from typing import IO, Any, Iterator
+
 from fs_ecu.model.errors import FsEcuError
 
-__all__ = ["LogFormatError", "csv_kind", "is_drive_csv", "is_csv", "first_line", "open_binary", "open_text",
+__all__ = ["LogFormatError", "can_log_messages", "csv_kind", "is_drive_csv", "is_csv", "first_line", "open_binary", "open_text",
            "suffixes", "DRIVE_CSV_COLUMNS", "CAN_CSV_HEADER", "SERIES_CSV_COLUMNS", "KIND_NAMES",
            "LIBPANDA_CSV_HEADER"]
 
@@ -37,6 +38,42 @@ class LogFormatError(FsEcuError, ValueError):
         self.line = line
         where = f"{source}:{line}" if line is not None else source
         super().__init__(reason, source=source, message=f"{where}: {reason}")
+
+
+def can_log_messages(path: str | Path) -> Iterator[Any]:
+    """The frames of a CAN log, read by python-can's ``can.LogReader`` (imported here, lazily).
+
+    Why here: python-can's readers fail on a corrupt or foreign file with their own internals
+    (``BLFParseError``, ``struct.error``, ``zlib.error``, ``UnicodeDecodeError``, ...), raised when the
+    reader opens or at any frame; this is the one place that turns all of them into a
+    :class:`LogFormatError` naming the file. Errors of the caller's own loop body are not caught.
+    """
+    import can
+
+    src = str(path)
+    try:
+        reader = can.LogReader(src)
+    except (OSError, ImportError, NotImplementedError) as exc:
+        raise LogFormatError(src, f"python-can cannot read this file: {exc}") from None
+    except Exception as exc:  # the reader checks the file's header when it opens
+        raise LogFormatError(src, f"not a readable CAN log ({type(exc).__name__}: {exc})") from None
+    try:
+        it = iter(reader)
+        while True:
+            try:
+                msg = next(it)
+            except StopIteration:
+                return
+            except Exception as exc:  # a corrupt body: python-can raises many types
+                raise LogFormatError(src, f"not a readable CAN log ({type(exc).__name__}: {exc})") from None
+            yield msg
+    finally:
+        stop = getattr(reader, "stop", None)
+        if stop is not None:
+            try:
+                stop()
+            except Exception:  # closing a reader of a corrupt file: nothing left to save
+                pass
 
 
 def suffixes(path: Path) -> list[str]:

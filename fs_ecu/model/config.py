@@ -326,6 +326,8 @@ def read_yaml(path: Path) -> Any:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(source, "<file>", f"cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:  # a binary file given by mistake (a table, a log)
+        raise ConfigError(source, "<file>", f"not a YAML text file (byte {exc.start} is not UTF-8)") from None
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -25,7 +25,7 @@ import numpy as np
 
 from fs_ecu.logs.decode.candump_block import CAN_ERR_FLAG, parse_uniform_block
 from fs_ecu.logs.decode.frames import FrameChunk, LogFormatError
-from fs_ecu.logs.formats import csv_kind, is_csv, is_drive_csv, open_binary, suffixes
+from fs_ecu.logs.formats import can_log_messages, csv_kind, is_csv, is_drive_csv, open_binary, suffixes
 
 __all__ = ["iter_chunks", "FrameReader", "is_candump", "DEFAULT_BLOCK_BYTES", "DEFAULT_CHUNK_FRAMES"]
 
@@ -217,26 +217,13 @@ class FrameReader:
 
     # ---------------------------------------------------------- python-can
     def _iter_python_can(self) -> Iterator[FrameChunk]:
-        import can
-
-        try:
-            reader = can.LogReader(str(self.path))
-        except (ValueError, OSError, ImportError) as exc:
-            raise LogFormatError(str(self.path), f"python-can cannot read this file: {exc}") from None
         size = self.chunk_frames
         buf: list = []
-        try:
-            for msg in reader:
-                buf.append(msg)
-                if len(buf) >= size:
-                    yield self._from_messages(buf)
-                    buf = []
-        except Exception as exc:  # python-can raises many types on corrupt files
-            raise LogFormatError(str(self.path), f"python-can failed while reading: {type(exc).__name__}: {exc}") from None
-        finally:
-            stop = getattr(reader, "stop", None)
-            if stop:
-                stop()
+        for msg in can_log_messages(self.path):   # python-can's errors of a corrupt file: LogFormatError
+            buf.append(msg)
+            if len(buf) >= size:
+                yield self._from_messages(buf)
+                buf = []
         if buf:
             yield self._from_messages(buf)
 
