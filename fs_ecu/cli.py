@@ -15,8 +15,7 @@ import importlib
 import sys
 from typing import Sequence
 
-from fs_ecu import __version__
-from fs_ecu.cli_runner import run_cli
+from fs_ecu.cli_runner import add_version, run_cli
 
 __all__ = ["build_parser", "main", "SUBCOMMAND_MODULES", "COMMANDS"]
 
@@ -50,7 +49,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
         prog="fs-ecu",
         description="Modified FollowerStopper car-following ECU on CAN with an HJ-reachability runtime guard.",
     )
-    parser.add_argument("--version", action="version", version=f"fs-ecu {__version__}")
+    add_version(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     if argv is None:
         modules = list(SUBCOMMAND_MODULES)

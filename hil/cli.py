@@ -21,7 +21,7 @@ from contextlib import closing
 from pathlib import Path
 from typing import Sequence
 
-from fs_ecu.cli_runner import RunFailure, UsageError, run_cli
+from fs_ecu.cli_runner import RunFailure, UsageError, add_version, run_cli
 
 __all__ = ["main", "build_parser"]
 
@@ -43,6 +43,7 @@ def _interval(text: str) -> tuple[float, float]:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fs-hil", description=__doc__.split("\n\n")[0])
+    add_version(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     rp = sub.add_parser("replay", help="replay a drive in closed loop against the ECU, write report + plots",

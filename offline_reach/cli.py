@@ -25,7 +25,7 @@ import sys
 from importlib import import_module
 from typing import Sequence
 
-from fs_ecu.cli_runner import run_cli
+from fs_ecu.cli_runner import add_version, run_cli
 from offline_reach.cli_common import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK
 
 __all__ = ["main", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT", "EXIT_INTERRUPTED"]
@@ -37,6 +37,7 @@ ROOMS = ("tables", "show", "data", "certify", "sweep")
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="fs-reach", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_version(p)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for room in ROOMS:
         import_module(f"offline_reach.{room}.cli").register(sub)

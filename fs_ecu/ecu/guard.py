@@ -63,7 +63,8 @@ import numpy as np
 
 from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, Mismatch, assumption_mismatches
 from fs_ecu.model.config import EcuConfig
-from fs_ecu.model.table import SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table
+from fs_ecu.model.table import (SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table,
+                                resolve_table)
 
 __all__ = ["GuardState", "Guard", "load_guard_table", "load_fallback_table", "fast_lookup", "TableError",
            "FROM_CONFIG"]
@@ -95,7 +96,7 @@ def _resolve_path(text: str, relative_to: str | Path | None) -> Path:
         candidate = Path(relative_to) / path
         if candidate.is_file():
             return candidate
-    return path
+    return resolve_table(path)   # a shipped table by name ('paper'), as every --table option takes
 
 
 def load_guard_table(config: EcuConfig, spec: str | Path | None, *,

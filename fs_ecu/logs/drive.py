@@ -31,6 +31,14 @@ class DriveError(LogFormatError):
         super().__init__(source, reason)
 
 
+# What a car-following recording can hold: beyond these a value is not a measurement but a broken
+# file (1e308 would pass every finiteness check and overflow the plots and the simulation instead).
+MAX_SPEED_MPS = 100.0     # ego speed and |relative speed| (360 km/h)
+MAX_GAP_M = 1000.0        # a radar gap (the sensors see about 250 m)
+MAX_ACCEL_MPS2 = 50.0     # |ego acceleration| (5 g)
+MAX_TIME_S = 1e10         # |t| (a Unix time in seconds fits)
+
+
 @dataclass(frozen=True)
 class Drive:
     """A recorded (or synthetic) car-following drive, sampled at times ``t``."""
@@ -60,6 +68,7 @@ class Drive:
             arrays[key] = a
         if not np.all(np.isfinite(t)):
             raise DriveError(src, "t has non-finite values")
+        _check_bound(src, "t", t, MAX_TIME_S, "s")
         bad = np.nonzero(np.diff(t) <= 0)[0]
         if bad.size:
             raise DriveError(src, f"t must be strictly increasing (sample {bad[0] + 1}: {t[bad[0]]} -> {t[bad[0] + 1]})")
@@ -74,12 +83,16 @@ class Drive:
             raise DriveError(src, f"gap and rel_speed must be both present or both empty (sample {i})")
         if np.any(np.isinf(g) | np.isinf(r)) or np.any(g[~np.isnan(g)] < 0):
             raise DriveError(src, "gap must be >= 0 and finite, rel_speed finite")
+        for key, bound, unit in (("ego_speed", MAX_SPEED_MPS, "m/s"), ("gap", MAX_GAP_M, "m"),
+                                 ("rel_speed", MAX_SPEED_MPS, "m/s")):
+            _check_bound(src, key, arrays[key], bound, unit)
         for key, a in arrays.items():
             object.__setattr__(self, key, a)
         if self.ego_accel is not None:
             a = np.asarray(self.ego_accel, dtype=float)
             if a.shape != (n,):
                 raise DriveError(src, f"ego_accel has shape {a.shape}, expected ({n},)")
+            _check_bound(src, "ego_accel", a, MAX_ACCEL_MPS2, "m/s^2")
             object.__setattr__(self, "ego_accel", a)
 
     @property
@@ -99,6 +112,14 @@ class Drive:
         acc = None if self.ego_accel is None else self.ego_accel[m]
         return replace(self, name=f"{self.name}[{t0:g}-{t1:g}]", t=self.t[m], ego_speed=self.ego_speed[m],
                        gap=self.gap[m], rel_speed=self.rel_speed[m], ego_accel=acc)
+
+
+def _check_bound(src: str, key: str, a: np.ndarray, bound: float, unit: str) -> None:
+    """|a| <= bound where a is a number (NaN: no value); DriveError names the first sample beyond."""
+    over = np.nonzero(np.abs(np.nan_to_num(a, nan=0.0)) > bound)[0]
+    if over.size:
+        i = int(over[0])
+        raise DriveError(src, f"{key} beyond +-{bound:g} {unit} at sample {i} ({a[i]:g}): not a recorded value")
 
 
 def _cell(value: str, src: str, line: int, column: str) -> float:

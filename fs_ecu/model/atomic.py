@@ -35,22 +35,25 @@ def atomic_output(path: str | Path, mode: str = "wb", encoding: str | None = Non
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)  # mkstemp makes 0600; these are ordinary user files
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(exc, OSError) and exc.errno is not None and exc.filename is None:
+            # a failed write (a full disk) names no file: name the target (same OSError subclass)
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
         raise
 
 
 @contextmanager
 def _sigint_blocked() -> Iterator[None]:
-    """Hold back SIGINT for a few system calls, so Ctrl-C cannot land between two renames."""
+    """Hold back SIGINT and SIGTERM for a few system calls, so neither can land between two renames."""
     mask = getattr(signal, "pthread_sigmask", None)
     if mask is None:  # pragma: no cover - not on Linux
         yield
         return
-    old = mask(signal.SIG_BLOCK, {signal.SIGINT})
+    old = mask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     try:
         yield
     finally:

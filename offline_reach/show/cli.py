@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 
 from fs_ecu.cli_paths import check_figure_file
 from fs_ecu.model.table import TableError
 from offline_reach.data.cli import load_drives
-from offline_reach.cli_common import EXIT_OK, load_table
+from offline_reach.cli_common import EXIT_OK, InputError, load_table
 
 
 def _cmd_show(a: argparse.Namespace) -> int:
@@ -16,6 +17,9 @@ def _cmd_show(a: argparse.Namespace) -> int:
     from offline_reach.show.figure import SLICE_SPEEDS, save_figure
     check_figure_file(a.output, "-o")
     table = load_table(a.table)
+    lowest = float(table.gap[0])
+    if a.gap_max is not None and not (math.isfinite(a.gap_max) and a.gap_max > lowest):
+        raise InputError(f"--gap-max must be a number above the table's lowest gap {lowest:g} m, got {a.gap_max}")
     data = None
     if a.data:
         drives = load_drives(a.data)

@@ -90,7 +90,7 @@ def _cmd_edges(a: argparse.Namespace) -> int:
 
 def _cmd_export(a: argparse.Namespace) -> int:
     from offline_reach.tables.export_c import write_header
-    check_output_file(a.output, "-o")
+    check_output_file(a.output, "-o", (".h",))   # --format c writes a C header
     table = load_table(a.table)
     try:
         path = write_header(table, a.output, prefix=a.prefix)
@@ -149,6 +149,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     e = sub.add_parser("export", help="export a table (C header with a trilinear lookup)")
     e.add_argument("table", help="table path or shipped name")
     e.add_argument("--format", choices=["c"], default="c", help="output format (c)")
-    e.add_argument("-o", "--output", required=True, help="header to write")
+    e.add_argument("-o", "--output", required=True, help="C header to write (.h)")
     e.add_argument("--prefix", default="fs_table", help="C identifier prefix (default fs_table)")
     e.set_defaults(func=_cmd_export)
