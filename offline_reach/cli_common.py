@@ -7,11 +7,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from fs_ecu.cli_runner import UsageError
+from fs_ecu.cli_runner import NOTHING_CHANGED, Interrupted, Terminated, UsageError
 from fs_ecu.model.atomic import atomic_output
 from fs_ecu.model.table import SafetyTable, TableError, resolve_table
 
-__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_INPUT", "EXIT_INTERRUPTED", "InputError", "load_table", "say",
+__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_INPUT", "EXIT_INTERRUPTED", "InputError", "Interrupted", "Terminated", "NOTHING_CHANGED", "load_table", "say",
            "say_expected", "write_json", "QUICK_VERIFY_SAMPLES", "QUICK_TIGHTEN_SAMPLES"]
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130

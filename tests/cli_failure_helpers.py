@@ -37,8 +37,11 @@ def run_module(module: str, *args: str, cwd: Path, timeout: float = 120) -> subp
                           timeout=timeout, env={**os.environ, "PYTHONPATH": str(ROOT)})
 
 
-def interrupt(module: str, *args: str, cwd: Path, ready: str, timeout: float = 120) -> tuple[int, str]:
-    """Start the command, wait for a stderr line containing `ready` (it is working), send SIGINT.
+def interrupt(module: str, *args: str, cwd: Path, ready: str, timeout: float = 120,
+              sig: int = signal.SIGINT, group: bool = False) -> tuple[int, str]:
+    """Start the command, wait for a stderr line containing `ready` (it is working), send `sig`.
+
+    `group`: to the whole process group, as a terminal's Ctrl-C reaches the workers a command started.
 
     Returns (exit status, every stderr line after `ready`).
     """
@@ -47,7 +50,7 @@ def interrupt(module: str, *args: str, cwd: Path, ready: str, timeout: float = 1
     # handler, so the signal under test would be dropped (rc 0) whatever the CLI does.
     proc = subprocess.Popen([sys.executable, "-m", module, *args], cwd=cwd, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": str(ROOT)},
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), start_new_session=group)
     assert proc.stderr is not None
     deadline = time.monotonic() + timeout
     seen = []
@@ -62,20 +65,28 @@ def interrupt(module: str, *args: str, cwd: Path, ready: str, timeout: float = 1
             if time.monotonic() > deadline:
                 raise AssertionError(f"no {ready!r} within {timeout} s: {''.join(seen)[-400:]!r}")
         time.sleep(0.3)
-        proc.send_signal(signal.SIGINT)
+        if group:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
         rest = proc.stderr.read()
         rc = proc.wait(timeout=60)
     finally:
         if proc.poll() is None:
-            proc.kill()
+            if group:
+                os.killpg(proc.pid, signal.SIGKILL)
+            else:
+                proc.kill()
             proc.wait()
     return rc, rest
 
 
-def assert_interrupted(rc: int, rest: str, prefix: str) -> None:
-    """Exit 130 and, after the progress output, one line saying so; no traceback."""
-    assert rc == 130, (rc, rest)
+def assert_interrupted(rc: int, rest: str, prefix: str, *, terminated: bool = False) -> str:
+    """Exit 130 (SIGTERM: 143) and, after the progress output, one line saying so; no traceback. Returns it."""
+    word = "terminated (SIGTERM)" if terminated else "interrupted (Ctrl-C)"
+    assert rc == (143 if terminated else 130), (rc, rest)
     assert "Traceback" not in rest and "KeyboardInterrupt" not in rest, rest
     tail = [ln for ln in rest.replace("\r", "\n").splitlines() if ln.strip()]
-    assert tail and tail[-1].startswith(prefix) and "interrupted" in tail[-1], tail
-    assert sum("interrupted" in ln for ln in tail) == 1, tail
+    assert tail and tail[-1].startswith(prefix) and word in tail[-1], tail
+    assert sum(word in ln for ln in tail) == 1, tail
+    return tail[-1]

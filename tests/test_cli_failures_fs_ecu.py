@@ -184,3 +184,51 @@ def test_bad_input_through_the_console_entry(tmp_path) -> None:
     proc = run_module("fs_ecu.cli", "decode", str(tmp_path / "nope.log"), "-o", str(tmp_path / "o.csv"), cwd=ROOT)
     assert proc.returncode == 2
     assert_one_line(proc.stderr, "fs-ecu decode: error: ", "no such file")
+
+
+# ------------------------------------------------- garbage inputs, bad numbers
+GARBAGE = bytes(range(256)) * 16     # no text, no log: what a wrong file given by mistake holds
+
+
+def test_binary_garbage_as_yaml_or_can_config_or_blf_is_one_line_exit_2(tmp_path, capsys) -> None:
+    junk_yaml = tmp_path / "junk.yaml"
+    junk_yaml.write_bytes(GARBAGE)
+    junk_blf = tmp_path / "junk.blf"
+    junk_blf.write_bytes(GARBAGE)
+    text_ini = tmp_path / "can.ini"
+    text_ini.write_text("no section header\n")
+    run = ["run", "--interface", "virtual", "--channel", "fs-garbage-bus", "--table", "none", "--duration", "0.2"]
+    before = checksums(tmp_path)
+    cases = [
+        (["demo", "--seconds", "1", "--config", str(junk_yaml)], "not a YAML text file"),
+        (["run", "--config", str(junk_yaml), "--interface", "virtual", "--duration", "0.2"], "not a YAML text file"),
+        ([*run, "--can-config", str(junk_yaml)], "not a python-can config file"),
+        ([*run, "--can-config", str(text_ini)], "not a python-can config file"),
+        ([*run, "--can-config", str(tmp_path / "none.ini")], "no such file"),
+        ([*run, "--bitrate", "-5"], "--bitrate must be > 0"),
+        (["decode", str(junk_blf), "-o", str(tmp_path / "o.csv")], "not a readable CAN log"),
+        (["overlay", str(junk_blf), "--table", "paper", "-o", str(tmp_path / "o.png")], "not a readable CAN log"),
+        (["decode", str(junk_blf), "-o", str(tmp_path / "o.csv"), "-q", "--scheduler", "nonsense://x"],
+         "not a dask scheduler address"),
+    ]
+    for argv, needle in cases:
+        rc, err = _rc_err(capsys, *argv)
+        assert rc == 2, (argv, err)
+        assert_one_line(err, f"fs-ecu {argv[0]}: error: ", needle)
+    assert checksums(tmp_path) == before
+
+
+def test_a_dead_scheduler_is_one_run_failure() -> None:
+    from fs_ecu.dask_scheduler import SchedulerError, dask_client
+
+    pytest.importorskip("distributed")
+    with pytest.raises(SchedulerError, match="cannot reach the dask scheduler") as info:
+        dask_client("tcp://127.0.0.1:9", timeout="1s")     # the discard port: nothing listens there
+    assert not info.value.bad_input
+
+
+def test_every_table_option_takes_a_shipped_name(capsys) -> None:
+    assert main(["demo", "--seconds", "1", "--table", "paper"]) == 0
+    ch = f"fs-named-{uuid.uuid4().hex[:8]}"
+    assert main(["run", "--interface", "virtual", "--channel", ch, "--table", "paper", "--duration", "0.2"]) == 0
+    assert "fs_ecu/tables/paper.npz" in capsys.readouterr().err.replace("\\", "/")

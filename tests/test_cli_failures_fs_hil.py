@@ -111,3 +111,60 @@ def test_bad_input_through_the_console_entry(tmp_path) -> None:
     assert proc.returncode == 2
     assert_one_line(proc.stderr, "fs-hil replay: error: ", "no such profile")
     assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------- garbage inputs, bad numbers
+GARBAGE = bytes(range(256)) * 16
+
+
+def test_garbage_logs_absurd_values_and_bad_numbers_are_refused_before_work(work, capsys) -> None:
+    junk_blf = work / "junk.blf"
+    junk_blf.write_bytes(GARBAGE)
+    junk_yaml = work / "junk.yaml"
+    junk_yaml.write_bytes(GARBAGE)
+    huge = work / "huge.csv"   # finite numbers, but no car drives or sees them
+    huge.write_text("t_s,ego_speed_mps,lead_gap_m,rel_speed_mps\n"
+                    + "".join(f"{i},{1e308 if i == 5 else 10},30,0\n" for i in range(20)))
+    log = write_log(fs_drive(duration=0.5).messages, work / "p.log")
+    out = ["--out", str(work / "old_report")]
+    rav4 = ["--vehicle", "toyota_rav4_tss2"]
+    before = checksums(work)
+    cases = [
+        (["replay", str(junk_blf), *out], "not a readable CAN log"),
+        (["replay", SHORT, "--config", str(junk_yaml), *out], "not a YAML text file"),
+        (["replay", str(huge), *out], "ego_speed beyond"),
+        (["replay", SHORT, *rav4, "--driver-brake", "-10", *out], "driver brake time must be >= 0"),
+        (["replay", SHORT, *rav4, "--driver-cancel", "nan", *out], "driver cancel time"),
+        (["play", str(junk_blf)], "not a readable CAN log"),
+        (["play", str(log), "--speed", "nan"], "--speed"),
+        (["play", str(log), "--max-gap", "-1"], "--max-gap"),
+        (["play", str(log), "--bitrate", "-5"], "--bitrate"),
+    ]
+    for argv, needle in cases:
+        rc, err = _rc_err(capsys, *argv)
+        assert rc == 2, (argv, err)
+        assert_one_line(err, f"fs-hil {argv[0]}: error: ", needle)
+    assert checksums(work) == before
+
+
+def test_replay_takes_a_shipped_table_by_name(work, capsys) -> None:
+    out = work / "named"
+    assert main(["replay", SHORT, "--table", "paper", "--original", "none", "--no-plots", "--out", str(out),
+                 "-q"]) == 0
+    assert (out / "metrics.json").is_file()
+
+
+def test_version(capsys) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0 and capsys.readouterr().out.startswith("fs-hil ")
+
+
+def test_replay_sigterm_is_one_line_exit_143_and_leaves_the_old_report(work) -> None:
+    import signal
+    before = checksums(work)
+    rc, rest = interrupt("hil.cli", "replay", "demo", "--out", str(work / "old_report"), cwd=work, ready="t = ",
+                         sig=signal.SIGTERM)
+    assert_interrupted(rc, rest, "fs-hil replay: ", terminated=True)
+    assert checksums(work) == before
+    assert not [p for p in work.iterdir() if p.name.startswith(".old_report")]

@@ -66,3 +66,114 @@ def test_bad_input_through_the_console_entry(tmp_path) -> None:
     proc = run_module("offline_reach.cli", "verify", str(tmp_path / "none.npz"), cwd=tmp_path)
     assert proc.returncode == 2
     assert_one_line(proc.stderr, "fs-reach verify: error: ", "no such table file")
+
+
+# ------------------------------------------------- garbage inputs, bad numbers
+GARBAGE = bytes(range(256)) * 16
+
+
+def test_garbage_configs_bad_axes_and_wrong_suffixes_are_one_line_exit_2(tmp_path, capsys) -> None:
+    junk = tmp_path / "junk.yaml"
+    junk.write_bytes(GARBAGE)
+    before = checksums(tmp_path)
+    cases = [
+        (["build", str(junk), "-o", str(tmp_path / "t.npz")], "not a YAML text file"),
+        (["sweep", str(junk), "-o", str(tmp_path / "sw")], "not a YAML text file"),
+        (["show", "paper", "-o", str(tmp_path / "s.png"), "--gap-max", "nan"], "--gap-max"),
+        (["show", "paper", "-o", str(tmp_path / "s.png"), "--gap-max", "-10"], "--gap-max"),
+        (["export", "paper", "-o", str(tmp_path / "x.png")], "expected a .h file"),
+        (["sweep", "headway", "-o", str(tmp_path / "sw"), "--scheduler", "nonsense://x"],
+         "not a dask scheduler address"),
+    ]
+    for argv, needle in cases:
+        rc, err = _rc_err(capsys, *argv)
+        assert rc == 2, (argv, err)
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert_one_line(lines[-1], f"fs-reach {argv[0]}: error: ", needle)   # a sweep says its plan first
+        assert "Traceback" not in err
+    assert checksums(tmp_path) == before and not (tmp_path / "sw").exists()
+
+
+def test_a_full_disk_on_export_is_one_line_exit_1_and_keeps_the_old_header(tmp_path, capsys, monkeypatch) -> None:
+    import errno
+    import os
+
+    old = tmp_path / "t.h"
+    old.write_text("/* an earlier export */\n")
+    before = checksums(tmp_path)
+
+    def full(fd: int) -> None:   # the data reaches the disk at fsync: there it does not fit
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "fsync", full)
+    rc, err = _rc_err(capsys, "export", "paper", "-o", str(old))
+    assert rc == 1
+    assert_one_line(err, "fs-reach export: error: ", f"No space left on device: {old}")
+    assert checksums(tmp_path) == before              # no temp file beside it, the old header intact
+
+
+def test_version(capsys) -> None:
+    import pytest
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0 and capsys.readouterr().out.startswith("fs-reach ")
+
+
+def test_build_sigterm_is_one_line_exit_143_and_writes_nothing(tmp_path) -> None:
+    import signal
+    rc, rest = interrupt("offline_reach.cli", "build", "paper", "-o", str(tmp_path / "t.npz"), cwd=tmp_path,
+                         ready="expected", sig=signal.SIGTERM)
+    assert_interrupted(rc, rest, "fs-reach build: ", terminated=True)
+    assert list(tmp_path.iterdir()) == []
+
+
+TINY_SWEEP = """\
+name: tiny
+base: paper
+grid: {gap: [0, 160, 13], rel_speed: [-20, 15, 9], ego_speed: [0, 35, 9]}
+horizon_s: 2.0
+build: {verify_samples: 300, samples_per_round: 300}
+axes:
+  controller.h.0: [0.2, 0.3, 0.4, 0.5]
+"""
+
+
+def test_sweep_ctrl_c_keeps_only_finished_points_and_says_so(tmp_path) -> None:
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import pytest
+    pytest.importorskip("distributed")
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(TINY_SWEEP, encoding="utf-8")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "offline_reach.cli", "sweep", str(spec), "-o", str(out),
+                             "--workers", "1", "--data-dir", str(tmp_path / "none"), "--no-plots", "-q"],
+                            cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 240
+        while not (list((out / "points").glob("*.npz")) if (out / "points").is_dir() else []):
+            assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended before a table was built"
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)      # Ctrl-C at a terminal: the CLI and its workers
+        err = proc.stderr.read()
+        rc = proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    line = assert_interrupted(rc, err, "fs-reach sweep: ")
+    points = out / "points"
+    tables = {p.stem for p in points.glob("*.npz")} if points.is_dir() else set()
+    records = {p.stem for p in points.glob("*.json")} if points.is_dir() else set()
+    assert tables <= records                                   # no table of an unfinished point
+    assert not (list(points.glob(".*")) if points.is_dir() else [])   # no temp file
+    if records:
+        assert f"{len(records)} finished point(s) kept" in line and "resumes" in line
+    else:
+        assert "no output file was written" in line and not out.exists()

@@ -41,7 +41,7 @@ REACH_ROOMS = {
     "certify": {"numba", "scipy", "offline_reach.sim", "offline_reach.data", "fs_ecu.cli_paths"},
     "tables": {"scipy", "offline_reach.solver", "offline_reach.sim", "offline_reach.certify", "fs_ecu.cli_paths"},
     "show": {"matplotlib", "fs_ecu.plots", "offline_reach.data", "fs_ecu.cli_paths"},
-    "sweep": {"numba", "matplotlib", "distributed", "tqdm", "fs_ecu.plots", "hil", "offline_reach.data",
+    "sweep": {"numba", "matplotlib", "distributed", "tqdm", "fs_ecu.plots", "fs_ecu.dask_scheduler", "hil", "offline_reach.data",
               "offline_reach.certify", "offline_reach.tables"},
 }
 # The top level of offline_reach: the package, the fs-reach dispatcher and the shared helpers.

@@ -111,6 +111,7 @@ def _decode_profiles(logs: list[str], profile: str) -> list[str]:
 
 def cmd_decode(args: argparse.Namespace) -> int:
     from fs_ecu.logs.decode import decode_many
+    from fs_ecu.dask_scheduler import SchedulerError
     from fs_ecu.logs.decode.fleet import DecodeFailed, plan_outputs
 
     if args.drive_id is not None and args.format != "parquet":
@@ -150,7 +151,7 @@ def cmd_decode(args: argparse.Namespace) -> int:
         results = decode_many(args.logs, out, profile=profiles, fmt=args.format, rate_hz=args.rate,
                               workers=args.workers, scheduler=args.scheduler, progress=progress,
                               progress_every_s=0.0 if args.quiet else 5.0, drive_id=args.drive_id)
-    except DecodeFailed as exc:
+    except (DecodeFailed, SchedulerError) as exc:
         raise UsageError(str(exc), code=2 if exc.bad_input else 1) from None
     except RuntimeError as exc:  # --scheduler without dask.distributed
         raise UsageError(str(exc)) from None

@@ -9,6 +9,7 @@ from offline_reach.cli_common import EXIT_FAILED, EXIT_OK, InputError, say
 
 def _cmd_sweep(a: argparse.Namespace) -> int:
     """A design sweep on Dask (offline_reach/sweep/run.py); exit 1 when a point failed."""
+    from fs_ecu.dask_scheduler import SchedulerError
     from fs_ecu.model.config import ConfigError
     from offline_reach.sweep.run import run_sweep
     from offline_reach.sweep.spec import load_sweep_spec
@@ -22,6 +23,8 @@ def _cmd_sweep(a: argparse.Namespace) -> int:
         result = run_sweep(spec, a.output, data_dir=a.data_dir, workers=a.workers, scheduler=a.scheduler,
                            numba_threads=a.numba_threads, retry_failed=a.retry_failed, plots=not a.no_plots,
                            quiet=a.quiet, say=say)
+    except SchedulerError as exc:
+        raise InputError(str(exc), code=2 if exc.bad_input else 1) from None
     except RuntimeError as exc:   # no dask.distributed
         raise InputError(str(exc)) from None
     return EXIT_OK if not result.failed else EXIT_FAILED

@@ -30,6 +30,7 @@ from typing import Any, Callable
 
 from fs_ecu.model.atomic import atomic_output
 
+from offline_reach.cli_common import NOTHING_CHANGED, Interrupted, Terminated
 from offline_reach.sweep.point import CERT_KEYS, HIL_KEYS, point_paths, read_point, run_point
 from offline_reach.sweep.spec import SweepSpec
 
@@ -75,7 +76,8 @@ def _client(workers: int | None, scheduler: str | None) -> Any:
     except ImportError:
         raise RuntimeError("fs-reach sweep needs dask.distributed: pip install 'fs-ecu[fleet]'") from None
     if scheduler:
-        return Client(scheduler, timeout="30s")
+        from fs_ecu.dask_scheduler import dask_client
+        return dask_client(scheduler)
     n = max(1, workers or min(2, os.cpu_count() or 1))
     threads = str(max(1, (os.cpu_count() or 1) // n))
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
@@ -89,6 +91,7 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, data_dir: str | Path | No
               say: Callable[[str], None] = print) -> SweepResult:
     """Compute the spec's pending points on Dask, then write summary.csv (and the plots)."""
     out = Path(out_dir)
+    created = [d for d in (out, out / "points") if not d.exists()]   # removed again if Ctrl-C leaves them empty
     (out / "points").mkdir(parents=True, exist_ok=True)
     todo, done = pending_points(spec, out, retry_failed)
     run_id = uuid.uuid4().hex[:12]
@@ -100,32 +103,14 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, data_dir: str | Path | No
     computed: list[str] = []
     dashboard = None
     if todo:
-        client = _client(workers, scheduler)
         try:
-            dashboard = client.dashboard_link
-            say(f"[sweep] dask dashboard: {dashboard}")
-            dd = None if data_dir is None else str(data_dir)
-            futures = [client.submit(run_point, spec, p, str(out), dd, run_id, numba_threads, pure=False,
-                                     key=f"point-{p.key}-{run_id}") for p in todo]
-            by_key = {f.key: p for f, p in zip(futures, todo)}
-            from distributed import as_completed
-            from tqdm import tqdm
-            with tqdm(total=len(futures), desc="[sweep] points", disable=quiet, unit="pt") as bar:
-                for fut in as_completed(futures):
-                    p = by_key[fut.key]
-                    try:
-                        rec = fut.result()
-                    except Exception as exc:      # the worker died: record it here
-                        rec = _lost(spec, p, out, run_id, exc)
-                    computed.append(p.key)
-                    bar.update(1)
-                    if rec.get("status") != "ok":
-                        bar.write(f"[sweep] point {p.key} {p.values} failed: {rec.get('error')}")
-        finally:
-            cluster = getattr(client, "cluster", None)
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            dashboard = _compute(spec, todo, out, data_dir, run_id, workers, scheduler, numba_threads, quiet, say,
+                                 computed)
+        except KeyboardInterrupt as exc:
+            raise _interrupted(todo, out, computed, created, exc) from None
+        except BaseException:
+            _remove_empty(created)
+            raise
     records = [r for r in (read_point(point_paths(out, k)[1]) for k in _keys(spec)) if r is not None]
     summary = write_summary(spec, records, out / "summary.csv")
     result = SweepResult(records, computed, done, summary, dashboard=dashboard)
@@ -135,6 +120,69 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, data_dir: str | Path | No
     say(f"[sweep] wrote {summary} ({len(records)} points, {len(result.failed)} failed)"
         + "".join(f"\n[sweep] wrote {p}" for p in result.plots))
     return result
+
+
+def _compute(spec: SweepSpec, todo: list, out: Path, data_dir: str | Path | None, run_id: str, workers: int | None,
+             scheduler: str | None, numba_threads: int | None, quiet: bool, say: Callable[[str], None],
+             computed: list[str]) -> str | None:
+    """Run the pending points on Dask; each finished key goes into `computed`. Returns the dashboard link."""
+    client = _client(workers, scheduler)
+    try:
+        dashboard = client.dashboard_link
+        say(f"[sweep] dask dashboard: {dashboard}")
+        dd = None if data_dir is None else str(data_dir)
+        futures = [client.submit(run_point, spec, p, str(out), dd, run_id, numba_threads, pure=False,
+                                 key=f"point-{p.key}-{run_id}") for p in todo]
+        by_key = {f.key: p for f, p in zip(futures, todo)}
+        from distributed import as_completed
+        from tqdm import tqdm
+        with tqdm(total=len(futures), desc="[sweep] points", disable=quiet, unit="pt") as bar:
+            for fut in as_completed(futures):
+                p = by_key[fut.key]
+                try:
+                    rec = fut.result()
+                except Exception as exc:      # the worker died: record it here
+                    rec = _lost(spec, p, out, run_id, exc)
+                computed.append(p.key)
+                bar.update(1)
+                if rec.get("status") != "ok":
+                    bar.write(f"[sweep] point {p.key} {p.values} failed: {rec.get('error')}")
+    finally:
+        cluster = getattr(client, "cluster", None)
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return dashboard
+
+
+def _interrupted(todo: list, out: Path, computed: list[str], created: list[Path],
+                 exc: KeyboardInterrupt) -> Interrupted:
+    """After Ctrl-C / SIGTERM (the workers are stopped): drop what unfinished points left, say what is kept.
+
+    A point is finished when its JSON is written (written last, atomically); a table (npz) of a point
+    without one is a part of the interrupted work and is removed, as are atomic writers' temp files.
+    """
+    finished = set(computed)
+    for p in todo:
+        npz, js = point_paths(out, p.key)
+        if p.key not in finished and not js.exists():
+            npz.unlink(missing_ok=True)
+    for tmp in (out / "points").glob(".*.tmp"):
+        tmp.unlink(missing_ok=True)
+    _remove_empty(created)
+    kept = sum(point_paths(out, k)[1].exists() for k in finished)
+    note = (f"{kept} finished point(s) kept in {out / 'points'} (the same command resumes); no unfinished "
+            f"point left" if kept else NOTHING_CHANGED)
+    return Interrupted(note, terminated=isinstance(exc, Terminated))
+
+
+def _remove_empty(created: list[Path]) -> None:
+    """The folders this run created, innermost first, where nothing is in them."""
+    for d in reversed(created):
+        try:
+            d.rmdir()
+        except OSError:   # not empty (kept points) or gone
+            pass
 
 
 def _keys(spec: SweepSpec) -> list[str]:

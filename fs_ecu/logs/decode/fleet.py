@@ -15,6 +15,7 @@ import signal
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any, Callable, Sequence
+from fs_ecu.dask_scheduler import dask_client
 from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["decode_one", "decode_many", "plan_outputs", "DecodeFailed"]
@@ -147,11 +148,7 @@ def decode_many(
         errors.append(text if text.startswith(str(log)) else f"{log}: {text}")
         all_input[0] = all_input[0] and isinstance(exc, ValueError)
     if scheduler:
-        try:
-            from distributed import Client
-        except ImportError:
-            raise RuntimeError("--scheduler needs dask.distributed: pip install 'fs-ecu[fleet]'") from None
-        with Client(scheduler, timeout="30s") as client:
+        with dask_client(scheduler) as client:
             futures = [client.submit(decode_one, log, o, prof, fmt, rate_hz, progress_every_s, pure=False)
                        for (log, o), prof in zip(pairs, profiles)]
             index = {f.key: i for i, f in enumerate(futures)}
