@@ -6,7 +6,7 @@
 
 Exit codes (fs_ecu.cli_runner): 0 done, 1 the CAN bus could not be opened, 2 bad
 arguments or input (checked before any simulation), 3 a collision occurred and
---fail-on-collision was given, 130 Ctrl-C; one line on stderr, no traceback. The --out
+--fail-on-collision was given, 130 Ctrl-C, 143 SIGTERM; one line on stderr, no traceback. The --out
 folder is written as a whole (temp folder + rename) or not at all.
 """
 

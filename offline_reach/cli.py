@@ -12,7 +12,8 @@
 Exit status (fs_ecu.cli_runner): 0 success, 1 the table failed verification,
 2 bad input (usage, missing or corrupt table/config/data file, an output that
 cannot be written; all checked before any work), 130 interrupted (Ctrl-C; no
-partial table is ever left behind: writes are temp file + rename). `verify`
+partial table is ever left behind: writes are temp file + rename), 143 SIGTERM
+(handled as Ctrl-C). `verify`
 and `build` say up front how long the sampled checks will take; `--quick`
 makes them a smoke test of seconds. Each room of offline_reach registers its own
 commands (ROOMS below); the build pipeline itself is offline_reach/tables/build.py; progress bars (tqdm, stderr) are silent with -q.

@@ -197,6 +197,7 @@ def test_binary_garbage_as_yaml_or_can_config_or_blf_is_one_line_exit_2(tmp_path
     junk_blf.write_bytes(GARBAGE)
     text_ini = tmp_path / "can.ini"
     text_ini.write_text("no section header\n")
+    good = write_log(fs_drive(duration=1.0).messages, tmp_path / "good.log")
     run = ["run", "--interface", "virtual", "--channel", "fs-garbage-bus", "--table", "none", "--duration", "0.2"]
     before = checksums(tmp_path)
     cases = [
@@ -208,7 +209,7 @@ def test_binary_garbage_as_yaml_or_can_config_or_blf_is_one_line_exit_2(tmp_path
         ([*run, "--bitrate", "-5"], "--bitrate must be > 0"),
         (["decode", str(junk_blf), "-o", str(tmp_path / "o.csv")], "not a readable CAN log"),
         (["overlay", str(junk_blf), "--table", "paper", "-o", str(tmp_path / "o.png")], "not a readable CAN log"),
-        (["decode", str(junk_blf), "-o", str(tmp_path / "o.csv"), "-q", "--scheduler", "nonsense://x"],
+        (["decode", str(good), "-o", str(tmp_path / "o.csv"), "-q", "--scheduler", "nonsense://x"],
          "not a dask scheduler address"),
     ]
     for argv, needle in cases:

@@ -138,18 +138,16 @@ axes:
 """
 
 
-def test_sweep_ctrl_c_keeps_only_finished_points_and_says_so(tmp_path) -> None:
+def _sweep_ctrl_c(tmp_path: Path, out: Path, when: str) -> tuple[int, str]:
+    """Start a sweep in its own process group, Ctrl-C it (the group, as a terminal does) once `when` files exist."""
     import os
     import signal
     import subprocess
     import sys
     import time
 
-    import pytest
-    pytest.importorskip("distributed")
     spec = tmp_path / "spec.yaml"
     spec.write_text(TINY_SWEEP, encoding="utf-8")
-    out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "offline_reach.cli", "sweep", str(spec), "-o", str(out),
                              "--workers", "1", "--data-dir", str(tmp_path / "none"), "--no-plots", "-q"],
                             cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -157,23 +155,36 @@ def test_sweep_ctrl_c_keeps_only_finished_points_and_says_so(tmp_path) -> None:
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 240
-        while not (list((out / "points").glob("*.npz")) if (out / "points").is_dir() else []):
-            assert proc.poll() is None and time.monotonic() < deadline, "the sweep ended before a table was built"
+        while not (list((out / "points").glob(when)) if (out / "points").is_dir() else []):
+            assert proc.poll() is None and time.monotonic() < deadline, f"the sweep ended before {when}"
             time.sleep(0.05)
-        os.killpg(proc.pid, signal.SIGINT)      # Ctrl-C at a terminal: the CLI and its workers
+        os.killpg(proc.pid, signal.SIGINT)
+        assert proc.stderr is not None
         err = proc.stderr.read()
         rc = proc.wait(timeout=120)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    line = assert_interrupted(rc, err, "fs-reach sweep: ")
+    return rc, err
+
+
+def test_sweep_ctrl_c_keeps_only_finished_points_and_says_so(tmp_path) -> None:
+    import pytest
+    pytest.importorskip("distributed")
+    out = tmp_path / "out"
     points = out / "points"
-    tables = {p.stem for p in points.glob("*.npz")} if points.is_dir() else set()
-    records = {p.stem for p in points.glob("*.json")} if points.is_dir() else set()
-    assert tables <= records                                   # no table of an unfinished point
-    assert not (list(points.glob(".*")) if points.is_dir() else [])   # no temp file
-    if records:
-        assert f"{len(records)} finished point(s) kept" in line and "resumes" in line
-    else:
-        assert "no output file was written" in line and not out.exists()
+    # at the first table: that point is unfinished (its JSON is written last), so nothing is kept
+    rc, err = _sweep_ctrl_c(tmp_path, out, "*.npz")
+    line = assert_interrupted(rc, err, "fs-reach sweep: ")
+    if not (points.is_dir() and list(points.glob("*.json"))):
+        assert "no output file was written" in line and not out.exists(), line
+    # at the first finished point (of a new sweep): it is kept, and the line says so
+    out = tmp_path / "out2"
+    points = out / "points"
+    rc, err = _sweep_ctrl_c(tmp_path, out, "*.json")
+    line = assert_interrupted(rc, err, "fs-reach sweep: ")
+    tables, records = {p.stem for p in points.glob("*.npz")}, {p.stem for p in points.glob("*.json")}
+    assert records and tables <= records                        # no table of an unfinished point
+    assert not list(points.glob(".*"))                          # no temp file
+    assert f"{len(records)} finished point(s) kept in {points}" in line and "resumes" in line, line

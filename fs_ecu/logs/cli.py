@@ -110,8 +110,8 @@ def _decode_profiles(logs: list[str], profile: str) -> list[str]:
 
 
 def cmd_decode(args: argparse.Namespace) -> int:
-    from fs_ecu.logs.decode import decode_many
     from fs_ecu.dask_scheduler import SchedulerError
+    from fs_ecu.logs.decode import decode_many
     from fs_ecu.logs.decode.fleet import DecodeFailed, plan_outputs
 
     if args.drive_id is not None and args.format != "parquet":

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import csv
 import os
+import signal
+import threading
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,8 +82,16 @@ def _client(workers: int | None, scheduler: str | None) -> Any:
         return dask_client(scheduler)
     n = max(1, workers or min(2, os.cpu_count() or 1))
     threads = str(max(1, (os.cpu_count() or 1) // n))
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                           env={"NUMBA_NUM_THREADS": threads}, silence_logs=40)
+    # the worker processes start with SIGINT ignored (inherited through exec): a terminal's Ctrl-C reaches
+    # the whole process group, and each worker would print its own traceback; the sweep stops them itself
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if threading.current_thread() is threading.main_thread() \
+        else None
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               env={"NUMBA_NUM_THREADS": threads}, silence_logs=40)
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
     return Client(cluster)
 
 
@@ -107,7 +117,7 @@ def run_sweep(spec: SweepSpec, out_dir: str | Path, *, data_dir: str | Path | No
             dashboard = _compute(spec, todo, out, data_dir, run_id, workers, scheduler, numba_threads, quiet, say,
                                  computed)
         except KeyboardInterrupt as exc:
-            raise _interrupted(todo, out, computed, created, exc) from None
+            raise _interrupted(todo, out, run_id, created, exc) from None
         except BaseException:
             _remove_empty(created)
             raise
@@ -155,22 +165,24 @@ def _compute(spec: SweepSpec, todo: list, out: Path, data_dir: str | Path | None
     return dashboard
 
 
-def _interrupted(todo: list, out: Path, computed: list[str], created: list[Path],
-                 exc: KeyboardInterrupt) -> Interrupted:
+def _interrupted(todo: list, out: Path, run_id: str, created: list[Path], exc: KeyboardInterrupt) -> Interrupted:
     """After Ctrl-C / SIGTERM (the workers are stopped): drop what unfinished points left, say what is kept.
 
-    A point is finished when its JSON is written (written last, atomically); a table (npz) of a point
-    without one is a part of the interrupted work and is removed, as are atomic writers' temp files.
+    A point is finished when its JSON of this run is written (written last, atomically; a worker may
+    finish one the loop had not collected yet); a table (npz) of any other point of this run is a part
+    of the interrupted work and is removed, as are atomic writers' temp files.
     """
-    finished = set(computed)
+    kept = 0
     for p in todo:
         npz, js = point_paths(out, p.key)
-        if p.key not in finished and not js.exists():
+        rec = read_point(js)
+        if rec is not None and rec.get("run_id") == run_id:
+            kept += 1
+        elif rec is None:
             npz.unlink(missing_ok=True)
     for tmp in (out / "points").glob(".*.tmp"):
         tmp.unlink(missing_ok=True)
     _remove_empty(created)
-    kept = sum(point_paths(out, k)[1].exists() for k in finished)
     note = (f"{kept} finished point(s) kept in {out / 'points'} (the same command resumes); no unfinished "
             f"point left" if kept else NOTHING_CHANGED)
     return Interrupted(note, terminated=isinstance(exc, Terminated))
