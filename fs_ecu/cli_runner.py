@@ -145,8 +145,10 @@ def run_cli(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | No
         # From here on the process only exits: a late or repeated SIGINT/SIGTERM (worker threads of a
         # compiled kernel may still be winding down) must not kill it with a signal status
         # instead of the documented 130 / 143.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        main_thread = threading.current_thread() is threading.main_thread()
+        if main_thread:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            term = signal.signal(signal.SIGTERM, signal.SIG_IGN)
         terminated = isinstance(exc, Terminated) or (isinstance(exc, Interrupted) and exc.terminated)
         what = "terminated (SIGTERM)" if terminated else "interrupted (Ctrl-C)"
         note = exc.note if isinstance(exc, Interrupted) else NOTHING_CHANGED
@@ -160,6 +162,8 @@ def run_cli(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | No
             # 130); nothing is left to write, every output is atomic and was not committed.
             _flush_std()
             os._exit(code)
+        if main_thread:   # called in-process (tests): the caller's SIGTERM handling goes on
+            signal.signal(signal.SIGTERM, term)
         return code
     except BrokenPipeError:
         # the reader of stdout went away (`| head`): stop quietly, as Unix tools do

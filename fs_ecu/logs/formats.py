@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import gzip
 from pathlib import Path
-from typing import IO, Any, Iterator
+from typing import IO, Any, Generator
 
 from fs_ecu.model.errors import FsEcuError
 
@@ -40,7 +40,7 @@ class LogFormatError(FsEcuError, ValueError):
         super().__init__(reason, source=source, message=f"{where}: {reason}")
 
 
-def can_log_messages(path: str | Path) -> Iterator[Any]:
+def can_log_messages(path: str | Path) -> Generator[Any, None, None]:
     """The frames of a CAN log, read by python-can's ``can.LogReader`` (imported here, lazily).
 
     Why here: python-can's readers fail on a corrupt or foreign file with their own internals
@@ -53,7 +53,7 @@ def can_log_messages(path: str | Path) -> Iterator[Any]:
     src = str(path)
     try:
         reader = can.LogReader(src)
-    except (OSError, ImportError, NotImplementedError) as exc:
+    except (ValueError, OSError, ImportError, NotImplementedError) as exc:   # no reader for the suffix, ...
         raise LogFormatError(src, f"python-can cannot read this file: {exc}") from None
     except Exception as exc:  # the reader checks the file's header when it opens
         raise LogFormatError(src, f"not a readable CAN log ({type(exc).__name__}: {exc})") from None
