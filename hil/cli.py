@@ -6,7 +6,7 @@
 
 Exit codes (fs_ecu.cli_runner): 0 done, 1 the CAN bus could not be opened, 2 bad
 arguments or input (checked before any simulation), 3 a collision occurred and
---fail-on-collision was given, 130 Ctrl-C; one line on stderr, no traceback. The --out
+--fail-on-collision was given, 130 Ctrl-C, 143 SIGTERM; one line on stderr, no traceback. The --out
 folder is written as a whole (temp folder + rename) or not at all.
 """
 
@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
+from contextlib import closing
 from pathlib import Path
 from typing import Sequence
 
-from fs_ecu.cli_runner import RunFailure, UsageError, run_cli
+from fs_ecu.cli_runner import RunFailure, UsageError, add_version, run_cli
 from fs_ecu.vehicles import DEFAULT_VEHICLE, default_profile, vehicle_names
 
 from .vehicles import hil_vehicle
@@ -48,6 +50,7 @@ def _interval(text: str) -> tuple[float, float]:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fs-hil", description=__doc__.split("\n\n")[0])
+    add_version(parser)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     rp = sub.add_parser("replay", help="replay a drive in closed loop against the ECU, write report + plots",
@@ -275,8 +278,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_play(args: argparse.Namespace) -> int:
     import can
 
+    from fs_ecu.ecu.run import check_bitrate
     from fs_ecu.logs.decode.frames import LogFormatError
     from fs_ecu.logs.decode.sniff import check_input
+    from fs_ecu.logs.formats import can_log_messages
 
     from .play import play_log
 
@@ -292,10 +297,18 @@ def cmd_play(args: argparse.Namespace) -> int:
         check_input(args.log, accept=("can",))
     except LogFormatError as exc:
         raise UsageError(str(exc)) from None
-    if args.speed < 0:
-        raise UsageError(f"--speed must be >= 0, got {args.speed}")
+    if not (math.isfinite(args.speed) and args.speed >= 0):
+        raise UsageError(f"--speed must be a number >= 0, got {args.speed}")
+    if not args.max_gap > 0:   # nan fails too; inf: never shorten a pause
+        raise UsageError(f"--max-gap must be > 0 s, got {args.max_gap}")
     if args.limit is not None and args.limit < 1:
         raise UsageError(f"--limit must be >= 1, got {args.limit}")
+    check_bitrate(args.bitrate)
+    try:   # the first frame before the bus opens: a file python-can cannot read is bad input
+        with closing(can_log_messages(args.log)) as frames:
+            next(frames, None)
+    except LogFormatError as exc:
+        raise UsageError(str(exc)) from None
     kwargs = {"interface": args.interface, "channel": args.channel}
     if args.bitrate:
         kwargs["bitrate"] = args.bitrate
@@ -307,6 +320,8 @@ def cmd_play(args: argparse.Namespace) -> int:
     try:
         stats = play_log(args.log, bus, speed=args.speed, ids=ids, limit=args.limit, skip_gaps_s=args.max_gap,
                          on_progress=lambda n: _info(f"  {n} frames"))
+    except LogFormatError as exc:
+        raise UsageError(str(exc)) from None
     except (ValueError, OSError) as exc:
         raise UsageError(f"cannot play {args.log}: {exc}") from None
     finally:

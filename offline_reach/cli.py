@@ -12,7 +12,8 @@
 Exit status (fs_ecu.cli_runner): 0 success, 1 the table failed verification,
 2 bad input (usage, missing or corrupt table/config/data file, an output that
 cannot be written; all checked before any work), 130 interrupted (Ctrl-C; no
-partial table is ever left behind: writes are temp file + rename). `verify`
+partial table is ever left behind: writes are temp file + rename), 143 SIGTERM
+(handled as Ctrl-C). `verify`
 and `build` say up front how long the sampled checks will take; `--quick`
 makes them a smoke test of seconds. Each room of offline_reach registers its own
 commands (ROOMS below); the build pipeline itself is offline_reach/tables/build.py; progress bars (tqdm, stderr) are silent with -q.
@@ -25,7 +26,7 @@ import sys
 from importlib import import_module
 from typing import Sequence
 
-from fs_ecu.cli_runner import run_cli
+from fs_ecu.cli_runner import add_version, run_cli
 from offline_reach.cli_common import EXIT_FAILED, EXIT_INPUT, EXIT_INTERRUPTED, EXIT_OK
 
 __all__ = ["main", "EXIT_OK", "EXIT_FAILED", "EXIT_INPUT", "EXIT_INTERRUPTED"]
@@ -37,6 +38,7 @@ ROOMS = ("tables", "show", "data", "certify", "sweep")
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="fs-reach", description=__doc__.split("\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_version(p)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for room in ROOMS:
         import_module(f"offline_reach.{room}.cli").register(sub)
