@@ -278,7 +278,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_play(args: argparse.Namespace) -> int:
     import can
 
-    from fs_ecu.ecu.run import check_bitrate
+    from fs_ecu.run import check_bitrate
     from fs_ecu.logs.decode.frames import LogFormatError
     from fs_ecu.logs.decode.sniff import check_input
     from fs_ecu.logs.formats import can_log_messages
