@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fs_ecu.model.controller import (FallbackParams, FollowerStopperParams, ParameterError, controller_command,
-                               controller_from_mapping, fallback_brake, follower_stopper, switching_gaps)
+                                     controller_from_mapping, fallback_brake, follower_stopper)
+from law_helpers import switching_gaps
 
 MOD = FollowerStopperParams.modified()
 ORIG = FollowerStopperParams.original()
@@ -33,7 +34,8 @@ CASES = [
 
 
 @pytest.mark.parametrize("p, rel, ego, x1, x2, x3, v", CASES)
-def test_switching_gaps_hand_computed(p, rel, ego, x1, x2, x3, v) -> None:
+def test_the_oracle_gaps_are_the_hand_computed_ones(p, rel, ego, x1, x2, x3, v) -> None:
+    # the tests' oracle of x_j (tests/law_helpers.py), which the boundary tests below lean on
     assert switching_gaps(rel, ego, p) == pytest.approx((x1, x2, x3), abs=1e-12)
 
 

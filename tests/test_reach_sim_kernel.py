@@ -3,7 +3,7 @@
 Both engines must give the same min_t l (<= 1e-9 m) on random states for every
 adversary of the verify set (the grad-V feedback included), with and without
 the command hold, under the FollowerStopper, the fallback and the literal model;
-and the compiled controller must be the numpy follower_stopper on random
+and the kernels' controller must be the model's, bit for bit, on random
 inputs that straddle its region switches.
 """
 
@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 
 from fs_ecu.model.config import load_config
-from fs_ecu.model.controller import FollowerStopperParams, follower_stopper, switching_gaps
-from offline_reach.sim.kernels import _fs_cmd
+from fs_ecu.model.controller import FollowerStopperParams, controller_command, follower_stopper
+from law_helpers import straddling_states
+from offline_reach.sim.kernels import _command, command_of
 from offline_reach.sim.simulate import ClosedLoop, default_adversaries, simulate_min_target
 from fs_ecu.model.table import SafetyTable
 
@@ -67,22 +68,18 @@ def test_fallback_controller_matches_numpy() -> None:
     assert np.abs(fast.min_target - ref.min_target).max() <= TOL
 
 
-def test_compiled_controller_is_follower_stopper_across_region_switches() -> None:
+def test_kernel_command_is_the_models_law_across_region_switches() -> None:
     rng = np.random.default_rng(5)
-    for p in (FollowerStopperParams(), FollowerStopperParams.original(),
+    for p in (FollowerStopperParams(), FollowerStopperParams.original(), load_config("paper").fallback(),
               FollowerStopperParams(h=(0.2, 0.9, 2.4), omega=(3.0, 6.0, 9.0))):
-        rel, ego = rng.uniform(-20.0, 15.0, 4000), rng.uniform(0.0, 35.0, 4000)
-        x = np.stack(switching_gaps(rel, ego, p))
-        # gaps on, just below and just above each switching gap, and uniform ones
-        gap = np.concatenate([x[rng.integers(0, 3, 4000), np.arange(4000)] + rng.choice([-1e-7, 0.0, 1e-7], 4000),
-                              rng.uniform(0.0, 120.0, 4000)])
-        rel2, ego2 = np.tile(rel, 2), np.tile(ego, 2)
-        ref, region = follower_stopper(gap, rel2, ego2, p)
-        inv2a = 1.0 / (2.0 * np.array(p.alpha))
-        got = np.array([_fs_cmd(g, r, e, np.array(p.omega), inv2a, np.array(p.h), p.r)
-                        for g, r, e in zip(gap, rel2, ego2)])
-        assert set(np.unique(region)) == {0, 1, 2, 3}
-        assert np.abs(got - ref).max() <= TOL
+        fs = p if isinstance(p, FollowerStopperParams) else FollowerStopperParams()
+        gap, rel, ego = straddling_states(rng, 1500, fs)
+        law, cmd = command_of(p)
+        got = np.array([_command(g, r, e, law, cmd) for g, r, e in zip(gap, rel, ego)])
+        ref = np.array([controller_command(float(g), float(r), float(e), p)[0] for g, r, e in zip(gap, rel, ego)])
+        assert np.array_equal(got, ref)
+        if p is fs:
+            assert set(np.unique(follower_stopper(gap, rel, ego, p)[1])) == {0, 1, 2, 3}
 
 
 def test_engine_choice_is_checked() -> None:

@@ -30,11 +30,16 @@ When disengaged the command ramps down from its last value at
 ``failsafe_decel`` (the vehicle does not track it; it tells a gateway that
 keeps following SPEED_CMD what to do). On (re-)engagement the limiter starts
 from the ego's current speed, so engaging never commands a step.
+
+The rise step itself is :func:`fs_ecu.model.limiter.rise_limited`, the one definition that the
+certificate's closed-loop check compiles too; this class adds the clamp, the cap and the ramp.
 """
 
 from __future__ import annotations
 
 import math
+
+from fs_ecu.model.limiter import rise_limited
 
 __all__ = ["CommandLimiter"]
 
@@ -71,21 +76,8 @@ class CommandLimiter:
         target = self._clamp(target)
         if cap is not None and cap < target:   # only lowers (a NaN cap compares False: no cap)
             target = cap if cap > 0.0 else 0.0
-        prev = self.value
-        if target <= prev or dt <= 0.0:
-            out = target if target <= prev else prev
-            self.rate = 0.0
-        else:
-            rate = self.rate + self.max_jerk * dt
-            if rate > self.max_accel:
-                rate = self.max_accel
-            out = prev + rate * dt
-            if out >= target:
-                out = target
-                rate = (target - prev) / dt
-            self.rate = rate
-        self.value = out
-        return out
+        self.value, self.rate = rise_limited(self.value, self.rate, target, dt, self.max_accel, self.max_jerk)
+        return self.value
 
     def disengaged(self, dt: float) -> float:
         """Fail-safe ramp: down from the last value at failsafe_decel, to 0."""

@@ -15,17 +15,22 @@ of eq. (10):
 
 With h = (0, 0, 0) it is the original FollowerStopper.
 
-The function accepts numpy arrays (broadcast) or plain floats. The scalar path
-exists because the ECU calls it every cycle and numpy's per-call overhead on
-0-d inputs is tens of microseconds; both paths evaluate the same formulas and
-tests check they agree bit for bit.
+:func:`fs_law` is the law's one definition: plain floats in and out, its numbers in a
+:class:`FsLaw` (a NamedTuple of floats), so that the ECU calls it as it stands every cycle and
+offline_reach compiles this very function with numba (``offline_reach.sim.law``) for its
+simulation kernels and the certificate's flow. :func:`fallback_law` is the same for the
+guard's fallback. The array path of :func:`follower_stopper` and :func:`fallback_brake`
+applies the scalar functions element by element (``np.frompyfunc``): it is used once per solve
+on the grid and in tests, where its speed does not matter, and it cannot drift from the scalar
+one. Nothing here imports numba: the ECU installs without it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from functools import cached_property
+from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 
@@ -39,7 +44,9 @@ __all__ = [
     "follower_stopper",
     "fallback_brake",
     "controller_command",
-    "switching_gaps",
+    "FsLaw",
+    "fs_law",
+    "fallback_law",
     "ORIGINAL_H",
     "MODIFIED_H",
 ]
@@ -68,6 +75,25 @@ def _triple(name: str, value: Any) -> tuple[float, float, float]:
     if not all(math.isfinite(v) for v in vals):
         raise ParameterError(f"{name} must be finite, got {vals}", key=f"{name}")
     return vals  # type: ignore[return-value]
+
+
+class FsLaw(NamedTuple):
+    """The FollowerStopper's numbers as :func:`fs_law` reads them: ten floats (numba types it as a tuple).
+
+    inv2a_j = 1 / (2 alpha_j): the law multiplies by it, as a division costs several times a
+    product in the compiled simulation's inner loop.
+    """
+
+    omega1: float
+    omega2: float
+    omega3: float
+    inv2a1: float
+    inv2a2: float
+    inv2a3: float
+    h1: float
+    h2: float
+    h3: float
+    r: float
 
 
 @dataclass(frozen=True)
@@ -118,6 +144,11 @@ class FollowerStopperParams:
     @classmethod
     def modified(cls) -> "FollowerStopperParams":
         return cls(h=MODIFIED_H, name="modified_followerstopper")
+
+    @cached_property
+    def law(self) -> FsLaw:
+        """The checked parameters in the form the law reads (computed once per instance)."""
+        return FsLaw(*self.omega, *(1.0 / (2.0 * a) for a in self.alpha), *self.h, self.r)
 
     def to_meta(self) -> dict[str, Any]:
         return {
@@ -184,79 +215,65 @@ class FallbackParams:
 ControllerParams = FollowerStopperParams | FallbackParams
 
 
-def switching_gaps(rel_speed: Any, ego_speed: Any, p: FollowerStopperParams) -> tuple[Any, Any, Any]:
-    """Switching gaps x_1, x_2, x_3 (m) for arrays or floats."""
-    if isinstance(rel_speed, float) and isinstance(ego_speed, float):
-        vr = rel_speed if rel_speed < 0.0 else 0.0
-        vr2 = vr * vr
-        return tuple(  # type: ignore[return-value]
-            p.omega[j] + vr2 / (2.0 * p.alpha[j]) + p.h[j] * ego_speed for j in range(3)
-        )
-    vr = np.minimum(np.asarray(rel_speed, dtype=float), 0.0)
-    vr2 = vr * vr
-    ego = np.asarray(ego_speed, dtype=float)
-    return tuple(p.omega[j] + vr2 / (2.0 * p.alpha[j]) + p.h[j] * ego for j in range(3))  # type: ignore[return-value]
+def fs_law(gap: float, rel_speed: float, ego_speed: float, law: FsLaw) -> tuple[float, int]:
+    """The FollowerStopper: (v_cmd in m/s, region 0..3) for one state (the module docstring's formulas).
 
-
-def _fs_scalar(gap: float, rel_speed: float, ego_speed: float, p: FollowerStopperParams) -> tuple[float, int]:
+    The one definition of the law. Plain floats and one NamedTuple, no numpy and no method calls,
+    so that numba compiles it unchanged; a switching gap is formed only once its region is reached
+    (the ECU runs this every cycle).
+    """
     vr = rel_speed if rel_speed < 0.0 else 0.0
     vr2 = vr * vr
-    om, al, hh, r = p.omega, p.alpha, p.h, p.r
-    x1 = om[0] + vr2 / (2.0 * al[0]) + hh[0] * ego_speed
+    x1 = law.omega1 + vr2 * law.inv2a1 + law.h1 * ego_speed
     if gap <= x1:
         return 0.0, 0
+    r = law.r
     v_lead = ego_speed + rel_speed
     v = v_lead if v_lead > 0.0 else 0.0
     if v > r:
         v = r
-    x2 = om[1] + vr2 / (2.0 * al[1]) + hh[1] * ego_speed
+    x2 = law.omega2 + vr2 * law.inv2a2 + law.h2 * ego_speed
     if gap <= x2:
         return v * (gap - x1) / (x2 - x1), 1
-    x3 = om[2] + vr2 / (2.0 * al[2]) + hh[2] * ego_speed
+    x3 = law.omega3 + vr2 * law.inv2a3 + law.h3 * ego_speed
     if gap <= x3:
         return v + (r - v) * (gap - x2) / (x3 - x2), 2
     return r, 3
 
 
-def _fs_array(gap: Any, rel_speed: Any, ego_speed: Any, p: FollowerStopperParams) -> tuple[np.ndarray, np.ndarray]:
-    gap, rel_speed, ego_speed = np.broadcast_arrays(
-        np.asarray(gap, dtype=float), np.asarray(rel_speed, dtype=float), np.asarray(ego_speed, dtype=float)
-    )
-    x1, x2, x3 = switching_gaps(rel_speed, ego_speed, p)
-    v = np.minimum(np.maximum(ego_speed + rel_speed, 0.0), p.r)
-    # Each branch is evaluated only where it applies (x_j widths are > 0 by the
-    # parameter checks, so no division by zero anywhere).
-    region = np.where(gap <= x1, 0, np.where(gap <= x2, 1, np.where(gap <= x3, 2, 3))).astype(np.int8)
-    v_cmd = np.full(gap.shape, p.r, dtype=float)
-    v_cmd[region == 0] = 0.0
-    m1 = region == 1
-    v_cmd[m1] = v[m1] * (gap[m1] - x1[m1]) / (x2[m1] - x1[m1])
-    m2 = region == 2
-    v_cmd[m2] = v[m2] + (p.r - v[m2]) * (gap[m2] - x2[m2]) / (x3[m2] - x2[m2])
-    return v_cmd, region
+def fallback_law(ego_speed: float, offset: float) -> float:
+    """The guard's fallback command max(v_ego - offset, 0) (offset: :attr:`FallbackParams.offset`); NaN -> 0."""
+    v = ego_speed - offset
+    return v if v > 0.0 else 0.0
+
+
+def _elementwise(fn: Any, gap: Any, rel_speed: Any, ego_speed: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(v_cmd, region) of a scalar law ``fn(gap, rel, ego) -> (v, region)`` over broadcast arrays."""
+    args = np.broadcast_arrays(np.asarray(gap, dtype=float), np.asarray(rel_speed, dtype=float),
+                               np.asarray(ego_speed, dtype=float))
+    v, region = np.frompyfunc(fn, 3, 2)(*args)
+    return np.asarray(v, dtype=float).reshape(args[0].shape), np.asarray(region, dtype=np.int8).reshape(args[0].shape)
 
 
 def follower_stopper(gap: Any, rel_speed: Any, ego_speed: Any, p: FollowerStopperParams) -> tuple[Any, Any]:
     """Commanded speed (m/s) and region (0..3) of the (modified) FollowerStopper.
 
     gap: m, rel_speed: lead minus ego (m/s), ego_speed: m/s. Floats in, floats
-    out (fast path for the real-time loop); anything else is treated as arrays
-    and broadcast.
+    out (the real-time loop: :func:`fs_law` itself); anything else is treated as
+    arrays, broadcast, and evaluated element by element with :func:`fs_law`.
     """
     if type(gap) is float and type(rel_speed) is float and type(ego_speed) is float:
-        return _fs_scalar(gap, rel_speed, ego_speed, p)
-    return _fs_array(gap, rel_speed, ego_speed, p)
+        return fs_law(gap, rel_speed, ego_speed, p.law)
+    law = p.law
+    return _elementwise(lambda g, r, e: fs_law(g, r, e, law), gap, rel_speed, ego_speed)
 
 
 def fallback_brake(gap: Any, rel_speed: Any, ego_speed: Any, p: FallbackParams) -> tuple[Any, Any]:
-    """The guard's fallback braking speed command; region is always 0."""
+    """The guard's fallback braking speed command (:func:`fallback_law`); region is always 0."""
+    offset = p.offset
     if type(ego_speed) is float:
-        v = ego_speed - p.offset
-        return (v if v > 0.0 else 0.0), 0
-    gap, rel_speed, ego_speed = np.broadcast_arrays(
-        np.asarray(gap, dtype=float), np.asarray(rel_speed, dtype=float), np.asarray(ego_speed, dtype=float)
-    )
-    return np.maximum(ego_speed - p.offset, 0.0), np.zeros(gap.shape, dtype=np.int8)
+        return fallback_law(ego_speed, offset), 0
+    return _elementwise(lambda g, r, e: (fallback_law(e, offset), 0), gap, rel_speed, ego_speed)
 
 
 def controller_command(gap: Any, rel_speed: Any, ego_speed: Any, p: ControllerParams) -> tuple[Any, Any]:

@@ -35,6 +35,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from offline_reach.sim.law import LAW_SIZE, fs_law, law_from_array, law_jit
+
 __all__ = ["ego_delta", "ego_delta_integral", "fs_command", "measured_box", "period_box",
            "period_boxes", "ACTION_FS", "ACTION_FB"]
 
@@ -42,7 +44,9 @@ ACTION_FS = 0
 ACTION_FB = 1
 
 
-# Indices into the packed float64 parameter vector (numba reads module-level ints, not class attributes).
+# Indices into the packed float64 parameter vector (numba reads module-level ints, not class attributes);
+# offline_reach.certify.params.pack fills it. The FollowerStopper's numbers are one block, the model's
+# FsLaw in its field order (law_from_array reads it back).
 P_TAU = 0
 P_UMIN = 1
 P_UMAX = 2
@@ -57,18 +61,9 @@ P_N_E = 10
 P_FB_OFFSET = 11
 P_CRIT_H = 12
 P_EPS = 13
-P_OM1 = 14
-P_OM2 = 15
-P_OM3 = 16
-P_AL1 = 17
-P_AL2 = 18
-P_AL3 = 19
-P_H1 = 20
-P_H2 = 21
-P_H3 = 22
-P_R = 23
-P_SUBSTEPS = 24
-P_SIZE = 25
+P_LAW = 14
+P_SUBSTEPS = P_LAW + LAW_SIZE
+P_SIZE = P_SUBSTEPS + 1
 
 
 @njit(cache=True)
@@ -100,26 +95,10 @@ def ego_delta_integral(s: float, w0: float, tau: float, umin: float, umax: float
     return w0 * (s - tau * (1.0 - math.exp(-s / tau)))
 
 
-@njit(cache=True)
+@law_jit()
 def fs_command(gap: float, rel: float, ego: float, p: np.ndarray) -> float:
-    """The FollowerStopper's speed command (same formulas as fs_ecu.model.controller._fs_scalar)."""
-    vr = rel if rel < 0.0 else 0.0
-    vr2 = vr * vr
-    x1 = p[P_OM1] + vr2 / (2.0 * p[P_AL1]) + p[P_H1] * ego
-    if gap <= x1:
-        return 0.0
-    v_lead = ego + rel
-    v = v_lead if v_lead > 0.0 else 0.0
-    r = p[P_R]
-    if v > r:
-        v = r
-    x2 = p[P_OM2] + vr2 / (2.0 * p[P_AL2]) + p[P_H2] * ego
-    if gap <= x2:
-        return v * (gap - x1) / (x2 - x1)
-    x3 = p[P_OM3] + vr2 / (2.0 * p[P_AL3]) + p[P_H3] * ego
-    if gap <= x3:
-        return v + (r - v) * (gap - x2) / (x3 - x2)
-    return r
+    """The FollowerStopper's speed command: the model's own fs_law on the packed law (p[P_LAW:])."""
+    return fs_law(gap, rel, ego, law_from_array(p, P_LAW))[0]
 
 
 @njit(cache=True)
@@ -164,7 +143,7 @@ def measured_box(g_lo: float, g_hi: float, r_lo: float, r_hi: float, e_lo: float
     return mg_lo, mg_hi, mr_lo, mr_hi, me_lo, me_hi, ml_lo, ml_hi
 
 
-@njit(cache=True)
+@law_jit()
 def _command_hi(g_lo: float, g_hi: float, r_lo: float, r_hi: float, e_lo: float, e_hi: float,
                 action: int, p: np.ndarray) -> tuple:
     """(v_hi over the box, w_hi = max over the box of v - e)."""
@@ -191,7 +170,7 @@ def _command_hi(g_lo: float, g_hi: float, r_lo: float, r_hi: float, e_lo: float,
     return v_hi, w_hi
 
 
-@njit(cache=True)
+@law_jit()
 def period_box(g_lo: float, g_hi: float, r_lo: float, r_hi: float, e_lo: float, e_hi: float,
                action: int, p: np.ndarray, out: np.ndarray) -> float:
     """Box after one period T into `out` (g_lo, g_hi, r_lo, r_hi, e_lo, e_hi); returns a lower bound of
@@ -277,7 +256,7 @@ def period_box(g_lo: float, g_hi: float, r_lo: float, r_hi: float, e_lo: float, 
     return lmin - eps
 
 
-@njit(cache=True, parallel=True)
+@law_jit(parallel=True)
 def period_boxes(boxes: np.ndarray, action: int, p: np.ndarray) -> tuple:
     """period_box over an (n, 6) array of boxes: (n, 6) successor boxes and (n,) criterion bounds."""
     n = boxes.shape[0]

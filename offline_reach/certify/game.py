@@ -15,6 +15,7 @@ from numba import njit, prange
 
 from offline_reach.certify.fallback import lookup
 from offline_reach.certify.flow import ACTION_FB, ACTION_FS, period_box
+from offline_reach.sim.law import law_jit
 
 __all__ = ["transitions", "fcells", "prefix_sum", "box_count", "greatest_fixed_point", "index_range"]
 
@@ -35,7 +36,7 @@ def index_range(axis: np.ndarray, lo: float, hi: float) -> tuple:
     return i0, i1, below, above
 
 
-@njit(cache=True, parallel=True)
+@law_jit(parallel=True)
 def transitions(ga: np.ndarray, ra: np.ndarray, ea: np.ndarray, p: np.ndarray,
                 m: np.ndarray, m_L0: float, m_e0: float, m_step: float) -> tuple:
     """For every cell and action: criterion bound over the period, touched index range, exit flags.

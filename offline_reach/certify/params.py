@@ -31,9 +31,8 @@ import numpy as np
 
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.controller import FollowerStopperParams
-from offline_reach.certify.flow import (P_AL1, P_AL2, P_AL3, P_CRIT_H, P_DMAX, P_DMIN, P_EPS, P_FB_OFFSET,
-                                        P_H1, P_H2, P_H3, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R, P_OM1,
-                                        P_OM2, P_OM3, P_R, P_SIZE, P_SUBSTEPS, P_T, P_TAU, P_UMAX, P_UMIN)
+from offline_reach.certify.flow import (P_CRIT_H, P_DMAX, P_DMIN, P_EPS, P_FB_OFFSET, P_LAT_E, P_LAT_R, P_LAW,
+                                        P_N_E, P_N_G, P_N_R, P_SIZE, P_SUBSTEPS, P_T, P_TAU, P_UMAX, P_UMIN)
 
 __all__ = ["CertifyParams", "pack"]
 
@@ -77,7 +76,7 @@ class CertifyParams:
 
 
 def pack(config: EcuConfig, cp: CertifyParams) -> np.ndarray:
-    """The packed parameter vector of certify_flow for this closed loop."""
+    """The packed parameter vector of offline_reach.certify.flow for this closed loop."""
     ctrl = config.controller
     if not isinstance(ctrl, FollowerStopperParams):
         raise ValueError("certify needs a FollowerStopper closed loop (the fallback is the second action)")
@@ -92,9 +91,6 @@ def pack(config: EcuConfig, cp: CertifyParams) -> np.ndarray:
     p[P_FB_OFFSET] = fb.offset
     p[P_CRIT_H] = config.criterion.h
     p[P_EPS] = cp.eps
-    p[P_OM1], p[P_OM2], p[P_OM3] = ctrl.omega
-    p[P_AL1], p[P_AL2], p[P_AL3] = ctrl.alpha
-    p[P_H1], p[P_H2], p[P_H3] = ctrl.h
-    p[P_R] = ctrl.r
+    p[P_LAW:P_SUBSTEPS] = ctrl.law          # the model's FsLaw, in its field order
     p[P_SUBSTEPS] = int(cp.substeps)
     return p

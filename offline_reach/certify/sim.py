@@ -19,11 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from fs_ecu.model.controller import FallbackParams, FollowerStopperParams, fallback_brake, follower_stopper
+from fs_ecu.model.controller import FallbackParams, FollowerStopperParams
 from offline_reach.certify.fallback import curvature, lookup, point_bound
 from offline_reach.certify.flow import (P_DMAX, P_DMIN, P_FB_OFFSET, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R,
                                         P_T, P_TAU, P_UMAX, P_UMIN, P_CRIT_H, fs_command)
 from offline_reach.certify.guard import DECIDE_FS, decide
+from offline_reach.sim.law import command_array, fallback_law, law_jit, rise_limited
 
 __all__ = ["ego_step", "lead_step", "PeriodSamples", "sample_period", "closed_loop", "scheduled_run"]
 
@@ -118,8 +119,8 @@ def sample_period(rng: np.random.Generator, n: int, p: np.ndarray, axes: tuple, 
     The history is a valid trajectory: the state `age` ago is drawn on the grid and moved forwards with a
     constant ego acceleration in [u_min, u_max] and a constant lead acceleration in [d_min, d_max]; the
     radar frame and the ego frame are read at their own ages. Action 0 (FS) holds the FollowerStopper's
-    command (fs_ecu's function), the fallback's, or a limiter-lowered one; action 1 the fallback's
-    (fs_ecu's fallback_brake) or a lowered one.
+    command (fs_ecu's fs_law, compiled), the fallback's, or a limiter-lowered one; action 1 the fallback's
+    (fs_ecu's fallback_law) or a lowered one.
     """
     tau, umin, umax, dmin, dmax, T = p[P_TAU], p[P_UMIN], p[P_UMAX], p[P_DMIN], p[P_DMAX], p[P_T]
     ga, ra, ea = axes
@@ -138,10 +139,10 @@ def sample_period(rng: np.random.Generator, n: int, p: np.ndarray, axes: tuple, 
     mg = g_r + _pick(rng, n, -n_g, n_g)
     mr = (L_r - e_r) + _pick(rng, n, -n_r, n_r)
     me = np.maximum(e_e + _pick(rng, n, -n_e, n_e), 0.0)
-    v_fb = fallback_brake(mg, mr, me, fb)[0]
+    v_fb = command_array(mg, mr, me, fb)[0]
     choice = rng.random(n)
     if action == 0:
-        v_fs = follower_stopper(mg, mr, me, fs)[0]
+        v_fs = command_array(mg, mr, me, fs)[0]
         top = np.maximum(v_fs, v_fb)
         v = np.where(choice < 0.55, v_fs, np.where(choice < 0.75, v_fb,
                      np.where(choice < 0.95, rng.random(n) * top, 0.0)))
@@ -218,7 +219,7 @@ def _rand(state: np.ndarray, i: int) -> float:
     return float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) / 9007199254740992.0
 
 
-@njit(cache=True)
+@law_jit()
 def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray, ra: np.ndarray,
              ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray,
              mL0: float, me0: float, mstep: float, rate: float, rs: np.ndarray, i: int, sched: np.ndarray,
@@ -281,23 +282,10 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
             target = fs_command(mg, mr, me, p)
             fs_periods += 1
         else:
-            target = me - off
-            if target < 0.0:
-                target = 0.0
-        # the ECU's limiter: rise bounded (accel, jerk), fall unlimited
-        if target <= lim_v:
-            v = target
-            lim_rate = 0.0
-        else:
-            rt = lim_rate + max_jerk * T
-            if rt > max_accel:
-                rt = max_accel
-            v = lim_v + rt * T
-            if v >= target:
-                v = target
-                rt = (target - lim_v) / T
-            lim_rate = rt
-        lim_v = v
+            target = fallback_law(me, off)
+        # the ECU's limiter (the model's rise_limited): rise bounded (accel, jerk), fall unlimited
+        lim_v, lim_rate = rise_limited(lim_v, lim_rate, target, T, max_accel, max_jerk)
+        v = lim_v
         for s in range(n_sub):
             if scheduled:
                 q = step // piece_steps
@@ -316,7 +304,7 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
     return lo, exits, fs_periods
 
 
-@njit(cache=True, parallel=True)
+@law_jit(parallel=True)
 def closed_loop(z0: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray, ra: np.ndarray,
                 ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray,
                 mL0: float, me0: float, mstep: float, switch_rate: np.ndarray, seed: int,
@@ -350,7 +338,7 @@ def _seeds(n: int, seed: int) -> np.ndarray:
     return rs
 
 
-@njit(cache=True)
+@law_jit()
 def scheduled_run(z: np.ndarray, sched: np.ndarray, piece_steps: int, n_periods: int, n_sub: int, p: np.ndarray,
                   ga: np.ndarray, ra: np.ndarray, ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray,
                   S_not_w: np.ndarray, m: np.ndarray, mL0: float, me0: float, mstep: float, signs: np.ndarray,

@@ -6,15 +6,16 @@ tightening and `fs-reach verify` spend ~95 % of a build there. This kernel
 runs each (sample, adversary) trajectory in registers, in parallel over the
 samples (prange), and returns the same min_t l.
 
-It is a transcription, not a second model: the numpy path (the fs_ecu
-functions follower_stopper / fallback_brake, ego_accel, lead_accel,
-lead_speed, trilinear) stays the one source of truth, and every formula
-below keeps its operation order so that the results agree to rounding
-(tests/test_reach_sim_kernel.py: <= 1e-9 m on random states, every
-adversary, with and without the command hold, region switches included).
-Open-loop adversaries come as a precomputed (steps, adversaries) schedule of
-d; the feedback adversary (grad V . f) as the table's dV/d(rel_speed) array,
-read with the project's trilinear rule.
+The controller is the model's own: fs_ecu.model.controller.fs_law and
+fallback_law, compiled by :mod:`offline_reach.sim.law`. The plant step
+(ego_accel, lead_accel, lead_speed, trapezoid gap) and the grad-V lookup
+(trilinear) are transcriptions that keep the numpy path's operation order,
+so that the results agree to rounding (tests/test_reach_sim_kernel.py:
+<= 1e-9 m on random states, every adversary, with and without the command
+hold, region switches included). Open-loop adversaries come as a
+precomputed (steps, adversaries) schedule of d; the feedback adversary
+(grad V . f) as the table's dV/d(rel_speed) array, read with the project's
+trilinear rule.
 
 Threads: numba's (NUMBA_NUM_THREADS, default: all cores); the threading layer
 is the one offline_reach.solver.kernels selects (workqueue: sleeps, does not spin).
@@ -22,50 +23,60 @@ is the one offline_reach.solver.kernels selects (workqueue: sleeps, does not spi
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
 from numba import njit, prange
 
-from fs_ecu.model.controller import FallbackParams
+from fs_ecu.model.controller import FallbackParams, FollowerStopperParams, FsLaw
 
 from offline_reach.progress import ProgressFn
+from offline_reach.sim.law import fallback_law, fs_law, law_jit
 
 from offline_reach.solver import kernels as _layer  # noqa: F401  (selects numba's threading layer before the first parallel call)
 
 if TYPE_CHECKING:
     from offline_reach.sim.simulate import ClosedLoop, GradientAdversary
 
-__all__ = ["min_target_kernel", "run_compiled", "CTRL_FS", "CTRL_FALLBACK"]
+__all__ = ["min_target_kernel", "run_compiled", "Command", "Plant", "Feedback"]
 
 #: samples per kernel call: progress is reported between calls (~0.1-1 s each)
 CALL_SAMPLES = 8192
 #: samples advanced together by one thread (their trajectories interleave; see _min_target_block)
 BLOCK = 8
 
-CTRL_FS, CTRL_FALLBACK = 0, 1
+
+class Command(NamedTuple):
+    """Which controller the loop runs: the FollowerStopper (fs_law on the kernels' `law` argument; the
+    law travels beside this tuple, as numba's parallel loops take no tuple nested in a tuple) or the
+    fallback."""
+
+    fallback: bool        # True: fallback_law(ego, fb_offset); False: fs_law(..., law)
+    fb_offset: float
 
 
-@njit(cache=True, error_model="numpy")
-def _fs_cmd(gap: float, rel: float, ego: float, om: np.ndarray, inv2a: np.ndarray, hh: np.ndarray,
-            r: float) -> float:
-    """follower_stopper's v_cmd (fs_ecu.model.controller._fs_array), branch-free so that LLVM vectorises it.
+class Plant(NamedTuple):
+    """The vehicle model, the criterion's headway and the time grid of the simulation."""
 
-    inv2a = 1 / (2 alpha): a product instead of a division (differs from the
-    reference by an ulp; the law is continuous across its regions, so this never
-    grows). Every region's formula is formed and one is selected.
-    """
-    vr = rel if rel < 0.0 else 0.0
-    vr2 = vr * vr
-    x1 = om[0] + vr2 * inv2a[0] + hh[0] * ego
-    x2 = om[1] + vr2 * inv2a[1] + hh[1] * ego
-    x3 = om[2] + vr2 * inv2a[2] + hh[2] * ego
-    v = ego + rel
-    v = v if v > 0.0 else 0.0
-    v = v if v < r else r
-    c1 = v * (gap - x1) / (x2 - x1)
-    c2 = v + (r - v) * (gap - x2) / (x3 - x2)
-    return 0.0 if gap <= x1 else (c1 if gap <= x2 else (c2 if gap <= x3 else r))
+    tau: float
+    u_min: float
+    u_max: float
+    literal: bool         # the paper's literal model (no standstill rules)
+    crit_h: float         # l = gap - crit_h * ego
+    dt: float
+    k_hold: int           # the command is sampled every k_hold steps
+
+
+class Feedback(NamedTuple):
+    """The grad-V feedback adversary (n_fb = 1) or none (n_fb = 0, placeholder arrays)."""
+
+    n_fb: int
+    ax0: np.ndarray
+    ax1: np.ndarray
+    ax2: np.ndarray
+    dv: np.ndarray        # dV/d(rel_speed) on the table's nodes
+    d_min: float
+    d_max: float
 
 
 @njit(cache=True, error_model="numpy")
@@ -88,11 +99,11 @@ def _cell(axis: np.ndarray, x: float) -> tuple[int, float]:
 
 
 @njit(cache=True, error_model="numpy")
-def _grad_d(gap: float, rel: float, ego: float, ax0: np.ndarray, ax1: np.ndarray, ax2: np.ndarray,
-            dv: np.ndarray, d_min: float, d_max: float) -> float:
+def _grad_d(gap: float, rel: float, ego: float, fb: Feedback) -> float:
     """GradientAdversary.feedback: d_max where dV/d(rel) < 0, else (and off the grid) d_min."""
+    ax0, ax1, ax2, dv = fb.ax0, fb.ax1, fb.ax2, fb.dv
     if not (ax0[0] <= gap <= ax0[-1] and ax1[0] <= rel <= ax1[-1] and ax2[0] <= ego <= ax2[-1]):
-        return d_min
+        return fb.d_min
     i, tx = _cell(ax0, gap)
     j, ty = _cell(ax1, rel)
     k, tz = _cell(ax2, ego)
@@ -104,16 +115,16 @@ def _grad_d(gap: float, rel: float, ego: float, ax0: np.ndarray, ax1: np.ndarray
             for dk in range(2):
                 wz = tz if dk else 1.0 - tz
                 out += wx * wy * wz * np.float64(dv[i + di, j + dj, k + dk])
-    return d_max if out < 0.0 else d_min
+    return fb.d_max if out < 0.0 else fb.d_min
 
 
 @njit(cache=True, error_model="numpy")
-def _step(gap: float, vl: float, ve: float, v_cmd: float, d: float, tau: float, u_min: float, u_max: float,
-          literal: bool, dt: float, half_dt: float) -> tuple[float, float, float]:
+def _step(gap: float, vl: float, ve: float, v_cmd: float, d: float, plant: Plant) -> tuple[float, float, float]:
     """One plant step of the numpy simulator (ego_accel, lead_accel, _step_speed, lead_speed, trapezoid gap).
 
     Written with selects only (no branches), so the loop over adversaries vectorises.
     """
+    tau, u_min, u_max, literal, dt = plant.tau, plant.u_min, plant.u_max, plant.literal, plant.dt
     a_e = (v_cmd - ve) / tau
     a_e = u_min if a_e < u_min else a_e
     a_e = u_max if a_e > u_max else a_e
@@ -128,35 +139,30 @@ def _step(gap: float, vl: float, ve: float, v_cmd: float, d: float, tau: float, 
     ve_new = ve_new if ve_new > 0.0 else 0.0
     ls0 = vl if (literal or vl > 0.0) else 0.0
     ls1 = vl_new if (literal or vl_new > 0.0) else 0.0
-    return gap + half_dt * ((ls0 + ls1) - (ve + ve_new)), vl_new, ve_new
+    return gap + (0.5 * dt) * ((ls0 + ls1) - (ve + ve_new)), vl_new, ve_new
 
 
-@njit(cache=True, error_model="numpy")
-def _command(gap: float, rel: float, ve: float, ctrl: int, om: np.ndarray, al: np.ndarray, hh: np.ndarray,
-             r: float, fb_offset: float) -> float:
-    """controller_command: the FollowerStopper, or fallback_brake's max(v_ego - offset, 0) (a select)."""
-    v_fs = _fs_cmd(gap, rel, ve, om, al, hh, r)
-    v_fb = ve - fb_offset
-    v_fb = v_fb if v_fb > 0.0 else 0.0
-    return v_fs if ctrl == CTRL_FS else v_fb
+@law_jit(error_model="numpy")
+def _command(gap: float, rel: float, ve: float, law: FsLaw, cmd: Command) -> float:
+    """controller_command: the model's fs_law or fallback_law (both formed, one selected: no branch)."""
+    v_fs = fs_law(gap, rel, ve, law)[0]
+    v_fb = fallback_law(ve, cmd.fb_offset)
+    return v_fb if cmd.fallback else v_fs
 
 
-@njit(cache=True, error_model="numpy")
+@law_jit(error_model="numpy")
 def _min_target_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, d_sched: np.ndarray,
-                      n_fb: int, ax0: np.ndarray, ax1: np.ndarray, ax2: np.ndarray, dv: np.ndarray, d_min: float,
-                      d_max: float, ctrl: int, om: np.ndarray, al: np.ndarray, hh: np.ndarray, r: float,
-                      fb_offset: float, tau: float, u_min: float, u_max: float, literal: bool, crit_h: float,
-                      dt: float, k_hold: int, out: np.ndarray) -> None:
+                      fb: Feedback, law: FsLaw, cmd: Command, plant: Plant, out: np.ndarray) -> None:
     """All adversaries of samples n0..n1-1, advanced together.
 
-    The open-loop adversaries of a sample run in one branch-free loop
-    (vectorised by LLVM); the feedback trajectories of the block's samples in
+    The open-loop adversaries of a sample run in one loop (vectorised by LLVM
+    where it can); the feedback trajectories of the block's samples in
     another, where their independence hides the table lookup's latency.
     """
     n_open = d_sched.shape[1]
-    n_adv = n_open + n_fb
+    n_adv = n_open + fb.n_fb
     nb = n1 - n0
-    half_dt = 0.5 * dt
+    crit_h, k_hold = plant.crit_h, plant.k_hold
     gap = np.empty((nb, n_adv))
     ve = np.empty((nb, n_adv))
     vl = np.empty((nb, n_adv))
@@ -172,24 +178,24 @@ def _min_target_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.n
     for s in range(d_sched.shape[0]):
         sample = s % k_hold == 0
         for b in range(nb):
-            for a in range(n_open):     # branch-free body over the open-loop adversaries: vectorised
+            for a in range(n_open):     # the open-loop adversaries: one straight-line body
                 g, l_, e = gap[b, a], vl[b, a], ve[b, a]
-                vc = _command(g, l_ - e, e, ctrl, om, al, hh, r, fb_offset)
+                vc = _command(g, l_ - e, e, law, cmd)
                 vc = vc if sample else v_cmd[b, a]
                 v_cmd[b, a] = vc
-                g, l_, e = _step(g, l_, e, vc, d_sched[s, a], tau, u_min, u_max, literal, dt, half_dt)
+                g, l_, e = _step(g, l_, e, vc, d_sched[s, a], plant)
                 gap[b, a], vl[b, a], ve[b, a] = g, l_, e
                 l_now = g - crit_h * e
                 lmin[b, a] = l_now if l_now < lmin[b, a] else lmin[b, a]
-        for b in range(nb if n_fb else 0):   # the block's feedback lanes: independent chains, interleaved
+        for b in range(nb if fb.n_fb else 0):   # the block's feedback lanes: independent chains, interleaved
             a = n_open
             g, l_, e = gap[b, a], vl[b, a], ve[b, a]
             rel = l_ - e
-            d = _grad_d(g, rel, e, ax0, ax1, ax2, dv, d_min, d_max)
-            vc = _command(g, rel, e, ctrl, om, al, hh, r, fb_offset)
+            d = _grad_d(g, rel, e, fb)
+            vc = _command(g, rel, e, law, cmd)
             vc = vc if sample else v_cmd[b, a]
             v_cmd[b, a] = vc
-            g, l_, e = _step(g, l_, e, vc, d, tau, u_min, u_max, literal, dt, half_dt)
+            g, l_, e = _step(g, l_, e, vc, d, plant)
             gap[b, a], vl[b, a], ve[b, a] = g, l_, e
             l_now = g - crit_h * e
             lmin[b, a] = l_now if l_now < lmin[b, a] else lmin[b, a]
@@ -198,50 +204,48 @@ def _min_target_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.n
             out[a, n0 + b] = lmin[b, a]
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def min_target_kernel(g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, d_sched: np.ndarray, n_fb: int,
-                      ax0: np.ndarray, ax1: np.ndarray, ax2: np.ndarray, dv: np.ndarray, d_min: float,
-                      d_max: float, ctrl: int, om: np.ndarray, al: np.ndarray, hh: np.ndarray, r: float,
-                      fb_offset: float, tau: float, u_min: float, u_max: float, literal: bool, crit_h: float,
-                      dt: float, k_hold: int, out: np.ndarray) -> None:
+@law_jit(parallel=True, error_model="numpy")
+def min_target_kernel(g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, d_sched: np.ndarray, fb: Feedback,
+                      law: FsLaw, cmd: Command, plant: Plant, out: np.ndarray) -> None:
     """out[a, n] = min over the steps of l(z) for sample n under adversary a.
 
-    Adversaries 0..d_sched.shape[1]-1 play the schedule's column; the n_fb (0 or
-    1) after them the grad-V feedback on `dv`. The step is the numpy
+    Adversaries 0..d_sched.shape[1]-1 play the schedule's column; the fb.n_fb (0 or
+    1) after them the grad-V feedback on fb.dv. The step is the numpy
     simulator's: command sampled every k_hold steps, lag model with
     saturation, speeds stopped at 0, gap by the trapezoid rule.
     """
     n_blocks = (g0.size + BLOCK - 1) // BLOCK
     for b in prange(n_blocks):
         n1 = min(g0.size, (b + 1) * BLOCK)
-        _min_target_block(b * BLOCK, n1, g0, r0, e0, d_sched, n_fb, ax0, ax1, ax2, dv, d_min, d_max, ctrl, om, al,
-                          hh, r, fb_offset, tau, u_min, u_max, literal, crit_h, dt, k_hold, out)
+        _min_target_block(b * BLOCK, n1, g0, r0, e0, d_sched, fb, law, cmd, plant, out)
+
+
+def command_of(controller: FollowerStopperParams | FallbackParams) -> tuple[FsLaw, Command]:
+    """The kernels' law and Command for a controller (the fallback's loop carries a valid, unused law)."""
+    if isinstance(controller, FallbackParams):
+        return FollowerStopperParams().law, Command(True, float(controller.offset))
+    return controller.law, Command(False, 0.0)
 
 
 def run_compiled(loop: "ClosedLoop", g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, d_sched: np.ndarray,
                  fb: "GradientAdversary | None", dt: float, k_hold: int, progress: ProgressFn | None,
                  order: Sequence[int]) -> np.ndarray:
     """(adversaries, samples) min_t l, rows in the caller's adversary order (`order`: kernel row -> caller row)."""
-    c, v = loop.controller, loop.vehicle
-    if isinstance(c, FallbackParams):
-        ctrl, om, al, hh, fb_offset = CTRL_FALLBACK, np.zeros(3), np.ones(3), np.zeros(3), c.offset  # al: 1/(2 alpha)
-    else:
-        ctrl, om, al, hh, fb_offset = CTRL_FS, np.array(c.omega), 1.0 / (2.0 * np.array(c.alpha)), np.array(c.h), 0.0
+    v = loop.vehicle
+    law, cmd = command_of(loop.controller)
+    plant = Plant(float(v.tau), float(v.u_min), float(v.u_max), v.model == "literal", float(loop.criterion.h),
+                  float(dt), int(k_hold))
     if fb is not None:
-        axes = tuple(np.ascontiguousarray(a, dtype=np.float64) for a in fb.axes)
-        dv, d_min, d_max = np.ascontiguousarray(fb.dv_drel), fb.d_min, fb.d_max
+        ax0, ax1, ax2 = (np.ascontiguousarray(a, dtype=np.float64) for a in fb.axes)
+        feedback = Feedback(1, ax0, ax1, ax2, np.ascontiguousarray(fb.dv_drel), float(fb.d_min), float(fb.d_max))
     else:
-        axes = (np.zeros(2), np.zeros(2), np.zeros(2))
-        dv, d_min, d_max = np.zeros((2, 2, 2), np.float32), 0.0, 0.0
-    n_fb = 0 if fb is None else 1
+        feedback = Feedback(0, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros((2, 2, 2), np.float32), 0.0, 0.0)
     n = g0.size
-    kern = np.empty((d_sched.shape[1] + n_fb, n))
+    kern = np.empty((d_sched.shape[1] + feedback.n_fb, n))
     for c0 in range(0, n, CALL_SAMPLES):
         c1 = min(n, c0 + CALL_SAMPLES)
         part = np.empty((kern.shape[0], c1 - c0))
-        min_target_kernel(g0[c0:c1], r0[c0:c1], e0[c0:c1], d_sched, n_fb, *axes, dv, float(d_min), float(d_max),
-                          ctrl, om, al, hh, float(c.r), float(fb_offset), v.tau, v.u_min, v.u_max,
-                          v.model == "literal", float(loop.criterion.h), float(dt), int(k_hold), part)
+        min_target_kernel(g0[c0:c1], r0[c0:c1], e0[c0:c1], d_sched, feedback, law, cmd, plant, part)
         kern[:, c0:c1] = part
         if progress is not None:
             progress(c1 / max(n, 1), f"sim {c1}/{n}")

@@ -35,11 +35,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from fs_ecu.model.config import Criterion, EcuConfig
-from fs_ecu.model.controller import ControllerParams, controller_command, controller_from_mapping
+from fs_ecu.model.controller import ControllerParams, controller_from_mapping
 from fs_ecu.model.table import SafetyTable, trilinear
 from fs_ecu.model.vehicle import DisturbanceParams, VehicleParams, ego_accel, lead_accel, lead_speed
 
 from offline_reach.progress import ProgressFn
+from offline_reach.sim.law import command_array
 
 __all__ = [
     "ClosedLoop",
@@ -268,7 +269,7 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
             for row, ai in enumerate(fb_idx, start=len(open_idx)):
                 d[row] = adversaries[ai].feedback(times[s], gap[row], vl[row] - ve[row], ve[row])
             if s % k_hold == 0:   # command period starts: sample the controller, hold v_cmd until the next
-                v_cmd, _ = controller_command(gap, vl - ve, ve, loop.controller)
+                v_cmd, _ = command_array(gap, vl - ve, ve, loop.controller)   # the model's law, compiled
             a_e = ego_accel(v_cmd, ve, loop.vehicle)
             a_l = lead_accel(d, vl, model)
             vl_new = _step_speed(vl, a_l, dt)
