@@ -16,12 +16,11 @@ from fs_ecu.model.controller import FollowerStopperParams
 
 def switching_gaps(rel_speed: Any, ego_speed: Any, p: FollowerStopperParams) -> tuple[Any, Any, Any]:
     """x_1, x_2, x_3 (m) for floats or arrays, bit for bit the ones fs_law compares the gap with."""
-    law = p.law
+    omega1, omega2, omega3, inv2a1, inv2a2, inv2a3, h1, h2, h3, _ = p.law
     vr = np.minimum(np.asarray(rel_speed, dtype=float), 0.0)
     vr2 = vr * vr
     ego = np.asarray(ego_speed, dtype=float)
-    xs = (law.omega1 + vr2 * law.inv2a1 + law.h1 * ego, law.omega2 + vr2 * law.inv2a2 + law.h2 * ego,
-          law.omega3 + vr2 * law.inv2a3 + law.h3 * ego)
+    xs = (omega1 + vr2 * inv2a1 + h1 * ego, omega2 + vr2 * inv2a2 + h2 * ego, omega3 + vr2 * inv2a3 + h3 * ego)
     if np.ndim(xs[0]) == 0:
         return tuple(float(x) for x in xs)   # type: ignore[return-value]
     return xs
@@ -29,13 +28,12 @@ def switching_gaps(rel_speed: Any, ego_speed: Any, p: FollowerStopperParams) -> 
 
 def straddling_states(rng: np.random.Generator, n: int, p: FollowerStopperParams
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """3n states: n on, just below and just above a random switching gap (exactly, and one and a few ulps
-    off), n with rel_speed at and around 0 (the v_rel* clip) and v_lead around 0 and r (the v clip), n uniform."""
+    """3n states: n on or 1-3 ulps either side of a random switching gap; n at the clips (rel_speed at
+    +-0 or a hair from it: v_rel*; lead speed exactly 0 or r: v); n uniform."""
     rel = rng.uniform(-20.0, 15.0, n)
     ego = rng.uniform(0.0, 35.0, n)
     x = np.stack(switching_gaps(rel, ego, p))[rng.integers(0, 3, n), np.arange(n)]
     on = x + rng.integers(-3, 4, n) * np.spacing(x)          # on the gap, or 1-3 ulps off it
-    # the clips: rel_speed in {-tiny, -0.0, 0.0, +tiny, random}, lead speed at 0 or at r
     rel_c = rng.choice([-1e-300, -0.0, 0.0, 1e-300, -1e-9, 1e-9], n)
     ego_c = rng.uniform(0.0, 35.0, n)
     lead_edge = rng.random(n) < 0.5

@@ -73,7 +73,8 @@ class CommandLimiter:
     def engaged(self, target: float, dt: float, cap: float | None = None) -> float:
         """Next command towards `target` (lowered to `cap` if given): rise limited by accel and jerk,
         fall unlimited. `cap` is the driver's set speed (m/s); None or NaN: none."""
-        target = self._clamp(target)
+        r = self.r   # the clamp to [0, r] of _clamp, written out: this runs every cycle
+        target = (target if target < r else r) if target > 0.0 else 0.0
         if cap is not None and cap < target:   # only lowers (a NaN cap compares False: no cap)
             target = cap if cap > 0.0 else 0.0
         self.value, self.rate = rise_limited(self.value, self.rate, target, dt, self.max_accel, self.max_jerk)

@@ -15,8 +15,8 @@ of eq. (10):
 
 With h = (0, 0, 0) it is the original FollowerStopper.
 
-:func:`fs_law` is the law's one definition: plain floats in and out, its numbers in a
-:class:`FsLaw` (a NamedTuple of floats), so that the ECU calls it as it stands every cycle and
+:func:`fs_law` is the law's one definition: plain floats in and out, its numbers in one
+tuple (:data:`FS_LAW_FIELDS`, :attr:`FollowerStopperParams.law`), so that the ECU calls it as it stands every cycle and
 offline_reach compiles this very function with numba (``offline_reach.sim.law``) for its
 simulation kernels and the certificate's flow. :func:`fallback_law` is the same for the
 guard's fallback. The array path of :func:`follower_stopper` and :func:`fallback_brake`
@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Mapping, NamedTuple
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -45,6 +45,7 @@ __all__ = [
     "fallback_brake",
     "controller_command",
     "FsLaw",
+    "FS_LAW_FIELDS",
     "fs_law",
     "fallback_law",
     "ORIGINAL_H",
@@ -77,23 +78,11 @@ def _triple(name: str, value: Any) -> tuple[float, float, float]:
     return vals  # type: ignore[return-value]
 
 
-class FsLaw(NamedTuple):
-    """The FollowerStopper's numbers as :func:`fs_law` reads them: ten floats (numba types it as a tuple).
-
-    inv2a_j = 1 / (2 alpha_j): the law multiplies by it, as a division costs several times a
-    product in the compiled simulation's inner loop.
-    """
-
-    omega1: float
-    omega2: float
-    omega3: float
-    inv2a1: float
-    inv2a2: float
-    inv2a3: float
-    h1: float
-    h2: float
-    h3: float
-    r: float
+#: The FollowerStopper's numbers as :func:`fs_law` reads them, in this order: a plain tuple of floats
+#: (numba types it as one; CPython unpacks an exact tuple fastest). inv2a_j = 1 / (2 alpha_j): the law
+#: multiplies by it, as a division costs several products in the compiled simulation's inner loop.
+FS_LAW_FIELDS = ("omega1", "omega2", "omega3", "inv2a1", "inv2a2", "inv2a3", "h1", "h2", "h3", "r")
+FsLaw = tuple[float, float, float, float, float, float, float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -148,7 +137,7 @@ class FollowerStopperParams:
     @cached_property
     def law(self) -> FsLaw:
         """The checked parameters in the form the law reads (computed once per instance)."""
-        return FsLaw(*self.omega, *(1.0 / (2.0 * a) for a in self.alpha), *self.h, self.r)
+        return (*self.omega, *(1.0 / (2.0 * a) for a in self.alpha), *self.h, self.r)  # type: ignore[return-value]  # 3 + 3 + 3 + 1
 
     def to_meta(self) -> dict[str, Any]:
         return {
@@ -218,24 +207,24 @@ ControllerParams = FollowerStopperParams | FallbackParams
 def fs_law(gap: float, rel_speed: float, ego_speed: float, law: FsLaw) -> tuple[float, int]:
     """The FollowerStopper: (v_cmd in m/s, region 0..3) for one state (the module docstring's formulas).
 
-    The one definition of the law. Plain floats and one NamedTuple, no numpy and no method calls,
-    so that numba compiles it unchanged; a switching gap is formed only once its region is reached
-    (the ECU runs this every cycle).
+    The one definition of the law. Plain floats and one tuple (:data:`FS_LAW_FIELDS`), no numpy and
+    no calls, so that numba compiles it unchanged; a switching gap is formed only once its region
+    is reached (the ECU runs this every cycle).
     """
+    omega1, omega2, omega3, inv2a1, inv2a2, inv2a3, h1, h2, h3, r = law
     vr = rel_speed if rel_speed < 0.0 else 0.0
     vr2 = vr * vr
-    x1 = law.omega1 + vr2 * law.inv2a1 + law.h1 * ego_speed
+    x1 = omega1 + vr2 * inv2a1 + h1 * ego_speed
     if gap <= x1:
         return 0.0, 0
-    r = law.r
     v_lead = ego_speed + rel_speed
     v = v_lead if v_lead > 0.0 else 0.0
     if v > r:
         v = r
-    x2 = law.omega2 + vr2 * law.inv2a2 + law.h2 * ego_speed
+    x2 = omega2 + vr2 * inv2a2 + h2 * ego_speed
     if gap <= x2:
         return v * (gap - x1) / (x2 - x1), 1
-    x3 = law.omega3 + vr2 * law.inv2a3 + law.h3 * ego_speed
+    x3 = omega3 + vr2 * inv2a3 + h3 * ego_speed
     if gap <= x3:
         return v + (r - v) * (gap - x2) / (x3 - x2), 2
     return r, 3

@@ -48,8 +48,8 @@ BLOCK = 8
 
 class Command(NamedTuple):
     """Which controller the loop runs: the FollowerStopper (fs_law on the kernels' `law` argument; the
-    law travels beside this tuple, as numba's parallel loops take no tuple nested in a tuple) or the
-    fallback."""
+    law tuple travels beside this one, as numba's parallel loops take no tuple nested in a tuple) or
+    the fallback."""
 
     fallback: bool        # True: fallback_law(ego, fb_offset); False: fs_law(..., law)
     fb_offset: float

@@ -26,18 +26,18 @@ from numba import njit
 
 from fs_ecu.model import controller as _controller
 from fs_ecu.model import limiter as _limiter
-from fs_ecu.model.controller import ControllerParams, FallbackParams, FollowerStopperParams, FsLaw
+from fs_ecu.model.controller import FS_LAW_FIELDS, ControllerParams, FallbackParams, FollowerStopperParams, FsLaw
 
 __all__ = ["fs_law", "fallback_law", "rise_limited", "law_from_array", "command_array", "law_jit", "LAW_STAMP",
            "LAW_FUNCTIONS", "LAW_SIZE"]
 
 #: the model's functions this module compiles (the one-definition test walks these)
 LAW_FUNCTIONS = (_controller.fs_law, _controller.fallback_law, _limiter.rise_limited)
-#: floats in an FsLaw (the packed certificate vector holds them in this order)
-LAW_SIZE = len(FsLaw._fields)
+#: floats in a law tuple (the packed certificate vector holds them in FS_LAW_FIELDS' order)
+LAW_SIZE = len(FS_LAW_FIELDS)
 
 #: sha256 of the law's source: part of the cache stamp of every kernel declared with law_jit
-LAW_STAMP = hashlib.sha256("\n".join(inspect.getsource(obj) for obj in (*LAW_FUNCTIONS, FsLaw)).encode()).hexdigest()
+LAW_STAMP = hashlib.sha256("\n".join(inspect.getsource(obj) for obj in LAW_FUNCTIONS).encode()).hexdigest()
 
 _OPTIONS = dict(cache=True, error_model="numpy")   # numpy's division: no zero check, the selects vectorise
 
@@ -62,8 +62,8 @@ def law_jit(**options: Any) -> Callable[[F], F]:
 
 @law_jit(error_model="numpy")
 def law_from_array(p: np.ndarray, i: int) -> FsLaw:
-    """The FsLaw stored at p[i : i + LAW_SIZE] (FsLaw's field order; see offline_reach.certify.params.pack)."""
-    return FsLaw(p[i], p[i + 1], p[i + 2], p[i + 3], p[i + 4], p[i + 5], p[i + 6], p[i + 7], p[i + 8], p[i + 9])
+    """The law tuple stored at p[i : i + LAW_SIZE] (offline_reach.certify.params.pack writes it)."""
+    return (p[i], p[i + 1], p[i + 2], p[i + 3], p[i + 4], p[i + 5], p[i + 6], p[i + 7], p[i + 8], p[i + 9])
 
 
 @law_jit(error_model="numpy")
