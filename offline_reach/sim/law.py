@@ -39,11 +39,10 @@ LAW_SIZE = len(FS_LAW_FIELDS)
 #: sha256 of the law's source: part of the cache stamp of every kernel declared with law_jit
 LAW_STAMP = hashlib.sha256("\n".join(inspect.getsource(obj) for obj in LAW_FUNCTIONS).encode()).hexdigest()
 
-_OPTIONS = dict(cache=True, error_model="numpy")   # numpy's division: no zero check, the selects vectorise
-
-fs_law = njit(**_OPTIONS)(_controller.fs_law)
-fallback_law = njit(**_OPTIONS)(_controller.fallback_law)
-rise_limited = njit(**_OPTIONS)(_limiter.rise_limited)
+# error_model="numpy": numpy's division (no zero check, so the kernels' loops stay straight-line)
+fs_law = njit(cache=True, error_model="numpy")(_controller.fs_law)
+fallback_law = njit(cache=True, error_model="numpy")(_controller.fallback_law)
+rise_limited = njit(cache=True, error_model="numpy")(_limiter.rise_limited)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
