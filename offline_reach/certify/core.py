@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from fs_ecu.model.certificate import BIT_F, BIT_FS, BIT_W
 from fs_ecu.model.config import EcuConfig, list_profiles, load_config
 from fs_ecu.model.table import SafetyTable, resolve_table
 from offline_reach.certify.fallback import FallbackBound, fallback_bound
@@ -34,7 +35,6 @@ from offline_reach.sim.simulate import ClosedLoop
 __all__ = ["certify", "CertifyResult", "CertifyParams", "attach_certificate", "read_certificate",
            "config_of_table", "profile_of_table", "BIT_FS", "BIT_W", "BIT_F", "METHOD", "DEFAULT_AXES"]
 
-BIT_FS, BIT_W, BIT_F = 1, 2, 4
 METHOD = "cell-abstraction/interval+monotone-corners/fallback-forever-terminal/gfp-prefix-sums"
 #: The shipped tables' grid (gap, rel_speed, ego_speed): start, stop, points.
 DEFAULT_AXES = ((0.0, 160.0, 101), (-20.0, 15.0, 71), (0.0, 35.0, 71))

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from fs_ecu.model.certificate import BIT_W
 from fs_ecu.model.controller import FallbackParams, FollowerStopperParams
 from offline_reach.certify.fallback import curvature, lookup, point_bound
 from offline_reach.certify.flow import (P_DMAX, P_DMIN, P_FB_OFFSET, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R,
@@ -258,7 +259,7 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
         ei = np.searchsorted(ea, e) - 1
         in_w = False
         if 0 <= gi < ga.size - 1 and 0 <= ri < nr_ and 0 <= ei < ne_:
-            in_w = (mask[gi, ri, ei] & 2) != 0
+            in_w = (mask[gi, ri, ei] & BIT_W) != 0
         # outside W's cells: in F if B >= 0. The lattice lookup rounds (lead down, ego up), so along
         # a trajectory it can dip below 0 for a period while B itself only grows (seen once in
         # 10^5 RAV4 runs: 0.58 -> -0.14 -> 0.64); an exit needs B's exact bound below 0 too.
