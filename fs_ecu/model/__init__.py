@@ -16,6 +16,7 @@ _LAZY = {
     "list_profiles": "config",
     "FallbackParams": "controller", "FollowerStopperParams": "controller", "ParameterError": "controller",
     "controller_command": "controller", "fallback_brake": "controller", "follower_stopper": "controller",
+    "fs_law": "controller", "fallback_law": "controller", "FsLaw": "controller", "rise_limited": "limiter",
     "SafetyTable": "table", "TableError": "table",
     "DisturbanceParams": "vehicle", "VehicleParams": "vehicle", "ego_accel": "vehicle", "lead_accel": "vehicle",
     "lead_speed": "vehicle",
