@@ -192,9 +192,9 @@ class FallbackParams:
                                      f"got {val!r}", key=key)
             object.__setattr__(self, key, fval)
 
-    @property
+    @cached_property
     def offset(self) -> float:
-        """v_ego - v_cmd (m/s) away from standstill."""
+        """v_ego - v_cmd (m/s) away from standstill (computed once: the guard's override reads it every cycle)."""
         return self.decel * (self.tau + self.hold_s)
 
     def to_meta(self) -> dict[str, Any]:
