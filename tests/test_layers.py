@@ -32,7 +32,7 @@ RULES = {
 FORBIDDEN = {"fs_ecu/logs": {"offline_reach", "hil"}}
 
 # offline_reach's rooms: what each may import besides the standard library and its own folder.
-REACH_HELPERS = {"offline_reach.progress", "offline_reach.eta", "offline_reach.cli_common"}
+REACH_HELPERS = {"offline_reach.progress", "offline_reach.eta", "offline_reach.cli_common", "offline_reach.law"}
 REACH_BASE = {"numpy", "fs_ecu.model"} | REACH_HELPERS
 REACH_ROOMS = {
     "solver": {"numba"},
@@ -45,7 +45,7 @@ REACH_ROOMS = {
               "offline_reach.certify", "offline_reach.tables"},
 }
 # The top level of offline_reach: the package, the fs-reach dispatcher and the shared helpers.
-REACH_TOP = {"__init__.py", "cli.py", "progress.py", "eta.py", "cli_common.py"}
+REACH_TOP = {"__init__.py", "cli.py", "progress.py", "eta.py", "cli_common.py", "law.py"}
 
 
 def _imports(path: Path) -> list[tuple[int, str]]:

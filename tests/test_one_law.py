@@ -104,7 +104,7 @@ def test_the_detectors_find_a_copy() -> None:
 
 
 def test_the_compiled_functions_are_the_models_own() -> None:
-    from offline_reach.sim import law
+    from offline_reach import law
     assert law.fs_law.py_func is controller.fs_law
     assert law.fallback_law.py_func is controller.fallback_law
     assert law.rise_limited.py_func is limiter.rise_limited
@@ -127,7 +127,7 @@ def _jit_decorator(fn: ast.FunctionDef) -> str | None:
 def test_every_cached_kernel_that_reaches_the_law_is_declared_with_law_jit() -> None:
     kernels = {}
     for path in sorted((ROOT / "offline_reach").rglob("*.py")):
-        if path.name == "law.py" and path.parent.name == "sim":
+        if path == ROOT / "offline_reach" / "law.py":
             continue       # the compiled law itself: cached on the model's own files
         for fn in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(fn, ast.FunctionDef) and _jit_decorator(fn):
@@ -149,7 +149,7 @@ def test_every_cached_kernel_that_reaches_the_law_is_declared_with_law_jit() -> 
 
 def test_law_jit_puts_the_laws_fingerprint_in_the_cache_stamp() -> None:
     from offline_reach.sim import kernels
-    from offline_reach.sim.law import LAW_STAMP
+    from offline_reach.law import LAW_STAMP
     stamp = kernels.min_target_kernel._cache._cache_file._source_stamp
     assert stamp[1] == LAW_STAMP and len(LAW_STAMP) == 64
 
@@ -162,7 +162,7 @@ PARAMS = [FollowerStopperParams(), FollowerStopperParams.original(),
 def test_ecu_and_compiled_law_agree_bit_for_bit(p: FollowerStopperParams) -> None:
     from offline_reach.certify.flow import P_LAW, P_SIZE, fs_command
     from offline_reach.sim.kernels import _command, command_of
-    from offline_reach.sim.law import command_array
+    from offline_reach.law import command_array
     gap, rel, ego = straddling_states(np.random.default_rng(23), 34_000, p)     # ~10^5 states
     ecu = [follower_stopper(g, r, e, p) for g, r, e in zip(gap.tolist(), rel.tolist(), ego.tolist())]
     v_ecu = np.array([v for v, _ in ecu])
@@ -181,7 +181,7 @@ def test_ecu_and_compiled_law_agree_bit_for_bit(p: FollowerStopperParams) -> Non
 
 
 def test_fallback_ecu_and_compiled_agree_bit_for_bit() -> None:
-    from offline_reach.sim.law import command_array
+    from offline_reach.law import command_array
     fb = load_config("paper").fallback()
     ego = np.concatenate([np.random.default_rng(2).uniform(0.0, 40.0, 10_000), [0.0, fb.offset, np.nextafter(fb.offset, 0)]])
     ecu = np.array([controller.fallback_brake(0.0, 0.0, e, fb)[0] for e in ego.tolist()])
@@ -189,7 +189,7 @@ def test_fallback_ecu_and_compiled_agree_bit_for_bit() -> None:
 
 
 def test_ecu_limiter_and_compiled_rise_limited_agree_bit_for_bit() -> None:
-    from offline_reach.sim.law import rise_limited
+    from offline_reach.law import rise_limited
     rng = np.random.default_rng(11)
     ecu = CommandLimiter(r=30.0, max_accel=1.5, max_jerk=5.0, failsafe_decel=2.0)
     ecu.reset(10.0)

@@ -17,7 +17,7 @@ With h = (0, 0, 0) it is the original FollowerStopper.
 
 :func:`fs_law` is the law's one definition: plain floats in and out, its numbers in one
 tuple (:data:`FS_LAW_FIELDS`, :attr:`FollowerStopperParams.law`), so that the ECU calls it as it stands every cycle and
-offline_reach compiles this very function with numba (``offline_reach.sim.law``) for its
+offline_reach compiles this very function with numba (``offline_reach.law``) for its
 simulation kernels and the certificate's flow. :func:`fallback_law` is the same for the
 guard's fallback. The array path of :func:`follower_stopper` and :func:`fallback_brake`
 applies the scalar functions element by element (``np.frompyfunc``): it is used once per solve

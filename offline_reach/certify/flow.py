@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from offline_reach.sim.law import LAW_SIZE, fs_law, law_from_array, law_jit
+from offline_reach.law import LAW_SIZE, fs_law, law_from_array, law_jit
 
 __all__ = ["ego_delta", "ego_delta_integral", "fs_command", "measured_box", "period_box",
            "period_boxes", "ACTION_FS", "ACTION_FB"]

@@ -15,7 +15,7 @@ from numba import njit, prange
 
 from offline_reach.certify.fallback import lookup
 from offline_reach.certify.flow import ACTION_FB, ACTION_FS, period_box
-from offline_reach.sim.law import law_jit
+from offline_reach.law import law_jit
 
 __all__ = ["transitions", "fcells", "prefix_sum", "box_count", "greatest_fixed_point", "index_range"]
 

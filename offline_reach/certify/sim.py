@@ -25,7 +25,7 @@ from offline_reach.certify.fallback import curvature, lookup, point_bound
 from offline_reach.certify.flow import (P_DMAX, P_DMIN, P_FB_OFFSET, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R,
                                         P_T, P_TAU, P_UMAX, P_UMIN, P_CRIT_H, fs_command)
 from offline_reach.certify.guard import DECIDE_FS, decide
-from offline_reach.sim.law import command_array, fallback_law, law_jit, rise_limited
+from offline_reach.law import command_array, fallback_law, law_jit, rise_limited
 
 __all__ = ["ego_step", "lead_step", "PeriodSamples", "sample_period", "closed_loop", "scheduled_run"]
 

@@ -7,7 +7,7 @@ runs each (sample, adversary) trajectory in registers, in parallel over the
 samples (prange), and returns the same min_t l.
 
 The controller is the model's own: fs_ecu.model.controller.fs_law and
-fallback_law, compiled by :mod:`offline_reach.sim.law`. The plant step
+fallback_law, compiled by :mod:`offline_reach.law`. The plant step
 (ego_accel, lead_accel, lead_speed, trapezoid gap) and the grad-V lookup
 (trilinear) are transcriptions that keep the numpy path's operation order,
 so that the results agree to rounding (tests/test_reach_sim_kernel.py:
@@ -31,7 +31,7 @@ from numba import njit, prange
 from fs_ecu.model.controller import FallbackParams, FollowerStopperParams, FsLaw
 
 from offline_reach.progress import ProgressFn
-from offline_reach.sim.law import fallback_law, fs_law, law_jit
+from offline_reach.law import fallback_law, fs_law, law_jit
 
 from offline_reach.solver import kernels as _layer  # noqa: F401  (selects numba's threading layer before the first parallel call)
 

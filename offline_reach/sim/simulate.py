@@ -40,7 +40,7 @@ from fs_ecu.model.table import SafetyTable, trilinear
 from fs_ecu.model.vehicle import DisturbanceParams, VehicleParams, ego_accel, lead_accel, lead_speed
 
 from offline_reach.progress import ProgressFn
-from offline_reach.sim.law import command_array
+from offline_reach.law import command_array
 
 __all__ = [
     "ClosedLoop",

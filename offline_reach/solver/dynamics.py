@@ -37,9 +37,10 @@ from typing import Protocol
 import numpy as np
 
 from fs_ecu.model.config import EcuConfig
-from fs_ecu.model.controller import ControllerParams, controller_command
+from fs_ecu.model.controller import ControllerParams
 from fs_ecu.model.vehicle import ego_accel, lead_accel, lead_speed
 
+from offline_reach.law import command_array
 from offline_reach.solver.grid import Grid
 
 __all__ = ["Dynamics", "GridDynamics", "ClosedLoopDynamics", "BothBrakeDynamics", "closed_loop_dynamics",
@@ -114,7 +115,7 @@ def closed_loop_dynamics(cfg: EcuConfig, controller: ControllerParams, grid: Gri
     """Closed loop of `controller` (FollowerStopper or fallback) with the fs_ecu vehicle model."""
     gap_rate, lo, hi = _lead_terms(cfg, grid)
     g, r, e = grid.mesh()
-    v_cmd, _region = controller_command(g, r, e, controller)
+    v_cmd, _region = command_array(g, r, e, controller)   # the model's law, compiled (offline_reach.law)
     a = np.ascontiguousarray(ego_accel(v_cmd, e, cfg.vehicle), dtype=np.float64)
     return GridDynamics(gap_rate, lo, hi, a, a, _gap_scale(grid))
 

@@ -1,12 +1,14 @@
-"""The model's own law, compiled: what every numba kernel of offline_reach calls.
+"""The model's own law, compiled: what every room of offline_reach calls (a shared helper).
 
 fs_ecu.model holds the one definition of the FollowerStopper (:func:`fs_ecu.model.controller.fs_law`),
 of the guard's fallback (:func:`~fs_ecu.model.controller.fallback_law`) and of the command's rise
 limit (:func:`fs_ecu.model.limiter.rise_limited`): pure functions of floats that the ECU runs as
 they stand. This module applies ``numba.njit`` to those very function objects (fs_ecu.model imports
 no numba, so the ECU installs without it); the simulation kernels (:mod:`offline_reach.sim.kernels`),
-the certificate's flow and its closed-loop check call the compiled ones, and
-:func:`command_array` is the numpy engine's array form. There is no copy of the law to keep in step.
+the certificate's flow and its closed-loop check call the compiled ones, and :func:`command_array`
+is the array form for the solver's grid dynamics and the numpy simulation engine (fs_ecu.model's
+own array path applies the scalar law element by element, ~7x slower). There is no copy of the law
+to keep in step.
 
 Numba's cache knows only the file of the function it caches: a kernel in another file that calls
 the law keeps its compiled copy when fs_ecu/model changes (numba documents this limitation).
@@ -82,8 +84,8 @@ def command_array(gap: Any, rel_speed: Any, ego_speed: Any, controller: Controll
                   ) -> tuple[np.ndarray, np.ndarray]:
     """fs_ecu's controller_command on broadcast arrays, through the compiled law: (v_cmd, region int8).
 
-    The same values as fs_ecu.model.controller.controller_command, bit for bit, ~100x faster (the
-    numpy simulation engine calls it every command period on all samples and adversaries).
+    The same values as fs_ecu.model.controller.controller_command, bit for bit, without Python's
+    per-element cost (the solver's grid, and the numpy engine every command period on all samples).
     """
     args = np.broadcast_arrays(np.asarray(gap, dtype=float), np.asarray(rel_speed, dtype=float),
                                np.asarray(ego_speed, dtype=float))
