@@ -69,8 +69,12 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--set-speed", type=float, default=None, metavar="KPH",
                     help="toyota_rav4_tss2: the driver's cruise set speed (km/h, PCM_CRUISE_2.SET_SPEED; the "
                          "ECU never commands more; default: the drive's top speed rounded up to 5 km/h)")
-    rp.add_argument("--lag", type=float, default=0.3, metavar="S",
-                    help="toyota_rav4_tss2: first-order lag of the car's response to ACCEL_CMD (default 0.3 s)")
+    rp.add_argument("--lag", type=float, default=None, metavar="TAU",
+                    help="the car's actuator: its acceleration follows the interface's request (fs_ecu: the "
+                         "velocity law; toyota_rav4_tss2: ACCEL_CMD) through a first-order lag of TAU s (default: "
+                         "0.3 for toyota_rav4_tss2, none for fs_ecu: the request at once)")
+    rp.add_argument("--dead-time", type=float, default=0.0, metavar="S",
+                    help="the actuator's dead time before it answers a request, a whole number of --dt (default 0)")
     rp.add_argument("--table", default="default", metavar="PATH|default|none",
                     help="guard table of --config (default: the one shipped for the profile, if any)")
     rp.add_argument("--original-table", default="default", metavar="PATH|default|none",
@@ -241,7 +245,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
                                 disengaged=args.disengaged,
                                 cut_in_headway_s=args.cut_in_headway,
                                 progress=None if args.quiet else progress,
-                                vehicle=args.vehicle, lag_s=args.lag, driver=driver)
+                                vehicle=args.vehicle, lag_s=args.lag, dead_time_s=args.dead_time, driver=driver)
     except (HarnessError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     allow = True if args.allow_unverified else (False if args.require_table else None)

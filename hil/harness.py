@@ -49,6 +49,7 @@ from fs_ecu.model.config import EcuConfig, load_config
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.ecu.node import EcuNode
 from fs_ecu.logs.drive import Drive
+from fs_ecu.model.actuator import ActuatorState, delay_steps
 from fs_ecu.model.certificate import assumption_mismatches, set_aside_note
 from fs_ecu.model.table import SafetyTable
 
@@ -67,6 +68,12 @@ TRACE_FIELDS = ("t", "x", "v", "a", "v_cmd", "v_applied", "engaged", "guard_stat
 
 class HarnessError(FsEcuError, ValueError):
     """Bad replay options (the message names the option)."""
+
+
+#: the car's actuator lag (s) a replay gives each vehicle unless told (``lag_s=None``): the RAV4 does
+#: not take ACCEL_CMD instantly (docs/toyota_rav4.md); the fs_ecu vehicle has no actuator by default
+#: (its plant is the velocity law, the model its tables certify)
+DEFAULT_LAG_S: dict[str, float | None] = {"fs_ecu": None, "toyota_rav4_tss2": 0.3}
 
 
 @dataclass(frozen=True)
@@ -93,8 +100,16 @@ class ReplayOptions:
     progress: Callable[[float, float], None] | None = None   # (sim time, end time)
     bus_hook: Callable[[str, can.BusABC], can.BusABC] | None = None  # ('sensors'|'ecu', bus) -> bus: fault injection (hil.faults)
     vehicle: str = "fs_ecu"              # whose bus: fs_ecu (our DBC) or toyota_rav4_tss2 (hil.toyota_loop)
-    lag_s: float = 0.3                   # toyota_rav4_tss2: first-order lag of the car's response to ACCEL_CMD (s)
+    lag_s: float | None = None           # the car's actuator lag tau_a (s; None: DEFAULT_LAG_S of the vehicle)
+    dead_time_s: float = 0.0             # the car's actuator dead time theta (s, a whole number of dt)
     driver: Any = None                   # toyota_rav4_tss2: hil.toyota_loop.DriverScript (None: engage at 3 s)
+
+    def plant_actuator(self) -> tuple[float, float] | None:
+        """(tau_a, theta) of the simulated car's actuator; None: no actuator (a is the request)."""
+        lag = DEFAULT_LAG_S.get(self.vehicle) if self.lag_s is None else self.lag_s
+        if lag is None and self.dead_time_s == 0.0:
+            return None
+        return (0.0 if lag is None else float(lag), float(self.dead_time_s))
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and 0.0005 <= self.dt <= 0.1):
@@ -119,8 +134,14 @@ class ReplayOptions:
             raise HarnessError("an external ECU needs a real python-can interface (the virtual bus is in-process only)")
         if self.vehicle not in ("fs_ecu", "toyota_rav4_tss2"):
             raise HarnessError(f"vehicle must be 'fs_ecu' or 'toyota_rav4_tss2', got {self.vehicle!r}")
-        if not (math.isfinite(self.lag_s) and 0.0 <= self.lag_s <= 5.0):
-            raise HarnessError(f"lag_s must be in [0, 5] s, got {self.lag_s!r}")
+        if self.lag_s is not None and not (math.isfinite(self.lag_s) and 0.0 <= self.lag_s <= 5.0):
+            raise HarnessError(f"lag_s (--lag) must be in [0, 5] s, got {self.lag_s!r}")
+        if not (math.isfinite(self.dead_time_s) and 0.0 <= self.dead_time_s <= 1.0):
+            raise HarnessError(f"dead_time_s (--dead-time) must be in [0, 1] s, got {self.dead_time_s!r}")
+        try:
+            delay_steps(self.dead_time_s, self.dt)
+        except ValueError as exc:
+            raise HarnessError(f"dead_time_s (--dead-time): {exc} (--dt {self.dt:g})") from None
         if self.interface not in (None, "virtual") and not self.realtime:
             raise HarnessError("lockstep mode runs on python-can's virtual bus only; use --realtime "
                                f"with --interface {self.interface}")
@@ -298,8 +319,10 @@ class ReplayLoop:
         human_v = np.interp(ticks_t + opt.driver_tau, drive.t, drive.ego_speed)
         positions = ego_position(drive)
         human_x = np.interp(ticks_t, drive.t, positions)
+        act = opt.plant_actuator()
         self.plant = Plant(config.vehicle, x=float(positions[0]), v=float(drive.ego_speed[0]),
-                           driver=replace(config.vehicle, tau=opt.driver_tau))
+                           driver=replace(config.vehicle, tau=opt.driver_tau),
+                           actuator=None if act is None else ActuatorState(act[0], act[1], dt))
         # plain lists: indexing them per tick is cheaper than numpy scalars
         self.pres_l, self.seen_l, self.pos_l = present.tolist(), seen.tolist(), lead_pos.tolist()
         self.spd_l, self.seg_l, self.hv_l, self.hx_l = lead_spd.tolist(), seg.tolist(), human_v.tolist(), human_x.tolist()
@@ -515,6 +538,8 @@ class ReplayLoop:
                    "sensor_note": sensor_note(opt, setup.table),
                    "certificate": node.controls.guard.certificate_use if node is not None else None,
                    "cmd_rate_hz": setup.config.ecu.cmd_rate_hz,
+                   "actuator": (None if (act := opt.plant_actuator()) is None
+                                else {"lag_s": act[0], "dead_time_s": act[1]}),
                    "mode": "realtime" if opt.realtime else "lockstep",
                    "bus": opt.interface or "virtual", "external_ecu": opt.external_ecu,
                    "dt": opt.dt, "seed": opt.seed, "radar": asdict(opt.radar), "speed_sensor": asdict(opt.speed),

@@ -18,9 +18,10 @@
   depend on a set speed the recording does not know);
 * **the PCM**: CRUISE_STATE 7 (standstill) once stopped under cruise until ACC_CONTROL says
   RELEASE_STANDSTILL; ACC_FAULTED never;
-* **the plant** (:class:`LaggedPlant`): while cruise is active and the driver's feet are off, the
-  ego's acceleration follows ACCEL_CMD through a first-order lag (``lag_s``, default 0.3 s: the
-  car does not take ACCEL_CMD instantly); otherwise the recorded human drives, as in the fs_ecu HIL.
+* **the plant** (:class:`hil.plant.Plant`): while cruise is active and the driver's feet are off, the
+  ego's acceleration follows ACCEL_CMD through the vehicle model's actuator (``lag_s``, default
+  0.3 s, and ``dead_time_s``: the car does not take ACCEL_CMD instantly); otherwise the recorded
+  human drives, as in the fs_ecu HIL.
   Without a visible target the recorded car's speed caps the command (``free_road='human'``:
   the recording is open loop, so the ego must not run ahead of where its leads were recorded).
 
@@ -31,19 +32,18 @@ verdicts are in ``ReplayResult.frames['panda']``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import can
 import numpy as np
 
-from fs_ecu.model.vehicle import ego_accel, integrate_speed
+from fs_ecu.model.vehicle import ego_accel
 
 from .panda_toyota import PandaToyota
-from .plant import Plant
 from .toyota_side import ToyotaVehicleSide
 
-__all__ = ["DriverScript", "LaggedPlant", "make_toyota_loop", "default_set_speed_kph"]
+__all__ = ["DriverScript", "make_toyota_loop", "default_set_speed_kph"]
 
 KPH = 3.6
 
@@ -74,36 +74,6 @@ class DriverScript:
         return any(a <= t < b for a, b in self.gas)
 
 
-@dataclass
-class LaggedPlant(Plant):
-    """The Plant with a second mode: acceleration commanded, applied through a first-order lag."""
-
-    lag_s: float = 0.3
-    a_cmd: float | None = None      # None: speed mode (Plant.command)
-    a_act: float = 0.0
-
-    def command_accel(self, a: float) -> None:
-        self.a_cmd = a
-
-    def command(self, v_cmd: float, by_driver: bool = False) -> None:
-        self.a_cmd = None
-        super().command(v_cmd, by_driver)
-
-    def step(self, dt: float) -> None:
-        if self.a_cmd is None:
-            super().step(dt)
-            self.a_act = self.a
-            return
-        k = 1.0 if self.lag_s <= 0.0 else 1.0 - math.exp(-dt / self.lag_s)
-        self.a_act += (self.a_cmd - self.a_act) * k
-        v_new = integrate_speed(self.v, self.a_act, dt)
-        self.x += 0.5 * (self.v + v_new) * dt
-        self.a = (v_new - self.v) / dt
-        self.v = v_new
-        if v_new <= 0.0 and self.a_act < 0.0:
-            self.a_act = 0.0
-
-
 class _Tee(can.Listener):
     def __init__(self, *listeners: can.Listener | None) -> None:
         self.listeners = [x for x in listeners if x is not None]
@@ -123,8 +93,6 @@ def make_toyota_loop(base: type) -> type:
             self._t = 0.0
             self.panda = PandaToyota(clock=lambda: self._t)   # one timebase: the loop's
             self.side = ToyotaVehicleSide(bus, log=_Tee(logger, self.panda), on_tx_error=self._tx_error)
-            p = self.plant
-            self.plant = LaggedPlant(p.params, x=p.x, v=p.v, driver=p.driver, lag_s=opt.lag_s)
             self.script: DriverScript = opt.driver or DriverScript()
             t0 = float(self.ticks_t[0])
             self.engage_t = t0 + self.script.engage_at
@@ -273,7 +241,7 @@ def make_toyota_loop(base: type) -> type:
             span = (self.acc_last_t or 0.0) - (self.acc_first_t or 0.0)
             res.frames["acc_control"] = {"frames": self.acc_frames, "max_gap_ms": round(self.acc_max_gap * 1e3, 3),
                                          "rate_hz": round((self.acc_frames - 1) / span, 3) if span > 0 else None}
-            res.setup.update(vehicle="toyota_rav4_tss2", lag_s=self.opt.lag_s,
+            res.setup.update(vehicle="toyota_rav4_tss2", lag_s=self.plant.actuator.tau_a if self.plant.actuator else 0.0,
                              driver={"engage_at": self.script.engage_at, "gas": list(self.script.gas),
                                      "brake": list(self.script.brake), "cancel": list(self.script.cancel),
                                      "set_speed_kph": self.set_kph})

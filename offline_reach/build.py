@@ -71,6 +71,11 @@ def _load(config: str | Path | ReachConfig) -> ReachConfig:
             raise BuildInputError(f"cannot use reach config: {exc}") from None
     if cfg.system != "closed_loop":
         raise BuildInputError(f"{cfg.source}: system is {cfg.system!r}; only closed_loop solves make a guard table")
+    act = cfg.ecu.vehicle.actuator_interval
+    if not act.instant:
+        # the (gap, rel, ego) solver has no actuator state: its table would claim an interval it never saw
+        raise BuildInputError(f"{cfg.source}: profile {cfg.ecu.name!r} has vehicle.actuator ({act.describe()}); "
+                              "the 3-D solver models no actuator (tau_a = dead time = 0)")
     return cfg
 
 

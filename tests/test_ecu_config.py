@@ -17,7 +17,13 @@ def test_all_shipped_profiles_load_and_hash_differently() -> None:
     names = list_profiles()
     assert {"paper", "original_distance", "original_headway", "paper_literal"} <= set(names)
     cfgs = [load_config(n) for n in names]
-    assert len({c.params_sha256() for c in cfgs}) == len(cfgs)
+    # a closed loop is its hash and its actuator interval (recorded apart: a lagged variant has its base's hash)
+    assert len({(c.params_sha256(), tuple(c.vehicle.actuator_interval.to_meta().values())) for c in cfgs}) == len(cfgs)
+    lagged = load_config("paper_lag")
+    assert lagged.params_sha256() == load_config("paper").params_sha256()
+    assert (lagged.vehicle.actuator.tau_lo, lagged.vehicle.actuator.tau_hi, lagged.vehicle.actuator.dead_time_max) \
+        == (0.2, 0.6, 0.1)
+    assert load_config("paper").vehicle.actuator is None and load_config("toyota_rav4_tss2").vehicle.actuator is None
     paper = load_config(None)
     assert paper.name == "paper" and paper.controller.h == (0.4, 1.2, 1.8)
     assert paper.criterion.kind == "headway" and paper.criterion.h == 0.4
@@ -47,7 +53,20 @@ def _set(block: str, key: str, value):
     return m
 
 
+def _actuator(**block):
+    def m(d):
+        d["vehicle"]["actuator"] = {"tau_lo": 0.2, "tau_hi": 0.6, "dead_time_max": 0.1, **block}
+    return m
+
+
 BAD = [
+    (_actuator(tau_lo=0.7), "vehicle.actuator.tau_lo", "tau_lo = 0.7 s is above tau_hi = 0.6 s"),
+    (_actuator(tau_hi=-0.2), "vehicle.actuator.tau_hi", "got -0.2"),
+    (_actuator(dead_time_max=-0.1), "vehicle.actuator.dead_time_max", "got -0.1"),
+    (_actuator(dead_time_max=float("nan")), "vehicle.actuator.dead_time_max", "finite number"),
+    (_actuator(tau_hi=float("inf")), "vehicle.actuator.tau_hi", "finite number"),
+    (_actuator(delay=0.1), "vehicle.actuator.delay", "unknown key"),
+    (_set("vehicle", "actuator", 0.3), "vehicle.actuator", "mapping"),
     # (mutation, expected key, reason fragment) -- every block
     (_set("controller", "omega", [6, 5, 4]), "controller.omega", "increasing"),
     (_set("controller", "alpha", [1.5, 1.0, -0.5]), "controller.alpha", "> 0"),

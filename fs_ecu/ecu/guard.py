@@ -104,7 +104,8 @@ def load_guard_table(config: EcuConfig, spec: str | Path | None, *,
 
     'default' -> ``fs_ecu/tables/<config.name>.npz`` when shipped, else no
     table. A path -> load it (TableError if missing or corrupt). Either way a
-    loaded table must match `config` (TableError naming the differing blocks).
+    loaded table must match `config` (TableError naming the differing blocks, or an
+    actuator interval that does not cover the profile's ``vehicle.actuator``).
     A relative path is tried against `relative_to` (the config file's folder)
     first, then the working directory.
     """
@@ -131,7 +132,7 @@ def load_fallback_table(config: EcuConfig, spec: str | Path | None, *,
         return None
     fallback_cfg = config.with_controller(config.fallback())
     if str(spec) == "default":
-        path = find_shipped_table(fallback_cfg.params_sha256())
+        path = find_shipped_table(fallback_cfg.params_sha256(), fallback_cfg.vehicle.actuator_interval)
         if path is None:
             return None
     else:

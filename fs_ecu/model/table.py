@@ -8,7 +8,11 @@ A table file holds
 * ``meta``: a JSON string with ``controller``, ``vehicle``, ``disturbance``,
   ``criterion`` (the closed loop), ``horizon_s``, ``scheme``,
   ``solver_version``, ``created`` and ``params_sha256`` (the hash of the four
-  closed-loop blocks, see :func:`fs_ecu.model.config.params_sha256`).
+  closed-loop blocks, see :func:`fs_ecu.model.config.params_sha256`), and
+  optionally ``actuator`` (``tau_lo``, ``tau_hi``, ``dead_time_max``): the
+  actuator interval the table holds for. Without it the table is for the model
+  without an actuator (tau_a = theta = 0); a table is refused for a profile
+  whose ``vehicle.actuator`` interval it does not cover.
 
 Loading validates all of it and refuses, with :class:`TableError`, a file that
 is missing, truncated, corrupt, inconsistent or whose hash does not match its
@@ -30,6 +34,7 @@ import numpy as np
 
 from fs_ecu.model.errors import FsEcuError
 
+from fs_ecu.model.actuator import INSTANT, ActuatorParams
 from fs_ecu.model.atomic import atomic_output
 from fs_ecu.model.certificate import Certificate, CertificateError
 from fs_ecu.model.config import EcuConfig, params_sha256
@@ -101,11 +106,23 @@ def default_table_path(name: str) -> Path:
     return Path(str(resources.files("fs_ecu") / "tables" / f"{name}.npz"))
 
 
-_SHIPPED_BY_HASH: dict[str, Path] | None = None
+_SHIPPED_BY_HASH: dict[str, list[tuple[Path, ActuatorParams]]] | None = None
 
 
-def find_shipped_table(params_sha256: str) -> Path | None:
-    """The shipped table that certifies the closed loop with this hash, if any.
+def table_actuator(meta: Mapping[str, Any], source: str = "<meta>") -> ActuatorParams:
+    """The actuator interval a table's meta records (:data:`INSTANT` without the record)."""
+    block = meta.get("actuator")
+    if block is None:
+        return INSTANT
+    try:
+        return ActuatorParams.from_mapping(block, where="meta.actuator")
+    except ValueError as exc:
+        raise TableError(source, str(exc)) from None
+
+
+def find_shipped_table(params_sha256: str, actuator: ActuatorParams = INSTANT) -> Path | None:
+    """The shipped table that certifies the closed loop with this hash for `actuator`, if any:
+    the first (by file name) whose recorded actuator interval covers it.
 
     Only each file's small ``meta`` member is read (npz members load lazily),
     once per process; a file that cannot be read is skipped here and refused
@@ -113,16 +130,20 @@ def find_shipped_table(params_sha256: str) -> Path | None:
     """
     global _SHIPPED_BY_HASH
     if _SHIPPED_BY_HASH is None:
-        found: dict[str, Path] = {}
+        found: dict[str, list[tuple[Path, ActuatorParams]]] = {}
         for path in sorted(default_table_path("x").parent.glob("*.npz")):
             try:
                 with np.load(path, allow_pickle=False) as npz:
-                    sha = json.loads(str(npz["meta"].item()))["params_sha256"]
+                    meta = json.loads(str(npz["meta"].item()))
+                sha, act = str(meta["params_sha256"]), table_actuator(meta, str(path))
             except Exception:
                 continue
-            found.setdefault(str(sha), path)
+            found.setdefault(sha, []).append((path, act))
         _SHIPPED_BY_HASH = found
-    return _SHIPPED_BY_HASH.get(params_sha256)
+    for path, act in _SHIPPED_BY_HASH.get(params_sha256, ()):
+        if act.covers(actuator):
+            return path
+    return None
 
 
 def resolve_table(spec: str | Path) -> Path:
@@ -191,6 +212,12 @@ class SafetyTable:
         if self.meta["params_sha256"] != expected:
             raise TableError(src, "meta.params_sha256 does not match its own controller/vehicle/"
                                   "disturbance/criterion blocks (edited or corrupt meta)")
+        table_actuator(self.meta, src)
+
+    @property
+    def actuator(self) -> ActuatorParams:
+        """The actuator interval this table holds for (:data:`INSTANT`: a table without the record)."""
+        return table_actuator(self.meta, self.source)
 
     @property
     def edge_clamps(self) -> tuple[bool, bool]:
@@ -253,6 +280,13 @@ class SafetyTable:
                 self.source,
                 f"params_sha256 {self.params_sha256[:12]}... does not match the running configuration "
                 f"{cfg.name!r} ({expected[:12]}...); differing blocks: {diff}",
+            )
+        mine_act, table_act = cfg.vehicle.actuator_interval, self.actuator
+        if not table_act.covers(mine_act):
+            raise TableError(
+                self.source,
+                f"its actuator interval ({table_act.describe()}) does not cover vehicle.actuator of the "
+                f"running configuration {cfg.name!r} ({mine_act.describe()})",
             )
 
     # ------------------------------------------------------------------ I/O

@@ -17,6 +17,13 @@ Two variants:
 
 Defaults come from the study's own reachability code: tau = 0.1 s,
 u in [-5.3, 3.5] m/s^2, d in [-3.5, 3.5] m/s^2.
+
+Actuator: the velocity law above is what the interface *requests*; with a ``vehicle.actuator``
+block the car's actual acceleration follows it through a lag and a dead time
+(:mod:`fs_ecu.model.actuator`). Without the block (or with tau_a = theta = 0) a is the request:
+the model above, bit for bit. The block is not part of :meth:`VehicleParams.to_meta` (the hashed
+closed loop): a table records its actuator interval apart and the guard checks that it covers the
+profile's, so a table built for a wider interval serves a narrower one.
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ from typing import Any, Literal, Mapping
 
 import numpy as np
 
+from fs_ecu.model.actuator import INSTANT, ActuatorParams
 from fs_ecu.model.controller import ParameterError
 
 __all__ = ["VehicleParams", "DisturbanceParams", "ego_accel", "lead_accel", "lead_speed", "integrate_speed"]
@@ -40,8 +48,12 @@ class VehicleParams:
     tau: float = 0.1
     u_min: float = -5.3
     u_max: float = 3.5
+    #: the car's actuator (vehicle.actuator); None: a follows the request at once (tau_a = theta = 0)
+    actuator: ActuatorParams | None = None
 
     def __post_init__(self) -> None:
+        if self.actuator is not None and not isinstance(self.actuator, ActuatorParams):
+            object.__setattr__(self, "actuator", ActuatorParams.from_mapping(self.actuator))
         if self.model not in ("corrected", "literal"):
             raise ParameterError(f"vehicle.model must be 'corrected' or 'literal', got {self.model!r}", key="vehicle.model")
         for key in ("tau", "u_min", "u_max"):
@@ -57,17 +69,26 @@ class VehicleParams:
         if not 0 < self.u_max <= 20.0:
             raise ParameterError(f"vehicle.u_max must be in (0, 20] m/s^2, got {self.u_max}", key="vehicle.u_max")
 
+    @property
+    def actuator_interval(self) -> ActuatorParams:
+        """The actuator this vehicle's claims must cover (:data:`INSTANT` without a block)."""
+        return INSTANT if self.actuator is None else self.actuator
+
     def to_meta(self) -> dict[str, Any]:
+        """The hashed vehicle block: the velocity law, not the actuator (recorded apart, see the module doc)."""
         return {"model": self.model, "tau": self.tau, "u_min": self.u_min, "u_max": self.u_max}
 
     @classmethod
     def from_mapping(cls, block: Mapping[str, Any], where: str = "vehicle") -> "VehicleParams":
         if not isinstance(block, Mapping):
             raise ParameterError(f"{where} must be a mapping", key=f"{where}")
-        extra = set(block) - {"model", "tau", "u_min", "u_max"}
+        extra = set(block) - {"model", "tau", "u_min", "u_max", "actuator"}
         if extra:
             raise ParameterError(f"{where}: unknown key(s) {sorted(extra)}", key=f"{where}")
-        return cls(**dict(block))
+        kwargs = dict(block)
+        if "actuator" in kwargs:
+            kwargs["actuator"] = ActuatorParams.from_mapping(kwargs["actuator"], where=f"{where}.actuator")
+        return cls(**kwargs)
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ from typing import Mapping
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.interface import CarControl
 from fs_ecu.ecu.states import EcuState
+from fs_ecu.model.actuator import rise_limited_request
 
 __all__ = ["ToyotaAccel", "AccelLimits", "PANDA_ACCEL_MIN", "PANDA_ACCEL_MAX", "GUARD_ACTUATION",
            "ACTUATING_GUARD_STATES"]
@@ -139,12 +140,8 @@ class ToyotaAccel:
             self.zero_reasons[reason] += 1
             a = 0.0
         else:
-            a = req if req > lim.u_min else lim.u_min
-            if a > lim.u_max:
-                a = lim.u_max
-            rise = self.accel + lim.rise_jerk * (dt if dt > 0.0 else 0.0)
-            if a > rise:
-                a = rise
+            # the vehicle model's request rule (the HIL's car and the analyses take it from there too)
+            a = rise_limited_request(req, self.accel, lim.u_min, lim.u_max, lim.rise_jerk * (dt if dt > 0.0 else 0.0))
             if a < PANDA_ACCEL_MIN:
                 a = PANDA_ACCEL_MIN
             elif a > PANDA_ACCEL_MAX:
