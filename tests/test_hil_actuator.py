@@ -1,0 +1,66 @@
+"""The HIL's car through the one actuator model: --lag TAU [--dead-time S], and tau_a = theta = 0 as no actuator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cli_failure_helpers import assert_one_line
+from hil.cli import main as hil_main
+from hil.harness import HarnessError, ReplayOptions, resolve_ecu, run_replay
+from hil.synthetic import builtin_drive
+
+DRIVE = builtin_drive("hard_brake").excerpt(0, 45)
+
+
+def _same(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f") for k in a)
+
+
+def test_zero_lag_and_dead_time_replay_bit_for_bit_as_no_actuator() -> None:
+    setup = resolve_ecu("paper")
+    plain = run_replay(DRIVE, setup, ReplayOptions())
+    zero = run_replay(DRIVE, setup, ReplayOptions(lag_s=0.0, dead_time_s=0.0))
+    assert plain.setup["actuator"] is None and zero.setup["actuator"] == {"lag_s": 0.0, "dead_time_s": 0.0}
+    assert _same(plain.trace, zero.trace) and plain.events == zero.events
+    # the power: a lag or a dead time does change the loop, and each one differently
+    lag = run_replay(DRIVE, setup, ReplayOptions(lag_s=0.5))
+    dead = run_replay(DRIVE, setup, ReplayOptions(lag_s=0.0, dead_time_s=0.2))
+    assert not np.array_equal(lag.trace["v"], plain.trace["v"])
+    assert not np.array_equal(dead.trace["v"], plain.trace["v"])
+    assert not np.array_equal(dead.trace["v"], lag.trace["v"])
+
+
+def test_each_vehicle_gets_its_default_actuator() -> None:
+    assert ReplayOptions().plant_actuator() is None                                # fs_ecu: the velocity law at once
+    assert ReplayOptions(vehicle="toyota_rav4_tss2").plant_actuator() == (0.3, 0.0)
+    assert ReplayOptions(vehicle="toyota_rav4_tss2", lag_s=0.0).plant_actuator() == (0.0, 0.0)
+    assert ReplayOptions(dead_time_s=0.05).plant_actuator() == (0.0, 0.05)
+    assert ReplayOptions(lag_s=0.4, dead_time_s=0.1).plant_actuator() == (0.4, 0.1)
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    ({"lag_s": -0.1}, "lag_s (--lag) must be in [0, 5] s, got -0.1"),
+    ({"lag_s": float("nan")}, "lag_s (--lag)"),
+    ({"dead_time_s": -0.05}, "dead_time_s (--dead-time) must be in [0, 1] s, got -0.05"),
+    ({"dead_time_s": float("inf")}, "dead_time_s (--dead-time)"),
+    ({"dead_time_s": 0.015}, "not a whole number of 0.01 s steps"),
+])
+def test_bad_actuator_options_are_refused(kwargs, needle) -> None:
+    with pytest.raises(HarnessError) as exc:
+        ReplayOptions(**kwargs)
+    assert needle in str(exc.value)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--lag", "-0.3"], "got -0.3"),
+    (["--dead-time", "-0.1"], "got -0.1"),
+    (["--dead-time", "0.015"], "--dead-time"),
+    (["--lag", "nan"], "--lag"),
+])
+def test_the_cli_refuses_bad_actuator_options_in_one_line(tmp_path, capsys, argv, needle) -> None:
+    rc = hil_main(["replay", "hard_brake", "--out", str(tmp_path / "out"), "--no-plots", "-q", *argv])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert_one_line(err, "fs-hil replay: error: ", needle)
+    assert not (tmp_path / "out").exists()
