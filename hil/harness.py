@@ -60,7 +60,7 @@ from .vehicle_side import BusPair, FsVehicleSide, PeriodError, sensor_periods
 from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["ReplayOptions", "ReplayResult", "EcuSetup", "resolve_ecu", "run_replay", "ReplayLoop", "HarnessError",
-           "certificate_note", "sensor_note"]
+           "certificate_note", "sensor_note", "actuator_note", "DEFAULT_LAG_S"]
 
 TRACE_FIELDS = ("t", "x", "v", "a", "v_cmd", "v_applied", "engaged", "guard_state", "ecu_state", "fault",
                 "region", "guard_value", "present", "visible", "gap", "lead_v", "segment", "collision")
@@ -196,6 +196,22 @@ def sensor_note(opt: "ReplayOptions", table: SafetyTable | None) -> str | None:
         return None
     return ("the replay's sensors exceed the certificate's error bounds (" + "; ".join(over) +
             "): the ECU still uses it, but its claim does not cover this replay")
+
+
+def actuator_note(opt: "ReplayOptions", config: EcuConfig) -> str | None:
+    """What the replay's car does to the profile's actuator assumption (None: it is inside it).
+
+    The tables and certificates hold for the profile's ``vehicle.actuator`` interval (no block: no
+    lag, no dead time); a replay whose car answers more slowly (the RAV4's default 0.3 s lag) is
+    outside them, and the ECU cannot tell, so the replay says it.
+    """
+    act = opt.plant_actuator()
+    tau, theta = act if act is not None else (0.0, 0.0)
+    claim = config.vehicle.actuator_interval
+    if claim.tau_lo <= tau <= claim.tau_hi and theta <= claim.dead_time_max:
+        return None
+    return (f"the replay's car (actuator lag {tau:g} s, dead time {theta:g} s) is outside the profile's "
+            f"vehicle.actuator ({claim.describe()}): its table and certificate do not cover this replay")
 
 
 def resolve_ecu(profile: str | EcuConfig, table_spec: str | None = "default", *,
@@ -536,6 +552,7 @@ class ReplayLoop:
                    "table": setup.table.source if setup.table is not None else None,
                    "table_note": setup.table_note, "allow_unverified": setup.allow_unverified,
                    "sensor_note": sensor_note(opt, setup.table),
+                   "actuator_note": actuator_note(opt, setup.config),
                    "certificate": node.controls.guard.certificate_use if node is not None else None,
                    "cmd_rate_hz": setup.config.ecu.cmd_rate_hz,
                    "actuator": (None if (act := opt.plant_actuator()) is None

@@ -23,7 +23,7 @@ from fs_ecu.logs.drive import Drive
 from fs_ecu.model.atomic import atomic_output
 
 from .comparison import Comparison
-from .harness import EcuSetup, ReplayOptions, ReplayResult, resolve_ecu, run_replay, sensor_note
+from .harness import EcuSetup, ReplayOptions, ReplayResult, actuator_note, resolve_ecu, run_replay, sensor_note
 from .lead import LeadTrajectory
 from .metrics import human_metrics, replay_metrics
 
@@ -118,6 +118,8 @@ def run_comparison(drive: Drive, *, modified: str = "paper", original: str | Non
         say(f"{column}: profile {setup.config.name}, {setup.table_note}")
         if (sn := sensor_note(opt, setup.table)) is not None:
             say(f"{column}: note: {sn}")
+        if (an := actuator_note(opt, setup.config)) is not None:
+            say(f"{column}: note: {an}")
         run_opt = replace(opt, log_path=log_path) if (log_path and column == tested) else opt
         res = run_replay(drive, setup, run_opt, lead=lead, label=column)
         results[column] = res

@@ -7,7 +7,8 @@ import pytest
 
 from cli_failure_helpers import assert_one_line
 from hil.cli import main as hil_main
-from hil.harness import HarnessError, ReplayOptions, resolve_ecu, run_replay
+from fs_ecu.model.config import load_config
+from hil.harness import HarnessError, ReplayOptions, actuator_note, resolve_ecu, run_replay
 from hil.synthetic import builtin_drive
 
 DRIVE = builtin_drive("hard_brake").excerpt(0, 45)
@@ -64,3 +65,23 @@ def test_the_cli_refuses_bad_actuator_options_in_one_line(tmp_path, capsys, argv
     assert rc == 2
     assert_one_line(err, "fs-hil replay: error: ", needle)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_car_outside_the_profiles_actuator_interval_is_said() -> None:
+    paper, lagged, rav4 = load_config("paper"), load_config("paper_lag"), load_config("toyota_rav4_tss2")
+    assert actuator_note(ReplayOptions(), paper) is None                         # no actuator, no block
+    assert actuator_note(ReplayOptions(lag_s=0.4, dead_time_s=0.1), lagged) is None
+    note = actuator_note(ReplayOptions(vehicle="toyota_rav4_tss2"), rav4)       # the RAV4's default 0.3 s lag
+    assert note is not None and "lag 0.3 s" in note and "tau_a in [0, 0] s" in note
+    note = actuator_note(ReplayOptions(lag_s=0.8), lagged)
+    assert note is not None and "lag 0.8 s" in note and "tau_a in [0.2, 0.6] s, dead time <= 0.1 s" in note
+    assert actuator_note(ReplayOptions(), lagged) is not None                   # [0.2, 0.6] leaves out no lag
+
+
+def test_the_cli_says_it_before_the_replay(tmp_path, capsys) -> None:
+    rc = hil_main(["replay", "hard_brake@20:30", "--out", str(tmp_path / "out"), "--no-plots",
+                   "--original", "none", "--lag", "0.7"])
+    err = capsys.readouterr().err
+    assert rc == 0
+    note = [ln for ln in err.splitlines() if "actuator lag 0.7 s" in ln]
+    assert note and err.index(note[0]) < err.index("simulated in")
