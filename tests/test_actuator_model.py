@@ -161,3 +161,13 @@ def test_cover_is_interval_containment() -> None:
     assert not wide.covers(ActuatorParams(0.3, 0.5, 0.2))
     assert not wide.covers(INSTANT) and INSTANT.covers(INSTANT) and INSTANT.instant
     assert not INSTANT.covers(wide)
+
+
+def test_the_step_functions_compile_with_numba_as_they_are() -> None:
+    """The solver and the certificate will run these in compiled kernels: no Python objects in them."""
+    numba = pytest.importorskip("numba")
+    cases = [(step_actuator, (0.5, -1.0, 0.3, 0.01)), (step_actuator, (0.5, -1.0, 0.0, 0.01)),
+             (actuator_factors, (0.3, 0.03)), (advance_actuator, (0.5, -1.0, 0.9, 0.95)),
+             (hold_at_standstill, (-1.0, 0.0)), (rise_limited_request, (1.0, 0.0, -3.0, 1.5, 0.12))]
+    for fn, args in cases:
+        assert numba.njit(fn)(*args) == fn(*args), fn.__name__

@@ -136,8 +136,9 @@ def step_actuator(a: Any, a_req_delayed: Any, tau_a: float, dt: float) -> tuple[
     """
     if tau_a <= 0.0:
         return a_req_delayed, a_req_delayed
-    decay, gain = actuator_factors(tau_a, dt)
-    return advance_actuator(a, a_req_delayed, decay, gain)
+    x = dt / tau_a     # self-contained (no call to the helpers above): numba.njit compiles it on its own
+    d = a - a_req_delayed
+    return a_req_delayed + d * math.exp(-x), a_req_delayed + d * (-math.expm1(-x) / x)
 
 
 def hold_at_standstill(a: float, v: float) -> float:
