@@ -101,7 +101,7 @@ class ActuatorParams:
         if missing:
             raise _error(f"{where}: missing key(s) {missing} (an actuator block states its whole interval)",
                          f"{where}.{missing[0]}")
-        return cls(*(block[k] for k in _KEYS), where=where)
+        return cls(block["tau_lo"], block["tau_hi"], block["dead_time_max"], where=where)
 
 
 #: the model without an actuator: what a table without an actuator record was built for
