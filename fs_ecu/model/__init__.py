@@ -20,6 +20,7 @@ _LAZY = {
     "DisturbanceParams": "vehicle", "VehicleParams": "vehicle", "ego_accel": "vehicle", "lead_accel": "vehicle",
     "lead_speed": "vehicle",
     "FsEcuError": "errors",
+    "ActuatorParams": "actuator", "ActuatorState": "actuator", "DelayLine": "actuator", "step_actuator": "actuator",
 }
 
 __all__ = sorted(_LAZY)
