@@ -73,6 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
         group = rp.add_argument_group(f"--vehicle {name}")
         for dest in hil_vehicle(name).add_replay_arguments(group):
             _OPTION_OWNER[dest] = name
+    rp.add_argument("--lag", type=float, default=None, metavar="TAU",
+                    help="the car's actuator: its acceleration follows the interface's request (our DBC: the "
+                         "velocity law; a car taking an acceleration: its command) through a first-order lag of "
+                         "TAU s (default: the vehicle's own, docs/hil.md; none for our DBC: the request at once)")
+    rp.add_argument("--dead-time", type=float, default=0.0, metavar="S",
+                    help="the actuator's dead time before it answers a request, a whole number of --dt (default 0)")
     rp.add_argument("--table", default="default", metavar="PATH|default|none",
                     help="guard table of --config (default: the one shipped for the profile, if any)")
     rp.add_argument("--original-table", default="default", metavar="PATH|default|none",
@@ -237,7 +243,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
                                 disengaged=args.disengaged,
                                 cut_in_headway_s=args.cut_in_headway,
                                 progress=None if args.quiet else progress,
-                                vehicle=args.vehicle, **extra)
+                                vehicle=args.vehicle, lag_s=args.lag, dead_time_s=args.dead_time, **extra)
     except (HarnessError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     allow = True if args.allow_unverified else (False if args.require_table else None)

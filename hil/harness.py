@@ -50,6 +50,7 @@ from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.ecu.node import EcuNode
 from fs_ecu.vehicles import DEFAULT_VEHICLE, make_interface, vehicle_names
 from fs_ecu.logs.drive import Drive
+from fs_ecu.model.actuator import ActuatorState, delay_steps
 from fs_ecu.model.certificate import assumption_mismatches, set_aside_note
 from fs_ecu.model.table import SafetyTable
 
@@ -61,7 +62,7 @@ from .vehicles import hil_vehicle
 from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["ReplayOptions", "ReplayResult", "EcuSetup", "resolve_ecu", "run_replay", "ReplayLoop", "HarnessError",
-           "certificate_note", "sensor_note"]
+           "certificate_note", "sensor_note", "actuator_note"]
 
 TRACE_FIELDS = ("t", "x", "v", "a", "v_cmd", "v_applied", "engaged", "guard_state", "ecu_state", "fault",
                 "region", "guard_value", "present", "visible", "gap", "lead_v", "segment", "collision")
@@ -95,8 +96,17 @@ class ReplayOptions:
     progress: Callable[[float, float], None] | None = None   # (sim time, end time)
     bus_hook: Callable[[str, can.BusABC], can.BusABC] | None = None  # ('sensors'|'ecu', bus) -> bus: fault injection (hil.faults)
     vehicle: str = DEFAULT_VEHICLE       # whose bus: a name of fs_ecu.vehicles (its car side: hil.vehicles.NAME)
-    lag_s: float = 0.3                   # a vehicle taking ACCEL_CMD: first-order lag of the car's response (s)
+    lag_s: float | None = None           # the car's actuator lag tau_a (s; None: the vehicle's DEFAULT_LAG_S)
+    dead_time_s: float = 0.0             # the car's actuator dead time theta (s, a whole number of dt)
     driver: Any = None                   # a vehicle with a simulated driver: its script (hil.vehicles.NAME)
+
+    def plant_actuator(self) -> tuple[float, float] | None:
+        """(tau_a, theta) of the simulated car's actuator; None: no actuator (a is the request)."""
+        # unless told, each vehicle's car side says how its car answers (hil/vehicles/NAME: DEFAULT_LAG_S)
+        lag = getattr(hil_vehicle(self.vehicle), "DEFAULT_LAG_S", None) if self.lag_s is None else self.lag_s
+        if lag is None and self.dead_time_s == 0.0:
+            return None
+        return (0.0 if lag is None else float(lag), float(self.dead_time_s))
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and 0.0005 <= self.dt <= 0.1):
@@ -121,8 +131,14 @@ class ReplayOptions:
             raise HarnessError("an external ECU needs a real python-can interface (the virtual bus is in-process only)")
         if self.vehicle not in vehicle_names():
             raise HarnessError(f"vehicle must be one of {list(vehicle_names())}, got {self.vehicle!r}")
-        if not (math.isfinite(self.lag_s) and 0.0 <= self.lag_s <= 5.0):
-            raise HarnessError(f"lag_s must be in [0, 5] s, got {self.lag_s!r}")
+        if self.lag_s is not None and not (math.isfinite(self.lag_s) and 0.0 <= self.lag_s <= 5.0):
+            raise HarnessError(f"lag_s (--lag) must be in [0, 5] s, got {self.lag_s!r}")
+        if not (math.isfinite(self.dead_time_s) and 0.0 <= self.dead_time_s <= 1.0):
+            raise HarnessError(f"dead_time_s (--dead-time) must be in [0, 1] s, got {self.dead_time_s!r}")
+        try:
+            delay_steps(self.dead_time_s, self.dt)
+        except ValueError as exc:
+            raise HarnessError(f"dead_time_s (--dead-time): {exc} (--dt {self.dt:g})") from None
         if self.interface not in (None, "virtual") and not self.realtime:
             raise HarnessError("lockstep mode runs on python-can's virtual bus only; use --realtime "
                                f"with --interface {self.interface}")
@@ -177,6 +193,22 @@ def sensor_note(opt: "ReplayOptions", table: SafetyTable | None) -> str | None:
         return None
     return ("the replay's sensors exceed the certificate's error bounds (" + "; ".join(over) +
             "): the ECU still uses it, but its claim does not cover this replay")
+
+
+def actuator_note(opt: "ReplayOptions", config: EcuConfig) -> str | None:
+    """What the replay's car does to the profile's actuator assumption (None: it is inside it).
+
+    The tables and certificates hold for the profile's ``vehicle.actuator`` interval (no block: no
+    lag, no dead time); a replay whose car answers more slowly (the RAV4's default 0.3 s lag) is
+    outside them, and the ECU cannot tell, so the replay says it.
+    """
+    act = opt.plant_actuator()
+    tau, theta = act if act is not None else (0.0, 0.0)
+    claim = config.vehicle.actuator_interval
+    if claim.tau_lo <= tau <= claim.tau_hi and theta <= claim.dead_time_max:
+        return None
+    return (f"the replay's car (actuator lag {tau:g} s, dead time {theta:g} s) is outside the profile's "
+            f"vehicle.actuator ({claim.describe()}): its table and certificate do not cover this replay")
 
 
 def resolve_ecu(profile: str | EcuConfig, table_spec: str | None = "default", *,
@@ -295,8 +327,10 @@ class ReplayLoop:
         human_v = np.interp(ticks_t + opt.driver_tau, drive.t, drive.ego_speed)
         positions = ego_position(drive)
         human_x = np.interp(ticks_t, drive.t, positions)
+        act = opt.plant_actuator()
         self.plant = Plant(config.vehicle, x=float(positions[0]), v=float(drive.ego_speed[0]),
-                           driver=replace(config.vehicle, tau=opt.driver_tau))
+                           driver=replace(config.vehicle, tau=opt.driver_tau),
+                           actuator=None if act is None else ActuatorState(act[0], act[1], dt))
         # plain lists: indexing them per tick is cheaper than numpy scalars
         self.pres_l, self.seen_l, self.pos_l = present.tolist(), seen.tolist(), lead_pos.tolist()
         self.spd_l, self.seg_l, self.hv_l, self.hx_l = lead_spd.tolist(), seg.tolist(), human_v.tolist(), human_x.tolist()
@@ -510,8 +544,11 @@ class ReplayLoop:
                    "table": setup.table.source if setup.table is not None else None,
                    "table_note": setup.table_note, "allow_unverified": setup.allow_unverified,
                    "sensor_note": sensor_note(opt, setup.table),
+                   "actuator_note": actuator_note(opt, setup.config),
                    "certificate": node.controls.guard.certificate_use if node is not None else None,
                    "cmd_rate_hz": setup.config.ecu.cmd_rate_hz,
+                   "actuator": (None if (act := opt.plant_actuator()) is None
+                                else {"lag_s": act[0], "dead_time_s": act[1]}),
                    "mode": "realtime" if opt.realtime else "lockstep",
                    "bus": opt.interface or "virtual", "external_ecu": opt.external_ecu,
                    "dt": opt.dt, "seed": opt.seed, "radar": asdict(opt.radar), "speed_sensor": asdict(opt.speed),

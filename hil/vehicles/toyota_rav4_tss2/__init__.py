@@ -10,11 +10,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-__all__ = ["make_loop", "add_replay_arguments", "replay_options", "DEFAULT_ORIGINAL"]
+__all__ = ["make_loop", "add_replay_arguments", "replay_options", "DEFAULT_ORIGINAL", "DEFAULT_LAG_S"]
 
 #: no comparison column: the original controllers' profiles are not this car's closed loop
 DEFAULT_ORIGINAL = "none"
 _NAME = __name__.rsplit(".", 1)[1]
+#: the car's actuator lag (s) a replay gives this car unless told (--lag): the RAV4 does not take
+#: ACCEL_CMD instantly (docs/toyota_rav4.md)
+DEFAULT_LAG_S = 0.3
 
 
 def make_loop(base: type) -> type:
@@ -47,15 +50,13 @@ def add_replay_arguments(group: Any) -> list[str]:
     group.add_argument("--set-speed", type=float, default=None, metavar="KPH",
                        help=p + "the driver's cruise set speed (km/h, PCM_CRUISE_2.SET_SPEED; the ECU never "
                                 "commands more; default: the drive's top speed rounded up to 5 km/h)")
-    group.add_argument("--lag", type=float, default=None, metavar="S",
-                       help=p + "first-order lag of the car's response to ACCEL_CMD (default 0.3 s)")
-    return ["driver_gas", "driver_brake", "driver_cancel", "engage_at", "set_speed", "lag"]
+    return ["driver_gas", "driver_brake", "driver_cancel", "engage_at", "set_speed"]
 
 
 def replay_options(args: argparse.Namespace) -> dict[str, Any]:
-    """ReplayOptions' driver script and lag from the options above (ValueError on a bad one)."""
+    """ReplayOptions' driver script from the options above (ValueError on a bad one)."""
     from hil.vehicles.toyota_rav4_tss2.loop import DriverScript
     driver = DriverScript(engage_at=3.0 if args.engage_at is None else args.engage_at, gas=tuple(args.driver_gas),
                           brake=tuple(args.driver_brake), cancel=tuple(args.driver_cancel),
                           set_speed_kph=args.set_speed)
-    return {"driver": driver, "lag_s": 0.3 if args.lag is None else args.lag}
+    return {"driver": driver}
