@@ -1,4 +1,8 @@
-"""The grid over (gap, rel_speed, ego_speed): its spec, its axes and its ghost cells.
+"""The grid over (gap, rel_speed, ego_speed[, ego_accel]): its spec, its axes and its ghost cells.
+
+Three axes are the model without an actuator; a fourth, ``ego_accel``, is the ego's actual
+acceleration when the car's actuator lag is a state (the 4-D model, dynamics.py). Everything
+here works for either: the axes are a tuple, the ghost fill runs axis after axis.
 
 Boundary handling: every face gets ``GHOST`` ghost layers filled by *linear
 extrapolation* of the two outermost grid values (``V[-k] = V[0] - k (V[1] -
@@ -23,19 +27,20 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Grid", "GridSpec", "GHOST", "AXIS_NAMES", "pad_extrapolate"]
+__all__ = ["Grid", "GridSpec", "GHOST", "AXIS_NAMES", "CORE_AXES", "pad_extrapolate"]
 
-AXIS_NAMES = ("gap", "rel_speed", "ego_speed")
+AXIS_NAMES = ("gap", "rel_speed", "ego_speed", "ego_accel")
+CORE_AXES = 3   # gap, rel_speed, ego_speed: every grid has them; ego_accel is the optional fourth
 GHOST = 3  # WENO5 needs 3 values each side; first-order upwind uses 1 of them
 
 
 @dataclass(frozen=True)
 class GridSpec:
-    """Uniform grid over (gap m, rel_speed m/s, ego_speed m/s): bounds and point counts per axis."""
+    """Uniform grid over (gap m, rel_speed m/s, ego_speed m/s[, ego_accel m/s^2]): bounds and counts per axis."""
 
-    lo: tuple[float, float, float]
-    hi: tuple[float, float, float]
-    n: tuple[int, int, int]
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    n: tuple[int, ...]
     # Gap-axis grading beta in (0, 1]: the gap spacing at lo is beta x the uniform spacing and
     # grows linearly to (2 - beta) x at hi (1.0 = uniform). The solver works on a uniform
     # computational coordinate and maps it (grid.py), so small gaps, where the controller
@@ -46,8 +51,9 @@ class GridSpec:
         lo = tuple(float(x) for x in self.lo)
         hi = tuple(float(x) for x in self.hi)
         n = tuple(int(x) for x in self.n)
-        if not (len(lo) == len(hi) == len(n) == 3):
-            raise ValueError(f"grid needs 3 axes {AXIS_NAMES}, got lo={self.lo}, hi={self.hi}, n={self.n}")
+        if not (len(lo) == len(hi) == len(n)) or len(n) not in (CORE_AXES, len(AXIS_NAMES)):
+            raise ValueError(f"grid needs the axes {AXIS_NAMES[:CORE_AXES]} or {AXIS_NAMES}, "
+                             f"got lo={self.lo}, hi={self.hi}, n={self.n}")
         for name, a, b, m, raw in zip(AXIS_NAMES, lo, hi, n, self.n):
             if not (math.isfinite(a) and math.isfinite(b) and a < b):
                 raise ValueError(f"grid.{name}: need finite lo < hi, got [{a}, {b}]")
@@ -62,13 +68,22 @@ class GridSpec:
         object.__setattr__(self, "gap_grading", float(beta))
 
     @property
-    def spacing(self) -> tuple[float, float, float]:
+    def ndim(self) -> int:
+        """3 (gap, rel_speed, ego_speed) or 4 (+ ego_accel)."""
+        return len(self.n)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return AXIS_NAMES[:self.ndim]
+
+    @property
+    def spacing(self) -> tuple[float, ...]:
         """Computational spacing per axis (the gap's is the uniform one even when graded)."""
-        return tuple((b - a) / (m - 1) for a, b, m in zip(self.lo, self.hi, self.n))  # type: ignore[return-value]
+        return tuple((b - a) / (m - 1) for a, b, m in zip(self.lo, self.hi, self.n))
 
     @property
     def size(self) -> int:
-        return self.n[0] * self.n[1] * self.n[2]
+        return math.prod(self.n)
 
     def to_meta(self) -> dict[str, Any]:
         meta: dict[str, Any] = {name: [a, b, m] for name, a, b, m in zip(AXIS_NAMES, self.lo, self.hi, self.n)}
@@ -88,8 +103,8 @@ class Grid:
     """
 
     spec: GridSpec
-    axes: tuple[np.ndarray, np.ndarray, np.ndarray]
-    spacing: tuple[float, float, float]
+    axes: tuple[np.ndarray, ...]
+    spacing: tuple[float, ...]
     gap_metric: np.ndarray  # d gap / d xi at each gap grid point (ones when uniform)
 
     @classmethod
@@ -124,16 +139,27 @@ class Grid:
         return w_lo, w_hi
 
     @property
-    def shape(self) -> tuple[int, int, int]:
+    def shape(self) -> tuple[int, ...]:
         return self.spec.n
+
+    @property
+    def ndim(self) -> int:
+        return self.spec.ndim
 
     @property
     def size(self) -> int:
         return self.spec.size
 
-    def mesh(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Full 3-D coordinate arrays (gap, rel_speed, ego_speed), indexing 'ij'."""
-        return tuple(np.meshgrid(*self.axes, indexing="ij"))  # type: ignore[return-value]
+    def mesh(self) -> tuple[np.ndarray, ...]:
+        """Full coordinate arrays (gap, rel_speed, ego_speed[, ego_accel]), indexing 'ij'."""
+        return tuple(np.meshgrid(*self.axes, indexing="ij"))
+
+    def ghost_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-axis ghost weights, shape (ndim, GHOST) each: the gap's from gap_ghost_weights, k elsewhere."""
+        k = np.arange(1, GHOST + 1, dtype=np.float64)
+        w_lo, w_hi = np.tile(k, (self.ndim, 1)), np.tile(k, (self.ndim, 1))
+        w_lo[0], w_hi[0] = self.gap_ghost_weights()
+        return w_lo, w_hi
 
 
 def pad_extrapolate(v: np.ndarray, ghost: int = GHOST, out: np.ndarray | None = None,

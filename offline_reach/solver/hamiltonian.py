@@ -8,7 +8,8 @@ With time-to-go tau (V(z, 0) = l(z)), the backward reachable tube solves
               + max((p_ego - p_rel) * ego_lo, (p_ego - p_rel) * ego_hi)
 
 (the lead acceleration enters rel' with +, the ego acceleration enters rel'
-with - and ego' with +). The restriction to min(0, H) is helperOC's 'zero' /
+with - and ego' with +). Each axis past the third (the 4-D model's ego_accel)
+adds its own adversarial term min(p_i * rate_lo_i, p_i * rate_hi_i). The restriction to min(0, H) is helperOC's 'zero' /
 hj_reachability's backwards_reachable_tube: V never rises, so V(z) is the
 worst-case minimum of l over [0, T], not its value at T.
 
@@ -37,12 +38,21 @@ from offline_reach.solver.dynamics import GridDynamics
 __all__ = ["hamiltonian", "lax_friedrichs", "Postprocess", "backwards_reachable_tube", "identity"]
 
 
-def hamiltonian(dyn: GridDynamics, p_gap: np.ndarray, p_rel: np.ndarray, p_ego: np.ndarray) -> np.ndarray:
-    """H(z, p) on the whole grid (arrays of the grid's shape); p_gap is d/dxi on a graded gap axis."""
+def hamiltonian(dyn: GridDynamics, p_gap: np.ndarray, p_rel: np.ndarray, p_ego: np.ndarray,
+                *p_extra: np.ndarray) -> np.ndarray:
+    """H(z, p) on the whole grid (arrays of the grid's shape); p_gap is d/dxi on a graded gap axis.
+
+    `p_extra`: the derivatives along the axes past the third, one per axis of dyn.extra_lo.
+    """
+    if len(p_extra) != dyn.extra_axes:
+        raise ValueError(f"the dynamics have {3 + dyn.extra_axes} axes, got {3 + len(p_extra)} derivatives")
     q = p_ego - p_rel
-    return (p_gap * dyn.xi_rate()
-            + np.minimum(p_rel * dyn.lead_lo, p_rel * dyn.lead_hi)
-            + np.maximum(q * dyn.ego_lo, q * dyn.ego_hi))
+    h = (p_gap * dyn.xi_rate()
+         + np.minimum(p_rel * dyn.lead_lo, p_rel * dyn.lead_hi)
+         + np.maximum(q * dyn.ego_lo, q * dyn.ego_hi))
+    for m, p in enumerate(p_extra):
+        h = h + np.minimum(p * dyn.extra_lo[m], p * dyn.extra_hi[m])  # type: ignore[index]
+    return h
 
 
 def lax_friedrichs(dyn: GridDynamics, left: tuple[np.ndarray, ...], right: tuple[np.ndarray, ...],

@@ -3,12 +3,13 @@
 The numpy reference (derivatives.py + hamiltonian.py + time_integration.py)
 allocates a dozen grid-sized temporaries per stage. Here one pass per stage
 reads the padded values, forms the WENO5 (or first-order) one-sided
-derivatives on all three axes, the Lax-Friedrichs Hamiltonian, the
+derivatives on every axis (three, or four with the actuator's ego_accel: one
+kernel, compiled once per number of axes), the Lax-Friedrichs Hamiltonian, the
 postprocessor min(cap, .) (cap = 0: the tube) and the stage combination
 
     out = c0 * v0 + c1 * (v + dt * min(cap, H_LF(v)))
 
-in parallel over the gap axis, with no branch in the inner loop so LLVM
+in parallel over the rows of the grid (all axes but the last), with no branch in the inner loop so LLVM
 vectorises it (AVX2: 4 points per instruction). The WENO5 weights are
 formed with a single division (the three nonlinear weights share the
 denominator: alpha_k ~ c_k * prod_{m != k} (s_m + eps)^2), which is the same
@@ -42,7 +43,7 @@ from numba import literally, njit, prange
 from offline_reach.solver.derivatives import WENO_EPS
 from offline_reach.solver.grid import GHOST
 
-__all__ = ["pad_extrapolate_nb", "stage_weno5_nb", "stage_upwind1_nb", "padded_empty"]
+__all__ = ["pad_extrapolate_nb", "stage_weno5_nb", "stage_upwind1_nb", "padded_empty", "padded_strides"]
 
 _EPS = WENO_EPS
 
@@ -102,11 +103,11 @@ def _weno_pair(d0, d1, d2, d3, d4, d5):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _tube_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi,
-               ag, ar, ae, local, cap):  # type: ignore[no-untyped-def]
-    """min(cap, H_LF) at one point from right (p*) and left (l*) derivatives; local is 0 or 1.
+def _core_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi,
+               ag, ar, ae, local):  # type: ignore[no-untyped-def]
+    """H_LF's car-following part (gap, rel, ego axes) at one point from right (p*) and left (l*) derivatives.
 
-    cap is the postprocessor (hamiltonian.Postprocess): 0 for the tube, float32 max for none.
+    local is 0 or 1 (the local alphas, or the global ag, ar, ae), blended without a branch.
     """
     mg = _HALF * (pg + lg)
     mr = _HALF * (pr + lr)
@@ -121,127 +122,180 @@ def _tube_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
     a1 = local * la1 + (_ONE - local) * ar
     a2 = local * la2 + (_ONE - local) * ae
     h += _HALF * (a0 * (pg - lg) + a1 * (pr - lr) + a2 * (pe - le))
-    return min(h, cap)
+    return h
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _weno5_derivs(vp, ii, jj, kk, ig, ir, ie):  # type: ignore[no-untyped-def]
-    """(left, right) WENO5 derivatives on the gap, rel and ego axes at padded index (ii, jj, kk)."""
-    c = vp[ii, jj, kk]
-    lg, pg = _weno_pair((vp[ii - 2, jj, kk] - vp[ii - 3, jj, kk]) * ig,
-                        (vp[ii - 1, jj, kk] - vp[ii - 2, jj, kk]) * ig,
-                        (c - vp[ii - 1, jj, kk]) * ig,
-                        (vp[ii + 1, jj, kk] - c) * ig,
-                        (vp[ii + 2, jj, kk] - vp[ii + 1, jj, kk]) * ig,
-                        (vp[ii + 3, jj, kk] - vp[ii + 2, jj, kk]) * ig)
-    lr, pr = _weno_pair((vp[ii, jj - 2, kk] - vp[ii, jj - 3, kk]) * ir,
-                        (vp[ii, jj - 1, kk] - vp[ii, jj - 2, kk]) * ir,
-                        (c - vp[ii, jj - 1, kk]) * ir,
-                        (vp[ii, jj + 1, kk] - c) * ir,
-                        (vp[ii, jj + 2, kk] - vp[ii, jj + 1, kk]) * ir,
-                        (vp[ii, jj + 3, kk] - vp[ii, jj + 2, kk]) * ir)
-    le, pe = _weno_pair((vp[ii, jj, kk - 2] - vp[ii, jj, kk - 3]) * ie,
-                        (vp[ii, jj, kk - 1] - vp[ii, jj, kk - 2]) * ie,
-                        (c - vp[ii, jj, kk - 1]) * ie,
-                        (vp[ii, jj, kk + 1] - c) * ie,
-                        (vp[ii, jj, kk + 2] - vp[ii, jj, kk + 1]) * ie,
-                        (vp[ii, jj, kk + 3] - vp[ii, jj, kk + 2]) * ie)
-    return lg, pg, lr, pr, le, pe
+def _extra_rate(p, lft, rate_lo, rate_hi, alpha, local):  # type: ignore[no-untyped-def]
+    """H_LF's term of an axis past the third: its adversarial rate in [rate_lo, rate_hi], and its dissipation."""
+    m = _HALF * (p + lft)
+    a = local * max(abs(rate_lo), abs(rate_hi)) + (_ONE - local) * alpha
+    return min(m * rate_lo, m * rate_hi) + _HALF * a * (p - lft)
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _upwind1_derivs(vp, ii, jj, kk, ig, ir, ie):  # type: ignore[no-untyped-def]
-    """(left, right) first-order one-sided differences, as _weno5_derivs."""
-    c = vp[ii, jj, kk]
-    return ((c - vp[ii - 1, jj, kk]) * ig, (vp[ii + 1, jj, kk] - c) * ig,
-            (c - vp[ii, jj - 1, kk]) * ir, (vp[ii, jj + 1, kk] - c) * ir,
-            (c - vp[ii, jj, kk - 1]) * ie, (vp[ii, jj, kk + 1] - c) * ie)
+def _weno5_axis(vp, c, p, s, inv):  # type: ignore[no-untyped-def]
+    """(left, right) WENO5 derivatives at flat padded index p along the axis of flat stride s (c = vp[p])."""
+    return _weno_pair((vp[p - 2 * s] - vp[p - 3 * s]) * inv,
+                      (vp[p - s] - vp[p - 2 * s]) * inv,
+                      (c - vp[p - s]) * inv,
+                      (vp[p + s] - c) * inv,
+                      (vp[p + 2 * s] - vp[p + s]) * inv,
+                      (vp[p + 3 * s] - vp[p + 2 * s]) * inv)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _upwind1_axis(vp, c, p, s, inv):  # type: ignore[no-untyped-def]
+    """(left, right) first-order one-sided differences, as _weno5_axis."""
+    return (c - vp[p - s]) * inv, (vp[p + s] - c) * inv
+
+
+@njit(cache=True)
+def _row_start(row, shape, pstride):  # type: ignore[no-untyped-def]
+    """Flat padded index of the first interior point of interior row `row` (all axes but the last)."""
+    nd = len(shape)
+    rem = row + 0   # a copy: the caller's row is a parallel loop index
+    base = 3 * pstride[nd - 1]
+    for d in range(nd - 2, -1, -1):
+        n = shape[d]
+        base += (rem % n + 3) * pstride[d]
+        rem //= n
+    return base
 
 
 @njit(parallel=True, cache=True, fastmath=True)
-def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
-              alpha, inv_dx, local, cap, weno5):  # type: ignore[no-untyped-def]
-    """out = c0 * v0 + c1 * (v + dt * min(cap, H_LF(v))), v = interior of vp.
+def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo, extra_hi,
+              alpha, inv_dx, local, cap, shape, pstride, weno5):  # type: ignore[no-untyped-def]
+    """out = c0 * v0 + c1 * (v + dt * min(cap, H_LF(v))), v = interior of vp; any number of axes >= 3.
+
+    Arrays are flat (C order): vp the padded values (strides `pstride`, GHOST layers per face),
+    v0/out/ego_lo/ego_hi/extra_* over the interior `shape`, gap_rate/lead_* over shape[1:]
+    (everything but the gap), gap_scale over the gap axis. `shape` and `pstride` are tuples, so
+    numba compiles one machine code per number of axes, with the loop over the axes past the
+    third unrolled (none for 3-D). The inner loop runs along the last axis, contiguous in
+    every array, which LLVM vectorises.
 
     `weno5` (bool) picks the derivatives. It is compiled as a literal: numba builds one machine
     code per value and prunes the other branch, so each scheme's loop is the branch-free code a
     hand-specialised kernel would be (a runtime branch here cost 22 % and changed the rounding).
-    All arrays and scalars float32 (see module docstring); gap_scale (n_gap,) divides the gap rate
-    on a graded gap axis (ones when uniform).
+    All arrays and scalars float32 (see module docstring); gap_scale divides the gap rate on a
+    graded gap axis (ones when uniform).
     """
     literally(weno5)
-    n0, n1, n2 = out.shape
-    g = 3
+    nd = len(shape)
+    n_last = shape[nd - 1]
+    n_gap = shape[0]
+    size = out.size
+    n_rows = size // n_last
+    rows_per_gap = n_rows // n_gap
+    lateral = size // n_gap
+    s0, s1, s2 = pstride[0], pstride[1], pstride[2]
     ig, ir, ie = inv_dx[0], inv_dx[1], inv_dx[2]
     ag, ar, ae = alpha[0], alpha[1], alpha[2]
-    for i in prange(n0):
-        ii = i + g
+    for row in prange(n_rows):
+        base = _row_start(row, shape, pstride)
+        i = row // rows_per_gap
         gs = gap_scale[i]
-        for j in range(n1):
-            jj = j + g
-            for k in range(n2):
-                kk = k + g
+        q0 = row * n_last
+        l0 = q0 - i * lateral
+        for k in range(n_last):
+            p = base + k
+            q = q0 + k
+            c = vp[p]
+            if weno5:
+                lg, pg = _weno5_axis(vp, c, p, s0, ig)
+                lr, pr = _weno5_axis(vp, c, p, s1, ir)
+                le, pe = _weno5_axis(vp, c, p, s2, ie)
+            else:
+                lg, pg = _upwind1_axis(vp, c, p, s0, ig)
+                lr, pr = _upwind1_axis(vp, c, p, s1, ir)
+                le, pe = _upwind1_axis(vp, c, p, s2, ie)
+            h = _core_rate(pg, pr, pe, lg, lr, le, gap_rate[l0 + k] * gs, lead_lo[l0 + k], lead_hi[l0 + k],
+                           ego_lo[q], ego_hi[q], ag, ar, ae, local)
+            for d in range(3, nd):
                 if weno5:
-                    lg, pg, lr, pr, le, pe = _weno5_derivs(vp, ii, jj, kk, ig, ir, ie)
+                    lx, px = _weno5_axis(vp, c, p, pstride[d], inv_dx[d])
                 else:
-                    lg, pg, lr, pr, le, pe = _upwind1_derivs(vp, ii, jj, kk, ig, ir, ie)
-                r = _tube_rate(pg, pr, pe, lg, lr, le, gap_rate[j, k] * gs, lead_lo[j, k], lead_hi[j, k],
-                               ego_lo[i, j, k], ego_hi[i, j, k], ag, ar, ae, local, cap)
-                out[i, j, k] = c0 * v0[i, j, k] + c1 * (vp[ii, jj, kk] + dt * r)
+                    lx, px = _upwind1_axis(vp, c, p, pstride[d], inv_dx[d])
+                h += _extra_rate(px, lx, extra_lo[d - 3, q], extra_hi[d - 3, q], alpha[d], local)
+            out[q] = c0 * v0[q] + c1 * (c + dt * min(h, cap))
 
 
 # The two schemes' kernels: compiled callers that pass the literal (a Python-level call with a
 # plain bool would make numba retry the dispatch for the literal on every call: ~170 ms).
 @njit(cache=True)
-def stage_weno5_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
-                   alpha, inv_dx, local, cap):  # type: ignore[no-untyped-def]
+def stage_weno5_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo,
+                   extra_hi, alpha, inv_dx, local, cap, shape, pstride):  # type: ignore[no-untyped-def]
     """One RK stage (as _stage_nb) with WENO5 derivatives."""
-    _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, alpha, inv_dx,
-              local, cap, True)
+    _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo, extra_hi,
+              alpha, inv_dx, local, cap, shape, pstride, True)
 
 
 @njit(cache=True)
-def stage_upwind1_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
-                     alpha, inv_dx, local, cap):  # type: ignore[no-untyped-def]
+def stage_upwind1_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo,
+                     extra_hi, alpha, inv_dx, local, cap, shape, pstride):  # type: ignore[no-untyped-def]
     """One RK stage (as _stage_nb) with first-order one-sided differences."""
-    _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, alpha, inv_dx,
-              local, cap, False)
+    _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo, extra_hi,
+              alpha, inv_dx, local, cap, shape, pstride, False)
 
 
 @njit(parallel=True, cache=True)
-def pad_extrapolate_nb(v, vp, w_lo, w_hi):  # type: ignore[no-untyped-def]
+def pad_extrapolate_nb(v, vp, w_lo, w_hi, shape, pstride):  # type: ignore[no-untyped-def]
     """Interior copy plus face ghost layers by linear extrapolation (grid.pad_extrapolate's faces).
 
-    Only face ghosts are filled: the one-sided derivatives read along lines through
-    interior points, never edge or corner ghosts. w_lo / w_hi: the gap axis's ghost
-    weights (Grid.gap_ghost_weights; 1, 2, 3 when uniform).
+    Flat arrays: v over the interior `shape`, vp padded (strides `pstride`). Only face ghosts
+    are filled: the one-sided derivatives read along lines through interior points, never edge
+    or corner ghosts. w_lo / w_hi (ndim, 3): each axis's ghost weights (Grid.ghost_weights;
+    1, 2, 3 except on a graded gap axis).
     """
-    n0, n1, n2 = v.shape
+    nd = len(shape)
     g = 3
-    for i in prange(n0):
-        for j in range(n1):
-            for k in range(n2):
-                vp[i + g, j + g, k + g] = v[i, j, k]
-            s_lo = v[i, j, 1] - v[i, j, 0]
-            s_hi = v[i, j, n2 - 1] - v[i, j, n2 - 2]
+    n_last = shape[nd - 1]
+    size = v.size
+    for row in prange(size // n_last):
+        base = _row_start(row, shape, pstride)
+        q0 = row * n_last
+        for k in range(n_last):
+            vp[base + k] = v[q0 + k]
+    for d in range(nd):
+        n = shape[d]
+        s = pstride[d]
+        vs = 1
+        for e in range(d + 1, nd):
+            vs *= shape[e]
+        for line in prange(size // n):
+            # the line's interior index on the other axes, as a padded and an interior flat index
+            rem = line + 0   # a copy: line is the parallel loop index
+            base = 0
+            q = 0
+            vstride = 1
+            for e in range(nd - 1, -1, -1):
+                if e == d:
+                    vstride *= n
+                    continue
+                ie = rem % shape[e]
+                rem //= shape[e]
+                base += (ie + g) * pstride[e]
+                q += ie * vstride
+                vstride *= shape[e]
+            first, second = v[q], v[q + vs]
+            last, before = v[q + (n - 1) * vs], v[q + (n - 2) * vs]
+            s_lo = second - first
+            s_hi = last - before
             for m in range(1, g + 1):
-                vp[i + g, j + g, g - m] = v[i, j, 0] - m * s_lo
-                vp[i + g, j + g, g + n2 - 1 + m] = v[i, j, n2 - 1] + m * s_hi
-        for k in range(n2):
-            s_lo = v[i, 1, k] - v[i, 0, k]
-            s_hi = v[i, n1 - 1, k] - v[i, n1 - 2, k]
-            for m in range(1, g + 1):
-                vp[i + g, g - m, k + g] = v[i, 0, k] - m * s_lo
-                vp[i + g, g + n1 - 1 + m, k + g] = v[i, n1 - 1, k] + m * s_hi
-    for j in prange(n1):
-        for k in range(n2):
-            s_lo = v[1, j, k] - v[0, j, k]
-            s_hi = v[n0 - 1, j, k] - v[n0 - 2, j, k]
-            for m in range(1, g + 1):
-                vp[g - m, j + g, k + g] = v[0, j, k] - w_lo[m - 1] * s_lo
-                vp[g + n0 - 1 + m, j + g, k + g] = v[n0 - 1, j, k] + w_hi[m - 1] * s_hi
+                vp[base + (g - m) * s] = first - w_lo[d, m - 1] * s_lo
+                vp[base + (g + n - 1 + m) * s] = last + w_hi[d, m - 1] * s_hi
 
 
-def padded_empty(shape: tuple[int, int, int], dtype: type = np.float32) -> np.ndarray:
+def padded_strides(shape: tuple[int, ...]) -> tuple[int, ...]:
+    """C-order flat strides (in elements) of the padded array over an interior `shape`."""
+    strides, acc = [], 1
+    for n in reversed(shape):
+        strides.append(acc)
+        acc *= n + 2 * GHOST
+    return tuple(reversed(strides))
+
+
+def padded_empty(shape: tuple[int, ...], dtype: type = np.float32) -> np.ndarray:
     """A padded buffer (zeros, so the never-read edge/corner ghosts stay finite)."""
     return np.zeros(tuple(s + 2 * GHOST for s in shape), dtype=dtype)

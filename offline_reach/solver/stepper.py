@@ -49,7 +49,7 @@ def reference_rate(settings: SolverSettings, dyn: GridDynamics, grid: Grid, alph
 
     def rate(v: np.ndarray) -> np.ndarray:
         vp = pad_extrapolate(v, gap_weights=weights)
-        left, right = zip(*(derivative(vp, ax, grid.spacing[ax]) for ax in range(3)))
+        left, right = zip(*(derivative(vp, ax, grid.spacing[ax]) for ax in range(grid.ndim)))
         return postprocess(lax_friedrichs(dyn, left, right, alpha))
 
     return rate
@@ -69,33 +69,41 @@ def _compiled_stepper(settings: SolverSettings, dyn: GridDynamics, grid: Grid, a
     integrator = _require(settings, "integrator", TimeIntegrator)
     dissipation = _require(settings, "dissipation", LaxFriedrichs)
     postprocess = _require(settings, "postprocess", Postprocess)
-    from offline_reach.solver.kernels import pad_extrapolate_nb, padded_empty
+    from offline_reach.solver.kernels import pad_extrapolate_nb, padded_empty, padded_strides
 
     stage = derivative.stage_kernel()
     f32 = np.float32
-    vp = padded_empty(grid.shape, f32)
-    work = np.empty(grid.shape, f32)
+    shape = tuple(int(n) for n in grid.shape)
+    pstride = padded_strides(shape)
+    vp = padded_empty(shape, f32)
+    vp_flat = vp.reshape(-1)
+    work = np.empty(grid.size, f32)
     inv_dx = np.array([1.0 / dx for dx in grid.spacing], dtype=f32)
     local = dissipation.local
-    alpha_g = np.zeros(3, f32) if local else np.array([float(a) for a in alpha], dtype=f32)
-    arrays = tuple(np.ascontiguousarray(a, dtype=f32) for a in
-                   (dyn.gap_rate, dyn.lead_lo, dyn.lead_hi, dyn.ego_lo, dyn.ego_hi, dyn.gap_scale))
-    args = (*arrays, alpha_g, inv_dx, f32(1.0 if local else 0.0), f32(min(postprocess.cap, _F32_MAX)))
+    alpha_g = np.zeros(grid.ndim, f32) if local else np.array([float(a) for a in alpha], dtype=f32)
+    n_extra = grid.ndim - 3
+    extra = [np.zeros((0, grid.size), f32) if x is None else x.reshape(n_extra, -1)
+             for x in (dyn.extra_lo, dyn.extra_hi)]
+    # the kernel takes flat arrays (C order): it is written once for any number of axes
+    arrays = tuple(np.ascontiguousarray(a, dtype=f32).reshape(-1)
+                   for a in (dyn.gap_rate, dyn.lead_lo, dyn.lead_hi, dyn.ego_lo, dyn.ego_hi, dyn.gap_scale))
+    arrays += tuple(np.ascontiguousarray(x, dtype=f32) for x in extra)
+    args = (*arrays, alpha_g, inv_dx, f32(1.0 if local else 0.0), f32(min(postprocess.cap, _F32_MAX)), shape, pstride)
     coefficients = [(f32(c0), f32(c1)) for c0, c1 in integrator.stages]
     last = len(coefficients) - 1
-    w_lo, w_hi = grid.gap_ghost_weights()
+    w_lo, w_hi = grid.ghost_weights()
 
     def step(v: np.ndarray, dt: float) -> np.ndarray:
-        v = np.ascontiguousarray(v, dtype=f32)
+        v = np.ascontiguousarray(v, dtype=f32).reshape(-1)
         h = f32(dt)
-        out = np.empty(grid.shape, f32)
+        out = np.empty(grid.size, f32)
         src = v
         for k, (c0, c1) in enumerate(coefficients):
             # a stage reads only the padded copy of its input and v, so `work` can be both
             dst = out if k == last else work
-            pad_extrapolate_nb(src, vp, w_lo, w_hi)
-            stage(vp, v, dst, c0, c1, h, *args)
+            pad_extrapolate_nb(src, vp_flat, w_lo, w_hi, shape, pstride)
+            stage(vp_flat, v, dst, c0, c1, h, *args)
             src = dst
-        return out
+        return out.reshape(shape)
 
     return step

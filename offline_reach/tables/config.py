@@ -10,13 +10,24 @@ disturbance, criterion) and adds what only the offline solver needs. YAML::
       gap: [0.0, 160.0, 101]
       rel_speed: [-20.0, 15.0, 71]
       ego_speed: [0.0, 35.0, 71]
+      ego_accel: [-5.3, 3.5, 21]  # optional: the ego's actual acceleration (m/s^2), the 4-D model
       gap_grading: 1.0          # optional, (0, 1]: finer gap cells near gap lo (1 = uniform)
+    actuator:                   # with ego_accel only (else the profile's vehicle.actuator):
+      tau_lo: 0.2               #   lag interval (s), the adversary picks the worst tau_a in it
+      tau_hi: 0.6
+      dead_time_max: 0.1        #   dead time bound (s), covered as a disturbance on the request
     horizon_s: 10.0
     scheme: weno5_rk3           # weno5_rk3 | upwind1_euler
     dissipation: local          # global | local Lax-Friedrichs
     cfl: 0.75                   # <= 0.8
     conv_tol: null              # stop early once max |dV/dt| < conv_tol (m/s); null: run to horizon_s
     backend: numba              # numba (fused, parallel kernel) | numpy (reference implementation)
+
+With ``ego_accel`` the solve is the 4-D actuator model (offline_reach.solver.dynamics.ActuatorDynamics):
+the accel axis must hold every acceleration the car can have, [u_min, u_max] of the profile's
+vehicle, and the actuator interval comes from the ``actuator`` block or, without one, from the
+profile's ``vehicle.actuator``. A 3-D grid with an actuator that lags is refused: its table
+would claim a model without the lag.
 
 Errors are :class:`fs_ecu.model.config.ConfigError` naming the file, the key and the reason.
 
@@ -37,8 +48,9 @@ from fs_ecu.model.config import ConfigError, EcuConfig, load_config, read_yaml
 from fs_ecu.model.controller import ControllerParams
 
 from offline_reach.solver.dissipation import LaxFriedrichs, global_lax_friedrichs, local_lax_friedrichs
-from offline_reach.solver.dynamics import BothBrakeDynamics, ClosedLoopDynamics, Dynamics
-from offline_reach.solver.grid import AXIS_NAMES, GridSpec
+from offline_reach.solver.dynamics import (ActuatorDynamics, ActuatorInterval, BothBrakeDynamics, ClosedLoopDynamics,
+                                           Dynamics)
+from offline_reach.solver.grid import AXIS_NAMES, CORE_AXES, GridSpec
 from offline_reach.solver.settings import MAX_CFL, SolverSettings
 
 __all__ = [
@@ -57,7 +69,7 @@ SYSTEMS = ("closed_loop", "both_brake")
 BACKENDS = ("numba", "numpy")
 CONTROLLERS = ("fs", "fallback")
 _KEYS = ("name", "description", "profile", "controller", "system", "grid", "horizon_s", "scheme",
-         "dissipation", "cfl", "conv_tol", "backend")
+         "dissipation", "cfl", "conv_tol", "backend", "actuator")
 
 
 @dataclass(frozen=True)
@@ -76,6 +88,7 @@ class ReachConfig:
     backend: str = "numba"
     name: str = "reach"
     source: str = "<defaults>"
+    actuator: ActuatorInterval | None = None   # the 4-D model's interval; None: the profile's (or none)
 
     def __post_init__(self) -> None:
         checks = (
@@ -96,10 +109,42 @@ class ReachConfig:
             raise ConfigError(self.source, "conv_tol", f"must be null or a number > 0, got {self.conv_tol!r}")
         if not isinstance(self.grid, GridSpec):
             raise ConfigError(self.source, "grid", f"must be a GridSpec, got {type(self.grid).__name__}")
+        self._check_actuator()
         object.__setattr__(self, "horizon_s", float(self.horizon_s))
         object.__setattr__(self, "cfl", float(self.cfl))
         if self.conv_tol is not None:
             object.__setattr__(self, "conv_tol", float(self.conv_tol))
+
+    def _check_actuator(self) -> None:
+        """The grid's dimension, the system and the actuator interval must agree (see the module doc)."""
+        act = self.actuator_interval
+        if self.grid.ndim == CORE_AXES:
+            if self.actuator is not None or (act is not None and (act.tau_hi > 0 or act.dead_time_max > 0)):
+                raise ConfigError(self.source, "grid.ego_accel",
+                                  f"missing: the actuator ({_describe(act)}) is a state; give ego_accel: [lo, hi, n]")
+            return
+        if self.system != "closed_loop":
+            raise ConfigError(self.source, "grid.ego_accel", f"the 4-D actuator model is a closed loop, "
+                                                             f"system is {self.system!r}")
+        if act is None:
+            raise ConfigError(self.source, "actuator", "missing: a 4-D grid (ego_accel) needs the actuator interval "
+                                                       "(tau_lo, tau_hi, dead_time_max) here or in the profile's vehicle")
+        if act.tau_lo <= 0:
+            raise ConfigError(self.source, "actuator.tau_lo", f"must be > 0 s for the 4-D model, got {act.tau_lo:g} "
+                                                              "(an instant actuator is the 3-D model)")
+        veh, lo, hi = self.ecu.vehicle, self.grid.lo[3], self.grid.hi[3]
+        if lo > veh.u_min or hi < veh.u_max:
+            raise ConfigError(self.source, "grid.ego_accel",
+                              f"[{lo:g}, {hi:g}] m/s^2 does not hold the vehicle's accelerations "
+                              f"[u_min, u_max] = [{veh.u_min:g}, {veh.u_max:g}]")
+
+    @property
+    def actuator_interval(self) -> ActuatorInterval | None:
+        """The actuator the solve covers: the `actuator` block, else the profile's vehicle.actuator, else None."""
+        if self.actuator is not None:
+            return self.actuator
+        profile_act = getattr(self.ecu.vehicle, "actuator", None)
+        return None if profile_act is None else ActuatorInterval.of(profile_act)
 
     @property
     def closed_loop_controller(self) -> ControllerParams:
@@ -116,6 +161,8 @@ class ReachConfig:
         """The model the `system` (and `controller`) keys stand for."""
         if self.system == "both_brake":
             return BothBrakeDynamics(self.ecu)
+        if self.grid.ndim > CORE_AXES:
+            return ActuatorDynamics(self.ecu, self.closed_loop_controller, self.actuator_interval)  # type: ignore[arg-type]
         return ClosedLoopDynamics(self.ecu, self.closed_loop_controller)
 
     @property
@@ -128,11 +175,20 @@ class ReachConfig:
         return replace(self, **changes)
 
     def to_meta(self) -> dict[str, Any]:
-        return {
+        meta = {
             "name": self.name, "profile": self.ecu.name, "controller": self.controller, "system": self.system,
             "grid": self.grid.to_meta(), "horizon_s": self.horizon_s, "scheme": self.scheme,
             "dissipation": self.dissipation, "cfl": self.cfl, "conv_tol": self.conv_tol,
         }
+        if self.grid.ndim > CORE_AXES:
+            meta["actuator"] = self.actuator_interval.to_meta()  # type: ignore[union-attr]
+        return meta
+
+
+def _describe(act: ActuatorInterval | None) -> str:
+    if act is None:
+        return "none"
+    return f"tau_a in [{act.tau_lo:g}, {act.tau_hi:g}] s, dead time <= {act.dead_time_max:g} s"
 
 
 def _finite(x: Any) -> bool:
@@ -150,7 +206,8 @@ def list_reach_configs() -> list[str]:
 
 def _grid_from_mapping(source: str, block: Any) -> GridSpec:
     if not isinstance(block, Mapping):
-        raise ConfigError(source, "grid", f"must be a mapping with keys {list(AXIS_NAMES)}, got {type(block).__name__}")
+        raise ConfigError(source, "grid", f"must be a mapping with keys {list(AXIS_NAMES[:CORE_AXES])} "
+                                          f"(+ ego_accel), got {type(block).__name__}")
     extra = set(block) - set(AXIS_NAMES) - {"gap_grading"}
     if extra:
         raise ConfigError(source, f"grid.{sorted(extra)[0]}", f"unknown axis; known: {list(AXIS_NAMES)} (+ gap_grading)")
@@ -158,7 +215,8 @@ def _grid_from_mapping(source: str, block: Any) -> GridSpec:
     if not _finite(beta) or not (0.0 < beta <= 1.0):
         raise ConfigError(source, "grid.gap_grading", f"must be a number in (0, 1] (1 = uniform), got {beta!r}")
     lo, hi, n = [], [], []
-    for name in AXIS_NAMES:
+    names = AXIS_NAMES if AXIS_NAMES[CORE_AXES] in block else AXIS_NAMES[:CORE_AXES]
+    for name in names:
         key = f"grid.{name}"
         if name not in block:
             raise ConfigError(source, key, "missing; give [lo, hi, n]")
@@ -198,6 +256,15 @@ def reach_config_from_mapping(data: Any, source: str = "<mapping>", base_dir: Pa
     if "grid" not in data:
         raise ConfigError(source, "grid", "missing; give {gap: [lo, hi, n], rel_speed: [...], ego_speed: [...]}")
     grid = _grid_from_mapping(source, data["grid"])
+    actuator = None
+    if "actuator" in data:
+        try:
+            actuator = ActuatorInterval.of(data["actuator"]) if isinstance(data["actuator"], Mapping) else None
+        except ValueError as exc:
+            raise ConfigError(source, "actuator", str(exc).removeprefix("actuator: ")) from None
+        if actuator is None:
+            raise ConfigError(source, "actuator", f"must be a mapping of tau_lo, tau_hi, dead_time_max (s), "
+                                                  f"got {data['actuator']!r}")
     name = data.get("name", Path(source).stem if source.endswith((".yaml", ".yml")) else "reach")
     if not isinstance(name, str):
         raise ConfigError(source, "name", f"must be a string, got {name!r}")
@@ -212,7 +279,7 @@ def reach_config_from_mapping(data: Any, source: str = "<mapping>", base_dir: Pa
             kwargs[key] = data[key]
     if "horizon_s" not in data:
         raise ConfigError(source, "horizon_s", "missing; give the horizon in seconds")
-    return ReachConfig(ecu=ecu, grid=grid, name=name, source=source, **kwargs)
+    return ReachConfig(ecu=ecu, grid=grid, name=name, source=source, actuator=actuator, **kwargs)
 
 
 def load_reach_config(path_or_name: str | Path) -> ReachConfig:
