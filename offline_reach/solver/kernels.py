@@ -133,24 +133,29 @@ def _extra_rate(p, lft, rate_lo, rate_hi, alpha, local):  # type: ignore[no-unty
     return min(m * rate_lo, m * rate_hi) + _HALF * a * (p - lft)
 
 
+@njit(cache=True, inline="always")
+def _u(i):  # type: ignore[no-untyped-def]
+    """A flat index as unsigned: numba then skips the negative-index wrap-around test, which would stop LLVM
+    from proving the row's loads contiguous (the loop then does not vectorise: 3.6x slower)."""
+    return np.uint64(i)
+
+
 @njit(cache=True, fastmath=True, inline="always")
 def _weno5_axis(vp, c, p, s, inv):  # type: ignore[no-untyped-def]
     """(left, right) WENO5 derivatives at flat padded index p along the axis of flat stride s (c = vp[p])."""
-    return _weno_pair((vp[p - 2 * s] - vp[p - 3 * s]) * inv,
-                      (vp[p - s] - vp[p - 2 * s]) * inv,
-                      (c - vp[p - s]) * inv,
-                      (vp[p + s] - c) * inv,
-                      (vp[p + 2 * s] - vp[p + s]) * inv,
-                      (vp[p + 3 * s] - vp[p + 2 * s]) * inv)
+    m3, m2, m1 = vp[_u(p - 3 * s)], vp[_u(p - 2 * s)], vp[_u(p - s)]
+    p1, p2, p3 = vp[_u(p + s)], vp[_u(p + 2 * s)], vp[_u(p + 3 * s)]
+    return _weno_pair((m2 - m3) * inv, (m1 - m2) * inv, (c - m1) * inv,
+                      (p1 - c) * inv, (p2 - p1) * inv, (p3 - p2) * inv)
 
 
 @njit(cache=True, fastmath=True, inline="always")
 def _upwind1_axis(vp, c, p, s, inv):  # type: ignore[no-untyped-def]
     """(left, right) first-order one-sided differences, as _weno5_axis."""
-    return (c - vp[p - s]) * inv, (vp[p + s] - c) * inv
+    return (c - vp[_u(p - s)]) * inv, (vp[_u(p + s)] - c) * inv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _row_start(row, shape, pstride):  # type: ignore[no-untyped-def]
     """Flat padded index of the first interior point of interior row `row` (all axes but the last)."""
     nd = len(shape)
@@ -200,8 +205,9 @@ def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
         l0 = q0 - i * lateral
         for k in range(n_last):
             p = base + k
-            q = q0 + k
-            c = vp[p]
+            q = _u(q0 + k)
+            lk = _u(l0 + k)
+            c = vp[_u(p)]
             if weno5:
                 lg, pg = _weno5_axis(vp, c, p, s0, ig)
                 lr, pr = _weno5_axis(vp, c, p, s1, ir)
@@ -210,7 +216,7 @@ def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
                 lg, pg = _upwind1_axis(vp, c, p, s0, ig)
                 lr, pr = _upwind1_axis(vp, c, p, s1, ir)
                 le, pe = _upwind1_axis(vp, c, p, s2, ie)
-            h = _core_rate(pg, pr, pe, lg, lr, le, gap_rate[l0 + k] * gs, lead_lo[l0 + k], lead_hi[l0 + k],
+            h = _core_rate(pg, pr, pe, lg, lr, le, gap_rate[lk] * gs, lead_lo[lk], lead_hi[lk],
                            ego_lo[q], ego_hi[q], ag, ar, ae, local)
             for d in range(3, nd):
                 if weno5:
@@ -246,45 +252,48 @@ def pad_extrapolate_nb(v, vp, w_lo, w_hi, shape, pstride):  # type: ignore[no-un
     Flat arrays: v over the interior `shape`, vp padded (strides `pstride`). Only face ghosts
     are filled: the one-sided derivatives read along lines through interior points, never edge
     or corner ghosts. w_lo / w_hi (ndim, 3): each axis's ghost weights (Grid.ghost_weights;
-    1, 2, 3 except on a graded gap axis).
+    1, 2, 3 except on a graded gap axis). Work goes by rows (all axes but the last): a row is
+    copied and gets its last-axis ghosts in one parallel pass; the rows at index 0 of another
+    axis carry that axis's ghosts for a whole row of lines at once, contiguous along the last
+    axis. One parallel region per call: on a loaded machine each region waits for its threads.
     """
     nd = len(shape)
     g = 3
-    n_last = shape[nd - 1]
-    size = v.size
-    for row in prange(size // n_last):
+    last_axis = nd - 1
+    n_last = shape[last_axis]
+    n_rows = v.size // n_last
+    for row in prange(n_rows):
         base = _row_start(row, shape, pstride)
         q0 = row * n_last
         for k in range(n_last):
-            vp[base + k] = v[q0 + k]
-    for d in range(nd):
+            vp[_u(base + k)] = v[_u(q0 + k)]
+        first, last = v[_u(q0)], v[_u(q0 + n_last - 1)]
+        s_lo = v[_u(q0 + 1)] - first
+        s_hi = last - v[_u(q0 + n_last - 2)]
+        for m in range(1, g + 1):
+            vp[_u(base - m)] = first - w_lo[last_axis, m - 1] * s_lo
+            vp[_u(base + n_last - 1 + m)] = last + w_hi[last_axis, m - 1] * s_hi
+    for d in range(last_axis):
         n = shape[d]
         s = pstride[d]
-        vs = 1
-        for e in range(d + 1, nd):
-            vs *= shape[e]
-        for line in prange(size // n):
-            # the line's interior index on the other axes, as a padded and an interior flat index
-            rem = line + 0   # a copy: line is the parallel loop index
-            base = 0
-            q = 0
-            vstride = 1
-            for e in range(nd - 1, -1, -1):
-                if e == d:
-                    vstride *= n
-                    continue
-                ie = rem % shape[e]
-                rem //= shape[e]
-                base += (ie + g) * pstride[e]
-                q += ie * vstride
-                vstride *= shape[e]
-            first, second = v[q], v[q + vs]
-            last, before = v[q + (n - 1) * vs], v[q + (n - 2) * vs]
-            s_lo = second - first
-            s_hi = last - before
-            for m in range(1, g + 1):
-                vp[base + (g - m) * s] = first - w_lo[d, m - 1] * s_lo
-                vp[base + (g + n - 1 + m) * s] = last + w_hi[d, m - 1] * s_hi
+        inner = 1   # rows per step of axis d, in row numbers
+        for e in range(d + 1, last_axis):
+            inner *= shape[e]
+        vs = inner * n_last   # interior stride of axis d
+        # serial: 1/n of the grid, less work than waking the threads for another parallel region
+        for line_row in range(n_rows // n):
+            row = (line_row // inner) * inner * n + line_row % inner   # the row at index 0 of axis d
+            base = _row_start(row, shape, pstride)
+            q0 = row * n_last
+            for k in range(n_last):
+                q = q0 + k
+                first, second = v[_u(q)], v[_u(q + vs)]
+                last, before = v[_u(q + (n - 1) * vs)], v[_u(q + (n - 2) * vs)]
+                s_lo = second - first
+                s_hi = last - before
+                for m in range(1, g + 1):
+                    vp[_u(base + k - m * s)] = first - w_lo[d, m - 1] * s_lo
+                    vp[_u(base + k + (n - 1 + m) * s)] = last + w_hi[d, m - 1] * s_hi
 
 
 def padded_strides(shape: tuple[int, ...]) -> tuple[int, ...]:
