@@ -246,6 +246,8 @@ def request_rate(grid: Grid, a_req: np.ndarray, gap_rate: np.ndarray, lead_lo: n
                  a_act: np.ndarray) -> np.ndarray:
     """|d a_req / dt| along the flow at each 4-D point, to first order.
 
+    a_req is 3-D (gap, rel, ego); gap_rate and lead_* are over (rel, ego, accel), a_act over the 4-D grid.
+
     a_req depends on (gap, rel, ego); its partials come from the grid (central differences,
     one-sided at the faces, np.gradient on the physical axes) and the rates are the model's:
     gap' = gap_rate, rel' in [lead_lo, lead_hi] - a_act (its worst end), ego' = a_act. Across a
@@ -278,7 +280,7 @@ def actuator_dynamics(cfg: EcuConfig, controller: ControllerParams, actuator: An
     a_act = np.ascontiguousarray(np.broadcast_to(held, grid.shape), dtype=np.float64)
     req = np.broadcast_to(a_req[..., None], grid.shape)
     if act.dead_time_max > 0.0:
-        slack = act.dead_time_max * request_rate(grid, a_req, gap_rate[..., 0], lead_lo[..., 0], lead_hi[..., 0], a_act)
+        slack = act.dead_time_max * request_rate(grid, a_req, gap_rate, lead_lo, lead_hi, a_act)
         req_lo, req_hi = np.maximum(req - slack, veh.u_min), np.minimum(req + slack, veh.u_max)
     else:
         req_lo = req_hi = req

@@ -220,10 +220,11 @@ def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
                            ego_lo[q], ego_hi[q], ag, ar, ae, local)
             for d in range(3, nd):
                 if weno5:
-                    lx, px = _weno5_axis(vp, c, p, pstride[d], inv_dx[d])
+                    lx, px = _weno5_axis(vp, c, p, pstride[d], inv_dx[_u(d)])
                 else:
-                    lx, px = _upwind1_axis(vp, c, p, pstride[d], inv_dx[d])
-                h += _extra_rate(px, lx, extra_lo[d - 3, q], extra_hi[d - 3, q], alpha[d], local)
+                    lx, px = _upwind1_axis(vp, c, p, pstride[d], inv_dx[_u(d)])
+                eq = _u((d - 3) * size) + q
+                h += _extra_rate(px, lx, extra_lo[eq], extra_hi[eq], alpha[_u(d)], local)
             out[q] = c0 * v0[q] + c1 * (c + dt * min(h, cap))
 
 

@@ -82,12 +82,12 @@ def _compiled_stepper(settings: SolverSettings, dyn: GridDynamics, grid: Grid, a
     local = dissipation.local
     alpha_g = np.zeros(grid.ndim, f32) if local else np.array([float(a) for a in alpha], dtype=f32)
     n_extra = grid.ndim - 3
-    extra = [np.zeros((0, grid.size), f32) if x is None else x.reshape(n_extra, -1)
+    extra = [np.zeros(0, f32) if x is None else x.reshape(n_extra, -1)
              for x in (dyn.extra_lo, dyn.extra_hi)]
     # the kernel takes flat arrays (C order): it is written once for any number of axes
     arrays = tuple(np.ascontiguousarray(a, dtype=f32).reshape(-1)
                    for a in (dyn.gap_rate, dyn.lead_lo, dyn.lead_hi, dyn.ego_lo, dyn.ego_hi, dyn.gap_scale))
-    arrays += tuple(np.ascontiguousarray(x, dtype=f32) for x in extra)
+    arrays += tuple(np.ascontiguousarray(x, dtype=f32).reshape(-1) for x in extra)
     args = (*arrays, alpha_g, inv_dx, f32(1.0 if local else 0.0), f32(min(postprocess.cap, _F32_MAX)), shape, pstride)
     coefficients = [(f32(c0), f32(c1)) for c0, c1 in integrator.stages]
     last = len(coefficients) - 1

@@ -25,7 +25,8 @@ __all__ = ["solve_config", "target_values", "to_table"]
 
 def target_values(cfg: ReachConfig, grid: Grid) -> np.ndarray:
     """l(z) = criterion.target(gap, ego) on the grid (fs_ecu's criterion): the initial values."""
-    g, _r, e = grid.mesh()
+    mesh = grid.mesh()
+    g, e = mesh[0], mesh[2]
     return np.ascontiguousarray(cfg.ecu.criterion.target(g, e), dtype=np.float64)
 
 
