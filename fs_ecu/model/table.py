@@ -3,7 +3,11 @@
 A table file holds
 
 * ``gap``, ``rel_speed``, ``ego_speed``: 1-D strictly increasing float axes;
-* ``value``: float32, shape (len(gap), len(rel_speed), len(ego_speed)),
+* ``ego_accel`` (4-D tables only): the ego's actual acceleration, the state of
+  a lagging actuator; such a table's meta records that actuator (``actuator``:
+  ``tau_lo``, ``tau_hi``, ``dead_time_max``), and a table without the axis is
+  for the model without an actuator;
+* ``value``: float32, shape (len(gap), len(rel_speed), len(ego_speed)[, len(ego_accel)]),
   V > 0 safe, V <= 0 unsafe, in metres of margin;
 * ``meta``: a JSON string with ``controller``, ``vehicle``, ``disturbance``,
   ``criterion`` (the closed loop), ``horizon_s``, ``scheme``,
@@ -35,9 +39,12 @@ from fs_ecu.model.certificate import Certificate, CertificateError
 from fs_ecu.model.config import EcuConfig, params_sha256
 
 __all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "find_shipped_table", "resolve_table",
-           "AXES", "EDGE_AXES", "trilinear", "blend_corners"]
+           "AXES", "ACCEL_AXIS", "EDGE_AXES", "trilinear", "multilinear", "blend_corners", "blend_corners4"]
 
 AXES = ("gap", "rel_speed", "ego_speed")
+#: the fourth axis of a table built with the actuator lag as a state (m/s^2)
+ACCEL_AXIS = "ego_accel"
+ACTUATOR_KEYS = ("tau_lo", "tau_hi", "dead_time_max")
 #: The far edges beyond which a table may be clamped (meta['edges'][axis]['clamp']): a farther lead
 #: and a lead pulling away faster. The near edges are never clamped: V falls towards them.
 EDGE_AXES = ("gap", "rel_speed")
@@ -54,12 +61,15 @@ class TableError(FsEcuError, ValueError):
         super().__init__(reason, source=source)
 
 
-def trilinear(axes: Sequence[np.ndarray], values: np.ndarray, gap: Any, rel_speed: Any, ego_speed: Any) -> np.ndarray:
-    """Trilinear interpolation of a (gap, rel_speed, ego_speed) grid array; NaN off the grid.
+def multilinear(axes: Sequence[np.ndarray], values: np.ndarray, *points: Any) -> np.ndarray:
+    """Multilinear interpolation of a grid array (one point coordinate per axis); NaN off the grid.
 
-    The one interpolation rule of the project: the guard, the verifier and the C export agree with it.
+    The one interpolation rule of the project (trilinear on 3-D tables, quadrilinear on 4-D):
+    the guard, the verifier and the C export agree with it.
     """
-    pts = np.broadcast_arrays(np.asarray(gap, float), np.asarray(rel_speed, float), np.asarray(ego_speed, float))
+    if len(points) != len(axes) or values.ndim != len(axes):
+        raise ValueError(f"{values.ndim}-D values on {len(axes)} axes need {len(axes)} coordinates, got {len(points)}")
+    pts = np.broadcast_arrays(*(np.asarray(x, float) for x in points))
     shape = pts[0].shape
     idx, frac, inside = [], [], np.ones(shape, bool)
     for axis, x in zip(axes, pts):
@@ -68,17 +78,20 @@ def trilinear(axes: Sequence[np.ndarray], values: np.ndarray, gap: Any, rel_spee
         t = (x - axis[i]) / (axis[i + 1] - axis[i])
         idx.append(i)
         frac.append(np.clip(t, 0.0, 1.0))
-    (i, j, k), (tx, ty, tz) = idx, frac
     out = np.zeros(shape, float)
-    for di in (0, 1):
-        wx = tx if di else 1.0 - tx
-        for dj in (0, 1):
-            wy = ty if dj else 1.0 - ty
-            for dk in (0, 1):
-                wz = tz if dk else 1.0 - tz
-                out += wx * wy * wz * values[i + di, j + dj, k + dk]
+    # corners in the order of the nested loops di, dj, dk(, dl): the sum is the trilinear one's on 3-D
+    for corner in np.ndindex(*(2,) * len(axes)):
+        w = np.ones(shape, float)
+        for t, bit in zip(frac, corner):
+            w = w * (t if bit else 1.0 - t)
+        out += w * values[tuple(i + bit for i, bit in zip(idx, corner))]
     out[~inside] = np.nan
     return out
+
+
+def trilinear(axes: Sequence[np.ndarray], values: np.ndarray, gap: Any, rel_speed: Any, ego_speed: Any) -> np.ndarray:
+    """Trilinear interpolation of a (gap, rel_speed, ego_speed) grid array; NaN off the grid (see multilinear)."""
+    return multilinear(axes, values, gap, rel_speed, ego_speed)
 
 
 def blend_corners(flat: Sequence[float], base: int, s0: int, s1: int, tx: float, ty: float, tz: float) -> float:
@@ -91,6 +104,24 @@ def blend_corners(flat: Sequence[float], base: int, s0: int, s1: int, tx: float,
     c01 = c010 + (c011 - c010) * tz
     c10 = c100 + (c101 - c100) * tz
     c11 = c110 + (c111 - c110) * tz
+    c0 = c00 + (c01 - c00) * ty
+    c1 = c10 + (c11 - c10) * ty
+    return c0 + (c1 - c0) * tx
+
+
+def blend_corners4(flat: Sequence[float], base: int, s0: int, s1: int, s2: int,
+                   tx: float, ty: float, tz: float, tw: float) -> float:
+    """Scalar quadrilinear blend of the 16 corners of a 4-D cell (C order, strides s0, s1, s2, 1)."""
+    c0 = _blend3(flat, base, s0, s1, s2, tx, ty, tz)
+    c1 = _blend3(flat, base + 1, s0, s1, s2, tx, ty, tz)
+    return c0 + (c1 - c0) * tw
+
+
+def _blend3(flat: Sequence[float], base: int, s0: int, s1: int, s2: int, tx: float, ty: float, tz: float) -> float:
+    c00 = flat[base] + (flat[base + s2] - flat[base]) * tz
+    c01 = flat[base + s1] + (flat[base + s1 + s2] - flat[base + s1]) * tz
+    c10 = flat[base + s0] + (flat[base + s0 + s2] - flat[base + s0]) * tz
+    c11 = flat[base + s0 + s1] + (flat[base + s0 + s1 + s2] - flat[base + s0 + s1]) * tz
     c0 = c00 + (c01 - c00) * ty
     c1 = c10 + (c11 - c10) * ty
     return c0 + (c1 - c0) * tx
@@ -143,24 +174,40 @@ class SafetyTable:
     value: np.ndarray
     meta: dict[str, Any]
     source: str = "<memory>"
+    ego_accel: np.ndarray | None = None   # the fourth axis (m/s^2) of a table for a lagging actuator
     _fast: tuple = field(default=(), init=False, repr=False)
     _cert: tuple = field(default=(), init=False, repr=False, compare=False)   # (stored blob, decoded)
 
     def __post_init__(self) -> None:
         self._validate()
+        self._validate_dimension()
         # Plain-Python copies for the scalar lookup in the real-time loop.
-        axes = (self.gap, self.rel_speed, self.ego_speed)
+        axes = self.axes
         self._fast = (
             tuple((float(a[0]), float(a[-1]), len(a), tuple(float(x) for x in a)) for a in axes),
             self.value.astype(np.float64).ravel().tolist(),
-            len(self.rel_speed) * len(self.ego_speed),
-            len(self.ego_speed),
+            *(int(np.prod(self.value.shape[d + 1:])) for d in range(len(axes) - 1)),
         )
+
+    @property
+    def axes(self) -> tuple[np.ndarray, ...]:
+        """(gap, rel_speed, ego_speed) or, on a 4-D table, (gap, rel_speed, ego_speed, ego_accel)."""
+        base = (self.gap, self.rel_speed, self.ego_speed)
+        return base if self.ego_accel is None else (*base, self.ego_accel)
+
+    @property
+    def axis_names(self) -> tuple[str, ...]:
+        return AXES if self.ego_accel is None else (*AXES, ACCEL_AXIS)
+
+    @property
+    def ndim(self) -> int:
+        """3, or 4 with the actuator's ego_accel axis."""
+        return 3 if self.ego_accel is None else 4
 
     # ----------------------------------------------------------- validation
     def _validate(self) -> None:
         src = self.source
-        for name in AXES:
+        for name in self.axis_names:
             axis = np.asarray(getattr(self, name))
             if axis.ndim != 1 or axis.size < 2:
                 raise TableError(src, f"axis {name!r} must be 1-D with >= 2 points, got shape {axis.shape}")
@@ -169,7 +216,7 @@ class SafetyTable:
             if not np.all(np.diff(axis) > 0):
                 raise TableError(src, f"axis {name!r} is not strictly increasing")
             setattr(self, name, axis.astype(np.float64))
-        shape = (self.gap.size, self.rel_speed.size, self.ego_speed.size)
+        shape = tuple(getattr(self, name).size for name in self.axis_names)
         value = np.asarray(self.value)
         if value.dtype != np.float32:
             raise TableError(src, f"value must be float32, got {value.dtype}")
@@ -191,6 +238,18 @@ class SafetyTable:
         if self.meta["params_sha256"] != expected:
             raise TableError(src, "meta.params_sha256 does not match its own controller/vehicle/"
                                   "disturbance/criterion blocks (edited or corrupt meta)")
+
+    def _validate_dimension(self) -> None:
+        """A 4-D table records the actuator its accel axis models; a 3-D one records none that lags."""
+        block = self.meta.get("actuator")
+        if self.ego_accel is None:
+            if isinstance(block, Mapping) and any(float(block.get(k, 0.0)) > 0.0 for k in ("tau_hi", "dead_time_max")):
+                raise TableError(self.source, f"meta.actuator records a lagging actuator ({dict(block)}) "
+                                              f"but the table has no {ACCEL_AXIS} axis")
+            return
+        if not isinstance(block, Mapping) or any(k not in block for k in ACTUATOR_KEYS):
+            raise TableError(self.source, f"a table with the {ACCEL_AXIS} axis needs meta.actuator "
+                                          f"with {list(ACTUATOR_KEYS)}, got {block!r}")
 
     @property
     def edge_clamps(self) -> tuple[bool, bool]:
@@ -272,6 +331,7 @@ class SafetyTable:
                 if missing:
                     raise TableError(src, f"missing arrays {missing}")
                 arrays = {k: np.array(npz[k]) for k in (*AXES, "value")}
+                accel = np.array(npz[ACCEL_AXIS]) if ACCEL_AXIS in npz.files else None
                 meta_raw = npz["meta"]
         except TableError:
             raise
@@ -283,34 +343,49 @@ class SafetyTable:
             meta = json.loads(str(meta_raw.item() if meta_raw.ndim == 0 else meta_raw))
         except (ValueError, TypeError) as exc:
             raise TableError(src, f"meta is not valid JSON: {exc}") from None
-        return cls(arrays["gap"], arrays["rel_speed"], arrays["ego_speed"], arrays["value"], meta, source=src)
+        return cls(arrays["gap"], arrays["rel_speed"], arrays["ego_speed"], arrays["value"], meta, source=src,
+                   ego_accel=accel)
 
     def save(self, path: str | Path) -> Path:
         """Write atomically (temp file in the same folder, then rename)."""
         path = Path(path)
         with atomic_output(path) as fh:
+            accel = {} if self.ego_accel is None else {ACCEL_AXIS: self.ego_accel}
             np.savez_compressed(
-                fh, gap=self.gap, rel_speed=self.rel_speed, ego_speed=self.ego_speed,
+                fh, gap=self.gap, rel_speed=self.rel_speed, ego_speed=self.ego_speed, **accel,
                 value=self.value.astype(np.float32), meta=np.array(json.dumps(self.meta, sort_keys=True)),
             )
         return path
 
     # --------------------------------------------------------------- lookup
-    def interpolate(self, gap: Any, rel_speed: Any, ego_speed: Any, *, clamp_edges: bool = False) -> np.ndarray:
-        """Trilinear V at arbitrary states (arrays); NaN outside the grid.
+    def interpolate(self, gap: Any, rel_speed: Any, ego_speed: Any, ego_accel: Any = None, *,
+                    clamp_edges: bool = False) -> np.ndarray:
+        """Multilinear V at arbitrary states (arrays); NaN outside the grid.
 
+        `ego_accel`: the actual acceleration, needed by a 4-D table and refused by a 3-D one.
         `clamp_edges`: read states beyond a clamped far edge at the edge (the guard's rule).
         """
         if clamp_edges:
             gap, rel_speed = self.clamp_query(np.asarray(gap, float), np.asarray(rel_speed, float))
-        return trilinear((self.gap, self.rel_speed, self.ego_speed), self.value, gap, rel_speed, ego_speed)
+        return multilinear(self.axes, self.value, gap, rel_speed, ego_speed, *self._accel_point(ego_accel))
 
-    def value_at(self, gap: float, rel_speed: float, ego_speed: float) -> float:
-        """Scalar trilinear V (the guard's per-cycle lookup); NaN outside the grid."""
-        axes, flat, s0, s1 = self._fast
+    def _accel_point(self, ego_accel: Any) -> tuple[Any, ...]:
+        if (ego_accel is None) != (self.ego_accel is None):
+            raise ValueError(f"{self.source}: a {self.ndim}-D table is read at (gap, rel_speed, ego_speed"
+                             f"{', ego_accel' if self.ndim == 4 else ''}), got "
+                             f"{'no' if ego_accel is None else 'an'} ego_accel")
+        return () if ego_accel is None else (ego_accel,)
+
+    def value_at(self, gap: float, rel_speed: float, ego_speed: float, ego_accel: float | None = None) -> float:
+        """Scalar multilinear V (the guard's per-cycle lookup); NaN outside the grid.
+
+        A bisection per axis and 8 (3-D) or 16 (4-D) corners: O(log n) per axis, no numpy.
+        """
+        axes, flat, *strides = self._fast
+        point = (gap, rel_speed, ego_speed, *self._accel_point(ego_accel))
         idx = []
         fr = []
-        for (lo, hi, n, pts), x in zip(axes, (gap, rel_speed, ego_speed)):
+        for (lo, hi, n, pts), x in zip(axes, point):
             if not (lo <= x <= hi):  # also False for NaN
                 return math.nan
             # bisect on the tuple: O(log n) without numpy's per-call overhead
@@ -323,24 +398,38 @@ class SafetyTable:
                     b = m
             idx.append(a)
             fr.append((x - pts[a]) / (pts[a + 1] - pts[a]))
-        i, j, k = idx
-        return blend_corners(flat, i * s0 + j * s1 + k, s0, s1, fr[0], fr[1], fr[2])
+        if len(idx) == 3:
+            i, j, k = idx
+            s0, s1 = strides
+            return blend_corners(flat, i * s0 + j * s1 + k, s0, s1, fr[0], fr[1], fr[2])
+        i, j, k, m = idx
+        s0, s1, s2 = strides
+        return blend_corners4(flat, i * s0 + j * s1 + k * s2 + m, s0, s1, s2, fr[0], fr[1], fr[2], fr[3])
 
     @classmethod
     def from_config(cls, config: EcuConfig, gap: np.ndarray, rel_speed: np.ndarray, ego_speed: np.ndarray,
                     value: np.ndarray, *, horizon_s: float, scheme: str, solver_version: str,
-                    created: str, controller: Any = None, extra: Mapping[str, Any] | None = None) -> "SafetyTable":
-        """Assemble a table (with its meta and hash) for `config` (optionally another controller)."""
+                    created: str, controller: Any = None, extra: Mapping[str, Any] | None = None,
+                    ego_accel: np.ndarray | None = None, actuator: Mapping[str, float] | None = None,
+                    ) -> "SafetyTable":
+        """Assemble a table (with its meta and hash) for `config` (optionally another controller).
+
+        A 4-D table gives its `ego_accel` axis and the `actuator` interval it holds for
+        (tau_lo, tau_hi, dead_time_max, recorded as meta.actuator).
+        """
         cfg = config if controller is None else config.with_controller(controller)
         meta: dict[str, Any] = dict(cfg.meta_blocks())
         meta.update(horizon_s=float(horizon_s), scheme=scheme, solver_version=solver_version,
                     created=created, params_sha256=cfg.params_sha256())
         if extra:
             meta.update(extra)
+        if actuator is not None:
+            meta["actuator"] = {k: float(actuator[k]) for k in ACTUATOR_KEYS}
         if not math.isfinite(meta["horizon_s"]):
             raise ValueError("horizon_s must be finite")
         return cls(np.asarray(gap, float), np.asarray(rel_speed, float), np.asarray(ego_speed, float),
-                   np.asarray(value, dtype=np.float32), meta)
+                   np.asarray(value, dtype=np.float32), meta,
+                   ego_accel=None if ego_accel is None else np.asarray(ego_accel, float))
 
 
 def _describe(head: bytes, path: str | Path) -> str:

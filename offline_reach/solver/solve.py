@@ -39,7 +39,7 @@ SOLVER_VERSION = "offline_reach-hj-0.1"
 
 @dataclass
 class SolveResult:
-    axes: tuple[np.ndarray, np.ndarray, np.ndarray]
+    axes: tuple[np.ndarray, ...]
     value: np.ndarray        # float64, V(z) at tau = t_reached (t = -t_reached)
     t_reached: float
     converged: bool

@@ -38,7 +38,10 @@ def solve_config(cfg: ReachConfig, progress: bool | ProgressFn | None = True) ->
 
 
 def to_table(cfg: ReachConfig, result: SolveResult) -> SafetyTable:
-    """Wrap a solve as an fs_ecu SafetyTable (meta: closed loop, horizon, scheme, reach config)."""
+    """Wrap a solve as an fs_ecu SafetyTable (meta: closed loop, horizon, scheme, reach config).
+
+    A 4-D solve gives a 4-D table: its ego_accel axis and the actuator interval it holds for.
+    """
     if cfg.system != "closed_loop":
         raise ValueError(f"only closed_loop solves make a guard table, this is {cfg.system!r}")
     controller = cfg.ecu.fallback() if cfg.controller == "fallback" else None
@@ -47,9 +50,12 @@ def to_table(cfg: ReachConfig, result: SolveResult) -> SafetyTable:
         "solve": {"t_reached": result.t_reached, "converged": result.converged, "steps": result.steps,
                   "wall_s": round(result.wall_s, 3), "max_rate": result.max_rate},
     }
+    four_d = len(result.axes) > 3
     return SafetyTable.from_config(
-        cfg.ecu, *result.axes, result.value,
+        cfg.ecu, *result.axes[:3], result.value,
         horizon_s=result.t_reached, scheme=cfg.settings.describe(),
         solver_version=SOLVER_VERSION, created=datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         controller=controller, extra=extra,
+        ego_accel=result.axes[3] if four_d else None,
+        actuator=cfg.actuator_interval.to_meta() if four_d else None,  # type: ignore[union-attr]
     )
