@@ -68,33 +68,40 @@ def test_presets_reproduce_the_old_string_schemes_on_the_numpy_path(key: tuple[s
 
 def _old_string_stepper(scheme: str, dissipation: str, dyn: GridDynamics, grid: Grid):  # type: ignore[no-untyped-def]
     """Frozen copy of the compiled stepper as it picked kernels by name (cap = 0: the tube)."""
-    from offline_reach.solver.kernels import pad_extrapolate_nb, padded_empty, stage_upwind1_nb, stage_weno5_nb
+    from offline_reach.solver.kernels import (pad_extrapolate_nb, padded_empty, padded_strides, stage_upwind1_nb,
+                                              stage_weno5_nb)
 
     mags = dyn.partial_max_magnitudes()
     local = dissipation == "local"
     alpha = tuple(np.ascontiguousarray(m) for m in mags) if local else tuple(float(np.max(m)) for m in mags)
     f32 = np.float32
-    vp, v1, v2 = padded_empty(grid.shape, f32), np.empty(grid.shape, f32), np.empty(grid.shape, f32)
+    # the kernels take flat arrays, for any number of axes
+    vp, v1, v2 = padded_empty(grid.shape, f32).reshape(-1), np.empty(grid.size, f32), np.empty(grid.size, f32)
     inv_dx = np.array([1.0 / dx for dx in grid.spacing], dtype=f32)
     alpha_g = np.zeros(3, f32) if local else np.array(alpha, dtype=f32)
-    arrays = tuple(np.ascontiguousarray(a, dtype=f32) for a in
+    arrays = tuple(np.ascontiguousarray(a, dtype=f32).reshape(-1) for a in
                    (dyn.gap_rate, dyn.lead_lo, dyn.lead_hi, dyn.ego_lo, dyn.ego_hi, dyn.gap_scale))
-    args = (*arrays, alpha_g, inv_dx, f32(1.0 if local else 0.0), f32(0.0))
+    none = np.zeros(0, f32)   # no axis past the third
+    shape, pstride = grid.shape, padded_strides(grid.shape)
+    args = (*arrays, none, none, alpha_g, inv_dx, f32(1.0 if local else 0.0), f32(0.0), shape, pstride)
     stage = stage_weno5_nb if scheme.startswith("weno5") else stage_upwind1_nb
-    w_lo, w_hi = grid.gap_ghost_weights()
+    w_lo, w_hi = grid.ghost_weights()
+
+    def pad(src: np.ndarray) -> None:
+        pad_extrapolate_nb(src, vp, w_lo, w_hi, shape, pstride)
 
     def step(v: np.ndarray, dt: float) -> np.ndarray:
-        v, h, out = np.ascontiguousarray(v, dtype=f32), f32(dt), np.empty(grid.shape, f32)
-        pad_extrapolate_nb(v, vp, w_lo, w_hi)
+        v, h, out = np.ascontiguousarray(v, dtype=f32).reshape(-1), f32(dt), np.empty(grid.size, f32)
+        pad(v)
         if not scheme.endswith("rk3"):
             stage(vp, v, out, f32(0.0), f32(1.0), h, *args)
-            return out
+            return out.reshape(shape)
         stage(vp, v, v1, f32(0.0), f32(1.0), h, *args)
-        pad_extrapolate_nb(v1, vp, w_lo, w_hi)
+        pad(v1)
         stage(vp, v, v2, f32(0.75), f32(0.25), h, *args)
-        pad_extrapolate_nb(v2, vp, w_lo, w_hi)
+        pad(v2)
         stage(vp, v, out, f32(1.0 / 3.0), f32(2.0 / 3.0), h, *args)
-        return out
+        return out.reshape(shape)
 
     return step, cfl_time_step(alpha, grid.spacing, 0.75)
 

@@ -11,7 +11,7 @@ from offline_reach.solver.derivatives import upwind1, weno5
 from offline_reach.solver.dissipation import cfl_time_step, global_lax_friedrichs, local_lax_friedrichs
 from offline_reach.solver.grid import GHOST, Grid, pad_extrapolate
 from offline_reach.solver.hamiltonian import hamiltonian
-from offline_reach.solver.kernels import pad_extrapolate_nb, padded_empty
+from offline_reach.solver.kernels import pad_extrapolate_nb, padded_empty, padded_strides
 from offline_reach.tables.config import GridSpec, load_reach_config
 from offline_reach.tables.solve import target_values
 from offline_reach.solver.stepper import make_stepper
@@ -35,14 +35,23 @@ def test_linear_extrapolation_is_exact_for_affine_values() -> None:
     np.testing.assert_allclose(vp, 2.0 * G - 3.0 * R + 0.5 * E + 1.0, atol=1e-10)
 
 
-def test_compiled_padding_matches_numpy_on_faces() -> None:
+def _pad_nb(v: np.ndarray, out: np.ndarray, gap_lo: np.ndarray, gap_hi: np.ndarray) -> None:
+    """The compiled fill on flat arrays, k = 1..GHOST on every axis but the gap's."""
+    k = np.tile(np.arange(1.0, GHOST + 1), (v.ndim, 1))
+    w_lo, w_hi = k.copy(), k.copy()
+    w_lo[0], w_hi[0] = gap_lo, gap_hi
+    pad_extrapolate_nb(v.reshape(-1), out.reshape(-1), w_lo, w_hi, v.shape, padded_strides(v.shape))
+
+
+@pytest.mark.parametrize("shape", [(9, 8, 10), (7, 8, 6, 9)])
+def test_compiled_padding_matches_numpy_on_faces(shape: tuple[int, ...]) -> None:
     rng = np.random.default_rng(1)
-    v = rng.normal(size=(9, 8, 10)).astype(np.float32)  # the compiled path runs in float32
+    v = rng.normal(size=shape).astype(np.float32)  # the compiled path runs in float32
     ref = pad_extrapolate(v)
     out = padded_empty(v.shape)
-    pad_extrapolate_nb(v, out, np.arange(1.0, GHOST + 1), np.arange(1.0, GHOST + 1))
+    _pad_nb(v, out, np.arange(1.0, GHOST + 1), np.arange(1.0, GHOST + 1))
     g = GHOST
-    for ax in range(3):  # face ghosts: ghost along one axis, interior along the others
+    for ax in range(v.ndim):  # face ghosts: ghost along one axis, interior along the others
         idx = [slice(g, s - g) for s in ref.shape]
         for side in (slice(0, g), slice(ref.shape[ax] - g, None)):
             idx[ax] = side
@@ -170,7 +179,7 @@ def test_graded_gap_ghosts_are_affine_in_the_physical_gap() -> None:
     w_lo, w_hi = grid.gap_ghost_weights()
     vp = pad_extrapolate(v, gap_weights=(w_lo, w_hi))
     fast = padded_empty(v.shape, np.float64)
-    pad_extrapolate_nb(v, fast, w_lo, w_hi)
+    _pad_nb(v, fast, w_lo, w_hi)
     s = np.arange(-GHOST, spec.n[0] + GHOST) / (spec.n[0] - 1)
     g_cont = spec.lo[0] + (spec.hi[0] - spec.lo[0]) * (0.4 * s + 0.6 * s * s)  # the continued map
     inner = (slice(GHOST, -GHOST), slice(GHOST, -GHOST))
