@@ -3,7 +3,9 @@
     python benchmarks/bench_reach.py                 # the two timed solves (+ the peer when available)
     python benchmarks/bench_reach.py --refinement [--plot docs/figures/reach_refinement.png]
                                                      # grid-refinement study vs the both-brake closed form
-    python benchmarks/bench_reach.py --quick         # 41^3 instead of 61^3, no default-grid solve
+    python benchmarks/bench_reach.py --quick         # 41^3 instead of 61^3, no default-grid solve, coarse 4-D
+    python benchmarks/bench_reach.py --only-4d [--quick]
+                                                     # just the 4-D solve (paper_lagged: the actuator model)
     python benchmarks/bench_reach.py --build [--out bench_out/build] [--before-frac 0.05 | --before-full]
                                                      # fs-reach build paper (solve + tighten + verify) at the
                                                      # shipped grid: compiled simulator vs the numpy one
@@ -18,7 +20,10 @@ idle 2-core machine). Wall and CPU time (all threads) per step, and the ratios.
 
 Timed solves (WENO5 / TVD-RK3, local Lax-Friedrichs, CFL 0.75, T = 10 s, no
 early stop): the modified FollowerStopper under the time-headway criterion
-(profile 'paper') at 61^3, and the same at the shipped default grid. Each
+(profile 'paper') at 61^3, and the same at the shipped default grid; then the
+4-D actuator model (reach config 'paper_lagged': the ego's actual acceleration
+a state behind a lag tau_a in [0.2, 0.6] s and a dead time <= 0.1 s) at its
+shipped grid (with --quick at 31x21x21x11). Each
 prints wall time and grid-point updates per second (points x time steps /
 wall). The kernels are compiled (or loaded from numba's cache) by a short
 warm-up solve first; the compile/load time is printed separately.
@@ -96,6 +101,25 @@ def _ours(cfg: ReachConfig) -> SolveResult:
     return solve_config(cfg, progress=False)
 
 
+def four_d(args: argparse.Namespace) -> None:
+    """The 4-D solve: paper_lagged at its shipped grid (coarse with --quick), T = 10 s, no early stop."""
+    lagged = load_reach_config("paper_lagged").replace(horizon_s=10.0, conv_tol=None)
+    if args.quick:
+        lagged = _with_n(lagged, (31, 21, 21, 11))
+    t0 = time.perf_counter()
+    _ours(_with_n(lagged, (9, 9, 9, 7), horizon_s=0.05))
+    print(f"4-D kernels compiled/loaded in {time.perf_counter() - t0:.1f} s")
+    res = _ours(lagged)
+    n = lagged.grid.n
+    act = lagged.actuator_interval
+    print(f"[ours] paper_lagged 4-D {'x'.join(map(str, n))} (tau_a in [{act.tau_lo:g}, {act.tau_hi:g}] s, dead time "
+          f"<= {act.dead_time_max:g} s): {res.wall_s:7.2f} s, {res.steps} steps (dt {res.dt * 1e3:.2f} ms), "
+          f"{res.point_updates_per_s / 1e6:6.2f} M point-updates/s, safe share {float(np.mean(res.value > 0)):.3f}  "
+          f"({_load()})")
+    if _peer_python(args.peer_python) is not None:
+        print("[peer] the hj_reachability peer runs the 3-D problems only (benchmarks/hj_peer.py)")
+
+
 def timed(args: argparse.Namespace) -> None:
     peer = _peer_python(args.peer_python)
     n61 = (41, 41, 41) if args.quick else (61, 61, 61)
@@ -148,6 +172,7 @@ def timed(args: argparse.Namespace) -> None:
                 m2, w2, mx2 = _errors(bb, res_b.axes, np.load(out)["value"])
                 print(f"[peer] both-brake {n61[0]}^3 T=4: mean|err| {m2:.4f} m, wrong sign {100 * w2:.3f}%, "
                       f"max|err| {mx2:.3f} m, {p['wall_s']:.2f} s; ratio peer/ours = {p['wall_s'] / res_b.wall_s:.2f}x")
+    four_d(args)
 
 
 def refinement(args: argparse.Namespace) -> None:
@@ -269,7 +294,8 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[31, 41, 61, 81])
     ap.add_argument("--weno-only", action="store_true")
     ap.add_argument("--plot", default=None, help="with --refinement: write the error-vs-grid figure (PNG) here")
-    ap.add_argument("--quick", action="store_true", help="41^3, skip the default-grid solve")
+    ap.add_argument("--quick", action="store_true", help="41^3, skip the default-grid solve, 4-D at 31x21x21x11")
+    ap.add_argument("--only-4d", action="store_true", help="only the 4-D solve (paper_lagged)")
     ap.add_argument("--peer-python", default=None, help="interpreter with hj_reachability (or FS_REACH_PEER_PYTHON)")
     ap.add_argument("--no-peer-default", action="store_true", help="skip the peer at the default grid")
     ap.add_argument("--build", action="store_true", help="time fs-reach build paper: compiled vs numpy simulator")
@@ -282,6 +308,8 @@ def main() -> None:
         build_bench(args)
     elif args.refinement:
         refinement(args)
+    elif args.only_4d:
+        four_d(args)
     else:
         timed(args)
 

@@ -98,3 +98,46 @@ def test_header_rejects_bad_prefix_and_names_the_table(tmp_path):
     text = header_text(table, prefix="my_tab")
     assert "my_tab_lookup" in text and table.meta["params_sha256"] in text
     assert f"MY_TAB_ID 0x{table.table_id:04X}u" in text
+
+
+MAIN4_C = r"""
+#include <stdio.h>
+#include <math.h>
+#include "table.h"
+int main(void) {
+    float g, r, e, a;
+    while (scanf("%f %f %f %f", &g, &r, &e, &a) == 4) {
+        float v = fs_table_lookup(g, r, e, a);
+        if (isnan(v)) printf("nan\n"); else printf("%.9g\n", v);
+    }
+    return 0;
+}
+"""
+
+
+def test_a_4d_table_exports_a_quadrilinear_lookup_that_matches_interpolate(tmp_path: Path) -> None:
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not installed")
+    from fs_ecu.model.table import SafetyTable
+    t = target_table(n=(9, 7, 8))
+    accel = np.linspace(-5.3, 3.5, 6)
+    G, R, E, A = np.meshgrid(t.gap, t.rel_speed, t.ego_speed, accel, indexing="ij")
+    value = (np.sin(G / 7.0) * 20 + R * np.cos(E / 5.0) + A * np.sin(G / 11.0) + 0.01 * G * E).astype(np.float32)
+    meta = dict(t.meta, actuator={"tau_lo": 0.2, "tau_hi": 0.6, "dead_time_max": 0.1})
+    table = SafetyTable(t.gap, t.rel_speed, t.ego_speed, value, meta, ego_accel=accel)
+    write_header(table, tmp_path / "table.h")
+    assert "fs_table_lookup(float gap, float rel_speed, float ego_speed, float ego_accel)" in header_text(table)
+    (tmp_path / "main.c").write_text(MAIN4_C)
+    exe = tmp_path / "lookup"
+    subprocess.run(["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o", str(exe), str(tmp_path / "main.c"),
+                    "-lm"], check=True, cwd=tmp_path, capture_output=True)
+    rng = np.random.default_rng(4)
+    axes = table.axes
+    pts = np.column_stack([rng.uniform(a[0] - 1.0, a[-1] + 0.5, 300) for a in axes]).astype(np.float32)
+    text = "\n".join(" ".join(f"{x:.9g}" for x in p) for p in pts)
+    out = [x for x in subprocess.run([str(exe)], input=text, capture_output=True, text=True,
+                                     check=True).stdout.split("\n") if x]
+    want = table.interpolate(*pts.T.astype(np.float64))
+    got = np.array([np.nan if x == "nan" else float(x) for x in out])
+    assert np.array_equal(np.isnan(got), np.isnan(want)) and np.isnan(want).any() and (~np.isnan(want)).any()
+    np.testing.assert_allclose(got[~np.isnan(got)], want[~np.isnan(want)], atol=1e-3)

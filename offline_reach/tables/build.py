@@ -124,6 +124,10 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
             say(message)
 
     cfg = _load(config)
+    if cfg.grid.ndim > 3 and (tighten or verify_samples > 0):
+        raise BuildInputError(f"{cfg.source}: a 4-D table (ego_accel axis) is solved and written, but tighten and "
+                              f"verify simulate the closed loop without the actuator; build it with --no-tighten "
+                              f"--verify-samples 0 (an unverified table)")
     tell(f"{TAG} {cfg.name}: grid {cfg.grid.n} over {cfg.grid.lo}..{cfg.grid.hi}, horizon {cfg.horizon_s} s, "
          f"{cfg.scheme}/{cfg.dissipation}")
     expected = expected_line(TAG, cfg.horizon_s, verify_samples,
@@ -153,9 +157,12 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
              f" margin mean {record['margin_mean_m']:.3f} m / max {record['margin_max_m']:.3f} m,"
              f" {record['wall_s']:.0f} s")
         steps["tighten"] = record["wall_s"]
-    table = with_edge_record(table)
-    tell(f"{TAG} far edges: " + ", ".join(f"{a} clamp={'yes' if r['clamp'] else 'no'}"
-                                          for a, r in table.meta["edges"].items()))
+    if table.ndim == 3:
+        table = with_edge_record(table)
+        tell(f"{TAG} far edges: " + ", ".join(f"{a} clamp={'yes' if r['clamp'] else 'no'}"
+                                              for a, r in table.meta["edges"].items()))
+    else:   # no clamp record: off the grid a 4-D table reads NaN (UNVERIFIED), the conservative answer
+        tell(f"{TAG} far edges: not clamped (the edge check simulates the closed loop without the actuator)")
     verification = None
     if verify_samples > 0:
         with progress_bar(f"{TAG} verify", quiet) as bar:
@@ -166,7 +173,9 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
         verification = {k: v for k, v in rep.to_dict().items() if k not in ("false_safe_examples", "table")}
         steps["verify"] = rep.wall_s
 
-    if certify and (verification is None or verification["passed"]):
+    if certify and table.ndim > 3:
+        tell(f"{TAG} certify: skipped (the certificate covers the closed loop without the actuator)")
+    elif certify and (verification is None or verification["passed"]):
         table = _certified(table, tell, cfg.ecu)
 
     meta = dict(table.meta)
@@ -174,7 +183,8 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
                      "total_wall_s": round(time.monotonic() - t0, 1), "tightened": bool(tighten)}
     if verification is not None:
         meta["verification"] = verification
-    table = SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=str(out))
+    table = SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=str(out),
+                        ego_accel=table.ego_accel)
     built = BuildResult(table, Path(out), False, verification, steps, messages)
     if built.passed or keep_failed:
         table.save(out)
