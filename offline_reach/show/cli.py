@@ -7,15 +7,21 @@ import argparse
 from fs_ecu.cli_paths import check_figure_file
 from fs_ecu.model.table import TableError
 from offline_reach.data.cli import load_drives
-from offline_reach.cli_common import EXIT_OK, load_table
+from offline_reach.cli_common import EXIT_OK, InputError, load_table
 
 
 def _cmd_show(a: argparse.Namespace) -> int:
     import numpy as np
 
-    from offline_reach.show.figure import SLICE_SPEEDS, save_figure
+    from offline_reach.show.figure import SLICE_SPEEDS, accel_slice, save_figure
     check_figure_file(a.output, "-o")
     table = load_table(a.table)
+    if table.ndim == 4:
+        try:
+            table = accel_slice(table, a.accel)
+        except ValueError as exc:
+            raise InputError(str(exc)) from None
+        print(f"4-D table: the view at actual acceleration {a.accel:g} m/s^2 (--accel)")
     data = None
     if a.data:
         drives = load_drives(a.data)
@@ -44,4 +50,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("-o", "--output", required=True, help="PNG to write")
     s.add_argument("--data", nargs="*", help="driving-data CSVs to overlay on the slices")
     s.add_argument("--gap-max", type=float, default=None, help="top of the gap axis in the plots (m)")
+    s.add_argument("--accel", type=float, default=0.0,
+                   help="4-D tables: the actual acceleration (m/s^2) the view is cut at (default 0)")
     s.set_defaults(func=_cmd_show)

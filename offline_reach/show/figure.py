@@ -37,6 +37,25 @@ HJ_HEIGHT_IN = 8.5  # the HJ view's height (inches); the W row adds W_HEIGHT_IN 
 W_HEIGHT_IN = 5.4
 
 
+def accel_slice(table: SafetyTable, ego_accel: float) -> SafetyTable:
+    """The 3-D view of a 4-D table at one actual acceleration (linear along the accel axis), for the figure.
+
+    Its meta says where it was cut (``slice``) and carries no actuator record: it is a picture, not a
+    table for the guard.
+    """
+    axis = table.ego_accel
+    if axis is None:
+        return table
+    if not (axis[0] <= ego_accel <= axis[-1]):
+        raise ValueError(f"--accel {ego_accel:g} is off the table's ego_accel axis [{axis[0]:g}, {axis[-1]:g}] m/s^2")
+    m = int(np.clip(np.searchsorted(axis, ego_accel, side="right") - 1, 0, axis.size - 2))
+    t = (ego_accel - axis[m]) / (axis[m + 1] - axis[m])
+    value = (table.value[..., m] * (1.0 - t) + table.value[..., m + 1] * t).astype(np.float32)
+    meta = {k: v for k, v in table.meta.items() if k not in ("actuator", "certificate")}
+    meta["slice"] = {"ego_accel": float(ego_accel), "actuator": table.meta.get("actuator")}
+    return SafetyTable(table.gap, table.rel_speed, table.ego_speed, value, meta, source=table.source)
+
+
 def boundary_gap(table: SafetyTable) -> np.ndarray:
     """g*(rel_speed, ego_speed): the smallest gap above which V > 0 along each gap column.
 

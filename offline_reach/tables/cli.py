@@ -47,6 +47,9 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     if a.json:
         check_output_file(a.json, "--json")
     table = load_table(a.table)
+    if table.ndim != 3:
+        raise InputError(f"{a.table}: a {table.ndim}-D table (ego_accel axis); verify simulates the closed loop "
+                         "without the actuator, so it checks 3-D tables only")
     if not a.quiet:
         say_expected("verify", float(table.meta["horizon_s"]), a.samples, dt=a.dt)
     with progress_bar("verify", a.quiet) as bar:

@@ -200,6 +200,9 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
 
     engine: the simulator (simulate_min_target's; the results agree to 1e-9 m).
     """
+    if table.ndim != 3:
+        raise ValueError(f"{table.source}: tighten simulates the closed loop without the actuator; "
+                         f"this table has {table.ndim} axes (ego_accel)")
     t0 = time.monotonic()
     s = settings
     loop = ClosedLoop.from_meta(table.meta)

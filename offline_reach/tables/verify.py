@@ -165,6 +165,9 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
     ECU's sampling), rounded to a whole number of dt steps; 0 re-evaluates
     it every step (the loop the tables were solved for).
     """
+    if table.ndim != 3:
+        raise ValueError(f"{table.source}: verify simulates the closed loop without the actuator; "
+                         f"this table has {table.ndim} axes (ego_accel)")
     t0 = time.monotonic()
     k_hold = hold_steps(hold_s, dt)
     loop = ClosedLoop.from_meta(table.meta)
