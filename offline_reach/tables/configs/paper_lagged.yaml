@@ -9,7 +9,7 @@ grid:
   gap: [0.0, 160.0, 61]         # m; 2.67 m cells (coarser than the 3-D tables': a 4-D grid costs n_accel x more)
   rel_speed: [-20.0, 15.0, 41]  # m/s; 0.875 m/s cells
   ego_speed: [0.0, 35.0, 41]    # m/s; 0.875 m/s cells
-  ego_accel: [-5.3, 3.5, 21]    # m/s^2; the vehicle's [u_min, u_max], 0.44 m/s^2 cells
+  ego_accel: [-5.3, 3.5, 11]    # m/s^2; the vehicle's [u_min, u_max], 0.88 m/s^2 cells (21 points: 3.6x the solve time)
 actuator:                       # the profile has no vehicle.actuator block: the interval of this study
   tau_lo: 0.2                   # s; a plausible powertrain/brake lag interval for a passenger car
   tau_hi: 0.6                   # s; (openpilot's per-car longitudinalActuatorDelay is of this order)
