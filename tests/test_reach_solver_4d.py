@@ -157,3 +157,32 @@ def test_the_shipped_lagged_config_is_4d() -> None:
     assert cfg.grid.ndim == 4 and cfg.actuator_interval == ActuatorInterval(0.2, 0.6, 0.1)
     grid = Grid.from_spec(cfg.grid.__class__(cfg.grid.lo, cfg.grid.hi, (7, 7, 7, 7)))
     assert target_values(cfg, grid).shape == (7, 7, 7, 7)
+
+
+TINY_4D = """name: tiny4d
+profile: paper
+grid:
+  gap: [0.0, 160.0, 13]
+  rel_speed: [-20.0, 15.0, 9]
+  ego_speed: [0.0, 35.0, 9]
+  ego_accel: [-5.3, 3.5, 7]
+actuator: {tau_lo: 0.2, tau_hi: 0.6, dead_time_max: 0.1}
+horizon_s: 1.0
+"""
+
+
+def test_fs_reach_builds_an_unverified_4d_table_and_refuses_what_needs_the_3d_simulator(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from offline_reach.cli import main
+    cfg = tmp_path / "tiny4d.yaml"
+    cfg.write_text(TINY_4D)
+    out = tmp_path / "t4.npz"
+    assert main(["build", str(cfg), "-o", str(out), "--quiet"]) == 2 and not out.exists()
+    assert "tighten and verify simulate the closed loop without the actuator" in capsys.readouterr().err
+    assert main(["build", str(cfg), "-o", str(out), "--quiet", "--no-tighten", "--verify-samples", "0"]) == 0
+    table = SafetyTable.load(out)
+    assert table.ndim == 4 and table.value.shape == (13, 9, 9, 7) and "build" in table.meta
+    assert table.meta["actuator"] == {"tau_lo": 0.2, "tau_hi": 0.6, "dead_time_max": 0.1}
+    assert main(["verify", str(out)]) == 2
+    assert "4-D table" in capsys.readouterr().err
+    header = tmp_path / "t4.h"
+    assert main(["export", str(out), "-o", str(header)]) == 0 and "FS_TABLE_N_ACC 7" in header.read_text()
