@@ -14,11 +14,19 @@ from fs_ecu.model.config import ConfigError, load_config
 from fs_ecu.model.controller import controller_command
 from fs_ecu.model.table import SafetyTable, TableError
 from fs_ecu.model.vehicle import ego_accel
-from offline_reach.solver.dynamics import ActuatorDynamics, ActuatorInterval, GridDynamics
+from offline_reach.solver.dynamics import (
+    ActuatorDynamics,
+    ActuatorInterval,
+    GridDynamics,
+)
 from offline_reach.solver.grid import Grid, GridSpec
 from offline_reach.solver.settings import SolverSettings
 from offline_reach.solver.solve import solve
-from offline_reach.tables.config import ReachConfig, load_reach_config, reach_config_from_mapping
+from offline_reach.tables.config import (
+    ReachConfig,
+    load_reach_config,
+    reach_config_from_mapping,
+)
 from offline_reach.tables.solve import solve_config, target_values, to_table
 
 PAPER = load_config("paper")

@@ -352,7 +352,7 @@ class SafetyTable:
         with atomic_output(path) as fh:
             accel = {} if self.ego_accel is None else {ACCEL_AXIS: self.ego_accel}
             np.savez_compressed(
-                fh, gap=self.gap, rel_speed=self.rel_speed, ego_speed=self.ego_speed, **accel,
+                fh, gap=self.gap, rel_speed=self.rel_speed, ego_speed=self.ego_speed, **accel,  # type: ignore[arg-type]
                 value=self.value.astype(np.float32), meta=np.array(json.dumps(self.meta, sort_keys=True)),
             )
         return path

@@ -7,8 +7,8 @@
   depend on grad V here): less smearing where the closed loop is slow, same
   stability bound.
 
-A scheme is called with the grid dynamics and returns alpha per axis (three
-floats, or three grid-shaped arrays). Its `local` flag is what the fused
+A scheme is called with the grid dynamics and returns alpha per axis (one
+float, or one grid-shaped array, per axis). Its `local` flag is what the fused
 kernels need: they blend the local and global coefficients without a branch.
 
 The time step is dt = cfl / max_z sum_i alpha_i(z) / dx_i (hj_reachability's
@@ -51,7 +51,7 @@ global_lax_friedrichs = LaxFriedrichs("global_lax_friedrichs", local=False)
 local_lax_friedrichs = LaxFriedrichs("local_lax_friedrichs", local=True)
 
 
-def cfl_time_step(alpha: Alphas, spacing: tuple[float, float, float], cfl: float) -> float:
+def cfl_time_step(alpha: Alphas, spacing: tuple[float, ...], cfl: float) -> float:
     """Largest stable explicit step for these coefficients (inf if nothing moves)."""
     rate = sum(np.asarray(a, dtype=np.float64) / dx for a, dx in zip(alpha, spacing))
     peak = float(np.max(rate))

@@ -51,8 +51,9 @@ def to_table(cfg: ReachConfig, result: SolveResult) -> SafetyTable:
                   "wall_s": round(result.wall_s, 3), "max_rate": result.max_rate},
     }
     four_d = len(result.axes) > 3
+    gap, rel, ego = result.axes[:3]
     return SafetyTable.from_config(
-        cfg.ecu, *result.axes[:3], result.value,
+        cfg.ecu, gap, rel, ego, result.value,
         horizon_s=result.t_reached, scheme=cfg.settings.describe(),
         solver_version=SOLVER_VERSION, created=datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         controller=controller, extra=extra,
