@@ -57,7 +57,7 @@ sys.path.insert(0, str(ROOT))
 from fs_ecu.plots import save_figure  # noqa: E402
 from offline_reach.solver.closed_form import both_brake_value  # noqa: E402
 from offline_reach.tables.config import GridSpec, ReachConfig, load_reach_config  # noqa: E402
-from offline_reach.tables.solve import solve_config  # noqa: E402
+from offline_reach.tables.solve import solve_config, to_table  # noqa: E402
 from offline_reach.solver.solve import SolveResult  # noqa: E402
 
 
@@ -116,6 +116,9 @@ def four_d(args: argparse.Namespace) -> None:
           f"<= {act.dead_time_max:g} s): {res.wall_s:7.2f} s, {res.steps} steps (dt {res.dt * 1e3:.2f} ms), "
           f"{res.point_updates_per_s / 1e6:6.2f} M point-updates/s, safe share {float(np.mean(res.value > 0)):.3f}  "
           f"({_load()})")
+    with tempfile.TemporaryDirectory() as tmp:
+        size = to_table(lagged, res).save(Path(tmp) / "paper_lagged.npz").stat().st_size
+    print(f"       its table: {res.value.size:,} values, {size / 1e6:.2f} MB as .npz (float32, compressed)")
     if _peer_python(args.peer_python) is not None:
         print("[peer] the hj_reachability peer runs the 3-D problems only (benchmarks/hj_peer.py)")
 
