@@ -190,7 +190,8 @@ def test_fs_reach_builds_an_unverified_4d_table_and_refuses_what_needs_the_3d_si
     table = SafetyTable.load(out)
     assert table.ndim == 4 and table.value.shape == (13, 9, 9, 7) and "build" in table.meta
     assert table.meta["actuator"] == {"tau_lo": 0.2, "tau_hi": 0.6, "dead_time_max": 0.1}
-    assert main(["verify", str(out)]) == 2
-    assert "4-D table" in capsys.readouterr().err
+    for command in (["verify", str(out)], ["edges", str(out)], ["certify", str(out)]):
+        assert main(command) == 2, command
+        assert "without the actuator" in capsys.readouterr().err, command
     header = tmp_path / "t4.h"
     assert main(["export", str(out), "-o", str(header)]) == 0 and "FS_TABLE_N_ACC 7" in header.read_text()

@@ -70,6 +70,9 @@ def run_certify(table: SafetyTable, *, drives: Sequence[Any] = (), soundness_sam
     """Certify `table` (overrides: latency_radar_s, latency_ego_s, e_gap, e_rel, e_ego), optionally
     record the soundness tests, measure coverage and the drives' shares, attach the certificate.
     config: whose run-time settings the assumptions come from (default: the table's profile)."""
+    if table.ndim != 3:
+        raise ValueError(f"{table.source}: the certificate covers the closed loop without the actuator; "
+                         f"this table has {table.ndim} axes (ego_accel)")
     res = certify(table, config=config, **overrides)
     if soundness_samples or soundness_states:
         from offline_reach.certify.check import record_soundness

@@ -70,7 +70,11 @@ def _cmd_edges(a: argparse.Namespace) -> int:
         raise InputError(f"--samples must be >= 1, got {a.samples}")
     if a.output:
         check_output_file(a.output, "-o", (".npz",))
-    table = with_edge_record(load_table(a.table))
+    table = load_table(a.table)
+    if table.ndim != 3:
+        raise InputError(f"{a.table}: a {table.ndim}-D table (ego_accel axis); the edge check simulates the "
+                         "closed loop without the actuator, so it checks 3-D tables only")
+    table = with_edge_record(table)
     for axis, rec in table.meta["edges"].items():
         print(f"{axis:9s} edge {rec['edge']:g}: clamp {'yes' if rec['clamp'] else 'NO'} "
               f"({rec['monotone_violations']} of {rec['face_nodes_safe']} safe edge nodes decrease towards it)")

@@ -68,6 +68,8 @@ def edge_record(table: SafetyTable) -> dict[str, Any]:
 
 def with_edge_record(table: SafetyTable) -> SafetyTable:
     """A copy of `table` whose meta carries the edge record (clamps where the check allows them)."""
+    if table.ndim != 3:
+        raise ValueError(f"{table.source}: the edge check is for 3-D tables; this one has {table.ndim} axes")
     meta = dict(table.meta)
     meta["edges"] = edge_record(table)
     return SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=table.source)
