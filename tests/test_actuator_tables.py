@@ -15,21 +15,27 @@ from fs_ecu.ecu.guard import load_fallback_table, load_guard_table
 from fs_ecu.model.actuator import INSTANT, ActuatorParams
 from fs_ecu.model.config import load_config
 from fs_ecu.model.table import SafetyTable, TableError, default_table_path, find_shipped_table
-from offline_reach.build import BuildInputError, build_table
+from offline_reach.tables.build import BuildInputError, build_table
 
 PAPER = load_config("paper")
 LAGGED = load_config("paper_lag")
 
 
 def _with_actuator(tmp_path: Path, block: dict | None, name: str = "t.npz") -> Path:
-    """paper's shipped table with an actuator record (the table a solver with the actuator state would write)."""
+    """paper's shipped table with an actuator record; a lagging one on an ego_accel axis, the 3-D values
+    repeated along it (the format a solver with the actuator state writes; the values do not matter here)."""
     t = SafetyTable.load(default_table_path("paper"))
     meta = dict(t.meta)
+    axes = {"gap": t.gap, "rel_speed": t.rel_speed, "ego_speed": t.ego_speed}
+    value = t.value
     if block is not None:
         meta["actuator"] = block
+        if block["tau_hi"] > 0 or block["dead_time_max"] > 0:
+            accel = np.array([PAPER.vehicle.u_min, PAPER.vehicle.u_max])
+            axes["ego_accel"] = accel
+            value = np.repeat(value[..., None], accel.size, axis=3)
     path = tmp_path / name
-    np.savez(path, gap=t.gap, rel_speed=t.rel_speed, ego_speed=t.ego_speed, value=t.value,
-             meta=np.array(json.dumps(meta, sort_keys=True)))
+    np.savez(path, **axes, value=value, meta=np.array(json.dumps(meta, sort_keys=True)))
     return path
 
 
@@ -88,10 +94,10 @@ def test_the_cli_refuses_a_bad_actuator_block_in_one_line(tmp_path: Path, capsys
 
 
 def test_the_3d_solver_refuses_a_profile_with_an_actuator(tmp_path: Path) -> None:
-    reach = yaml.safe_load((Path(__file__).resolve().parent.parent / "offline_reach" / "configs" / "paper.yaml")
+    reach = yaml.safe_load((Path(__file__).resolve().parent.parent / "offline_reach" / "tables" / "configs" / "paper.yaml")
                            .read_text())
     reach.update(name="lag_reach", profile="paper_lag")
     spec = tmp_path / "lag_reach.yaml"
     spec.write_text(yaml.safe_dump(reach))
-    with pytest.raises(BuildInputError, match=r"vehicle.actuator \(tau_a in \[0.2, 0.6\] s"):
+    with pytest.raises(BuildInputError, match=r"actuator \(tau_a in \[0.2, 0.6\] s.*(is a state|models no actuator)"):
         build_table(spec, out=tmp_path / "x.npz")
