@@ -23,8 +23,8 @@ from typing import Sequence
 
 from fs_ecu.cli_runner import RunFailure, UsageError, add_version, run_cli
 from fs_ecu.vehicles import DEFAULT_VEHICLE, default_profile, vehicle_names
-
-from .vehicles import hil_vehicle
+from hil.argtypes import time_interval
+from hil.vehicles import hil_vehicle
 
 __all__ = ["main", "build_parser"]
 
@@ -37,15 +37,6 @@ def _info(msg: str) -> None:
     print(f"fs-hil: {msg}", file=sys.stderr, flush=True)
 
 
-def _interval(text: str) -> tuple[float, float]:
-    try:
-        a, b = text.split(":")
-        lo, hi = float(a), float(b)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected T0:T1 in seconds, got {text!r}") from None
-    if not lo < hi:
-        raise argparse.ArgumentTypeError(f"expected T0 < T1, got {text!r}")
-    return lo, hi
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -93,9 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="output folder (default: ./hil_out), replaced as a whole when the run ends; it may "
                          "only hold an earlier report")
     rp.add_argument("--no-plots", action="store_true", help="skip the PNGs")
-    rp.add_argument("--low-excerpt", type=_interval, default=None, metavar="T0:T1",
+    rp.add_argument("--low-excerpt", type=time_interval, default=None, metavar="T0:T1",
                     help="window of the low-speed excerpt plot (default: picked automatically)")
-    rp.add_argument("--high-excerpt", type=_interval, default=None, metavar="T0:T1",
+    rp.add_argument("--high-excerpt", type=time_interval, default=None, metavar="T0:T1",
                     help="window of the high-speed excerpt plot (default: picked automatically)")
     rp.add_argument("--dt", type=float, default=0.01, help="simulated clock tick and plant step, s (default 0.01)")
     rp.add_argument("--seed", type=int, default=0, help="seed of the noise and corruption generators")
@@ -104,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--radar-noise", type=float, default=0.0, metavar="M", help="Gaussian gap noise std (m)")
     rp.add_argument("--rel-noise", type=float, default=0.0, metavar="MPS", help="Gaussian rel. speed noise std")
     rp.add_argument("--speed-noise", type=float, default=0.0, metavar="MPS", help="Gaussian ego speed noise std")
-    rp.add_argument("--dropout", type=_interval, action="append", default=[], metavar="T0:T1",
+    rp.add_argument("--dropout", type=time_interval, action="append", default=[], metavar="T0:T1",
                     help="radar sends nothing in [T0, T1) (repeatable)")
     rp.add_argument("--corrupt", type=float, default=0.0, metavar="P",
                     help="flip one bit in a share P of the sensor frames (the ECU must reject them)")

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from hil.argtypes import time_interval
+
 __all__ = ["make_loop", "add_replay_arguments", "replay_options", "DEFAULT_ORIGINAL", "DEFAULT_LAG_S"]
 
 #: no comparison column: the original controllers' profiles are not this car's closed loop
@@ -25,21 +27,12 @@ def make_loop(base: type) -> type:
     return make_toyota_loop(base)
 
 
-def _interval(text: str) -> tuple[float, float]:
-    try:
-        a, b = text.split(":")
-        lo, hi = float(a), float(b)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected T0:T1 in seconds, got {text!r}") from None
-    if not lo < hi:
-        raise argparse.ArgumentTypeError(f"expected T0 < T1, got {text!r}")
-    return lo, hi
 
 
 def add_replay_arguments(group: Any) -> list[str]:
     """The simulated driver's options (``--vehicle`` this car only)."""
     p = f"{_NAME}: "
-    group.add_argument("--driver-gas", type=_interval, action="append", default=[], metavar="T0:T1",
+    group.add_argument("--driver-gas", type=time_interval, action="append", default=[], metavar="T0:T1",
                        help=p + "the simulated driver presses the gas from T0 to T1 s (repeatable)")
     group.add_argument("--driver-brake", type=float, action="append", default=[], metavar="T",
                        help=p + "the driver brakes at T s (cruise cancelled; re-engages 3 s later)")
