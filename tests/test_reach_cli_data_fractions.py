@@ -55,8 +55,8 @@ def test_fractions_on_the_real_drives(shared_data, tmp_path, capsys):
         assert f.n_inside == int((v > 0).sum())
         # a sound table is below the target: a state already violating l is never inside
         crit = table.meta["criterion"]
-        l = g - crit["h"] * e
-        assert not np.any((l <= 0) & (v > 0))
+        target = g - crit["h"] * e
+        assert not np.any((target <= 0) & (v > 0))
     out = tmp_path / "fr.json"
     assert main(["data-fractions", "--data-dir", str(shared_data), "--json", str(out)]) == EXIT_OK
     text = capsys.readouterr().out

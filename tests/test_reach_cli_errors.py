@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from offline_reach.cli import EXIT_FAILED, EXIT_INPUT, EXIT_OK, main
 from reach_b2_helpers import target_table
@@ -38,8 +37,9 @@ def test_corrupt_and_truncated_tables_are_refused(tmp_path, capsys):
 
 
 def test_bad_arguments_exit_2_via_the_console_entry(tmp_path):
-    run = lambda *a: subprocess.run([sys.executable, "-m", "offline_reach.cli", *a], capture_output=True,
-                                    text=True, cwd=PROJECT)
+    def run(*a: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "offline_reach.cli", *a], capture_output=True,
+                              text=True, cwd=PROJECT)
     r = run("verify")                                      # missing TABLE
     assert r.returncode == 2 and "usage" in r.stderr
     r = run("export", "x.npz", "--format", "rust", "-o", "x.h")

@@ -23,7 +23,6 @@ the log is read back with python-can and compared with what went over the bus.
 
 from __future__ import annotations
 
-import math
 import random
 import tempfile
 import time
@@ -264,7 +263,6 @@ def run_fuzz(n_frames: int, seed: int, config: EcuConfig, table: SafetyTable | N
     t = 0.0
     wall0 = time.perf_counter()
     next_progress = 0
-    cmd_period = 1.0 / config.ecu.cmd_rate_hz
     try:
         while st.frames < n_frames:
             frames, dt = gen.group()

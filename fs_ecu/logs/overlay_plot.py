@@ -43,7 +43,6 @@ def plot_overlay(tables: Sequence[SafetyTable], data: Sequence[DataSet], out: st
         if data else np.zeros(0, int)
     t0 = tables[0] if tables else None
     vals = [t.interpolate(gap, rel, ego) for t in tables]
-    v0 = vals[0] if vals else np.full(gap.shape, np.nan)
     rmin = min([float(t.rel_speed[0]) for t in tables] + ([float(rel.min())] if rel.size else []))
     rmax = max([float(t.rel_speed[-1]) for t in tables] + ([float(rel.max())] if rel.size else []))
     gmax = max([min(float(t.gap[-1]), 120.0) for t in tables] + ([float(gap.max()) * 1.05] if gap.size else []))

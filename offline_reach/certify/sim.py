@@ -310,9 +310,9 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
             L, e = L1, e1
             step += 1
             hg[step % H], hr[step % H], he[step % H] = g, L - e, e
-            l = g - h * e
-            if l < lo:
-                lo = l
+            margin = g - h * e
+            if margin < lo:
+                lo = margin
     return lo, exits, fs_periods
 
 

@@ -172,7 +172,9 @@ def _grid_from_mapping(source: str, block: Any) -> GridSpec:
             raise ConfigError(source, key, f"n must be an integer >= 7 (the WENO5 stencil), got {m!r}")
         if not a < b:
             raise ConfigError(source, key, f"need lo < hi, got [{a}, {b}]")
-        lo.append(float(a)); hi.append(float(b)); n.append(m)
+        lo.append(float(a))
+        hi.append(float(b))
+        n.append(m)
     return GridSpec(tuple(lo), tuple(hi), tuple(n), gap_grading=float(beta))  # type: ignore[arg-type]
 
 

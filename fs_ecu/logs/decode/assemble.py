@@ -174,8 +174,8 @@ class SeriesAssembler:
         cols: dict[str, np.ndarray] = {"t": grid, "ego_speed": ego, "ego_valid": ego_ok.astype(np.int8),
                                        "ego_age": ego_age}
         if self.selector is not None:
-            dist = np.empty((n, 16)); lat = np.empty((n, 16)); rel = np.empty((n, 16))
-            usable = np.empty((n, 16), bool); age = np.empty((n, 16))
+            dist, lat, rel, age = (np.empty((n, 16)) for _ in range(4))
+            usable = np.empty((n, 16), bool)
             for i, name in enumerate(self.tracks):
                 v, a = self.streams[name].at(grid, self.emitted_until)
                 dist[:, i] = np.nan_to_num(v["LONG_DIST"], nan=np.inf)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import gzip
 from pathlib import Path
-from typing import IO, Iterator
+from typing import Iterator
 
 import numpy as np
 

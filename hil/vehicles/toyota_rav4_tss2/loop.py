@@ -31,7 +31,7 @@ verdicts are in ``ReplayResult.frames['panda']``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import can
