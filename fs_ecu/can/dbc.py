@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from importlib import resources
 from pathlib import Path
+from typing import cast
 
 import cantools
 
@@ -25,4 +26,6 @@ def dbc_path(name: str = "fs_ecu.dbc") -> Path:
 
 
 def load_dbc(path: str | Path | None = None) -> cantools.database.can.Database:
-    return cantools.database.load_file(str(path or dbc_path()), strict=True)
+    db = cantools.database.load_file(str(path or dbc_path()), strict=True)
+    # load_file returns a CAN or a diagnostics database by the file's format; a .dbc is CAN
+    return cast(cantools.database.can.Database, db)

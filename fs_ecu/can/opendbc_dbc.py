@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 from importlib import metadata, resources
 from pathlib import Path
+from typing import cast
 
 import cantools
 
@@ -70,14 +71,15 @@ def opendbc_text(name: str) -> str:
 @functools.lru_cache(maxsize=None)
 def load_opendbc(name: str) -> cantools.database.can.Database:
     """cantools database of one opendbc DBC (cached: the layouts never change at run time)."""
-    return cantools.database.load_string(opendbc_text(name), database_format="dbc", strict=False)
+    db = cantools.database.load_string(opendbc_text(name), database_format="dbc", strict=False)
+    return cast(cantools.database.can.Database, db)   # database_format="dbc": always the CAN kind
 
 
 @functools.lru_cache(maxsize=None)
 def merged_database(*names: str) -> cantools.database.can.Database:
     """One database with the messages of several opendbc DBCs (later names win on an ID clash)."""
     db = cantools.database.can.Database(strict=False)
-    by_id: dict[int, object] = {}
+    by_id: dict[int, cantools.database.can.Message] = {}
     for name in names:
         for msg in load_opendbc(name).messages:
             by_id[msg.frame_id] = msg

@@ -102,7 +102,6 @@ class Controls:
         self.allow_unverified = bool(allow_unverified)
         self.limiter = CommandLimiter(self.r, ecu.max_accel, ecu.max_jerk, ecu.failsafe_decel)
         self.stats = CoreStats()
-        self._is_fs = not isinstance(self.controller, FallbackParams)
         self.state = _INIT
         self.faults = 0            # this cycle's fault bits
         self._latched = 0          # bits kept until clear_latched() (the status frame went out)
@@ -167,10 +166,10 @@ class Controls:
             ok = False
         else:
             gap, rel, ego = cs.lead_gap, cs.lead_rel_speed, cs.ego_speed
-            if self._is_fs:
-                u, region = follower_stopper(gap, rel, ego, self.controller)
-            else:
+            if isinstance(self.controller, FallbackParams):
                 u, region = fallback_brake(gap, rel, ego, self.controller)
+            else:
+                u, region = follower_stopper(gap, rel, ego, self.controller)
             gstate = guard.evaluate(gap, rel, ego, cs.lead_valid)
             if gstate is _OVERRIDE:
                 u = fallback_brake(gap, rel, ego, self.fallback)[0]

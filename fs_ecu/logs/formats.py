@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import gzip
 from pathlib import Path
-from typing import IO, Any, Generator
+from typing import IO, Any, Generator, cast
 
 from fs_ecu.model.errors import FsEcuError
 
@@ -82,7 +82,9 @@ def suffixes(path: Path) -> list[str]:
 
 def open_binary(path: Path) -> IO[bytes]:
     """The file's bytes, gunzipped for a ``.gz`` name."""
-    return gzip.open(path, "rb") if suffixes(path)[-1:] == [".gz"] else open(path, "rb")
+    if suffixes(path)[-1:] == [".gz"]:
+        return cast(IO[bytes], gzip.open(path, "rb"))   # a binary file object; typeshed's GzipFile is not an IO[bytes]
+    return open(path, "rb")
 
 
 def open_text(path: Path) -> IO[str]:

@@ -68,7 +68,9 @@ def load_data(paths: Sequence[str | Path], profile: str | None = None) -> list[D
         if suf == ".npz" or (suf == ".csv" and csv_kind(p)[0] in ("drive", "series")):
             cols, _ = load_series(p)
         else:
-            cols = decode_log(p, profile=profile or detect_profile(p)).series
+            series = decode_log(p, profile=profile or detect_profile(p)).series
+            assert series is not None, "a decode without an output file keeps its rows"
+            cols = series
         out.append(DataSet.from_columns(p.name, cols))
     return out
 

@@ -67,7 +67,7 @@ def _triple(name: str, value: Any) -> tuple[float, float, float]:
         raise ParameterError(f"{name} must have exactly 3 values, got {len(vals)}", key=f"{name}")
     if not all(math.isfinite(v) for v in vals):
         raise ParameterError(f"{name} must be finite, got {vals}", key=f"{name}")
-    return vals  # type: ignore[return-value]
+    return vals
 
 
 @dataclass(frozen=True)
@@ -189,13 +189,13 @@ def switching_gaps(rel_speed: Any, ego_speed: Any, p: FollowerStopperParams) -> 
     if isinstance(rel_speed, float) and isinstance(ego_speed, float):
         vr = rel_speed if rel_speed < 0.0 else 0.0
         vr2 = vr * vr
-        return tuple(  # type: ignore[return-value]
+        return tuple(  # type: ignore[return-value]  # a 3-long generator; mypy sees tuple[float, ...]
             p.omega[j] + vr2 / (2.0 * p.alpha[j]) + p.h[j] * ego_speed for j in range(3)
         )
     vr = np.minimum(np.asarray(rel_speed, dtype=float), 0.0)
     vr2 = vr * vr
     ego = np.asarray(ego_speed, dtype=float)
-    return tuple(p.omega[j] + vr2 / (2.0 * p.alpha[j]) + p.h[j] * ego for j in range(3))  # type: ignore[return-value]
+    return tuple(p.omega[j] + vr2 / (2.0 * p.alpha[j]) + p.h[j] * ego for j in range(3))
 
 
 def _fs_scalar(gap: float, rel_speed: float, ego_speed: float, p: FollowerStopperParams) -> tuple[float, int]:

@@ -22,6 +22,7 @@ The selector is stateful so it continues across chunks of a long log.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -113,7 +114,6 @@ class LeadSelector:
             near = nearest[k:end]
             if cur < 0:
                 event = near >= 0                                      # a lead to acquire
-                last = np.nan
             else:
                 d = dist[k:end, cur]
                 prev = np.concatenate(([self._last_dist], d[:-1]))
@@ -121,18 +121,18 @@ class LeadSelector:
                     jump = (prev == prev) & (np.abs(d - prev) > p.jump_m)
                     challenge = (near >= 0) & (near != cur) & (nearest_d[k:end] < d - p.switch_margin_m)
                 event = ~in_exit[k:end, cur] | jump | challenge
-                last = d
             hit = int(np.argmax(event)) if event.any() else end - k
             if hit:
                 out[k:k + hit] = cur
                 self._challenger, self._challenge_rows = -1, 0
-                self._last_dist = float(last[hit - 1]) if cur >= 0 else float("nan")
+                self._last_dist = float(dist[k + hit - 1, cur]) if cur >= 0 else float("nan")
             k += hit
             if k < end:
                 return k
         return k
 
-    def _row(self, dist_row: np.ndarray, exit_row: np.ndarray, near: int, near_d: float) -> int:
+    def _row(self, dist_row: np.ndarray | Sequence[float], exit_row: np.ndarray | Sequence[bool],
+             near: int, near_d: float) -> int:
         """The rules for one row (updates the state); the lead's track index or -1."""
         p = self.p
         cur, last_d = self.current, self._last_dist

@@ -149,6 +149,7 @@ class SeriesAssembler:
         return self._emit(strict=False) if self.t0 is not None else None
 
     def _emit(self, strict: bool) -> dict[str, np.ndarray] | None:
+        assert self.t0 is not None, "rows are emitted only after the first chunk set t0"
         dt = 1.0 / self.params.rate_hz
         span = (self.t_last - self.t0) / dt
         k_end = int(np.ceil(span)) if strict else int(np.floor(span + 1e-9)) + 1

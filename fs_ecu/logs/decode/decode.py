@@ -78,7 +78,10 @@ def decode_log(
 
     try:
         for chunk in reader:
-            tmin, tmax = chunk.time_range()
+            span = chunk.time_range()
+            if span is None:        # an empty chunk (no frame read): nothing to feed
+                continue
+            tmin, tmax = span
             t_first = tmin if t_first is None else min(t_first, tmin)
             t_last = tmax if t_last is None else max(t_last, tmax)
             sink(asm.feed(prof.decode_chunk(chunk), tmin, tmax))
@@ -100,10 +103,11 @@ def decode_log(
     warnings = []
     if prof.rejected and sum(prof.rejected.values()) > sum(prof.accepted.values()):
         warnings.append(f"more frames rejected ({sum(prof.rejected.values())}) than accepted: wrong --profile?")
-    unparsed = reader.libpanda.bad_rows if reader.libpanda is not None else 0
-    if unparsed:
+    libpanda = reader.libpanda
+    unparsed = libpanda.bad_rows if libpanda is not None else 0
+    if libpanda is not None and unparsed:
         warnings.append(f"{unparsed} row(s) could not be parsed and were skipped: "
-                        + "; ".join(reader.libpanda.bad_examples))
+                        + "; ".join(libpanda.bad_examples))
     meta: dict[str, Any] = {
         "source": str(path), "profile": prof.name, "dbc": prof.dbc.name, "dbc_sha256": _sha256(prof),
         "fs_ecu_version": __version__,

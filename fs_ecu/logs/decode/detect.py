@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fs_ecu.logs.decode.frames import LogFormatError
+from fs_ecu.logs.decode.frames import FrameChunk, LogFormatError
 from fs_ecu.logs.decode.profiles import PROFILES
 from fs_ecu.logs.decode.readers import FrameReader
 
@@ -27,7 +27,7 @@ def _hex_ids(ids: np.ndarray, most: int = 6) -> str:
     return text + (f" ... ({ids.size} IDs)" if ids.size > most else "")
 
 
-def _first_chunk(path: str | Path, max_frames: int) -> np.ndarray:
+def _first_chunk(path: str | Path, max_frames: int) -> FrameChunk:
     reader = FrameReader(path, block_bytes=1 << 20, chunk_frames=max_frames)
     chunk = next(iter(reader), None)
     if chunk is None or len(chunk) == 0:

@@ -160,23 +160,23 @@ def decode_many(
             for fut in dask_completed(futures):
                 i = index[fut.key]
                 try:
-                    results[i] = fut.result()
+                    results[i] = res = fut.result()
                 except Exception as exc:
                     failed(pairs[i][0], exc)
                     continue
                 if progress:
-                    progress(results[i], sum(r is not None for r in results), len(pairs))
+                    progress(res, sum(r is not None for r in results), len(pairs))
     else:
         n = workers or min(len(pairs), os.cpu_count() or 1)
         if n <= 1:
             for i, (log, o) in enumerate(pairs):
                 try:
-                    results[i] = decode_one(log, o, profiles[i], fmt, rate_hz, progress_every_s)
+                    results[i] = res = decode_one(log, o, profiles[i], fmt, rate_hz, progress_every_s)
                 except Exception as exc:
                     failed(log, exc)
                     continue
                 if progress:
-                    progress(results[i], i + 1, len(pairs))
+                    progress(res, i + 1, len(pairs))
         else:
             with ProcessPoolExecutor(max_workers=n, initializer=_ignore_sigint) as pool:
                 futs = {pool.submit(decode_one, log, o, profiles[i], fmt, rate_hz, progress_every_s): i
@@ -185,13 +185,13 @@ def decode_many(
                 for fut in as_completed(futs):
                     i = futs[fut]
                     try:
-                        results[i] = fut.result()
+                        results[i] = res = fut.result()
                     except Exception as exc:
                         failed(pairs[i][0], exc)
                         continue
                     done += 1
                     if progress:
-                        progress(results[i], done, len(pairs))
+                        progress(res, done, len(pairs))
     if errors:
         raise DecodeFailed(errors, all_input[0])
     return [r for r in results if r is not None]

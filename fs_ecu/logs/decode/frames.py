@@ -63,10 +63,10 @@ class FrameChunk:
         """One chunk of several (in order); `n_read` and `t_range` cover them all."""
         if len(chunks) == 1:
             return chunks[0]
-        cols = [np.concatenate([getattr(c, f) for c in chunks]) for f in _COLUMNS]
+        t, fid, dlc, data, ext, rem, err, fd, ch = (np.concatenate([getattr(c, f) for c in chunks]) for f in _COLUMNS)
         spans = [r for r in (c.time_range() for c in chunks) if r is not None]
         span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None
-        return cls(*cols, t_range=span, n_read=sum(c.frames_read for c in chunks))
+        return cls(t, fid, dlc, data, ext, rem, err, fd, ch, t_range=span, n_read=sum(c.frames_read for c in chunks))
 
     @classmethod
     def empty(cls) -> "FrameChunk":

@@ -19,13 +19,16 @@ from __future__ import annotations
 
 import gzip
 from pathlib import Path
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 
 from fs_ecu.logs.decode.candump_block import CAN_ERR_FLAG, parse_uniform_block
 from fs_ecu.logs.decode.frames import FrameChunk, LogFormatError
 from fs_ecu.logs.formats import can_log_messages, csv_kind, is_csv, is_drive_csv, open_binary, suffixes
+
+if TYPE_CHECKING:
+    from fs_ecu.logs.decode.libpanda import LibpandaReader
 
 __all__ = ["iter_chunks", "FrameReader", "is_candump", "DEFAULT_BLOCK_BYTES", "DEFAULT_CHUNK_FRAMES"]
 
@@ -70,7 +73,7 @@ class FrameReader:
         self.fast_blocks = 0      # fixed-layout byte-matrix path
         self.token_blocks = 0     # bytes.split path (uniform tokens, varying widths)
         self.slow_blocks = 0      # line by line
-        self.libpanda = None      # the LibpandaReader of a libpanda CSV (its bad_rows), once iterated
+        self.libpanda: LibpandaReader | None = None      # the LibpandaReader of a libpanda CSV (its bad_rows), once iterated
 
     # ------------------------------------------------------------ channels
     def _code(self, name: str) -> int:
@@ -233,11 +236,11 @@ class FrameReader:
         fid = np.fromiter((m.arbitration_id for m in msgs), np.uint32, n)
         dlc = np.fromiter((len(m.data) if not m.is_remote_frame else m.dlc for m in msgs), np.int16, n)
         data = np.frombuffer(b"".join(bytes(m.data[:8]).ljust(8, b"\0") for m in msgs), np.uint8).reshape(n, 8).copy()
-        flags = [np.fromiter((getattr(m, a) for m in msgs), bool, n)
-                 for a in ("is_extended_id", "is_remote_frame", "is_error_frame", "is_fd")]
+        ext, rem, err, fd = (np.fromiter((getattr(m, a) for m in msgs), bool, n)
+                             for a in ("is_extended_id", "is_remote_frame", "is_error_frame", "is_fd"))
         ch = np.fromiter((self._code(str(m.channel)) if m.channel is not None else self._code("") for m in msgs),
                          np.int16, n)
-        return FrameChunk(t, fid, dlc, data, *flags, ch)
+        return FrameChunk(t, fid, dlc, data, ext, rem, err, fd, ch)
 
 
 def iter_chunks(path: str | Path, **kwargs) -> Iterator[FrameChunk]:
