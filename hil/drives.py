@@ -130,9 +130,10 @@ def load_drive(spec: str | Path) -> Drive:
         if is_drive_csv(path):
             drive = read_drive_csv(path)
         elif is_csv(path) and csv_kind(path)[0] == "libpanda":   # the study's logger: a TSS2 RAV4's bus
-            drive = _vehicle_log(path, None)
-            if drive is None:
+            logged = _vehicle_log(path, None)
+            if logged is None:
                 raise DriveError(text, "a libpanda CSV without >= 2 valid SPEED frames")
+            drive = logged
         else:
             drive = load_drive_canlog(path)
     return drive.excerpt(*window) if window else drive

@@ -239,7 +239,8 @@ class FaultyBus(can.BusABC):
         self.injector = injector
         self.side = side
         self.channel_info = f"faulty({getattr(inner, 'channel_info', '?')})"
-        super().__init__(channel=getattr(inner, "channel", None))
+        # BusABC takes the channel but keeps nothing of it; the wrapped bus's, or None when it has none
+        super().__init__(channel=getattr(inner, "channel", None))  # type: ignore[arg-type]  # None: see above
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         inj = self.injector

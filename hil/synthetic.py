@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 from typing import Callable
 
 import numpy as np
@@ -105,9 +106,10 @@ def simulate_human(sc: Scenario, dt: float = 0.01, sample_dt: float = 0.1,
         for i, car in enumerate(sc.vehicles):
             if t < car.t_enter or t >= car.t_exit:
                 continue
-            if veh_x[i] is None:
-                veh_x[i] = x + car.entry_gap
-            g = veh_x[i] - x
+            xi = veh_x[i]
+            if xi is None:
+                xi = veh_x[i] = x + car.entry_gap
+            g = xi - x
             if 0.0 < g < lead_gap:
                 lead_gap, lead_v = g, car.speed(t)
         if math.isfinite(lead_gap):
@@ -123,8 +125,9 @@ def simulate_human(sc: Scenario, dt: float = 0.01, sample_dt: float = 0.1,
             seen = math.isfinite(lead_gap) and not any(a <= t < b_ for a, b_ in sc.radar_lost)
             rec.append((t, v, lead_gap if seen else math.nan, (lead_v - v) if seen else math.nan, acc))
         for i, car in enumerate(sc.vehicles):
-            if veh_x[i] is not None and car.t_enter <= t < car.t_exit:
-                veh_x[i] += car.speed(t) * dt
+            xi = veh_x[i]
+            if xi is not None and car.t_enter <= t < car.t_exit:
+                veh_x[i] = xi + car.speed(t) * dt
         v_new = max(v + acc * dt, 0.0)
         x += 0.5 * (v + v_new) * dt
         v = v_new
@@ -230,7 +233,7 @@ def demo_drive(scenario: str, seconds: float = 16.0) -> Drive:
 
 _SCENARIOS = _scenarios()
 _BUILDERS: dict[str, Callable[[], Drive]] = {
-    **{name: (lambda sc=sc: simulate_human(sc)) for name, sc in _SCENARIOS.items()},
+    **{name: partial(simulate_human, sc) for name, sc in _SCENARIOS.items()},
     "close_brake": close_brake_drive,
     "cut_in_close": cut_in_drive,
     "demo_braking": lambda: demo_drive("braking"),

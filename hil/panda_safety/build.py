@@ -67,7 +67,7 @@ def cache_dir() -> Path:
 def opendbc_root() -> Path:
     """The folder holding the ``opendbc`` package: the include root of ``"opendbc/safety/safety.h"``."""
     try:
-        import opendbc  # type: ignore[import-untyped]
+        import opendbc
     except ImportError as exc:
         from fs_ecu.can.opendbc_dbc import OPENDBC_VERSION
         raise PandaSafetyUnavailable(f"opendbc is not installed (pip install opendbc=={OPENDBC_VERSION})",
@@ -135,7 +135,7 @@ def library_path() -> Path:
 def load() -> tuple[Any, Any]:
     """(ffi, lib): a fresh copy of the shim, its panda state its own."""
     try:
-        from cffi import FFI  # type: ignore[import-untyped]
+        from cffi import FFI
     except ImportError as exc:
         raise PandaSafetyUnavailable("cffi is not installed (pip install 'fs-ecu[test]')",
                                      source="panda safety") from exc

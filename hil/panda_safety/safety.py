@@ -44,7 +44,7 @@ class SafetyConfig:
 
 def safety_mode_id(mode: int | str) -> tuple[int, str]:
     """(number, name) of a safety mode, by name (opendbc's CarParams.SafetyModel, e.g. 'toyota') or number."""
-    from opendbc.car import structs  # type: ignore[import-untyped]
+    from opendbc.car import structs
 
     names: dict[str, int] = dict(structs.CarParams.SafetyModel.schema.enumerants)
     if isinstance(mode, str):
@@ -64,8 +64,8 @@ def openpilot_safety(platform: str, *, alpha_long: bool = False) -> SafetyConfig
     in the low byte, ALT_BRAKE / STOCK_LONGITUDINAL / LTA / SECOC flags above it), so it follows
     the pinned opendbc rather than a copy of its rules.
     """
-    from opendbc.car import gen_empty_fingerprint  # type: ignore[import-untyped]
-    from opendbc.car.car_helpers import interfaces  # type: ignore[import-untyped]
+    from opendbc.car import gen_empty_fingerprint
+    from opendbc.car.car_helpers import interfaces
 
     if platform not in interfaces:
         raise PandaSafetyError(f"opendbc knows no platform {platform!r}", source="panda safety")

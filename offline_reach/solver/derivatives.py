@@ -47,7 +47,7 @@ def _upwind1(vp: np.ndarray, axis: int, dx: float) -> tuple[np.ndarray, np.ndarr
     return (c - m) / dx, (p - c) / dx
 
 
-def weno5_side(v1, v2, v3, v4, v5):  # type: ignore[no-untyped-def]
+def weno5_side(v1, v2, v3, v4, v5):
     """WENO5 combination of five consecutive one-sided differences (works on floats and arrays).
 
     For D-V at i: v1..v5 = D-V at i-2..i+2; for D+V at i: v1..v5 = D+V at i+2..i-2.

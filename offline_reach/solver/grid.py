@@ -133,7 +133,7 @@ class Grid:
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Full 3-D coordinate arrays (gap, rel_speed, ego_speed), indexing 'ij'."""
-        return tuple(np.meshgrid(*self.axes, indexing="ij"))  # type: ignore[return-value]
+        return tuple(np.meshgrid(*self.axes, indexing="ij"))
 
 
 def pad_extrapolate(v: np.ndarray, ghost: int = GHOST, out: np.ndarray | None = None,

@@ -60,7 +60,7 @@ _W1, _W2, _W3, _EPS32 = F(0.1), F(0.6), F(0.3), F(_EPS)
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _weno_pair(d0, d1, d2, d3, d4, d5):  # type: ignore[no-untyped-def]
+def _weno_pair(d0, d1, d2, d3, d4, d5):
     """Left and right WENO5 derivatives at a point from its six neighbouring differences.
 
     Same formulas as derivatives.weno5_side (left: v = d0..d4, right: v = d5..d1),
@@ -103,7 +103,7 @@ def _weno_pair(d0, d1, d2, d3, d4, d5):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, fastmath=True, inline="always")
 def _tube_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi,
-               ag, ar, ae, local, cap):  # type: ignore[no-untyped-def]
+               ag, ar, ae, local, cap):
     """min(cap, H_LF) at one point from right (p*) and left (l*) derivatives; local is 0 or 1.
 
     cap is the postprocessor (hamiltonian.Postprocess): 0 for the tube, float32 max for none.
@@ -125,7 +125,7 @@ def _tube_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _weno5_derivs(vp, ii, jj, kk, ig, ir, ie):  # type: ignore[no-untyped-def]
+def _weno5_derivs(vp, ii, jj, kk, ig, ir, ie):
     """(left, right) WENO5 derivatives on the gap, rel and ego axes at padded index (ii, jj, kk)."""
     c = vp[ii, jj, kk]
     lg, pg = _weno_pair((vp[ii - 2, jj, kk] - vp[ii - 3, jj, kk]) * ig,
@@ -150,7 +150,7 @@ def _weno5_derivs(vp, ii, jj, kk, ig, ir, ie):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _upwind1_derivs(vp, ii, jj, kk, ig, ir, ie):  # type: ignore[no-untyped-def]
+def _upwind1_derivs(vp, ii, jj, kk, ig, ir, ie):
     """(left, right) first-order one-sided differences, as _weno5_derivs."""
     c = vp[ii, jj, kk]
     return ((c - vp[ii - 1, jj, kk]) * ig, (vp[ii + 1, jj, kk] - c) * ig,
@@ -160,7 +160,7 @@ def _upwind1_derivs(vp, ii, jj, kk, ig, ir, ie):  # type: ignore[no-untyped-def]
 
 @njit(parallel=True, cache=True, fastmath=True)
 def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
-              alpha, inv_dx, local, cap, weno5):  # type: ignore[no-untyped-def]
+              alpha, inv_dx, local, cap, weno5):
     """out = c0 * v0 + c1 * (v + dt * min(cap, H_LF(v))), v = interior of vp.
 
     `weno5` (bool) picks the derivatives. It is compiled as a literal: numba builds one machine
@@ -194,7 +194,7 @@ def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
 # plain bool would make numba retry the dispatch for the literal on every call: ~170 ms).
 @njit(cache=True)
 def stage_weno5_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
-                   alpha, inv_dx, local, cap):  # type: ignore[no-untyped-def]
+                   alpha, inv_dx, local, cap):
     """One RK stage (as _stage_nb) with WENO5 derivatives."""
     _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, alpha, inv_dx,
               local, cap, True)
@@ -202,14 +202,14 @@ def stage_weno5_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, 
 
 @njit(cache=True)
 def stage_upwind1_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale,
-                     alpha, inv_dx, local, cap):  # type: ignore[no-untyped-def]
+                     alpha, inv_dx, local, cap):
     """One RK stage (as _stage_nb) with first-order one-sided differences."""
     _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, alpha, inv_dx,
               local, cap, False)
 
 
 @njit(parallel=True, cache=True)
-def pad_extrapolate_nb(v, vp, w_lo, w_hi):  # type: ignore[no-untyped-def]
+def pad_extrapolate_nb(v, vp, w_lo, w_hi):
     """Interior copy plus face ghost layers by linear extrapolation (grid.pad_extrapolate's faces).
 
     Only face ghosts are filled: the one-sided derivatives read along lines through

@@ -122,7 +122,8 @@ class _Tee(can.Listener):
 def make_toyota_loop(base: type) -> type:
     """The ReplayLoop subclass for the RAV4 (a factory: hil.harness imports this module lazily)."""
 
-    class _Loop(base):  # type: ignore[misc, valid-type]
+    class _Loop(base):
+        plant: Any          # the base loop's plant, replaced below by the lagged one
         def __init__(self, drive: Any, setup: Any, opt: Any, lead: Any, bus: can.BusABC, node: Any,
                      periods: tuple[int, int], logger: can.Listener | None, label: str) -> None:
             super().__init__(drive, setup, opt, lead, bus, node, periods, logger, label)
