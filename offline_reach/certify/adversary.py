@@ -47,7 +47,7 @@ def adversarial_search(res: CertifyResult, *, candidates: int = 2000, worst: int
     picked = z0[np.argsort(lmin)[:worst]]
     d_lo, d_hi = float(res.p[P_DMIN]), float(res.p[P_DMAX])
     evals = 0
-    rows = []
+    rows: list[dict[str, Any]] = []
     for z in picked:
         def objective(d: np.ndarray, z: np.ndarray = z) -> float:
             nonlocal evals

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.controller import FollowerStopperParams
 from offline_reach.certify.core import BIT_W, CertifyResult
 from offline_reach.certify.sim import closed_loop
 
@@ -56,11 +57,14 @@ def one_period_escapes(res: CertifyResult, config: EcuConfig, n: int, seed: int 
     box and violations of the between-sample criterion bound."""
     from offline_reach.certify.flow import period_boxes
     from offline_reach.certify.sim import sample_period
+    ctrl = config.controller
+    if not isinstance(ctrl, FollowerStopperParams):
+        raise ValueError("certify needs a FollowerStopper closed loop (the fallback is the second action)")
     rng = np.random.default_rng(seed)
     axes = (res.gap, res.rel_speed, res.ego_speed)
     out: dict[str, Any] = {"samples": 0, "escapes": 0, "criterion_violations": 0}
     for action in (0, 1):
-        s = sample_period(rng, n // 2, res.p, axes, action, config.controller, config.fallback())
+        s = sample_period(rng, n // 2, res.p, axes, action, ctrl, config.fallback())
         i, j, k = res.cell_index(s.start[:, 0], s.start[:, 1], s.start[:, 2])
         ok = i >= 0
         i, j, k = i[ok], j[ok], k[ok]

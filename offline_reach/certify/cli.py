@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 from fs_ecu.cli_paths import check_output_file
 from fs_ecu.model.table import SafetyTable
@@ -23,7 +24,7 @@ def _cmd_certify(a: argparse.Namespace) -> int:
     if not paths and a.data is None and DEFAULT_DATA_DIR.is_dir():
         paths = sorted(str(p) for p in DEFAULT_DATA_DIR.glob("*_1hz.csv"))
     drives = load_drives(paths) if paths else ()
-    over = {}
+    over: dict[str, Any] = {}
     if a.latency:
         over.update(latency_radar_s=a.latency[0], latency_ego_s=a.latency[1])
     if a.errors:

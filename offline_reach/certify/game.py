@@ -24,8 +24,8 @@ def index_range(axis: np.ndarray, lo: float, hi: float) -> tuple:
     """Cells [i0, i1] (cell i = [axis[i], axis[i+1]], closed) touched by [lo, hi], clipped; and
     whether the interval goes below / above the axis."""
     n_cells = axis.size - 1
-    i0 = np.searchsorted(axis, lo, side="left") - 1
-    i1 = np.searchsorted(axis, hi, side="right") - 1
+    i0 = int(np.searchsorted(axis, lo, side="left")) - 1
+    i1 = int(np.searchsorted(axis, hi, side="right")) - 1
     below = lo < axis[0]
     above = hi > axis[axis.size - 1]
     if i0 < 0:

@@ -64,6 +64,7 @@ class CertifyParams:
     @classmethod
     def from_config(cls, config: EcuConfig, **overrides: Any) -> "CertifyParams":
         ecu = config.ecu
+        base: dict[str, Any]
         base = dict(T=1.0 / ecu.cmd_rate_hz,
                     latency_radar_s=ecu.stale_periods * ecu.radar_period_s,
                     latency_ego_s=ecu.stale_periods * ecu.ego_period_s,

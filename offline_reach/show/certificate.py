@@ -66,8 +66,8 @@ def _centre_values(table: SafetyTable, cert: Certificate, k: int) -> np.ndarray:
     ga, ra, ea = (np.asarray(a) for a in (cert.gap, cert.rel_speed, cert.ego_speed))
     if all(np.array_equal(a, b) for a, b in ((table.gap, ga), (table.rel_speed, ra), (table.ego_speed, ea))):
         v = table.value.astype(np.float64)
-        return 0.125 * sum(v[a:v.shape[0] - 1 + a, b:v.shape[1] - 1 + b, k + c]
-                           for a in (0, 1) for b in (0, 1) for c in (0, 1))
+        return np.asarray(0.125 * sum(v[a:v.shape[0] - 1 + a, b:v.shape[1] - 1 + b, k + c]
+                                      for a in (0, 1) for b in (0, 1) for c in (0, 1)))
     G, R = np.meshgrid(0.5 * (ga[:-1] + ga[1:]), 0.5 * (ra[:-1] + ra[1:]), indexing="ij")
     return table.interpolate(G, R, np.full_like(G, 0.5 * (ea[k] + ea[k + 1])))
 

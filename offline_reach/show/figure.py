@@ -15,7 +15,7 @@ without one the figure is the HJ view alone.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence, cast
 
 import matplotlib
 
@@ -28,6 +28,9 @@ from fs_ecu.model.table import SafetyTable  # noqa: E402
 from fs_ecu.plots import save_figure as write_figure  # noqa: E402
 
 from offline_reach.show.certificate import draw_w_row  # noqa: E402
+
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d import Axes3D
 
 __all__ = ["SLICE_SPEEDS", "boundary_gap", "render", "save_figure"]
 
@@ -96,18 +99,19 @@ def render(table: SafetyTable, data: tuple[np.ndarray, np.ndarray, np.ndarray] |
                  + (f" (h = {crit.get('h')} s)" if crit.get("kind") == "headway" else "")
                  + f", horizon {float(table.meta.get('horizon_s', float('nan'))):.4g} s  [{Path(table.source).name}]")
     # --- 3-D boundary view
-    ax3 = fig.add_axes(rect(0.04, 0.06, 0.38, 0.84), projection="3d")
+    ax3 = cast("Axes3D", fig.add_axes(rect(0.04, 0.06, 0.38, 0.84), projection="3d"))   # projection="3d" makes one
     R, E = np.meshgrid(table.rel_speed, table.ego_speed, indexing="ij")
     Z = np.clip(gstar, None, gap_max)
     ax3.plot_surface(R, E, np.ma.masked_invalid(Z), color="tab:red", alpha=0.55, linewidth=0,
                      rstride=1, cstride=1, antialiased=True)
     for ego in np.linspace(table.ego_speed[0], table.ego_speed[-1], 15):
         Rs, Gs, Vs = _slice(table, float(ego), 121, 161, gap_max)
-        cs = plt.figure().add_subplot().contour(Rs, Gs, Vs, levels=[0.0])
+        scratch = plt.figure()
+        cs = scratch.add_subplot().contour(Rs, Gs, Vs, levels=[0.0])
         for seg in cs.allsegs[0]:
             if len(seg) > 1:
                 ax3.plot(seg[:, 0], np.full(len(seg), ego), seg[:, 1], color="k", lw=0.6)
-        plt.close(cs.axes.figure)
+        plt.close(scratch)
     ax3.set_xlabel("rel_speed (m/s)")
     ax3.set_ylabel("ego_speed (m/s)")
     ax3.set_zlabel("gap (m)")

@@ -247,6 +247,7 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
     if engine != "numpy" and compiled:
         from offline_reach.sim.kernels import run_compiled
         fb = adversaries[fb_idx[0]] if fb_idx else None
+        assert fb is None or isinstance(fb, GradientAdversary)     # what `compiled` checked
         out = run_compiled(loop, g0, r0, e0, np.ascontiguousarray(sched, dtype=np.float64), fb, dt, k_hold,
                            progress, order)
         return SimResult(out, [a.name for a in adversaries])

@@ -154,7 +154,7 @@ def pad_extrapolate(v: np.ndarray, ghost: int = GHOST, out: np.ndarray | None = 
     out[inner] = v
     for ax, n in enumerate(v.shape):
         def sl(i: int) -> tuple:
-            idx = [slice(None)] * v.ndim
+            idx: list[slice | int] = [slice(None)] * v.ndim
             idx[ax] = i
             return tuple(idx)
         first, second = out[sl(g)], out[sl(g + 1)]

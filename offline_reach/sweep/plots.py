@@ -24,7 +24,7 @@ __all__ = ["pareto_front", "plot_sweep", "is_paper_design", "FRONTS"]
 FRONTS = (("rms_jerk_mps3", "min", "RMS jerk (m/s^3)"), ("min_time_headway_s", "max", "min time headway (s)"))
 
 
-def pareto_front(x: Sequence[float], y: Sequence[float], x_sense: str = "min") -> np.ndarray:
+def pareto_front(x: Sequence[float] | np.ndarray, y: Sequence[float] | np.ndarray, x_sense: str = "min") -> np.ndarray:
     """Indices of the points no other point beats: y maximised, x minimised ('min') or maximised ('max')."""
     xs = np.asarray(x, float) * (1.0 if x_sense == "min" else -1.0)
     ys = np.asarray(y, float)
@@ -118,7 +118,7 @@ def _plot_slices(records: Sequence[dict[str, Any]], out_dir: Path, path: Path,
         for c, rec in enumerate(chosen):
             t = SafetyTable.load(out_dir / "points" / rec["table"])
             k = int(np.argmin(np.abs(t.ego_speed - speed)))
-            style = dict(colors=["C3"], linewidths=2.2) if is_paper_design(rec) else \
+            style: dict[str, Any] = dict(colors=["C3"], linewidths=2.2) if is_paper_design(rec) else \
                 dict(colors=[f"C{c % 10}"], linewidths=1.2, linestyles="--")
             ax.contour(t.gap, t.rel_speed, t.value[:, :, k].T, levels=[0.0], **style)
             ax.plot([], [], color=style["colors"][0], ls=style.get("linestyles", "-"),

@@ -174,9 +174,9 @@ def run_point(spec: SweepSpec, point: Point, out_dir: str, data_dir: str | None,
             rec.update(_data_share(table, loaded))
             # the guard of the replay uses the certificate when the table has one and the replayed loop
             # is covered by its assumptions (fs_ecu.ecu.guard); a set-aside one is said, not hidden
-            cert = table.certificate()
-            mismatches = assumption_mismatches(cert, cfg.ecu) if cert is not None else []
-            rec["hil_certified"] = cert is not None and not mismatches
+            table_cert = table.certificate()
+            mismatches = assumption_mismatches(table_cert, cfg.ecu) if table_cert is not None else []
+            rec["hil_certified"] = table_cert is not None and not mismatches
             if mismatches:
                 rec["notes"].append("HIL replay uncertified: " + set_aside_note(mismatches))
             rec.update(_replay(cfg, table, drives, spec.hil.get("max_drive_s")))

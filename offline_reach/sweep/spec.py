@@ -194,8 +194,9 @@ def sweep_spec_from_mapping(data: Any, source: str = "<mapping>", base_dir: Path
         g = data["grid"]
         try:
             spec_axes = [g[a] for a in ("gap", "rel_speed", "ego_speed")]
-            changes["grid"] = GridSpec(tuple(float(a[0]) for a in spec_axes), tuple(float(a[1]) for a in spec_axes),
-                                       tuple(int(a[2]) for a in spec_axes))
+            (g_lo, g_hi, g_n), (r_lo, r_hi, r_n), (e_lo, e_hi, e_n) = (a[:3] for a in spec_axes)
+            changes["grid"] = GridSpec((float(g_lo), float(r_lo), float(e_lo)), (float(g_hi), float(r_hi), float(e_hi)),
+                                       (int(g_n), int(r_n), int(e_n)))
         except (KeyError, TypeError, ValueError, IndexError):
             raise ConfigError(source, "grid", "needs gap, rel_speed, ego_speed as [lo, hi, n]") from None
     if "horizon_s" in data:

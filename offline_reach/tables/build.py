@@ -146,7 +146,7 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
             table.save(save_hj)
 
     if tighten:
-        kw = {k: v for k, v in (("rounds", rounds), ("samples_per_round", samples_per_round)) if v is not None}
+        kw: dict[str, Any] = {k: v for k, v in (("rounds", rounds), ("samples_per_round", samples_per_round)) if v is not None}
         with progress_bar(f"{TAG} tighten", quiet) as bar:
             table, record = tighten_table(table, TightenSettings(**kw), progress=tee(bar, progress), engine=engine)
         tell(f"{TAG} tighten: {record['nodes_lowered']} nodes lowered (max {record['node_lowering_max_m']:.3f} m),"
