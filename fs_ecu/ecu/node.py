@@ -141,7 +141,7 @@ class EcuNode:
     @property
     def codec(self) -> Any:
         """The interface's codec (frame statistics: ``node.codec.stats``)."""
-        return self.interface.codec  # type: ignore[attr-defined]
+        return self.interface.codec  # type: ignore[attr-defined]  # every shipped interface has a codec; the protocol does not require one
 
     @property
     def stats(self) -> NodeStats:
@@ -169,7 +169,7 @@ class EcuNode:
     def _log(self, msg: can.Message, now: float, is_rx: bool) -> None:
         # Log frames stamped with the node's own time so RX and TX share one timebase.
         try:
-            self.log.on_message_received(can.Message(  # type: ignore[union-attr]
+            self.log.on_message_received(can.Message(  # type: ignore[union-attr]  # _log runs only when self.log is set
                 timestamp=now + self._time_offset, arbitration_id=msg.arbitration_id,
                 is_extended_id=msg.is_extended_id, is_remote_frame=msg.is_remote_frame,
                 is_error_frame=msg.is_error_frame, is_fd=msg.is_fd, dlc=msg.dlc,
@@ -263,12 +263,12 @@ class EcuNode:
         if lateness > self._stats.max_lateness_s:
             self._stats.max_lateness_s = lateness
         # advance to the first slot strictly after now; whole missed slots are skipped
-        k_now = int((now + _EPS - sched.t0) / period)  # type: ignore[operator]
+        k_now = int((now + _EPS - sched.t0) / period)  # type: ignore[operator]  # t0 is set by start() before any slot is due
         skipped = k_now - sched.k
         if skipped > 0:
             self._stats.skipped_cycles += skipped
         sched.k = max(k_now, sched.k) + 1
-        sched.next = sched.t0 + sched.k * period  # type: ignore[operator]
+        sched.next = sched.t0 + sched.k * period  # type: ignore[operator]  # t0 is set by start() before any slot is due
         return True
 
     def service(self, now: float) -> None:
@@ -291,8 +291,8 @@ class EcuNode:
                 self._stats.cmd_sent += 1
         for out, sched in self._periodic:
             if now + _EPS >= sched.next:
-                sched.k = max(int((now + _EPS - sched.t0) / sched.period), sched.k) + 1  # type: ignore[operator]
-                sched.next = sched.t0 + sched.k * sched.period  # type: ignore[operator]
+                sched.k = max(int((now + _EPS - sched.t0) / sched.period), sched.k) + 1  # type: ignore[operator]  # t0 is set by start() before any slot is due
+                sched.next = sched.t0 + sched.k * sched.period  # type: ignore[operator]  # t0 is set by start() before any slot is due
                 self._send(out.channel.name, out.signals(controls.last), now)
         if self._due(self._status, now):
             # a vehicle without a status frame still starts a new fault window each status period

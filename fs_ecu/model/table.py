@@ -202,7 +202,7 @@ class SafetyTable:
         edges = self.meta.get("edges")
         if not isinstance(edges, Mapping):
             return (False, False)
-        return tuple(bool(isinstance(edges.get(a), Mapping) and edges[a].get("clamp") is True)  # type: ignore[return-value]
+        return tuple(bool(isinstance(edges.get(a), Mapping) and edges[a].get("clamp") is True)  # type: ignore[return-value]  # tuple() over the 2 EDGE_AXES; mypy sees tuple[bool, ...]
                      for a in EDGE_AXES)
 
     def clamp_query(self, gap: Any, rel_speed: Any) -> tuple[Any, Any]:

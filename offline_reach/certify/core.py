@@ -87,7 +87,7 @@ class CertifyResult:
     # --------------------------------------------------------------- lookup
     @property
     def shape(self) -> tuple[int, int, int]:
-        return tuple(int(n) for n in self.mask.shape)  # type: ignore[return-value]
+        return tuple(int(n) for n in self.mask.shape)  # type: ignore[return-value]  # tuple() of a generator over 3 axes; mypy sees tuple[X, ...]
 
     def cell_index(self, gap: Any, rel: Any, ego: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cell indices (i, j, k) of states (arrays); -1 on every axis for a state off the grid.
@@ -98,7 +98,7 @@ class CertifyResult:
         for axis, x in zip((self.gap, self.rel_speed, self.ego_speed), pts):
             inside &= (x >= axis[0]) & (x <= axis[-1])
             idx.append(np.clip(np.searchsorted(axis, x, side="left") - 1, 0, axis.size - 2))
-        return tuple(np.where(inside, i, -1) for i in idx)  # type: ignore[return-value]
+        return tuple(np.where(inside, i, -1) for i in idx)  # type: ignore[return-value]  # tuple() of a generator over 3 axes; mypy sees tuple[X, ...]
 
     def mask_at(self, gap: Any, rel: Any, ego: Any) -> np.ndarray:
         """The mask of the cell holding each state (0 off the grid)."""
@@ -157,10 +157,10 @@ class CertifyResult:
 
 def _axes(table: SafetyTable | None, axes: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if axes is not None:
-        return tuple(np.asarray(a, float) for a in axes)  # type: ignore[return-value]
+        return tuple(np.asarray(a, float) for a in axes)  # type: ignore[return-value]  # tuple() of a generator over 3 axes; mypy sees tuple[X, ...]
     if table is not None:
         return table.gap, table.rel_speed, table.ego_speed
-    return tuple(np.linspace(*a) for a in DEFAULT_AXES)  # type: ignore[return-value]
+    return tuple(np.linspace(*a) for a in DEFAULT_AXES)  # type: ignore[return-value]  # tuple() of a generator over 3 axes; mypy sees tuple[X, ...]
 
 
 def certify(source: SafetyTable | EcuConfig | str, *, config: EcuConfig | None = None,

@@ -64,7 +64,7 @@ class GridSpec:
     @property
     def spacing(self) -> tuple[float, float, float]:
         """Computational spacing per axis (the gap's is the uniform one even when graded)."""
-        return tuple((b - a) / (m - 1) for a, b, m in zip(self.lo, self.hi, self.n))  # type: ignore[return-value]
+        return tuple((b - a) / (m - 1) for a, b, m in zip(self.lo, self.hi, self.n))  # type: ignore[return-value]  # tuple() of a generator over 3 axes; mypy sees tuple[X, ...]
 
     @property
     def size(self) -> int:
@@ -102,7 +102,7 @@ class Grid:
         if beta != 1.0:
             axes[0] = _graded(s, lo, hi, beta)
             axes[0][-1] = hi
-        return cls(spec, tuple(axes), spec.spacing, metric)  # type: ignore[arg-type]
+        return cls(spec, tuple(axes), spec.spacing, metric)  # type: ignore[arg-type]  # tuple() of a generator over 3 axes; mypy sees tuple[X, ...]
 
     def gap_ghost_weights(self) -> tuple[np.ndarray, np.ndarray]:
         """Extrapolation weights of the gap ghosts, *linear in the physical gap*.

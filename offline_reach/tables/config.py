@@ -175,7 +175,7 @@ def _grid_from_mapping(source: str, block: Any) -> GridSpec:
         lo.append(float(a))
         hi.append(float(b))
         n.append(m)
-    return GridSpec(tuple(lo), tuple(hi), tuple(n), gap_grading=float(beta))  # type: ignore[arg-type]
+    return GridSpec(tuple(lo), tuple(hi), tuple(n), gap_grading=float(beta))  # type: ignore[arg-type]  # 3 axes were appended; mypy sees tuple[X, ...]
 
 
 def reach_config_from_mapping(data: Any, source: str = "<mapping>", base_dir: Path | None = None) -> ReachConfig:

@@ -19,6 +19,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from fs_ecu.logs.decode.dataset import META_KEY, PART_FILE, SUMMARY_FILE, TMP_PREFIX
+from fs_ecu.logs.decode.writers import SeriesWriter
 from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["ParquetPartitionWriter", "PartitionExists", "arrow_schema", "ROW_GROUP_ROWS", "DATASET_COLUMNS"]
@@ -52,7 +53,7 @@ def arrow_schema(columns: tuple[str, ...]) -> Any:
     return pa.schema([pa.field(c, _arrow_type(c), nullable=False) for c in columns])
 
 
-class ParquetPartitionWriter:
+class ParquetPartitionWriter(SeriesWriter):
     """Stream rows into ``<root>/drive=<id>/part-0.parquet``; `path` is that partition folder."""
 
     def __init__(self, path: str | Path, columns: tuple[str, ...]) -> None:

@@ -143,7 +143,7 @@ def open_writer(path: str | Path, columns: tuple[str, ...], fmt: str | None = No
     if fmt == "parquet":                  # `path` is the drive's partition folder of the dataset
         from fs_ecu.logs.decode.parquet import ParquetPartitionWriter
 
-        return ParquetPartitionWriter(path, columns)  # type: ignore[return-value]
+        return ParquetPartitionWriter(path, columns)
     raise SeriesFormatError(f"{path}: output format must be one of {FORMATS} (by suffix or --format), got {fmt!r}")
 
 

@@ -60,9 +60,9 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         db = self.rx.db
         self._acc, self._lka, self._hud = (ToyotaTxChannel(db.get_message_by_name(n)) for n in (ACC, LKA, HUD))
         self.outputs = (
-            Output(self._acc, self.command_signals, "command"),   # type: ignore[arg-type]
-            Output(self._lka, lambda _cc: LKA_SIGNALS, LKA_PERIOD_S),   # type: ignore[arg-type]
-            Output(self._hud, lambda _cc: HUD_SIGNALS, HUD_PERIOD_S),   # type: ignore[arg-type]
+            Output(self._acc, self.command_signals, "command"),   # type: ignore[arg-type]  # ToyotaTxChannel has TxChannel's interface, not its class
+            Output(self._lka, lambda _cc: LKA_SIGNALS, LKA_PERIOD_S),   # type: ignore[arg-type]  # ToyotaTxChannel has TxChannel's interface, not its class
+            Output(self._hud, lambda _cc: HUD_SIGNALS, HUD_PERIOD_S),   # type: ignore[arg-type]  # ToyotaTxChannel has TxChannel's interface, not its class
         )
         self._stats = self.rx.stats
         self.receive = self.rx.receive   # type: ignore[method-assign]  # bound once: it runs per frame

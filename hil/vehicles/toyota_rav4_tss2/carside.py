@@ -100,7 +100,7 @@ class ToyotaVehicleSide(VehicleSide):
             to["lost"] = to["sent_total"] - to["accepted_total"] - to["rejected_total"] - foreign
         return out
 
-    def make_codec(self) -> ToyotaCarCodec:  # type: ignore[override]
+    def make_codec(self) -> ToyotaCarCodec:  # type: ignore[override]  # the Toyota codec has FsCodec's receive/encode, not its class
         return ToyotaCarCodec(self.RX, self.TX)
 
     def due(self, t: float) -> list[str]:
