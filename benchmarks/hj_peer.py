@@ -57,24 +57,24 @@ def main() -> None:
             box = hj.sets.Box(jnp.zeros(1), jnp.zeros(1))
             super().__init__("max", "min", box, box)
 
-        def _at(self, state):  # type: ignore[no-untyped-def]
+        def _at(self, state):
             i, j, k = [jnp.round(x).astype(jnp.int32) for x in (state - lo) / dx]
             gr, llo, lhi, elo, ehi = tables
             return gr[j, k], llo[j, k], lhi[j, k], elo[i, j, k], ehi[i, j, k]
 
-        def __call__(self, state, control, disturbance, time):  # type: ignore[no-untyped-def]
+        def __call__(self, state, control, disturbance, time):
             raise NotImplementedError
 
-        def optimal_control_and_disturbance(self, state, time, grad_value):  # type: ignore[no-untyped-def]
+        def optimal_control_and_disturbance(self, state, time, grad_value):
             raise NotImplementedError
 
-        def hamiltonian(self, state, time, value, grad_value):  # type: ignore[no-untyped-def]
+        def hamiltonian(self, state, time, value, grad_value):
             gr, llo, lhi, elo, ehi = self._at(state)
             p0, p1, p2 = grad_value
             q = p2 - p1
             return p0 * gr + jnp.minimum(p1 * llo, p1 * lhi) + jnp.maximum(q * elo, q * ehi)
 
-        def partial_max_magnitudes(self, state, time, value, grad_value_box):  # type: ignore[no-untyped-def]
+        def partial_max_magnitudes(self, state, time, value, grad_value_box):
             gr, llo, lhi, elo, ehi = self._at(state)
             return jnp.array([jnp.abs(gr), jnp.maximum(jnp.abs(lhi - elo), jnp.abs(llo - ehi)),
                               jnp.maximum(jnp.abs(elo), jnp.abs(ehi))])

@@ -216,7 +216,7 @@ def test_signal_in_subprocess_exits_0_with_final_frame_in_log(tmp_path, sig) -> 
     started = threading.Event()
 
     def watch() -> None:
-        for line in proc.stderr:  # type: ignore[union-attr]
+        for line in proc.stderr:  # type: ignore[union-attr]  # Popen with stderr=PIPE: never None
             if "running on" in line:
                 started.set()
                 return

@@ -197,5 +197,5 @@ def test_receive_counts_every_rejection_by_reason_and_never_raises() -> None:
                                  Reject.UNKNOWN_ID: 1, Reject.RANGE: 1}
     assert rx.stats.rejected_total == 6 and rx.stats.unknown_ids == 1
     assert rx.stats.accepted == {"EGO_SPEED": 1}
-    assert rx.receive(object()) is None  # type: ignore[arg-type]
+    assert rx.receive(object()) is None  # type: ignore[arg-type]  # a non-Message on purpose: counted as a decode reject
     assert rx.stats.rejected[Reject.DECODE] == 1

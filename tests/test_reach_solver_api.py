@@ -49,7 +49,7 @@ PRESETS = {"weno5_rk3": SolverSettings.weno5_rk3, "upwind1_euler": SolverSetting
 DISSIPATION = {"local": local_lax_friedrichs, "global": global_lax_friedrichs}
 
 
-def _preset_solve(profile: str, scheme: str, dissipation: str, compiled: bool):  # type: ignore[no-untyped-def]
+def _preset_solve(profile: str, scheme: str, dissipation: str, compiled: bool):
     cfg = load_reach_config(profile).replace(grid=SMALL, horizon_s=1.0, conv_tol=None)
     # the digests were recorded with the study's 0.1 s lag (the paper profile before its velocity loop)
     cfg = cfg.replace(ecu=dataclasses.replace(cfg.ecu, vehicle=dataclasses.replace(cfg.ecu.vehicle, tau=0.1)))
@@ -66,7 +66,7 @@ def test_presets_reproduce_the_old_string_schemes_on_the_numpy_path(key: tuple[s
     assert hashlib.sha256(res.value.tobytes()).hexdigest() == OLD_NUMPY_DIGESTS[key]
 
 
-def _old_string_stepper(scheme: str, dissipation: str, dyn: GridDynamics, grid: Grid):  # type: ignore[no-untyped-def]
+def _old_string_stepper(scheme: str, dissipation: str, dyn: GridDynamics, grid: Grid):
     """Frozen copy of the compiled stepper as it picked kernels by name (cap = 0: the tube)."""
     from offline_reach.solver.kernels import pad_extrapolate_nb, padded_empty, stage_upwind1_nb, stage_weno5_nb
 
@@ -161,7 +161,7 @@ def test_custom_callables_run_on_the_numpy_path_and_are_refused_compiled() -> No
         calls.append(axis)
         return weno5(vp, axis, dx)
 
-    def my_rk3(v: np.ndarray, rate, dt: float) -> np.ndarray:  # type: ignore[no-untyped-def]
+    def my_rk3(v: np.ndarray, rate, dt: float) -> np.ndarray:
         return tvd_rk3(v, rate, dt)
 
     custom = SolverSettings(derivative=my_weno, integrator=my_rk3)
@@ -178,7 +178,7 @@ def test_settings_and_solve_check_their_arguments() -> None:
     with pytest.raises(ValueError, match="cfl"):
         SolverSettings(cfl=0.9)
     with pytest.raises(TypeError, match="derivative"):
-        SolverSettings(derivative="weno5")  # type: ignore[arg-type]
+        SolverSettings(derivative="weno5")  # type: ignore[arg-type]  # the test passes the wrong type on purpose
     assert SolverSettings() == SolverSettings.weno5_rk3()
     assert SolverSettings.weno5_rk3().describe() == "weno5_rk3/local_lax_friedrichs/cfl=0.75"
     assert SolverSettings.upwind_euler(dissipation=global_lax_friedrichs, cfl=0.5).describe() == \
