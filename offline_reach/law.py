@@ -57,7 +57,7 @@ def law_jit(**options: Any) -> Callable[[F], F]:
         cache_file = getattr(getattr(disp, "_cache", None), "_cache_file", None)
         if cache_file is not None and hasattr(cache_file, "_source_stamp"):
             cache_file._source_stamp = (cache_file._source_stamp, LAW_STAMP)
-        return disp   # type: ignore[no-any-return]  # a numba dispatcher, called like fn
+        return disp   # a numba dispatcher, called like fn
     return wrap
 
 

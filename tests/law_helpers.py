@@ -22,7 +22,7 @@ def switching_gaps(rel_speed: Any, ego_speed: Any, p: FollowerStopperParams) -> 
     ego = np.asarray(ego_speed, dtype=float)
     xs = (omega1 + vr2 * inv2a1 + h1 * ego, omega2 + vr2 * inv2a2 + h2 * ego, omega3 + vr2 * inv2a3 + h3 * ego)
     if np.ndim(xs[0]) == 0:
-        return tuple(float(x) for x in xs)   # type: ignore[return-value]
+        return tuple(float(x) for x in xs)   # type: ignore[return-value]  # tuple() of a generator of three floats
     return xs
 
 

@@ -47,7 +47,7 @@ REACH_ROOMS = {
     "data": {"offline_reach.sim", "fs_ecu.logs", "fs_ecu.cli_paths"},
     "certify": {"numba", "scipy", "offline_reach.sim", "offline_reach.data", "fs_ecu.cli_paths"},
     "tables": {"scipy", "offline_reach.solver", "offline_reach.sim", "offline_reach.certify", "fs_ecu.cli_paths"},
-    "show": {"matplotlib", "fs_ecu.plots", "offline_reach.data", "fs_ecu.cli_paths"},
+    "show": {"matplotlib", "mpl_toolkits", "fs_ecu.plots", "offline_reach.data", "fs_ecu.cli_paths"},
     "sweep": {"numba", "matplotlib", "distributed", "tqdm", "fs_ecu.plots", "fs_ecu.dask_scheduler", "hil", "offline_reach.data",
               "offline_reach.certify", "offline_reach.tables"},
 }

@@ -113,7 +113,7 @@ def test_the_4d_value_grows_with_the_gap() -> None:
     assert np.all(np.diff(value, axis=0) >= -1e-3)
 
 
-def test_a_4d_table_round_trips_and_reads_multilinearly(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_a_4d_table_round_trips_and_reads_multilinearly(tmp_path) -> None:
     cfg = _cfg((9, 7, 7, 7), (0.2, 0.6), dead=0.1, horizon=0.2)
     grid = Grid.from_spec(cfg.grid)
     g, r, e, a = grid.mesh()
@@ -179,7 +179,7 @@ horizon_s: 1.0
 """
 
 
-def test_fs_reach_builds_an_unverified_4d_table_and_refuses_what_needs_the_3d_simulator(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_fs_reach_builds_an_unverified_4d_table_and_refuses_what_needs_the_3d_simulator(tmp_path, capsys) -> None:
     from offline_reach.cli import main
     cfg = tmp_path / "tiny4d.yaml"
     cfg.write_text(TINY_4D)

@@ -75,7 +75,7 @@ def _triple(name: str, value: Any) -> tuple[float, float, float]:
         raise ParameterError(f"{name} must have exactly 3 values, got {len(vals)}", key=f"{name}")
     if not all(math.isfinite(v) for v in vals):
         raise ParameterError(f"{name} must be finite, got {vals}", key=f"{name}")
-    return vals  # type: ignore[return-value]
+    return vals
 
 
 #: The FollowerStopper's numbers as :func:`fs_law` reads them, in this order: a plain tuple of floats

@@ -288,7 +288,7 @@ class SafetyTable:
         edges = self.meta.get("edges")
         if not isinstance(edges, Mapping):
             return (False, False)
-        return tuple(bool(isinstance(edges.get(a), Mapping) and edges[a].get("clamp") is True)  # type: ignore[return-value]
+        return tuple(bool(isinstance(edges.get(a), Mapping) and edges[a].get("clamp") is True)  # type: ignore[return-value]  # tuple() over the 2 EDGE_AXES; mypy sees tuple[bool, ...]
                      for a in EDGE_AXES)
 
     def clamp_query(self, gap: Any, rel_speed: Any) -> tuple[Any, Any]:
@@ -386,7 +386,7 @@ class SafetyTable:
         with atomic_output(path) as fh:
             accel = {} if self.ego_accel is None else {ACCEL_AXIS: self.ego_accel}
             np.savez_compressed(
-                fh, gap=self.gap, rel_speed=self.rel_speed, ego_speed=self.ego_speed, **accel,  # type: ignore[arg-type]
+                fh, gap=self.gap, rel_speed=self.rel_speed, ego_speed=self.ego_speed, **accel,  # type: ignore[arg-type]  # savez's stub types **kwds as ArrayLike; the optional axis dict widens it
                 value=self.value.astype(np.float32), meta=np.array(json.dumps(self.meta, sort_keys=True)),
             )
         return path

@@ -144,7 +144,7 @@ def _lead_terms(cfg: EcuConfig, grid: Grid) -> tuple[np.ndarray, np.ndarray, np.
     if grid.ndim > 3:
         three = Grid.from_spec(GridSpec(grid.spec.lo[:3], grid.spec.hi[:3], grid.spec.n[:3], grid.spec.gap_grading))
         n_a = grid.shape[3]
-        return tuple(np.ascontiguousarray(np.broadcast_to(x[..., None], (*x.shape, n_a)))  # type: ignore[return-value]
+        return tuple(np.ascontiguousarray(np.broadcast_to(x[..., None], (*x.shape, n_a)))  # type: ignore[return-value]  # tuple() of a generator over fixed arrays; mypy sees tuple[ndarray, ...]
                      for x in _lead_terms(cfg, three))
     rel, ego = np.meshgrid(grid.axes[1], grid.axes[2], indexing="ij")
     model = cfg.vehicle.model

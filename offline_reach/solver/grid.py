@@ -117,7 +117,7 @@ class Grid:
         if beta != 1.0:
             axes[0] = _graded(s, lo, hi, beta)
             axes[0][-1] = hi
-        return cls(spec, tuple(axes), spec.spacing, metric)  # type: ignore[arg-type]
+        return cls(spec, tuple(axes), spec.spacing, metric)
 
     def gap_ghost_weights(self) -> tuple[np.ndarray, np.ndarray]:
         """Extrapolation weights of the gap ghosts, *linear in the physical gap*.
@@ -180,7 +180,7 @@ def pad_extrapolate(v: np.ndarray, ghost: int = GHOST, out: np.ndarray | None = 
     out[inner] = v
     for ax, n in enumerate(v.shape):
         def sl(i: int) -> tuple:
-            idx = [slice(None)] * v.ndim
+            idx: list[slice | int] = [slice(None)] * v.ndim
             idx[ax] = i
             return tuple(idx)
         first, second = out[sl(g)], out[sl(g + 1)]

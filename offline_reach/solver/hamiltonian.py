@@ -51,7 +51,7 @@ def hamiltonian(dyn: GridDynamics, p_gap: np.ndarray, p_rel: np.ndarray, p_ego: 
          + np.minimum(p_rel * dyn.lead_lo, p_rel * dyn.lead_hi)
          + np.maximum(q * dyn.ego_lo, q * dyn.ego_hi))
     for m, p in enumerate(p_extra):
-        h = h + np.minimum(p * dyn.extra_lo[m], p * dyn.extra_hi[m])  # type: ignore[index]
+        h = h + np.minimum(p * dyn.extra_lo[m], p * dyn.extra_hi[m])  # type: ignore[index]  # extra_lo exists on grids past three axes, the only ones this loop runs on
     return h
 
 

@@ -61,7 +61,7 @@ _W1, _W2, _W3, _EPS32 = F(0.1), F(0.6), F(0.3), F(_EPS)
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _weno_pair(d0, d1, d2, d3, d4, d5):  # type: ignore[no-untyped-def]
+def _weno_pair(d0, d1, d2, d3, d4, d5):
     """Left and right WENO5 derivatives at a point from its six neighbouring differences.
 
     Same formulas as derivatives.weno5_side (left: v = d0..d4, right: v = d5..d1),
@@ -104,7 +104,7 @@ def _weno_pair(d0, d1, d2, d3, d4, d5):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, fastmath=True, inline="always")
 def _core_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi,
-               ag, ar, ae, local):  # type: ignore[no-untyped-def]
+               ag, ar, ae, local):
     """H_LF's car-following part (gap, rel, ego axes) at one point from right (p*) and left (l*) derivatives.
 
     local is 0 or 1 (the local alphas, or the global ag, ar, ae), blended without a branch.
@@ -126,7 +126,7 @@ def _core_rate(pg, pr, pe, lg, lr, le, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _extra_rate(p, lft, rate_lo, rate_hi, alpha, local):  # type: ignore[no-untyped-def]
+def _extra_rate(p, lft, rate_lo, rate_hi, alpha, local):
     """H_LF's term of an axis past the third: its adversarial rate in [rate_lo, rate_hi], and its dissipation."""
     m = _HALF * (p + lft)
     a = local * max(abs(rate_lo), abs(rate_hi)) + (_ONE - local) * alpha
@@ -134,14 +134,14 @@ def _extra_rate(p, lft, rate_lo, rate_hi, alpha, local):  # type: ignore[no-unty
 
 
 @njit(cache=True, inline="always")
-def _u(i):  # type: ignore[no-untyped-def]
+def _u(i):
     """A flat index as unsigned: numba then skips the negative-index wrap-around test, which would stop LLVM
     from proving the row's loads contiguous (the loop then does not vectorise: 3.6x slower)."""
     return np.uint64(i)
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _weno5_axis(vp, c, p, s, inv):  # type: ignore[no-untyped-def]
+def _weno5_axis(vp, c, p, s, inv):
     """(left, right) WENO5 derivatives at flat padded index p along the axis of flat stride s (c = vp[p])."""
     m3, m2, m1 = vp[_u(p - 3 * s)], vp[_u(p - 2 * s)], vp[_u(p - s)]
     p1, p2, p3 = vp[_u(p + s)], vp[_u(p + 2 * s)], vp[_u(p + 3 * s)]
@@ -150,13 +150,13 @@ def _weno5_axis(vp, c, p, s, inv):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def _upwind1_axis(vp, c, p, s, inv):  # type: ignore[no-untyped-def]
+def _upwind1_axis(vp, c, p, s, inv):
     """(left, right) first-order one-sided differences, as _weno5_axis."""
     return (c - vp[_u(p - s)]) * inv, (vp[_u(p + s)] - c) * inv
 
 
 @njit(cache=True, inline="always")
-def _row_start(row, shape, pstride):  # type: ignore[no-untyped-def]
+def _row_start(row, shape, pstride):
     """Flat padded index of the first interior point of interior row `row` (all axes but the last)."""
     nd = len(shape)
     rem = row + 0   # a copy: the caller's row is a parallel loop index
@@ -170,7 +170,7 @@ def _row_start(row, shape, pstride):  # type: ignore[no-untyped-def]
 
 @njit(parallel=True, cache=True, fastmath=True)
 def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo, extra_hi,
-              alpha, inv_dx, local, cap, shape, pstride, weno5):  # type: ignore[no-untyped-def]
+              alpha, inv_dx, local, cap, shape, pstride, weno5):
     """out = c0 * v0 + c1 * (v + dt * min(cap, H_LF(v))), v = interior of vp; any number of axes >= 3.
 
     Arrays are flat (C order): vp the padded values (strides `pstride`, GHOST layers per face),
@@ -232,7 +232,7 @@ def _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_h
 # plain bool would make numba retry the dispatch for the literal on every call: ~170 ms).
 @njit(cache=True)
 def stage_weno5_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo,
-                   extra_hi, alpha, inv_dx, local, cap, shape, pstride):  # type: ignore[no-untyped-def]
+                   extra_hi, alpha, inv_dx, local, cap, shape, pstride):
     """One RK stage (as _stage_nb) with WENO5 derivatives."""
     _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo, extra_hi,
               alpha, inv_dx, local, cap, shape, pstride, True)
@@ -240,14 +240,14 @@ def stage_weno5_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, 
 
 @njit(cache=True)
 def stage_upwind1_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo,
-                     extra_hi, alpha, inv_dx, local, cap, shape, pstride):  # type: ignore[no-untyped-def]
+                     extra_hi, alpha, inv_dx, local, cap, shape, pstride):
     """One RK stage (as _stage_nb) with first-order one-sided differences."""
     _stage_nb(vp, v0, out, c0, c1, dt, gap_rate, lead_lo, lead_hi, ego_lo, ego_hi, gap_scale, extra_lo, extra_hi,
               alpha, inv_dx, local, cap, shape, pstride, False)
 
 
 @njit(parallel=True, cache=True)
-def pad_extrapolate_nb(v, vp, w_lo, w_hi, shape, pstride):  # type: ignore[no-untyped-def]
+def pad_extrapolate_nb(v, vp, w_lo, w_hi, shape, pstride):
     """Interior copy plus face ghost layers by linear extrapolation (grid.pad_extrapolate's faces).
 
     Flat arrays: v over the interior `shape`, vp padded (strides `pstride`). Only face ghosts

@@ -162,7 +162,7 @@ class ReachConfig:
         if self.system == "both_brake":
             return BothBrakeDynamics(self.ecu)
         if self.grid.ndim > CORE_AXES:
-            return ActuatorDynamics(self.ecu, self.closed_loop_controller, self.actuator_interval)  # type: ignore[arg-type]
+            return ActuatorDynamics(self.ecu, self.closed_loop_controller, self.actuator_interval)  # type: ignore[arg-type]  # a 4-D grid has an interval (_check_actuator)
         return ClosedLoopDynamics(self.ecu, self.closed_loop_controller)
 
     @property
@@ -181,7 +181,7 @@ class ReachConfig:
             "dissipation": self.dissipation, "cfl": self.cfl, "conv_tol": self.conv_tol,
         }
         if self.grid.ndim > CORE_AXES:
-            meta["actuator"] = self.actuator_interval.to_meta()  # type: ignore[union-attr]
+            meta["actuator"] = self.actuator_interval.to_meta()  # type: ignore[union-attr]  # a 4-D grid has an interval (_check_actuator)
         return meta
 
 
@@ -230,8 +230,10 @@ def _grid_from_mapping(source: str, block: Any) -> GridSpec:
             raise ConfigError(source, key, f"n must be an integer >= 7 (the WENO5 stencil), got {m!r}")
         if not a < b:
             raise ConfigError(source, key, f"need lo < hi, got [{a}, {b}]")
-        lo.append(float(a)); hi.append(float(b)); n.append(m)
-    return GridSpec(tuple(lo), tuple(hi), tuple(n), gap_grading=float(beta))  # type: ignore[arg-type]
+        lo.append(float(a))
+        hi.append(float(b))
+        n.append(m)
+    return GridSpec(tuple(lo), tuple(hi), tuple(n), gap_grading=float(beta))
 
 
 def reach_config_from_mapping(data: Any, source: str = "<mapping>", base_dir: Path | None = None) -> ReachConfig:

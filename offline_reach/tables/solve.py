@@ -58,5 +58,5 @@ def to_table(cfg: ReachConfig, result: SolveResult) -> SafetyTable:
         solver_version=SOLVER_VERSION, created=datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         controller=controller, extra=extra,
         ego_accel=result.axes[3] if four_d else None,
-        actuator=cfg.actuator_interval.to_meta() if four_d else None,  # type: ignore[union-attr]
+        actuator=cfg.actuator_interval.to_meta() if four_d else None,  # type: ignore[union-attr]  # a 4-D grid has an interval (ReachConfig checks it)
     )

@@ -149,6 +149,7 @@ class SeriesAssembler:
         return self._emit(strict=False) if self.t0 is not None else None
 
     def _emit(self, strict: bool) -> dict[str, np.ndarray] | None:
+        assert self.t0 is not None, "rows are emitted only after the first chunk set t0"
         dt = 1.0 / self.params.rate_hz
         span = (self.t_last - self.t0) / dt
         k_end = int(np.ceil(span)) if strict else int(np.floor(span + 1e-9)) + 1
@@ -174,8 +175,8 @@ class SeriesAssembler:
         cols: dict[str, np.ndarray] = {"t": grid, "ego_speed": ego, "ego_valid": ego_ok.astype(np.int8),
                                        "ego_age": ego_age}
         if self.selector is not None:
-            dist = np.empty((n, 16)); lat = np.empty((n, 16)); rel = np.empty((n, 16))
-            usable = np.empty((n, 16), bool); age = np.empty((n, 16))
+            dist, lat, rel, age = (np.empty((n, 16)) for _ in range(4))
+            usable = np.empty((n, 16), bool)
             for i, name in enumerate(self.tracks):
                 v, a = self.streams[name].at(grid, self.emitted_until)
                 dist[:, i] = np.nan_to_num(v["LONG_DIST"], nan=np.inf)
