@@ -95,7 +95,12 @@ def test_decisions_and_cell_index(small):
     far = res.decide(120.0, 5.0, 10.0, known_in_invariant=False)
     close = res.decide(2.0, -5.0, 20.0, known_in_invariant=False)
     assert far == DECIDE_FS and close == DECIDE_OUTSIDE
-    assert res.decide(2.0, -5.0, 20.0, known_in_invariant=True) == DECIDE_FB
+    # "known in I" keeps the fallback only while the box can hold a state of I: 2 m at 20 m/s closing
+    # at 5 m/s cannot (a cut-in), so the knowledge is dropped; inside a W cell it is kept
+    assert res.decide(2.0, -5.0, 20.0, known_in_invariant=True) == DECIDE_OUTSIDE
+    fb_only = np.argwhere(((res.mask & 2) > 0) & ((res.mask & 1) == 0))[0]
+    z = [0.5 * (a[q] + a[q + 1]) for a, q in zip((res.gap, res.rel_speed, res.ego_speed), fb_only)]
+    assert res.decide(*z, known_in_invariant=True) in (DECIDE_FS, DECIDE_FB)
 
 
 def test_certificate_round_trip_in_table_meta(small, tmp_path):

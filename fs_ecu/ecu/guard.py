@@ -36,10 +36,14 @@ With a certificate in the table (``fs-reach certify --write``, docs/certify.md) 
 comes from its invariant set W first, O(1) per cycle (:mod:`fs_ecu.model.certificate`):
 
 * NOMINAL    every cell the true state may be in (the measurement moved by the input age and
-             widened by the noise) allows the FollowerStopper;
-* OVERRIDE   otherwise, while the state is known to be in W (it was at the previous, engaged
-             cycle, or every candidate cell is in W): only the fallback keeps W;
-* else       outside W: the HJ rule above, and ``outside_certified`` (FAULT OUTSIDE_CERTIFIED).
+             widened by the noise) allows the FollowerStopper, or one period of any command keeps
+             that box in F;
+* OVERRIDE   otherwise, while the state is known to be in the invariant I = W u F (every candidate
+             cell is in W, the box lies in F, or it was in I at the previous, engaged cycle): the
+             fallback keeps I. F is grid-free, so this holds off the HJ grid too (a closing speed
+             beyond the grid's near rel edge is braked for, certified, not failed safe);
+* else       outside I: the HJ rule above, and ``outside_certified`` (FAULT OUTSIDE_CERTIFIED);
+             off the HJ grid, UNVERIFIED.
 
 A certificate is used only when the running loop is covered by its assumptions (command period
 = T; freshness limits, error bounds no larger; the fallback no higher:
@@ -257,22 +261,24 @@ class Guard:
             return self.state
         v = lookup(gap, rel_speed, ego_speed)
         self.value = v
+        cert = self.certificate
+        if cert is not None:
+            # the certificate decides on I = W u F, off the HJ grid too (F is grid-free): a state the
+            # proof keeps by the fallback is braked for, certified, not handed back as unverified
+            d = cert.decide(gap, rel_speed, ego_speed, self.known)
+            if d == DECIDE_FS or d == DECIDE_FB:
+                self.known = True
+                self.outside_certified = False
+                self._latched = not v > (self.release if self._latched else self.margin)   # NaN: latched
+                self.state = _NOMINAL if d == DECIDE_FS else _OVERRIDE
+                return self.state
+            self.known = False
+            self.outside_certified = True
         if v != v:  # off the grid
             self._latched = True
             self.known = self.outside_certified = False
             self.state = _UNVERIFIED
             return _UNVERIFIED
-        cert = self.certificate
-        if cert is not None:
-            d = cert.decide(gap, rel_speed, ego_speed, self.known)
-            if d == DECIDE_FS or d == DECIDE_FB:
-                self.known = True
-                self.outside_certified = False
-                self._latched = not v > (self.release if self._latched else self.margin)
-                self.state = _NOMINAL if d == DECIDE_FS else _OVERRIDE
-                return self.state
-            self.known = False
-            self.outside_certified = True
         return self._hj_rule(v, gap, rel_speed, ego_speed)
 
     def _hj_rule(self, v: float, gap: float, rel_speed: float, ego_speed: float) -> GuardState:

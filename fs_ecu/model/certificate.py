@@ -1,22 +1,15 @@
 """The run-time side of the certificate a table may carry (docs/certify.md): decode it, decide in O(1).
 
 `fs-reach certify --write` stores, in the table's meta, a per-cell action mask (bit0 FS allowed,
-bit1 in W, bit2 in F) on the table's grid cells, with the assumptions it holds under. The ECU may
-not import the offline tools (numba), so the decision of ``offline_reach.certify.guard.decide`` is
-re-stated here in plain Python on two prefix sums (cells not allowing FS, cells not in W): a
-handful of comparisons, six bisections and at most two 8-term sums per cycle.
+bit1 in W, bit2 in F) on the table's grid cells, F's bound tabulated on its lattice, and the
+assumptions both hold under. The decision is :func:`fs_ecu.model.certified_rule.decide`, the one
+definition offline_reach compiles too; :class:`Certificate` decodes the record once and keeps the
+decision's data (axes, prefix sums, F's lattice) as lists: per cycle a handful of comparisons, six
+index steps, at most two 8-term sums and up to four lattice reads.
 
-One deliberate difference: a candidate box reaching beyond a far edge of the grid (a lead farther
-than the grid's top gap, or pulling away faster than its top rel speed) is OUTSIDE at run time, even
-for a state known to be in the invariant, where the offline rule keeps the fallback (such states lie
-in F). Braking hard behind a lead 160 m away is no safety gain and was measured to lose the lead
-(HIL, drive 2020-07-08); there the supervisor's HJ rule with the build-checked edge clamps decides,
-and the claim holds while the lead stays within the grid's far edges. This only says "outside"
-more often, never "certified" where the offline rule would not.
-
-A second one: a state "known" to be in W whose candidate box touches no W cell cannot be (the
-measurement contradicts the motion bounds: a cut-in, a new target); the run time then forgets
-it and answers OUTSIDE, where the offline rule, which assumes the bounds, keeps the fallback.
+A certificate stored without F's lattice (an older record) decides with an F that proves nothing
+(:data:`fs_ecu.model.fallback_bound.NO_F`): it only says "outside" more often, never "certified"
+where the full rule would not.
 
 Which loop a certificate covers (:func:`assumption_mismatches`): the table's hash binds it to the
 closed loop (controller, vehicle, disturbance, criterion), but its command period, input ages,
@@ -31,20 +24,20 @@ from __future__ import annotations
 import base64
 import math
 import zlib
-from bisect import bisect_left, bisect_right
 from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
 
+from fs_ecu.model.certified_rule import (BIT_F, BIT_FS, BIT_W, DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE, candidate_box,
+                                         decide, decision_data)
 from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.fallback_bound import NO_F, Lattice, lookup
 from fs_ecu.model.errors import FsEcuError
 
-__all__ = ["Certificate", "CertificateError", "decode_mask", "DECIDE_FS", "DECIDE_FB", "DECIDE_OUTSIDE",
-           "BIT_FS", "BIT_W", "BIT_F", "Mismatch", "assumption_mismatches", "set_aside_note"]
-
-DECIDE_FS, DECIDE_FB, DECIDE_OUTSIDE = 0, 1, 2
-BIT_FS, BIT_W, BIT_F = 1, 2, 4
+__all__ = ["Certificate", "CertificateError", "decode_mask", "decode_lattice", "encode_lattice", "DECIDE_FS",
+           "DECIDE_FB", "DECIDE_OUTSIDE", "BIT_FS", "BIT_W", "BIT_F", "Mismatch", "assumption_mismatches",
+           "set_aside_note"]
 
 
 class CertificateError(FsEcuError, ValueError):
@@ -60,11 +53,24 @@ def decode_mask(cert: Mapping[str, Any]) -> np.ndarray:
     return np.frombuffer(raw, dtype=np.uint8).reshape(shape).copy()
 
 
-def _prefix(bad: np.ndarray) -> list[int]:
-    """S[i, j, k] = bad cells in [0, i) x [0, j) x [0, k), flattened to a list (scalar reads are faster)."""
-    s = np.zeros(tuple(n + 1 for n in bad.shape), dtype=np.int64)
-    s[1:, 1:, 1:] = bad.astype(np.int64).cumsum(0).cumsum(1).cumsum(2)
-    return s.ravel().tolist()
+def encode_lattice(lat: Lattice) -> dict[str, Any]:
+    """F's lattice as a JSON-able record (float64 bytes, zlib + base64): stored, not rebuilt, so the
+    ECU reads the bound the certificate was computed with, bit for bit, without numba."""
+    m = np.ascontiguousarray(np.asarray(lat.m, dtype="<f8"))
+    if m.size != int(lat.n_lead) * int(lat.n_ego):
+        raise CertificateError(f"F lattice of {m.size} values does not fill {lat.n_lead} x {lat.n_ego}")
+    return {"n_lead": int(lat.n_lead), "n_ego": int(lat.n_ego), "L0": float(lat.L0), "e0": float(lat.e0),
+            "step": float(lat.step), "m_zlib_b64": base64.b64encode(zlib.compress(m.tobytes(), 9)).decode("ascii")}
+
+
+def decode_lattice(rec: Mapping[str, Any]) -> Lattice:
+    """The Lattice of :func:`encode_lattice` (m as a float64 array)."""
+    n_l, n_e = int(rec["n_lead"]), int(rec["n_ego"])
+    raw = zlib.decompress(base64.b64decode(rec["m_zlib_b64"]))
+    if len(raw) != 8 * n_l * n_e:
+        raise CertificateError(f"F lattice of {len(raw)} bytes does not fill {n_l} x {n_e} float64")
+    return Lattice(np.frombuffer(raw, dtype="<f8").astype(np.float64), n_l, n_e, float(rec["L0"]),
+                   float(rec["e0"]), float(rec["step"]))
 
 
 @dataclass
@@ -80,18 +86,17 @@ class Certificate:
     u_max: float
     d_min: float
     d_max: float
+    lattice: Lattice = NO_F     # F's bound as stored (NO_F: a record without it)
 
     def __post_init__(self) -> None:
-        shape = (len(self.gap) - 1, len(self.rel_speed) - 1, len(self.ego_speed) - 1)
-        if tuple(self.mask.shape) != shape:
-            raise CertificateError(f"mask shape {self.mask.shape} does not match the axes' cells {shape}")
         p = self.meta["params"]
         self.lat_r, self.lat_e = float(p["latency_radar_s"]), float(p["latency_ego_s"])
         self.n_g, self.n_r, self.n_e = float(p["e_gap"]), float(p["e_rel"]), float(p["e_ego"])
-        self._s_fs = _prefix((self.mask & BIT_FS) == 0)
-        self._s_w = _prefix((self.mask & BIT_W) == 0)
-        self._s1 = shape[2] + 1
-        self._s0 = (shape[1] + 1) * self._s1
+        try:
+            self.data = decision_data((self.gap, self.rel_speed, self.ego_speed), self.mask, self.u_min, self.u_max,
+                                      self.d_min, self.d_max, p, self.lattice, seq=_as_list)
+        except ValueError as exc:
+            raise CertificateError(str(exc)) from None
 
     @classmethod
     def from_table_meta(cls, meta: Mapping[str, Any]) -> "Certificate | None":
@@ -105,56 +110,34 @@ class Certificate:
             raise CertificateError("the certificate was computed for another closed loop than the table's")
         ax = cert["axes"]
         veh, dist = meta["vehicle"], meta["disturbance"]
+        stored = cert.get("fallback_bound")
         return cls(tuple(float(x) for x in ax["gap"]), tuple(float(x) for x in ax["rel_speed"]),
                    tuple(float(x) for x in ax["ego_speed"]), decode_mask(cert), dict(cmeta),
-                   float(veh["u_min"]), float(veh["u_max"]), float(dist["d_min"]), float(dist["d_max"]))
+                   float(veh["u_min"]), float(veh["u_max"]), float(dist["d_min"]), float(dist["d_max"]),
+                   decode_lattice(stored) if isinstance(stored, Mapping) else NO_F)
 
     # ------------------------------------------------------------- decide
+    @property
+    def has_f(self) -> bool:
+        """Whether the record carries F's lattice (else F proves nothing at run time)."""
+        return self.lattice is not NO_F
+
     def candidate_box(self, mg: float, mr: float, me: float) -> tuple[float, float, float, float, float, float]:
         """True states consistent with a measurement: moved by every motion in the input age, widened
-        by the noise (the same bounds as offline_reach.certify.guard.candidate_box)."""
-        umin, umax, ar, ae = self.u_min, self.u_max, self.lat_r, self.lat_e
-        fall = umax - self.d_min
-        e_lo = me - self.n_e + umin * ae
-        e_lo = e_lo if e_lo > 0.0 else 0.0
-        e_hi = me + self.n_e + umax * ae
-        rp_lo, rp_hi = mr - self.n_r, mr + self.n_r
-        top = rp_hi + (self.d_max - umin) * ar
-        f1 = rp_lo * ar - 0.5 * fall * ar * ar
-        f1 = f1 if f1 < 0.0 else 0.0
-        f2 = -(e_hi - umin * ar) * ar
-        g_lo = mg - self.n_g + (f1 if f1 > f2 else f2)
-        g_hi = mg + self.n_g + ar * (top if top > 0.0 else 0.0)
-        return g_lo, g_hi, rp_lo - fall * ar, top, e_lo, e_hi
-
-    def _count(self, s: list[int], i0: int, i1: int, j0: int, j1: int, k0: int, k1: int) -> int:
-        s0, s1 = self._s0, self._s1
-        a, b, c, d, e, f = i0 * s0, (i1 + 1) * s0, j0 * s1, (j1 + 1) * s1, k0, k1 + 1
-        return (s[b + d + f] - s[a + d + f] - s[b + c + f] - s[b + d + e]
-                + s[a + c + f] + s[a + d + e] + s[b + c + e] - s[a + c + e])
+        by the noise (fs_ecu.model.certified_rule.candidate_box)."""
+        return candidate_box(mg, mr, me, self.data)
 
     def decide(self, mg: float, mr: float, me: float, known_in_invariant: bool) -> int:
-        """DECIDE_FS when every candidate cell allows the FollowerStopper; DECIDE_FB while the state is
-        known to be in the invariant (or every candidate cell is in W); DECIDE_OUTSIDE otherwise."""
-        g_lo, g_hi, r_lo, r_hi, e_lo, e_hi = self.candidate_box(mg, mr, me)
-        ga, ra, ea = self.gap, self.rel_speed, self.ego_speed
-        if not (g_lo == g_lo and r_lo == r_lo and e_lo == e_lo and g_hi == g_hi and r_hi == r_hi and e_hi == e_hi):
-            return DECIDE_OUTSIDE
-        i0, i1 = max(bisect_left(ga, g_lo) - 1, 0), min(bisect_right(ga, g_hi) - 1, len(ga) - 2)
-        j0, j1 = max(bisect_left(ra, r_lo) - 1, 0), min(bisect_right(ra, r_hi) - 1, len(ra) - 2)
-        k0, k1 = max(bisect_left(ea, e_lo) - 1, 0), min(bisect_right(ea, e_hi) - 1, len(ea) - 2)
-        if g_hi > ga[-1] or r_hi > ra[-1]:
-            return DECIDE_OUTSIDE   # beyond a far edge: the HJ rule (edge clamps), not a braking fallback
-        beyond_far = False
-        inside = not beyond_far and g_lo >= ga[0] and r_lo >= ra[0] and e_lo >= ea[0] and e_hi <= ea[-1]
-        if inside and self._count(self._s_fs, i0, i1, j0, j1, k0, k1) == 0:
-            return DECIDE_FS
-        not_w = self._count(self._s_w, i0, i1, j0, j1, k0, k1) if i0 <= i1 and j0 <= j1 and k0 <= k1 else 0
-        if inside and not_w == 0:
-            return DECIDE_FB
-        if known_in_invariant and (beyond_far or not_w < (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1)):
-            return DECIDE_FB
-        return DECIDE_OUTSIDE     # unknown, or "known" but no candidate cell is in W: a cut-in
+        """DECIDE_FS / DECIDE_FB / DECIDE_OUTSIDE on I = W u F (fs_ecu.model.certified_rule.decide)."""
+        return decide(mg, mr, me, known_in_invariant, self.data)
+
+    def in_f(self, gap: float, rel: float, ego: float) -> bool:
+        """Whether a true state is proven in F by the stored lattice."""
+        return lookup(gap, rel + ego, ego, self.data.f, False) >= 0.0
+
+
+def _as_list(a: np.ndarray) -> list:
+    return a.tolist()
 
 
 # ------------------------------------------------------------- which loop it covers

@@ -27,7 +27,10 @@ from fs_ecu.model.config import EcuConfig, list_profiles, load_config
 from fs_ecu.model.table import SafetyTable, resolve_table
 from offline_reach.certify.fallback import FallbackBound, fallback_bound
 from offline_reach.certify.game import fcells, greatest_fixed_point, prefix_sum, transitions
-from offline_reach.certify.guard import DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE, candidate_box, decide
+from fs_ecu.model.certificate import decode_lattice, encode_lattice
+from fs_ecu.model.certified_rule import DecisionData, candidate_box, decision_data
+from offline_reach.certify.guard import DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE, decide_jit
+from offline_reach.certify.flow import P_DMAX, P_DMIN, P_UMAX, P_UMIN
 from offline_reach.certify.params import CertifyParams, pack
 from offline_reach.sim.simulate import ClosedLoop
 
@@ -83,6 +86,7 @@ class CertifyResult:
     #: the configuration certified (its ecu block: rates, limiter); None when read from a table file
     config: EcuConfig | None = field(default=None, repr=False)
     _sums: tuple = field(default=(), init=False, repr=False)
+    _data: DecisionData | None = field(default=None, init=False, repr=False)
 
     # --------------------------------------------------------------- lookup
     @property
@@ -118,15 +122,22 @@ class CertifyResult:
                           prefix_sum((self.mask & BIT_W == 0).astype(np.uint8)))
         return self._sums
 
+    def decision_data(self) -> DecisionData:
+        """The certified decision's data (arrays for the compiled rule), built once."""
+        if self._data is None:
+            p = self.p
+            self._data = decision_data((self.gap, self.rel_speed, self.ego_speed), self.mask, p[P_UMIN], p[P_UMAX],
+                                       p[P_DMIN], p[P_DMAX], self.meta["params"], self.fb.lattice())
+        return self._data
+
     def decide(self, gap_meas: float, rel_meas: float, ego_meas: float, known_in_invariant: bool) -> int:
-        """DECIDE_FS / DECIDE_FB / DECIDE_OUTSIDE for one (noisy, late) measurement: certify_guard."""
-        s_fs, s_w = self.sums()
-        return int(decide(float(gap_meas), float(rel_meas), float(ego_meas), bool(known_in_invariant),
-                          self.gap, self.rel_speed, self.ego_speed, s_fs, s_w, self.p, self.fb.m,
-                          self.fb.L0, self.fb.e0, self.fb.step))
+        """DECIDE_FS / DECIDE_FB / DECIDE_OUTSIDE for one (noisy, late) measurement: the ECU's rule
+        (fs_ecu.model.certified_rule.decide), compiled."""
+        return int(decide_jit(float(gap_meas), float(rel_meas), float(ego_meas), bool(known_in_invariant),
+                              self.decision_data()))
 
     def candidate_box(self, gap_meas: float, rel_meas: float, ego_meas: float) -> tuple[float, ...]:
-        return tuple(candidate_box(float(gap_meas), float(rel_meas), float(ego_meas), self.p))
+        return tuple(candidate_box(float(gap_meas), float(rel_meas), float(ego_meas), self.decision_data()))
 
     # -------------------------------------------------------------- figures
     def coverage(self, table: SafetyTable, ego_min: float = 1.0) -> dict[str, float]:
@@ -227,6 +238,7 @@ def attach_certificate(table: SafetyTable, result: CertifyResult) -> SafetyTable
         raise ValueError("the certificate was computed for another closed loop than this table's")
     blob = base64.b64encode(zlib.compress(np.ascontiguousarray(result.mask).tobytes(), 9)).decode("ascii")
     cert = {"meta": result.meta, "shape": list(result.shape), "mask_zlib_b64": blob,
+            "fallback_bound": encode_lattice(result.fb.lattice()),
             "axes": {"gap": result.gap.tolist(), "rel_speed": result.rel_speed.tolist(),
                      "ego_speed": result.ego_speed.tolist()}}
     meta = dict(table.meta)
@@ -235,7 +247,7 @@ def attach_certificate(table: SafetyTable, result: CertifyResult) -> SafetyTable
 
 
 def read_certificate(table: SafetyTable, config: EcuConfig | None = None) -> CertifyResult:
-    """The certificate stored by attach_certificate (rebuilds the F bound, ~1 s)."""
+    """The certificate stored by attach_certificate (its F lattice as stored; rebuilt, ~1 s, when absent)."""
     cert = table.meta.get("certificate")
     if not isinstance(cert, dict):
         raise ValueError(f"{table.source}: no certificate in this table")
@@ -249,8 +261,13 @@ def read_certificate(table: SafetyTable, config: EcuConfig | None = None) -> Cer
     p = pack(cfg, cp)
     ax = cert["axes"]
     ga, ra, ea = (np.asarray(ax[k], float) for k in ("gap", "rel_speed", "ego_speed"))
-    fb = fallback_bound(p, float(ra[-1] + ea[-1]) + 10.0, float(ea[-1]) + 2.0, step=cp.lattice,
-                        substeps=cp.substeps)
+    stored = cert.get("fallback_bound")
+    if isinstance(stored, dict):
+        lat = decode_lattice(stored)
+        fb = FallbackBound(lat.L0, lat.e0, lat.step, np.asarray(lat.m, dtype=np.float64).reshape(lat.n_lead, lat.n_ego))
+    else:
+        fb = fallback_bound(p, float(ra[-1] + ea[-1]) + 10.0, float(ea[-1]) + 2.0, step=cp.lattice,
+                            substeps=cp.substeps)
     return CertifyResult(ga, ra, ea, mask.copy(), dict(cmeta), p, fb)
 
 

@@ -35,6 +35,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
+# the velocity loop's closed form under a held command: one definition, shared with F and the ECU
+from offline_reach.certify.shared import ego_delta, ego_delta_integral
+
 __all__ = ["ego_delta", "ego_delta_integral", "fs_command", "measured_box", "period_box",
            "period_boxes", "ACTION_FS", "ACTION_FB"]
 
@@ -69,35 +72,6 @@ P_H3 = 22
 P_R = 23
 P_SUBSTEPS = 24
 P_SIZE = 25
-
-
-@njit(cache=True)
-def ego_delta(s: float, w0: float, tau: float, umin: float, umax: float) -> float:
-    """G(s; w0): ego speed change after s under a held command with v - e0 = w0 (closed form)."""
-    if w0 > umax * tau:
-        s1 = (w0 - umax * tau) / umax
-        if s <= s1:
-            return umax * s
-        return w0 - umax * tau * math.exp(-(s - s1) / tau)
-    if w0 < umin * tau:
-        s1 = (umin * tau - w0) / (-umin)
-        if s <= s1:
-            return umin * s
-        return w0 - umin * tau * math.exp(-(s - s1) / tau)
-    return w0 * (1.0 - math.exp(-s / tau))
-
-
-@njit(cache=True)
-def ego_delta_integral(s: float, w0: float, tau: float, umin: float, umax: float) -> float:
-    """Integral of G(.; w0) over [0, s] (closed form): the ego's extra distance."""
-    if w0 > umax * tau or w0 < umin * tau:
-        u = umax if w0 > 0.0 else umin
-        s1 = (w0 - u * tau) / u
-        if s <= s1:
-            return 0.5 * u * s * s
-        q = s - s1
-        return 0.5 * u * s1 * s1 + w0 * q - u * tau * tau * (1.0 - math.exp(-q / tau))
-    return w0 * (s - tau * (1.0 - math.exp(-s / tau)))
 
 
 @njit(cache=True)

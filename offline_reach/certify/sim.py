@@ -23,9 +23,10 @@ from fs_ecu.model.controller import FallbackParams, FollowerStopperParams, fallb
 from offline_reach.certify.fallback import curvature, lookup, point_bound
 from offline_reach.certify.flow import (P_DMAX, P_DMIN, P_FB_OFFSET, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R,
                                         P_T, P_TAU, P_UMAX, P_UMIN, P_CRIT_H, fs_command)
-from offline_reach.certify.guard import DECIDE_FS, decide
+from offline_reach.certify.guard import DECIDE_FS, DECIDE_OUTSIDE, decide
 
-__all__ = ["ego_step", "lead_step", "PeriodSamples", "sample_period", "closed_loop", "scheduled_run"]
+__all__ = ["ego_step", "lead_step", "PeriodSamples", "sample_period", "closed_loop", "scheduled_run", "runs_from_i",
+           "guarded_vs_alone"]
 
 
 def ego_step(e: np.ndarray, v: np.ndarray, dt: float, tau: float, umin: float, umax: float
@@ -222,11 +223,17 @@ def _rand(state: np.ndarray, i: int) -> float:
 def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray, ra: np.ndarray,
              ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray,
              mL0: float, me0: float, mstep: float, rate: float, rs: np.ndarray, i: int, sched: np.ndarray,
-             piece_steps: int, signs: np.ndarray, max_accel: float, max_jerk: float) -> tuple:
-    """One guarded run from z: (smallest l, periods outside I, periods with FS).
+             piece_steps: int, signs: np.ndarray, max_accel: float, max_jerk: float, known0: bool = True,
+             guarded: bool = True) -> tuple:
+    """One run from z: (smallest l, periods outside I, periods with FS, periods flagged outside while
+    the true state is in I, smallest gap).
 
     The lead plays bang-bang switching at `rate` (per s) when `sched` is empty, else the
     piecewise-constant d = sched[step // piece_steps]; noise signs are random where signs[q] == 0.
+    The guard keeps "known in I" as the ECU does (from the previous decision; known0 at the start:
+    True for a warm start, False for an entry-tested one, whose flags count from its first certified
+    decision, the entry); OUTSIDE applies the fallback here.
+    guarded=False: the FollowerStopper alone (same hold, ages, noise and limiter).
     """
     tau, umin, umax, dmin, dmax, T = p[P_TAU], p[P_UMIN], p[P_UMAX], p[P_DMIN], p[P_DMAX], p[P_T]
     h = p[P_CRIT_H]
@@ -248,6 +255,10 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
     lo = g - h * e
     exits = 0
     fs_periods = 0
+    flagged = 0
+    known = known0
+    certified = known0
+    gmin = g
     step = 0
     K = curvature(p)
     for kp in range(n_periods):
@@ -261,7 +272,9 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
         # outside W's cells: in F if B >= 0. The lattice lookup rounds (lead down, ego up), so along
         # a trajectory it can dip below 0 for a period while B itself only grows (seen once in
         # 10^5 RAV4 runs: 0.58 -> -0.14 -> 0.64); an exit needs B's exact bound below 0 too.
-        if not in_w and lookup(g, L, e, m, mL0, me0, mstep) < 0.0 and point_bound(g, L, e, p, K) < 0.0:
+        in_i = (not guarded or in_w or lookup(g, L, e, m, mL0, me0, mstep) >= 0.0
+                or point_bound(g, L, e, p, K) >= 0.0)      # (the FollowerStopper alone: not asked)
+        if not in_i:
             exits += 1
         # measurement: frames as old as allowed (or the oldest there is), noise at its bound
         if step == 0:
@@ -276,7 +289,11 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
         me = he[(step - ke) % H] + se * p[P_N_E]
         if me < 0.0:
             me = 0.0
-        dec = decide(mg, mr, me, True, ga, ra, ea, S_not_fs, S_not_w, p, m, mL0, me0, mstep)
+        dec = decide(mg, mr, me, known, ga, ra, ea, S_not_fs, S_not_w, p, m, mL0, me0, mstep) if guarded else DECIDE_FS
+        if dec == DECIDE_OUTSIDE and in_i and certified:
+            flagged += 1           # certified once (entry passed, or warm) and still in I, yet "outside"
+        known = dec != DECIDE_OUTSIDE
+        certified = certified or known
         if dec == DECIDE_FS:
             target = fs_command(mg, mr, me, p)
             fs_periods += 1
@@ -313,7 +330,9 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
             l = g - h * e
             if l < lo:
                 lo = l
-    return lo, exits, fs_periods
+            if g < gmin:
+                gmin = g
+    return lo, exits, fs_periods, flagged, gmin
 
 
 @njit(cache=True, parallel=True)
@@ -336,9 +355,9 @@ def closed_loop(z0: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: n
     none = np.empty(0)
     rand_signs = np.zeros(3)
     for i in prange(n):
-        lmin[i], exits[i], fs_periods[i] = _run_one(z0[i], n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w,
-                                                    m, mL0, me0, mstep, switch_rate[i], rs, i, none, 1, rand_signs,
-                                                    max_accel, max_jerk)
+        lmin[i], exits[i], fs_periods[i], _, _ = _run_one(z0[i], n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs,
+                                                          S_not_w, m, mL0, me0, mstep, switch_rate[i], rs, i, none, 1,
+                                                          rand_signs, max_accel, max_jerk)
     return lmin, exits, fs_periods
 
 
@@ -357,5 +376,62 @@ def scheduled_run(z: np.ndarray, sched: np.ndarray, piece_steps: int, n_periods:
                   seed: int, max_accel: float, max_jerk: float) -> tuple:
     """One guarded run against a given piecewise-constant lead (the optimised adversary's objective)."""
     rs = _seeds(1, seed)
-    return _run_one(z, n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w, m, mL0, me0, mstep, 0.0, rs, 0,
-                    sched, piece_steps, signs, max_accel, max_jerk)
+    lo, exits, fs, _, _ = _run_one(z, n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w, m, mL0, me0, mstep,
+                                   0.0, rs, 0, sched, piece_steps, signs, max_accel, max_jerk)
+    return lo, exits, fs
+
+
+@njit(cache=True, parallel=True)
+def runs_from_i(z0: np.ndarray, known0: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray,
+                ra: np.ndarray, ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray,
+                m: np.ndarray, mL0: float, me0: float, mstep: float, switch_rate: np.ndarray, seed: int,
+                max_accel: float, max_jerk: float) -> tuple:
+    """The ECU's certified rule from each z0 (known0: warm start, else entry-tested), bang-bang leads
+    switching anywhere inside a period: per run smallest l, periods outside I, periods flagged outside
+    while the true state is in I."""
+    n = z0.shape[0]
+    lmin = np.empty(n)
+    exits = np.zeros(n, dtype=np.int64)
+    flagged = np.zeros(n, dtype=np.int64)
+    rs = _seeds(n, seed)
+    none = np.empty(0)
+    rand_signs = np.zeros(3)
+    for i in prange(n):
+        lmin[i], exits[i], _, flagged[i], _ = _run_one(z0[i], n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs,
+                                                       S_not_w, m, mL0, me0, mstep, switch_rate[i], rs, i, none, 1,
+                                                       rand_signs, max_accel, max_jerk, known0[i], True)
+    return lmin, exits, flagged
+
+
+@njit(cache=True)
+def _pair(z: np.ndarray, d: np.ndarray, piece: int, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray,
+          ra: np.ndarray, ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray,
+          mL0: float, me0: float, mstep: float, signs: np.ndarray, seed: int, max_accel: float,
+          max_jerk: float) -> tuple:
+    """One lead against the guarded loop and against the FollowerStopper alone (same noise draws)."""
+    rs = _seeds(1, seed)
+    lg, _, _, _, gg = _run_one(z, n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w, m, mL0, me0, mstep,
+                               0.0, rs, 0, d, piece, signs, max_accel, max_jerk, True, True)
+    rs = _seeds(1, seed)
+    _, _, _, _, ga_ = _run_one(z, n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w, m, mL0, me0, mstep,
+                               0.0, rs, 0, d, piece, signs, max_accel, max_jerk, True, False)
+    return gg, ga_, lg
+
+
+@njit(cache=True, parallel=True)
+def guarded_vs_alone(z0: np.ndarray, leads: np.ndarray, piece_steps: np.ndarray, n_periods: int, n_sub: int,
+                     p: np.ndarray, ga: np.ndarray, ra: np.ndarray, ea: np.ndarray, mask: np.ndarray,
+                     S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray, mL0: float, me0: float, mstep: float,
+                     signs: np.ndarray, seed: int, max_accel: float, max_jerk: float) -> tuple:
+    """Each row's lead schedule (leads[i], pieces of piece_steps[i] fine steps: switching anywhere inside
+    a period) against the certified guard and against the FollowerStopper alone: smallest gap of each,
+    smallest l of the guarded run."""
+    n = z0.shape[0]
+    g_guard = np.empty(n)
+    g_alone = np.empty(n)
+    l_guard = np.empty(n)
+    for i in prange(n):
+        g_guard[i], g_alone[i], l_guard[i] = _pair(z0[i], leads[i], piece_steps[i], n_periods, n_sub, p, ga, ra, ea,
+                                                   mask, S_not_fs, S_not_w, m, mL0, me0, mstep, signs, seed + i,
+                                                   max_accel, max_jerk)
+    return g_guard, g_alone, l_guard

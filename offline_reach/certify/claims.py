@@ -1,0 +1,154 @@
+"""The certificate's two claims, checked on the ECU's own rule (compiled: the same definition).
+
+1. From I = W u F the guard never says "outside" while the true state is in I
+   (:func:`check_runs_from_i`): starts in W's cells and in F beyond them (below the lowest W cell,
+   beyond the grid's edges), warm (known in I) and entry-tested (known from the first certified
+   decision), bang-bang leads switching anywhere inside a period, input ages and noise at their bounds.
+2. No collision where the FollowerStopper alone has none (:func:`compare_with_fs_alone`): what is
+   proven is l >= 0 from I, so the guarded loop started in I never collides; an adversarial search
+   (a random screen of leads, then refinement of the worst) looks for a lead that makes it collide
+   while the FollowerStopper alone, same start, same lead, does not. How much smaller the guarded
+   loop's smallest gap can be is reported too: it is not a claim (the guard may brake later than
+   FS would, as long as l >= 0 holds).
+
+Both run the modelled, lagless loop (the certificate's assumptions): the velocity law at once, the
+command held for T, the rise limiter.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from fs_ecu.model.config import EcuConfig
+from offline_reach.certify.check import states_in_w
+from offline_reach.certify.core import BIT_W, CertifyResult
+from offline_reach.certify.flow import P_DMAX, P_DMIN
+from offline_reach.certify.sim import guarded_vs_alone, runs_from_i
+
+__all__ = ["states_in_f", "check_runs_from_i", "compare_with_fs_alone"]
+
+
+def states_in_f(res: CertifyResult, n: int, rng: np.random.Generator, max_tries: int = 200) -> np.ndarray:
+    """n states in F outside W's cells (gap to 1.5x the grid's top, rel 15 m/s beyond both edges)."""
+    g_hi = 1.5 * float(res.gap[-1])
+    r_lo, r_hi = float(res.rel_speed[0]) - 15.0, float(res.rel_speed[-1]) + 15.0
+    e_hi = float(res.ego_speed[-1])
+    out: list[np.ndarray] = []
+    have = 0
+    for _ in range(max_tries):
+        z = np.column_stack([rng.uniform(0.0, g_hi, 20 * n), rng.uniform(r_lo, r_hi, 20 * n),
+                             rng.uniform(0.0, e_hi, 20 * n)])
+        z = z[z[:, 1] + z[:, 2] >= 0.0]                         # the lead does not reverse
+        keep = res.in_f(z[:, 0], z[:, 1], z[:, 2]) & ((res.mask_at(z[:, 0], z[:, 1], z[:, 2]) & BIT_W) == 0)
+        out.append(z[keep])
+        have += int(keep.sum())
+        if have >= n:
+            break
+    z = np.concatenate(out)[:n] if out else np.empty((0, 3))
+    return z
+
+
+def _args(res: CertifyResult) -> tuple:
+    s_fs, s_w = res.sums()
+    fb = res.fb
+    return (res.p, res.gap, res.rel_speed, res.ego_speed, res.mask, s_fs, s_w, fb.m, fb.L0, fb.e0, fb.step)
+
+
+def check_runs_from_i(res: CertifyResult, n: int = 2000, horizon_s: float = 60.0, seed: int = 0,
+                      config: EcuConfig | None = None, substeps: int = 10) -> dict[str, Any]:
+    """Runs from I (half in W's cells, half in F beyond them; half warm, half entry-tested): how many
+    periods the guard flags "outside" while the true state is in I, exits from I, l's minimum."""
+    cfg = config if config is not None else (res.config or EcuConfig())
+    rng = np.random.default_rng(seed)
+    z_f = states_in_f(res, n // 2, rng)
+    z0 = np.concatenate([states_in_w(res, n - len(z_f), rng), z_f])
+    known0 = rng.random(len(z0)) < 0.5
+    T = float(res.meta["T"])
+    t0 = time.perf_counter()
+    lmin, exits, flagged = runs_from_i(z0, known0, int(round(horizon_s / T)), substeps, *_args(res),
+                                       rng.uniform(0.1, 3.0, len(z0)), seed, cfg.ecu.max_accel, cfg.ecu.max_jerk)
+    return {"runs": len(z0), "in_w": len(z0) - len(z_f), "in_f_outside_w": len(z_f), "warm": int(known0.sum()),
+            "horizon_s": horizon_s, "flagged_periods": int(flagged.sum()), "flagged_runs": int((flagged > 0).sum()),
+            "exits_from_invariant": int(exits.sum()), "criterion_violations": int((lmin < 0).sum()),
+            "min_criterion_m": float(lmin.min()), "wall_s": round(time.perf_counter() - t0, 1),
+            "lead": "bang-bang d_min/d_max, switching at random fine steps (0.1-3 /s)",
+            "ages": "at their bounds", "noise": "at +-bound, random sign"}
+
+
+def _schedules(rng: np.random.Generator, n: int, pieces: int, d_lo: float, d_hi: float) -> np.ndarray:
+    """Piecewise-constant lead accelerations: bang-bang, uniform and hold-then-brake pieces."""
+    kind = rng.integers(0, 3, n)
+    d = np.where(rng.random((n, pieces)) < 0.5, d_lo, d_hi)
+    d[kind == 1] = rng.uniform(d_lo, d_hi, (int((kind == 1).sum()), pieces))
+    brake_at = rng.integers(0, pieces, n)
+    hold = (kind == 2)[:, None] & (np.arange(pieces)[None, :] >= brake_at[:, None])
+    return np.where(hold, d_lo, d)
+
+
+def compare_with_fs_alone(res: CertifyResult, screen: int = 2000, refine: int = 8, rounds: int = 6,
+                          children: int = 64, pieces: int = 40, horizon_s: float = 40.0, seed: int = 0,
+                          config: EcuConfig | None = None, substeps: int = 10) -> dict[str, Any]:
+    """Adversarial leads against the guarded loop and the FollowerStopper alone, from the same states
+    in I. Screen: `screen` random (state, lead) pairs, pieces of a random length that is no multiple of
+    the period (the lead switches inside periods). Refinement: for the `refine` pairs where the
+    guarded gap is smallest and the `refine` where it is smallest against FS alone's, `rounds` rounds
+    of `children` mutations each (pieces flipped to a bound or redrawn), keeping the worst.
+    Counts the leads where the guarded loop collides and FS alone does not (the claim: none)."""
+    cfg = config if config is not None else (res.config or EcuConfig())
+    rng = np.random.default_rng(seed)
+    T = float(res.meta["T"])
+    n_periods = int(round(horizon_s / T))
+    d_lo, d_hi = float(res.p[P_DMIN]), float(res.p[P_DMAX])
+    n_f = screen // 4
+    z_f = states_in_f(res, n_f, rng)
+    z0 = np.concatenate([states_in_w(res, screen - len(z_f), rng), z_f])
+    steps_total = n_periods * substeps
+    base = steps_total // pieces
+    piece_steps = base + rng.integers(1, substeps, len(z0))           # never a whole number of periods
+    piece_steps[piece_steps % substeps == 0] += 1
+    sched = _schedules(rng, len(z0), pieces, d_lo, d_hi)
+    signs = np.array([1.0, 1.0, -1.0])                                   # noise that raises FS's command
+    t0 = time.perf_counter()
+
+    def run(z: np.ndarray, s: np.ndarray, ps: np.ndarray) -> tuple:
+        return guarded_vs_alone(z, s, ps, n_periods, substeps, *_args(res), signs, seed, cfg.ecu.max_accel,
+                                cfg.ecu.max_jerk)
+
+    g_guard, g_alone, l_guard = run(z0, sched, piece_steps)
+    evaluated = len(z0)
+    worst_rows = []
+    picks = np.unique(np.concatenate([np.argsort(g_guard)[:refine], np.argsort(g_guard - g_alone)[:refine]]))
+    for q in picks:
+        z, s, ps = z0[q], sched[q].copy(), piece_steps[q]
+        score = min(g_guard[q], g_guard[q] - g_alone[q])
+        best = (g_guard[q], g_alone[q], l_guard[q])
+        for _ in range(rounds):
+            kids = np.repeat(s[None, :], children, axis=0)
+            flip = rng.random(kids.shape) < 0.15
+            kids[flip] = np.where(rng.random(int(flip.sum())) < 0.5, d_lo, d_hi)
+            redraw = rng.random(kids.shape) < 0.05
+            kids[redraw] = rng.uniform(d_lo, d_hi, int(redraw.sum()))
+            gg, ga_, lg = run(np.repeat(z[None, :], children, axis=0), kids, np.full(children, ps))
+            evaluated += children
+            sc = np.minimum(gg, gg - ga_)
+            k = int(np.argmin(sc))
+            if sc[k] < score:
+                score, s, best = sc[k], kids[k], (gg[k], ga_[k], lg[k])
+            worst_rows.append((gg, ga_, lg))
+        worst_rows.append((np.array([best[0]]), np.array([best[1]]), np.array([best[2]])))
+    all_gg = np.concatenate([g_guard] + [r[0] for r in worst_rows])
+    all_ga = np.concatenate([g_alone] + [r[1] for r in worst_rows])
+    all_lg = np.concatenate([l_guard] + [r[2] for r in worst_rows])
+    worse = all_ga - all_gg
+    return {"leads": int(evaluated), "screen": int(len(z0)), "refined": int(len(picks)), "horizon_s": horizon_s,
+            "guarded_collides_fs_alone_not": int(((all_gg < 0.0) & (all_ga >= 0.0)).sum()),
+            "guarded_collisions": int((all_gg < 0.0).sum()), "fs_alone_collisions": int((all_ga < 0.0).sum()),
+            "criterion_violations": int((all_lg < 0.0).sum()), "min_gap_guarded_m": float(all_gg.min()),
+            "min_gap_fs_alone_m": float(all_ga.min()),
+            "guarded_below_fs_alone_by_0_1_m": int((worse > 0.1).sum()),
+            "largest_shortfall_m": float(worse.max()), "wall_s": round(time.perf_counter() - t0, 1),
+            "lead": "piecewise-constant d in [d_min, d_max], pieces no multiple of T; worst refined by mutation",
+            "ages": "at their bounds", "noise": "gap +, rel +, ego - at bound"}
