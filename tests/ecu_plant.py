@@ -9,8 +9,8 @@ the assumptions). A disengaged ECU leaves the car coasting (ACCEL_CMD 0, no driv
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 

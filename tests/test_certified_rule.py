@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from ecu_plant import drive
+
 from fs_ecu.ecu.controls import Controls
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.model import certified_rule, fallback_bound
@@ -44,7 +44,7 @@ def paper():
 #: a line of each formula (candidate box, envelope, lead gain, lag closed form, lattice read, FS look-ahead)
 FORMULA_LINES = ("f1 = rp_lo * ar - 0.5 * fall * ar * ar", "w = fb_w if fb_w > -e else -e",
                  "return L0 * L0 / (-2.0 * d_min)", "s1 = (w0 - umax * tau) / umax",
-                 "return gap + lat.m[i * ne + j]", "L_next = L_lo + d.d_min * T")
+                 "return gap + lat.m[i * ne + j]", "L_next = L_lo + dmin * T")
 
 
 def test_the_decision_and_fs_bound_are_defined_once() -> None:
@@ -128,16 +128,18 @@ def test_real_controls_from_i_are_never_flagged(paper) -> None:
     table, res = paper
     cfg = load_config("paper")
     rng = np.random.default_rng(5)
-    from offline_reach.certify.claims import states_in_f
     from offline_reach.certify.check import states_in_w
+    from offline_reach.certify.claims import states_in_f
     starts = np.concatenate([states_in_w(res, 40, rng), states_in_f(res, 40, rng)])
     runs = 0
     d_lo, d_hi = cfg.disturbance.d_min, cfg.disturbance.d_max
     for z in starts:
         switch = np.sort(rng.uniform(0, 20, 12))
         first = rng.random() < 0.5
-        run = drive(Controls(cfg, table), cfg, tuple(z),
-                    lambda t: d_lo if (np.searchsorted(switch, t) % 2 == 0) == first else d_hi, 20.0)
+        def lead(t: float, switch: np.ndarray = switch, first: bool = first) -> float:
+            return d_lo if (np.searchsorted(switch, t) % 2 == 0) == first else d_hi
+
+        run = drive(Controls(cfg, table), cfg, tuple(z), lead, 20.0)
         if run is None:
             continue                         # the entry test refused the start: not a run from an entry
         in_i = [bool((res.mask_at(g, r, e) & 2) or res.in_f(g, r, e)) for g, r, e in zip(run.gap, run.rel, run.ego)]

@@ -31,29 +31,22 @@ def _cell_centre(res, mask_test, rng):
             0.5 * (res.ego_speed[k] + res.ego_speed[k + 1]))
 
 
-def test_runtime_decision_agrees_with_the_offline_one(certified) -> None:
+def test_runtime_decision_is_the_offline_one(certified) -> None:
+    """One definition (fs_ecu.model.certified_rule): the ECU's plain Python and the compiled rule agree
+    on every state, known or not, far edges included."""
     table, res, _ = certified
     cert = table.certificate()
     rng = np.random.default_rng(3)
     n = 20_000
     pts = np.column_stack([rng.uniform(-5, 170, n), rng.uniform(-22, 17, n), rng.uniform(0, 36, n)])
-    same = looser = 0
     for g, r, e in pts:
         for known in (False, True):
-            a, b = cert.decide(g, r, e, known), res.decide(g, r, e, known)
-            if a == b:
-                same += 1
-                continue
-            # the allowed differences: beyond a far edge the run time hands over to the HJ rule; a
-            # "known" state whose candidate cells are all outside W (a cut-in) is forgotten
-            box = res.candidate_box(g, r, e)
-            assert (a, b) == (DECIDE_OUTSIDE, DECIDE_FB), (g, r, e, known, a, b)
-            assert known or box[1] > res.gap[-1] or box[3] > res.rel_speed[-1]
-            looser += 1
-    assert same + looser == 2 * n and looser < 0.5 * n
+            assert cert.decide(g, r, e, known) == res.decide(g, r, e, known), (g, r, e, known)
     assert {cert.decide(*p, False) for p in pts[:2000]} == {0, 1, 2}
-    # a lead beyond the far gap edge: the HJ rule decides, never a braking fallback
-    assert cert.decide(170.0, 0.0, 10.0, True) == DECIDE_OUTSIDE
+    # a lead beyond the far gap edge is followed (one period of any command keeps it in F), not braked for
+    assert cert.decide(170.0, 0.0, 10.0, True) == DECIDE_FS
+    # a "known" state whose box can hold no state of I (a cut-in far below W): the knowledge is dropped
+    assert cert.decide(0.5, -5.0, 20.0, True) == DECIDE_OUTSIDE
 
 
 def test_guard_states_follow_the_certificate(certified) -> None:

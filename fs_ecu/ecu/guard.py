@@ -66,6 +66,7 @@ from typing import Callable
 import numpy as np
 
 from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, Mismatch, assumption_mismatches
+from fs_ecu.model.certified_rule import decide as _decide
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table
 
@@ -265,7 +266,7 @@ class Guard:
         if cert is not None:
             # the certificate decides on I = W u F, off the HJ grid too (F is grid-free): a state the
             # proof keeps by the fallback is braked for, certified, not handed back as unverified
-            d = cert.decide(gap, rel_speed, ego_speed, self.known)
+            d = _decide(gap, rel_speed, ego_speed, self.known, cert.data)
             if d == DECIDE_FS or d == DECIDE_FB:
                 self.known = True
                 self.outside_certified = False

@@ -28,7 +28,8 @@ I holds at every command instant and l >= 0 at every time, by induction.
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -39,7 +40,6 @@ __all__ = ["DecisionData", "decision_data", "candidate_box", "decide", "box_coun
 
 DECIDE_FS, DECIDE_FB, DECIDE_OUTSIDE = 0, 1, 2
 BIT_FS, BIT_W, BIT_F = 1, 2, 4
-_BIG = 1e12   # a measurement beyond this (or NaN) is no state: OUTSIDE
 
 
 class DecisionData(NamedTuple):
@@ -100,7 +100,7 @@ def decision_data(axes: tuple, mask: np.ndarray, u_min: float, u_max: float, d_m
 
 def candidate_box(mg: float, mr: float, me: float, d: DecisionData) -> tuple:
     """Box of true states (g_lo, g_hi, r_lo, r_hi, e_lo, e_hi) consistent with a measurement."""
-    umin, umax, dmin, dmax, ar, ae, ng, nr, ne = d.u_min, d.u_max, d.d_min, d.d_max, d.lat_r, d.lat_e, d.n_g, d.n_r, d.n_e
+    umin, umax, dmin, dmax, ar, ae, ng, nr, ne, _, _, _, _, _, _, _, _, _, _, _, _ = d   # one unpack: cheapest read
     fall = umax - dmin
     e_lo = me - ne + umin * ae
     if e_lo < 0.0:
@@ -150,26 +150,25 @@ def box_count(s: Sequence[int], s0: int, s1: int, i0: int, i1: int, j0: int, j1:
 
 def decide(mg: float, mr: float, me: float, known: bool, d: DecisionData) -> int:
     """DECIDE_FS / DECIDE_FB / DECIDE_OUTSIDE for one measurement (the module doc's rule)."""
-    if not (-_BIG < mg < _BIG and -_BIG < mr < _BIG and -_BIG < me < _BIG):
+    if not (-1e12 < mg < 1e12 and -1e12 < mr < 1e12 and -1e12 < me < 1e12):   # NaN, inf, absurd: no state
         return DECIDE_OUTSIDE
     g_lo, g_hi, r_lo, r_hi, e_lo, e_hi = candidate_box(mg, mr, me, d)
-    ga, ra, ea, s0, s1 = d.ga, d.ra, d.ea, d.s0, d.s1
+    _, umax, dmin, _, _, _, _, _, _, T, ga, ra, ea, g_inv, r_inv, e_inv, s_fs, s_w, s0, s1, f = d
     g_top, r_top, e_top = ga[len(ga) - 1], ra[len(ra) - 1], ea[len(ea) - 1]
     inside = g_lo >= ga[0] and g_hi <= g_top and r_lo >= ra[0] and r_hi <= r_top and e_lo >= ea[0] and e_hi <= e_top
-    i0, i1 = cell_range(ga, g_lo, g_hi, d.g_inv)
-    j0, j1 = cell_range(ra, r_lo, r_hi, d.r_inv)
-    k0, k1 = cell_range(ea, e_lo, e_hi, d.e_inv)
-    if inside and box_count(d.s_fs, s0, s1, i0, i1, j0, j1, k0, k1) == 0:
+    i0, i1 = cell_range(ga, g_lo, g_hi, g_inv)
+    j0, j1 = cell_range(ra, r_lo, r_hi, r_inv)
+    k0, k1 = cell_range(ea, e_lo, e_hi, e_inv)
+    if inside and box_count(s_fs, s0, s1, i0, i1, j0, j1, k0, k1) == 0:
         return DECIDE_FS
-    f, T, umax = d.f, d.T, d.u_max
     L_lo = r_lo + e_lo
     # one period of any command: ego up by <= u_max T, gap down by <= the ego's way, lead down by d_min T
-    L_next = L_lo + d.d_min * T
+    L_next = L_lo + dmin * T
     if lookup(g_lo - (e_hi + 0.5 * umax * T) * T, L_next if L_next > 0.0 else 0.0, e_hi + umax * T, f, False) >= 0.0:
         return DECIDE_FS
     touches = g_lo <= g_top and g_hi >= ga[0] and r_lo <= r_top and r_hi >= ra[0] and e_lo <= e_top and e_hi >= ea[0]
     n_cells = (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) if touches else 0
-    not_w = box_count(d.s_w, s0, s1, i0, i1, j0, j1, k0, k1) if touches else 0
+    not_w = box_count(s_w, s0, s1, i0, i1, j0, j1, k0, k1) if touches else 0
     if inside and not_w == 0:
         return DECIDE_FB
     if lookup(g_lo, L_lo, e_hi, f, False) >= 0.0:

@@ -25,7 +25,8 @@ in g0 and L0 and non-increasing in e0, so a lower-bound lookup rounds L0 down an
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 

@@ -14,7 +14,18 @@ from numba import njit
 
 from fs_ecu.model.certified_rule import DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE
 from offline_reach.certify.fallback import lattice_of
-from offline_reach.certify.flow import P_DMAX, P_DMIN, P_LAT_E, P_LAT_R, P_N_E, P_N_G, P_N_R, P_T, P_UMAX, P_UMIN
+from offline_reach.certify.flow import (
+    P_DMAX,
+    P_DMIN,
+    P_LAT_E,
+    P_LAT_R,
+    P_N_E,
+    P_N_G,
+    P_N_R,
+    P_T,
+    P_UMAX,
+    P_UMIN,
+)
 from offline_reach.certify.shared import DecisionData, decide_jit
 from offline_reach.certify.shared import decide as _decide
 

@@ -21,10 +21,26 @@ from numba import njit
 from numba.extending import register_jitable
 
 from fs_ecu.model import certified_rule, fallback_bound
-from fs_ecu.model.certified_rule import DecisionData, box_count, candidate_box, cell_range, decide
-from fs_ecu.model.fallback_bound import (FallbackModel, Lattice, ego_delta, ego_delta_integral, envelope,
-                                        fallback_model, lead_gain, lookup, m_from_envelope, max_periods_for,
-                                        point_bound)
+from fs_ecu.model.certified_rule import (
+    DecisionData,
+    box_count,
+    candidate_box,
+    cell_range,
+    decide,
+)
+from fs_ecu.model.fallback_bound import (
+    FallbackModel,
+    Lattice,
+    ego_delta,
+    ego_delta_integral,
+    envelope,
+    fallback_model,
+    lead_gain,
+    lookup,
+    m_from_envelope,
+    max_periods_for,
+    point_bound,
+)
 
 __all__ = ["DecisionData", "FallbackModel", "Lattice", "box_count", "candidate_box", "cell_range", "decide",
            "ego_delta", "ego_delta_integral", "envelope", "fallback_model", "lead_gain", "lookup", "m_from_envelope",
