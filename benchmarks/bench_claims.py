@@ -58,7 +58,8 @@ def write_docs(rows: dict, args: argparse.Namespace) -> None:
         print(f"warning: docs/certify.md has no {BEGIN} ... {END} markers; not changed")
         return
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    block = (f"{BEGIN}\n`python benchmarks/bench_claims.py --runs {args.runs} --screen {args.screen}` "
+    block = (f"{BEGIN}\n`python benchmarks/bench_claims.py --runs {args.runs} --screen {args.screen} "
+             f"--refine {args.refine}` "
              f"({datetime.date.today().isoformat()}, {os.cpu_count()} cores, load average {load:.1f}):\n\n"
              f"{_table_rows(rows)}\n{END}")
     doc.write_text(text[:a] + block + text[b + len(END):], encoding="utf-8")
