@@ -30,12 +30,13 @@ FB covers the fallback and its limited values.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit, prange
 
 from offline_reach.law import LAW_SIZE, fs_law, law_from_array, law_jit
+# the velocity loop's closed form under a held command: one definition, shared with F and the ECU
+from offline_reach.certify.shared import ego_delta, ego_delta_integral
 
 __all__ = ["ego_delta", "ego_delta_integral", "fs_command", "measured_box", "period_box",
            "period_boxes", "ACTION_FS", "ACTION_FB"]
@@ -64,35 +65,6 @@ P_EPS = 13
 P_LAW = 14
 P_SUBSTEPS = P_LAW + LAW_SIZE
 P_SIZE = P_SUBSTEPS + 1
-
-
-@njit(cache=True)
-def ego_delta(s: float, w0: float, tau: float, umin: float, umax: float) -> float:
-    """G(s; w0): ego speed change after s under a held command with v - e0 = w0 (closed form)."""
-    if w0 > umax * tau:
-        s1 = (w0 - umax * tau) / umax
-        if s <= s1:
-            return umax * s
-        return w0 - umax * tau * math.exp(-(s - s1) / tau)
-    if w0 < umin * tau:
-        s1 = (umin * tau - w0) / (-umin)
-        if s <= s1:
-            return umin * s
-        return w0 - umin * tau * math.exp(-(s - s1) / tau)
-    return w0 * (1.0 - math.exp(-s / tau))
-
-
-@njit(cache=True)
-def ego_delta_integral(s: float, w0: float, tau: float, umin: float, umax: float) -> float:
-    """Integral of G(.; w0) over [0, s] (closed form): the ego's extra distance."""
-    if w0 > umax * tau or w0 < umin * tau:
-        u = umax if w0 > 0.0 else umin
-        s1 = (w0 - u * tau) / u
-        if s <= s1:
-            return 0.5 * u * s * s
-        q = s - s1
-        return 0.5 * u * s1 * s1 + w0 * q - u * tau * tau * (1.0 - math.exp(-q / tau))
-    return w0 * (s - tau * (1.0 - math.exp(-s / tau)))
 
 
 @law_jit()
