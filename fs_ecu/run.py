@@ -31,7 +31,7 @@ from fs_ecu.model.certificate import set_aside_note
 from fs_ecu.model.table import SafetyTable, TableError
 from fs_ecu.vehicles import DEFAULT_VEHICLE, get_vehicle, vehicle_names
 
-__all__ = ["register", "add_common", "bus_config", "check_bitrate", "prepare", "cmd_run", "set_realtime", "info", "UsageError"]
+__all__ = ["register", "add_common", "add_run_arguments", "bus_config", "check_bitrate", "prepare", "cmd_run", "set_realtime", "info", "UsageError"]
 
 
 def info(msg: str) -> None:
@@ -59,29 +59,35 @@ def register(subparsers: Any) -> None:
                     "fall back to python-can's config file (~/.canrc, ~/.can, /etc/can.conf, or "
                     "--can-config) and the CAN_INTERFACE / CAN_CHANNEL / CAN_BITRATE environment variables.",
     )
-    run.add_argument("--interface", "-i", default=None, help="python-can interface (socketcan, virtual, pcan, ...)")
-    run.add_argument("--channel", "-c", default=None, help="channel (can0, vcan0, ...)")
-    run.add_argument("--bitrate", type=int, default=None, help="bitrate in bit/s (interfaces that set it)")
-    run.add_argument("--can-config", metavar="FILE", default=None, help="python-can config file to read")
-    run.add_argument("--can-context", metavar="SECTION", default=None, help="section of the python-can config file")
-    run.add_argument("--vehicle", default=DEFAULT_VEHICLE, metavar="NAME",
+    add_run_arguments(run)
+    run.set_defaults(func=cmd_run)
+
+
+
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    """The bus, vehicle, profile and log options of `fs-ecu run` (`fs-ecu maneuvers` takes the same)."""
+    p.add_argument("--interface", "-i", default=None, help="python-can interface (socketcan, virtual, pcan, ...)")
+    p.add_argument("--channel", "-c", default=None, help="channel (can0, vcan0, ...)")
+    p.add_argument("--bitrate", type=int, default=None, help="bitrate in bit/s (interfaces that set it)")
+    p.add_argument("--can-config", metavar="FILE", default=None, help="python-can config file to read")
+    p.add_argument("--can-context", metavar="SECTION", default=None, help="section of the python-can config file")
+    p.add_argument("--vehicle", default=DEFAULT_VEHICLE, metavar="NAME",
                      help=f"vehicle interface, one of {', '.join(vehicle_names())} (default {DEFAULT_VEHICLE}: "
                           "our DBC; fs_ecu/vehicles/NAME, docs/architecture.md); its profile is the default --config")
-    run.add_argument("--radar-channel", default=None, metavar="CHANNEL",
+    p.add_argument("--radar-channel", default=None, metavar="CHANNEL",
                      help="a vehicle whose radar may sit on its own bus: the radar's frames on another channel of "
                           "the same interface; default: they arrive on --channel")
-    add_common(run)
-    run.add_argument("--log", metavar="FILE", default=None,
+    add_common(p)
+    p.add_argument("--log", metavar="FILE", default=None,
                      help="record all RX/TX frames with python-can's Logger (format by suffix: .log .asc .blf .csv "
                           "...); an existing FILE is refused unless --log-append or --overwrite")
-    run.add_argument("--log-append", action="store_true",
+    p.add_argument("--log-append", action="store_true",
                      help="add to an existing --log (python-can append=True: .log .csv .blf .txt .db)")
-    run.add_argument("--overwrite", action="store_true", help="replace an existing --log")
-    run.add_argument("--duration", type=float, metavar="S", default=None, help="stop after S seconds")
-    run.add_argument("--rt-priority", type=int, metavar="N", default=None,
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --log")
+    p.add_argument("--duration", type=float, metavar="S", default=None, help="stop after S seconds")
+    p.add_argument("--rt-priority", type=int, metavar="N", default=None,
                      help="run the ECU loop under SCHED_FIFO priority N (1..99; Linux, needs root or "
                           "CAP_SYS_NICE): sub-millisecond command jitter on a loaded host")
-    run.set_defaults(func=cmd_run)
 
 
 # -------------------------------------------------------------- preparation
@@ -154,8 +160,11 @@ def _open_log(path: str, options: dict[str, Any], channel: Any) -> can.Listener:
 
 
 # --------------------------------------------------------------------- run
-def cmd_run(args: argparse.Namespace) -> int:
-    """`fs-ecu run`: the ECU on a real (or virtual) bus until SIGINT/SIGTERM or --duration."""
+def cmd_run(args: argparse.Namespace, make_target: Any = None) -> int:
+    """`fs-ecu run`: the ECU on a real (or virtual) bus until SIGINT/SIGTERM or --duration.
+
+    `make_target(config, stop)` gives a target law for the core (`fs-ecu maneuvers`); it may set
+    the event `stop` to end the run."""
     from fs_ecu.ecu.node import EcuNode
 
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -180,9 +189,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
         raise RunFailure(f"cannot open CAN bus {kwargs}: {exc}") from None
     log = None
+    stop = threading.Event()
     try:
         log = _open_log(args.log, log_options, kwargs.get("channel")) if args.log else None
-        node = EcuNode(bus, config, table, allow_unverified=args.allow_unverified, log=log, interface=interface)
+        target = make_target(config, stop) if make_target is not None else None
+        node = EcuNode(bus, config, table, allow_unverified=args.allow_unverified, log=log, interface=interface,
+                       target=target)
     except BaseException as exc:
         if log is not None:
             log.stop()
@@ -190,8 +202,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         if isinstance(exc, ValueError):
             raise UsageError(str(exc)) from None
         raise
-
-    stop = threading.Event()
 
     def on_signal(signum: int, _frame: Any) -> None:
         stop.set()

@@ -253,8 +253,14 @@ class ReplayResult:
 
 
 def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = None, *,
-               lead: LeadTrajectory | None = None, label: str | None = None) -> ReplayResult:
-    """Replay `drive` in closed loop against an EcuNode configured by `setup`."""
+               lead: LeadTrajectory | None = None, label: str | None = None, target: Any = None,
+               loop_base: type | None = None) -> ReplayResult:
+    """Replay `drive` in closed loop against an EcuNode configured by `setup`.
+
+    `target` replaces the FollowerStopper's target in the ECU (:data:`fs_ecu.ecu.controls.TargetLaw`);
+    `loop_base` is the :class:`ReplayLoop` subclass the vehicle's loop is built on (the maneuvers'
+    ends the run when its program is done).
+    """
     opt = options or ReplayOptions()
     try:
         periods = sensor_periods(setup.config, opt.dt)
@@ -267,11 +273,11 @@ def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = No
     try:
         logger = can.Logger(opt.log_path) if opt.log_path else None
         node = None
-        loop_cls: type = hil_vehicle(opt.vehicle).make_loop(ReplayLoop)
+        loop_cls: type = hil_vehicle(opt.vehicle).make_loop(loop_base or ReplayLoop)
         if buses.ecu is not None:
             interface = make_interface(opt.vehicle, setup.config)
             node = EcuNode(buses.ecu, setup.config, setup.table, allow_unverified=setup.allow_unverified,
-                           interface=interface)
+                           interface=interface, target=target)
         loop = loop_cls(drive, setup, opt, lead, buses.car, node, periods, logger, label or setup.config.name)
         return loop.run()
     finally:

@@ -39,7 +39,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 from fs_ecu.ecu.guard import FROM_CONFIG, Guard, GuardState
 from fs_ecu.ecu.interface import CarControl, CarState
@@ -50,7 +50,12 @@ from fs_ecu.model.controller import FallbackParams, fallback_brake, follower_sto
 from fs_ecu.model.table import SafetyTable
 from fs_ecu.model.vehicle import ego_accel
 
-__all__ = ["Controls", "CoreStats"]
+__all__ = ["Controls", "CoreStats", "TargetLaw"]
+
+#: replaces the FollowerStopper's speed target (e.g. :class:`fs_ecu.ecu.maneuvers.ManeuverProgram`):
+#: (car state, now, guard state, engaged, the FollowerStopper's or the guard's fallback target) -> target;
+#: everything after the target (the state machine, the limiter, the vehicle's rules) is unchanged
+TargetLaw = Callable[[CarState, float, GuardState, bool, float], float]
 
 # The fault bits as plain ints, taken from the enum once: `int | Fault.X` dispatches to
 # IntFlag.__ror__ and builds a Flag member, ~1.5 us each (measured), several times per cycle.
@@ -85,8 +90,10 @@ class Controls:
     """Fault flags, state machine, controller, guard and limiter, on typed state."""
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None = None, *, allow_unverified: bool = False,
-                 fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True) -> None:
+                 fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True,
+                 target: TargetLaw | None = None) -> None:
         config.check_command_period()
+        self.target_law = target
         self.config = config
         ecu = config.ecu
         self.controller = config.controller
@@ -207,6 +214,9 @@ class Controls:
         self.inhibit = self._inhibit_reason(faults, gstate, may_engage)
 
         engaged = self.state is _ACTIVE
+        if self.target_law is not None:
+            # under the guard's override the law sees the fallback's target and must abort on it
+            self.target = self.target_law(cs, now, gstate, engaged, self.target)
         if engaged:
             # the driver's set speed caps the command (None: the vehicle has none); only lowering,
             # so the certificate's FS action still covers it (the limiter's docstring says why)

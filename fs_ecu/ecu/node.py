@@ -39,7 +39,7 @@ from typing import Any, Mapping
 import can
 
 from fs_ecu.can.codec import EncodeError
-from fs_ecu.ecu.controls import Controls
+from fs_ecu.ecu.controls import Controls, TargetLaw
 from fs_ecu.ecu.guard import FROM_CONFIG
 from fs_ecu.ecu.interface import CarControl, Output, VehicleInterface
 from fs_ecu.ecu.states import Fault
@@ -115,11 +115,12 @@ class EcuNode:
     def __init__(self, bus: can.BusABC, config: EcuConfig, table: SafetyTable | None = None, *,
                  allow_unverified: bool = False, log: can.Listener | None = None,
                  late_tolerance: float = 0.1, fallback_table: SafetyTable | str | None = FROM_CONFIG,
-                 interface: VehicleInterface) -> None:
+                 interface: VehicleInterface, target: TargetLaw | None = None) -> None:
         self.bus = bus
         self.config = config
         self.log = log
-        self.controls = Controls(config, table, allow_unverified=allow_unverified, fallback_table=fallback_table)
+        self.controls = Controls(config, table, allow_unverified=allow_unverified, fallback_table=fallback_table,
+                                 target=target)
         self.interface = interface
         outputs = self.interface.outputs
         self._cmd_outputs = tuple(o for o in outputs if o.every == "command")
