@@ -24,6 +24,8 @@ SUBCOMMAND_MODULES: tuple[str, ...] = (
     "fs_ecu.run",    # run: the ECU on a bus
     "hil.demo",          # demo: a scripted vehicle side against it
     "fs_ecu.logs.cli",   # decode, overlay
+    "fs_ecu.logs.identify.cli",   # identify
+    "fs_ecu.maneuvers_cli",       # maneuvers
 )
 
 # command -> (its module, its one-line help): what `fs-ecu --help` lists without importing the modules
@@ -32,6 +34,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("hil.demo", "scripted lead-braking run on the virtual bus, printing a trace"),
     "decode": ("fs_ecu.logs.cli", "decode CAN logs into gap / rel_speed / ego_speed time series"),
     "overlay": ("fs_ecu.logs.cli", "overlay driving data on the safe sets of safety tables"),
+    "identify": ("fs_ecu.logs.identify.cli", "fit the car's actuator (lag, dead time) to a log of the maneuvers"),
+    "maneuvers": ("fs_ecu.maneuvers_cli", "drive openpilot's longitudinal maneuvers on a real bus (cruise engaged)"),
 }
 
 

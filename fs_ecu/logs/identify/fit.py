@@ -19,8 +19,8 @@ linear interpolation between the two neighbouring whole-sample shifts.
 
 The interval: the fit of every repeat on its own gives the spread the car really shows from run to
 run (and the noise's effect on one run); the interval is the span of the per-repeat estimates and
-the all-repeat estimate, widened on each side by the larger of twice their standard deviation and
-the fit's resolution (the fine grid's step). A log whose request never moves the car (too little
+the all-repeat estimate, widened on each side by the largest of twice their standard deviation, the
+fit's resolution (the fine grid's step) and one sample period (the time resolution of the log). A log whose request never moves the car (too little
 excitation) is refused rather than fitted to noise.
 """
 
@@ -221,7 +221,8 @@ def fit_actuator(segments: Sequence[Segment], settings: FitSettings | None = Non
 
     def interval(best: float, values: list[float], lo_limit: float) -> tuple[float, float]:
         vals = np.array([*values, best])
-        widen = max(2.0 * float(np.std(vals)), s.fine_step)
+        # one sample period at least: the log's timestamps and the held request resolve time no finer
+        widen = max(2.0 * float(np.std(vals)), s.fine_step, stack.dt)
         return max(float(vals.min()) - widen, lo_limit), float(vals.max()) + widen
 
     return FitResult(tau=tau, theta=theta,
