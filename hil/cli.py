@@ -2,6 +2,7 @@
 
     fs-hil replay [DRIVE]      replay a drive (built-in name, drive CSV or CAN log; default: demo)
     fs-hil play LOG            play a CAN log onto a bus with its original timing
+    fs-hil maneuvers           openpilot's longitudinal maneuvers against the emulated car
     fs-hil drives              list the built-in drives
 
 Exit codes (fs_ecu.cli_runner): 0 done, 1 the CAN bus could not be opened, 2 bad
@@ -139,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--limit", type=int, default=None, help="stop after N frames")
     pl.add_argument("--max-gap", type=float, default=60.0, help="shorten pauses longer than this (s)")
     pl.set_defaults(func=cmd_play)
+
+    from .maneuvers_cli import add_parser as add_maneuvers
+    add_maneuvers(sub)
 
     dr = sub.add_parser("drives", help="list the built-in drives")
     dr.set_defaults(func=cmd_drives)
