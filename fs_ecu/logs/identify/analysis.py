@@ -52,7 +52,8 @@ def _overlap(a: tuple[float, float], b: tuple[float, float]) -> bool:
 
 def identify_cuts(cuts: list[Cut]) -> Identification:
     if not cuts:
-        raise IdentifyError("no maneuver found in the log: no request step from a steady request while engaged")
+        raise IdentifyError("too little excitation: no maneuver in the log (no request step of >= 0.3 m/s^2 "
+                            "from a steady request while engaged)")
     fit = fit_actuator([c.segment for c in cuts])
     by: dict[str, FitResult] = {}
     for name, sign in (("braking", -1.0), ("driving", 1.0)):
