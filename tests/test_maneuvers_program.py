@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -103,3 +104,16 @@ def test_in_the_core_the_limiter_still_bounds_the_commands_rise() -> None:
             assert cc.speed_cmd - prev <= config.ecu.max_accel * dt + 1e-9
         prev, t = cc.speed_cmd, t + dt
     assert program.started and program.runs and prev > 0.0
+
+
+def test_fs_ecu_maneuvers_runs_fs_ecu_runs_ecu_and_writes_the_log(tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture) -> None:
+    """On a bus with no car the ECU never engages: the program never acts, the log is still written."""
+    from fs_ecu.cli import main
+    log = tmp_path / "m.asc"
+    assert main(["maneuvers", "--interface", "virtual", "--channel", f"mnv-{tmp_path.name}", "--duration", "0.5",
+                 "--log", str(log)]) == 0
+    err = capsys.readouterr().err
+    assert "maneuvers: 0 runs complete" in err and log.is_file()
+    assert main(["maneuvers", "--interface", "virtual", "--channel", "x"]) == 2
+    assert "--log FILE is required" in capsys.readouterr().err

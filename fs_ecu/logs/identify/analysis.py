@@ -8,8 +8,9 @@ The block is rounded outward to 0.01 s (tau_lo down, tau_hi and dead_time_max up
 contains the interval.
 
 Metrics per maneuver run (openpilot's report; ISO 15622-style comfort figures), on the response's
-acceleration, the measured speed's derivative smoothed over ``smooth_s`` (a 0.01 m/s speed step
-differentiated at 100 Hz is 1 m/s^2 of noise; the window bounds it to ~0.05 m/s^2):
+acceleration, the measured speed's derivative smoothed over 0.5 s (a 0.01 m/s speed step
+differentiated at 100 Hz is 1 m/s^2 of noise; speed noise of 0.02 m/s still leaves ~0.1 m/s^2 on the
+smoothed acceleration, which the overshoot and the jerk carry):
 
 * rise time: from the first action's start to 90 % of its request step (from 10 %);
 * overshoot: how far the acceleration goes beyond the step, as a share of it;
@@ -98,7 +99,7 @@ def run_metrics(cut: Cut, theta: float, pre_s: float = 1.0) -> dict[str, Any]:
     seg = cut.segment
     dt = seg.dt
     k0 = int(round(pre_s / dt))
-    a = smoothed_accel(seg.v, dt)
+    a = smoothed_accel(seg.v, dt, 0.5)
     first = cut.maneuver.actions[0]
     n1 = min(seg.v.size, k0 + int(round(first.duration / dt)))
     base = float(seg.a_req[k0 - 1]) if k0 > 0 else 0.0

@@ -7,8 +7,8 @@ the request on a uniform grid and the measured speed (``MESSAGES``, ``database``
 Segments: a maneuver starts where the request jumps (by ``min_step`` within ``step_window``) after
 ``quiet_s`` of a steady request while engaged; it is named by the nearest maneuver of the set with
 that initial speed and the sign of the first step whose actions, clipped to the log's request range
-(the vehicle's rules), fit the request best (a jump no maneuver fits within ``max_mismatch`` m/s^2
-on average, e.g. the velocity law reaching standstill, is not a maneuver), and spans ``pre_s`` before the jump to ``post_s`` after the maneuver's
+(the vehicle's rules), fit the request best (a jump no maneuver fits within ``max_mismatch`` on average,
+relative to the step's size where that is above 1 m/s^2, e.g. the velocity law reaching standstill, is not a maneuver), and spans ``pre_s`` before the jump to ``post_s`` after the maneuver's
 actions. A segment ends early where the car is stopped under a non-positive request (the fit's
 model is linear; a standing car is not), and before the jump at standstill the request is 0 (the
 car is held, whatever the brake request).
@@ -108,21 +108,26 @@ def _pattern(m: Maneuver, n: int, dt: float) -> np.ndarray:
     return np.array([a.accel for a in m.actions])[i]
 
 
-def _classify(a: np.ndarray, k: int, v0: float, dt: float, maneuvers: tuple[Maneuver, ...],
+def _classify(a: np.ndarray, v: np.ndarray, k: int, v0: float, dt: float, maneuvers: tuple[Maneuver, ...],
               lo: float, hi: float) -> tuple[Maneuver | None, float]:
     """The maneuver whose actions, clipped to the log's request range [lo, hi], fit the request from k best."""
     best, score = None, np.inf
     step = a[min(k + int(0.5 / dt), a.size - 1)] - (0.0 if v0 < 0.1 else a[k - 1])
-    skip = int(round(0.5 / dt))     # the rise of a rate-limited request
+    skip = int(round(1.0 / dt))     # the rise of a rate-limited request
     for m in maneuvers:
         if np.sign(m.actions[0].accel) != np.sign(step) or abs(m.initial_speed - v0) > 1.5:
             continue
         n = int(round(m.duration / dt))
         got = a[k:k + n]
-        if got.size < n // 2:
+        # up to where the car stands under a non-positive request (the law then asks for nothing more)
+        stop = np.nonzero((v[k + skip:k + n] < 0.1) & (got[skip:] <= 0.0))[0]
+        if stop.size:
+            got = got[:skip + stop[0]]
+        if got.size < 2 * skip:
             continue
         want = np.clip(_pattern(m, got.size, dt), lo, hi)
-        s = float(np.mean(np.abs(got[skip:] - want[skip:])))
+        # relative to the step the car could be asked for (a rate-limited +4 step reaches what it reaches)
+        s = float(np.mean(np.abs(got[skip:] - want[skip:]))) / max(1.0, abs(float(want[-1])))
         if s < score:
             best, score = m, s
     return best, score
@@ -144,7 +149,7 @@ def cut_segments(series: LogSeries, maneuvers: tuple[Maneuver, ...] = MANEUVERS,
         jump = a[k + nw - 1] - a[k - 1]
         if (abs(a[k] - a[k - 1]) > 1e-6 and abs(jump) >= min_step and float(np.ptp(before)) <= quiet_ptp
                 and eng[k - nq:k + nw].all()):
-            m, score = _classify(a, k, float(v[k]), dt, maneuvers, lo, hi)
+            m, score = _classify(a, v, k, float(v[k]), dt, maneuvers, lo, hi)
             if m is not None and score <= max_mismatch:
                 end = min(n, k + int(round((m.duration + post_s) / dt)))
                 first = k - npre
