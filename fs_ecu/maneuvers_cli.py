@@ -16,7 +16,7 @@ from typing import Any
 
 from fs_ecu.cli_runner import UsageError
 
-__all__ = ["register", "cmd_maneuvers"]
+__all__ = ["cmd_maneuvers", "register"]
 
 
 def register(subparsers: Any) -> None:

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import importlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from fs_ecu.ecu.maneuvers import MANEUVERS, Maneuver, ManeuverProgram
 from fs_ecu.logs.drive import Drive
 from hil.harness import EcuSetup, ReplayLoop, ReplayOptions, ReplayResult, run_replay
 
-__all__ = ["run_maneuvers", "ManeuverRun", "empty_road", "DEFAULT_SET_SPEED_KPH"]
+__all__ = ["DEFAULT_SET_SPEED_KPH", "ManeuverRun", "empty_road", "run_maneuvers"]
 
 #: the driver's cruise set speed of a maneuver run (above the gas steps' end speed from 20 mph)
 DEFAULT_SET_SPEED_KPH = 80.0

@@ -88,6 +88,7 @@ def test_the_chain_maneuvers_identify_profile(rav4_log: Path, tmp_path: Path, ca
 
 def test_the_maneuvers_log_passes_pandas_toyota_safety(rav4_log: Path) -> None:
     from panda_helpers import ECU_IDS, panda_or_skip, two_bus
+
     from hil.panda_safety import judge_log, tx_ids
     with can.LogReader(str(rav4_log)) as reader:
         frames = list(reader)

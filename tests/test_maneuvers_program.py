@@ -10,7 +10,14 @@ import pytest
 from fs_ecu.ecu.controls import Controls
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.interface import CarState
-from fs_ecu.ecu.maneuvers import MANEUVERS, MPH, Action, Maneuver, ManeuverProgram, maneuver_set
+from fs_ecu.ecu.maneuvers import (
+    MANEUVERS,
+    MPH,
+    Action,
+    Maneuver,
+    ManeuverProgram,
+    maneuver_set,
+)
 from fs_ecu.model.config import load_config
 
 TAU = 1.0

@@ -19,13 +19,13 @@ the target is the FollowerStopper's again (what ``fs-ecu run`` does).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.interface import CarState
 
-__all__ = ["Action", "Maneuver", "MANEUVERS", "ManeuverProgram", "ProgramRun", "MPH", "maneuver_set"]
+__all__ = ["MANEUVERS", "MPH", "Action", "Maneuver", "ManeuverProgram", "ProgramRun", "maneuver_set"]
 
 MPH = 0.44704      # m/s per mph
 
@@ -166,7 +166,7 @@ class ManeuverProgram:
             return default
         self._accel = a
         target = cs.ego_speed + self.tau * a
-        return target if target > 0.0 else 0.0
+        return max(0.0, target)
 
     def _accel_at(self, v: float, now: float) -> float | None:
         while True:

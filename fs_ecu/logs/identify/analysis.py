@@ -32,7 +32,7 @@ import numpy as np
 from fs_ecu.logs.identify.fit import FitResult, IdentifyError, fit_actuator
 from fs_ecu.logs.identify.log import Cut
 
-__all__ = ["Identification", "identify_cuts", "actuator_block", "run_metrics", "smoothed_accel"]
+__all__ = ["Identification", "actuator_block", "identify_cuts", "run_metrics", "smoothed_accel"]
 
 
 @dataclass

@@ -16,7 +16,7 @@ from fs_ecu.cli_paths import check_output_file, check_output_folder
 from fs_ecu.cli_runner import UsageError
 from fs_ecu.vehicles import vehicle_names
 
-__all__ = ["register", "cmd_identify", "identify_log", "block_yaml", "REPORT_NAMES"]
+__all__ = ["REPORT_NAMES", "block_yaml", "cmd_identify", "identify_log", "register"]
 
 
 def _is_report_file(name: str) -> bool:

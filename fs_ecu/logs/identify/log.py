@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +29,7 @@ from fs_ecu.logs.identify.fit import IdentifyError, Segment
 from fs_ecu.model.vehicle import VehicleParams
 from fs_ecu.vehicles import vehicle_names
 
-__all__ = ["LogSeries", "read_series", "cut_segments", "Cut"]
+__all__ = ["Cut", "LogSeries", "cut_segments", "read_series"]
 
 
 @dataclass

@@ -20,7 +20,7 @@ from fs_ecu.logs.identify.analysis import Identification, run_metrics, smoothed_
 from fs_ecu.logs.identify.fit import FitResult, simulate_speed
 from fs_ecu.plots import save_figure
 
-__all__ = ["write_report", "summary_rows"]
+__all__ = ["summary_rows", "write_report"]
 
 
 def summary_rows(ident: Identification) -> list[dict[str, Any]]:

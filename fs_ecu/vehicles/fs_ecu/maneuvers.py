@@ -7,7 +7,8 @@ held between frames and v the measured EGO_SPEED; the response is EGO_SPEED.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 

@@ -7,7 +7,8 @@ the gas is released. The response is SPEED.SPEED (km/h, 0.01 steps).
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
