@@ -65,7 +65,8 @@ def run_maneuvers(setup: EcuSetup, options: ReplayOptions, maneuvers: tuple[Mane
             # the run is over once the program is: ending it is what stop_on_collision does
             return super().record(*args) or program.finished
 
-    opt = replace(options, free_road="ecu", stop_on_collision=True,
-                  **_vehicle_options(options.vehicle, set_speed_kph))
+    # the vehicle's own options, unless the caller set them (e.g. a driver script that presses the gas)
+    own = {k: v for k, v in _vehicle_options(options.vehicle, set_speed_kph).items() if getattr(options, k) is None}
+    opt = replace(options, free_road="ecu", stop_on_collision=True, **own)
     result = run_replay(empty_road(maneuvers), setup, opt, target=program, loop_base=_Loop, label="maneuvers")
     return ManeuverRun(program, result)

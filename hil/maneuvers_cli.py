@@ -118,7 +118,11 @@ def cmd_maneuvers(args: argparse.Namespace) -> int:
             try:
                 ident, vehicle = identify_log(log, setup.config, args.vehicle)
             except IdentifyError as exc:
-                raise UsageError(f"identify: {exc}") from None
+                if not prog.aborted:
+                    raise UsageError(f"identify: {exc}") from None
+                print(f"fs-hil maneuvers: error: aborted: {prog.aborted}; no report ({exc})", file=sys.stderr,
+                      flush=True)
+                return 3
             from fs_ecu.logs.identify.report import write_report
             f = ident.fit
             inside = f.tau_interval[0] <= act[0] <= f.tau_interval[1] and \

@@ -119,3 +119,16 @@ def test_identify_refuses_a_log_without_the_request_or_the_response_or_excitatio
     assert rc == 2 and "too little excitation" in err and len(err.splitlines()) == 1
     rc, err = _identify_rc(tmp_path / "missing.asc", capsys)
     assert rc == 2 and "no such log" in err
+
+
+def test_the_driver_pressing_the_gas_aborts_the_program_in_one_line(tmp_path: Path) -> None:
+    from hil.vehicles.toyota_rav4_tss2.loop import DriverScript
+    lines: list[str] = []
+    setup = resolve_ecu(RAV4)
+    opt = ReplayOptions(vehicle=RAV4, lag_s=0.3, driver=DriverScript(engage_at=2.0, gas=((12.0, 13.0),),
+                                                                       set_speed_kph=80.0))
+    run = run_maneuvers(setup, opt, maneuver_set(["start_from_stop"], repeat=3), say=lines.append)
+    assert run.program.aborted == "gas pressed"
+    assert lines[-1].startswith("maneuvers aborted at t=") and lines[-1].endswith("gas pressed")
+    assert run.result.sim_s < 15.0                       # the run ends with the program
+    assert all(r.t_end is not None for r in run.program.runs)
