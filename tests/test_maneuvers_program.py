@@ -27,7 +27,7 @@ def state(v: float = 5.0, **kw: object) -> CarState:
     base = dict(ego_speed=v, lead_valid=False, lead_gap=math.inf, lead_rel_speed=0.0, ego_fresh=True, ego_valid=True,
                 radar_fresh=True, radar_valid=True, cruise_enabled=True, gas_pressed=False, brake_pressed=False)
     base.update(kw)
-    return CarState(**base)  # type: ignore[arg-type]
+    return CarState(**base)  # type: ignore[arg-type]  # a dict of mixed field values; the fields are checked at run time
 
 
 def test_the_set_is_openpilots() -> None:
