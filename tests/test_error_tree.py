@@ -39,7 +39,12 @@ def _project_exceptions():
 def test_every_project_error_derives_from_the_one_base() -> None:
     found = _project_exceptions()
     assert len(found) >= 15, sorted(found)
-    stray = sorted(name for name, cls in found.items() if not issubclass(cls, FsEcuError))
+    # KeyboardInterrupt's subclasses (Ctrl-C, SIGTERM) are how a command is stopped, not errors: they
+    # must stay outside the error tree so that no `except FsEcuError` swallows a stop
+    stops = {name for name, cls in found.items() if issubclass(cls, KeyboardInterrupt)}
+    assert stops == {"fs_ecu.cli_runner.Interrupted", "fs_ecu.cli_runner.Terminated"}, sorted(stops)
+    assert not any(issubclass(found[n], FsEcuError) for n in stops)
+    stray = sorted(name for name, cls in found.items() if not issubclass(cls, FsEcuError) and name not in stops)
     assert not stray, stray
 
 
