@@ -67,8 +67,8 @@ def register(subparsers: Any) -> None:
                      help=f"vehicle interface, one of {', '.join(vehicle_names())} (default {DEFAULT_VEHICLE}: "
                           "our DBC; fs_ecu/vehicles/NAME, docs/architecture.md); its profile is the default --config")
     run.add_argument("--radar-channel", default=None, metavar="CHANNEL",
-                     help="a vehicle whose radar may sit on its own bus: the radar's frames on another channel of "
-                          "the same interface; default: they arrive on --channel")
+                     help="a vehicle whose radar has its own bus: the radar's channel on the same "
+                          "interface; required for it (or radar_channel in the python-can config)")
     add_common(run)
     run.add_argument("--log", metavar="FILE", default=None,
                      help="record all RX/TX frames with python-can's Logger (format by suffix: .log .asc .blf .csv "
@@ -158,11 +158,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         interface = vehicle.make(config)
     except (ConfigError, ValueError, ImportError) as exc:
         raise UsageError(f"--vehicle {args.vehicle}: {exc}") from None
-    if args.radar_channel is not None and not vehicle.radar_bus:
-        raise UsageError(f"--radar-channel is for a vehicle with its radar on its own bus, not {args.vehicle}")
+    radar_channel = radar_channel_of(args, vehicle, kwargs)
     # Receive filters for the interface's input IDs: in the kernel on SocketCAN.
     try:
-        bus = open_buses(kwargs, interface.can_filters(), args.radar_channel)
+        bus = open_buses(kwargs, interface.can_filters(), radar_channel)
     except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
         raise RunFailure(f"cannot open CAN bus {kwargs}: {exc}") from None
     log = None
@@ -210,6 +209,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     return rc
 
 
+def radar_channel_of(args: argparse.Namespace, vehicle: Any, kwargs: dict[str, Any]) -> str | None:
+    """The radar bus's channel: --radar-channel, else ``radar_channel`` of the python-can config (taken out
+    of `kwargs`); required for a vehicle whose radar has a bus of its own, refused for any other."""
+    configured = kwargs.pop("radar_channel", None)
+    channel = args.radar_channel if args.radar_channel is not None else configured
+    if not vehicle.radar_bus:
+        if args.radar_channel is not None:
+            raise UsageError(f"--radar-channel is for a vehicle with its radar on its own bus, not {vehicle.name}")
+        return None
+    if channel is None or not str(channel).strip():
+        raise UsageError(f"--vehicle {vehicle.name} reads its radar's tracks on their own bus: give --radar-channel "
+                         "CHANNEL (or radar_channel in the python-can config)")
+    return str(channel)
+
+
 def open_buses(kwargs: dict[str, Any], filters: list[dict[str, Any]], radar_channel: str | None) -> can.BusABC:
     """The car bus with the interface's filters; with `radar_channel`, merged with the radar's bus."""
     bus = can.Bus(can_filters=filters, **kwargs)
@@ -221,7 +235,7 @@ def open_buses(kwargs: dict[str, Any], filters: list[dict[str, Any]], radar_chan
     except BaseException:
         bus.shutdown()
         raise
-    return MergedBus(bus, radar)
+    return MergedBus(bus, radar, channels=(kwargs.get("channel"), radar_channel))
 
 
 def set_realtime(priority: int) -> str:

@@ -119,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="python-can interface; with it the ECU is a separate process (`fs-ecu run`), "
                          "implies --realtime and a single column")
     rp.add_argument("--channel", default=None, help="python-can channel (vcan0, ...)")
+    rp.add_argument("--radar-channel", default=None, metavar="CHANNEL",
+                    help="a vehicle whose radar has its own bus: that bus's channel (with --interface: the "
+                         "channel the ECU's --radar-channel reads)")
     rp.add_argument("--log", default=None, metavar="FILE",
                     help="record the bus of the --config run (python-can Logger; .log .asc .blf .csv ...); an "
                          "existing FILE is refused unless --overwrite")
@@ -229,7 +232,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
         options = ReplayOptions(dt=args.dt, radar=radar, speed=speed, seed=args.seed, corrupt_prob=args.corrupt,
                                 realtime=args.realtime or external, interface=args.interface, channel=args.channel,
-                                external_ecu=external, stop_on_collision=args.stop_on_collision,
+                                radar_channel=args.radar_channel, external_ecu=external, stop_on_collision=args.stop_on_collision,
                                 free_road=args.free_road, acquire=args.acquire, sync_s=args.sync,
                                 disengaged=args.disengaged,
                                 cut_in_headway_s=args.cut_in_headway,

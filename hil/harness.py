@@ -48,7 +48,8 @@ import numpy as np
 from fs_ecu.model.config import EcuConfig, load_config
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.ecu.node import EcuNode
-from fs_ecu.vehicles import DEFAULT_VEHICLE, make_interface, vehicle_names
+from fs_ecu.can.merged_bus import MergedBus
+from fs_ecu.vehicles import DEFAULT_VEHICLE, get_vehicle, make_interface, vehicle_names
 from fs_ecu.logs.drive import Drive
 from fs_ecu.model.certificate import assumption_mismatches, set_aside_note
 from fs_ecu.model.table import SafetyTable
@@ -81,6 +82,7 @@ class ReplayOptions:
     realtime: bool = False
     interface: str | None = None         # None: python-can virtual, in-process ECU
     channel: str | None = None
+    radar_channel: str | None = None     # a vehicle whose radar has its own bus: that bus's channel (None: a private one)
     external_ecu: bool = False           # the ECU is another process on (interface, channel)
     stop_on_collision: bool = False
     disengaged: str = "driver"           # ECU not engaged: the recorded 'driver' drives, or the vehicle follows the 'ramp'
@@ -229,23 +231,43 @@ def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = No
     except PeriodError as exc:
         raise HarnessError(str(exc)) from None
     lead = lead or LeadTrajectory(drive)
+    # a vehicle whose radar has a bus of its own (the RAV4 TSS2's tracks) gets a second pair: the
+    # car side sends the tracks there, the in-process ECU reads both (fs_ecu.can.merged_bus)
+    radar_bus = get_vehicle(opt.vehicle).radar_bus
+    if radar_bus and opt.external_ecu and opt.radar_channel is None:
+        raise HarnessError(f"--vehicle {opt.vehicle} has its radar on a bus of its own: an external ECU needs "
+                           "--radar-channel (the channel its --radar-channel reads)")
     buses = BusPair.open(opt.interface or "virtual", opt.channel, prefix="fs-hil", with_ecu=not opt.external_ecu,
                          preserve_timestamps=True, hook=opt.bus_hook)
+    radar = None
     logger = None
+    ecu_bus: can.BusABC | None = None
     try:
+        extra: dict[str, Any] = {}
+        ecu_bus = buses.ecu
+        if radar_bus:
+            radar = BusPair.open(opt.interface or "virtual", opt.radar_channel, prefix="fs-hil-radar",
+                                 with_ecu=not opt.external_ecu, preserve_timestamps=True)
+            extra["radar_bus"] = radar.car
+            if ecu_bus is not None and radar.ecu is not None:
+                ecu_bus = MergedBus(ecu_bus, radar.ecu)
         logger = can.Logger(opt.log_path) if opt.log_path else None
         node = None
         loop_cls: type = hil_vehicle(opt.vehicle).make_loop(ReplayLoop)
-        if buses.ecu is not None:
+        if ecu_bus is not None:
             interface = make_interface(opt.vehicle, setup.config)
-            node = EcuNode(buses.ecu, setup.config, setup.table, allow_unverified=setup.allow_unverified,
+            node = EcuNode(ecu_bus, setup.config, setup.table, allow_unverified=setup.allow_unverified,
                            interface=interface)
-        loop = loop_cls(drive, setup, opt, lead, buses.car, node, periods, logger, label or setup.config.name)
+        loop = loop_cls(drive, setup, opt, lead, buses.car, node, periods, logger, label or setup.config.name, **extra)
         return loop.run()
     finally:
         if logger is not None:
             logger.stop()
+        if isinstance(ecu_bus, MergedBus):
+            ecu_bus.shutdown()   # both ECU endpoints (each pair's shutdown below is then a no-op for them)
         buses.shutdown()
+        if radar is not None:
+            radar.shutdown()
 
 
 class _BitFlipper:

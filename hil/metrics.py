@@ -29,7 +29,8 @@ from fs_ecu.logs.drive import Drive
 from .harness import ReplayResult
 from .quality import limit_cycle_metrics
 
-__all__ = ["replay_metrics", "human_metrics", "headway_by_speed", "SPEED_BINS", "MIN_HEADWAY_SPEED"]
+__all__ = ["replay_metrics", "human_metrics", "headway_by_speed", "panda_metrics", "PANDA_KEYS", "SPEED_BINS",
+           "MIN_HEADWAY_SPEED"]
 
 MIN_HEADWAY_SPEED = 5.0
 SPEED_BINS = (5.0, 10.0, 15.0, 20.0, 25.0, 35.0)
@@ -122,9 +123,32 @@ def replay_metrics(res: ReplayResult, drive: Drive) -> dict[str, Any]:
     out["frames_received"] = fr["received"]
     out["frames_rejected"] = fr["rejected"]
     out["frames_lost"] = fr["lost"]
+    out.update(panda_metrics(fr))
     out["wall_s"] = _f(res.wall_s, 2)
     out["sim_per_wall"] = _f(res.sim_s / res.wall_s, 1) if res.wall_s > 0 else None
     return out
+
+
+#: panda's figures of a vehicle behind a panda (its HIL loop's ``frames['panda']``: panda's own code)
+PANDA_KEYS = ("panda_blocked", "panda_invalid_rx", "panda_relay_malfunction", "panda_rx_checks_valid_from_s",
+              "panda_rx_checks_invalid_ticks", "panda_controls_allowed_share",
+              "panda_controls_allowed_while_cruise_share", "acc_control_rate_hz", "acc_control_max_gap_ms")
+
+
+def panda_metrics(frames: dict[str, Any]) -> dict[str, Any]:
+    """panda's blocked TX, invalid RX, relay, RX checks and controls allowed; ACC_CONTROL's timing (or nothing)."""
+    p = frames.get("panda")
+    if not p or not p.get("available"):
+        return {}
+    acc = frames.get("acc_control", {})
+    t0 = p["rx_checks_valid_from"]
+    return {"panda_blocked": p["blocked_total"], "panda_invalid_rx": p["invalid_rx_total"],
+            "panda_relay_malfunction": p["relay_malfunction"],
+            "panda_rx_checks_valid_from_s": None if t0 is None else _f(t0 - p.get("t_first", 0.0), 3),
+            "panda_rx_checks_invalid_ticks": p["rx_checks_invalid_ticks"],
+            "panda_controls_allowed_share": _f(p["controls_allowed_share"], 4),
+            "panda_controls_allowed_while_cruise_share": _f(p["controls_allowed_while_cruise_share"], 4),
+            "acc_control_rate_hz": acc.get("rate_hz"), "acc_control_max_gap_ms": acc.get("max_gap_ms")}
 
 
 def human_metrics(drive: Drive) -> dict[str, Any]:

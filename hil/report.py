@@ -25,7 +25,7 @@ from fs_ecu.model.atomic import atomic_output
 from .comparison import Comparison
 from .harness import EcuSetup, ReplayOptions, ReplayResult, resolve_ecu, run_replay, sensor_note
 from .lead import LeadTrajectory
-from .metrics import human_metrics, replay_metrics
+from .metrics import PANDA_KEYS, human_metrics, replay_metrics
 
 __all__ = ["run_comparison", "resolve_columns", "format_table", "write_report", "report_file", "ROWS",
            "Comparison"]
@@ -90,6 +90,15 @@ ROWS: tuple[tuple[str, str], ...] = (
     ("frames_received", "frames received (accepted)"),
     ("frames_rejected", "frames rejected"),
     ("frames_lost", "frames lost"),
+    ("panda_blocked", "panda: TX blocked"),
+    ("panda_invalid_rx", "panda: RX invalid"),
+    ("panda_relay_malfunction", "panda: relay malfunction"),
+    ("panda_rx_checks_valid_from_s", "panda: RX checks valid from (s)"),
+    ("panda_rx_checks_invalid_ticks", "panda: RX-check invalid ticks"),
+    ("panda_controls_allowed_share", "panda: controls allowed after engaging"),
+    ("panda_controls_allowed_while_cruise_share", "panda: controls allowed while cruise on"),
+    ("acc_control_rate_hz", "ACC_CONTROL rate (Hz)"),
+    ("acc_control_max_gap_ms", "ACC_CONTROL max gap (ms)"),
     ("sim_per_wall", "replay speed (sim s / wall s)"),
 )
 
@@ -140,7 +149,9 @@ def _cell(v: Any) -> str:
 def format_table(cmp: Comparison) -> str:
     cols = list(cmp.metrics)
     head = ["metric"] + cols
-    rows = [[label] + [_cell(cmp.metrics[c].get(key)) for c in cols] for key, label in ROWS]
+    # panda's rows only where a column ran behind a panda
+    rows = [[label] + [_cell(cmp.metrics[c].get(key)) for c in cols] for key, label in ROWS
+            if key not in PANDA_KEYS or any(cmp.metrics[c].get(key) is not None for c in cols)]
     # the guard note is long: print it below the table instead
     rows = [r for r in rows if r[0] != "guard"]
     widths = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]

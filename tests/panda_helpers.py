@@ -108,24 +108,13 @@ def car_log(duration: float = 6.0, *, cruise: tuple[Interval, ...] = ((3.0, math
 
 
 # ------------------------------------------------------------------ the RAV4 HIL
-#: what fs-ecu's RAV4 interface sends (ACC_CONTROL, STEERING_LKA, LKAS_HUD): the HIL's log does not
-#: record a frame's direction, so these IDs are the ECU's
-ECU_IDS = frozenset({0x343, 0x2E4, 0x412})
 TRACK_IDS = range(0x180, 0x1A0)         # TRACK_A_0..15, TRACK_B_0..15: the radar's own bus on a TSS2 car
-
-
-def two_bus(msg: can.Message) -> int:
-    """The TSS2 layout: the radar's tracks on bus 1, the rest on bus 0 (the HIL plays both on one)."""
-    return 1 if msg.arbitration_id in TRACK_IDS else 0
-
-
-def one_bus(msg: can.Message) -> int:
-    return 0
 
 
 def record_hil_log(path: str, seconds: float = 45.0) -> list[can.Message]:
     """The RAV4 HIL over the demo drive with fs-ecu's ECU: engaged at 3 s, gas at 15-17 s, a brake at 25 s
-    (cruise cancelled, engaged again 3 s after the release); the bus log read back."""
+    (cruise cancelled, engaged again 3 s after the release); the bus log read back, each frame with
+    its bus (``channel``) and direction (``is_rx``)."""
     from hil.drives import load_drive
     from hil.harness import ReplayOptions, resolve_ecu, run_replay
     from hil.vehicles.toyota_rav4_tss2.loop import DriverScript
@@ -135,3 +124,48 @@ def record_hil_log(path: str, seconds: float = 45.0) -> list[can.Message]:
     res = run_replay(load_drive(f"demo@0:{seconds:g}"), resolve_ecu("toyota_rav4_tss2", "default"), opt)
     assert res.frames["lost"] == 0
     return list(can.LogReader(path))
+
+
+class PandaFeed:
+    """panda's own code fed frame by frame by a test that plays the car and the ECU itself.
+
+    `rx(msg)`: a frame of the car's (the tracks on the radar's bus 1, the rest on bus 0);
+    `tx(msg)`: a frame the ECU sends (bus 0): True if panda sends it on. `clock()` is the time of
+    a frame (default: its timestamp). `report()` is the verdict so far as plain data.
+    """
+
+    def __init__(self, clock: Callable[[], float] | None = None) -> None:
+        from hil.panda_safety import LogJudge
+        self.judge = LogJudge(panda_or_skip(), clock=clock)
+
+    def rx(self, msg: can.Message) -> bool:
+        msg.channel, msg.is_rx = (1 if msg.arbitration_id in TRACK_IDS else 0), True
+        v = self.judge.judge(msg)
+        return v is not None and v.ok
+
+    def tx(self, msg: can.Message) -> bool:
+        msg.channel, msg.is_rx = 0, False
+        v = self.judge.judge(msg)
+        return v is not None and v.ok
+
+    @property
+    def verdict(self):
+        return self.judge.verdict
+
+    def report(self) -> dict:
+        return self.judge.verdict.as_dict()
+
+
+def assert_panda_clean(p: dict, *, actuated: bool | None = True, allowed_share: float | None = None) -> None:
+    """A run's panda figures (a HIL result's ``frames['panda']`` or :meth:`PandaFeed.report`): nothing
+    blocked, no invalid RX, no relay malfunction, the RX checks valid from the first tick on; with
+    `actuated`, some ACCEL_CMD != 0 went out (False: none did); `allowed_share`: controls allowed
+    on at least that share of the TX frames while the car's cruise was engaged."""
+    if p.get("available") is False:
+        pytest.skip(f"panda's safety code cannot be built here: {p.get('note')}")
+    assert p["blocked_total"] == 0 and p["invalid_rx_total"] == 0 and not p["relay_malfunction"], p
+    assert p["rx_checks_invalid_ticks"] == 0, p
+    if actuated is not None and "nonzero_accel_frames" in p:
+        assert (p["nonzero_accel_frames"] > 0) is actuated, p
+    if allowed_share is not None:
+        assert p["controls_allowed_while_cruise_share"] >= allowed_share, p

@@ -19,6 +19,8 @@ import can
 import pytest
 
 CHANNEL = os.environ.get("FS_ECU_VCAN_CHANNEL", "vcan0")
+#: a second vcan for a vehicle whose radar has its own bus (the RAV4 TSS2's tracks)
+RADAR_CHANNEL = os.environ.get("FS_ECU_VCAN_RADAR_CHANNEL", "vcan1")
 IN_VM = os.environ.get("FS_ECU_VCAN_MODE") == "vm"
 RECV_TIMEOUT = 5.0          # a frame that is on its way arrives well within this, even in the VM
 QUIET = 0.3                 # how long "nothing arrives" is watched

@@ -16,7 +16,7 @@ import pytest
 
 from hil.panda_safety import (LogJudge, LogVerdict, PandaSafety, PandaSafetyError, PandaSafetyUnavailable, build,
                               bus_by_channel, judge_log, openpilot_safety, tx_ids, verdicts)
-from panda_helpers import ACC_HZ, ECU_IDS, PLATFORM, car_log, one_bus, panda_or_skip, record_hil_log, two_bus
+from panda_helpers import ACC_HZ, PLATFORM, car_log, panda_or_skip, record_hil_log
 
 ENGAGE_S = 3.0
 
@@ -263,8 +263,18 @@ def hil_log(tmp_path_factory: pytest.TempPathFactory) -> list[can.Message]:
     return record_hil_log(str(tmp_path_factory.mktemp("hil") / "rav4.asc"))
 
 
+ECU_IDS = frozenset({0x343, 0x2E4, 0x412, 0x191})
+
+
+def test_the_hil_log_records_each_frames_bus_and_direction(hil_log: list[can.Message]) -> None:
+    where = {(m.channel, m.is_rx, m.arbitration_id in ECU_IDS and not m.is_rx) for m in hil_log}
+    tracks = {m.arbitration_id for m in hil_log if m.channel == 1}
+    assert where == {(0, True, False), (1, True, False), (0, False, True)}
+    assert tracks and min(tracks) >= 0x180 and max(tracks) < 0x1A0            # the radar's bus: its tracks only
+
+
 def test_the_real_code_passes_the_ecus_frames_on_the_two_bus_layout(hil_log: list[can.Message]) -> None:
-    v = judge_log(hil_log, panda_or_skip(), bus_of=two_bus, is_tx=tx_ids(ECU_IDS))
+    v = judge_log(hil_log, panda_or_skip())        # each frame's bus and direction as the log recorded them
     assert v.tx_frames > 3000 and not v.relay_malfunction
     assert v.blocked_total == 0 and v.invalid_rx_total == 0, (v.first_blocked, v.first_invalid_rx)
     assert v.rx_checks_valid_from == 1.0 and v.rx_checks_invalid_ticks == 0
@@ -275,10 +285,25 @@ def test_the_real_code_passes_the_ecus_frames_on_the_two_bus_layout(hil_log: lis
 
 
 def test_the_one_bus_layout_is_a_relay_malfunction(hil_log: list[can.Message]) -> None:
-    v = judge_log(hil_log, panda_or_skip(), bus_of=one_bus, is_tx=tx_ids(ECU_IDS))
+    v = judge_log(hil_log, panda_or_skip(), bus_of=lambda _m: 0)     # the same frames, every one on bus 0
     assert v.relay_malfunction and v.relay_malfunction_frame == (0, 0x191) and v.relay_malfunction_at == 2.0
-    later = sum(1 for m in hil_log if m.arbitration_id in ECU_IDS and m.timestamp >= 2.0)
+    later = sum(1 for m in hil_log if not m.is_rx and m.timestamp >= 2.0)
     assert v.blocked_total == later > 3000
+
+
+def test_the_hils_car_side_on_one_bus_is_flagged() -> None:
+    """The car side with no radar bus puts the tracks on bus 0: panda's relay check flags it at once."""
+    from hil.vehicles.toyota_rav4_tss2.carside import ToyotaVehicleSide
+
+    judge = LogJudge(panda_or_skip())
+    with can.Bus(interface="virtual", channel="one-bus-car", receive_own_messages=False) as bus:
+        side = ToyotaVehicleSide(bus, log=judge)
+        assert side.radar_bus_no == 0
+        for k in range(60):
+            t = k * 0.05
+            side.send_tracks([(30.0, 0.0, 0.0), (40.0, 3.5, 0.0)], t)
+    v = judge.finish(3.0)
+    assert v.relay_malfunction and v.relay_malfunction_frame == (0, 0x191)
 
 
 # ------------------------------------------------------------------ the command

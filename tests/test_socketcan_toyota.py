@@ -13,8 +13,9 @@ import can
 import numpy as np
 import pytest
 
-from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota
-from socketcan_helpers import CHANNEL, cli_argv
+from hil.panda_safety import judge_log
+from panda_helpers import assert_panda_clean, panda_or_skip
+from socketcan_helpers import CHANNEL, RADAR_CHANNEL, cli_argv
 
 DRIVE = "hard_brake@20:32"      # 12 s: the driver engages at 3 s, the lead's hard stop at 30 s
 ACC_ID = 0x343
@@ -33,17 +34,17 @@ def _wait_for_acc(interface: str, channel: str, proc: subprocess.Popen, timeout:
         probe.shutdown()
 
 
-def _two_processes(tmp: Path, interface: str, channel: str) -> tuple[dict, list[can.Message], str]:
+def _two_processes(tmp: Path, interface: str, channel: str, radar: str) -> tuple[dict, list[can.Message], str]:
     ecu_log = tmp / "ecu.log"
     ecu = subprocess.Popen(cli_argv("fs-ecu", "fs_ecu.cli") + [
         "run", "--vehicle", "toyota_rav4_tss2", "--interface", interface, "--channel", channel,
-        "--log", str(ecu_log)], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        "--radar-channel", radar, "--log", str(ecu_log)], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         _wait_for_acc(interface, channel, ecu)
         out = tmp / "out"
         res = subprocess.run(cli_argv("fs-hil", "hil.cli") + [
             "replay", DRIVE, "--vehicle", "toyota_rav4_tss2", "--interface", interface, "--channel", channel,
-            "--realtime", "--no-plots", "--quiet", "--out", str(out)],
+            "--radar-channel", radar, "--realtime", "--no-plots", "--quiet", "--out", str(out)],
             capture_output=True, text=True, timeout=300, stdin=subprocess.DEVNULL)
         assert res.returncode == 0, res.stdout + res.stderr
         time.sleep(0.3)
@@ -58,7 +59,7 @@ def _two_processes(tmp: Path, interface: str, channel: str) -> tuple[dict, list[
     return json.loads((out / "metrics.json").read_text()), list(can.LogReader(str(ecu_log))), ecu_out
 
 
-def _check(data: dict, frames: list[can.Message], timing: bool = True) -> None:
+def _check(data: dict, frames: list[can.Message], radar: str, timing: bool = True) -> None:
     """The two processes' run: the protocol always; with `timing`, also the ECU's pace (engaged most of
     the drive, ACC_CONTROL at its rate). Without: the vcan0 run inside the QEMU/TCG VM, whose guest
     Python is ~20x slower (the ECU ran up to 170 ms late there) and a late ECU finds its inputs stale
@@ -68,8 +69,7 @@ def _check(data: dict, frames: list[can.Message], timing: bool = True) -> None:
     col, fr = data["columns"]["modified_fs"], data["frames"]["modified_fs"]
     assert data["setup"]["modified_fs"]["external_ecu"] is True
     assert col["collisions"] == 0 and col["engaged_share"] > (0.5 if timing else 0.0), col  # the other process drove
-    assert fr["panda"]["blocked_total"] == 0 and fr["panda"]["rx_faults_total"] == 0, fr["panda"]
-    assert fr["panda"]["nonzero_accel_frames"] > 0
+    assert_panda_clean(fr["panda"])             # panda's own code, live in the HIL, on both buses
     assert fr["from_ecu"]["rejected_total"] == 0
     # the ECU's own log (its clock): ACC_CONTROL at 33.3 Hz +-5 %, every frame panda-clean. A gap is
     # bounded at 100 ms (three periods): two processes on a loaded 2-core host miss a 30 ms slot
@@ -80,10 +80,9 @@ def _check(data: dict, frames: list[can.Message], timing: bool = True) -> None:
         assert abs(rate - 100 / 3) <= 0.05 * 100 / 3 and np.diff(t).max() <= 0.100, (rate, np.diff(t).max())
     else:                                   # sent continuously from start to shutdown, however late
         assert t.size > 0.5 * (t[-1] - t[0]) * 100 / 3, (t.size, t[-1] - t[0])
-    panda = PandaToyota()
-    for m in frames:
-        panda.on_message_received(m)
-    assert panda.report()["blocked_total"] == 0
+    # the ECU's own log: its frames (TX) and what it read (RX), the tracks on the radar's channel
+    v = judge_log(frames, panda_or_skip(), bus_of=lambda m: 1 if m.channel == radar else 0)
+    assert v.blocked_total == 0 and not v.relay_malfunction, v.first_blocked
 
 
 def test_two_processes_on_udp_multicast(tmp_path: Path) -> None:
@@ -92,11 +91,12 @@ def test_two_processes_on_udp_multicast(tmp_path: Path) -> None:
         can.Bus(interface="udp_multicast", channel=channel).shutdown()
     except Exception as exc:  # no msgpack, no multicast route, sandbox without sockets...
         pytest.skip(f"python-can udp_multicast unavailable here: {type(exc).__name__}: {exc}")
-    data, frames, _ = _two_processes(tmp_path, "udp_multicast", channel)
-    _check(data, frames)
+    radar = channel.rsplit(".", 1)[0] + f".{(int(channel.rsplit('.', 1)[1]) % 254) + 1}"
+    data, frames, _ = _two_processes(tmp_path, "udp_multicast", channel, radar)
+    _check(data, frames, radar)
 
 
 @pytest.mark.socketcan
 def test_two_processes_on_vcan0(tmp_path: Path) -> None:
-    data, frames, _ = _two_processes(tmp_path, "socketcan", CHANNEL)
-    _check(data, frames, timing=False)
+    data, frames, _ = _two_processes(tmp_path, "socketcan", CHANNEL, RADAR_CHANNEL)
+    _check(data, frames, RADAR_CHANNEL, timing=False)

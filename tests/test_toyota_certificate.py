@@ -24,6 +24,7 @@ from hil.metrics import replay_metrics
 from hil.synthetic import builtin_drive
 from offline_reach.certify.core import BIT_W, certify, config_of_table, read_certificate
 from offline_reach.certify.params import CertifyParams
+from panda_helpers import assert_panda_clean
 
 pytest.importorskip("opendbc", reason="the RAV4 layouts need opendbc (the `toyota` extra)")
 
@@ -162,9 +163,8 @@ def _oc_episodes(off, tr: dict, inside: np.ndarray) -> dict[str, int]:
 
 def _replay(drive):
     res = run_replay(drive, SETUP, ReplayOptions(vehicle=NAME, lag_s=0.0))
-    p = res.frames["panda"]
-    assert p["blocked_total"] == 0 and p["rx_faults_total"] == 0, p
-    assert p["nonzero_accel_frames"] > 0 and res.frames["lost"] == 0
+    assert_panda_clean(res.frames["panda"])
+    assert res.frames["lost"] == 0
     assert replay_metrics(res, drive)["collisions"] == 0
     return res, res.trace
 

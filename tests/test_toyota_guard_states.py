@@ -25,7 +25,7 @@ pytest.importorskip("opendbc", reason="the RAV4 layouts need opendbc (the `toyot
 
 from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import ACTUATING_GUARD_STATES, GUARD_ACTUATION  # noqa: E402
 from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface  # noqa: E402
-from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota  # noqa: E402
+from panda_helpers import PandaFeed  # noqa: E402
 from toyota_helpers import Car  # noqa: E402
 
 #: the rule, written out here (not read from the code): the states whose command goes out
@@ -71,7 +71,7 @@ def _accel_cmd(guard: GuardState, state: EcuState, engaged: bool, condition: str
     """(ACCEL_CMD, CANCEL_REQ) of the one command cycle at the end of: the driver engaging with every
     condition fine (the core NOMINAL, braking at 1 m/s^2), then 0.18 s of `condition`'s frames."""
     itf = ToyotaRav4Tss2Interface(CFG)
-    panda = PandaToyota()
+    panda = PandaFeed()
     acc = itf.output("ACC_CONTROL")
     opts = dict(CONDITIONS[condition])
     never = opts.pop("cruise_never", False)
@@ -82,6 +82,7 @@ def _accel_cmd(guard: GuardState, state: EcuState, engaged: bool, condition: str
         for msg in _frames(t, **frame_opts):
             itf.receive(msg, t)
             panda.rx(msg)
+        panda.rx(CAR.frame("STEER_TORQUE_SENSOR", t))   # one of panda's RX checks, not an input
         itf.car_state(t)
         if cc is None:
             return None

@@ -10,6 +10,7 @@ from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.states import EcuState, Inhibit
 from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import AccelLimits, ToyotaAccel
 from toyota_helpers import Rig
+from panda_helpers import assert_panda_clean
 
 PERIOD = 0.03
 
@@ -29,8 +30,7 @@ def _engaged(rig: Rig, seconds: float = 1.5, **state) -> list:
 
 
 def _clean(rig: Rig) -> None:
-    rep = rig.panda.report()
-    assert rep["blocked_total"] == 0 and rep["rx_faults_total"] == 0, rep
+    assert_panda_clean(rig.panda.report(), actuated=None)
 
 
 def test_zero_until_the_driver_engages_then_the_vehicle_law(rig: Rig) -> None:
@@ -95,7 +95,7 @@ def test_bad_checksum_cancels_and_is_counted(rig: Rig) -> None:
     assert out[0][1]["ACCEL_CMD"] == 0.0 and out[0][1]["CANCEL_REQ"] == 1
     assert rig.itf.accel.faults["inputs"] == 1
     # the panda itself saw the corrupt PCM_CRUISE: an RX fault on its side too (expected here)
-    assert rig.panda.rx_faults == {"0x1D2 checksum": 1}
+    assert rig.panda.verdict.invalid_rx == {0x1D2: 1}
 
 
 def test_stale_pcm_cruise_cancels(rig: Rig) -> None:

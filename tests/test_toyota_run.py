@@ -43,3 +43,22 @@ def test_run_with_a_radar_channel(capsys) -> None:
     err = capsys.readouterr().err
     assert rc == 0 and "vehicle=toyota_rav4_tss2 profile=toyota_rav4_tss2" in err and '"ACC_CONTROL"' in err
     assert ecu_main(["run", "--vehicle", "nope", "--interface", "virtual", "--channel", "x", "--duration", "0.1"]) == 2
+
+
+def test_run_without_a_radar_channel_is_a_clear_error(capsys) -> None:
+    rc = ecu_main(["run", "--vehicle", "toyota_rav4_tss2", "--interface", "virtual", "--channel", virtual_channel("c"),
+                   "--duration", "0.3"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "--radar-channel" in err, err
+
+
+def test_run_takes_the_radar_channel_from_the_can_config(tmp_path, capsys) -> None:
+    cfg = tmp_path / "can.ini"
+    cfg.write_text(f"[default]\ninterface = virtual\nchannel = {virtual_channel('c')}\n"
+                   f"radar_channel = {virtual_channel('r')}\n")
+    rc = ecu_main(["run", "--vehicle", "toyota_rav4_tss2", "--can-config", str(cfg), "--duration", "0.3"])
+    err = capsys.readouterr().err
+    assert rc == 0 and '"ACC_CONTROL"' in err, err
+    # a vehicle with one bus refuses a radar channel on the command line
+    assert ecu_main(["run", "--interface", "virtual", "--channel", virtual_channel("c"), "--radar-channel", "r",
+                     "--duration", "0.1"]) == 2

@@ -20,6 +20,7 @@ from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
 from fs_ecu.model.config import load_config
 from fs_ecu.model.controller import follower_stopper
 from toyota_helpers import Car, Rig
+from panda_helpers import assert_panda_clean
 
 SET_KPH = 60.0
 SET_MPS = SET_KPH / 3.6
@@ -34,8 +35,7 @@ def rig():
 
 
 def _clean(rig: Rig) -> None:
-    rep = rig.panda.report()
-    assert rep["blocked_total"] == 0 and rep["rx_faults_total"] == 0, rep
+    assert_panda_clean(rig.panda.report(), actuated=None)
 
 
 def _drive(rig: Rig, seconds: float, kph: float, **state) -> tuple[float, list[float], list[float]]:
@@ -145,8 +145,7 @@ def test_hil_driver_sets_the_speed_at_engagement_and_the_car_never_exceeds_it(tm
     res = run_replay(drive, resolve_ecu("toyota_rav4_tss2", "default"),
                      ReplayOptions(vehicle="toyota_rav4_tss2", log_path=str(log),
                                    driver=DriverScript(set_speed_kph=SET_KPH)))
-    p = res.frames["panda"]
-    assert p["blocked_total"] == 0 and p["rx_faults_total"] == 0 and p["nonzero_accel_frames"] > 0
+    assert_panda_clean(res.frames["panda"])
     tr = res.trace
     on = tr["engaged"] == 1
     assert drive.ego_speed.max() > SET_MPS + 5.0 and on.mean() > 0.9

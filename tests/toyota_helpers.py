@@ -63,13 +63,14 @@ class Car:
 
 
 class Rig:
-    """The RAV4 interface in a lockstep EcuNode on a virtual bus; every frame also through PandaToyota."""
+    """The RAV4 interface in a lockstep EcuNode on a virtual bus; every frame also through panda's own code
+    (:class:`panda_helpers.PandaFeed`: the tracks on the radar's bus, the rest on bus 0)."""
 
     def __init__(self, allow_unverified: bool = True, table=None) -> None:
         from fs_ecu.ecu.node import EcuNode
         from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
         from fs_ecu.model.config import load_config
-        from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota
+        from panda_helpers import PandaFeed
         from hil.vehicle_side import virtual_channel
 
         self.config = load_config("toyota_rav4_tss2")
@@ -79,7 +80,7 @@ class Rig:
         self.itf = ToyotaRav4Tss2Interface(self.config)
         self.node = EcuNode(self.ecu_bus, self.config, table, allow_unverified=allow_unverified, interface=self.itf)
         self.car = Car()
-        self.panda = PandaToyota()
+        self.panda = PandaFeed()
         self.acc: list[tuple[float, dict[str, float]]] = []
         self.t = 0.0
 
@@ -90,6 +91,8 @@ class Rig:
         for msg in frames + list(extra):
             self.car_bus.send(msg)
             self.panda.rx(msg)
+        # not an input of the ECU's (its filters drop it on the car), but one of panda's RX checks
+        self.panda.rx(self.car.frame("STEER_TORQUE_SENSOR", t))
         self.node.service(t)
         while (msg := self.car_bus.recv(timeout=0)) is not None:
             msg.timestamp = t

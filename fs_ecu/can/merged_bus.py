@@ -4,7 +4,9 @@ Why: on some TSS2 cars the radar's tracks arrive on a second CAN channel, while 
 (:class:`fs_ecu.ecu.node.EcuNode`) reads one bus. Frames from both are returned in arrival
 order as far as polling can tell (each bus is drained without blocking first, then the wait
 alternates in slices of ``slice_s``); every send goes to the primary (car) bus, which is the
-only one the ECU transmits on. Received frames keep their own ``channel``.
+only one the ECU transmits on. Received frames keep their own ``channel``; one that arrives
+without (python-can's udp_multicast carries none) gets the channel of the bus it came from when
+`channels` names them, so a log of the merged stream still knows each frame's bus.
 """
 
 from __future__ import annotations
@@ -20,8 +22,10 @@ __all__ = ["MergedBus"]
 class MergedBus(can.BusABC):
     """recv from `primary` and `secondary`, send on `primary`; shutdown closes both."""
 
-    def __init__(self, primary: can.BusABC, secondary: can.BusABC, slice_s: float = 0.001, **kwargs: Any) -> None:
+    def __init__(self, primary: can.BusABC, secondary: can.BusABC, slice_s: float = 0.001,
+                 channels: tuple[Any, Any] | None = None, **kwargs: Any) -> None:
         self.primary, self.secondary = primary, secondary
+        self._channel_of = {id(primary): channels[0], id(secondary): channels[1]} if channels else {}
         self.slice_s = float(slice_s)
         self._turn = 0
         super().__init__(channel=f"{primary.channel_info}+{secondary.channel_info}", **kwargs)
@@ -35,7 +39,7 @@ class MergedBus(can.BusABC):
         for bus in buses:
             msg = bus.recv(timeout=0)
             if msg is not None:
-                return msg, True
+                return self._tag(msg, bus), True
         if timeout == 0:
             return None, True
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -46,9 +50,14 @@ class MergedBus(can.BusABC):
                     wait = min(wait, max(deadline - time.monotonic(), 0.0))
                 msg = bus.recv(timeout=wait)
                 if msg is not None:
-                    return msg, True
+                    return self._tag(msg, bus), True
             if deadline is not None and time.monotonic() >= deadline:
                 return None, True
+
+    def _tag(self, msg: can.Message, bus: can.BusABC) -> can.Message:
+        if msg.channel is None and self._channel_of:
+            msg.channel = self._channel_of[id(bus)]
+        return msg
 
     def shutdown(self) -> None:
         try:

@@ -42,7 +42,7 @@ class Vehicle:
     name: str
     make: Callable[[EcuConfig], VehicleInterface]   # config -> the interface (ConfigError: it does not fit)
     default_profile: str                            # the profile it runs when no --config is given
-    radar_bus: bool = False                         # its radar may sit on a bus of its own (--radar-channel)
+    radar_bus: bool = False                         # its radar's tracks are on a bus of their own (--radar-channel)
     summary: str = ""                               # one line for --help
 
 

@@ -10,12 +10,17 @@ from types import MappingProxyType
 
 __all__ = ["PT_DBC", "RADAR_DBC", "KPH", "N_TRACKS", "RX_PERIODS", "WHEEL_TOL_KPH", "WHEEL_TOL_REL",
            "MIN_TRACK_DIST_M", "MAX_TRACK_REL_MPS", "ACC", "LKA", "HUD", "CMD_PERIOD_S", "LKA_PERIOD_S",
-           "HUD_PERIOD_S", "HUD_SIGNALS", "LKA_SIGNALS", "DEFAULT_PROFILE"]
+           "HUD_PERIOD_S", "HUD_SIGNALS", "LKA_SIGNALS", "DEFAULT_PROFILE", "OPENDBC_PLATFORM", "BUSES"]
 
 #: opendbc's powertrain (generated) and radar DBCs of this car
 PT_DBC, RADAR_DBC = "toyota_nodsu_pt_generated", "toyota_tss2_adas"
 #: the profile this vehicle runs without --config (its closed loop, its table)
 DEFAULT_PROFILE = "toyota_rav4_tss2"
+#: opendbc's name of this car (its panda safety mode and param come from opendbc's CarInterface)
+OPENDBC_PLATFORM = "TOYOTA_RAV4_TSS2"
+#: the car's buses as panda numbers them: the powertrain (where the ECU sends) and the radar's own
+#: (the tracks, 0x180-0x19F: on bus 0 TRACK_B_1 would be 0x191, STEERING_LTA, a relay-checked address)
+BUSES = MappingProxyType({"powertrain": 0, "radar": 1})
 
 # ------------------------------------------------------------------ receive
 KPH = 1.0 / 3.6

@@ -1,4 +1,4 @@
-"""The RAV4 TSS2's side of the bus in the HIL: the car's frames out, ACC_CONTROL & co. in.
+"""The RAV4 TSS2's side of the buses in the HIL: the car's frames out, ACC_CONTROL & co. in.
 
 :class:`ToyotaVehicleSide` is a :class:`hil.vehicle_side.VehicleSide` whose codec speaks
 opendbc's Toyota layouts (Toyota checksum, STEERING_LKA's rolling counter, no E2E counter
@@ -6,6 +6,13 @@ otherwise). It sends what the car sends, at the car's rates (:data:`CAR_PERIODS`
 frames panda checks at panda's rates, SPEED, PCM_CRUISE_2 and the radar at 20 Hz); each message
 keeps its own schedule on the simulated clock, so a rate that is no whole number of ticks
 (0x0AA's 83 Hz on 10 ms ticks) still averages right.
+
+Two buses, as the car is wired behind a panda (docs/toyota_rav4.md): the powertrain frames on
+panda's bus 0 (:data:`PT_BUS`), where the ECU sends; the radar's tracks on their own bus
+(:data:`RADAR_BUS`). On bus 0 a track ID would collide with the ECU's own addresses (TRACK_B_1
+is 0x191, STEERING_LTA), which panda takes for a failed relay. Every frame reaches the log with
+its bus as python-can's ``channel`` (an int: ASC and BLF write it as their channel number) and
+its direction (``is_rx`` False for the ECU's frames), so a replay of the log knows where it was.
 """
 
 from __future__ import annotations
@@ -18,12 +25,16 @@ import can
 from fs_ecu.can.codec import CodecStats, Reject
 from fs_ecu.can.motorola import MotorolaLayout
 from fs_ecu.can.opendbc_dbc import merged_database
-from fs_ecu.vehicles.toyota_rav4_tss2.values import N_TRACKS, PT_DBC, RADAR_DBC
+from fs_ecu.vehicles.toyota_rav4_tss2.values import BUSES, N_TRACKS, PT_DBC, RADAR_DBC
 from fs_ecu.vehicles.toyota_rav4_tss2.checksum import toyota_checksum
 
 from hil.vehicle_side import VehicleSide
 
-__all__ = ["ToyotaCarCodec", "ToyotaVehicleSide", "CAR_PERIODS", "ECU_MESSAGES"]
+__all__ = ["ToyotaCarCodec", "ToyotaVehicleSide", "CAR_PERIODS", "ECU_MESSAGES", "PT_BUS", "RADAR_BUS", "BUS_NAMES"]
+
+#: panda's bus numbers of the car's buses (the vehicle's BUSES)
+PT_BUS, RADAR_BUS = BUSES["powertrain"], BUSES["radar"]
+BUS_NAMES = {n: name for name, n in BUSES.items()}
 
 #: the car's frames and their periods (s): panda's rx checks (opendbc safety/modes/toyota.h) and the rest
 CAR_PERIODS = {"WHEEL_SPEEDS": 1 / 83.0, "STEER_TORQUE_SENSOR": 1 / 50.0, "PCM_CRUISE": 1 / 33.0,
@@ -74,16 +85,59 @@ class ToyotaCarCodec:
 
 
 class ToyotaVehicleSide(VehicleSide):
-    """The RAV4 on one bus endpoint; `send_due(t, state)` sends every frame due at `t`."""
+    """The RAV4 on its powertrain bus endpoint (`bus`) and its radar's (`radar_bus`).
+
+    `radar_bus` None puts the tracks on the powertrain bus: the one-bus layout no panda-equipped
+    car has, kept only so that a test can show panda refusing it (relay malfunction).
+    """
 
     TX = tuple(CAR_PERIODS) + TRACKS_A + TRACKS_B
     RX = ECU_MESSAGES
 
-    def __init__(self, bus: can.BusABC, **kwargs: Any) -> None:
+    def __init__(self, bus: can.BusABC, *, radar_bus: can.BusABC | None = None,
+                 log: can.Listener | None = None, **kwargs: Any) -> None:
         super().__init__(bus, **kwargs)
+        self.radar_bus = radar_bus if radar_bus is not None else bus
+        self.radar_bus_no = RADAR_BUS if radar_bus is not None else PT_BUS
+        self._log_frame = log.on_message_received if log is not None else None
+        # the base logs what it receives (the ECU's frames, bus 0) through _log
+        self._log = self._log_ecu_frame if log is not None else None
+        track_ids = {self.codec.frame_id(n) for n in TRACKS_A + TRACKS_B}
+        self._bus_of = {name: (self.radar_bus, self.radar_bus_no) if self.codec.frame_id(name) in track_ids
+                        else (bus, PT_BUS) for name in self.TX}
         self._next = {name: 0.0 for name in CAR_PERIODS}
         self._radar_next = 0.0
         self.acc_id = self.codec.frame_id("ACC_CONTROL")
+
+    def _log_ecu_frame(self, msg: can.Message) -> None:
+        msg.channel, msg.is_rx = PT_BUS, False
+        self._log_frame(msg)   # type: ignore[misc]
+
+    def send(self, name: str, signals: dict[str, float], t: float) -> can.Message | None:
+        """Encode and send one of the car's frames on its bus; None if the bus refused it."""
+        msg = self._encode(name, signals, t)
+        if self._corrupt is not None and self._corrupt(msg):
+            self.corrupted += 1
+        bus, bus_no = self._bus_of[name]
+        try:
+            bus.send(msg)
+        except (can.CanError, OSError) as exc:
+            self.tx_errors += 1
+            if self._on_tx_error is not None:
+                self._on_tx_error(t, exc)
+            return None
+        self.sent[name] += 1
+        if self._log_frame is not None:
+            msg.channel, msg.is_rx = bus_no, True
+            self._log_frame(msg)
+        return msg
+
+    def send_raw(self, msg: can.Message, bus_no: int = PT_BUS) -> None:
+        """A frame as it is (fuzzing, malformed input) on panda's bus `bus_no` (the radar's or bus 0)."""
+        (self.radar_bus if bus_no == self.radar_bus_no else self.bus).send(msg)
+        if self._log_frame is not None:
+            msg.channel, msg.is_rx = bus_no, True
+            self._log_frame(msg)
 
     def accounting(self, ecu_codec: CodecStats | None = None) -> dict[str, Any]:
         """As the base's, but the car's frames the ECU does not take as inputs (TRACK_B, the steering

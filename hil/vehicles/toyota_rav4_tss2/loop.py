@@ -39,9 +39,9 @@ import numpy as np
 
 from fs_ecu.model.vehicle import ego_accel, integrate_speed
 
-from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota
+from fs_ecu.vehicles.toyota_rav4_tss2.values import OPENDBC_PLATFORM
 from hil.plant import Plant
-from hil.vehicles.toyota_rav4_tss2.carside import ToyotaVehicleSide
+from hil.vehicles.toyota_rav4_tss2.carside import BUS_NAMES, RADAR_BUS, ToyotaVehicleSide
 
 __all__ = ["DriverScript", "LaggedPlant", "make_toyota_loop", "default_set_speed_kph"]
 
@@ -113,16 +113,35 @@ class _Tee(can.Listener):
             x.on_message_received(msg)
 
 
+def _panda_judge(clock: Any) -> tuple[Any, str | None]:
+    """panda's own Toyota safety code on the loop's frames (hil.panda_safety), or why it cannot run here."""
+    from hil.panda_safety import LogJudge, PandaSafety, PandaSafetyUnavailable
+    try:
+        return LogJudge(PandaSafety.for_platform(OPENDBC_PLATFORM), clock=clock), None
+    except PandaSafetyUnavailable as exc:
+        return None, str(exc)
+
+
+def _panda_report(judge: Any, note: str | None, t_end: float) -> dict[str, Any]:
+    """panda's figures of the run: blocked TX, invalid RX, RX checks, relay, controls allowed."""
+    if judge is None:
+        return {"available": False, "note": note}
+    v = judge.finish(t_end).as_dict()
+    return {"available": True, **v}
+
+
 def make_toyota_loop(base: type) -> type:
     """The ReplayLoop subclass for the RAV4 (a factory: hil.harness imports this module lazily)."""
 
     class _Loop(base):  # type: ignore[misc, valid-type]
         def __init__(self, drive: Any, setup: Any, opt: Any, lead: Any, bus: can.BusABC, node: Any,
-                     periods: tuple[int, int], logger: can.Listener | None, label: str) -> None:
+                     periods: tuple[int, int], logger: can.Listener | None, label: str, *,
+                     radar_bus: can.BusABC | None = None) -> None:
             super().__init__(drive, setup, opt, lead, bus, node, periods, logger, label)
             self._t = 0.0
-            self.panda = PandaToyota(clock=lambda: self._t)   # one timebase: the loop's
-            self.side = ToyotaVehicleSide(bus, log=_Tee(logger, self.panda), on_tx_error=self._tx_error)
+            self.panda, self.panda_note = _panda_judge(lambda: self._t)   # one timebase: the loop's
+            self.side = ToyotaVehicleSide(bus, radar_bus=radar_bus, log=_Tee(logger, self.panda),
+                                          on_tx_error=self._tx_error)
             p = self.plant
             self.plant = LaggedPlant(p.params, x=p.x, v=p.v, driver=p.driver, lag_s=opt.lag_s)
             self.script: DriverScript = opt.driver or DriverScript()
@@ -141,6 +160,7 @@ def make_toyota_loop(base: type) -> type:
             self.cancel_req = 0
             self.release_standstill = 1
             self.acc_frames = 0
+            self.acc_nonzero = 0
             self.acc_last_t: float | None = None
             self.acc_first_t: float | None = None
             self.acc_max_gap = 0.0
@@ -225,6 +245,8 @@ def make_toyota_loop(base: type) -> type:
                     continue
                 self._acc_timing(t)
                 self.accel_cmd = sig["ACCEL_CMD"]
+                if self.accel_cmd != 0.0:
+                    self.acc_nonzero += 1
                 self.release_standstill = int(sig["RELEASE_STANDSTILL"])
                 if sig["CANCEL_REQ"] >= 0.5 and not self.cancel_req:
                     self.events.append({"t": t, "event": "cancel_req"})
@@ -267,9 +289,12 @@ def make_toyota_loop(base: type) -> type:
                 self.plant.command(driver, by_driver=True)
 
         def _result(self, wall: float, sim_s: float) -> Any:
-            self.panda.finish(self.t0 + sim_s)
             res = super()._result(wall, sim_s)
-            res.frames["panda"] = self.panda.report()
+            res.frames["panda"] = _panda_report(self.panda, self.panda_note, self.t0 + sim_s)
+            res.frames["panda"].update(nonzero_accel_frames=self.acc_nonzero,   # ACC_CONTROL with ACCEL_CMD != 0
+                                       t_first=self.t0)                       # the log time of the drive's start
+            res.frames["buses"] = {str(n): name for n, name in BUS_NAMES.items()
+                                   if n != RADAR_BUS or self.side.radar_bus_no == RADAR_BUS}
             span = (self.acc_last_t or 0.0) - (self.acc_first_t or 0.0)
             res.frames["acc_control"] = {"frames": self.acc_frames, "max_gap_ms": round(self.acc_max_gap * 1e3, 3),
                                          "rate_hz": round((self.acc_frames - 1) / span, 3) if span > 0 else None}
