@@ -161,7 +161,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     radar_channel = radar_channel_of(args, vehicle, kwargs)
     # Receive filters for the interface's input IDs: in the kernel on SocketCAN.
     try:
-        bus = open_buses(kwargs, interface.can_filters(), radar_channel)
+        bus = open_buses(kwargs, interface.can_filters(), radar_channel, getattr(interface, "radar_ids", None))
     except (can.CanError, OSError, ValueError, ImportError, TypeError) as exc:
         raise RunFailure(f"cannot open CAN bus {kwargs}: {exc}") from None
     log = None
@@ -224,8 +224,10 @@ def radar_channel_of(args: argparse.Namespace, vehicle: Any, kwargs: dict[str, A
     return str(channel)
 
 
-def open_buses(kwargs: dict[str, Any], filters: list[dict[str, Any]], radar_channel: str | None) -> can.BusABC:
-    """The car bus with the interface's filters; with `radar_channel`, merged with the radar's bus."""
+def open_buses(kwargs: dict[str, Any], filters: list[dict[str, Any]], radar_channel: str | None,
+               radar_ids: Any = None) -> can.BusABC:
+    """The car bus with the interface's filters; with `radar_channel`, merged with the radar's bus
+    (each of `radar_ids` taken from the radar's bus only, every other ID from the car bus only)."""
     bus = can.Bus(can_filters=filters, **kwargs)
     if radar_channel is None:
         return bus
@@ -235,7 +237,7 @@ def open_buses(kwargs: dict[str, Any], filters: list[dict[str, Any]], radar_chan
     except BaseException:
         bus.shutdown()
         raise
-    return MergedBus(bus, radar, channels=(kwargs.get("channel"), radar_channel))
+    return MergedBus(bus, radar, channels=(kwargs.get("channel"), radar_channel), secondary_ids=radar_ids)
 
 
 def set_realtime(priority: int) -> str:

@@ -245,17 +245,17 @@ def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = No
     try:
         extra: dict[str, Any] = {}
         ecu_bus = buses.ecu
+        interface = make_interface(opt.vehicle, setup.config) if ecu_bus is not None else None
         if radar_bus:
             radar = BusPair.open(opt.interface or "virtual", opt.radar_channel, prefix="fs-hil-radar",
                                  with_ecu=not opt.external_ecu, preserve_timestamps=True)
             extra["radar_bus"] = radar.car
             if ecu_bus is not None and radar.ecu is not None:
-                ecu_bus = MergedBus(ecu_bus, radar.ecu)
+                ecu_bus = MergedBus(ecu_bus, radar.ecu, secondary_ids=getattr(interface, "radar_ids", None))
         logger = can.Logger(opt.log_path) if opt.log_path else None
         node = None
         loop_cls: type = hil_vehicle(opt.vehicle).make_loop(ReplayLoop)
         if ecu_bus is not None:
-            interface = make_interface(opt.vehicle, setup.config)
             node = EcuNode(ecu_bus, setup.config, setup.table, allow_unverified=setup.allow_unverified,
                            interface=interface)
         loop = loop_cls(drive, setup, opt, lead, buses.car, node, periods, logger, label or setup.config.name, **extra)

@@ -82,7 +82,6 @@ def _accel_cmd(guard: GuardState, state: EcuState, engaged: bool, condition: str
         for msg in _frames(t, **frame_opts):
             itf.receive(msg, t)
             panda.rx(msg)
-        panda.rx(CAR.frame("STEER_TORQUE_SENSOR", t))   # one of panda's RX checks, not an input
         itf.car_state(t)
         if cc is None:
             return None

@@ -15,7 +15,7 @@ from toyota_helpers import Car
 def test_filters_are_the_interfaces_inputs() -> None:
     itf = make_interface("toyota_rav4_tss2", load_config(default_profile("toyota_rav4_tss2")))
     ids = {f["can_id"] for f in itf.can_filters()}
-    assert ids == {0x0B4, 0x0AA, 0x1D2, 0x1D3, 0x226} | set(range(0x180, 0x190))
+    assert ids == {0x0B4, 0x0AA, 0x1D2, 0x1D3, 0x226, 0x260} | set(range(0x180, 0x190))
 
 
 def test_merged_bus_reads_both_and_sends_on_the_car_bus() -> None:
@@ -62,3 +62,24 @@ def test_run_takes_the_radar_channel_from_the_can_config(tmp_path, capsys) -> No
     # a vehicle with one bus refuses a radar channel on the command line
     assert ecu_main(["run", "--interface", "virtual", "--channel", virtual_channel("c"), "--radar-channel", "r",
                      "--duration", "0.1"]) == 2
+
+
+def test_merged_bus_takes_each_id_from_its_own_bus_only() -> None:
+    car_ch, radar_ch = virtual_channel("car"), virtual_channel("radar")
+    car_peer, radar_peer = can.Bus(interface="virtual", channel=car_ch), can.Bus(interface="virtual", channel=radar_ch)
+    itf = make_interface("toyota_rav4_tss2", load_config(default_profile("toyota_rav4_tss2")))
+    merged = MergedBus(can.Bus(interface="virtual", channel=car_ch), can.Bus(interface="virtual", channel=radar_ch),
+                       channels=("pt", "radar"), secondary_ids=itf.radar_ids)
+    try:
+        car = Car()
+        radar_peer.send(car.frame("PCM_CRUISE", CRUISE_ACTIVE=1, GAS_RELEASED=1, CRUISE_STATE=8))   # wrong bus
+        car_peer.send(car.frame("TRACK_A_0", LONG_DIST=30.0, VALID=1))                            # wrong bus
+        car_peer.send(car.frame("SPEED", SPEED=36.0))
+        radar_peer.send(car.frame("TRACK_A_1", LONG_DIST=40.0, VALID=1))
+        got = {(m.arbitration_id, m.channel) for m in (merged.recv(timeout=0.5), merged.recv(timeout=0.5))}
+        assert got == {(0x0B4, car_ch), (0x181, radar_ch)}
+        assert merged.recv(timeout=0.05) is None and merged.wrong_bus == 2
+    finally:
+        merged.shutdown()
+        car_peer.shutdown()
+        radar_peer.shutdown()

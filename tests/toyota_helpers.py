@@ -52,7 +52,7 @@ class Car:
                           WHEEL_SPEED_RL=kph),
                self.frame("PCM_CRUISE", t, CRUISE_ACTIVE=cruise, GAS_RELEASED=1 - gas, CRUISE_STATE=state),
                self.frame("PCM_CRUISE_2", t, MAIN_ON=1, ACC_FAULTED=faulted, SET_SPEED=set_kph),
-               self.frame("BRAKE_MODULE", t, BRAKE_PRESSED=brake)]
+               self.frame("BRAKE_MODULE", t, BRAKE_PRESSED=brake), self.frame("STEER_TORQUE_SENSOR", t)]
         for i in range(16):
             if i == 0 and lead is not None:
                 d, lat, rel = lead
@@ -91,8 +91,6 @@ class Rig:
         for msg in frames + list(extra):
             self.car_bus.send(msg)
             self.panda.rx(msg)
-        # not an input of the ECU's (its filters drop it on the car), but one of panda's RX checks
-        self.panda.rx(self.car.frame("STEER_TORQUE_SENSOR", t))
         self.node.service(t)
         while (msg := self.car_bus.recv(timeout=0)) is not None:
             msg.timestamp = t

@@ -93,6 +93,9 @@ def run_all(fuzz_frames: int, seed: int, soak_hours: float, realtime_minutes: fl
     rows.append(run_fuzz(n_side, seed + 1, config, None, allow_unverified=False, label="fuzz: frames, no table"))
     rows.append(run_fuzz(n_side, seed + 2, config, None, allow_unverified=True,
                          label="fuzz: frames, no table, --allow-unverified"))
+    from .toyota_panda import run_toyota_panda_fuzz
+    stage("toyota: fuzz through panda")
+    rows.append(run_toyota_panda_fuzz(60.0 if quick else 600.0, seed))
     stage("fault injection in closed-loop HIL replay")
     rows += run_fault_cases(quick=quick, seed=seed, progress=lambda n: print(f"  fault: {n}", file=sys.stderr),
                             ecu=ecu)

@@ -16,6 +16,15 @@ opendbc's own carstate converts it with KPH_TO_MS unconditionally; the display u
 (BODY_CONTROL_STATE_2.UNITS) applies to PCM_CRUISE_SM.UI_SET_SPEED, which is not read. On a car set
 up in mph, SET_SPEED is the set speed in whole km/h (up to 0.5 km/h off the displayed mph value).
 
+STEER_TORQUE_SENSOR carries nothing the ECU uses, but it is one of panda's RX checks (with
+WHEEL_SPEEDS, PCM_CRUISE and BRAKE_MODULE): a broken checksum there, or a silence, ends panda's
+controls_allowed, and then panda blocks every non-zero ACCEL_CMD. So it is checked here like an
+input (fresh, checksum-valid): the ECU stops and cancels on the same frame panda does, instead of
+sending what panda would block (the Toyota fuzz case in benchmarks/reliability found it). panda
+latches: one bad frame of a checked message ends controls_allowed even if a good one follows
+before the next command cycle, so every rejected frame of those messages is counted
+(``panda_checked_rejects``) and the interface cancels on the next cycle.
+
 The Toyota powertrain frames carry no alive counter: freshness is arrival time only. The lead is
 picked among the 16 TRACK_A slots by the log decoder's selector
 (:class:`fs_ecu.model.lead_selection.LeadSelector`: nearest usable in-lane track, lateral and
@@ -38,7 +47,10 @@ from fs_ecu.vehicles.toyota_rav4_tss2.checksum import checksum_base
 from fs_ecu.vehicles.toyota_rav4_tss2.values import (KPH, MAX_TRACK_REL_MPS, MIN_TRACK_DIST_M, N_TRACKS, PT_DBC,
                                                      RADAR_DBC, RX_PERIODS, WHEEL_TOL_KPH, WHEEL_TOL_REL)
 
-__all__ = ["ToyotaReceiver", "RX_PERIODS", "N_TRACKS", "KPH"]
+__all__ = ["ToyotaReceiver", "RX_PERIODS", "N_TRACKS", "KPH", "PANDA_RX_CHECKS"]
+
+#: the messages panda's Toyota safety mode RX-checks (opendbc safety/modes/toyota.h)
+PANDA_RX_CHECKS = frozenset({"WHEEL_SPEEDS", "STEER_TORQUE_SENSOR", "PCM_CRUISE", "BRAKE_MODULE"})
 
 _FRAME_TYPE, _DLC, _CHECKSUM, _RANGE, _UNKNOWN = (Reject.FRAME_TYPE, Reject.DLC, Reject.CHECKSUM, Reject.RANGE,
                                                   Reject.UNKNOWN_ID)
@@ -47,7 +59,8 @@ _EPS = 1e-9
 _READ = {"TRACK_A": (0, ("LONG_DIST", "LAT_DIST", "REL_SPEED", "VALID")), "SPEED": (1, ("SPEED",)),
          "WHEEL_SPEEDS": (2, ("WHEEL_SPEED_FR", "WHEEL_SPEED_FL", "WHEEL_SPEED_RR", "WHEEL_SPEED_RL")),
          "PCM_CRUISE": (3, ("CRUISE_ACTIVE", "GAS_RELEASED", "CRUISE_STATE")),
-         "PCM_CRUISE_2": (4, ("MAIN_ON", "ACC_FAULTED", "SET_SPEED")), "BRAKE_MODULE": (5, ("BRAKE_PRESSED",))}
+         "PCM_CRUISE_2": (4, ("MAIN_ON", "ACC_FAULTED", "SET_SPEED")), "BRAKE_MODULE": (5, ("BRAKE_PRESSED",)),
+         "STEER_TORQUE_SENSOR": (6, ())}
 
 
 class ToyotaReceiver:
@@ -67,7 +80,7 @@ class ToyotaReceiver:
             self.layouts[lay.frame_id], self.states[lay.frame_id], self.by_name[name] = lay, st, st
         self.track_ids = tuple(db.get_message_by_name(f"TRACK_A_{i}").frame_id for i in range(N_TRACKS))
         self.powertrain = tuple(self.by_name[n] for n in ("SPEED", "WHEEL_SPEEDS", "PCM_CRUISE", "PCM_CRUISE_2",
-                                                         "BRAKE_MODULE"))
+                                                         "BRAKE_MODULE", "STEER_TORQUE_SENSOR"))
         self.tracks = tuple(self.states[f] for f in self.track_ids)
         self._speed = self.by_name["SPEED"]
         # One lookup per frame on the hot path: per ID everything receive() needs. The checksum's
@@ -99,6 +112,9 @@ class ToyotaReceiver:
         self.track_rel = [0.0] * N_TRACKS
         self.track_valid = [False] * N_TRACKS
         self.lead = -1
+        #: rejected frames of panda's RX-checked messages so far: each one ends panda's controls_allowed
+        #: at once, even if a valid frame follows before the next command cycle
+        self.panda_checked_rejects = 0
 
     # ---------------------------------------------------------------- receive
     def receive(self, msg: can.Message, now: float) -> bool | None:
@@ -146,8 +162,9 @@ class ToyotaReceiver:
             self.main_on = v[0] >= 0.5
             self.acc_faulted = v[1] >= 0.5
             self.set_speed = v[2]
-        else:
+        elif kind == 5:
             self.brake_pressed = v[0] >= 0.5
+        # kind 6, STEER_TORQUE_SENSOR: no value read; only fresh and checksum-valid (one of panda's RX checks)
         st.last_valid_t = now
         st.invalid = False
         self.stats.accepted[name] += 1
@@ -156,6 +173,8 @@ class ToyotaReceiver:
     def _reject(self, st: MessageState, reason: Reject) -> bool:
         st.invalid = True
         st.rejected += 1
+        if st.name in PANDA_RX_CHECKS:
+            self.panda_checked_rejects += 1
         self.stats.rejected[reason] += 1
         return False
 

@@ -64,6 +64,8 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
             Output(self._lka, lambda _cc: LKA_SIGNALS, LKA_PERIOD_S),   # type: ignore[arg-type]
             Output(self._hud, lambda _cc: HUD_SIGNALS, HUD_PERIOD_S),   # type: ignore[arg-type]
         )
+        #: every ID of the radar's bus (its tracks): taken from that bus only (fs_ecu.can.merged_bus)
+        self.radar_ids = frozenset(m.frame_id for m in db.messages if m.name.startswith(("TRACK_A_", "TRACK_B_")))
         self._stats = self.rx.stats
         self.receive = self.rx.receive   # type: ignore[method-assign]  # bound once: it runs per frame
         self._now = 0.0
@@ -97,6 +99,9 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         ego_fresh = speed.fresh(now) and wheels.fresh(now)
         ego_valid = not speed.invalid and not wheels.invalid
         self._inputs_ok = pt_fresh and pt_valid and radar_fresh and radar_valid
+        if rx.panda_checked_rejects != self._checked_rejects:   # panda latched it: so does the fault
+            self._checked_rejects = rx.panda_checked_rejects
+            self._inputs_ok = self._checked_ok = False
         lead_valid, gap, rel = rx.select_lead(now) if radar_fresh else (False, math.inf, 0.0)
         self._lead_valid = lead_valid
         ego = rx.speed_kph * KPH
@@ -116,7 +121,8 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         Cancelling hands the car back to the driver. Settling (every condition holds, counting the
         re-engage cycles: 0.5 s inside the safe set with the hysteresis) is not cancelled.
         """
-        if not self._inputs_ok:
+        if not self._inputs_ok or not self._checked_ok:
+            self._checked_ok = True
             return "inputs"
         if self.rx.acc_faulted:
             return "acc_faulted"
@@ -140,6 +146,8 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         return sig
 
     _inputs_ok = False
+    _checked_rejects = 0
+    _checked_ok = True    # False: a frame of panda's RX checks was rejected since the last command cycle
 
 
 VEHICLE = Vehicle(ToyotaRav4Tss2Interface.name, ToyotaRav4Tss2Interface, DEFAULT_PROFILE, radar_bus=True,

@@ -26,9 +26,10 @@ BUSES = MappingProxyType({"powertrain": 0, "radar": 1})
 KPH = 1.0 / 3.6
 N_TRACKS = 16
 #: nominal periods (s) of the car's frames on a TSS2 RAV4: panda's rx-check rates
-#: (opendbc safety/modes/toyota.h: 0xAA 83 Hz, 0x1D2 33 Hz, 0x226 40 Hz); SPEED and the tracks
+#: (opendbc safety/modes/toyota.h: 0xAA 83 Hz, 0x1D2 33 Hz, 0x226 40 Hz, 0x260 50 Hz); SPEED and the tracks
 #: take the profile's ecu.ego_period_s / ecu.radar_period_s
-RX_PERIODS = {"WHEEL_SPEEDS": 1 / 83.0, "PCM_CRUISE": 1 / 33.0, "PCM_CRUISE_2": 1 / 33.0, "BRAKE_MODULE": 1 / 40.0}
+RX_PERIODS = {"WHEEL_SPEEDS": 1 / 83.0, "PCM_CRUISE": 1 / 33.0, "PCM_CRUISE_2": 1 / 33.0, "BRAKE_MODULE": 1 / 40.0,
+              "STEER_TORQUE_SENSOR": 1 / 50.0}
 #: WHEEL_SPEEDS' mean must agree with SPEED within this (km/h + share of SPEED)
 WHEEL_TOL_KPH, WHEEL_TOL_REL = 2.0, 0.05
 #: a VALID track must be a possible object: ahead of the bumper, closing or opening slower than this

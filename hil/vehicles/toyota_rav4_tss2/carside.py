@@ -110,6 +110,8 @@ class ToyotaVehicleSide(VehicleSide):
         self.acc_id = self.codec.frame_id("ACC_CONTROL")
 
     def _log_ecu_frame(self, msg: can.Message) -> None:
+        if msg.arbitration_id not in self.codec.rx_by_id:
+            return   # not the ECU's: an echo of the car's own frame or a leak of the radar's (udp_multicast)
         msg.channel, msg.is_rx = PT_BUS, False
         self._log_frame(msg)   # type: ignore[misc]
 
