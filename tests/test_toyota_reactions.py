@@ -54,7 +54,8 @@ def test_acc_control_every_30_ms_and_keepalive_rates(rig: Rig) -> None:
     gaps = [round(b - a, 6) for a, b in zip(ts, ts[1:])]
     assert set(gaps) == {0.03}
     sent = rig.itf.stats.sent
-    assert abs(sent["STEERING_LKA"] - 300) <= 1 and sent["LKAS_HUD"] in (3, 4)
+    # openpilot's rates: STEERING_LKA 100 Hz, STEERING_LTA 50 Hz, LKAS_HUD 5 Hz
+    assert abs(sent["STEERING_LKA"] - 300) <= 1 and abs(sent["STEERING_LTA"] - 150) <= 1 and sent["LKAS_HUD"] in (15, 16)
 
 
 def test_gas_press_zeroes_accel_within_one_period(rig: Rig) -> None:

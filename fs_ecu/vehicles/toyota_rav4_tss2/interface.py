@@ -31,8 +31,10 @@ from fs_ecu.vehicles import Vehicle
 from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import AccelLimits, ToyotaAccel
 from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
 from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
+from fs_ecu.can.opendbc_dbc import load_opendbc
 from fs_ecu.vehicles.toyota_rav4_tss2.values import (ACC, CMD_PERIOD_S, DEFAULT_PROFILE, HUD, HUD_PERIOD_S,
-                                                     HUD_SIGNALS, KPH, LKA, LKA_PERIOD_S, LKA_SIGNALS)
+                                                     HUD_SIGNALS, KPH, LKA, LKA_PERIOD_S, LKA_SIGNALS,
+                                                     LOW_SPEED_LEAD_MPS, LTA, LTA_PERIOD_S, LTA_SIGNALS, PT_DBC)
 
 __all__ = ["ToyotaRav4Tss2Interface", "VEHICLE", "ACC", "LKA", "HUD", "LKA_PERIOD_S", "HUD_PERIOD_S"]
 
@@ -58,11 +60,16 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
             raise ConfigError(config.source, "vehicle.u_min", str(exc)) from None
         self.rx = ToyotaReceiver(config)
         db = self.rx.db
-        self._acc, self._lka, self._hud = (ToyotaTxChannel(db.get_message_by_name(n)) for n in (ACC, LKA, HUD))
+        # the transmitted layouts from the powertrain DBC alone: in the merged one the radar's
+        # TRACK_B_1 takes 0x191 (another bus, the same ID as STEERING_LTA)
+        pt = load_opendbc(PT_DBC)
+        self._acc, self._lka, self._lta, self._hud = (ToyotaTxChannel(pt.get_message_by_name(n))
+                                                      for n in (ACC, LKA, LTA, HUD))
         self.outputs = (
             Output(self._acc, self.command_signals, "command"),   # type: ignore[arg-type]
             Output(self._lka, lambda _cc: LKA_SIGNALS, LKA_PERIOD_S),   # type: ignore[arg-type]
-            Output(self._hud, lambda _cc: HUD_SIGNALS, HUD_PERIOD_S),   # type: ignore[arg-type]
+            Output(self._lta, lambda _cc: LTA_SIGNALS, LTA_PERIOD_S),   # type: ignore[arg-type]
+            Output(self._hud, self.hud_signals, HUD_PERIOD_S),   # type: ignore[arg-type]
         )
         #: every ID of the radar's bus (its tracks): taken from that bus only (fs_ecu.can.merged_bus)
         self.radar_ids = frozenset(m.frame_id for m in db.messages if m.name.startswith(("TRACK_A_", "TRACK_B_")))
@@ -140,10 +147,19 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         a, permit, release, cancel = self.accel.command(
             cc, now, dt, cruise_state=rx.cruise_state, gas_released=rx.gas_released, brake_pressed=rx.brake_pressed,
             acc_faulted=rx.acc_faulted, inputs_ok=self._inputs_ok, fault_reason=self.fault_reason(cc))
+        # MINI_CAR: a lead, or below 12 m/s always (openpilot: "so ACC can be engaged" at low speed)
+        lead = self._lead_valid or rx.speed_kph * KPH < LOW_SPEED_LEAD_MPS
         sig = {"ACCEL_CMD": a, "PERMIT_BRAKING": permit, "RELEASE_STANDSTILL": release, "CANCEL_REQ": cancel,
-               "ACC_TYPE": 1, "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1 if self._lead_valid else 0, "DISTANCE": 0}
+               "ACC_TYPE": 1, "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1 if lead else 0, "DISTANCE": 0}
         self.last_signals = sig
         return sig
+
+    def hud_signals(self, cc: CarControl) -> dict[str, Any]:
+        """LKAS_HUD: openpilot's static values, BARRIERS while engaged, TWO_BEEPS while we cancel the
+        PCM's cruise (a forced cancel makes the car's fault sound; the two beeps are the good one)."""
+        acc = self.accel
+        return {**HUD_SIGNALS, "BARRIERS": 1 if (acc.allowed and cc.engaged) else 0,
+                "TWO_BEEPS": 1 if self._now < acc.cancel_until else 0}
 
     _inputs_ok = False
     _checked_rejects = 0

@@ -9,8 +9,9 @@ from __future__ import annotations
 from types import MappingProxyType
 
 __all__ = ["PT_DBC", "RADAR_DBC", "KPH", "N_TRACKS", "RX_PERIODS", "WHEEL_TOL_KPH", "WHEEL_TOL_REL",
-           "MIN_TRACK_DIST_M", "MAX_TRACK_REL_MPS", "ACC", "LKA", "HUD", "CMD_PERIOD_S", "LKA_PERIOD_S",
-           "HUD_PERIOD_S", "HUD_SIGNALS", "LKA_SIGNALS", "DEFAULT_PROFILE", "OPENDBC_PLATFORM", "BUSES"]
+           "MIN_TRACK_DIST_M", "MAX_TRACK_REL_MPS", "ACC", "LKA", "LTA", "HUD", "CMD_PERIOD_S", "LKA_PERIOD_S",
+           "LTA_PERIOD_S", "HUD_PERIOD_S", "HUD_SIGNALS", "LKA_SIGNALS", "LTA_SIGNALS", "LOW_SPEED_LEAD_MPS",
+           "DEFAULT_PROFILE", "OPENDBC_PLATFORM", "BUSES"]
 
 #: opendbc's powertrain (generated) and radar DBCs of this car
 PT_DBC, RADAR_DBC = "toyota_nodsu_pt_generated", "toyota_tss2_adas"
@@ -36,14 +37,25 @@ WHEEL_TOL_KPH, WHEEL_TOL_REL = 2.0, 0.05
 MIN_TRACK_DIST_M, MAX_TRACK_REL_MPS = 0.5, 50.0
 
 # ----------------------------------------------------------------- transmit
-ACC, LKA, HUD = "ACC_CONTROL", "STEERING_LKA", "LKAS_HUD"
+ACC, LKA, LTA, HUD = "ACC_CONTROL", "STEERING_LKA", "STEERING_LTA", "LKAS_HUD"
 #: ACC_CONTROL every command cycle: 30 ms (33.3 Hz, as openpilot); the profile's ecu.cmd_rate_hz must match
 CMD_PERIOD_S = 0.03
-LKA_PERIOD_S, HUD_PERIOD_S = 0.01, 1.0
-#: LKAS_HUD as a camera with nothing to show sends it (the static values openpilot's
-#: create_ui_command sends with no lines, no alert)
-#: read-only (MappingProxyType): ToyotaTxChannel packs a constant frame once per counter value
+#: STEERING_LKA 100 Hz, STEERING_LTA 50 Hz (every TSS2 car, torque-steered ones included: the
+#: camera's own is cut off by the harness), LKAS_HUD 5 Hz: openpilot's rates (its carcontroller)
+LKA_PERIOD_S, LTA_PERIOD_S, HUD_PERIOD_S = 0.01, 0.02, 0.2
+#: below this speed MINI_CAR (the lead-present bit) is set with or without a lead, as openpilot
+#: does "so ACC can be engaged" at low speed (m/s)
+LOW_SPEED_LEAD_MPS = 12.0
+#: LKAS_HUD as openpilot's create_ui_command sends it with no lines and no alert (its static values;
+#: the lane-sway fields its defaults: fs-ecu does not read the camera's bus, docs/toyota_rav4.md);
+#: BARRIERS and TWO_BEEPS are set per frame (interface.py)
 HUD_SIGNALS = MappingProxyType({"LKAS_STATUS": 1, "LEFT_LINE": 2, "RIGHT_LINE": 2, "BARRIERS": 0, "SET_ME_X01": 1,
                                 "SET_ME_X02": 2, "LANE_SWAY_FLD": 7, "LANE_SWAY_SENSITIVITY": 2, "LANE_SWAY_TOGGLE": 1,
-                                "LDA_SA_TOGGLE": 1, "LDA_SENSITIVITY": 2, "LDW_EXIST": 1})
+                                "LDA_SA_TOGGLE": 1, "LDA_SENSITIVITY": 2, "LDW_EXIST": 1, "TWO_BEEPS": 0})
+#: read-only (MappingProxyType): ToyotaTxChannel packs a constant frame once per counter value
 LKA_SIGNALS = MappingProxyType({"SET_ME_1": 1, "STEER_REQUEST": 0, "STEER_TORQUE_CMD": 0, "LKA_STATE": 0})
+#: STEERING_LTA as openpilot sends it on a torque-steered TSS2 car: no request, angle 0, no wind-down
+#: (panda blocks any of those without its LTA flag), SETME_X3 3 (TSS 2.0), PERCENTAGE 100
+LTA_SIGNALS = MappingProxyType({"SETME_X1": 1, "SETME_X3": 3, "PERCENTAGE": 100, "TORQUE_WIND_DOWN": 0, "ANGLE": 0,
+                                "STEER_ANGLE_CMD": 0, "STEER_REQUEST": 0, "STEER_REQUEST_2": 0,
+                                "CLEAR_HOLD_STEERING_ALERT": 0})

@@ -24,7 +24,7 @@ import can
 
 from fs_ecu.can.codec import CodecStats, Reject
 from fs_ecu.can.motorola import MotorolaLayout
-from fs_ecu.can.opendbc_dbc import merged_database
+from fs_ecu.can.opendbc_dbc import load_opendbc, merged_database
 from fs_ecu.vehicles.toyota_rav4_tss2.values import BUSES, N_TRACKS, PT_DBC, RADAR_DBC
 from fs_ecu.vehicles.toyota_rav4_tss2.checksum import toyota_checksum
 
@@ -40,7 +40,7 @@ BUS_NAMES = {n: name for name, n in BUSES.items()}
 CAR_PERIODS = {"WHEEL_SPEEDS": 1 / 83.0, "STEER_TORQUE_SENSOR": 1 / 50.0, "PCM_CRUISE": 1 / 33.0,
                "BRAKE_MODULE": 1 / 40.0, "SPEED": 1 / 50.0, "PCM_CRUISE_2": 1 / 33.0}
 RADAR_PERIOD_S = 0.05
-ECU_MESSAGES = ("ACC_CONTROL", "STEERING_LKA", "LKAS_HUD")
+ECU_MESSAGES = ("ACC_CONTROL", "STEERING_LKA", "STEERING_LTA", "LKAS_HUD")
 TRACKS_A = tuple(f"TRACK_A_{i}" for i in range(N_TRACKS))
 TRACKS_B = tuple(f"TRACK_B_{i}" for i in range(N_TRACKS))
 
@@ -50,7 +50,9 @@ class ToyotaCarCodec:
 
     def __init__(self, rx: tuple[str, ...], tx: tuple[str, ...]) -> None:
         db = merged_database(PT_DBC, RADAR_DBC)
-        self.layouts = {n: MotorolaLayout(db.get_message_by_name(n)) for n in set(rx) | set(tx)}
+        pt = load_opendbc(PT_DBC)   # the ECU's frames: STEERING_LTA shares 0x191 with the radar's TRACK_B_1
+        self.layouts = {n: MotorolaLayout((pt if n in ECU_MESSAGES else db).get_message_by_name(n))
+                        for n in set(rx) | set(tx)}
         self.rx_by_id = {self.layouts[n].frame_id: self.layouts[n] for n in rx}
         self.stats = CodecStats()
 
