@@ -155,10 +155,12 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         return sig
 
     def hud_signals(self, cc: CarControl) -> dict[str, Any]:
-        """LKAS_HUD: openpilot's static values, BARRIERS while engaged, TWO_BEEPS while we cancel the
-        PCM's cruise (a forced cancel makes the car's fault sound; the two beeps are the good one)."""
+        """LKAS_HUD: openpilot's static values, BARRIERS while the driver's hand-over holds (panda's
+        controls_allowed, mirrored: openpilot's "enabled", which a gas press does not end), TWO_BEEPS
+        while we cancel the PCM's cruise (a forced cancel makes the car's fault sound; the two beeps
+        are the good one)."""
         acc = self.accel
-        return {**HUD_SIGNALS, "BARRIERS": 1 if (acc.allowed and cc.engaged) else 0,
+        return {**HUD_SIGNALS, "BARRIERS": 1 if acc.allowed else 0,
                 "TWO_BEEPS": 1 if self._now < acc.cancel_until else 0}
 
     _inputs_ok = False
