@@ -18,6 +18,7 @@ from hil.vehicles.toyota_rav4_tss2.loop import DriverScript
 from panda_helpers import assert_panda_clean, panda_or_skip
 
 REAL = "rav4_drive_2020-07-08_1hz.csv"
+REAL_DRIVES = (REAL, "rav4_drive_2020-07-26_1hz.csv")
 
 
 def _setup():
@@ -25,7 +26,12 @@ def _setup():
 
 
 def _clean(res) -> None:
-    assert_panda_clean(res.frames["panda"], allowed_share=0.99)   # it did actuate; panda's own code passed it
+    # it did actuate; panda's own code (live, both buses) passed every frame, controls allowed >= 99 %
+    # of the frames sent under the driver's cruise, RX checks valid from the first tick on
+    assert_panda_clean(res.frames["panda"], allowed_share=0.99)
+    assert res.frames["buses"] == {"0": "powertrain", "1": "radar"}
+    acc = res.frames["acc_control"]           # lockstep: 33.3 Hz, no gap over 60 ms
+    assert abs(acc["rate_hz"] - 100.0 / 3.0) <= 0.05 and acc["max_gap_ms"] <= 60.0, acc
     assert res.frames["lost"] == 0
 
 
@@ -84,6 +90,20 @@ def test_engaging_cruise_where_the_ecu_cannot_hands_the_car_back() -> None:
 def test_real_28_minute_drive_rate_and_panda(shared_data: Path) -> None:
     drive = load_drive(str(shared_data / REAL))
     assert drive.duration > 27 * 60
+    _real_drive_checks(drive)
+
+
+@pytest.mark.slow
+def test_the_other_real_drive_on_two_buses_through_panda(shared_data: Path) -> None:
+    path = shared_data / REAL_DRIVES[1]
+    if not path.exists():
+        pytest.skip(f"{REAL_DRIVES[1]} not in the shared data")
+    res = run_replay(load_drive(str(path)), _setup(), ReplayOptions(vehicle="toyota_rav4_tss2"))
+    _clean(res)
+    assert replay_metrics(res, load_drive(str(path)))["collisions"] == 0
+
+
+def _real_drive_checks(drive) -> None:
     res = run_replay(drive, _setup(), ReplayOptions(vehicle="toyota_rav4_tss2"))
     _clean(res)
     acc = res.frames["acc_control"]

@@ -1,10 +1,12 @@
 """The Toyota RAV4 TSS2 behind a comma.ai panda in Toyota safety mode: the study's car.
 
 In: SPEED (0x0B4), WHEEL_SPEEDS (0x0AA), PCM_CRUISE (0x1D2), PCM_CRUISE_2 (0x1D3),
-BRAKE_MODULE (0x226) and the radar's TRACK_A_0..15 (0x180-0x18F), checked and held by
+BRAKE_MODULE (0x226), STEER_TORQUE_SENSOR (0x260, one of panda's RX checks) and the radar's
+TRACK_A_0..15 (0x180-0x18F, on the radar's own bus), checked and held by
 :class:`fs_ecu.vehicles.toyota_rav4_tss2.carstate.ToyotaReceiver`. Out: ACC_CONTROL (0x343) every command
 cycle (33.3 Hz, as openpilot), its content decided by :class:`ToyotaAccel`; STEERING_LKA
-(0x2E4, 100 Hz, no steering request, rolling counter) and LKAS_HUD (0x412, 1 Hz), which the camera
+(0x2E4, 100 Hz, no steering request, rolling counter), STEERING_LTA (0x191, 50 Hz, no request) and
+LKAS_HUD (0x412, 5 Hz): openpilot's frames and rates (docs/toyota_rav4.md), which the camera
 no longer sends once the harness cuts it off: without them the car raises an LKAS fault.
 Layouts are opendbc 0.3.1's (:mod:`fs_ecu.can.opendbc_dbc`); nothing here knows a bit position.
 
