@@ -42,6 +42,7 @@ class Situation:
     lead_visible: bool       # the HIL's radar sees the lead (the trace)
     engaged: bool            # the car under the ECU (the trace: cruise on, feet off)
     cruise_changed_at: float = -1.0   # when CRUISE_ACTIVE last changed
+    last_cancel_at: float = -1.0      # the last ACC_CONTROL with CANCEL_REQ (openpilot's rule)
 
 
 Allowed = Callable[[Situation, float, float], bool]   # (situation, ours, openpilot's) -> the difference is the deliberate one
@@ -62,6 +63,10 @@ DELIBERATE: dict[tuple[str, str], tuple[str, Allowed]] = {
     ("LKAS_HUD", "BARRIERS"): (
         "the hand-over as of the last command cycle: up to one 30 ms cycle behind a change of the PCM's cruise",
         lambda s, ours, op: s.t - s.cruise_changed_at <= 0.03 + 1e-6),
+    ("LKAS_HUD", "TWO_BEEPS"): (
+        "the next 5 Hz LKAS_HUD after a cancel carries TWO_BEEPS (openpilot sends one at once; the "
+        "node's periodic outputs keep their schedule)",
+        lambda s, ours, op: ours == 1 and s.t - s.last_cancel_at <= 0.2 + 1e-6),
     ("ACC_CONTROL", "PERMIT_BRAKING"): (
         "the hysteresis runs on the ACCEL_CMD sent; after an unlimited fall it switches a frame earlier",
         lambda s, ours, op: ours == 1),
@@ -96,7 +101,8 @@ def _rebuild(frames: list[can.Message], tr: dict[str, np.ndarray]):
     names = {db.get_message_by_name(n).frame_id: n for n in ("ACC_CONTROL", "STEERING_LKA", "STEERING_LTA", "LKAS_HUD")}
     v_ego, cruise, state, changed = 0.0, False, 0, -1.0
     prev_accel, permit, standstill_req = 0.0, True, False
-    cancelling = False
+    cancelling = faulted = False
+    last_cancel_t = -1.0
     for msg in frames:
         if msg.is_rx:                       # the car's: the situation as of now
             if msg.channel == 0 and msg.arbitration_id == 0x0B4:
@@ -110,12 +116,20 @@ def _rebuild(frames: list[can.Message], tr: dict[str, np.ndarray]):
         name = names[msg.arbitration_id]
         k = min(int(np.searchsorted(tr["t"], msg.timestamp + 1e-9)) - 1, tr["t"].size - 1)
         s = Situation(msg.timestamp, v_ego, cruise, state, bool(tr["visible"][k]), bool(tr["engaged"][k] == 1),
-                      changed)
+                      changed, last_cancel_t)
         ours = db.decode_message(msg.arbitration_id, msg.data, decode_choices=False)
         if name == "ACC_CONTROL":
             req = float(ours["ACCEL_CMD"])
-            cancel = bool(ours["CANCEL_REQ"])      # the same situation: fs-ecu decided to cancel
+            # the situation: fs-ecu's fault (its first CANCEL_REQ); openpilot's rule: cancel on every
+            # frame from then while the PCM's cruise is active
+            if ours["CANCEL_REQ"] and not faulted:
+                faulted, last_cancel_t = True, s.t
+            if not s.cruise_active:
+                faulted = False
+            cancel = faulted and s.cruise_active
             cancelling = cancel
+            if cancel:
+                last_cancel_t = s.t
             long_active = s.cruise_active and req != 0.0
             accel = min(max(req, prev_accel - OP_ACCEL_STEP), prev_accel + OP_ACCEL_STEP) if long_active else req
             prev_accel = req

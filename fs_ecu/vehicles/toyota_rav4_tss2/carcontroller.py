@@ -18,8 +18,9 @@ so what goes on the bus is the closed loop the table certifies. This module only
   RELEASE_STANDSTILL (0 while CRUISE_STATE is 7 and the request is <= 0);
 * on a fault while the driver had handed over (inputs stale or invalid, ACC_FAULTED, the core
   failing safe, or a core that cannot engage: the interface's ``fault_reason``) sends CANCEL_REQ = 1
-  with ACCEL_CMD 0 for 1 s: the PCM drops cruise, so the driver must engage again (a new rising
-  edge of CRUISE_ACTIVE).
+  with ACCEL_CMD 0 on every frame while the PCM's cruise stays active (openpilot's rule: cancel
+  while the PCM is engaged and the controller is not): the PCM drops cruise, so the driver must
+  engage again (a new rising edge of CRUISE_ACTIVE).
 
 Every cycle with ACCEL_CMD 0 is counted by its first reason (:attr:`ToyotaAccel.zero_reasons`).
 """
@@ -70,7 +71,6 @@ class AccelLimits:
     rise_jerk: float = 4.0       # m/s^3, only rises are limited
     permit_on: float = 0.2       # PERMIT_BRAKING = 1 below this request
     permit_off: float = 0.3      # ... = 0 only above this
-    cancel_s: float = 1.0        # CANCEL_REQ duration after a fault
 
     def __post_init__(self) -> None:
         if not (PANDA_ACCEL_MIN <= self.u_min < 0 < self.u_max <= PANDA_ACCEL_MAX):
@@ -88,7 +88,7 @@ class ToyotaAccel:
         self._brake_prev = False
         self.accel = 0.0              # last ACCEL_CMD sent
         self.permit_braking = 1
-        self.cancel_until = -1.0
+        self.cancelling = False       # CANCEL_REQ from a fault until the PCM's cruise drops
         self.zero_reasons: Counter = Counter()
         self.faults: Counter = Counter()
         self.cancels = 0
@@ -101,6 +101,8 @@ class ToyotaAccel:
             self.allowed = False
         if brake_pressed and (not self._brake_prev or moving):
             self.allowed = False
+        if not cruise_active:
+            self.cancelling = False
         self._cruise_prev, self._brake_prev = cruise_active, brake_pressed
 
     def command(self, cc: CarControl, now: float, dt: float, *, cruise_state: int, gas_released: bool,
@@ -115,9 +117,9 @@ class ToyotaAccel:
         if self.allowed and fault_reason is not None:
             self.faults[fault_reason] += 1
             self.cancels += 1
-            self.cancel_until = now + lim.cancel_s
+            self.cancelling = True
             self.allowed = False
-        if now < self.cancel_until:
+        if self.cancelling:
             reason = "cancel"
         elif not self.allowed:
             reason = "not_allowed"
@@ -156,5 +158,5 @@ class ToyotaAccel:
         elif a > lim.permit_off:
             self.permit_braking = 0
         release = 0 if (cruise_state == CRUISE_STATE_STANDSTILL and req <= 0.0) else 1
-        cancel = 1 if now < self.cancel_until else 0
+        cancel = 1 if self.cancelling else 0
         return a, self.permit_braking, release, cancel

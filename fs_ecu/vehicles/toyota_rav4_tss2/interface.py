@@ -149,6 +149,8 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         a, permit, release, cancel = self.accel.command(
             cc, now, dt, cruise_state=rx.cruise_state, gas_released=rx.gas_released, brake_pressed=rx.brake_pressed,
             acc_faulted=rx.acc_faulted, inputs_ok=self._inputs_ok, fault_reason=self.fault_reason(cc))
+        if cancel:
+            self._beep = True
         # MINI_CAR: a lead, or below 12 m/s always (openpilot: "so ACC can be engaged" at low speed)
         lead = self._lead_valid or rx.speed_kph * KPH < LOW_SPEED_LEAD_MPS
         sig = {"ACCEL_CMD": a, "PERMIT_BRAKING": permit, "RELEASE_STANDSTILL": release, "CANCEL_REQ": cancel,
@@ -159,13 +161,13 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
     def hud_signals(self, cc: CarControl) -> dict[str, Any]:
         """LKAS_HUD: openpilot's static values, BARRIERS while the driver's hand-over holds (panda's
         controls_allowed, mirrored: openpilot's "enabled", which a gas press does not end), TWO_BEEPS
-        while we cancel the PCM's cruise (a forced cancel makes the car's fault sound; the two beeps
-        are the good one)."""
-        acc = self.accel
-        return {**HUD_SIGNALS, "BARRIERS": 1 if acc.allowed else 0,
-                "TWO_BEEPS": 1 if self._now < acc.cancel_until else 0}
+        if we cancelled the PCM's cruise since the last LKAS_HUD (a forced cancel makes the car's
+        fault sound; the two beeps are the good one)."""
+        beep, self._beep = self._beep or self.accel.cancelling, False
+        return {**HUD_SIGNALS, "BARRIERS": 1 if self.accel.allowed else 0, "TWO_BEEPS": 1 if beep else 0}
 
     _inputs_ok = False
+    _beep = False                 # a CANCEL_REQ went out since the last LKAS_HUD
     _checked_rejects = 0
     _checked_ok = True    # False: a frame of panda's RX checks was rejected since the last command cycle
 
