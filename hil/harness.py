@@ -255,7 +255,7 @@ def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = No
         logger = can.Logger(opt.log_path) if opt.log_path else None
         node = None
         loop_cls: type = hil_vehicle(opt.vehicle).make_loop(ReplayLoop)
-        if ecu_bus is not None:
+        if ecu_bus is not None and interface is not None:
             node = EcuNode(ecu_bus, setup.config, setup.table, allow_unverified=setup.allow_unverified,
                            interface=interface)
         loop = loop_cls(drive, setup, opt, lead, buses.car, node, periods, logger, label or setup.config.name, **extra)

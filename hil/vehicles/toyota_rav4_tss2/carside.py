@@ -107,12 +107,13 @@ class ToyotaVehicleSide(VehicleSide):
         track_ids = {self.codec.frame_id(n) for n in TRACKS_A + TRACKS_B}
         self._bus_of = {name: (self.radar_bus, self.radar_bus_no) if self.codec.frame_id(name) in track_ids
                         else (bus, PT_BUS) for name in self.TX}
+        self._ecu_ids = frozenset(self.codec.frame_id(n) for n in self.RX)
         self._next = {name: 0.0 for name in CAR_PERIODS}
         self._radar_next = 0.0
         self.acc_id = self.codec.frame_id("ACC_CONTROL")
 
     def _log_ecu_frame(self, msg: can.Message) -> None:
-        if msg.arbitration_id not in self.codec.rx_by_id:
+        if msg.arbitration_id not in self._ecu_ids:
             return   # not the ECU's: an echo of the car's own frame or a leak of the radar's (udp_multicast)
         msg.channel, msg.is_rx = PT_BUS, False
         self._log_frame(msg)   # type: ignore[misc]
