@@ -119,3 +119,22 @@ def _real_drive_checks(drive) -> None:
     tr = res.trace
     ok = np.isfinite(tr["gap"]) & (tr["engaged"] == 1)
     assert np.min(tr["gap"][ok] - 0.4 * tr["v"][ok]) > -2.0  # see docs/toyota_rav4.md for the lag table
+
+
+def test_the_replay_command_reports_pandas_figures(tmp_path: Path) -> None:
+    """`fs-hil replay --vehicle toyota_rav4_tss2`: panda's own figures in metrics.json and report.txt."""
+    import json
+
+    from hil.cli import main
+
+    out = tmp_path / "out"
+    assert main(["replay", "hard_brake@20:32", "--vehicle", "toyota_rav4_tss2", "--no-plots", "--quiet",
+                 "--out", str(out)]) == 0
+    data = json.loads((out / "metrics.json").read_text())
+    col = data["columns"]["modified_fs"]
+    assert col["panda_blocked"] == 0 and col["panda_invalid_rx"] == 0 and col["panda_relay_malfunction"] is False
+    assert col["panda_rx_checks_invalid_ticks"] == 0 and col["panda_rx_checks_valid_from_s"] == 1.0
+    assert col["panda_controls_allowed_while_cruise_share"] >= 0.99 and col["acc_control_max_gap_ms"] <= 60.0
+    assert data["frames"]["modified_fs"]["panda"]["mode"] == "toyota"
+    report = (out / "report.txt").read_text()
+    assert "panda: TX blocked" in report and "panda: relay malfunction" in report
