@@ -194,17 +194,19 @@ def test_the_bus_comes_from_the_channel_or_a_map() -> None:
 
 
 def test_a_log_reads_back_with_its_buses(tmp_path: Path) -> None:
-    """ASC and BLF keep the channel and the direction: a written log judges as the frames it was written from."""
+    """ASC, BLF and candump keep the channel and the direction: a written log judges as the frames it
+    was written from (candump names channel N canN, which takes a bus map: a SocketCAN name is no bus)."""
     log = car_log(duration=4.0)
-    for suffix in ("asc", "blf"):
+    for suffix in ("asc", "blf", "log"):
         path = tmp_path / f"bus.{suffix}"
         with can.Logger(str(path)) as out:
             for m in log:
                 out.on_message_received(m)
         back = list(can.LogReader(str(path)))
-        assert {m.channel for m in back} == {0, 1}
+        assert {m.channel for m in back} == ({"can0", "can1"} if suffix == "log" else {0, 1})
         assert sum(not m.is_rx for m in back) == sum(not m.is_rx for m in log) > 0     # and Tx/Rx
-        assert judge_log(back, panda_or_skip()).as_dict() == judge_log(log, panda_or_skip()).as_dict()
+        bus_of = {"can0": 0, "can1": 1} if suffix == "log" else None
+        assert judge_log(back, panda_or_skip(), bus_of=bus_of).as_dict() == judge_log(log, panda_or_skip()).as_dict()
 
 
 def test_frames_no_bus_carries_are_refused() -> None:
