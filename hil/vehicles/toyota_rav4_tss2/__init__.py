@@ -1,7 +1,7 @@
-"""The RAV4 TSS2's car side: a simulated driver and PCM, ACC_CONTROL through a lagged plant, a panda check.
+"""The RAV4 TSS2's car side: a simulated driver and PCM, ACC_CONTROL through a lagged plant, panda's own code.
 
-``loop.py`` (the closed loop), ``carside.py`` (the car's frames), ``panda.py`` (panda's Toyota
-safety checks on every frame), ``lag.py`` (the actuator-lag study). Imported by name through
+``loop.py`` (the closed loop, with panda's Toyota safety code from :mod:`hil.panda_safety` on
+every frame), ``carside.py`` (the car's frames on its two buses), ``lag.py`` (the actuator-lag study). Imported by name through
 :func:`hil.vehicles.hil_vehicle`; the loop's modules load only when the loop is built.
 """
 

@@ -1,10 +1,10 @@
-"""The closed loop on the RAV4's bus: a simulated driver and PCM, ACC_CONTROL through a lagged plant.
+"""The closed loop on the RAV4's buses: a simulated driver and PCM, ACC_CONTROL through a lagged plant.
 
 :func:`make_toyota_loop` gives the :class:`hil.harness.ReplayLoop` with the car's side swapped:
 
 * **the car's frames** (:class:`hil.vehicles.toyota_rav4_tss2.carside.ToyotaVehicleSide`): WHEEL_SPEEDS, SPEED,
-  STEER_TORQUE_SENSOR, PCM_CRUISE(_2), BRAKE_MODULE at their rates, the radar's 16 track slots at
-  20 Hz: the lead in lane (when the radar sees it) among clutter (two cars in the next lanes, a
+  STEER_TORQUE_SENSOR, PCM_CRUISE(_2), BRAKE_MODULE at their rates on the powertrain bus (panda's
+  bus 0), the radar's 16 track slots at 20 Hz on the radar's own bus (bus 1): the lead in lane (when the radar sees it) among clutter (two cars in the next lanes, a
   guard-rail return, and a car beyond the lead in lane);
 * **the driver** (:class:`DriverScript`): cruise main on from the start, engages at
   ``engage_at`` s (CRUISE_STATE 8, CRUISE_ACTIVE 1); presses gas over ``gas`` intervals (GAS_RELEASED
@@ -24,8 +24,10 @@
   Without a visible target the recorded car's speed caps the command (``free_road='human'``:
   the recording is open loop, so the ego must not run ahead of where its leads were recorded).
 
-Every frame of both directions also goes through :class:`hil.vehicles.toyota_rav4_tss2.panda.PandaToyota`; its
-verdicts are in ``ReplayResult.frames['panda']``.
+Every frame of both buses and both directions also goes through panda's own Toyota safety code
+(:class:`hil.panda_safety.LogJudge`, on the loop's clock, set up as openpilot sets it up for the
+platform); its verdict is ``ReplayResult.frames['panda']`` (``available: false`` and why, where the
+C cannot be built).
 """
 
 from __future__ import annotations
