@@ -46,7 +46,7 @@ def lag_row(drive_spec: str, lag_s: float, profile: str = "toyota_rav4_tss2") ->
             "min_gap_m": float(np.min(tr["gap"][on])) if margin.size else math.nan,
             "collisions": sum(e["event"] == "collision" for e in res.events),
             "overrides": int(res.ecu_stats["core"]["overrides"]),
-            "panda_blocked": res.frames["panda"]["blocked_total"], "engaged_share": float(np.mean(tr["engaged"]))}
+            "panda_blocked": res.frames["panda"].get("blocked_total"), "engaged_share": float(np.mean(tr["engaged"]))}
 
 
 def main(argv: list[str] | None = None) -> int:
