@@ -108,13 +108,17 @@ class ToyotaVehicleSide(VehicleSide):
         self._bus_of = {name: (self.radar_bus, self.radar_bus_no) if self.codec.frame_id(name) in track_ids
                         else (bus, PT_BUS) for name in self.TX}
         self._ecu_ids = frozenset(self.codec.frame_id(n) for n in self.RX)
+        self._radar_last: dict[int, bytes] = {}   # each radar ID's last frame sent, to tell a leak from the ECU's
         self._next = {name: 0.0 for name in CAR_PERIODS}
         self._radar_next = 0.0
         self.acc_id = self.codec.frame_id("ACC_CONTROL")
 
     def _log_ecu_frame(self, msg: can.Message) -> None:
-        if msg.arbitration_id not in self._ecu_ids:
-            return   # not the ECU's: an echo of the car's own frame or a leak of the radar's (udp_multicast)
+        fid = msg.arbitration_id
+        if fid not in self._ecu_ids or self._radar_last.get(fid) == bytes(msg.data):
+            # not the ECU's: an echo of the car's own frame, or the radar's heard on this bus (python-can's
+            # udp_multicast delivers every group on its one port to each socket: TRACK_B_1 is 0x191 too)
+            return
         msg.channel, msg.is_rx = PT_BUS, False
         self._log_frame(msg)   # type: ignore[misc]
 
@@ -124,6 +128,8 @@ class ToyotaVehicleSide(VehicleSide):
         if self._corrupt is not None and self._corrupt(msg):
             self.corrupted += 1
         bus, bus_no = self._bus_of[name]
+        if bus_no != PT_BUS:
+            self._radar_last[msg.arbitration_id] = bytes(msg.data)
         try:
             bus.send(msg)
         except (can.CanError, OSError) as exc:
