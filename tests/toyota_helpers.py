@@ -52,7 +52,7 @@ class Car:
                           WHEEL_SPEED_RL=kph),
                self.frame("PCM_CRUISE", t, CRUISE_ACTIVE=cruise, GAS_RELEASED=1 - gas, CRUISE_STATE=state),
                self.frame("PCM_CRUISE_2", t, MAIN_ON=1, ACC_FAULTED=faulted, SET_SPEED=set_kph),
-               self.frame("BRAKE_MODULE", t, BRAKE_PRESSED=brake)]
+               self.frame("BRAKE_MODULE", t, BRAKE_PRESSED=brake), self.frame("STEER_TORQUE_SENSOR", t)]
         for i in range(16):
             if i == 0 and lead is not None:
                 d, lat, rel = lead
@@ -63,13 +63,14 @@ class Car:
 
 
 class Rig:
-    """The RAV4 interface in a lockstep EcuNode on a virtual bus; every frame also through PandaToyota."""
+    """The RAV4 interface in a lockstep EcuNode on a virtual bus; every frame also through panda's own code
+    (:class:`panda_helpers.PandaFeed`: the tracks on the radar's bus, the rest on bus 0)."""
 
     def __init__(self, allow_unverified: bool = True, table=None) -> None:
         from fs_ecu.ecu.node import EcuNode
         from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
         from fs_ecu.model.config import load_config
-        from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota
+        from panda_helpers import PandaFeed
         from hil.vehicle_side import virtual_channel
 
         self.config = load_config("toyota_rav4_tss2")
@@ -79,7 +80,7 @@ class Rig:
         self.itf = ToyotaRav4Tss2Interface(self.config)
         self.node = EcuNode(self.ecu_bus, self.config, table, allow_unverified=allow_unverified, interface=self.itf)
         self.car = Car()
-        self.panda = PandaToyota()
+        self.panda = PandaFeed()
         self.acc: list[tuple[float, dict[str, float]]] = []
         self.t = 0.0
 

@@ -8,10 +8,13 @@ from __future__ import annotations
 import shlex
 from typing import Mapping, Sequence
 
-__all__ = ["VCAN_SETUP", "guest_script", "command_line"]
+__all__ = ["VCAN_IFACES", "VCAN_SETUP", "guest_script", "command_line"]
 
-# In the guest the host's kmod/iproute2 run (the root is the host's /, shared read-only).
-VCAN_SETUP = "modprobe vcan && ip link add dev vcan0 type vcan && ip link set vcan0 up"
+# In the guest the host's kmod/iproute2 run (the root is the host's /, shared read-only). Two
+# interfaces: a vehicle whose radar has a bus of its own (the RAV4 TSS2) needs a second one.
+VCAN_IFACES = ("vcan0", "vcan1")
+VCAN_SETUP = "modprobe vcan && " + " && ".join(
+    f"ip link add dev {i} type vcan && ip link set {i} up" for i in VCAN_IFACES)
 
 
 def command_line(cmd: Sequence[str]) -> str:
@@ -26,7 +29,7 @@ def guest_script(cmd: Sequence[str], cwd: str, env: Mapping[str, str], marker: s
     lines = [
         f"cd {shlex.quote(cwd)} || {{ echo 'hil.vcan(guest): cannot cd to {cwd}' >&2; exit 125; }}",
         *(f"export {k}={shlex.quote(v)}" for k, v in sorted(env.items())),
-        f"if ! {{ {VCAN_SETUP}; }}; then echo 'hil.vcan(guest): could not bring up vcan0' >&2; exit 125; fi",
+        f"if ! {{ {VCAN_SETUP}; }}; then echo 'hil.vcan(guest): could not bring up {' and '.join(VCAN_IFACES)}' >&2; exit 125; fi",
         f"echo up > {shlex.quote(marker)}",
         f"exec {command_line(cmd)}",
     ]

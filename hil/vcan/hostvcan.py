@@ -12,9 +12,10 @@ from typing import Iterator
 
 from .provision import Unavailable
 
-__all__ = ["IFACE", "vcan_present", "af_can_error", "host_vcan"]
+__all__ = ["IFACE", "RADAR_IFACE", "vcan_present", "af_can_error", "host_vcan"]
 
 IFACE = "vcan0"
+RADAR_IFACE = "vcan1"   # the second bus of a vehicle whose radar has its own (tests/socketcan_helpers.py)
 _IFF_UP = 0x1
 
 

@@ -63,8 +63,10 @@ def prepare_vm() -> tuple[provision.Tools, provision.Kernel, Path]:
 
 
 def _run_host(cmd: Sequence[str], timeout_s: float) -> int:
-    with hostvcan.host_vcan() as created:
-        log(f"vcan0 on the host{' (created for this run)' if created else ''}; running {' '.join(cmd)}")
+    # vcan0 and vcan1 (a vehicle whose radar has a bus of its own needs the second)
+    with hostvcan.host_vcan() as created, hostvcan.host_vcan(hostvcan.RADAR_IFACE) as created_radar:
+        made = " (created for this run)" if created or created_radar else ""
+        log(f"{hostvcan.IFACE} and {hostvcan.RADAR_IFACE} on the host{made}; running {' '.join(cmd)}")
         env = _activated_env(dict(os.environ))
         env["FS_ECU_VCAN_MODE"] = "host"
         try:

@@ -1,10 +1,12 @@
 """The Toyota RAV4 TSS2 behind a comma.ai panda in Toyota safety mode: the study's car.
 
 In: SPEED (0x0B4), WHEEL_SPEEDS (0x0AA), PCM_CRUISE (0x1D2), PCM_CRUISE_2 (0x1D3),
-BRAKE_MODULE (0x226) and the radar's TRACK_A_0..15 (0x180-0x18F), checked and held by
+BRAKE_MODULE (0x226), STEER_TORQUE_SENSOR (0x260, one of panda's RX checks) and the radar's
+TRACK_A_0..15 (0x180-0x18F, on the radar's own bus), checked and held by
 :class:`fs_ecu.vehicles.toyota_rav4_tss2.carstate.ToyotaReceiver`. Out: ACC_CONTROL (0x343) every command
 cycle (33.3 Hz, as openpilot), its content decided by :class:`ToyotaAccel`; STEERING_LKA
-(0x2E4, 100 Hz, no steering request, rolling counter) and LKAS_HUD (0x412, 1 Hz), which the camera
+(0x2E4, 100 Hz, no steering request, rolling counter), STEERING_LTA (0x191, 50 Hz, no request) and
+LKAS_HUD (0x412, 5 Hz): openpilot's frames and rates (docs/toyota_rav4.md), which the camera
 no longer sends once the harness cuts it off: without them the car raises an LKAS fault.
 Layouts are opendbc 0.3.1's (:mod:`fs_ecu.can.opendbc_dbc`); nothing here knows a bit position.
 
@@ -31,8 +33,10 @@ from fs_ecu.vehicles import Vehicle
 from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import AccelLimits, ToyotaAccel
 from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
 from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
+from fs_ecu.can.opendbc_dbc import load_opendbc
 from fs_ecu.vehicles.toyota_rav4_tss2.values import (ACC, CMD_PERIOD_S, DEFAULT_PROFILE, HUD, HUD_PERIOD_S,
-                                                     HUD_SIGNALS, KPH, LKA, LKA_PERIOD_S, LKA_SIGNALS)
+                                                     HUD_SIGNALS, KPH, LKA, LKA_PERIOD_S, LKA_SIGNALS,
+                                                     LOW_SPEED_LEAD_MPS, LTA, LTA_PERIOD_S, LTA_SIGNALS, PT_DBC)
 
 __all__ = ["ToyotaRav4Tss2Interface", "VEHICLE", "ACC", "LKA", "HUD", "LKA_PERIOD_S", "HUD_PERIOD_S"]
 
@@ -58,12 +62,19 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
             raise ConfigError(config.source, "vehicle.u_min", str(exc)) from None
         self.rx = ToyotaReceiver(config)
         db = self.rx.db
-        self._acc, self._lka, self._hud = (ToyotaTxChannel(db.get_message_by_name(n)) for n in (ACC, LKA, HUD))
+        # the transmitted layouts from the powertrain DBC alone: in the merged one the radar's
+        # TRACK_B_1 takes 0x191 (another bus, the same ID as STEERING_LTA)
+        pt = load_opendbc(PT_DBC)
+        self._acc, self._lka, self._lta, self._hud = (ToyotaTxChannel(pt.get_message_by_name(n))
+                                                      for n in (ACC, LKA, LTA, HUD))
         self.outputs = (
             Output(self._acc, self.command_signals, "command"),   # type: ignore[arg-type]  # ToyotaTxChannel has TxChannel's interface, not its class
             Output(self._lka, lambda _cc: LKA_SIGNALS, LKA_PERIOD_S),   # type: ignore[arg-type]  # ToyotaTxChannel has TxChannel's interface, not its class
-            Output(self._hud, lambda _cc: HUD_SIGNALS, HUD_PERIOD_S),   # type: ignore[arg-type]  # ToyotaTxChannel has TxChannel's interface, not its class
+            Output(self._lta, lambda _cc: LTA_SIGNALS, LTA_PERIOD_S),   # type: ignore[arg-type]  # ToyotaTxChannel has TxChannel's interface, not its class
+            Output(self._hud, self.hud_signals, HUD_PERIOD_S),   # type: ignore[arg-type]  # ToyotaTxChannel has TxChannel's interface, not its class
         )
+        #: every ID of the radar's bus (its tracks): taken from that bus only (fs_ecu.can.merged_bus)
+        self.radar_ids = frozenset(m.frame_id for m in db.messages if m.name.startswith(("TRACK_A_", "TRACK_B_")))
         self._stats = self.rx.stats
         self.receive = self.rx.receive   # type: ignore[method-assign]  # bound once: it runs per frame
         self._now = 0.0
@@ -97,6 +108,9 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         ego_fresh = speed.fresh(now) and wheels.fresh(now)
         ego_valid = not speed.invalid and not wheels.invalid
         self._inputs_ok = pt_fresh and pt_valid and radar_fresh and radar_valid
+        if rx.panda_checked_rejects != self._checked_rejects:   # panda latched it: so does the fault
+            self._checked_rejects = rx.panda_checked_rejects
+            self._inputs_ok = self._checked_ok = False
         lead_valid, gap, rel = rx.select_lead(now) if radar_fresh else (False, math.inf, 0.0)
         self._lead_valid = lead_valid
         ego = rx.speed_kph * KPH
@@ -116,7 +130,8 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         Cancelling hands the car back to the driver. Settling (every condition holds, counting the
         re-engage cycles: 0.5 s inside the safe set with the hysteresis) is not cancelled.
         """
-        if not self._inputs_ok:
+        if not self._inputs_ok or not self._checked_ok:
+            self._checked_ok = True
             return "inputs"
         if self.rx.acc_faulted:
             return "acc_faulted"
@@ -134,12 +149,27 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         a, permit, release, cancel = self.accel.command(
             cc, now, dt, cruise_state=rx.cruise_state, gas_released=rx.gas_released, brake_pressed=rx.brake_pressed,
             acc_faulted=rx.acc_faulted, inputs_ok=self._inputs_ok, fault_reason=self.fault_reason(cc))
+        if cancel:
+            self._beep = True
+        # MINI_CAR: a lead, or below 12 m/s always (openpilot: "so ACC can be engaged" at low speed)
+        lead = self._lead_valid or rx.speed_kph * KPH < LOW_SPEED_LEAD_MPS
         sig = {"ACCEL_CMD": a, "PERMIT_BRAKING": permit, "RELEASE_STANDSTILL": release, "CANCEL_REQ": cancel,
-               "ACC_TYPE": 1, "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1 if self._lead_valid else 0, "DISTANCE": 0}
+               "ACC_TYPE": 1, "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1 if lead else 0, "DISTANCE": 0}
         self.last_signals = sig
         return sig
 
+    def hud_signals(self, cc: CarControl) -> dict[str, Any]:
+        """LKAS_HUD: openpilot's static values, BARRIERS while the driver's hand-over holds (panda's
+        controls_allowed, mirrored: openpilot's "enabled", which a gas press does not end), TWO_BEEPS
+        if we cancelled the PCM's cruise since the last LKAS_HUD (a forced cancel makes the car's
+        fault sound; the two beeps are the good one)."""
+        beep, self._beep = self._beep or self.accel.cancelling, False
+        return {**HUD_SIGNALS, "BARRIERS": 1 if self.accel.allowed else 0, "TWO_BEEPS": 1 if beep else 0}
+
     _inputs_ok = False
+    _beep = False                 # a CANCEL_REQ went out since the last LKAS_HUD
+    _checked_rejects = 0
+    _checked_ok = True    # False: a frame of panda's RX checks was rejected since the last command cycle
 
 
 VEHICLE = Vehicle(ToyotaRav4Tss2Interface.name, ToyotaRav4Tss2Interface, DEFAULT_PROFILE, radar_bus=True,

@@ -1,10 +1,10 @@
-"""The closed loop on the RAV4's bus: a simulated driver and PCM, ACC_CONTROL through a lagged plant.
+"""The closed loop on the RAV4's buses: a simulated driver and PCM, ACC_CONTROL through a lagged plant.
 
 :func:`make_toyota_loop` gives the :class:`hil.harness.ReplayLoop` with the car's side swapped:
 
 * **the car's frames** (:class:`hil.vehicles.toyota_rav4_tss2.carside.ToyotaVehicleSide`): WHEEL_SPEEDS, SPEED,
-  STEER_TORQUE_SENSOR, PCM_CRUISE(_2), BRAKE_MODULE at their rates, the radar's 16 track slots at
-  20 Hz: the lead in lane (when the radar sees it) among clutter (two cars in the next lanes, a
+  STEER_TORQUE_SENSOR, PCM_CRUISE(_2), BRAKE_MODULE at their rates on the powertrain bus (panda's
+  bus 0), the radar's 16 track slots at 20 Hz on the radar's own bus (bus 1): the lead in lane (when the radar sees it) among clutter (two cars in the next lanes, a
   guard-rail return, and a car beyond the lead in lane);
 * **the driver** (:class:`DriverScript`): cruise main on from the start, engages at
   ``engage_at`` s (CRUISE_STATE 8, CRUISE_ACTIVE 1); presses gas over ``gas`` intervals (GAS_RELEASED
@@ -25,8 +25,10 @@
   Without a visible target the recorded car's speed caps the command (``free_road='human'``:
   the recording is open loop, so the ego must not run ahead of where its leads were recorded).
 
-Every frame of both directions also goes through :class:`hil.vehicles.toyota_rav4_tss2.panda.PandaToyota`; its
-verdicts are in ``ReplayResult.frames['panda']``.
+Every frame of both buses and both directions also goes through panda's own Toyota safety code
+(:class:`hil.panda_safety.LogJudge`, on the loop's clock, set up as openpilot sets it up for the
+platform); its verdict is ``ReplayResult.frames['panda']`` (``available: false`` and why, where the
+C cannot be built).
 """
 
 from __future__ import annotations
@@ -40,8 +42,8 @@ import numpy as np
 
 from fs_ecu.model.vehicle import ego_accel
 
-from hil.vehicles.toyota_rav4_tss2.panda import PandaToyota
-from hil.vehicles.toyota_rav4_tss2.carside import ToyotaVehicleSide
+from fs_ecu.vehicles.toyota_rav4_tss2.values import OPENDBC_PLATFORM
+from hil.vehicles.toyota_rav4_tss2.carside import BUS_NAMES, RADAR_BUS, ToyotaVehicleSide
 
 __all__ = ["DriverScript", "make_toyota_loop", "default_set_speed_kph"]
 
@@ -89,17 +91,36 @@ class _Tee(can.Listener):
             x.on_message_received(msg)
 
 
+def _panda_judge(clock: Any) -> tuple[Any, str | None]:
+    """panda's own Toyota safety code on the loop's frames (hil.panda_safety), or why it cannot run here."""
+    from hil.panda_safety import LogJudge, PandaSafety, PandaSafetyUnavailable
+    try:
+        return LogJudge(PandaSafety.for_platform(OPENDBC_PLATFORM), clock=clock), None
+    except PandaSafetyUnavailable as exc:
+        return None, str(exc)
+
+
+def _panda_report(judge: Any, note: str | None, t_end: float) -> dict[str, Any]:
+    """panda's figures of the run: blocked TX, invalid RX, RX checks, relay, controls allowed."""
+    if judge is None:
+        return {"available": False, "note": note}
+    v = judge.finish(t_end).as_dict()
+    return {"available": True, **v}
+
+
 def make_toyota_loop(base: type) -> type:
     """The ReplayLoop subclass for the RAV4 (a factory: hil.harness imports this module lazily)."""
 
     class _Loop(base):
         plant: Any          # the base loop's plant, replaced below by the lagged one
         def __init__(self, drive: Any, setup: Any, opt: Any, lead: Any, bus: can.BusABC, node: Any,
-                     periods: tuple[int, int], logger: can.Listener | None, label: str) -> None:
+                     periods: tuple[int, int], logger: can.Listener | None, label: str, *,
+                     radar_bus: can.BusABC | None = None) -> None:
             super().__init__(drive, setup, opt, lead, bus, node, periods, logger, label)
             self._t = 0.0
-            self.panda = PandaToyota(clock=lambda: self._t)   # one timebase: the loop's
-            self.side = ToyotaVehicleSide(bus, log=_Tee(logger, self.panda), on_tx_error=self._tx_error)
+            self.panda, self.panda_note = _panda_judge(lambda: self._t)   # one timebase: the loop's
+            self.side = ToyotaVehicleSide(bus, radar_bus=radar_bus, log=_Tee(logger, self.panda),
+                                          on_tx_error=self._tx_error)
             self.script: DriverScript = opt.driver or DriverScript()
             t0 = float(self.ticks_t[0])
             self.engage_t = t0 + self.script.engage_at
@@ -116,6 +137,7 @@ def make_toyota_loop(base: type) -> type:
             self.cancel_req = 0
             self.release_standstill = 1
             self.acc_frames = 0
+            self.acc_nonzero = 0
             self.acc_last_t: float | None = None
             self.acc_first_t: float | None = None
             self.acc_max_gap = 0.0
@@ -200,6 +222,8 @@ def make_toyota_loop(base: type) -> type:
                     continue
                 self._acc_timing(t)
                 self.accel_cmd = sig["ACCEL_CMD"]
+                if self.accel_cmd != 0.0:
+                    self.acc_nonzero += 1
                 self.release_standstill = int(sig["RELEASE_STANDSTILL"])
                 if sig["CANCEL_REQ"] >= 0.5 and not self.cancel_req:
                     self.events.append({"t": t, "event": "cancel_req"})
@@ -242,9 +266,12 @@ def make_toyota_loop(base: type) -> type:
                 self.plant.command(driver, by_driver=True)
 
         def _result(self, wall: float, sim_s: float) -> Any:
-            self.panda.finish(self.t0 + sim_s)
             res = super()._result(wall, sim_s)
-            res.frames["panda"] = self.panda.report()
+            res.frames["panda"] = _panda_report(self.panda, self.panda_note, self.t0 + sim_s)
+            res.frames["panda"].update(nonzero_accel_frames=self.acc_nonzero,   # ACC_CONTROL with ACCEL_CMD != 0
+                                       t_first=self.t0)                       # the log time of the drive's start
+            res.frames["buses"] = {str(n): name for n, name in BUS_NAMES.items()
+                                   if n != RADAR_BUS or self.side.radar_bus_no == RADAR_BUS}
             span = (self.acc_last_t or 0.0) - (self.acc_first_t or 0.0)
             res.frames["acc_control"] = {"frames": self.acc_frames, "max_gap_ms": round(self.acc_max_gap * 1e3, 3),
                                          "rate_hz": round((self.acc_frames - 1) / span, 3) if span > 0 else None}
