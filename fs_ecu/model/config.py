@@ -326,6 +326,8 @@ def read_yaml(path: Path) -> Any:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(source, "<file>", f"cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(source, "<file>", f"not UTF-8 text: byte {exc.start}") from None
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -1,0 +1,7 @@
+"""`python -m benchmarks.mutation` (see :mod:`benchmarks.mutation.run`)."""
+
+import sys
+
+from .run import main
+
+sys.exit(main())

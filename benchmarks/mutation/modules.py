@@ -1,0 +1,57 @@
+"""The modules under mutation, each with the test files that cover it.
+
+One list, so a module that moves is one line to change. ``tests`` are the files mutmut runs
+for that module: the ones that exercise it directly (a whole-suite run per mutant would be
+hours); ``tests/test_mutation_*.py`` hold the tests written to kill survivors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["Module", "MODULES", "by_name"]
+
+
+@dataclass(frozen=True)
+class Module:
+    name: str
+    paths: tuple[str, ...]        # source files (globs), relative to the project root
+    tests: tuple[str, ...]        # test files mutmut runs against this module's mutants
+    target: float                 # kill rate the module must reach
+
+
+SAFETY = 0.95
+OTHER = 0.90
+
+MODULES: tuple[Module, ...] = (
+    Module("crc", ("fs_ecu/can/crc.py",), ("tests/test_ecu_codec.py", "tests/test_mutation_can.py"), SAFETY),
+    Module("codec", ("fs_ecu/can/codec.py",),
+           ("tests/test_ecu_codec.py", "tests/test_ecu_malformed.py", "tests/test_mutation_can.py"), SAFETY),
+    Module("rx_state", ("fs_ecu/can/rx_state.py",), ("tests/test_ecu_counter.py", "tests/test_mutation_can.py"),
+           SAFETY),
+    Module("toyota_checksum", ("fs_ecu/can/toyota_checksum.py",), ("tests/test_toyota_layout.py",), OTHER),
+    Module("toyota_tx", ("fs_ecu/can/toyota_tx.py",), ("tests/test_toyota_layout.py",), OTHER),
+    Module("limiter", ("fs_ecu/ecu/limiter.py",), ("tests/test_ecu_core.py",), SAFETY),
+    Module("guard", ("fs_ecu/ecu/guard.py",), ("tests/test_ecu_guard.py", "tests/test_guard_certified.py"), SAFETY),
+    Module("controls", ("fs_ecu/ecu/controls.py",), ("tests/test_ecu_interface.py", "tests/test_guard_certified.py"),
+           SAFETY),
+    Module("interface", ("fs_ecu/ecu/interface.py",), ("tests/test_ecu_interface.py",), OTHER),
+    Module("vehicles", ("fs_ecu/ecu/vehicles/*.py",),
+           ("tests/test_toyota_reactions.py", "tests/test_toyota_guard_states.py", "tests/test_ecu_interface.py"),
+           OTHER),
+    Module("certificate", ("fs_ecu/model/certificate.py",),
+           ("tests/test_certificate_coverage.py", "tests/test_guard_certified.py"), SAFETY),
+    Module("controller", ("fs_ecu/model/controller.py",), ("tests/test_ecu_controller.py", "tests/test_ecu_core.py"),
+           OTHER),
+    Module("vehicle", ("fs_ecu/model/vehicle.py",), ("tests/test_ecu_interface.py", "tests/test_ecu_controller.py"),
+           OTHER),
+    Module("table", ("fs_ecu/model/table.py",), ("tests/test_ecu_table.py", "tests/test_ecu_guard.py"), OTHER),
+)
+
+
+def by_name(names: list[str]) -> list[Module]:
+    known = {m.name: m for m in MODULES}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise KeyError(f"unknown module(s) {', '.join(unknown)}; known: {', '.join(known)}")
+    return [known[n] for n in names]
