@@ -1,7 +1,8 @@
 """`python -m benchmarks.reliability`: every reliability case, one table, written to an output folder.
 
-    python -m benchmarks.reliability                      # 1,000,000 fuzz frames, 1 h soak, 10 min real time
-    python -m benchmarks.reliability --quick              # minutes: 50,000 frames, 5 min soak, 0.5 min real time
+    python -m benchmarks.reliability                      # 1,000,000 fuzz frames, 1 h soak, 10 min real time,
+                                                          # 1,000,000 atheris executions per coverage-fuzz target
+    python -m benchmarks.reliability --quick              # 50,000 frames, 5 min soak, 0.5 min real time, 20,000 execs
     python -m benchmarks.reliability --fuzz-frames 200000 --soak-hours 0.25 --realtime-minutes 2
     python -m benchmarks.reliability --write-docs         # also update docs/reliability_latest.txt and its figures
 
@@ -71,8 +72,27 @@ def _progress(label: str):
     return cb
 
 
+def coverage_fuzz_cases(runs: int, out: Path) -> list[CaseResult]:
+    """One row per atheris target (benchmarks/fuzz): executions, edges reached, crashes."""
+    from benchmarks.fuzz.run import available, fuzz_target
+    from benchmarks.fuzz.targets import TARGETS
+
+    why = available()
+    if why:
+        return [CaseResult("coverage fuzz (atheris)", 0, 0, lost=None, note=f"not run: {why}")]
+    rows = []
+    for name in TARGETS:
+        r = fuzz_target(name, out.resolve(), runs=runs)
+        note = (f"{r.edges} edges, {r.features} features, corpus {r.corpus}, {r.seconds:.0f} s"
+                + (f"; {r.error}" if r.error else ""))
+        rows.append(CaseResult(f"coverage fuzz: {name}", r.executions, len(r.crashes) + bool(r.error), lost=None,
+                               note=note, details={"edges": r.edges, "features": r.features, "crashes": r.crashes},
+                               examples=[f"crashing input {c}" for c in r.crashes]))
+    return rows
+
+
 def run_all(fuzz_frames: int, seed: int, soak_hours: float, realtime_minutes: float, quick: bool,
-            ecu: tuple) -> list[CaseResult]:
+            ecu: tuple, fuzz_runs: int = 0, fuzz_out: Path = Path("bench_out") / "fuzz") -> list[CaseResult]:
     from .faultcases import run_fault_cases
     from .files import cli_table_case, config_cases, sigkill_case, table_cases
     from .fuzz import run_fuzz
@@ -101,6 +121,9 @@ def run_all(fuzz_frames: int, seed: int, soak_hours: float, realtime_minutes: fl
     rows.append(cli_table_case())
     rows.append(config_cases(n_text=300 if quick else 2000, seed=seed))
     rows.append(sigkill_case((".log", ".asc", ".csv")))
+    if fuzz_runs:
+        stage(f"coverage-guided fuzzing, {fuzz_runs:,} executions per target")
+        rows += coverage_fuzz_cases(fuzz_runs, fuzz_out)
     stage(f"soak {hours_text(soak_hours)} lockstep")
     rows.append(lockstep_soak(soak_hours, progress=_progress("soak s"), ecu=ecu))
     if realtime_minutes > 0:
@@ -117,6 +140,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--soak-hours", type=float, default=None, help="simulated hours of lockstep soak (default 1)")
     p.add_argument("--realtime-minutes", type=float, default=None,
                    help="minutes of real-time soak (default 10; quick 0.5; 0 skips it)")
+    p.add_argument("--fuzz-runs", type=int, default=None,
+                   help="atheris executions per coverage-fuzz target (default 1,000,000; quick 20,000; 0 skips)")
     p.add_argument("--quick", action="store_true", help="small counts: a few minutes in all")
     p.add_argument("--out", default="bench_out", metavar="DIR",
                    help=f"output folder for {LATEST} and the figures (default ./bench_out)")
@@ -128,16 +153,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     fuzz = a.fuzz_frames if a.fuzz_frames is not None else (50_000 if a.quick else 1_000_000)
     soak = a.soak_hours if a.soak_hours is not None else (5 / 60 if a.quick else 1.0)
     rt = a.realtime_minutes if a.realtime_minutes is not None else (0.5 if a.quick else 10.0)
-    if fuzz < 100 or not soak > 0 or rt < 0:
-        p.error("need --fuzz-frames >= 100, --soak-hours > 0, --realtime-minutes >= 0")
+    fuzz_runs = a.fuzz_runs if a.fuzz_runs is not None else (20_000 if a.quick else 1_000_000)
+    if fuzz < 100 or not soak > 0 or rt < 0 or fuzz_runs < 0:
+        p.error("need --fuzz-frames >= 100, --soak-hours > 0, --realtime-minutes >= 0, --fuzz-runs >= 0")
     t0 = time.perf_counter()
     ecu = ecu_setup()
     table_note = ecu[2]
-    rows = run_all(fuzz, a.seed, soak, rt, a.quick, ecu)
+    rows = run_all(fuzz, a.seed, soak, rt, a.quick, ecu, fuzz_runs, Path(a.out) / "fuzz")
     wall = time.perf_counter() - t0
     header = (f"fs-ecu reliability report ({_dt.datetime.now(_dt.timezone.utc):%Y-%m-%d %H:%M} UTC, "
               f"{platform.node() or 'host'}, Python {platform.python_version()}); "
-              f"fuzz {fuzz:,} frames seed {a.seed}, soak {hours_text(soak)}, real time {rt:g} min"
+              f"fuzz {fuzz:,} frames seed {a.seed}, coverage fuzz {fuzz_runs:,} per target, "
+              f"soak {hours_text(soak)}, real time {rt:g} min"
               f"{', --quick' if a.quick else ''}; guard: {table_note}; {wall:.0f} s wall")
     text = f"{header}\n\n{format_table(rows)}\n\nNotes\n{format_notes(rows)}\n"
     print(text)
