@@ -90,3 +90,35 @@ def test_a_short_atheris_pass_finds_no_crash(name: str, tmp_path: Path) -> None:
     result = fuzz_target(name, tmp_path, runs=2000, timeout_s=300)
     assert not result.crashes and not result.error, result.tail
     assert result.executions >= 2000 and result.edges > 0, result.tail
+
+
+# ------------------------------------------------------------ what the crashes the fuzzer found now do
+def _copy(tmp_path: Path, target: str, name: str, suffix: str) -> Path:
+    path = tmp_path / f"input{suffix}"
+    path.write_bytes((CORPUS / target / name).read_bytes())
+    return path
+
+
+def test_a_candump_time_that_is_not_finite_is_a_format_error_naming_the_line(tmp_path: Path) -> None:
+    from fs_ecu.logs.decode import FrameReader, LogFormatError
+
+    with pytest.raises(LogFormatError, match="not finite") as exc:
+        list(FrameReader(_copy(tmp_path, "candump_log", "regress-time-1e-huge", ".log")))
+    assert str(exc.value).split(": ")[0].endswith("input.log:2")   # file and line
+
+
+def test_a_libpanda_row_with_an_infinite_time_is_a_bad_row(tmp_path: Path) -> None:
+    from fs_ecu.logs.decode.libpanda import LibpandaReader
+
+    reader = LibpandaReader(_copy(tmp_path, "libpanda_csv", "regress-inf-time", ".csv"))
+    assert sum(len(c) for c in reader) == 2 and reader.bad_rows == 1 and "line 3" in reader.bad_examples[0]
+
+
+def test_a_table_member_that_is_not_an_npy_array_is_a_table_error(tmp_path: Path) -> None:
+    from fs_ecu.model.table import SafetyTable, TableError
+
+    data = (CORPUS / "table_npz" / "regress-meta-not-npy").read_bytes()
+    path = tmp_path / "table.npz"
+    path.write_bytes(targets.npz_from_parts(data[1:].split(targets.NPZ_SEP)))
+    with pytest.raises(TableError, match="not .npy arrays"):
+        SafetyTable.load(path)

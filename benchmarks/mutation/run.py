@@ -138,6 +138,8 @@ def run_module(module: Module, work: Path, patterns: list[str] | None, max_child
         "mutants_dir": os.path.relpath(mutants_dir, ROOT),
         "also_copy": ALSO_COPY,
         "use_git_change_detection": False,
+        # a mutant whose tests take 6x their usual CPU time is stuck (an endless loop): a timeout, detected
+        "timeout_multiplier": 3.0,
     }
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}  # the mutated copy must be what imports
     cmd = [sys.executable, "-m", "benchmarks.mutation.driver", json.dumps(settings)]

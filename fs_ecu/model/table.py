@@ -271,8 +271,12 @@ class SafetyTable:
                 missing = [k for k in (*AXES, "value", "meta") if k not in npz.files]
                 if missing:
                     raise TableError(src, f"missing arrays {missing}")
-                arrays = {k: np.array(npz[k]) for k in (*AXES, "value")}
-                meta_raw = npz["meta"]
+                members = {k: npz[k] for k in (*AXES, "value", "meta")}
+                odd = [k for k, v in members.items() if not isinstance(v, np.ndarray)]   # numpy hands back the
+                if odd:                                                                  # bytes of a non-.npy member
+                    raise TableError(src, f"members {odd} are not .npy arrays")
+                arrays = {k: np.array(members[k]) for k in (*AXES, "value")}
+                meta_raw = members["meta"]
         except TableError:
             raise
         except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:

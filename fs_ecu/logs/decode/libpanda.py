@@ -69,7 +69,7 @@ class LibpandaReader:
                 data = bytes.fromhex(hexdata)
                 if len(data) > n:
                     raise ValueError(f"{len(data)} payload bytes for length {n}")
-            except (ValueError, IndexError) as exc:
+            except (ValueError, IndexError, OverflowError) as exc:   # OverflowError: int(float('inf'))
                 self._bad(line_no, row, str(exc))
                 continue
             yield sec, bus, fid, n, data.rjust(n, b"\0")

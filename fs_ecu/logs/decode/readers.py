@@ -18,6 +18,7 @@ Memory is O(chunk), never O(log).
 from __future__ import annotations
 
 import gzip
+import math
 from pathlib import Path
 from typing import IO, Iterator
 
@@ -185,6 +186,8 @@ class FrameReader:
                 raise LogFormatError(str(self.path), f"not a candump -L line: {line[:80]!r}", line_no + i)
             try:
                 ts = float(parts[0][1:-1])
+                if not math.isfinite(ts):   # float() takes 'inf', 'nan' and 1E999; a frame time must be a time
+                    raise ValueError(f"time {parts[0][1:-1][:24]!r} is not finite")
                 id_s, payload = parts[2].split(b"#", 1)
                 can_id = int(id_s, 16)
                 is_fd = payload[:1] == b"#"
