@@ -5,7 +5,13 @@ Each test states the behaviour a mutant of fs_ecu/can broke without a failing te
 
 from __future__ import annotations
 
+import can
+import pytest
+
 from fs_ecu.can import crc
+from fs_ecu.can.codec import CodecStats, EncodeError, FsCodec, Reject
+from fs_ecu.can.rx_state import CounterStatus, MessageState
+from fs_ecu.model.errors import FsEcuError
 
 
 def _crc_byte_bitwise(byte: int) -> int:
@@ -25,11 +31,6 @@ def test_the_crc_table_generator_builds_the_sae_j1850_table() -> None:
 
 
 # ------------------------------------------------------------------------------------------ codec
-import can  # noqa: E402
-import pytest  # noqa: E402
-
-from fs_ecu.can.codec import CodecStats, EncodeError, FsCodec, Reject  # noqa: E402
-from fs_ecu.model.errors import FsEcuError  # noqa: E402
 
 
 def test_codec_stats_as_dict_names_every_counter() -> None:
@@ -100,3 +101,51 @@ def test_receive_passes_the_time_so_a_stale_input_resyncs() -> None:
     assert rx.stats.rejected == {Reject.COUNTER: 1}
     assert rx.receive(a, now=1.0) is not None         # stale: the counter re-syncs
     assert rx.rx_states[a.arbitration_id].last_valid_t == 1.0
+
+
+# ------------------------------------------------------------------------------------- rx_state
+
+
+def test_a_new_receive_state_is_unsynced_never_received_and_valid() -> None:
+    st = MessageState("EGO_SPEED", 0x0C0, timeout_s=0.1)
+    assert (st.name, st.frame_id, st.timeout_s, st.max_delta_counter) == ("EGO_SPEED", 0x0C0, 0.1, 2)
+    assert st.counter is None and st.last_valid_t is None and st.invalid is False
+    assert (st.lost, st.rejected) == (0, 0)
+    assert st.fresh(0.0) is False
+
+
+def test_bad_receive_state_settings_say_what_is_allowed() -> None:
+    with pytest.raises(ValueError, match=r"^max_delta_counter must be in 1\.\.14, got 15$"):
+        MessageState("X", 1, max_delta_counter=15)
+    with pytest.raises(ValueError, match=r"^timeout_s must be > 0, got 0$"):
+        MessageState("X", 1, timeout_s=0)
+
+
+def test_fresh_means_a_valid_frame_within_the_timeout() -> None:
+    st = MessageState("X", 1, timeout_s=1.0)
+    st.accept(10.0)
+    assert st.fresh(10.5) and st.fresh(11.0 + 1e-9)      # the timeout itself (with float slack) is still fresh
+    assert not st.fresh(11.0 + 1e-8)
+
+
+def test_staleness_for_the_counter_starts_just_past_the_timeout() -> None:
+    st = MessageState("X", 1, timeout_s=1.0)
+    st.check_counter(4, now=0.0)
+    st.accept(0.0)
+    assert st.check_counter(4, now=1.0 + 1e-9) is CounterStatus.REPEATED   # at the limit: fresh, a repeat
+    st.accept(0.0)
+    assert st.check_counter(4, now=1.0 + 1e-8) is CounterStatus.INITIAL    # past it: re-sync
+
+
+def test_lost_frames_add_up_and_every_reject_counts_once() -> None:
+    st = MessageState("X", 1, max_delta_counter=3)
+    for c in (0, 2, 5):                                   # jumps of 2 and 3: 1 + 2 frames lost
+        assert st.check_counter(c).accepted
+    assert st.lost == 3
+    st.reject()
+    st.reject()
+    assert st.rejected == 2 and st.invalid is True
+    st.accept(None)
+    assert st.invalid is False and st.last_valid_t is None   # a receiver without a clock keeps no time
+    st.reset()
+    assert st.counter is None and st.check_counter(5) is CounterStatus.INITIAL

@@ -3,6 +3,7 @@
     python -m benchmarks.fuzz                          # every target, 1,000,000 executions each
     python -m benchmarks.fuzz --runs 5000 fs_receive   # one target, a short pass
     python -m benchmarks.fuzz --seconds 60             # every target for a minute
+    python -m benchmarks.fuzz --write-docs             # also update the table in docs/reliability.md
 
 Each target runs in its own process (libFuzzer owns it), with the fs_ecu modules (and python-can's
 readers) instrumented for edge coverage. The corpus starts from tests/fuzz_corpus/<target>/ (seeds
@@ -17,15 +18,16 @@ from __future__ import annotations
 
 import argparse
 import re
-import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "docs" / "reliability.md"
+BEGIN, END = "<!-- fuzz:begin (python -m benchmarks.fuzz --write-docs) -->", "<!-- fuzz:end -->"
 INSTRUMENT = ["fs_ecu", "can.io", "benchmarks.fuzz.targets"]
 
 
@@ -104,7 +106,7 @@ def fuzz_target(name: str, out: Path, runs: int | None = None, seconds: float | 
     result = FuzzResult(name)
     t0 = time.perf_counter()
     try:
-        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s)
+        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s, check=False)
         text = proc.stdout + proc.stderr
     except subprocess.TimeoutExpired as exc:
         text = (exc.stdout or b"").decode(errors="replace") + (exc.stderr or b"").decode(errors="replace")
@@ -131,6 +133,17 @@ def format_table(results: Sequence[FuzzResult]) -> str:
     return "\n".join(lines)
 
 
+def write_docs(text: str) -> None:
+    """Replace the block between the markers in docs/reliability.md (append it if they are missing)."""
+    doc = DOCS.read_text(encoding="utf-8")
+    block = f"{BEGIN}\n```text\n{text}\n```\n{END}"
+    if BEGIN in doc and END in doc:
+        doc = doc[:doc.index(BEGIN)] + block + doc[doc.index(END) + len(END):]
+    else:
+        doc = doc.rstrip("\n") + "\n\n" + block + "\n"
+    DOCS.write_text(doc, encoding="utf-8")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["--worker"]:
@@ -145,6 +158,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--runs", type=int, default=None, help="executions per target (default 1,000,000)")
     p.add_argument("--seconds", type=float, default=None, help="or: seconds per target")
     p.add_argument("--out", default="bench_out/fuzz", metavar="DIR", help="output folder (default ./bench_out/fuzz)")
+    p.add_argument("--write-docs", action="store_true", help="update the fuzz table in docs/reliability.md")
     a = p.parse_args(argv)
     unknown = [t for t in a.targets if t not in TARGETS]
     if unknown:
@@ -159,7 +173,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in a.targets or list(TARGETS):
         print(f"[fuzz] {name}", file=sys.stderr, flush=True)
         results.append(fuzz_target(name, Path(a.out).resolve(), runs, a.seconds))
-    print(format_table(results))
+    table = format_table(results)
+    print(table)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    command = "python -m benchmarks.fuzz " + (f"--runs {runs}" if runs is not None else f"--seconds {a.seconds:g}")
+    (out / "fuzz_latest.txt").write_text(f"{command}\n{table}\n", encoding="utf-8")
+    if a.write_docs:
+        write_docs(f"{command}\n{table}")
     for r in results:
         for c in r.crashes:
             print(f"crash: {r.target}: {c}")

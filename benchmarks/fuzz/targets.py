@@ -18,17 +18,18 @@ import math
 import os
 import tempfile
 import zipfile
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any
 
 import can
 import numpy as np
 
 from fs_ecu.model.errors import FsEcuError
 
-__all__ = ["InvariantViolation", "Target", "TARGETS", "frames", "frame_record"]
+__all__ = ["TARGETS", "InvariantViolation", "Target", "frame_record", "frames"]
 
 # time steps a frame record can choose (s): back-to-back, periods, a dropout
 DT_CHOICES = (0.0, 0.001, 0.01, 0.02, 0.03, 0.1, 0.5, 3.0)
@@ -135,7 +136,7 @@ class _Resettable:
         return self.root
 
 
-@lru_cache(maxsize=None)
+@cache
 def _interface(vehicle: str, profile: str) -> _Resettable:
     from fs_ecu.ecu.vehicles import make_interface
     from fs_ecu.model.config import load_config
@@ -169,16 +170,15 @@ def _receive(iface: Any, data: bytes, ranges: dict[str, tuple[float, float]]) ->
         n += 1
         after = sum(stats.accepted.values()) + sum(stats.rejected.values())
         _check(after == before + 1, f"frame {msg} counted {after - before} times")
-        _check(got is (None if msg.arbitration_id not in ids else got) and got in (True, False, None),
-               f"receive returned {got!r}")
-        _check((got is None) == (msg.arbitration_id not in ids), f"receive returned {got!r} for {msg}")
+        _check(got is (None if msg.arbitration_id not in ids else True) or got is False and msg.arbitration_id in ids,
+               f"receive returned {got!r} for {msg}")   # None: not our ID; True/False: accepted/rejected
         cs = iface.car_state(now)
         _check_car_state(cs, ranges, rejected)
         rejected = cs.frames_rejected
     _check(sum(stats.accepted.values()) + sum(stats.rejected.values()) == n, "a frame went uncounted")
 
 
-@lru_cache(maxsize=None)
+@cache
 def _fs_ranges() -> dict[str, tuple[float, float]]:
     from fs_ecu.can.dbc import load_dbc
 
@@ -207,7 +207,7 @@ def toyota_receive(data: bytes) -> None:
 
 
 # ------------------------------------------------------------------------------------------ files
-@lru_cache(maxsize=None)
+@cache
 def _scratch() -> Path:
     base = "/dev/shm" if os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK) else None
     return Path(tempfile.mkdtemp(prefix="fs-fuzz-", dir=base))

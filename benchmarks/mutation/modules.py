@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Module", "MODULES", "by_name"]
+__all__ = ["MODULES", "Module", "by_name"]
 
 
 @dataclass(frozen=True)

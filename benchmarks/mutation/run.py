@@ -25,9 +25,9 @@ import re
 import shutil
 import subprocess
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import yaml
 
@@ -91,10 +91,10 @@ def module_files(module: Module) -> list[Path]:
                   if p.name != "__init__.py" or p.stat().st_size > 200)
 
 
-def changed_lines(base: str, files: Sequence[Path]) -> dict[str, set[int]]:
+def changed_lines(base: str, files: Sequence[Path], root: Path = ROOT) -> dict[str, set[int]]:
     """Lines of `files` that differ from `base` (added or modified, in the working tree's numbering)."""
     out: dict[str, set[int]] = {}
-    diff = subprocess.run(["git", "diff", "-U0", base, "--", *map(str, files)], cwd=ROOT, capture_output=True,
+    diff = subprocess.run(["git", "diff", "-U0", base, "--", *map(str, files)], cwd=root, capture_output=True,
                           text=True, check=True).stdout
     current = None
     for line in diff.splitlines():
@@ -117,10 +117,10 @@ def function_patterns(path: Path, lines: set[int]) -> list[str]:
         for node in body:
             if isinstance(node, ast.ClassDef) and cls is None:
                 visit(node.body, node.name)
-            elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                if lines & set(range(node.lineno, (node.end_lineno or node.lineno) + 1)):
-                    mangled = f"x{CLASS_SEP}{cls}{CLASS_SEP}{node.name}" if cls else f"x_{node.name}"
-                    out.append(f"{module}.{mangled}__mutmut_*")
+            elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and \
+                    lines & set(range(node.lineno, (node.end_lineno or node.lineno) + 1)):
+                mangled = f"x{CLASS_SEP}{cls}{CLASS_SEP}{node.name}" if cls else f"x_{node.name}"
+                out.append(f"{module}.{mangled}__mutmut_*")
     visit(tree.body, None)
     return out
 
@@ -146,7 +146,7 @@ def run_module(module: Module, work: Path, patterns: list[str] | None, max_child
     log = work / f"{module.name}.log"
     with open(log, "w", encoding="utf-8") as fh:
         rc = subprocess.run([*cmd, "run", "--max-children", str(max_children), *(patterns or [])], cwd=ROOT,
-                            env=env, stdout=fh, stderr=subprocess.STDOUT).returncode
+                            env=env, stdout=fh, stderr=subprocess.STDOUT, check=False).returncode
     if rc != 0:
         raise RuntimeError(f"mutmut failed on {module.name} (exit {rc}); see {log}")
     rows_file = work / f"{module.name}.json"
@@ -247,7 +247,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         only_lines = None
         patterns = None
         if a.changed:
-            only_lines = changed_lines(a.changed, files)
+            try:
+                only_lines = changed_lines(a.changed, files)
+            except subprocess.CalledProcessError as e:
+                print(f"error: git diff {a.changed} failed: {e.stderr.strip()}", file=sys.stderr)
+                return 2
             patterns = [pat for f, lines in only_lines.items() for pat in function_patterns(Path(f), lines)]
             if not patterns:
                 continue
