@@ -9,7 +9,7 @@ import can
 import pytest
 
 from fs_ecu.can import crc
-from fs_ecu.can.codec import CodecStats, EncodeError, FsCodec, Reject
+from fs_ecu.can.codec import CodecStats, EncodeError, FrameRejected, FsCodec, Reject
 from fs_ecu.can.rx_state import CounterStatus, MessageState
 from fs_ecu.model.errors import FsEcuError
 
@@ -101,6 +101,29 @@ def test_receive_passes_the_time_so_a_stale_input_resyncs() -> None:
     assert rx.stats.rejected == {Reject.COUNTER: 1}
     assert rx.receive(a, now=1.0) is not None         # stale: the counter re-syncs
     assert rx.rx_states[a.arbitration_id].last_valid_t == 1.0
+
+
+def test_frame_rejected_carries_reason_detail_and_source() -> None:
+    bare = FrameRejected(Reject.DLC)
+    assert (bare.reason, bare.detail, bare.source, str(bare)) == (Reject.DLC, "", "", "dlc")
+    full = FrameRejected(Reject.RANGE, "EGO_SPEED.SPEED=71", "bus0")
+    assert (full.reason, full.detail, full.source, str(full)) == (Reject.RANGE, "EGO_SPEED.SPEED=71", "bus0",
+                                                                  "range: EGO_SPEED.SPEED=71")
+
+
+def test_the_first_counter_of_a_message_first_built_by_encode_data_is_zero() -> None:
+    codec = FsCodec()
+    codec.encode_data("EGO_SPEED", {"SPEED": 1.0}, 9)         # builds the spec of a message it does not send
+    assert _counter(codec, codec.encode("EGO_SPEED", {"SPEED": 1.0})) == 0
+
+
+def test_receive_counts_every_accepted_frame_and_every_malformed_object() -> None:
+    tx, rx = FsCodec(), FsCodec()
+    for _ in range(3):
+        assert rx.receive(tx.encode("EGO_SPEED", {"SPEED": 7.0})) is not None
+    assert rx.stats.accepted == {"EGO_SPEED": 3}
+    assert rx.receive(object()) is None and rx.receive(object()) is None   # no arbitration_id, no data
+    assert rx.stats.rejected == {Reject.DECODE: 2}
 
 
 # ------------------------------------------------------------------------------------- rx_state
