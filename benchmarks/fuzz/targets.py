@@ -249,8 +249,21 @@ def candump_log(data: bytes) -> None:
     _read_log(".log", data)
 
 
+@cache
+def _python_can_plugins_scanned_once() -> None:
+    """python-can rescans its reader plugins (package entry points, ~60 ms) on every LogReader; the set
+    cannot change within a fuzz run, so scan once and keep it (the readers themselves are untouched)."""
+    from can.io import player
+
+    update = getattr(player, "_update_reader_plugins", None)
+    if update is not None:
+        update()
+        player._update_reader_plugins = lambda: None
+
+
 def asc_log(data: bytes) -> None:
     """A Vector ASC log, read with python-can's reader as decode reads it."""
+    _python_can_plugins_scanned_once()
     _read_log(".asc", data)
 
 
