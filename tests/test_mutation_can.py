@@ -126,6 +126,24 @@ def test_receive_counts_every_accepted_frame_and_every_malformed_object() -> Non
     assert rx.stats.rejected == {Reject.DECODE: 2}
 
 
+def test_check_says_which_message_and_what_failed() -> None:
+    tx, rx = FsCodec(), FsCodec()
+    good = bytes(tx.encode("EGO_SPEED", {"SPEED": 7.0}).data)
+    cases = [
+        (dict(frame_id=0x123, data=good), "unknown_id: 0x123"),
+        (dict(frame_id=0x0C0, data=good, is_fd=True), "frame_type: EGO_SPEED"),
+        (dict(frame_id=0x0C0, data=good[:7]), "dlc: EGO_SPEED: 7 != 8"),
+        (dict(frame_id=0x0C0, data=good[:7] + bytes([good[7] ^ 1])), "checksum: EGO_SPEED"),
+    ]
+    for kwargs, message in cases:
+        with pytest.raises(FrameRejected) as exc:
+            rx.check(**kwargs)
+        assert str(exc.value) == message and exc.value.detail == message.split(": ", 1)[1]
+    rx.check(0x0C0, good)
+    with pytest.raises(FrameRejected, match=r"^counter: EGO_SPEED: 0 -> 0 \(repeated\)$"):
+        rx.check(0x0C0, good)
+
+
 # ------------------------------------------------------------------------------------- rx_state
 
 
