@@ -5,7 +5,11 @@ Each test states the behaviour a mutant of fs_ecu/can broke without a failing te
 
 from __future__ import annotations
 
+import math
+import struct
+
 import can
+import cantools
 import pytest
 
 from fs_ecu.can import crc
@@ -130,10 +134,10 @@ def test_check_says_which_message_and_what_failed() -> None:
     tx, rx = FsCodec(), FsCodec()
     good = bytes(tx.encode("EGO_SPEED", {"SPEED": 7.0}).data)
     cases = [
-        (dict(frame_id=0x123, data=good), "unknown_id: 0x123"),
-        (dict(frame_id=0x0C0, data=good, is_fd=True), "frame_type: EGO_SPEED"),
-        (dict(frame_id=0x0C0, data=good[:7]), "dlc: EGO_SPEED: 7 != 8"),
-        (dict(frame_id=0x0C0, data=good[:7] + bytes([good[7] ^ 1])), "checksum: EGO_SPEED"),
+        ({"frame_id": 0x123, "data": good}, "unknown_id: 0x123"),
+        ({"frame_id": 0x0C0, "data": good, "is_fd": True}, "frame_type: EGO_SPEED"),
+        ({"frame_id": 0x0C0, "data": good[:7]}, "dlc: EGO_SPEED: 7 != 8"),
+        ({"frame_id": 0x0C0, "data": good[:7] + bytes([good[7] ^ 1])}, "checksum: EGO_SPEED"),
     ]
     for kwargs, message in cases:
         with pytest.raises(FrameRejected) as exc:
@@ -142,6 +146,61 @@ def test_check_says_which_message_and_what_failed() -> None:
     rx.check(0x0C0, good)
     with pytest.raises(FrameRejected, match=r"^counter: EGO_SPEED: 0 -> 0 \(repeated\)$"):
         rx.check(0x0C0, good)
+
+
+# A DBC with what the fs_ecu one lacks: a counter in the high nibble, a float signal, a multiplexer.
+OTHER_DBC = """VERSION ""
+BS_:
+BU_: A B
+BO_ 256 FLOATY: 8 A
+ SG_ F : 0|32@1- (1,0) [0|100] "" B
+ SG_ COUNTER : 52|4@1+ (1,0) [0|15] "" B
+ SG_ CHECKSUM : 56|8@1+ (1,0) [0|255] "" B
+BO_ 257 MUXED: 8 A
+ SG_ M M : 0|8@1+ (1,0) [0|255] "" B
+ SG_ S m1 : 8|8@1+ (1,0) [0|255] "" B
+ SG_ COUNTER : 48|4@1+ (1,0) [0|15] "" B
+ SG_ CHECKSUM : 56|8@1+ (1,0) [0|255] "" B
+SIG_VALTYPE_ 256 F : 1;
+"""
+
+
+def _other_codec() -> FsCodec:
+    return FsCodec(cantools.database.load_string(OTHER_DBC, "dbc"), rx=("FLOATY", "MUXED"), tx=())
+
+
+def _with_crc(frame_id: int, body: bytes) -> bytes:
+    return body + bytes([crc.frame_crc(frame_id, body)])
+
+
+def _floaty(value: float, counter: int) -> bytes:
+    return _with_crc(256, struct.pack("<f", value) + b"\0\0" + bytes([counter << 4]))
+
+
+def test_a_counter_in_the_high_nibble_is_read_from_there() -> None:
+    codec = _other_codec()
+    assert codec.check(256, _floaty(5.0, 3))[1]["COUNTER"] == 3
+    codec.check(256, _floaty(5.0, 4))                                    # 3 -> 4: OK
+    with pytest.raises(FrameRejected, match=r"^counter: FLOATY: 4 -> 4 \(repeated\)$"):
+        codec.check(256, _floaty(5.0, 4))
+
+
+def test_lost_frames_add_up_per_message() -> None:
+    codec = _other_codec()
+    for c in (0, 2, 4, 5):                                               # two jumps of 2: one frame lost each
+        codec.check(256, _floaty(5.0, c))
+    assert codec.stats.data_lost == {"FLOATY": 2}
+
+
+def test_a_nan_signal_and_a_frame_cantools_cannot_decode_are_rejected_by_reason() -> None:
+    codec = _other_codec()
+    with pytest.raises(FrameRejected) as exc:
+        codec.check(256, _floaty(math.nan, 1))
+    assert exc.value.reason is Reject.NAN and str(exc.value) == "nan: FLOATY.F"
+    with pytest.raises(FrameRejected) as exc:
+        codec.check(257, _with_crc(257, bytes([7, 1, 0, 0, 0, 0, 0])))   # multiplexer value 7 is not defined
+    assert exc.value.reason is Reject.DECODE
+    assert str(exc.value) == "decode: MUXED: expected multiplexer id 1, but got 7"
 
 
 # ------------------------------------------------------------------------------------- rx_state
