@@ -30,3 +30,13 @@
   reason: >-
     encode_data() (called just before) registered `name` in tx_specs, so the left side is always a spec
     and the right side never runs.
+- id: bce36eabef33
+  module: codec
+  change: "check: spec.msg.decode(bytes(data), decode_choices=None, scaling=True)"
+  reason: >-
+    cantools tests decode_choices for truth: None and False both give the raw numbers, not choice names.
+- id: 1a23edb5f2eb
+  module: codec
+  change: "check: spec.msg.decode(bytes(data), decode_choices=False, )"
+  reason: >-
+    scaling=True is cantools' default: dropping the argument decodes the same scaled values.
