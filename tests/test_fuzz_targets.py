@@ -82,6 +82,7 @@ def _atheris_missing() -> str | None:
     return available()
 
 
+@pytest.mark.slow   # ~20 s a target on a loaded 2-core machine, most of it instrumenting the imports
 @pytest.mark.skipif(_atheris_missing() is not None, reason=str(_atheris_missing()))
 @pytest.mark.parametrize("name", list(TARGETS))
 def test_a_short_atheris_pass_finds_no_crash(name: str, tmp_path: Path) -> None:
