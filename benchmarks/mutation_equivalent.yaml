@@ -40,3 +40,49 @@
   change: "check: spec.msg.decode(bytes(data), decode_choices=False, )"
   reason: >-
     scaling=True is cantools' default: dropping the argument decodes the same scaled values.
+- id: 3bdc36edab71
+  module: limiter
+  change: "_clamp: if not (v >= 0.0)"
+  reason: >-
+    Differs only at v = 0.0 (or -0.0), where both branches return zero (-0.0 == 0.0; the DBC encodes both as
+    raw 0).
+- id: baffd205b6b2
+  module: limiter
+  change: "_clamp: return v if v <= self.r else self.r"
+  reason: Differs only at v == r, where both branches return r.
+- id: 158e291f654e
+  module: limiter
+  change: "disengaged: self.value = out if out >= 0.0 else 0.0"
+  reason: Differs only at out == 0.0, where both branches give 0.0.
+- id: 41654ff36025
+  module: limiter
+  change: "disengaged: (dt if dt >= 0.0 else 0.0)"
+  reason: Differs only at dt == 0.0, where both branches give 0.0.
+- id: e2aa5eb54dd4
+  module: limiter
+  change: "engaged: target = cap if cap >= 0.0 else 0.0"
+  reason: Differs only at cap == 0.0 (or -0.0), where both give a zero target.
+- id: 31ed111d2121
+  module: limiter
+  change: "engaged: if cap is not None and cap <= target"
+  reason: Differs only at cap == target, where lowering the target to the cap leaves it the same.
+- id: 505f066dab80
+  module: limiter
+  change: "engaged: if target < prev or dt <= 0.0"
+  reason: >-
+    At target == prev with dt > 0 the rise branch computes a positive step, overshoots, and lands on the
+    target with rate (target - prev) / dt = 0: the same command and rate as the hold branch.
+- id: b49332764ad0
+  module: limiter
+  change: "engaged: out = target if target < prev else prev"
+  reason: Differs only at target == prev, where both are the same value.
+- id: d24ec73a09d4
+  module: limiter
+  change: "engaged: if rate >= self.max_accel"
+  reason: Differs only at rate == max_accel, where capping sets it to the same value.
+- id: 8b5a85f073e4
+  module: limiter
+  change: "engaged: if out > target"
+  reason: >-
+    Differs only when prev + rate * dt lands exactly on the target: the command is the target either way
+    and the kept rate equals (target - prev) / dt up to rounding.

@@ -95,3 +95,26 @@ def test_the_fail_safe_ramp_goes_down_at_failsafe_decel_to_zero() -> None:
     assert lim.disengaged(-1.0) == 8.0                        # no time: no change
     assert lim.disengaged(1.0) == 4.0
     assert lim.disengaged(5.0) == 0.0 and lim.value == 0.0
+
+
+def test_settings_below_one_are_valid() -> None:
+    lim = CommandLimiter(r=0.5, max_accel=0.5, max_jerk=0.5, failsafe_decel=0.5)
+    assert (lim.r, lim.max_accel, lim.max_jerk, lim.failsafe_decel) == (0.5, 0.5, 0.5, 0.5)
+
+
+def test_small_commands_are_kept_not_rounded_to_zero() -> None:
+    lim = _lim()
+    lim.reset(10.0)
+    assert lim.engaged(9.0, 0.1, cap=0.5) == 0.5             # a cap below 1 m/s is still that cap
+    lim.reset(2.5)
+    assert lim.disengaged(0.5) == 0.5                         # the ramp passes through 0.5 m/s
+    assert lim.disengaged(0.1) == pytest.approx(0.1)
+
+
+def test_a_zero_step_while_rising_restarts_the_rise_from_zero_rate() -> None:
+    lim = _lim()
+    lim.engaged(20.0, 0.1)
+    lim.engaged(20.0, 0.1)
+    assert lim.rate == 2.0
+    assert lim.engaged(20.0, 0.0) == pytest.approx(0.3) and lim.rate == 0.0
+    assert lim.engaged(20.0, 0.1) == pytest.approx(0.4)      # rate 0 + jerk * dt = 1 m/s^2 again
