@@ -123,3 +123,20 @@ def test_a_table_member_that_is_not_an_npy_array_is_a_table_error(tmp_path: Path
     path.write_bytes(targets.npz_from_parts(data[1:].split(targets.NPZ_SEP)))
     with pytest.raises(TableError, match="not .npy arrays"):
         SafetyTable.load(path)
+
+
+def test_a_python_can_frame_with_an_impossible_length_is_a_format_error(tmp_path: Path) -> None:
+    from fs_ecu.logs.decode import FrameReader, LogFormatError
+
+    with pytest.raises(LogFormatError, match=r"impossible frame \(ID 0xC6, length 3355442"):
+        list(FrameReader(_copy(tmp_path, "asc_log", "regress-remote-dlc-huge", ".asc")))
+
+
+def test_table_meta_with_an_invalid_code_point_is_a_table_error(tmp_path: Path) -> None:
+    from fs_ecu.model.table import SafetyTable, TableError
+
+    data = (CORPUS / "table_npz" / "regress-meta-bad-codepoint").read_bytes()
+    path = tmp_path / "table.npz"
+    path.write_bytes(targets.npz_from_parts(data[1:].split(targets.NPZ_SEP)) if data[0] % 2 else data[1:])
+    with pytest.raises(TableError):
+        SafetyTable.load(path)

@@ -285,7 +285,7 @@ class SafetyTable:
             raise TableError(src, f"corrupt table: {type(exc).__name__}: {exc}") from None
         try:
             meta = json.loads(str(meta_raw.item() if meta_raw.ndim == 0 else meta_raw))
-        except (ValueError, TypeError) as exc:
+        except (ValueError, TypeError, SystemError) as exc:   # SystemError: code points numpy let past 0x10FFFF
             raise TableError(src, f"meta is not valid JSON: {exc}") from None
         return cls(arrays["gap"], arrays["rel_speed"], arrays["ego_speed"], arrays["value"], meta, source=src)
 

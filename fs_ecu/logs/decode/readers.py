@@ -245,6 +245,11 @@ class FrameReader:
 
     def _from_messages(self, msgs: list) -> FrameChunk:
         n = len(msgs)
+        for m in msgs:   # python-can's text readers take a damaged line's fields as they come
+            length = m.dlc if m.is_remote_frame else len(m.data)
+            if not (0 <= length <= 64 and 0 <= m.arbitration_id < 1 << 29 and math.isfinite(m.timestamp)):
+                raise LogFormatError(str(self.path), f"python-can read an impossible frame (ID 0x{m.arbitration_id:X}, "
+                                                     f"length {length}, time {m.timestamp})")
         t = np.fromiter((m.timestamp for m in msgs), float, n)
         fid = np.fromiter((m.arbitration_id for m in msgs), np.uint32, n)
         dlc = np.fromiter((len(m.data) if not m.is_remote_frame else m.dlc for m in msgs), np.int16, n)
