@@ -86,3 +86,29 @@
   reason: >-
     Differs only when prev + rate * dt lands exactly on the target: the command is the target either way
     and the kept rate equals (target - prev) / dt up to rounding.
+- id: 169be9aa5046
+  module: codec
+  change: "encode_data: values[\"CHECKSUM\"] = 1"
+  reason: >-
+    The placeholder fills only the last byte, which the CRC (computed over the bytes before it) then
+    overwrites: the frame is the same.
+- id: a79a104109f0
+  module: codec
+  change: "encode_data: spec.msg.encode(values, scaling=True, padding=None, strict=True)"
+  reason: cantools tests padding for truth: None and False both leave unused bits 0.
+- id: 4ac65f430a0d
+  module: codec
+  change: "encode_data: spec = self.tx_specs.get(None) or self._any_spec(name)"
+  reason: The lookup misses and _any_spec(name) rebuilds the same spec for the same message.
+- id: 80133bc4f553
+  module: codec
+  change: "encode_data: spec.msg.encode(values, padding=False, strict=True)"
+  reason: scaling=True is cantools' default for Message.encode.
+- id: 0bdc1da34153
+  module: codec
+  change: "encode_data: spec.msg.encode(values, scaling=True, strict=True)"
+  reason: padding=False is cantools' default for Message.encode.
+- id: 90a834014f74
+  module: codec
+  change: "encode_data: spec.msg.encode(values, scaling=True, padding=False, )"
+  reason: strict=True is cantools' default for Message.encode.

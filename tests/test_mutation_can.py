@@ -148,6 +148,19 @@ def test_check_says_which_message_and_what_failed() -> None:
         rx.check(0x0C0, good)
 
 
+def test_an_out_of_range_signal_is_rejected_with_its_value() -> None:
+    body = (7200).to_bytes(2, "little") + bytes(5)                  # SPEED 72.00 m/s, DBC range 0..70
+    with pytest.raises(FrameRejected) as exc:
+        FsCodec().check(0x0C0, _with_crc(0x0C0, body))
+    assert exc.value.reason is Reject.RANGE and str(exc.value) == "range: EGO_SPEED.SPEED=72.0"
+
+
+def test_a_value_cantools_refuses_to_encode_names_the_message() -> None:
+    with pytest.raises(EncodeError) as exc:
+        FsCodec().encode("CRUISE_CMD", {"SPEED_CMD": 100.0, "ENGAGED": 1, "REGION": 0, "GUARD_STATE": 0})
+    assert exc.value.source == "CRUISE_CMD" and str(exc.value).startswith("CRUISE_CMD: ")
+
+
 # A DBC with what the fs_ecu one lacks: a counter in the high nibble, a float signal, a multiplexer.
 OTHER_DBC = """VERSION ""
 BS_:
