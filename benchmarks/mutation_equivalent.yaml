@@ -95,7 +95,7 @@
 - id: a79a104109f0
   module: codec
   change: "encode_data: spec.msg.encode(values, scaling=True, padding=None, strict=True)"
-  reason: cantools tests padding for truth: None and False both leave unused bits 0.
+  reason: "cantools tests padding for truth: None and False both leave unused bits 0."
 - id: 4ac65f430a0d
   module: codec
   change: "encode_data: spec = self.tx_specs.get(None) or self._any_spec(name)"
@@ -112,3 +112,9 @@
   module: codec
   change: "encode_data: spec.msg.encode(values, scaling=True, padding=False, )"
   reason: strict=True is cantools' default for Message.encode.
+- id: ac12e90fbb8f
+  module: codec
+  change: "_MessageSpec: if s.name not in E2E_SIGNALS and s.minimum is not None or s.maximum is not None"
+  reason: >-
+    Adds COUNTER and CHECKSUM to the range checks (a DBC range has both ends or neither): a 4-bit counter
+    and an 8-bit checksum always lie in their [0|15] and [0|255], so no frame is judged differently.

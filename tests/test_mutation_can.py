@@ -216,6 +216,44 @@ def test_a_nan_signal_and_a_frame_cantools_cannot_decode_are_rejected_by_reason(
     assert str(exc.value) == "decode: MUXED: expected multiplexer id 1, but got 7"
 
 
+def _one_message_dbc(*signals: str) -> cantools.database.can.Database:
+    lines = "\n".join(f" SG_ {sig} \"\" B" for sig in signals)
+    return cantools.database.load_string(f'VERSION ""\nBS_:\nBU_: A B\nBO_ 258 ODD: 8 A\n{lines}\n', "dbc")
+
+
+COUNTER_OK, CHECKSUM_OK = "COUNTER : 48|4@1+ (1,0) [0|15]", "CHECKSUM : 56|8@1+ (1,0) [0|255]"
+
+
+@pytest.mark.parametrize("signals, message", [
+    ((CHECKSUM_OK,), "DBC message ODD lacks E2E signals ['COUNTER']"),
+    (("COUNTER : 40|4@1+ (1,0) [0|15]", "CHECKSUM : 48|8@1+ (1,0) [0|255]"), "DBC message ODD: CHECKSUM must be the whole last byte"),
+    ((COUNTER_OK, "CHECKSUM : 56|4@1+ (1,0) [0|15]"), "DBC message ODD: CHECKSUM must be the whole last byte"),
+    (("COUNTER : 48|3@1+ (1,0) [0|7]", CHECKSUM_OK), "DBC message ODD: COUNTER must be 4 bits inside one byte"),
+    (("COUNTER : 45|4@1+ (1,0) [0|15]", CHECKSUM_OK), "DBC message ODD: COUNTER must be 4 bits inside one byte"),
+])
+def test_a_dbc_message_without_our_e2e_layout_is_refused(signals: tuple[str, ...], message: str) -> None:
+    with pytest.raises(ValueError) as exc:
+        FsCodec(_one_message_dbc(*signals), rx=("ODD",), tx=())
+    assert str(exc.value) == message
+
+
+def test_a_signal_without_a_dbc_range_is_not_range_checked() -> None:
+    codec = FsCodec(_one_message_dbc("X : 0|8@1+ (1,0) [0|0]", "Y : 8|8@1+ (1,0) [0|10]", COUNTER_OK, CHECKSUM_OK),
+                    rx=("ODD",), tx=())
+    assert codec.rx_specs[258].ranges == (("Y", 0.0, 10.0),)
+    assert codec.check(258, _with_crc(258, bytes([200, 3, 0, 0, 0, 0, 0])))[1]["X"] == 200
+
+
+def test_receive_states_get_their_message_id_timeout_and_counter_rule() -> None:
+    codec = FsCodec(max_delta_counter=1, timeouts={"RADAR_LEAD": 0.25})
+    ego, radar = codec.rx_states[0x0C0], codec.rx_states[0x0D0]
+    assert (ego.name, ego.frame_id, ego.timeout_s, ego.max_delta_counter) == ("EGO_SPEED", 0x0C0, math.inf, 1)
+    assert (radar.name, radar.frame_id, radar.timeout_s) == ("RADAR_LEAD", 0x0D0, 0.25)
+    with pytest.raises(ValueError) as exc:
+        FsCodec(timeouts={"CRUISE_CMD": 1.0, "NOPE": 2.0})
+    assert str(exc.value) == "timeouts for messages this codec does not receive: ['CRUISE_CMD', 'NOPE']"
+
+
 # ------------------------------------------------------------------------------------- rx_state
 
 
