@@ -118,3 +118,11 @@
   reason: >-
     Adds COUNTER and CHECKSUM to the range checks (a DBC range has both ends or neither): a 4-bit counter
     and an 8-bit checksum always lie in their [0|15] and [0|255], so no frame is judged differently.
+- id: d80efcb64053
+  module: toyota_checksum
+  change: "checksum_ok: toyota_checksum(frame_id, data, )"
+  reason: "Without a length toyota_checksum uses len(data), which is the n passed: the same sum."
+- id: b0f8ac597691
+  module: toyota_checksum
+  change: "checksum_ok: toyota_checksum(frame_id, data, None)"
+  reason: "length None means len(data), which is the n passed: the same sum."
