@@ -30,3 +30,52 @@ def test_with_checksum_writes_the_last_byte_in_place() -> None:
     frame = bytearray(SPEED[:7] + b"\x00")
     out = with_checksum(0x0B4, frame)
     assert out is frame and bytes(frame) == SPEED
+
+
+# ------------------------------------------------------------------------------------------ transmit
+from types import MappingProxyType
+
+from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
+from fs_ecu.can.toyota_tx import ToyotaTxChannel
+
+
+def _channel(name: str) -> ToyotaTxChannel:
+    return ToyotaTxChannel(merged_database(TSS2_PT, TSS2_RADAR).get_message_by_name(name))
+
+
+def _counter(ch: ToyotaTxChannel, data: bytes) -> int:
+    return int(merged_database(TSS2_PT, TSS2_RADAR).get_message_by_name(ch.name).decode(bytes(data))["COUNTER"])
+
+
+def test_a_channel_sends_standard_frames_of_its_message_with_the_time_given() -> None:
+    ch = _channel("STEERING_LKA")
+    assert (ch.name, ch.frame_id, ch.counter, ch.sent) == ("STEERING_LKA", 0x2E4, 0, 0)
+    for signals in ({"STEER_REQUEST": 0}, MappingProxyType({"STEER_REQUEST": 0})):
+        msg = ch.frame(signals, 1.5)
+        assert (msg.arbitration_id, msg.is_extended_id, msg.timestamp, len(msg.data)) == (0x2E4, False, 1.5, 5)
+        assert checksum_ok(0x2E4, bytes(msg.data))
+    assert ch.frame({"STEER_REQUEST": 0}).timestamp == 0.0
+
+
+def test_the_counter_advances_on_commit_only_and_wraps_at_its_field() -> None:
+    ch = _channel("STEERING_LKA")
+    const = MappingProxyType({"STEER_REQUEST": 0})
+    first = ch.frame(const)
+    assert ch.frame(const).data == first.data                  # a constant signal set: packed once per counter
+    assert _counter(ch, first.data) == 0 and _counter(ch, ch.frame({"STEER_REQUEST": 0}).data) == 0
+    ch.commit()
+    assert (ch.counter, ch.sent) == (1, 1)
+    assert _counter(ch, ch.frame(const).data) == 1 and _counter(ch, ch.frame({"STEER_REQUEST": 0}).data) == 1
+    for _ in range(63):
+        ch.commit()
+    assert (ch.counter, ch.sent) == (0, 64)                    # a 6-bit counter wraps after 63
+    other = MappingProxyType({"STEER_REQUEST": 1})                # another constant set: its own frames
+    assert ch.frame(other).data != ch.frame(const).data
+
+
+def test_a_message_without_a_counter_keeps_counter_zero() -> None:
+    ch = _channel("ACC_CONTROL")
+    ch.commit()
+    ch.commit()
+    assert (ch.counter, ch.sent) == (0, 2)
+    assert checksum_ok(0x343, bytes(ch.frame({"ACCEL_CMD": 0.5}).data))
