@@ -126,3 +126,60 @@
   module: toyota_checksum
   change: "checksum_ok: toyota_checksum(frame_id, data, None)"
   reason: "length None means len(data), which is the n passed: the same sum."
+- id: ab652bb093ed
+  module: toyota_tx
+  change: "__init__: self._counter_mod = (cnt[2] + 1) if cnt is not None else 1"
+  reason: >-
+    For a message without a COUNTER the packer ignores the extra COUNTER key, and the counter advances
+    modulo 1, so it stays 0: the same frames.
+- id: fe0ec46ce566
+  module: toyota_tx
+  change: "__init__: self._cache_for: object = \"\""
+  reason: A sentinel no MappingProxyType is, like None; the first constant signal set replaces it either way.
+- id: 661f4958a079
+  module: toyota_tx
+  change: "__init__: self._cache: dict[int, bytes] = None"
+  reason: >-
+    The cache is read only after a constant signal set has been seen, which replaces it with a new dict first.
+- id: 8c5291068bad
+  module: toyota_tx
+  change: "__init__: self._length = None"
+  reason: "The packed frame has the layout's length, and toyota_checksum with no length uses len(data): the same sum."
+- id: c3db1bf0c2d9
+  module: toyota_tx
+  change: "_pack: toyota_checksum(self.frame_id, data, None)"
+  reason: "As above: len(data) is the layout's length."
+- id: 1829f39f7e1c
+  module: toyota_tx
+  change: "_pack: toyota_checksum(self.frame_id, data, )"
+  reason: "As above: len(data) is the layout's length."
+- id: 212947ffb052
+  module: toyota_tx
+  change: "frame: can.Message(..., check=None)"
+  reason: python-can tests check for truth; None and False both skip the validation.
+- id: b9e387d49afe
+  module: toyota_tx
+  change: "frame: can.Message(..., is_extended_id=False, )"
+  reason: python-can's default for check is False.
+- id: cae65f1c3e77
+  module: toyota_tx
+  change: "frame: can.Message(..., check=True)"
+  reason: The frames are valid standard frames of at most 8 bytes, so python-can's validation passes and changes nothing.
+- id: 07c06b90d4eb
+  module: toyota_tx
+  change: "frame: if type(None) is MappingProxyType"
+  reason: "Every frame is packed anew instead of from the per-counter cache: the same bytes, only slower."
+- id: 1200801dffde
+  module: toyota_tx
+  change: "frame: if type(signals) is not MappingProxyType"
+  reason: >-
+    Plain dicts take the cache path (each a new object, so the cache restarts) and constant sets are packed
+    anew: the same bytes for the same signals and counter.
+- id: 18d81e32bc53
+  module: toyota_tx
+  change: "frame: data = None"
+  reason: "The cache is never hit, so each frame is packed anew: the same bytes, only slower."
+- id: f846bff68f36
+  module: toyota_tx
+  change: "frame: data = self._cache.get(None)"
+  reason: "As above: the lookup misses and the frame is packed anew with the current counter."
