@@ -4,7 +4,7 @@ Property, over a family of states outside the shipped paper table's safe set: a 
 a free road meets a lead that cuts in at that state (so the ECU is engaged outside the safe set),
 and the lead then drives each schedule of the adversary set. The guarded ECU (FS table + the
 fallback's own table) is compared with the FollowerStopper alone (no table, allow-unverified),
-both through the real EcuCore, limiter and 20 Hz zero-order hold included.
+both through the real Controls, limiter and 20 Hz zero-order hold included.
 """
 
 from __future__ import annotations

@@ -364,9 +364,13 @@ class SafetyTable:
                 missing = [k for k in (*AXES, "value", "meta") if k not in npz.files]
                 if missing:
                     raise TableError(src, f"missing arrays {missing}")
-                arrays = {k: np.array(npz[k]) for k in (*AXES, "value")}
+                members = {k: npz[k] for k in (*AXES, "value", "meta")}
+                odd = [k for k, v in members.items() if not isinstance(v, np.ndarray)]   # numpy hands back the
+                if odd:                                                                  # bytes of a non-.npy member
+                    raise TableError(src, f"members {odd} are not .npy arrays")
+                arrays = {k: np.array(members[k]) for k in (*AXES, "value")}
                 accel = np.array(npz[ACCEL_AXIS]) if ACCEL_AXIS in npz.files else None
-                meta_raw = npz["meta"]
+                meta_raw = members["meta"]
         except TableError:
             raise
         except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
@@ -375,7 +379,7 @@ class SafetyTable:
             raise TableError(src, f"corrupt table: {type(exc).__name__}: {exc}") from None
         try:
             meta = json.loads(str(meta_raw.item() if meta_raw.ndim == 0 else meta_raw))
-        except (ValueError, TypeError) as exc:
+        except (ValueError, TypeError, SystemError) as exc:   # SystemError: code points numpy let past 0x10FFFF
             raise TableError(src, f"meta is not valid JSON: {exc}") from None
         return cls(arrays["gap"], arrays["rel_speed"], arrays["ego_speed"], arrays["value"], meta, source=src,
                    ego_accel=accel)

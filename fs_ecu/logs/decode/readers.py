@@ -18,6 +18,7 @@ Memory is O(chunk), never O(log).
 from __future__ import annotations
 
 import gzip
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterator
 
@@ -188,6 +189,8 @@ class FrameReader:
                 raise LogFormatError(str(self.path), f"not a candump -L line: {line[:80]!r}", line_no + i)
             try:
                 ts = float(parts[0][1:-1])
+                if not math.isfinite(ts):   # float() takes 'inf', 'nan' and 1E999; a frame time must be a time
+                    raise ValueError(f"time {parts[0][1:-1][:24]!r} is not finite")
                 id_s, payload = parts[2].split(b"#", 1)
                 can_id = int(id_s, 16)
                 is_fd = payload[:1] == b"#"
@@ -232,6 +235,11 @@ class FrameReader:
 
     def _from_messages(self, msgs: list) -> FrameChunk:
         n = len(msgs)
+        for m in msgs:   # python-can's text readers take a damaged line's fields as they come
+            length = m.dlc if m.is_remote_frame else len(m.data)
+            if not (0 <= length <= 64 and 0 <= m.arbitration_id < 1 << 29 and math.isfinite(m.timestamp)):
+                raise LogFormatError(str(self.path), f"python-can read an impossible frame (ID 0x{m.arbitration_id:X}, "
+                                                     f"length {length}, time {m.timestamp})")
         t = np.fromiter((m.timestamp for m in msgs), float, n)
         fid = np.fromiter((m.arbitration_id for m in msgs), np.uint32, n)
         dlc = np.fromiter((len(m.data) if not m.is_remote_frame else m.dlc for m in msgs), np.int16, n)

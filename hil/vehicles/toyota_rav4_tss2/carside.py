@@ -120,7 +120,7 @@ class ToyotaVehicleSide(VehicleSide):
             # udp_multicast delivers every group on its one port to each socket: TRACK_B_1 is 0x191 too)
             return
         msg.channel, msg.is_rx = PT_BUS, False
-        self._log_frame(msg)   # type: ignore[misc]
+        self._log_frame(msg)   # type: ignore[misc]  # _log_frame is set per instance (a callable attribute), mypy sees the method
 
     def send(self, name: str, signals: dict[str, float], t: float) -> can.Message | None:
         """Encode and send one of the car's frames on its bus; None if the bus refused it."""

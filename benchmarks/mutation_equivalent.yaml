@@ -1,0 +1,185 @@
+# Mutants that survive because they cannot change what the code does (read by python -m benchmarks.mutation).
+# id: the runner's mutant id (function + changed lines, printed with each survivor); module: its name in
+# benchmarks/mutation/modules.py; change: the mutated line, for the reviewer; reason: why no test can fail.
+
+- id: 218afd3d38fe
+  module: codec
+  change: "_any_spec: self._tx_counter.setdefault(None, 0)"
+  reason: >-
+    Adds an unused key to the private counter map and leaves the message's counter unset; encode() reads
+    it with .get(name, 0), so the first counter is 0 either way.
+- id: 7ccf9a546d86
+  module: codec
+  change: "_any_spec: self._tx_counter.setdefault(0)"
+  reason: >-
+    Same as above with the key 0: the message's counter stays unset and encode() reads it as 0.
+- id: 6da5c57ba4c2
+  module: codec
+  change: "encode: spec = self.tx_specs.get(name) and self._any_spec(name)"
+  reason: >-
+    encode_data() has already registered the message, so the spec exists; _any_spec(name) rebuilds the
+    same spec (same frame ID) and leaves the counter as it is. Slower, the same frame.
+- id: c06f23f6fa22
+  module: codec
+  change: "encode: spec = self.tx_specs.get(None) or self._any_spec(name)"
+  reason: >-
+    The lookup misses and _any_spec(name) rebuilds the same spec for the same message: the same frame ID.
+- id: 0409b1410346
+  module: codec
+  change: "encode: spec = self.tx_specs.get(name) or self._any_spec(None)"
+  reason: >-
+    encode_data() (called just before) registered `name` in tx_specs, so the left side is always a spec
+    and the right side never runs.
+- id: bce36eabef33
+  module: codec
+  change: "check: spec.msg.decode(bytes(data), decode_choices=None, scaling=True)"
+  reason: >-
+    cantools tests decode_choices for truth: None and False both give the raw numbers, not choice names.
+- id: 1a23edb5f2eb
+  module: codec
+  change: "check: spec.msg.decode(bytes(data), decode_choices=False, )"
+  reason: >-
+    scaling=True is cantools' default: dropping the argument decodes the same scaled values.
+- id: 3bdc36edab71
+  module: limiter
+  change: "_clamp: if not (v >= 0.0)"
+  reason: >-
+    Differs only at v = 0.0 (or -0.0), where both branches return zero (-0.0 == 0.0; the DBC encodes both as
+    raw 0).
+- id: baffd205b6b2
+  module: limiter
+  change: "_clamp: return v if v <= self.r else self.r"
+  reason: Differs only at v == r, where both branches return r.
+- id: 158e291f654e
+  module: limiter
+  change: "disengaged: self.value = out if out >= 0.0 else 0.0"
+  reason: Differs only at out == 0.0, where both branches give 0.0.
+- id: 41654ff36025
+  module: limiter
+  change: "disengaged: (dt if dt >= 0.0 else 0.0)"
+  reason: Differs only at dt == 0.0, where both branches give 0.0.
+- id: e2aa5eb54dd4
+  module: limiter
+  change: "engaged: target = cap if cap >= 0.0 else 0.0"
+  reason: Differs only at cap == 0.0 (or -0.0), where both give a zero target.
+- id: 31ed111d2121
+  module: limiter
+  change: "engaged: if cap is not None and cap <= target"
+  reason: Differs only at cap == target, where lowering the target to the cap leaves it the same.
+- id: 505f066dab80
+  module: limiter
+  change: "engaged: if target < prev or dt <= 0.0"
+  reason: >-
+    At target == prev with dt > 0 the rise branch computes a positive step, overshoots, and lands on the
+    target with rate (target - prev) / dt = 0: the same command and rate as the hold branch.
+- id: b49332764ad0
+  module: limiter
+  change: "engaged: out = target if target < prev else prev"
+  reason: Differs only at target == prev, where both are the same value.
+- id: d24ec73a09d4
+  module: limiter
+  change: "engaged: if rate >= self.max_accel"
+  reason: Differs only at rate == max_accel, where capping sets it to the same value.
+- id: 8b5a85f073e4
+  module: limiter
+  change: "engaged: if out > target"
+  reason: >-
+    Differs only when prev + rate * dt lands exactly on the target: the command is the target either way
+    and the kept rate equals (target - prev) / dt up to rounding.
+- id: 169be9aa5046
+  module: codec
+  change: "encode_data: values[\"CHECKSUM\"] = 1"
+  reason: >-
+    The placeholder fills only the last byte, which the CRC (computed over the bytes before it) then
+    overwrites: the frame is the same.
+- id: a79a104109f0
+  module: codec
+  change: "encode_data: spec.msg.encode(values, scaling=True, padding=None, strict=True)"
+  reason: "cantools tests padding for truth: None and False both leave unused bits 0."
+- id: 4ac65f430a0d
+  module: codec
+  change: "encode_data: spec = self.tx_specs.get(None) or self._any_spec(name)"
+  reason: The lookup misses and _any_spec(name) rebuilds the same spec for the same message.
+- id: 80133bc4f553
+  module: codec
+  change: "encode_data: spec.msg.encode(values, padding=False, strict=True)"
+  reason: scaling=True is cantools' default for Message.encode.
+- id: 0bdc1da34153
+  module: codec
+  change: "encode_data: spec.msg.encode(values, scaling=True, strict=True)"
+  reason: padding=False is cantools' default for Message.encode.
+- id: 90a834014f74
+  module: codec
+  change: "encode_data: spec.msg.encode(values, scaling=True, padding=False, )"
+  reason: strict=True is cantools' default for Message.encode.
+- id: ac12e90fbb8f
+  module: codec
+  change: "_MessageSpec: if s.name not in E2E_SIGNALS and s.minimum is not None or s.maximum is not None"
+  reason: >-
+    Adds COUNTER and CHECKSUM to the range checks (a DBC range has both ends or neither): a 4-bit counter
+    and an 8-bit checksum always lie in their [0|15] and [0|255], so no frame is judged differently.
+- id: d80efcb64053
+  module: toyota_checksum
+  change: "checksum_ok: toyota_checksum(frame_id, data, )"
+  reason: "Without a length toyota_checksum uses len(data), which is the n passed: the same sum."
+- id: b0f8ac597691
+  module: toyota_checksum
+  change: "checksum_ok: toyota_checksum(frame_id, data, None)"
+  reason: "length None means len(data), which is the n passed: the same sum."
+- id: ab652bb093ed
+  module: toyota_tx
+  change: "__init__: self._counter_mod = (cnt[2] + 1) if cnt is not None else 1"
+  reason: >-
+    For a message without a COUNTER the packer ignores the extra COUNTER key, and the counter advances
+    modulo 1, so it stays 0: the same frames.
+- id: fe0ec46ce566
+  module: toyota_tx
+  change: "__init__: self._cache_for: object = \"\""
+  reason: A sentinel no MappingProxyType is, like None; the first constant signal set replaces it either way.
+- id: 661f4958a079
+  module: toyota_tx
+  change: "__init__: self._cache: dict[int, bytes] = None"
+  reason: >-
+    The cache is read only after a constant signal set has been seen, which replaces it with a new dict first.
+- id: 8c5291068bad
+  module: toyota_tx
+  change: "__init__: self._length = None"
+  reason: "The packed frame has the layout's length, and toyota_checksum with no length uses len(data): the same sum."
+- id: c3db1bf0c2d9
+  module: toyota_tx
+  change: "_pack: toyota_checksum(self.frame_id, data, None)"
+  reason: "As above: len(data) is the layout's length."
+- id: 1829f39f7e1c
+  module: toyota_tx
+  change: "_pack: toyota_checksum(self.frame_id, data, )"
+  reason: "As above: len(data) is the layout's length."
+- id: 212947ffb052
+  module: toyota_tx
+  change: "frame: can.Message(..., check=None)"
+  reason: python-can tests check for truth; None and False both skip the validation.
+- id: b9e387d49afe
+  module: toyota_tx
+  change: "frame: can.Message(..., is_extended_id=False, )"
+  reason: python-can's default for check is False.
+- id: cae65f1c3e77
+  module: toyota_tx
+  change: "frame: can.Message(..., check=True)"
+  reason: The frames are valid standard frames of at most 8 bytes, so python-can's validation passes and changes nothing.
+- id: 07c06b90d4eb
+  module: toyota_tx
+  change: "frame: if type(None) is MappingProxyType"
+  reason: "Every frame is packed anew instead of from the per-counter cache: the same bytes, only slower."
+- id: 1200801dffde
+  module: toyota_tx
+  change: "frame: if type(signals) is not MappingProxyType"
+  reason: >-
+    Plain dicts take the cache path (each a new object, so the cache restarts) and constant sets are packed
+    anew: the same bytes for the same signals and counter.
+- id: 18d81e32bc53
+  module: toyota_tx
+  change: "frame: data = None"
+  reason: "The cache is never hit, so each frame is packed anew: the same bytes, only slower."
+- id: f846bff68f36
+  module: toyota_tx
+  change: "frame: data = self._cache.get(None)"
+  reason: "As above: the lookup misses and the frame is packed anew with the current counter."
