@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
+from fs_ecu.can.opendbc_dbc import merged_database
 from fs_ecu.vehicles.toyota_rav4_tss2.checksum import checksum_ok, toyota_checksum, with_checksum
+from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
+from fs_ecu.vehicles.toyota_rav4_tss2.values import PT_DBC, RADAR_DBC
 
 SPEED = bytes.fromhex("000000001D0B7A5E")   # ID 0x0B4: 0xB4 + 0x00 + 8 + 0x1D + 0x0B + 0x7A = 0x15E -> 0x5E
 
@@ -33,18 +38,13 @@ def test_with_checksum_writes_the_last_byte_in_place() -> None:
 
 
 # ------------------------------------------------------------------------------------------ transmit
-from types import MappingProxyType
-
-from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
-from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
-
 
 def _channel(name: str) -> ToyotaTxChannel:
-    return ToyotaTxChannel(merged_database(TSS2_PT, TSS2_RADAR).get_message_by_name(name))
+    return ToyotaTxChannel(merged_database(PT_DBC, RADAR_DBC).get_message_by_name(name))
 
 
 def _counter(ch: ToyotaTxChannel, data: bytes) -> int:
-    return int(merged_database(TSS2_PT, TSS2_RADAR).get_message_by_name(ch.name).decode(bytes(data))["COUNTER"])
+    return int(merged_database(PT_DBC, RADAR_DBC).get_message_by_name(ch.name).decode(bytes(data))["COUNTER"])
 
 
 def test_a_channel_sends_standard_frames_of_its_message_with_the_time_given() -> None:

@@ -43,13 +43,14 @@ def _fs_frames() -> list[bytes]:
 
 def _toyota_frames() -> list[bytes]:
     from fs_ecu.can.motorola import MotorolaLayout
-    from fs_ecu.can.opendbc_dbc import TSS2_PT, TSS2_RADAR, merged_database
+    from fs_ecu.can.opendbc_dbc import merged_database
+    from fs_ecu.vehicles.toyota_rav4_tss2.values import PT_DBC, RADAR_DBC
     from fs_ecu.vehicles.toyota_rav4_tss2.checksum import toyota_checksum
     from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
     from fs_ecu.model.config import load_config
 
     ids = list(ToyotaReceiver(load_config("toyota_rav4_tss2")).layouts)   # the order frames() indexes
-    db = merged_database(TSS2_PT, TSS2_RADAR)
+    db = merged_database(PT_DBC, RADAR_DBC)
 
     def rec(name: str, dt: int = 0, **signals: float) -> bytes:
         lay = MotorolaLayout(db.get_message_by_name(name))
