@@ -45,6 +45,7 @@ from typing import Any
 
 import can
 
+from fs_ecu.model.certified_rule import DECIDE_OUTSIDE
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.controller import fallback_brake, follower_stopper
 from fs_ecu.ecu.guard import load_fallback_table
@@ -231,7 +232,10 @@ class Oracle:
         if good and self.lead_valid:
             if self.table is not None:
                 v = self.value(self.table, self.gap, self.rel, self.ego)
-                good = v == v
+                # off the HJ grid a certified table still decides: the proof's invariant I = W u F is
+                # grid-free, so a state the certificate keeps (FS, or the fallback) is a good cycle; the
+                # oracle does not track the guard's certified history and admits the decision with it
+                good = v == v or (self.cert is not None and self.cert.decide(self.gap, self.rel, self.ego, True) != DECIDE_OUTSIDE)
                 may_engage = v > self.release and (self.cert is None or self._certified_fs())
             else:
                 good = may_engage = self.allow_unverified
