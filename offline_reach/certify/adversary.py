@@ -19,7 +19,7 @@ from fs_ecu.model.config import EcuConfig
 from offline_reach.certify.core import CertifyResult
 from offline_reach.certify.check import states_in_w
 from offline_reach.certify.flow import P_DMAX, P_DMIN
-from offline_reach.certify.sim import closed_loop, scheduled_run
+from offline_reach.certify.sim import certificate_of, closed_loop, loop_of, scheduled_run
 
 __all__ = ["adversarial_search"]
 
@@ -36,14 +36,13 @@ def adversarial_search(res: CertifyResult, *, candidates: int = 2000, worst: int
     T = float(res.meta["T"])
     n_periods = int(round(horizon_s / T))
     piece_steps = int(np.ceil(n_periods * substeps / pieces))
-    s_fs, s_w = res.sums()
-    fb = res.fb
-    args = (res.p, res.gap, res.rel_speed, res.ego_speed, res.mask, s_fs, s_w, fb.m, fb.L0, fb.e0, fb.step)
+    cert = certificate_of(res)
+    loop = loop_of(n_periods, substeps, cfg)
     t0 = time.perf_counter()
     z0 = states_in_w(res, candidates, rng)
     # short bang-bang screen (10 s) picks the states that come closest to l = 0
-    lmin, _, _ = closed_loop(z0, int(round(10.0 / T)), substeps, *args, rng.uniform(0.1, 3.0, candidates), seed,
-                             cfg.ecu.max_accel, cfg.ecu.max_jerk)
+    lmin, _, _ = closed_loop(z0, loop_of(int(round(10.0 / T)), substeps, cfg), cert,
+                             rng.uniform(0.1, 3.0, candidates), seed)
     picked = z0[np.argsort(lmin)[:worst]]
     d_lo, d_hi = float(res.p[P_DMIN]), float(res.p[P_DMAX])
     evals = 0
@@ -52,13 +51,11 @@ def adversarial_search(res: CertifyResult, *, candidates: int = 2000, worst: int
         def objective(d: np.ndarray, z: np.ndarray = z) -> float:
             nonlocal evals
             evals += 1
-            lo, exits, _ = scheduled_run(z, np.asarray(d, float), piece_steps, n_periods, substeps, *args,
-                                         AGGRESSIVE_NOISE, seed, cfg.ecu.max_accel, cfg.ecu.max_jerk)
+            lo, exits, _ = scheduled_run(z, np.asarray(d, float), piece_steps, loop, cert, AGGRESSIVE_NOISE, seed)
             return lo - 1e3 * exits
         out = differential_evolution(objective, [(d_lo, d_hi)] * pieces, maxiter=maxiter, popsize=popsize,
                                      seed=int(rng.integers(2**31)), polish=False, tol=0.0, init="sobol")
-        lo, exits, fs = scheduled_run(z, out.x, piece_steps, n_periods, substeps, *args, AGGRESSIVE_NOISE, seed,
-                                      cfg.ecu.max_accel, cfg.ecu.max_jerk)
+        lo, exits, fs = scheduled_run(z, out.x, piece_steps, loop, cert, AGGRESSIVE_NOISE, seed)
         rows.append({"start": [float(x) for x in z], "min_criterion_m": float(lo), "exits": int(exits),
                      "fs_share": float(fs / n_periods)})
     return {"states": len(rows), "candidates": candidates, "pieces": pieces, "piece_s": piece_steps * T / substeps,

@@ -13,7 +13,7 @@ import numpy as np
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.controller import FollowerStopperParams
 from offline_reach.certify.core import BIT_W, CertifyResult
-from offline_reach.certify.sim import closed_loop
+from offline_reach.certify.sim import certificate_of, closed_loop, loop_of
 
 __all__ = ["states_in_w", "check_closed_loop"]
 
@@ -38,12 +38,10 @@ def check_closed_loop(res: CertifyResult, n: int = 2000, horizon_s: float = 60.0
     rng = np.random.default_rng(seed)
     z0 = states_in_w(res, n, rng)
     rate = rng.uniform(0.1, 3.0, n)             # bang-bang switching rates, 1/s
-    s_fs, s_w = res.sums()
     T = float(res.meta["T"])
     t0 = time.perf_counter()
-    lmin, exits, fs_periods = closed_loop(z0, int(round(horizon_s / T)), substeps, res.p, res.gap, res.rel_speed,
-                                          res.ego_speed, res.mask, s_fs, s_w, res.fb.m, res.fb.L0, res.fb.e0,
-                                          res.fb.step, rate, seed, cfg.ecu.max_accel, cfg.ecu.max_jerk)
+    lmin, exits, fs_periods = closed_loop(z0, loop_of(int(round(horizon_s / T)), substeps, cfg), certificate_of(res),
+                                          rate, seed)
     periods = n * int(round(horizon_s / T))
     return {"states": n, "horizon_s": horizon_s, "criterion_violations": int((lmin < 0).sum()),
             "min_criterion_m": float(lmin.min()), "exits_from_invariant": int(exits.sum()),

@@ -26,7 +26,7 @@ from fs_ecu.model.config import EcuConfig
 from offline_reach.certify.check import states_in_w
 from offline_reach.certify.core import BIT_W, CertifyResult
 from offline_reach.certify.flow import P_DMAX, P_DMIN
-from offline_reach.certify.sim import guarded_vs_alone, runs_from_i
+from offline_reach.certify.sim import certificate_of, guarded_vs_alone, loop_of, runs_from_i
 
 __all__ = ["states_in_f", "check_runs_from_i", "compare_with_fs_alone"]
 
@@ -51,12 +51,6 @@ def states_in_f(res: CertifyResult, n: int, rng: np.random.Generator, max_tries:
     return z
 
 
-def _args(res: CertifyResult) -> tuple[Any, ...]:
-    s_fs, s_w = res.sums()
-    fb = res.fb
-    return (res.p, res.gap, res.rel_speed, res.ego_speed, res.mask, s_fs, s_w, fb.m, fb.L0, fb.e0, fb.step)
-
-
 def check_runs_from_i(res: CertifyResult, n: int = 2000, horizon_s: float = 60.0, seed: int = 0,
                       config: EcuConfig | None = None, substeps: int = 10) -> dict[str, Any]:
     """Runs from I (half in W's cells, half in F beyond them; half warm, half entry-tested): how many
@@ -68,8 +62,8 @@ def check_runs_from_i(res: CertifyResult, n: int = 2000, horizon_s: float = 60.0
     known0 = rng.random(len(z0)) < 0.5
     T = float(res.meta["T"])
     t0 = time.perf_counter()
-    lmin, exits, flagged = runs_from_i(z0, known0, int(round(horizon_s / T)), substeps, *_args(res),
-                                       rng.uniform(0.1, 3.0, len(z0)), seed, cfg.ecu.max_accel, cfg.ecu.max_jerk)  # type: ignore[call-arg]  # mypy cannot count the star of a tuple[Any, ...]
+    lmin, exits, flagged = runs_from_i(z0, known0, loop_of(int(round(horizon_s / T)), substeps, cfg),
+                                       certificate_of(res), rng.uniform(0.1, 3.0, len(z0)), seed)
     return {"runs": len(z0), "in_w": len(z0) - len(z_f), "in_f_outside_w": len(z_f), "warm": int(known0.sum()),
             "horizon_s": horizon_s, "flagged_periods": int(flagged.sum()), "flagged_runs": int((flagged > 0).sum()),
             "exits_from_invariant": int(exits.sum()), "criterion_violations": int((lmin < 0).sum()),
@@ -111,11 +105,11 @@ def compare_with_fs_alone(res: CertifyResult, screen: int = 2000, refine: int = 
     piece_steps[piece_steps % substeps == 0] += 1
     sched = _schedules(rng, len(z0), pieces, d_lo, d_hi)
     signs = np.array([1.0, 1.0, -1.0])                                   # noise that raises FS's command
+    loop, cert = loop_of(n_periods, substeps, cfg), certificate_of(res)
     t0 = time.perf_counter()
 
     def run(z: np.ndarray, s: np.ndarray, ps: np.ndarray) -> tuple:
-        return guarded_vs_alone(z, s, ps, n_periods, substeps, *_args(res), signs, seed, cfg.ecu.max_accel,
-                                cfg.ecu.max_jerk)  # type: ignore[call-arg]  # mypy cannot count the star of a tuple[Any, ...]
+        return guarded_vs_alone(z, s, ps, loop, cert, signs, seed)
 
     g_guard, g_alone, l_guard = run(z0, sched, piece_steps)
     evaluated = len(z0)

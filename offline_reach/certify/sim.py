@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -27,8 +28,12 @@ from offline_reach.certify.flow import (P_DMAX, P_DMIN, P_FB_OFFSET, P_LAT_E, P_
 from offline_reach.certify.guard import DECIDE_FS, DECIDE_OUTSIDE, decide
 from offline_reach.law import command_array, fallback_law, law_jit, rise_limited
 
+if TYPE_CHECKING:
+    from fs_ecu.model.config import EcuConfig
+    from offline_reach.certify.core import CertifyResult
+
 __all__ = ["ego_step", "lead_step", "PeriodSamples", "sample_period", "closed_loop", "scheduled_run", "runs_from_i",
-           "guarded_vs_alone"]
+           "guarded_vs_alone", "Certificate", "Loop", "Lead", "certificate_of", "loop_of"]
 
 
 def ego_step(e: np.ndarray, v: np.ndarray, dt: float, tau: float, umin: float, umax: float
@@ -221,22 +226,95 @@ def _rand(state: np.ndarray, i: int) -> float:
     return float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) / 9007199254740992.0
 
 
+class Certificate(NamedTuple):
+    """The certificate's arrays every run reads (numba takes the tuple as one argument)."""
+
+    p: np.ndarray          # packed parameters (certify.flow's P_* indices)
+    ga: np.ndarray         # the grid's axes: gap, rel_speed, ego_speed
+    ra: np.ndarray
+    ea: np.ndarray
+    mask: np.ndarray       # per-cell bits (BIT_W, BIT_FS, BIT_F)
+    S_not_fs: np.ndarray   # prefix sums of cells not allowing FS / outside W (CertifyResult.sums)
+    S_not_w: np.ndarray
+    m: np.ndarray          # F's lattice (FallbackBound): m, its origin (lead, ego) and step
+    mL0: float
+    me0: float
+    mstep: float
+
+
+class Loop(NamedTuple):
+    """A run's length, the fine steps per command period and the ECU's rise limiter."""
+
+    n_periods: int
+    n_sub: int
+    max_accel: float
+    max_jerk: float
+
+
+class Lead(NamedTuple):
+    """What one run's lead and noise do: bang-bang switching at `rate` (per s) when `sched` is empty,
+    else d = sched[step // piece_steps]; noise signs random where signs[q] == 0."""
+
+    rate: float
+    sched: np.ndarray
+    piece_steps: int
+    signs: np.ndarray
+
+
+def certificate_of(res: "CertifyResult") -> Certificate:
+    """The kernels' view of a certificate (its prefix sums built once, by res.sums)."""
+    s_fs, s_w = res.sums()
+    fb = res.fb
+    return Certificate(res.p, res.gap, res.rel_speed, res.ego_speed, res.mask, s_fs, s_w, fb.m, float(fb.L0),
+                       float(fb.e0), float(fb.step))
+
+
+def loop_of(n_periods: int, n_sub: int, config: "EcuConfig") -> Loop:
+    """The run's clock and the configuration's limiter (its ecu block's max_accel, max_jerk)."""
+    return Loop(int(n_periods), int(n_sub), float(config.ecu.max_accel), float(config.ecu.max_jerk))
+
+
+@njit(cache=True)
+def _in_invariant(g: float, L: float, e: float, c: Certificate, K: float) -> bool:
+    """The state in I: in a W cell, or in F (B >= 0).
+
+    The lattice lookup rounds (lead down, ego up), so along a trajectory it can dip below 0 for a
+    period while B itself only grows (seen once in 10^5 RAV4 runs: 0.58 -> -0.14 -> 0.64); an exit
+    needs B's exact bound below 0 too.
+    """
+    ga, ra, ea = c.ga, c.ra, c.ea
+    gi = np.searchsorted(ga, g) - 1
+    ri = np.searchsorted(ra, L - e) - 1
+    ei = np.searchsorted(ea, e) - 1
+    if 0 <= gi < ga.size - 1 and 0 <= ri < ra.size - 1 and 0 <= ei < ea.size - 1:
+        if (c.mask[gi, ri, ei] & BIT_W) != 0:
+            return True
+    return lookup(g, L, e, c.m, c.mL0, c.me0, c.mstep) >= 0.0 or point_bound(g, L, e, c.p, K) >= 0.0
+
+
+@njit(cache=True)
+def _sign(fixed: float, rs: np.ndarray, i: int) -> float:
+    """A noise sign: `fixed` unless 0, else +-1 at random."""
+    if fixed != 0.0:
+        return fixed
+    return 1.0 if _rand(rs, i) < 0.5 else -1.0
+
+
 @law_jit()
-def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray, ra: np.ndarray,
-             ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray,
-             mL0: float, me0: float, mstep: float, rate: float, rs: np.ndarray, i: int, sched: np.ndarray,
-             piece_steps: int, signs: np.ndarray, max_accel: float, max_jerk: float, known0: bool = True,
+def _run_one(z: np.ndarray, loop: Loop, c: Certificate, lead: Lead, rs: np.ndarray, i: int, known0: bool = True,
              guarded: bool = True) -> tuple:
     """One run from z: (smallest l, periods outside I, periods with FS, periods flagged outside while
     the true state is in I, smallest gap).
 
-    The lead plays bang-bang switching at `rate` (per s) when `sched` is empty, else the
-    piecewise-constant d = sched[step // piece_steps]; noise signs are random where signs[q] == 0.
-    The guard keeps "known in I" as the ECU does (from the previous decision; known0 at the start:
-    True for a warm start, False for an entry-tested one, whose flags count from its first certified
-    decision, the entry); OUTSIDE applies the fallback here.
+    The lead as `lead` says (rs[i]: this run's random stream). The guard keeps "known in I" as the
+    ECU does (from the previous decision; known0 at the start: True for a warm start, False for an
+    entry-tested one, whose flags count from its first certified decision, the entry); OUTSIDE
+    applies the fallback here.
     guarded=False: the FollowerStopper alone (same hold, ages, noise and limiter).
     """
+    p = c.p
+    n_sub = loop.n_sub
+    sched, piece_steps, signs = lead.sched, lead.piece_steps, lead.signs
     tau, umin, umax, dmin, dmax, T = p[P_TAU], p[P_UMIN], p[P_UMAX], p[P_DMIN], p[P_DMAX], p[P_T]
     h = p[P_CRIT_H]
     dt = T / n_sub
@@ -244,7 +322,6 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
     lag_e = int(round(p[P_LAT_E] / dt))
     H = max(lag_r, lag_e) + 1
     off = p[P_FB_OFFSET]
-    nr_, ne_ = ra.size - 1, ea.size - 1
     hg = np.empty(H)
     hr = np.empty(H)
     he = np.empty(H)
@@ -263,19 +340,8 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
     gmin = g
     step = 0
     K = curvature(p)
-    for kp in range(n_periods):
-        # state in I at the period start?
-        gi = np.searchsorted(ga, g) - 1
-        ri = np.searchsorted(ra, L - e) - 1
-        ei = np.searchsorted(ea, e) - 1
-        in_w = False
-        if 0 <= gi < ga.size - 1 and 0 <= ri < nr_ and 0 <= ei < ne_:
-            in_w = (mask[gi, ri, ei] & BIT_W) != 0
-        # outside W's cells: in F if B >= 0. The lattice lookup rounds (lead down, ego up), so along
-        # a trajectory it can dip below 0 for a period while B itself only grows (seen once in
-        # 10^5 RAV4 runs: 0.58 -> -0.14 -> 0.64); an exit needs B's exact bound below 0 too.
-        in_i = (not guarded or in_w or lookup(g, L, e, m, mL0, me0, mstep) >= 0.0
-                or point_bound(g, L, e, p, K) >= 0.0)      # (the FollowerStopper alone: not asked)
+    for kp in range(loop.n_periods):
+        in_i = not guarded or _in_invariant(g, L, e, c, K)   # (the FollowerStopper alone: not asked)
         if not in_i:
             exits += 1
         # measurement: frames as old as allowed (or the oldest there is), noise at its bound
@@ -283,15 +349,16 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
             hg[0], hr[0], he[0] = g, L - e, e
         kr = lag_r if step >= lag_r else step
         ke = lag_e if step >= lag_e else step
-        sg = signs[0] if signs[0] != 0.0 else (1.0 if _rand(rs, i) < 0.5 else -1.0)
-        sr = signs[1] if signs[1] != 0.0 else (1.0 if _rand(rs, i) < 0.5 else -1.0)
-        se = signs[2] if signs[2] != 0.0 else (1.0 if _rand(rs, i) < 0.5 else -1.0)
+        sg = _sign(signs[0], rs, i)
+        sr = _sign(signs[1], rs, i)
+        se = _sign(signs[2], rs, i)
         mg = hg[(step - kr) % H] + sg * p[P_N_G]
         mr = hr[(step - kr) % H] + sr * p[P_N_R]
         me = he[(step - ke) % H] + se * p[P_N_E]
         if me < 0.0:
             me = 0.0
-        dec = decide(mg, mr, me, known, ga, ra, ea, S_not_fs, S_not_w, p, m, mL0, me0, mstep) if guarded else DECIDE_FS
+        dec = (decide(mg, mr, me, known, c.ga, c.ra, c.ea, c.S_not_fs, c.S_not_w, p, c.m, c.mL0, c.me0, c.mstep)
+               if guarded else DECIDE_FS)
         if dec == DECIDE_OUTSIDE and in_i and certified:
             flagged += 1           # certified once (entry passed, or warm) and still in I, yet "outside"
         known = dec != DECIDE_OUTSIDE
@@ -302,13 +369,13 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
         else:
             target = fallback_law(me, off)
         # the ECU's limiter (the model's rise_limited): rise bounded (accel, jerk), fall unlimited
-        lim_v, lim_rate = rise_limited(lim_v, lim_rate, target, T, max_accel, max_jerk)
+        lim_v, lim_rate = rise_limited(lim_v, lim_rate, target, T, loop.max_accel, loop.max_jerk)
         v = lim_v
         for s in range(n_sub):
             if scheduled:
                 q = step // piece_steps
                 d = sched[q if q < sched.size else sched.size - 1]
-            elif _rand(rs, i) < rate * dt:
+            elif _rand(rs, i) < lead.rate * dt:
                 d = dmax if d == dmin else dmin
             L1, dl = _lead_step_s(L, d, dt)
             e1, de = _ego_step_s(e, v, dt, tau, umin, umax)
@@ -325,14 +392,11 @@ def _run_one(z: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.nd
 
 
 @law_jit(parallel=True)
-def closed_loop(z0: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray, ra: np.ndarray,
-                ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray,
-                mL0: float, me0: float, mstep: float, switch_rate: np.ndarray, seed: int,
-                max_accel: float, max_jerk: float) -> tuple:
+def closed_loop(z0: np.ndarray, loop: Loop, c: Certificate, switch_rate: np.ndarray, seed: int) -> tuple:
     """The certified guard in the loop from each z0, ages and noise at their bounds.
 
     Each sample's lead plays bang-bang (d_min / d_max) switching at random with its own rate
-    (switch_rate, per s); commands go through the ECU's rise limiter (max_accel, max_jerk).
+    (switch_rate, per s); commands go through the ECU's rise limiter (loop.max_accel, loop.max_jerk).
     Returns per sample: smallest l at the fine instants, periods outside I (neither in a W cell
     nor proven in F) at period starts, periods with FS.
     """
@@ -344,9 +408,8 @@ def closed_loop(z0: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: n
     none = np.empty(0)
     rand_signs = np.zeros(3)
     for i in prange(n):
-        lmin[i], exits[i], fs_periods[i], _, _ = _run_one(z0[i], n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs,
-                                                          S_not_w, m, mL0, me0, mstep, switch_rate[i], rs, i, none, 1,
-                                                          rand_signs, max_accel, max_jerk)
+        lead = Lead(switch_rate[i], none, 1, rand_signs)
+        lmin[i], exits[i], fs_periods[i], _, _ = _run_one(z0[i], loop, c, lead, rs, i)
     return lmin, exits, fs_periods
 
 
@@ -359,22 +422,17 @@ def _seeds(n: int, seed: int) -> np.ndarray:
 
 
 @law_jit()
-def scheduled_run(z: np.ndarray, sched: np.ndarray, piece_steps: int, n_periods: int, n_sub: int, p: np.ndarray,
-                  ga: np.ndarray, ra: np.ndarray, ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray,
-                  S_not_w: np.ndarray, m: np.ndarray, mL0: float, me0: float, mstep: float, signs: np.ndarray,
-                  seed: int, max_accel: float, max_jerk: float) -> tuple:
+def scheduled_run(z: np.ndarray, sched: np.ndarray, piece_steps: int, loop: Loop, c: Certificate,
+                  signs: np.ndarray, seed: int) -> tuple:
     """One guarded run against a given piecewise-constant lead (the optimised adversary's objective)."""
     rs = _seeds(1, seed)
-    lo, exits, fs, _, _ = _run_one(z, n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w, m, mL0, me0, mstep,
-                                   0.0, rs, 0, sched, piece_steps, signs, max_accel, max_jerk)
+    lo, exits, fs, _, _ = _run_one(z, loop, c, Lead(0.0, sched, piece_steps, signs), rs, 0)
     return lo, exits, fs
 
 
 @law_jit(parallel=True)
-def runs_from_i(z0: np.ndarray, known0: np.ndarray, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray,
-                ra: np.ndarray, ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray,
-                m: np.ndarray, mL0: float, me0: float, mstep: float, switch_rate: np.ndarray, seed: int,
-                max_accel: float, max_jerk: float) -> tuple:
+def runs_from_i(z0: np.ndarray, known0: np.ndarray, loop: Loop, c: Certificate, switch_rate: np.ndarray,
+                seed: int) -> tuple:
     """The ECU's certified rule from each z0 (known0: warm start, else entry-tested), bang-bang leads
     switching anywhere inside a period: per run smallest l, periods outside I, periods flagged outside
     while the true state is in I."""
@@ -386,32 +444,24 @@ def runs_from_i(z0: np.ndarray, known0: np.ndarray, n_periods: int, n_sub: int, 
     none = np.empty(0)
     rand_signs = np.zeros(3)
     for i in prange(n):
-        lmin[i], exits[i], _, flagged[i], _ = _run_one(z0[i], n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs,
-                                                       S_not_w, m, mL0, me0, mstep, switch_rate[i], rs, i, none, 1,
-                                                       rand_signs, max_accel, max_jerk, known0[i], True)
+        lead = Lead(switch_rate[i], none, 1, rand_signs)
+        lmin[i], exits[i], _, flagged[i], _ = _run_one(z0[i], loop, c, lead, rs, i, known0[i], True)
     return lmin, exits, flagged
 
 
 @law_jit()
-def _pair(z: np.ndarray, d: np.ndarray, piece: int, n_periods: int, n_sub: int, p: np.ndarray, ga: np.ndarray,
-          ra: np.ndarray, ea: np.ndarray, mask: np.ndarray, S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray,
-          mL0: float, me0: float, mstep: float, signs: np.ndarray, seed: int, max_accel: float,
-          max_jerk: float) -> tuple:
+def _pair(z: np.ndarray, lead: Lead, loop: Loop, c: Certificate, seed: int) -> tuple:
     """One lead against the guarded loop and against the FollowerStopper alone (same noise draws)."""
     rs = _seeds(1, seed)
-    lg, _, _, _, gg = _run_one(z, n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w, m, mL0, me0, mstep,
-                               0.0, rs, 0, d, piece, signs, max_accel, max_jerk, True, True)
+    lg, _, _, _, gg = _run_one(z, loop, c, lead, rs, 0, True, True)
     rs = _seeds(1, seed)
-    _, _, _, _, ga_ = _run_one(z, n_periods, n_sub, p, ga, ra, ea, mask, S_not_fs, S_not_w, m, mL0, me0, mstep,
-                               0.0, rs, 0, d, piece, signs, max_accel, max_jerk, True, False)
+    _, _, _, _, ga_ = _run_one(z, loop, c, lead, rs, 0, True, False)
     return gg, ga_, lg
 
 
 @law_jit(parallel=True)
-def guarded_vs_alone(z0: np.ndarray, leads: np.ndarray, piece_steps: np.ndarray, n_periods: int, n_sub: int,
-                     p: np.ndarray, ga: np.ndarray, ra: np.ndarray, ea: np.ndarray, mask: np.ndarray,
-                     S_not_fs: np.ndarray, S_not_w: np.ndarray, m: np.ndarray, mL0: float, me0: float, mstep: float,
-                     signs: np.ndarray, seed: int, max_accel: float, max_jerk: float) -> tuple:
+def guarded_vs_alone(z0: np.ndarray, leads: np.ndarray, piece_steps: np.ndarray, loop: Loop, c: Certificate,
+                     signs: np.ndarray, seed: int) -> tuple:
     """Each row's lead schedule (leads[i], pieces of piece_steps[i] fine steps: switching anywhere inside
     a period) against the certified guard and against the FollowerStopper alone: smallest gap of each,
     smallest l of the guarded run."""
@@ -420,7 +470,6 @@ def guarded_vs_alone(z0: np.ndarray, leads: np.ndarray, piece_steps: np.ndarray,
     g_alone = np.empty(n)
     l_guard = np.empty(n)
     for i in prange(n):
-        g_guard[i], g_alone[i], l_guard[i] = _pair(z0[i], leads[i], piece_steps[i], n_periods, n_sub, p, ga, ra, ea,
-                                                   mask, S_not_fs, S_not_w, m, mL0, me0, mstep, signs, seed + i,
-                                                   max_accel, max_jerk)
+        lead = Lead(0.0, leads[i], piece_steps[i], signs)
+        g_guard[i], g_alone[i], l_guard[i] = _pair(z0[i], lead, loop, c, seed + i)
     return g_guard, g_alone, l_guard
