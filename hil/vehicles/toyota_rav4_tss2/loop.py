@@ -6,7 +6,7 @@
   STEER_TORQUE_SENSOR, PCM_CRUISE(_2), BRAKE_MODULE at their rates on the powertrain bus (panda's
   bus 0), the radar's 16 track slots at 20 Hz on the radar's own bus (bus 1): the lead in lane (when the radar sees it) among clutter (two cars in the next lanes, a
   guard-rail return, and a car beyond the lead in lane);
-* **the driver** (:class:`DriverScript`): cruise main on from the start, engages at
+* **the driver** (:class:`DriverScript`, played by :class:`DriverPcm`): cruise main on from the start, engages at
   ``engage_at`` s (CRUISE_STATE 8, CRUISE_ACTIVE 1); presses gas over ``gas`` intervals (GAS_RELEASED
   0: the driver drives; cruise stays on), brakes at ``brake`` instants (BRAKE_PRESSED for
   ``brake_s``, cruise cancelled) or switches cruise off at ``cancel``; after a cancel of any kind
@@ -45,7 +45,7 @@ from fs_ecu.model.vehicle import ego_accel
 from fs_ecu.vehicles.toyota_rav4_tss2.values import OPENDBC_PLATFORM
 from hil.vehicles.toyota_rav4_tss2.carside import BUS_NAMES, RADAR_BUS, ToyotaVehicleSide
 
-__all__ = ["DriverScript", "make_toyota_loop", "default_set_speed_kph"]
+__all__ = ["DriverScript", "DriverPcm", "AccControlRx", "RadarScene", "make_toyota_loop", "default_set_speed_kph"]
 
 KPH = 3.6
 
@@ -91,6 +91,128 @@ class _Tee(can.Listener):
             x.on_message_received(msg)
 
 
+class DriverPcm:
+    """The driver's script and the PCM's cruise state it drives: engage, brake, cancel, re-engage,
+    the standstill state, the set speed PCM_CRUISE_2 reports. Times are the loop's (log) times."""
+
+    def __init__(self, script: DriverScript, t0: float, set_kph: float, events: list[dict[str, Any]]) -> None:
+        self.script, self.t0, self.set_kph, self.events = script, t0, set_kph, events
+        self.engage_t = t0 + script.engage_at
+        self.pcm_set_kph = 0.0      # what PCM_CRUISE_2 says: 0 until cruise is first engaged
+        self.cruise_active = False
+        self.cruise_state = 0
+        self.brake_until = -math.inf
+        self.brakes = sorted(t0 + b for b in script.brake)
+        self.cancels = sorted(t0 + c for c in script.cancel)
+
+    def gas(self, t: float) -> bool:
+        return self.script.gas_at(t - self.t0)
+
+    def braking(self, t: float) -> bool:
+        return t < self.brake_until
+
+    def step(self, t: float, v: float, accel_cmd: float, release_standstill: int) -> None:
+        """The tick's driver actions and PCM state (v: the ego's speed; the rest: the last ACC_CONTROL)."""
+        if t >= self.engage_t and not self.cruise_active and t >= self.brake_until:
+            self.cruise_active, self.cruise_state = True, 8
+            self.pcm_set_kph = self.set_kph
+            self.events.append({"t": t, "event": "cruise_engaged"})
+        while self.brakes and t >= self.brakes[0]:
+            self.brakes.pop(0)
+            self.brake_until = t + self.script.brake_s
+            self.cancel(t, "driver_brake")
+        while self.cancels and t >= self.cancels[0]:
+            self.cancels.pop(0)
+            self.cancel(t, "driver_cancel")
+        if self.cruise_active:
+            if v <= 0.01 and accel_cmd <= 0.0 and self.cruise_state == 8:
+                self.cruise_state = 7
+            elif self.cruise_state == 7 and release_standstill:
+                self.cruise_state = 8
+
+    def cancel(self, t: float, why: str) -> None:
+        """Cruise off (the event when it was on); the driver engages again reengage_s after the brake."""
+        if self.cruise_active:
+            self.events.append({"t": t, "event": why})
+        self.cruise_active, self.cruise_state = False, 0
+        self.engage_t = max(t, self.brake_until) + self.script.reengage_s
+
+    def signals(self, name: str, t: float, kph: float) -> dict[str, Any]:
+        """The signals of the car's frame `name` at t (kph: the ego's speed)."""
+        if name == "WHEEL_SPEEDS":
+            return dict.fromkeys(("WHEEL_SPEED_FR", "WHEEL_SPEED_FL", "WHEEL_SPEED_RR", "WHEEL_SPEED_RL"), kph)
+        if name == "SPEED":
+            return {"SPEED": kph}
+        if name == "PCM_CRUISE":
+            return {"CRUISE_ACTIVE": int(self.cruise_active), "GAS_RELEASED": int(not self.gas(t)),
+                    "CRUISE_STATE": self.cruise_state}
+        if name == "PCM_CRUISE_2":
+            return {"MAIN_ON": 1, "ACC_FAULTED": 0, "SET_SPEED": self.pcm_set_kph}
+        if name == "BRAKE_MODULE":
+            return {"BRAKE_PRESSED": int(self.braking(t))}
+        return {"STEER_ANGLE_INITIALIZING": 0}   # STEER_TORQUE_SENSOR: hands off, angle initialised
+
+
+class AccControlRx:
+    """ACC_CONTROL as the car hears it: the last command and requests, and the frames' timing."""
+
+    def __init__(self) -> None:
+        self.accel_cmd = 0.0
+        self.cancel_req = 0
+        self.release_standstill = 1
+        self.frames = 0
+        self.nonzero = 0
+        self.first_t: float | None = None
+        self.last_t: float | None = None
+        self.max_gap = 0.0
+
+    def receive(self, t: float, sig: dict[str, Any]) -> bool:
+        """Take one frame (t: the ECU's clock in real time, the tick's in lockstep); True on a new CANCEL_REQ."""
+        self.frames += 1
+        if self.last_t is not None and t - self.last_t > self.max_gap:
+            self.max_gap = t - self.last_t
+        if self.first_t is None:
+            self.first_t = t
+        self.last_t = t
+        self.accel_cmd = sig["ACCEL_CMD"]
+        if self.accel_cmd != 0.0:
+            self.nonzero += 1
+        self.release_standstill = int(sig["RELEASE_STANDSTILL"])
+        rising = sig["CANCEL_REQ"] >= 0.5 and not self.cancel_req
+        self.cancel_req = int(sig["CANCEL_REQ"])
+        return bool(rising)
+
+    def report(self) -> dict[str, Any]:
+        """Frames, largest gap and rate (ReplayResult.frames['acc_control'])."""
+        span = (self.last_t or 0.0) - (self.first_t or 0.0)
+        return {"frames": self.frames, "max_gap_ms": round(self.max_gap * 1e3, 3),
+                "rate_hz": round((self.frames - 1) / span, 3) if span > 0 else None}
+
+
+class RadarScene:
+    """The radar's 16 slots' content: the lead in lane (when seen) among seeded clutter."""
+
+    def __init__(self, seed: int) -> None:
+        self.rng = np.random.default_rng([seed, 7])
+        self.clutter = [(35.0, 3.6, -2.0), (60.0, -3.7, 1.0), (18.0, 5.5, 0.0)]   # (dist, lat, rel) seeds
+
+    def tracks(self, visible: bool, gap: float, rel: float) -> list[tuple[float, float, float]]:
+        """(dist, lat, rel) per track: two cars in the next lanes, a guard-rail return, then the lead
+        and a car beyond it in lane when the lead is visible."""
+        rng = self.rng
+        out = []
+        for i, (d, lat, r) in enumerate(self.clutter):
+            d = d + r * 0.05 + float(rng.normal(0.0, 0.05))
+            if d < 5.0 or d > 150.0:
+                d = 80.0 if d < 5.0 else 10.0
+            self.clutter[i] = (d, lat, r)
+            out.append((round(d, 2), lat + float(rng.normal(0.0, 0.05)), r))
+        if visible:
+            out.insert(0, (gap, float(rng.normal(0.0, 0.1)), rel))
+            out.append((gap + 25.0, 0.3, rel))   # a car beyond the lead, in lane
+        return out
+
+
 def _panda_judge(clock: Any) -> tuple[Any, str | None]:
     """panda's own Toyota safety code on the loop's frames (hil.panda_safety), or why it cannot run here."""
     from hil.panda_safety import LogJudge, PandaSafety, PandaSafetyUnavailable
@@ -108,6 +230,24 @@ def _panda_report(judge: Any, note: str | None, t_end: float) -> dict[str, Any]:
     return {"available": True, **v}
 
 
+def _car_accel(pcm: DriverPcm, acc: AccControlRx, cap_free: bool, visible: bool, driver: float, plant: Any) -> float:
+    """The ego's acceleration under cruise: ACCEL_CMD (0 at standstill), capped by the recorded
+    driver's on an open-loop free road (free_road='human', as in the fs_ecu HIL; it only lowers)."""
+    a = 0.0 if pcm.cruise_state == 7 else acc.accel_cmd
+    if cap_free and not visible:
+        cap = ego_accel(driver, plant.v, plant.params)
+        if cap < a:
+            a = cap
+    return a
+
+
+def _setup_record(script: DriverScript, set_kph: float, plant: Any) -> dict[str, Any]:
+    """What ReplayResult.setup says of the car: its lag and the driver's script."""
+    return {"vehicle": "toyota_rav4_tss2", "lag_s": plant.actuator.tau_a if plant.actuator else 0.0,
+            "driver": {"engage_at": script.engage_at, "gas": list(script.gas), "brake": list(script.brake),
+                       "cancel": list(script.cancel), "set_speed_kph": set_kph}}
+
+
 def make_toyota_loop(base: type) -> type:
     """The ReplayLoop subclass for the RAV4 (a factory: hil.harness imports this module lazily)."""
 
@@ -122,113 +262,37 @@ def make_toyota_loop(base: type) -> type:
             self.side = ToyotaVehicleSide(bus, radar_bus=radar_bus, log=_Tee(logger, self.panda),
                                           on_tx_error=self._tx_error)
             self.script: DriverScript = opt.driver or DriverScript()
-            t0 = float(self.ticks_t[0])
-            self.engage_t = t0 + self.script.engage_at
+            self.t0 = float(self.ticks_t[0])
             sp = self.script.set_speed_kph
             self.set_kph = default_set_speed_kph(drive.ego_speed) if sp is None else float(round(sp))
-            self.pcm_set_kph = 0.0      # what PCM_CRUISE_2 says: 0 until cruise is first engaged
-            self.cruise_active = False
-            self.cruise_state = 0
-            self.brake_until = -math.inf
-            self.brakes = sorted(t0 + b for b in self.script.brake)
-            self.cancels = sorted(t0 + c for c in self.script.cancel)
-            self.t0 = t0
-            self.accel_cmd = 0.0
-            self.cancel_req = 0
-            self.release_standstill = 1
-            self.acc_frames = 0
-            self.acc_nonzero = 0
-            self.acc_last_t: float | None = None
-            self.acc_first_t: float | None = None
-            self.acc_max_gap = 0.0
-            self.clutter_rng = np.random.default_rng([opt.seed, 7])
-            self.clutter = [(35.0, 3.6, -2.0), (60.0, -3.7, 1.0), (18.0, 5.5, 0.0)]   # (dist, lat, rel) seeds
+            self.pcm = DriverPcm(self.script, self.t0, self.set_kph, self.events)
+            self.acc = AccControlRx()
+            self.radar = RadarScene(opt.seed)
             self.node_controls = node.controls if node is not None else None
 
-        # --------------------------------------------------------------- the driver & PCM
-        def _driver(self, t: float, v: float) -> None:
-            if t >= self.engage_t and not self.cruise_active and t >= self.brake_until:
-                self.cruise_active, self.cruise_state = True, 8
-                self.pcm_set_kph = self.set_kph
-                self.events.append({"t": t, "event": "cruise_engaged"})
-            while self.brakes and t >= self.brakes[0]:
-                self.brakes.pop(0)
-                self.brake_until = t + self.script.brake_s
-                self._cancel(t, "driver_brake")
-            while self.cancels and t >= self.cancels[0]:
-                self.cancels.pop(0)
-                self._cancel(t, "driver_cancel")
-            if self.cruise_active:
-                if v <= 0.01 and self.accel_cmd <= 0.0 and self.cruise_state == 8:
-                    self.cruise_state = 7
-                elif self.cruise_state == 7 and self.release_standstill:
-                    self.cruise_state = 8
-
-        def _cancel(self, t: float, why: str) -> None:
-            if self.cruise_active:
-                self.events.append({"t": t, "event": why})
-            self.cruise_active, self.cruise_state = False, 0
-            self.engage_t = max(t, self.brake_until) + self.script.reengage_s
-
         def send_sensors(self, k: int, t: float, v: float, visible: bool, gap: float) -> bool:
+            """The driver's and PCM's tick, then the car's frames due and the radar's tracks."""
             self._t = t
-            self._driver(t, v)
-            side = self.side
+            pcm, side = self.pcm, self.side
+            pcm.step(t, v, self.acc.accel_cmd, self.acc.release_standstill)
             kph = v * KPH
-            gas = self.script.gas_at(t - self.t0)
-            brake = t < self.brake_until
             due = False
             for name in side.due(t):
                 due = True
-                if name == "WHEEL_SPEEDS":
-                    sig = dict.fromkeys(("WHEEL_SPEED_FR", "WHEEL_SPEED_FL", "WHEEL_SPEED_RR", "WHEEL_SPEED_RL"), kph)
-                elif name == "SPEED":
-                    sig = {"SPEED": kph}
-                elif name == "PCM_CRUISE":
-                    sig = {"CRUISE_ACTIVE": int(self.cruise_active), "GAS_RELEASED": int(not gas),
-                           "CRUISE_STATE": self.cruise_state}
-                elif name == "PCM_CRUISE_2":
-                    sig = {"MAIN_ON": 1, "ACC_FAULTED": 0, "SET_SPEED": self.pcm_set_kph}
-                elif name == "BRAKE_MODULE":
-                    sig = {"BRAKE_PRESSED": int(brake)}
-                else:   # STEER_TORQUE_SENSOR: hands off, angle initialised
-                    sig = {"STEER_ANGLE_INITIALIZING": 0}
-                side.send(name, sig, t)
+                side.send(name, pcm.signals(name, t, kph), t)
             if side.radar_due(t):
                 due = True
-                side.send_tracks(self._tracks(visible, gap, self.spd_l[k] - v if visible else 0.0), t)
+                side.send_tracks(self.radar.tracks(visible, gap, self.spd_l[k] - v if visible else 0.0), t)
             return due
 
-        def _tracks(self, visible: bool, gap: float, rel: float) -> list[tuple[float, float, float]]:
-            rng = self.clutter_rng
-            out = []
-            for i, (d, lat, r) in enumerate(self.clutter):
-                d = d + r * 0.05 + float(rng.normal(0.0, 0.05))
-                if d < 5.0 or d > 150.0:
-                    d = 80.0 if d < 5.0 else 10.0
-                self.clutter[i] = (d, lat, r)
-                out.append((round(d, 2), lat + float(rng.normal(0.0, 0.05)), r))
-            if visible:
-                out.insert(0, (gap, float(rng.normal(0.0, 0.1)), rel))
-                out.append((gap + 25.0, 0.3, rel))   # a car beyond the lead, in lane
-            return out
-
-        # ---------------------------------------------------------------- the ECU's frames
         def drain_commands(self, t: float) -> None:
+            """Every ACC_CONTROL on the bus (an ECU's CANCEL_REQ cancels cruise), then the core's last cycle."""
             recv = self.side.recv
             while (got := recv()) is not None:
                 name, sig = got
-                if name != "ACC_CONTROL":
-                    continue
-                self._acc_timing(t)
-                self.accel_cmd = sig["ACCEL_CMD"]
-                if self.accel_cmd != 0.0:
-                    self.acc_nonzero += 1
-                self.release_standstill = int(sig["RELEASE_STANDSTILL"])
-                if sig["CANCEL_REQ"] >= 0.5 and not self.cancel_req:
+                if name == "ACC_CONTROL" and self.acc.receive(t, sig):
                     self.events.append({"t": t, "event": "cancel_req"})
-                    self._cancel(t, "ecu_cancel")
-                self.cancel_req = int(sig["CANCEL_REQ"])
+                    self.pcm.cancel(t, "ecu_cancel")
             c = self.node_controls
             if c is not None:
                 last = c.last
@@ -236,29 +300,15 @@ def make_toyota_loop(base: type) -> type:
                 self.fault, self.region, self.guard_value = last.faults, last.region, last.guard_value
                 self.v_cmd = last.speed_cmd
 
-        def _acc_timing(self, t: float) -> None:
-            """ACC_CONTROL's rate and largest gap, on the ECU's clock in real time, the tick's in lockstep."""
-            self.acc_frames += 1
-            if self.acc_last_t is not None and t - self.acc_last_t > self.acc_max_gap:
-                self.acc_max_gap = t - self.acc_last_t
-            if self.acc_first_t is None:
-                self.acc_first_t = t
-            self.acc_last_t = t
-
         def drive(self, k: int, x: float, visible: bool) -> None:
+            """Cruise with the driver's feet off: ACCEL_CMD through the lagged plant; else the recorded driver."""
             t = self.t0 + k * self.dt
-            feet = self.script.gas_at(t - self.t0) or t < self.brake_until
+            pcm = self.pcm
             driver = max(self.hv_l[k] + (self.hx_l[k] - x) * self.inv_sync, 0.0)
-            if self.cruise_active and not feet:
+            if pcm.cruise_active and not (pcm.gas(t) or pcm.braking(t)):
                 self.engaged = 1
                 self.ever_engaged = True
-                a = 0.0 if self.cruise_state == 7 else self.accel_cmd
-                if self.cap_free and not visible:
-                    # an open-loop recording: without a target the driver's set speed (the recorded
-                    # car's) caps the car, as in the fs_ecu HIL (free_road='human'); it only lowers
-                    cap = ego_accel(driver, self.plant.v, self.plant.params)
-                    if cap < a:
-                        a = cap
+                a = _car_accel(pcm, self.acc, self.cap_free, visible, driver, self.plant)
                 self.plant.command_accel(a)
                 self.v_applied = a
             else:
@@ -268,17 +318,12 @@ def make_toyota_loop(base: type) -> type:
         def _result(self, wall: float, sim_s: float) -> Any:
             res = super()._result(wall, sim_s)
             res.frames["panda"] = _panda_report(self.panda, self.panda_note, self.t0 + sim_s)
-            res.frames["panda"].update(nonzero_accel_frames=self.acc_nonzero,   # ACC_CONTROL with ACCEL_CMD != 0
+            res.frames["panda"].update(nonzero_accel_frames=self.acc.nonzero,   # ACC_CONTROL with ACCEL_CMD != 0
                                        t_first=self.t0)                       # the log time of the drive's start
             res.frames["buses"] = {str(n): name for n, name in BUS_NAMES.items()
                                    if n != RADAR_BUS or self.side.radar_bus_no == RADAR_BUS}
-            span = (self.acc_last_t or 0.0) - (self.acc_first_t or 0.0)
-            res.frames["acc_control"] = {"frames": self.acc_frames, "max_gap_ms": round(self.acc_max_gap * 1e3, 3),
-                                         "rate_hz": round((self.acc_frames - 1) / span, 3) if span > 0 else None}
-            res.setup.update(vehicle="toyota_rav4_tss2", lag_s=self.plant.actuator.tau_a if self.plant.actuator else 0.0,
-                             driver={"engage_at": self.script.engage_at, "gas": list(self.script.gas),
-                                     "brake": list(self.script.brake), "cancel": list(self.script.cancel),
-                                     "set_speed_kph": self.set_kph})
+            res.frames["acc_control"] = self.acc.report()
+            res.setup.update(_setup_record(self.script, self.set_kph, self.plant))
             if self.node is not None:
                 itf = self.node.interface
                 res.ecu_stats["toyota"] = {"zero_reasons": dict(itf.accel.zero_reasons),
