@@ -33,7 +33,7 @@ _EXPORTS = {
     "local_lax_friedrichs": "solver.dissipation", "global_lax_friedrichs": "solver.dissipation", "LaxFriedrichs": "solver.dissipation",
     "backwards_reachable_tube": "solver.hamiltonian", "identity": "solver.hamiltonian", "Postprocess": "solver.hamiltonian",
     "ReachConfig": "tables.config", "load_reach_config": "tables.config", "list_reach_configs": "tables.config",
-    "build_table": "tables.build", "BuildResult": "tables.build", "BuildInputError": "tables.build",
+    "build_table": "tables.build", "BuildSettings": "tables.build", "BuildResult": "tables.build", "BuildInputError": "tables.build",
     "verify_table": "tables.verify", "VerifyReport": "tables.verify",
     "tighten_table": "tables.tighten", "TightenSettings": "tables.tighten",
     "ProgressFn": "progress", "TqdmProgress": "progress",
@@ -56,7 +56,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # the same names, for type checkers and IDEs
-    from offline_reach.tables.build import BuildInputError, BuildResult, build_table
+    from offline_reach.tables.build import BuildInputError, BuildResult, BuildSettings, build_table
     from offline_reach.solver.derivatives import UpwindScheme, upwind1, weno5
     from offline_reach.solver.dissipation import LaxFriedrichs, global_lax_friedrichs, local_lax_friedrichs
     from offline_reach.solver.dynamics import BothBrakeDynamics, ClosedLoopDynamics, Dynamics, GridDynamics

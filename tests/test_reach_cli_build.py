@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from fs_ecu.model.table import SafetyTable
-from offline_reach.tables.build import build_table
+from offline_reach.tables.build import BuildSettings, build_table
 from offline_reach.cli import EXIT_INTERRUPTED, EXIT_OK, main
 
 TINY = """\
@@ -35,7 +35,7 @@ def tiny_config(tmp_path: Path) -> Path:
 
 def test_build_writes_a_tightened_verified_table(tiny_config, tmp_path):
     out = tmp_path / "tiny.npz"
-    result = build_table(str(tiny_config), out, verify_samples=1500, samples_per_round=1500, quiet=True)
+    result = build_table(str(tiny_config), out, BuildSettings(verify_samples=1500, samples_per_round=1500), quiet=True)
     assert result.written and result.passed and out.exists()
     loaded = SafetyTable.load(out)
     meta = loaded.meta
@@ -58,7 +58,7 @@ def test_ctrl_c_during_build_leaves_no_table(tiny_config, tmp_path):
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        build_table(str(tiny_config), out, verify_samples=200, samples_per_round=200, quiet=True,
+        build_table(str(tiny_config), out, BuildSettings(verify_samples=200, samples_per_round=200), quiet=True,
                     progress=interrupt)
     assert not out.exists()
     assert list(tmp_path.glob(".tiny.npz.*")) == []   # no temp file left either
@@ -89,15 +89,16 @@ def test_build_refuses_the_both_brake_config(tmp_path, capsys):
 
 def test_reusing_a_saved_solve_gives_the_same_tightened_table(tiny_config, tmp_path):
     hj = tmp_path / "tiny_hj.npz"
-    a = build_table(str(tiny_config), tmp_path / "a.npz", verify_samples=0, samples_per_round=300,
+    a = build_table(str(tiny_config), tmp_path / "a.npz", BuildSettings(verify_samples=0, samples_per_round=300),
                     quiet=True, save_hj=hj).table
     raw = SafetyTable.load(hj)
     assert "soundness" not in raw.meta and (a.value <= raw.value).all()
-    b = build_table(str(tiny_config), tmp_path / "b.npz", verify_samples=0, samples_per_round=300,
+    b = build_table(str(tiny_config), tmp_path / "b.npz", BuildSettings(verify_samples=0, samples_per_round=300),
                     quiet=True, from_hj=hj).table
     assert (a.value == b.value).all()
     with pytest.raises(Exception, match="not a raw solve"):
-        build_table(str(tiny_config), tmp_path / "c.npz", verify_samples=0, quiet=True, from_hj=tmp_path / "a.npz")
+        build_table(str(tiny_config), tmp_path / "c.npz", BuildSettings(verify_samples=0), quiet=True,
+                    from_hj=tmp_path / "a.npz")
 
 
 def test_build_result_reports_steps_messages_and_a_failed_verification(tiny_config, tmp_path):
@@ -108,8 +109,8 @@ def test_build_result_reports_steps_messages_and_a_failed_verification(tiny_conf
 
     hj = tmp_path / "tiny_hj.npz"
     said: list[str] = []
-    ok = build_table(str(tiny_config), tmp_path / "ok.npz", verify_samples=300, samples_per_round=300, quiet=True,
-                     save_hj=hj, say=said.append)
+    ok = build_table(str(tiny_config), tmp_path / "ok.npz", BuildSettings(verify_samples=300, samples_per_round=300),
+                     quiet=True, save_hj=hj, say=said.append)
     assert isinstance(ok, BuildResult) and ok.written and ok.passed and ok.out == tmp_path / "ok.npz"
     assert set(ok.steps_wall_s) == {"solve", "tighten", "verify"} and all(v >= 0 for v in ok.steps_wall_s.values())
     assert said == ok.messages
@@ -121,13 +122,13 @@ def test_build_result_reports_steps_messages_and_a_failed_verification(tiny_conf
     raw = SafetyTable.load(hj)
     high = tmp_path / "high_hj.npz"
     SafetyTable(raw.gap, raw.rel_speed, raw.ego_speed, raw.value + np.float32(5.0), raw.meta).save(high)
-    bad = build_table(str(tiny_config), tmp_path / "bad.npz", tighten=False, verify_samples=300, quiet=True,
-                      from_hj=high)
+    bad = build_table(str(tiny_config), tmp_path / "bad.npz", BuildSettings(tighten=False, verify_samples=300),
+                      quiet=True, from_hj=high)
     assert not bad.passed and not bad.written and not (tmp_path / "bad.npz").exists()
     assert bad.verification["n_false_safe"] > 0 and "tighten" not in bad.steps_wall_s
     assert "verification FAILED" in bad.messages[-1]
-    kept = build_table(str(tiny_config), tmp_path / "kept.npz", tighten=False, verify_samples=300, quiet=True,
-                       from_hj=high, keep_failed=True)
+    kept = build_table(str(tiny_config), tmp_path / "kept.npz",
+                       BuildSettings(tighten=False, verify_samples=300, keep_failed=True), quiet=True, from_hj=high)
     assert kept.written and not kept.passed and (tmp_path / "kept.npz").exists()
 
 

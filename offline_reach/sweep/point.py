@@ -146,13 +146,13 @@ def run_point(spec: SweepSpec, point: Point, out_dir: str, data_dir: str | None,
                            "pid": os.getpid(), "notes": []}
     rec.update(dict.fromkeys(CERT_KEYS), certificate=None)
     try:
-        from offline_reach.tables.build import build_table
+        from offline_reach.tables.build import BuildSettings, build_table
         from offline_reach.data.fractions import load_drive
         cfg = point_config(spec, point)
         b = spec.build
-        built = build_table(cfg, npz, verify_samples=int(b["verify_samples"]), rounds=int(b["rounds"]),
-                            samples_per_round=int(b["samples_per_round"]), keep_failed=True, quiet=True,
-                            certify=False)
+        built = build_table(cfg, npz, BuildSettings(verify_samples=int(b["verify_samples"]), rounds=int(b["rounds"]),
+                                                    samples_per_round=int(b["samples_per_round"]), keep_failed=True,
+                                                    certify=False), quiet=True)
         ver = built.verification or {}
         table = built.table
         rec.update(_safe_metrics(table), verified=bool(built.passed), excess_max=ver.get("excess_max"),

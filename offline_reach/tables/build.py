@@ -105,21 +105,34 @@ def _certified(table: SafetyTable, tell: Callable[[str], None], config: EcuConfi
     return run.table
 
 
-def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: bool = True,
-                verify_samples: int = 100_000, verify_seed: int | None = None, rounds: int | None = None,
-                samples_per_round: int | None = None, keep_failed: bool = False, quiet: bool = False,
-                progress: ProgressFn | None = None, say: Callable[[str], None] | None = None,
-                save_hj: str | Path | None = None, from_hj: str | Path | None = None,
-                certify: bool = True, engine: str = "auto") -> BuildResult:
+@dataclass(frozen=True)
+class BuildSettings:
+    """Which steps a build runs and how hard (the defaults are `fs-reach build`'s)."""
+
+    tighten: bool = True
+    verify_samples: int = 100_000       # 0: no verification (an unverified table)
+    verify_seed: int | None = None      # None: verify's DEFAULT_SEED
+    rounds: int | None = None           # tightening rounds and samples per round; None: TightenSettings'
+    samples_per_round: int | None = None
+    keep_failed: bool = False           # write the table even when its verification failed
+    certify: bool = True                # after a passed verification, attach the certificate (docs/certify.md)
+    engine: str = "auto"                # tighten's and verify's simulator ('auto': compiled; 'numpy': the reference)
+
+
+def build_table(config: str | Path | ReachConfig, out: str | Path, settings: BuildSettings = BuildSettings(), *,
+                quiet: bool = False, progress: ProgressFn | None = None, say: Callable[[str], None] | None = None,
+                save_hj: str | Path | None = None, from_hj: str | Path | None = None) -> BuildResult:
     """Solve, tighten, record the far edges, verify, then write `out` atomically (see the module doc).
 
-    config: a shipped reach config name, a YAML path or a ReachConfig. quiet: no progress
-    bars. progress(frac, label) also gets every step's progress and may raise
-    KeyboardInterrupt to abort. say(message) hears each message as it is made.
+    config: a shipped reach config name, a YAML path or a ReachConfig; settings: the steps (see
+    BuildSettings). quiet: no progress bars. progress(frac, label) also gets every step's progress
+    and may raise KeyboardInterrupt to abort. say(message) hears each message as it is made.
+    save_hj: also write the raw solve there; from_hj: reuse such a raw solve instead of solving.
     Raises BuildInputError (before any work) for a config or saved solve it cannot use.
-    certify: after a passed verification, attach the sampled-data certificate (docs/certify.md).
-    engine: the closed-loop simulator of tighten and verify ('auto': compiled; 'numpy': the reference).
     """
+    tighten, verify_samples, verify_seed = settings.tighten, settings.verify_samples, settings.verify_seed
+    rounds, samples_per_round, keep_failed = settings.rounds, settings.samples_per_round, settings.keep_failed
+    certify, engine = settings.certify, settings.engine
     t0 = time.monotonic()
     messages: list[str] = []
 

@@ -21,12 +21,13 @@ def _cmd_build(a: argparse.Namespace) -> int:
         a.samples_per_round = QUICK_TIGHTEN_SAMPLES
     if a.verify_samples < 0:
         raise InputError(f"--verify-samples must be >= 0, got {a.verify_samples}")
-    from offline_reach.tables.build import BuildInputError, build_table
+    from offline_reach.tables.build import BuildInputError, BuildSettings, build_table
+    settings = BuildSettings(tighten=not a.no_tighten, verify_samples=a.verify_samples, verify_seed=a.seed,
+                             rounds=a.rounds, samples_per_round=a.samples_per_round, keep_failed=a.keep_failed,
+                             certify=not a.no_certify)
     try:
-        result = build_table(
-            a.config, a.output, tighten=not a.no_tighten, verify_samples=a.verify_samples, verify_seed=a.seed,
-            rounds=a.rounds, samples_per_round=a.samples_per_round, keep_failed=a.keep_failed, quiet=a.quiet,
-            say=say, save_hj=a.save_hj, from_hj=a.from_hj, certify=not a.no_certify)
+        result = build_table(a.config, a.output, settings, quiet=a.quiet, say=say, save_hj=a.save_hj,
+                             from_hj=a.from_hj)
     except BuildInputError as exc:
         raise InputError(str(exc)) from None
     return EXIT_OK if result.passed and result.written else EXIT_FAILED
