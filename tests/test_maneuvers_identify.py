@@ -87,12 +87,13 @@ def test_the_chain_maneuvers_identify_profile(rav4_log: Path, tmp_path: Path, ca
 
 
 def test_the_maneuvers_log_passes_pandas_toyota_safety(rav4_log: Path) -> None:
-    from panda_helpers import ECU_IDS, panda_or_skip, two_bus
+    from panda_helpers import panda_or_skip
 
-    from hil.panda_safety import judge_log, tx_ids
+    from hil.panda_safety import judge_log
     with can.LogReader(str(rav4_log)) as reader:
         frames = list(reader)
-    v = judge_log(frames, panda_or_skip(), bus_of=two_bus, is_tx=tx_ids(ECU_IDS))
+    # the HIL's log carries each frame's bus (channel) and direction (is_rx False: the ECU's), as on the car
+    v = judge_log(frames, panda_or_skip())
     assert v.tx_frames > 0 and v.blocked_total == 0 and not v.relay_malfunction
     assert v.tx_allowed_after_engaged > 0
 
