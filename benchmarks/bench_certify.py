@@ -1,7 +1,7 @@
 """Benchmark of `certify` on the shipped grid: time, coverage, closed-loop check (one command).
 
     python benchmarks/bench_certify.py                    # the three shipped FS tables, 2,000 closed-loop states
-    python benchmarks/bench_certify.py --states 100000    # the issue's 10^5-state closed-loop run
+    python benchmarks/bench_certify.py --states 100000    # the 10^5-state closed-loop run
     python benchmarks/bench_certify.py --tables paper --variants   # + ego age 20 ms, noisier sensors, no F
     python benchmarks/bench_certify.py --tables paper --states 100000 --adversary 20   # + optimised leads
 

@@ -3,7 +3,7 @@
     python benchmarks/bench_hil.py [--drive PATH|NAME] [--rates 20,50] [--profile paper]
 
 Default drive: the 28-minute 2020-07-08 drive from ../shared/data (the
-issue's target: at most 60 s wall per replay); without ../shared the built-in
+target: at most 60 s wall per replay); without ../shared the built-in
 ``demo`` drive. Prints, per CRUISE_CMD rate: wall and CPU seconds, simulated
 seconds per wall second, frames per second through the bus, and the ratio to
 the 60 s target.
@@ -50,7 +50,7 @@ def main() -> int:
         print(f"{rate:7.0f} {res.wall_s:8.2f} {cpu:8.2f} {res.sim_s / res.wall_s:9.1f} {res.sim_s / cpu:8.1f} "
               f"{frames / res.wall_s:9.0f} {frames:8d} {TARGET_WALL_S / res.wall_s:7.2f}x  "
               f"{res.setup['certificate']}")   # another rate than the certificate's T: set aside, said here
-    print(f"(ratio 'vs 60 s' > 1: within the issue's {TARGET_WALL_S:.0f} s wall budget; "
+    print(f"(ratio 'vs 60 s' > 1: within the {TARGET_WALL_S:.0f} s wall budget; "
           f"{setup.table_note})")
     return 0
 

@@ -1,4 +1,4 @@
-"""fs-ecu's failure paths (issue 12): exit codes, one line on stderr, no file created or changed."""
+"""fs-ecu's failure paths: exit codes, one line on stderr, no file created or changed."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""fs-hil's failure paths (issue 12): checked before any simulation, one line, --out whole or untouched."""
+"""fs-hil's failure paths: checked before any simulation, one line, --out whole or untouched."""
 
 from __future__ import annotations
 

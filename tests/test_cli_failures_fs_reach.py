@@ -1,4 +1,4 @@
-"""fs-reach's failure paths (issue 12): bad input before any work, one line, no file touched; Ctrl-C 130."""
+"""fs-reach's failure paths: bad input before any work, one line, no file touched; Ctrl-C 130."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The supervisor never does worse than the FollowerStopper alone (issue: the guard caused a crash).
+"""The supervisor never does worse than the FollowerStopper alone (an engaged guard must never turn a near miss into a crash).
 
 Property, over a family of states outside the shipped paper table's safe set: a core engaged on
 a free road meets a lead that cuts in at that state (so the ECU is engaged outside the safe set),

@@ -6,7 +6,7 @@ shipped paper tables (guarded) and with the FollowerStopper alone (no table, all
 * Engagement at V < 0 (close_brake family: a driver ~1 m behind a lead that brakes at d_min).
   The guarded ECU must not engage while the state is outside the safe set, so the driver keeps
   the car (the recording, replayed within 0.1 m), where the FollowerStopper alone engages.
-  It first engaged there, braked at 3 m/s^2 and crashed (min gap -2.6 m in the issue's drive).
+  It first engaged there, braked at 3 m/s^2 and crashed (min gap -2.6 m on that drive).
 * A cut-in to a state outside the safe set while engaged (cut_in_close family). The guarded ECU
   never collides where FS alone does not, and its min gap is >= FS alone's - 0.1 m.
 """

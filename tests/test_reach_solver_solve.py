@@ -31,8 +31,8 @@ def test_both_brake_61_meets_the_accuracy_target() -> None:
     cfg = both_brake_cfg(61)
     res = quiet_solve(cfg)
     mean, wrong, err = closed_form_errors(cfg, res)
-    assert mean <= 0.05, mean          # issue 3 target (measured 0.028 m)
-    assert wrong <= 0.002, wrong       # issue 3 target (measured 0.011 %)
+    assert mean <= 0.05, mean          # the accuracy target (measured 0.028 m)
+    assert wrong <= 0.002, wrong       # the accuracy target (measured 0.011 %)
     assert np.max(np.abs(err)) < 0.3   # measured 0.19 m, at the lead-stop kink
     assert res.t_reached == pytest.approx(4.0) and not res.converged
     assert res.value.dtype == np.float64 and res.value.shape == (61, 61, 61)

@@ -1,4 +1,4 @@
-"""The RAV4 table's certificate (issue 14 on issue 15's car): bound to its loop, on the RAV4's own bus
+"""The RAV4 table's certificate: bound to its loop, on the RAV4's own bus
 timing, and the certified guard in the RAV4 HIL (lockstep, every frame through the panda rules).
 
 The certificate's claim is for the modelled loop: the velocity law applied at once (no actuator
@@ -82,7 +82,7 @@ def test_shipped_table_carries_the_certificate_of_its_own_loop() -> None:
     assert snd["one_period"]["samples"] > 100_000 and snd["one_period"]["escapes"] == 0
     assert snd["one_period"]["criterion_violations"] == 0
     assert snd["closed_loop"]["criterion_violations"] == 0 and snd["closed_loop"]["exits_from_invariant"] == 0
-    assert meta["coverage"]["in_W"] >= 0.9              # issue 14's target, on this loop too
+    assert meta["coverage"]["in_W"] >= 0.9              # the certificate's coverage target, on this loop too
     assert Guard(CFG, TABLE).certificate is not None     # the ECU's guard uses it
 
 

@@ -1,6 +1,6 @@
 """ACCEL_CMD per guard state x ECU state x the car's conditions, through the real RAV4 interface.
 
-The rule (issue 15, extended by docs/toyota_rav4.md "ACCEL_CMD per guard state"): ACCEL_CMD may be
+The rule (docs/toyota_rav4.md "ACCEL_CMD per guard state"): ACCEL_CMD may be
 non-zero only while the driver has engaged cruise (a rising edge of CRUISE_ACTIVE), CRUISE_STATE >=
 8, gas released, brake not pressed, ACC_FAULTED = 0, every input fresh and valid, the core engaged
 (ACTIVE) and the guard in NOMINAL, OVERRIDE, OUTSIDE_FS, NO_LEAD or DISABLED; otherwise exactly 0.

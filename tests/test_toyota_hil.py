@@ -59,7 +59,7 @@ def test_scenario_replay_logged_and_replayed_through_panda(tmp_path: Path) -> No
 
 
 def test_comfort_with_the_cars_lag() -> None:
-    """As issue 11: no low-speed limit cycle, jerk per band <= 1.5 m/s^3, with a 0.3 s actuator lag."""
+    """No low-speed limit cycle, jerk per band <= 1.5 m/s^3, with a 0.3 s actuator lag."""
     drive = builtin_drive("stop_and_go")
     res = run_replay(drive, _setup(), ReplayOptions(vehicle="toyota_rav4_tss2", lag_s=0.3))
     _clean(res)
@@ -111,7 +111,7 @@ def _real_drive_checks(drive) -> None:
     assert acc["frames"] >= 0.95 * drive.duration / 0.03
     m = replay_metrics(res, drive)
     assert m["collisions"] == 0, m
-    # issue 11's comfort bounds on the real drive too, with the default 0.3 s lag
+    # the comfort bounds on the real drive too, with the default 0.3 s lag
     assert m["limit_cycle_share_1_5hz"] < 0.1, m
     for band in ("0-5", "5-15", "15+"):
         assert m[f"rms_jerk_{band}_mps3"] is None or m[f"rms_jerk_{band}_mps3"] <= 1.5, (band, m)

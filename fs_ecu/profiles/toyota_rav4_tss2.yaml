@@ -13,7 +13,7 @@ controller:
 vehicle:
   model: corrected            # lead speed clamped at 0, ego may pull away (README: vehicle model)
   tau: 1.0                    # s; the study's on-car velocity P controller, gain 1/tau = 1.0 s^-1 (paper.yaml, docs/hil.md "Drive quality")
-  u_min: -3.0                 # m/s^2; the study's velocity-controller saturation on the RAV4 (issue 15); inside panda's ACCEL_CMD floor -3.5 (opendbc safety/modes/toyota.h, TOYOTA_LONG_LIMITS)
+  u_min: -3.0                 # m/s^2; the study's velocity-controller saturation on the RAV4; inside panda's ACCEL_CMD floor -3.5 (opendbc safety/modes/toyota.h, TOYOTA_LONG_LIMITS)
   u_max: 1.5                  # m/s^2; the same saturation; inside panda's ceiling 2.0 (toyota.h)
 disturbance:
   d_min: -3.5                 # m/s^2, lead acceleration bounds of the study's reachability code
@@ -26,7 +26,7 @@ ecu:
   status_rate_hz: 10          # no ECU_STATUS on this car; kept for the fs_ecu log view
   radar_period_s: 0.05        # radar TRACK_A/B, 20 Hz (opendbc toyota_tss2_adas.dbc; the 2017 candump)
   ego_period_s: 0.02          # SPEED 0x0B4, 50 Hz nominal; the 2017 TSS-P candump in ../shared/data shows 41.5 Hz (median 24 ms, largest gap 39 ms), inside the 60 ms limit below
-  stale_periods: 3            # fresh = a valid frame within 3 periods (issue 15): SPEED 60 ms, TRACK_A 150 ms, the certificate's input ages
+  stale_periods: 3            # fresh = a valid frame within 3 periods: SPEED 60 ms, TRACK_A 150 ms, the certificate's input ages
   gap_resolution_m: 0.04      # TRACK_A LONG_DIST step (opendbc toyota_tss2_adas.dbc): the certificate's gap error bound
   rel_speed_resolution_mps: 0.025   # TRACK_A REL_SPEED step (same DBC): its rel-speed error bound
   ego_speed_resolution_mps: 0.002777777777777778   # SPEED step 0.01 km/h (opendbc toyota_nodsu_pt): its ego error bound

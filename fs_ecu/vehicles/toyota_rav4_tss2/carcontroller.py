@@ -42,15 +42,14 @@ __all__ = ["ToyotaAccel", "AccelLimits", "PANDA_ACCEL_MIN", "PANDA_ACCEL_MAX", "
 
 #: opendbc safety/modes/toyota.h TOYOTA_LONG_LIMITS (min_accel -3500, max_accel 2000, in mm/s^2)
 PANDA_ACCEL_MIN, PANDA_ACCEL_MAX = -3.5, 2.0
-#: Per guard state: may ACCEL_CMD be non-zero (every car condition holding), and why. The issue's
-#: list names NOMINAL and OVERRIDE only; it predates OUTSIDE_FS and NO_LEAD. docs/toyota_rav4.md
-#: has the same table. Every GuardState member is a row (checked below): a new guard state must
+#: Per guard state: may ACCEL_CMD be non-zero (every car condition holding), and why.
+#: docs/toyota_rav4.md has the same table. Every GuardState member is a row (checked below): a new guard state must
 #: be classified here before this module imports.
 GUARD_ACTUATION: Mapping[GuardState, tuple[bool, str]] = MappingProxyType({
-    GuardState.NOMINAL: (True, "the FollowerStopper inside the safe set (issue 15's list)"),
-    GuardState.OVERRIDE: (True, "the fallback's full braking (issue 15's list)"),
-    GuardState.OUTSIDE_FS: (True, "outside the safe set, the FollowerStopper has the better worst case "
-                                  "(issue 10): ACCEL_CMD 0 is neither policy and, closing on a lead, worse "
+    GuardState.NOMINAL: (True, "the FollowerStopper inside the safe set"),
+    GuardState.OVERRIDE: (True, "the fallback's full braking"),
+    GuardState.OUTSIDE_FS: (True, "outside the safe set, the FollowerStopper has the better worst case"
+                                  ": ACCEL_CMD 0 is neither policy and, closing on a lead, worse "
                                   "than the FollowerStopper alone"),
     GuardState.NO_LEAD: (True, "no target, nothing to guard: the FollowerStopper's free-road command "
                                "(ordinary ACC)"),
