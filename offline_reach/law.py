@@ -2,9 +2,11 @@
 
 fs_ecu.model holds the one definition of the FollowerStopper (:func:`fs_ecu.model.controller.fs_law`),
 of the guard's fallback (:func:`~fs_ecu.model.controller.fallback_law`) and of the command's rise
-limit (:func:`fs_ecu.model.limiter.rise_limited`): pure functions of floats that the ECU runs as
-they stand. This module applies ``numba.njit`` to those very function objects (fs_ecu.model imports
-no numba, so the ECU installs without it); the simulation kernels (:mod:`offline_reach.sim.kernels`),
+limit (:func:`fs_ecu.model.limiter.rise_limited`), and the car's actuator step
+(:func:`fs_ecu.model.actuator.advance_actuator`, :func:`~fs_ecu.model.actuator.hold_at_standstill`):
+pure functions of floats that the ECU and the HIL plant run as they stand. This module applies
+``numba.njit`` to those very function objects (fs_ecu.model imports no numba, so the ECU installs
+without it); the simulation kernels (:mod:`offline_reach.sim.kernels`),
 the certificate's flow and its closed-loop check call the compiled ones, and :func:`command_array`
 is the array form for the solver's grid dynamics and the numpy simulation engine (fs_ecu.model's
 own array path applies the scalar law element by element, ~7x slower). There is no copy of the law
@@ -26,15 +28,18 @@ from typing import Any, Callable, TypeVar
 import numpy as np
 from numba import njit
 
+from fs_ecu.model import actuator as _actuator
 from fs_ecu.model import controller as _controller
 from fs_ecu.model import limiter as _limiter
 from fs_ecu.model.controller import FS_LAW_FIELDS, ControllerParams, FallbackParams, FollowerStopperParams, FsLaw
 
-__all__ = ["fs_law", "fallback_law", "rise_limited", "law_from_array", "command_array", "law_jit", "LAW_STAMP",
+__all__ = ["fs_law", "fallback_law", "rise_limited", "advance_actuator", "hold_at_standstill", "law_from_array", "command_array", "law_jit", "LAW_STAMP",
            "LAW_FUNCTIONS", "LAW_SIZE"]
 
-#: the model's functions this module compiles (the one-definition test walks these)
-LAW_FUNCTIONS = (_controller.fs_law, _controller.fallback_law, _limiter.rise_limited)
+#: the model's functions this module compiles (the one-definition test walks these); the actuator's step
+#: is part of the loop the kernels simulate, so its source is in the stamp too
+LAW_FUNCTIONS = (_controller.fs_law, _controller.fallback_law, _limiter.rise_limited,
+                 _actuator.advance_actuator, _actuator.hold_at_standstill)
 #: floats in a law tuple (the packed certificate vector holds them in FS_LAW_FIELDS' order)
 LAW_SIZE = len(FS_LAW_FIELDS)
 
@@ -45,6 +50,8 @@ LAW_STAMP = hashlib.sha256("\n".join(inspect.getsource(obj) for obj in LAW_FUNCT
 fs_law = njit(cache=True, error_model="numpy")(_controller.fs_law)
 fallback_law = njit(cache=True, error_model="numpy")(_controller.fallback_law)
 rise_limited = njit(cache=True, error_model="numpy")(_limiter.rise_limited)
+advance_actuator = njit(cache=True, error_model="numpy")(_actuator.advance_actuator)
+hold_at_standstill = njit(cache=True, error_model="numpy")(_actuator.hold_at_standstill)
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -3,7 +3,8 @@
 * On the source (AST): of every function in fs_ecu, offline_reach and hil, only fs_ecu.model's
   fs_law forms a switching gap (omega with 1/(2 alpha)) or interpolates between two of them, and
   only rise_limited grows a rise rate by the jerk (the detectors find the copies they replaced).
-* The compiled functions are numba's compilation of those very function objects, and every
+* The compiled functions (the law, the limiter, the actuator's step) are numba's compilation of those
+  very function objects, and every
   cached kernel that reaches them is declared with law_jit (its cache goes stale with the law).
 * Bit for bit on 10^5 states (region switches to the ulp, the v_rel* and v clips): the ECU's
   scalar path, the array path, the compiled law, the kernels' command and the certificate's
@@ -113,6 +114,10 @@ def test_the_compiled_functions_are_the_models_own() -> None:
     assert kernels.fs_law is law.fs_law and kernels.fallback_law is law.fallback_law
     assert flow.fs_law is law.fs_law
     assert certify_sim.rise_limited is law.rise_limited and certify_sim.fallback_law is law.fallback_law
+    from fs_ecu.model import actuator
+    assert law.advance_actuator.py_func is actuator.advance_actuator
+    assert law.hold_at_standstill.py_func is actuator.hold_at_standstill
+    assert kernels.advance_actuator is law.advance_actuator and kernels.hold_at_standstill is law.hold_at_standstill
 
 
 def _jit_decorator(fn: ast.FunctionDef) -> str | None:
@@ -132,7 +137,8 @@ def test_every_cached_kernel_that_reaches_the_law_is_declared_with_law_jit() -> 
         for fn in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(fn, ast.FunctionDef) and _jit_decorator(fn):
                 kernels[f"{path.relative_to(ROOT)}:{fn.name}"] = fn
-    reach = {"fs_law", "fallback_law", "rise_limited", "law_from_array", "command_array"}
+    reach = {"fs_law", "fallback_law", "rise_limited", "advance_actuator", "hold_at_standstill", "law_from_array",
+             "command_array"}
     while True:   # the names that reach the law, through any chain of calls
         more = {k.split(":")[1] for k, fn in kernels.items()
                 if any(isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in reach
@@ -141,7 +147,8 @@ def test_every_cached_kernel_that_reaches_the_law_is_declared_with_law_jit() -> 
             break
         reach |= more
     reaching = {k for k in kernels if k.split(":")[1] in reach}
-    assert {"offline_reach/sim/kernels.py:min_target_kernel", "offline_reach/certify/flow.py:period_boxes",
+    assert {"offline_reach/sim/kernels.py:min_target_kernel", "offline_reach/sim/kernels.py:lagged_min_target_kernel",
+            "offline_reach/certify/flow.py:period_boxes",
             "offline_reach/certify/sim.py:closed_loop", "offline_reach/certify/game.py:transitions"} <= reaching
     bad = sorted(k for k in reaching if _jit_decorator(kernels[k]) != "law_jit")
     assert not bad, bad

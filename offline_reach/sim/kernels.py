@@ -31,14 +31,15 @@ from numba import njit, prange
 from fs_ecu.model.controller import FallbackParams, FollowerStopperParams, FsLaw
 
 from offline_reach.progress import ProgressFn
-from offline_reach.law import fallback_law, fs_law, law_jit
+from offline_reach.law import advance_actuator, fallback_law, fs_law, hold_at_standstill, law_jit
 
 from offline_reach.solver import kernels as _layer  # noqa: F401  (selects numba's threading layer before the first parallel call)
 
 if TYPE_CHECKING:
     from offline_reach.sim.simulate import ClosedLoop, GradientAdversary
 
-__all__ = ["min_target_kernel", "run_compiled", "Command", "Plant", "Feedback"]
+__all__ = ["min_target_kernel", "lagged_min_target_kernel", "run_compiled", "run_compiled_lagged", "Command",
+           "Plant", "Feedback", "Feedback4", "Actuator", "LAG_LO", "LAG_HI", "LAG_SLOW_BRAKE"]
 
 #: samples per kernel call: progress is reported between calls (~0.1-1 s each)
 CALL_SAMPLES = 8192
@@ -119,17 +120,20 @@ def _grad_d(gap: float, rel: float, ego: float, fb: Feedback) -> float:
 
 
 @njit(cache=True, error_model="numpy")
-def _step(gap: float, vl: float, ve: float, v_cmd: float, d: float, plant: Plant) -> tuple[float, float, float]:
-    """One plant step of the numpy simulator (ego_accel, lead_accel, _step_speed, lead_speed, trapezoid gap).
-
-    Written with selects only (no branches), so the loop over adversaries vectorises.
-    """
-    tau, u_min, u_max, literal, dt = plant.tau, plant.u_min, plant.u_max, plant.literal, plant.dt
+def _request(v_cmd: float, ve: float, plant: Plant) -> float:
+    """ego_accel: the velocity law's acceleration for v_cmd (clipped; a stopped car does not roll back)."""
+    tau, u_min, u_max, literal = plant.tau, plant.u_min, plant.u_max, plant.literal
     a_e = (v_cmd - ve) / tau
     a_e = u_min if a_e < u_min else a_e
     a_e = u_max if a_e > u_max else a_e
     a_e_stop = 0.0 if literal else (a_e if a_e > 0.0 else 0.0)
-    a_e = a_e_stop if ve <= 0.0 else a_e
+    return a_e_stop if ve <= 0.0 else a_e
+
+
+@njit(cache=True, error_model="numpy")
+def _move(gap: float, vl: float, ve: float, a_e: float, d: float, plant: Plant) -> tuple[float, float, float]:
+    """The motion over one step with the ego's acceleration a_e (lead_accel, _step_speed, lead_speed, trapezoid gap)."""
+    literal, dt = plant.literal, plant.dt
     moving = vl > 0.0
     d_stop = 0.0 if literal else (d if d > 0.0 else 0.0)
     a_l = d if moving else d_stop
@@ -140,6 +144,15 @@ def _step(gap: float, vl: float, ve: float, v_cmd: float, d: float, plant: Plant
     ls0 = vl if (literal or vl > 0.0) else 0.0
     ls1 = vl_new if (literal or vl_new > 0.0) else 0.0
     return gap + (0.5 * dt) * ((ls0 + ls1) - (ve + ve_new)), vl_new, ve_new
+
+
+@njit(cache=True, error_model="numpy")
+def _step(gap: float, vl: float, ve: float, v_cmd: float, d: float, plant: Plant) -> tuple[float, float, float]:
+    """One plant step of the numpy simulator without an actuator: the request is the acceleration.
+
+    Written with selects only (no branches), so the loop over adversaries vectorises.
+    """
+    return _move(gap, vl, ve, _request(v_cmd, ve, plant), d, plant)
 
 
 @law_jit(error_model="numpy")
@@ -251,4 +264,177 @@ def run_compiled(loop: "ClosedLoop", g0: np.ndarray, r0: np.ndarray, e0: np.ndar
             progress(c1 / max(n, 1), f"sim {c1}/{n}")
     out = np.empty_like(kern)
     out[list(order)] = kern
+    return out
+
+
+# --------------------------------------------------------------------------- the loop with the actuator
+#: a lag play's code per step: tau_a at the interval's low end, at its high end, or the feedback choice
+#: "slow to brake, quick to pull" (tau_hi while the delayed request is below a, tau_lo otherwise)
+LAG_LO, LAG_HI, LAG_SLOW_BRAKE = 0, 1, 2
+
+
+class Actuator(NamedTuple):
+    """The car's actuator: the lag's exact step factors (fs_ecu.model.actuator.actuator_factors) at both
+    ends of the interval, and the dead time as whole steps of the delay line."""
+
+    decay_lo: float
+    gain_lo: float
+    decay_hi: float
+    gain_hi: float
+    n_delay: int
+
+
+class Feedback4(NamedTuple):
+    """The grad-V feedback adversary on a 4-D table (n_fb = 1) or none (n_fb = 0, placeholder arrays)."""
+
+    n_fb: int
+    ax0: np.ndarray
+    ax1: np.ndarray
+    ax2: np.ndarray
+    ax3: np.ndarray
+    dv: np.ndarray        # dV/d(rel_speed) on the 4-D table's nodes
+    d_min: float
+    d_max: float
+
+
+@njit(cache=True, error_model="numpy")
+def _grad_d4(gap: float, rel: float, ego: float, acc: float, fb: Feedback4) -> float:
+    """GradientAdversary.feedback on a 4-D table: the multilinear rule's 16 corners in its order."""
+    ax0, ax1, ax2, ax3, dv = fb.ax0, fb.ax1, fb.ax2, fb.ax3, fb.dv
+    if not (ax0[0] <= gap <= ax0[-1] and ax1[0] <= rel <= ax1[-1] and ax2[0] <= ego <= ax2[-1]
+            and ax3[0] <= acc <= ax3[-1]):
+        return fb.d_min
+    i, tx = _cell(ax0, gap)
+    j, ty = _cell(ax1, rel)
+    k, tz = _cell(ax2, ego)
+    m, tw = _cell(ax3, acc)
+    out = 0.0
+    for di in range(2):
+        wx = tx if di else 1.0 - tx
+        for dj in range(2):
+            wy = wx * (ty if dj else 1.0 - ty)
+            for dk in range(2):
+                wz = wy * (tz if dk else 1.0 - tz)
+                for dm in range(2):
+                    ww = wz * (tw if dm else 1.0 - tw)
+                    out += ww * np.float64(dv[i + di, j + dj, k + dk, m + dm])
+    return fb.d_max if out < 0.0 else fb.d_min
+
+
+@law_jit(error_model="numpy")
+def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, a0: np.ndarray,
+                  d_sched: np.ndarray, lag_sched: np.ndarray, fb: Feedback4, law: FsLaw, cmd: Command,
+                  plant: Plant, act: Actuator, out: np.ndarray) -> None:
+    """Samples n0..n1-1 under every (lead adversary, lag play), the actuator's state a in the loop.
+
+    Per step: the command (sampled every k_hold steps), the request it makes (the velocity law),
+    the request the actuator sees (the delay line: the dead time), the lag's exact step
+    (the model's advance_actuator) with tau_a as the play chooses, the motion with the step's mean
+    acceleration, and the standstill rule (the model's hold_at_standstill). The delay line starts
+    filled with the request at t = 0. Row of (lead a, play p): a * n_lag + p.
+    """
+    n_open = d_sched.shape[1]
+    n_adv = n_open + fb.n_fb
+    n_lag = lag_sched.shape[1]
+    nb = n1 - n0
+    crit_h, k_hold, nd = plant.crit_h, plant.k_hold, act.n_delay
+    nbuf = nd if nd > 0 else 1
+    gap = np.empty((nb, n_adv, n_lag))
+    ve = np.empty((nb, n_adv, n_lag))
+    vl = np.empty((nb, n_adv, n_lag))
+    acc = np.empty((nb, n_adv, n_lag))
+    lmin = np.empty((nb, n_adv, n_lag))
+    v_cmd = np.zeros((nb, n_adv, n_lag))
+    line = np.empty((nb, n_adv, n_lag, nbuf))
+    for b in range(nb):
+        n = n0 + b
+        req0 = _request(_command(g0[n], r0[n], e0[n], law, cmd), e0[n], plant)
+        for a in range(n_adv):
+            for p in range(n_lag):
+                gap[b, a, p] = g0[n]
+                ve[b, a, p] = e0[n]
+                vl[b, a, p] = e0[n] + r0[n]
+                acc[b, a, p] = a0[n]
+                lmin[b, a, p] = g0[n] - crit_h * e0[n]
+                for q in range(nbuf):
+                    line[b, a, p, q] = req0
+    for s in range(d_sched.shape[0]):
+        sample = s % k_hold == 0
+        slot = s % nbuf
+        for b in range(nb):
+            for a in range(n_adv):
+                for p in range(n_lag):
+                    g, l_, e, x = gap[b, a, p], vl[b, a, p], ve[b, a, p], acc[b, a, p]
+                    rel = l_ - e
+                    d = d_sched[s, a] if a < n_open else _grad_d4(g, rel, e, x, fb)
+                    vc = _command(g, rel, e, law, cmd)
+                    vc = vc if sample else v_cmd[b, a, p]
+                    v_cmd[b, a, p] = vc
+                    req = _request(vc, e, plant)
+                    if nd > 0:
+                        seen = line[b, a, p, slot]
+                        line[b, a, p, slot] = req
+                    else:
+                        seen = req
+                    code = lag_sched[s, p]
+                    hi = code == LAG_HI or (code == LAG_SLOW_BRAKE and seen < x)
+                    decay = act.decay_hi if hi else act.decay_lo
+                    gain = act.gain_hi if hi else act.gain_lo
+                    x, mean = advance_actuator(x, seen, decay, gain)
+                    g, l_, e = _move(g, l_, e, mean, d, plant)
+                    gap[b, a, p], vl[b, a, p], ve[b, a, p] = g, l_, e
+                    acc[b, a, p] = hold_at_standstill(x, e)
+                    l_now = g - crit_h * e
+                    lmin[b, a, p] = l_now if l_now < lmin[b, a, p] else lmin[b, a, p]
+    for b in range(nb):
+        for a in range(n_adv):
+            for p in range(n_lag):
+                out[a * n_lag + p, n0 + b] = lmin[b, a, p]
+
+
+@law_jit(parallel=True, error_model="numpy")
+def lagged_min_target_kernel(g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, a0: np.ndarray,
+                             d_sched: np.ndarray, lag_sched: np.ndarray, fb: Feedback4, law: FsLaw,
+                             cmd: Command, plant: Plant, act: Actuator, out: np.ndarray) -> None:
+    """out[a * n_lag + p, n] = min over the steps of l(z) for sample n, lead adversary a, lag play p."""
+    n_blocks = (g0.size + BLOCK - 1) // BLOCK
+    for b in prange(n_blocks):
+        n1 = min(g0.size, (b + 1) * BLOCK)
+        _lagged_block(b * BLOCK, n1, g0, r0, e0, a0, d_sched, lag_sched, fb, law, cmd, plant, act, out)
+
+
+def run_compiled_lagged(loop: "ClosedLoop", g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, a0: np.ndarray,
+                        d_sched: np.ndarray, lag_sched: np.ndarray, fb: "GradientAdversary | None",
+                        act: Actuator, dt: float, k_hold: int, progress: ProgressFn | None,
+                        order: Sequence[int]) -> np.ndarray:
+    """(adversaries x lag plays, samples) min_t l; row caller_lead * n_lag + play (`order` as run_compiled's)."""
+    v = loop.vehicle
+    law, cmd = command_of(loop.controller)
+    plant = Plant(float(v.tau), float(v.u_min), float(v.u_max), v.model == "literal", float(loop.criterion.h),
+                  float(dt), int(k_hold))
+    if fb is not None:
+        if len(fb.axes) != 4:
+            raise ValueError("the loop with the actuator reads the grad-V adversary from a 4-D table")
+        ax = [np.ascontiguousarray(a, dtype=np.float64) for a in fb.axes]
+        feedback = Feedback4(1, ax[0], ax[1], ax[2], ax[3], np.ascontiguousarray(fb.dv_drel), float(fb.d_min),
+                             float(fb.d_max))
+    else:
+        z = np.zeros(2)
+        feedback = Feedback4(0, z, z, z, z, np.zeros((2, 2, 2, 2), np.float32), 0.0, 0.0)
+    n_lag = lag_sched.shape[1]
+    n = g0.size
+    rows = (d_sched.shape[1] + feedback.n_fb) * n_lag
+    kern = np.empty((rows, n))
+    step = max(1, CALL_SAMPLES // max(1, n_lag))
+    for c0 in range(0, n, step):
+        c1 = min(n, c0 + step)
+        part = np.empty((rows, c1 - c0))
+        lagged_min_target_kernel(g0[c0:c1], r0[c0:c1], e0[c0:c1], a0[c0:c1], d_sched, lag_sched, feedback, law,
+                                 cmd, plant, act, part)
+        kern[:, c0:c1] = part
+        if progress is not None:
+            progress(c1 / max(n, 1), f"sim {c1}/{n}")
+    out = np.empty_like(kern)
+    for k_row, c_row in enumerate(order):
+        out[c_row * n_lag:(c_row + 1) * n_lag] = kern[k_row * n_lag:(k_row + 1) * n_lag]
     return out

@@ -34,9 +34,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from fs_ecu.model.actuator import INSTANT, ActuatorParams, actuator_factors, advance_actuator, delay_steps
 from fs_ecu.model.config import Criterion, EcuConfig
 from fs_ecu.model.controller import ControllerParams, controller_from_mapping
-from fs_ecu.model.table import SafetyTable, trilinear
+from fs_ecu.model.table import SafetyTable, multilinear, table_actuator, trilinear
 from fs_ecu.model.vehicle import DisturbanceParams, VehicleParams, ego_accel, lead_accel, lead_speed
 
 from offline_reach.progress import ProgressFn
@@ -48,7 +49,9 @@ __all__ = [
     "ConstantAdversary",
     "ScheduleAdversary",
     "GradientAdversary",
+    "LagPlay",
     "default_adversaries",
+    "default_lag_plays",
     "simulate_min_target",
     "SimResult",
     "hold_steps",
@@ -57,16 +60,18 @@ __all__ = [
 
 @dataclass(frozen=True)
 class ClosedLoop:
-    """The analysed closed loop: controller, vehicle model, disturbance bounds, target."""
+    """The analysed closed loop: controller, vehicle model, disturbance bounds, target, and the actuator
+    interval it holds for (:data:`INSTANT`: the model without an actuator)."""
 
     controller: ControllerParams
     vehicle: VehicleParams
     disturbance: DisturbanceParams
     criterion: Criterion
+    actuator: ActuatorParams = INSTANT
 
     @classmethod
     def from_config(cls, cfg: EcuConfig) -> "ClosedLoop":
-        return cls(cfg.controller, cfg.vehicle, cfg.disturbance, cfg.criterion)
+        return cls(cfg.controller, cfg.vehicle, cfg.disturbance, cfg.criterion, cfg.vehicle.actuator_interval)
 
     @classmethod
     def from_meta(cls, meta: Mapping[str, Any]) -> "ClosedLoop":
@@ -77,6 +82,7 @@ class ClosedLoop:
             VehicleParams.from_mapping(meta["vehicle"], "meta.vehicle"),
             DisturbanceParams.from_mapping(meta["disturbance"], "meta.disturbance"),
             Criterion(kind=crit.get("kind", "headway"), h=crit.get("h", 0.4)),
+            table_actuator(meta),
         )
 
     def target(self, gap: Any, ego_speed: Any) -> Any:
@@ -94,7 +100,8 @@ class Adversary:
     def schedule(self, times: np.ndarray) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
-    def feedback(self, t: float, gap: np.ndarray, rel: np.ndarray, ego: np.ndarray) -> np.ndarray:  # pragma: no cover
+    def feedback(self, t: float, gap: np.ndarray, rel: np.ndarray, ego: np.ndarray,
+                 accel: np.ndarray | None = None) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -138,12 +145,16 @@ class GradientAdversary(Adversary):
 
     def __init__(self, table: SafetyTable, disturbance: DisturbanceParams, name: str = "grad_V") -> None:
         self.name = name
-        self.axes = (table.gap, table.rel_speed, table.ego_speed)
+        self.axes = table.axes            # (gap, rel, ego) or, on a 4-D table, (gap, rel, ego, ego_accel)
         self.dv_drel = np.gradient(table.value.astype(np.float64), table.rel_speed, axis=1).astype(np.float32)
         self.d_min, self.d_max = disturbance.d_min, disturbance.d_max
 
-    def feedback(self, t: float, gap: np.ndarray, rel: np.ndarray, ego: np.ndarray) -> np.ndarray:
-        grad = trilinear(self.axes, self.dv_drel, gap, rel, ego)
+    def feedback(self, t: float, gap: np.ndarray, rel: np.ndarray, ego: np.ndarray,
+                 accel: np.ndarray | None = None) -> np.ndarray:
+        if len(self.axes) == 4:      # on a 4-D table rel' = d - a still holds: the same rule on its gradient
+            grad = multilinear(self.axes, self.dv_drel, gap, rel, ego, accel)
+        else:
+            grad = trilinear(self.axes, self.dv_drel, gap, rel, ego)
         return np.where(grad < 0.0, self.d_max, self.d_min)  # NaN (off-grid) -> d_min
 
 
@@ -177,6 +188,46 @@ def default_adversaries(disturbance: DisturbanceParams, horizon_s: float,
     if table is not None:
         advs.append(GradientAdversary(table, disturbance))
     return advs
+
+
+# ------------------------------------------------------------ the actuator's lag, played
+@dataclass(frozen=True)
+class LagPlay:
+    """How the adversary plays the actuator's lag tau_a in [tau_lo, tau_hi] (the dead time sits at its bound).
+
+    kind 'lo' / 'hi': tau_a at that end throughout; 'slow_brake': feedback, tau_hi while the request the
+    actuator sees is below the actual acceleration (braking builds up slowly) and tau_lo otherwise
+    (pulling is quick), the worst end for a state whose value falls with a; 'alternate': the two ends
+    in turn every period_s, starting with tau_lo.
+    """
+
+    kind: str
+    period_s: float = 0.0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("lo", "hi", "slow_brake", "alternate"):
+            raise ValueError(f"LagPlay kind must be lo, hi, slow_brake or alternate, got {self.kind!r}")
+        if self.kind == "alternate" and not self.period_s > 0:
+            raise ValueError(f"an alternating lag needs period_s > 0, got {self.period_s!r}")
+        if not self.name:
+            label = {"lo": "tau_lo", "hi": "tau_hi", "slow_brake": "slow_brake"}.get(self.kind,
+                                                                                f"alternate@{self.period_s:g}")
+            object.__setattr__(self, "name", label)
+
+    def codes(self, times: np.ndarray) -> np.ndarray:
+        """Per step: 0 = tau_lo, 1 = tau_hi, 2 = the feedback choice (offline_reach.sim.kernels' LAG_*)."""
+        if self.kind == "alternate":
+            return (np.floor(times / self.period_s + 1e-9).astype(np.int64) % 2).astype(np.int8)
+        return np.full(times.shape, {"lo": 0, "hi": 1, "slow_brake": 2}[self.kind], dtype=np.int8)
+
+
+def default_lag_plays(actuator: ActuatorParams) -> list[LagPlay]:
+    """Both ends of the lag interval, the feedback switch between them, and a switch every second;
+    one play when the interval is a point."""
+    if actuator.tau_lo == actuator.tau_hi:
+        return [LagPlay("lo", name=f"tau={actuator.tau_lo:g}")]
+    return [LagPlay("lo"), LagPlay("hi"), LagPlay("slow_brake"), LagPlay("alternate", 1.0)]
 
 
 # ----------------------------------------------------------------- simulation
@@ -215,7 +266,8 @@ ENGINES = ("auto", "numba", "numpy")
 def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adversaries: Sequence[Adversary],
                         horizon_s: float, dt: float = 0.01, chunk: int = 40_000,
                         progress: ProgressFn | None = None, hold_s: float = 0.0,
-                        engine: str = "auto") -> SimResult:
+                        engine: str = "auto", accel0: Any = None,
+                        lags: Sequence[LagPlay] | None = None) -> SimResult:
     """min over t in [0, horizon] of l(z(t)) for every sample and adversary.
 
     Samples are processed in chunks of `chunk` (all adversaries at once).
@@ -225,6 +277,12 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
     engine: 'numpy' (the reference below), 'numba' (offline_reach.sim.kernels,
     the same arithmetic compiled, ~50x faster) or 'auto' (numba when it can
     play the adversary set: open-loop ones plus at most one GradientAdversary).
+
+    With the actuator (a loop whose interval is not INSTANT, or `accel0` given) the state gains
+    the ego's actual acceleration a (`accel0`, required then): every lead adversary is played
+    with every lag play (`lags`, default :func:`default_lag_plays`; rows adversary-major, named
+    'lead|lag') and the dead time at its bound (:func:`_lagged_numpy`). tau_a = dead time = 0
+    is the loop without the actuator, bit for bit.
     """
     if not (math.isfinite(horizon_s) and horizon_s > 0):
         raise ValueError(f"horizon_s must be > 0, got {horizon_s!r}")
@@ -233,7 +291,13 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
     k_hold = hold_steps(hold_s, dt)
-    g0, r0, e0 = (np.ravel(np.asarray(x, float)) for x in np.broadcast_arrays(gap0, rel0, ego0))
+    lagged = accel0 is not None or not loop.actuator.instant
+    if lagged and accel0 is None:
+        raise ValueError(f"the loop has an actuator ({loop.actuator.describe()}): its state needs accel0")
+    if lagged:
+        g0, r0, e0, a0 = (np.ravel(np.asarray(x, float)) for x in np.broadcast_arrays(gap0, rel0, ego0, accel0))
+    else:
+        g0, r0, e0 = (np.ravel(np.asarray(x, float)) for x in np.broadcast_arrays(gap0, rel0, ego0))
     n = g0.size
     n_steps = int(math.ceil(horizon_s / dt - 1e-9))
     times = np.arange(n_steps) * dt
@@ -245,6 +309,22 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
     compiled = len(fb_idx) <= 1 and all(isinstance(adversaries[i], GradientAdversary) for i in fb_idx)
     if engine == "numba" and not compiled:
         raise ValueError("engine 'numba' plays open-loop adversaries and at most one GradientAdversary")
+    if lagged:
+        plays = list(default_lag_plays(loop.actuator) if lags is None else lags)
+        if not plays:
+            raise ValueError("the loop with the actuator needs at least one lag play")
+        names = [f"{a.name}|{p.name}" for a in adversaries for p in plays]
+        lag_codes = np.ascontiguousarray(np.stack([p.codes(times) for p in plays], axis=1))
+        act = _actuator_of(loop.actuator, dt)
+        if engine != "numpy" and compiled:
+            from offline_reach.sim.kernels import run_compiled_lagged
+            fb = adversaries[fb_idx[0]] if fb_idx else None
+            out = run_compiled_lagged(loop, g0, r0, e0, a0, np.ascontiguousarray(sched, dtype=np.float64),
+                                      lag_codes, fb, act, dt, k_hold, progress, order)
+        else:
+            out = _lagged_numpy(loop, g0, r0, e0, a0, adversaries, open_idx, fb_idx, sched, lag_codes, act,
+                                times, dt, k_hold, chunk, progress)
+        return SimResult(out, names)
     if engine != "numpy" and compiled:
         from offline_reach.sim.kernels import run_compiled
         fb = adversaries[fb_idx[0]] if fb_idx else None
@@ -284,3 +364,71 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
         if progress is not None:
             progress(done_work / total_work, f"sim {c1}/{n}")
     return SimResult(out, [a.name for a in adversaries])
+
+
+def _actuator_of(actuator: ActuatorParams, dt: float) -> Any:
+    """The kernels' Actuator record: the exact step's factors at both ends, the dead time in steps."""
+    from offline_reach.sim.kernels import Actuator
+    lo, hi = actuator_factors(actuator.tau_lo, dt), actuator_factors(actuator.tau_hi, dt)
+    return Actuator(lo[0], lo[1], hi[0], hi[1], delay_steps(actuator.dead_time_max, dt))
+
+
+def _lagged_numpy(loop: ClosedLoop, g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, a0: np.ndarray,
+                  adversaries: Sequence[Adversary], open_idx: list[int], fb_idx: list[int], sched: np.ndarray,
+                  lag_codes: np.ndarray, act: Any, times: np.ndarray, dt: float, k_hold: int, chunk: int,
+                  progress: ProgressFn | None) -> np.ndarray:
+    """The numpy reference of the loop with the actuator, arrays (adversaries, plays, samples).
+
+    Per step, as the HIL plant steps the car: the request (ego_accel of the held command), the
+    request the actuator sees (a delay line of n_delay steps, filled with the request at t = 0:
+    the table's state carries no request history), the model's exact lag step (advance_actuator)
+    with tau_a as each play chooses, the speed moved by the step's mean acceleration, then the
+    standstill rule on a (hold_at_standstill's, on arrays).
+    """
+    model, veh = loop.vehicle.model, loop.vehicle
+    n_adv, n_lag, n = len(adversaries), lag_codes.shape[1], g0.size
+    n_open, n_steps = len(open_idx), times.size
+    order = open_idx + fb_idx
+    out = np.empty((n_adv * n_lag, n))
+    total_work = max(n, 1) * n_steps
+    for c0 in range(0, n, max(1, chunk // n_lag)):
+        c1 = min(n, c0 + max(1, chunk // n_lag))
+        m = c1 - c0
+        shape = (n_adv, n_lag, m)
+        gap = np.broadcast_to(g0[c0:c1], shape).copy()
+        ve = np.broadcast_to(e0[c0:c1], shape).copy()
+        vl = ve + np.broadcast_to(r0[c0:c1], shape)
+        acc = np.broadcast_to(a0[c0:c1], shape).copy()
+        req0 = ego_accel(command_array(g0[c0:c1], r0[c0:c1], e0[c0:c1], loop.controller)[0], e0[c0:c1], veh)
+        line = np.broadcast_to(req0, (max(act.n_delay, 1), *shape)).copy()
+        lmin = loop.target(gap, ve)
+        for s in range(n_steps):
+            d = np.empty(shape)
+            d[:n_open] = sched[s][:, None, None]
+            for row, ai in enumerate(fb_idx, start=n_open):
+                d[row] = adversaries[ai].feedback(times[s], gap[row], vl[row] - ve[row], ve[row], acc[row])
+            if s % k_hold == 0:
+                v_cmd, _ = command_array(gap, vl - ve, ve, loop.controller)
+            req = ego_accel(v_cmd, ve, veh)
+            if act.n_delay:
+                slot = s % act.n_delay
+                seen = line[slot].copy()
+                line[slot] = req
+            else:
+                seen = req
+            code = lag_codes[s][None, :, None]
+            hi = (code == 1) | ((code == 2) & (seen < acc))
+            acc, mean = advance_actuator(acc, seen, np.where(hi, act.decay_hi, act.decay_lo),
+                                         np.where(hi, act.gain_hi, act.gain_lo))
+            a_l = lead_accel(d, vl, model)
+            vl_new = _step_speed(vl, a_l, dt)
+            ve_new = np.maximum(ve + mean * dt, 0.0)
+            gap += 0.5 * dt * ((lead_speed(vl, model) + lead_speed(vl_new, model)) - (ve + ve_new))
+            vl, ve = vl_new, ve_new
+            acc = np.where((ve <= 0.0) & (acc < 0.0), 0.0, acc)
+            np.minimum(lmin, loop.target(gap, ve), out=lmin)
+            if progress is not None and (s & 31) == 31:
+                progress((c0 * n_steps + m * (s + 1)) / total_work, f"sim {c1}/{n} t={times[s]:.1f}s")
+        for k_row, c_row in enumerate(order):
+            out[c_row * n_lag:(c_row + 1) * n_lag, c0:c1] = lmin[k_row]
+    return out
