@@ -179,19 +179,26 @@ horizon_s: 1.0
 """
 
 
-def test_fs_reach_builds_an_unverified_4d_table_and_refuses_what_needs_the_3d_simulator(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+def test_fs_reach_builds_verifies_and_exports_a_4d_table(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    # solve + tighten + far edges + verify on the loop with the actuator (offline_reach.sim's lagged loop)
     from offline_reach.cli import main
     cfg = tmp_path / "tiny4d.yaml"
     cfg.write_text(TINY_4D)
     out = tmp_path / "t4.npz"
-    assert main(["build", str(cfg), "-o", str(out), "--quiet"]) == 2 and not out.exists()
-    assert "tighten and verify simulate the closed loop without the actuator" in capsys.readouterr().err
-    assert main(["build", str(cfg), "-o", str(out), "--quiet", "--no-tighten", "--verify-samples", "0"]) == 0
+    assert main(["build", str(cfg), "-o", str(out), "--verify-samples", "1500",
+                 "--samples-per-round", "1500"]) == 0
+    said = "".join(capsys.readouterr())
+    assert "RESULT       PASS" in said and "actuator     tau_a in [0.2, 0.6] s, dead time <= 0.1 s" in said
     table = SafetyTable.load(out)
     assert table.ndim == 4 and table.value.shape == (13, 9, 9, 7) and "build" in table.meta
     assert table.meta["actuator"] == {"tau_lo": 0.2, "tau_hi": 0.6, "dead_time_max": 0.1}
-    for command in (["verify", str(out)], ["edges", str(out)], ["certify", str(out)]):
-        assert main(command) == 2, command
-        assert "without the actuator" in capsys.readouterr().err, command
+    rec = table.meta["soundness"]
+    assert rec["nodes_lowered"] > 0 and any("|slow_brake" in n for n in rec["node_adversaries"])
+    ver = table.meta["verification"]
+    assert ver["passed"] and ver["n_false_safe"] == 0 and len(ver["adversaries"]) == 3 * 4   # T = 1 s: 3 leads
+    assert set(table.meta["edges"]) == {"gap", "rel_speed"}
+    assert main(["verify", str(out), "--samples", "600", "--quiet"]) == 0
+    assert main(["certify", str(out)]) == 2
+    assert "without the actuator" in capsys.readouterr().err
     header = tmp_path / "t4.h"
     assert main(["export", str(out), "-o", str(header)]) == 0 and "FS_TABLE_N_ACC 7" in header.read_text()

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Sequence, cast
 
 import numpy as np
 
@@ -318,7 +318,7 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
         act = _actuator_of(loop.actuator, dt)
         if engine != "numpy" and compiled:
             from offline_reach.sim.kernels import run_compiled_lagged
-            fb = adversaries[fb_idx[0]] if fb_idx else None
+            fb = cast(GradientAdversary, adversaries[fb_idx[0]]) if fb_idx else None
             out = run_compiled_lagged(loop, g0, r0, e0, a0, np.ascontiguousarray(sched, dtype=np.float64),
                                       lag_codes, fb, act, dt, k_hold, progress, order)
         else:
@@ -327,7 +327,7 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
         return SimResult(out, names)
     if engine != "numpy" and compiled:
         from offline_reach.sim.kernels import run_compiled
-        fb = adversaries[fb_idx[0]] if fb_idx else None
+        fb = cast(GradientAdversary, adversaries[fb_idx[0]]) if fb_idx else None
         out = run_compiled(loop, g0, r0, e0, np.ascontiguousarray(sched, dtype=np.float64), fb, dt, k_hold,
                            progress, order)
         return SimResult(out, [a.name for a in adversaries])

@@ -72,7 +72,7 @@ def _load(config: str | Path | ReachConfig) -> ReachConfig:
     if cfg.system != "closed_loop":
         raise BuildInputError(f"{cfg.source}: system is {cfg.system!r}; only closed_loop solves make a guard table")
     act = cfg.ecu.vehicle.actuator_interval
-    if not act.instant:
+    if not act.instant and cfg.grid.ndim == 3:
         # the (gap, rel, ego) solver has no actuator state: its table would claim an interval it never saw
         raise BuildInputError(f"{cfg.source}: profile {cfg.ecu.name!r} has vehicle.actuator ({act.describe()}); "
                               "the 3-D solver models no actuator (tau_a = dead time = 0)")
@@ -129,10 +129,6 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
             say(message)
 
     cfg = _load(config)
-    if cfg.grid.ndim > 3 and (tighten or verify_samples > 0):
-        raise BuildInputError(f"{cfg.source}: a 4-D table (ego_accel axis) is solved and written, but tighten and "
-                              f"verify simulate the closed loop without the actuator; build it with --no-tighten "
-                              f"--verify-samples 0 (an unverified table)")
     tell(f"{TAG} {cfg.name}: grid {cfg.grid.n} over {cfg.grid.lo}..{cfg.grid.hi}, horizon {cfg.horizon_s} s, "
          f"{cfg.scheme}/{cfg.dissipation}")
     expected = expected_line(TAG, cfg.horizon_s, verify_samples,
@@ -162,12 +158,9 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
              f" margin mean {record['margin_mean_m']:.3f} m / max {record['margin_max_m']:.3f} m,"
              f" {record['wall_s']:.0f} s")
         steps["tighten"] = record["wall_s"]
-    if table.ndim == 3:
-        table = with_edge_record(table)
-        tell(f"{TAG} far edges: " + ", ".join(f"{a} clamp={'yes' if r['clamp'] else 'no'}"
-                                              for a, r in table.meta["edges"].items()))
-    else:   # no clamp record: off the grid a 4-D table reads NaN (UNVERIFIED), the conservative answer
-        tell(f"{TAG} far edges: not clamped (the edge check simulates the closed loop without the actuator)")
+    table = with_edge_record(table)
+    tell(f"{TAG} far edges: " + ", ".join(f"{a} clamp={'yes' if r['clamp'] else 'no'}"
+                                          for a, r in table.meta["edges"].items()))
     verification = None
     if verify_samples > 0:
         with progress_bar(f"{TAG} verify", quiet) as bar:

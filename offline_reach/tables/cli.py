@@ -47,9 +47,6 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     if a.json:
         check_output_file(a.json, "--json")
     table = load_table(a.table)
-    if table.ndim != 3:
-        raise InputError(f"{a.table}: a {table.ndim}-D table (ego_accel axis); verify simulates the closed loop "
-                         "without the actuator, so it checks 3-D tables only")
     if not a.quiet:
         say_expected("verify", float(table.meta["horizon_s"]), a.samples, dt=a.dt)
     with progress_bar("verify", a.quiet) as bar:
@@ -71,9 +68,6 @@ def _cmd_edges(a: argparse.Namespace) -> int:
     if a.output:
         check_output_file(a.output, "-o", (".npz",))
     table = load_table(a.table)
-    if table.ndim != 3:
-        raise InputError(f"{a.table}: a {table.ndim}-D table (ego_accel axis); the edge check simulates the "
-                         "closed loop without the actuator, so it checks 3-D tables only")
     table = with_edge_record(table)
     for axis, rec in table.meta["edges"].items():
         print(f"{axis:9s} edge {rec['edge']:g}: clamp {'yes' if rec['clamp'] else 'NO'} "
@@ -90,7 +84,8 @@ def _cmd_edges(a: argparse.Namespace) -> int:
     meta = dict(table.meta)
     meta["verification"] = {k: v for k, v in rep.to_dict().items() if k not in ("false_safe_examples", "table")}
     out = a.output or table.source
-    SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=str(out)).save(out)
+    SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=str(out),
+                ego_accel=table.ego_accel).save(out)
     print(f"wrote {out}")
     return EXIT_OK
 

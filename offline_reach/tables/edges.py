@@ -39,6 +39,7 @@ BEYOND = {"gap": lambda axis: float(axis[-1] - axis[0]), "rel_speed": lambda axi
 
 
 def _face_check(value: np.ndarray, axis: int) -> dict[str, Any]:
+    # the whole face: on a 4-D table every (other axes, ego_accel) node of it
     last = np.take(value, -1, axis=axis).astype(np.float64)
     prev = np.take(value, -2, axis=axis).astype(np.float64)
     safe = last > 0.0
@@ -68,8 +69,7 @@ def edge_record(table: SafetyTable) -> dict[str, Any]:
 
 def with_edge_record(table: SafetyTable) -> SafetyTable:
     """A copy of `table` whose meta carries the edge record (clamps where the check allows them)."""
-    if table.ndim != 3:
-        raise ValueError(f"{table.source}: the edge check is for 3-D tables; this one has {table.ndim} axes")
     meta = dict(table.meta)
     meta["edges"] = edge_record(table)
-    return SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=table.source)
+    return SafetyTable(table.gap, table.rel_speed, table.ego_speed, table.value, meta, source=table.source,
+                       ego_accel=table.ego_accel)

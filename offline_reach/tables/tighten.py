@@ -16,7 +16,7 @@ min_t l(z(t)) of the true V(z), so the table is tightened in two steps:
    dt value) and raised to 1.5x the largest error seen there if that is
    larger. (`refine=True` instead re-simulates at dt every node with
    V_hj > S_screen - `screen_delta`: more precise, about twice the time.)
-2. **Between nodes.** Trilinear interpolation of correct node values can
+2. **Between nodes.** Multilinear interpolation of correct node values can
    still exceed the truth inside a cell where V is convex or kinked (a
    convex kink: the controller switching inside the cell). Every node is
    lowered by the largest of, over the cells it is a corner of,
@@ -30,10 +30,10 @@ min_t l(z(t)) of the true V(z), so the table is tightened in two steps:
      (uniform over the box and inside the V = 0 boundary cells; seeds
      `seed`, `seed+1`, ..., never the seed of `fs-reach verify`), simulated,
      and each defect interp(z) - min_t l(z) is recorded for its cell, spread
-     to the neighbouring cells (3x3x3 max filter: kinks are surfaces that
+     to the neighbouring cells (3^ndim max filter: kinks are surfaces that
      cross neighbouring cells) and multiplied by `factor`;
 
-   plus a uniform `floor`. Lowering all 8 corners of a cell by m lowers the
+   plus a uniform `floor`. Lowering all 2^ndim corners of a cell by m lowers the
    interpolant in it by exactly m.
 3. **Far field.** V -> V - far_delta * clip(|V| - far_band, 0, 1)
    (:func:`far_field_shift`): a strictly increasing map that lowers V by
@@ -48,10 +48,11 @@ was done and the figures.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 from scipy.ndimage import maximum_filter
@@ -60,7 +61,8 @@ from fs_ecu.model.controller import FallbackParams
 from fs_ecu.model.table import SafetyTable
 
 from offline_reach.progress import ProgressFn
-from offline_reach.sim.simulate import ClosedLoop, ConstantAdversary, default_adversaries, simulate_min_target
+from offline_reach.sim.simulate import (ClosedLoop, ConstantAdversary, SimResult, default_adversaries,
+                                        simulate_min_target)
 from offline_reach.tables.verify import sample_states
 
 __all__ = ["TightenSettings", "tighten_table", "tightening_adversaries", "convexity", "far_field_shift",
@@ -109,7 +111,8 @@ def replace_value(table: SafetyTable, value: np.ndarray, extra: dict[str, Any] |
     meta = dict(table.meta)
     if extra:
         meta.update(extra)
-    return SafetyTable(table.gap, table.rel_speed, table.ego_speed, float32_floor(value), meta, source=table.source)
+    return SafetyTable(table.gap, table.rel_speed, table.ego_speed, float32_floor(value), meta, source=table.source,
+                       ego_accel=table.ego_accel)
 
 
 def far_field_shift(value: np.ndarray, delta: float, band: float = 1.0) -> np.ndarray:
@@ -134,47 +137,48 @@ def _cell_index(axes: tuple[np.ndarray, ...], pts: tuple[np.ndarray, ...]) -> tu
     return tuple(np.clip(np.searchsorted(a, x, side="right") - 1, 0, a.size - 2) for a, x in zip(axes, pts))
 
 
+def _corners(ndim: int) -> list[tuple[int, ...]]:
+    return list(itertools.product((0, 1), repeat=ndim))
+
+
 def _cells_to_nodes(cell: np.ndarray) -> np.ndarray:
-    """Per node: the largest value among the up-to-8 cells it is a corner of."""
+    """Per node: the largest value among the up-to-2^ndim cells it is a corner of."""
     p = np.pad(cell, 1, mode="constant", constant_values=0.0)
-    n0, n1, n2 = (s + 1 for s in cell.shape)
-    out = np.zeros((n0, n1, n2))
-    for i in (0, 1):
-        for j in (0, 1):
-            for k in (0, 1):
-                np.maximum(out, p[i:i + n0, j:j + n1, k:k + n2], out=out)
+    n = tuple(s + 1 for s in cell.shape)
+    out = np.zeros(n)
+    for bits in _corners(cell.ndim):
+        np.maximum(out, p[tuple(slice(b, b + m) for b, m in zip(bits, n))], out=out)
     return out
 
 
 def _nodes_to_cells(node: np.ndarray) -> np.ndarray:
-    """Per cell: the largest value among its 8 corner nodes."""
+    """Per cell: the largest value among its 2^ndim corner nodes."""
     c = tuple(n - 1 for n in node.shape)
     out = np.full(c, -np.inf)
-    for i in (0, 1):
-        for j in (0, 1):
-            for k in (0, 1):
-                np.maximum(out, node[i:i + c[0], j:j + c[1], k:k + c[2]], out=out)
+    for bits in _corners(node.ndim):
+        np.maximum(out, node[tuple(slice(b, b + m) for b, m in zip(bits, c))], out=out)
     return out
 
 
 def convexity(s_node: np.ndarray) -> np.ndarray:
     """Sum over the axes of the positive parts of the second differences (m), per node.
 
-    Trilinear interpolation overshoots a function by about f'' h^2 / 8 per axis
+    Multilinear interpolation overshoots a function by about f'' h^2 / 8 per axis
     where it is convex, and by up to a quarter of the slope jump times h at a
     convex kink (the second difference there is the slope jump times h).
-    Edge nodes take their neighbour's value.
+    Edge nodes take their neighbour's value. Any number of axes (3, or 4 with ego_accel).
     """
     out = np.zeros_like(s_node, dtype=np.float64)
-    for ax in range(3):
+    nd = s_node.ndim
+    for ax in range(nd):
         d2 = np.zeros_like(out)
-        c = [slice(None)] * 3
-        lo = [slice(None)] * 3
-        hi = [slice(None)] * 3
+        c = [slice(None)] * nd
+        lo = [slice(None)] * nd
+        hi = [slice(None)] * nd
         c[ax], lo[ax], hi[ax] = slice(1, -1), slice(0, -2), slice(2, None)
         d2[tuple(c)] = s_node[tuple(lo)] - 2.0 * s_node[tuple(c)] + s_node[tuple(hi)]
         for edge, inner in ((0, 1), (-1, -2)):
-            e, i = [slice(None)] * 3, [slice(None)] * 3
+            e, i = [slice(None)] * nd, [slice(None)] * nd
             e[ax], i[ax] = edge, inner
             d2[tuple(e)] = d2[tuple(i)]
         out += np.maximum(d2, 0.0)
@@ -187,11 +191,19 @@ def tightening_adversaries(loop: ClosedLoop, horizon_s: float, table: SafetyTabl
     Under the guard's fallback the ego's speed does not depend on the lead, so
     every lead position is smallest, at every time, when the lead brakes at
     d_min throughout: constant d_min is then the exact worst case and the
-    only one simulated. Otherwise: the full verify set.
+    only one simulated (with the actuator too: the request, the lag play and a
+    depend on the ego alone). Otherwise: the full verify set.
     """
     if isinstance(loop.controller, FallbackParams):
         return [ConstantAdversary(loop.disturbance.d_min, name="const_dmin")]
     return default_adversaries(loop.disturbance, horizon_s, table)
+
+
+def _simulate(loop: ClosedLoop, pts: Sequence[np.ndarray], advs: list, T: float, dt: float, chunk: int,
+              engine: str, progress: ProgressFn | None) -> SimResult:
+    """min_t l from (gap, rel, ego[, accel]) states: a fourth coordinate is the actuator's state."""
+    return simulate_min_target(loop, pts[0], pts[1], pts[2], advs, T, dt=dt, chunk=chunk, engine=engine,
+                               progress=progress, accel0=pts[3] if len(pts) == 4 else None)
 
 
 def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSettings(),
@@ -200,16 +212,13 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
 
     engine: the simulator (simulate_min_target's; the results agree to 1e-9 m).
     """
-    if table.ndim != 3:
-        raise ValueError(f"{table.source}: tighten simulates the closed loop without the actuator; "
-                         f"this table has {table.ndim} axes (ego_accel)")
     t0 = time.monotonic()
     s = settings
     loop = ClosedLoop.from_meta(table.meta)
     T = float(table.meta["horizon_s"])
     if not (math.isfinite(T) and T > 0):
         raise ValueError(f"table horizon_s must be a positive number, got {T!r}")
-    axes = (table.gap, table.rel_speed, table.ego_speed)
+    axes = table.axes              # a 4-D table's nodes and samples carry the actual acceleration too
     v_hj = table.value.astype(np.float64)
     n_nodes = v_hj.size
     # progress work units: the screening pass costs ~screen_dt/dt of a dt pass
@@ -223,10 +232,9 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
 
     # 1. nodes: a screening pass at screen_dt over all nodes, then the dt pass where
     #    V_hj is within screen_delta of (or above) the screened bound.
-    G, R, E = np.meshgrid(*axes, indexing="ij")
+    nodes = np.meshgrid(*axes, indexing="ij")
     advs = tightening_adversaries(loop, T, table)
-    screen = simulate_min_target(loop, G, R, E, advs, T, dt=s.screen_dt, chunk=s.chunk, engine=engine,
-                                 progress=sub(0, n_screen))
+    screen = _simulate(loop, nodes, advs, T, s.screen_dt, s.chunk, engine, sub(0, n_screen))
     s_screen = screen.worst.reshape(v_hj.shape)
     if s.refine:
         # Nodes re-simulated with dt: V_hj within delta of the screened bound. If the
@@ -241,8 +249,8 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
             cand = (v_hj > s_screen - delta) & ~done_mask
             total = n_screen + int(done_mask.sum() + cand.sum()) + s.rounds * s.samples_per_round
             if cand.any():
-                fine = simulate_min_target(loop, G[cand], R[cand], E[cand], advs, T, dt=s.dt, chunk=s.chunk, engine=engine,
-                                           progress=sub(n_screen + int(done_mask.sum()), int(cand.sum())))
+                fine = _simulate(loop, [x[cand] for x in nodes], advs, T, s.dt, s.chunk, engine,
+                                 sub(n_screen + int(done_mask.sum()), int(cand.sum())))
                 s_node[cand] = fine.worst
                 screen_err_max = max(screen_err_max, float(np.abs(s_screen[cand] - fine.worst).max()))
                 done_mask |= cand
@@ -258,8 +266,8 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
         rng = np.random.default_rng(s.seed - 1)
         pick = rng.choice(n_nodes, size=min(s.check_nodes, n_nodes), replace=False)
         total = n_screen + pick.size + s.rounds * s.samples_per_round
-        chk = simulate_min_target(loop, G.ravel()[pick], R.ravel()[pick], E.ravel()[pick], advs, T, dt=s.dt,
-                                  chunk=s.chunk, engine=engine, progress=sub(n_screen, pick.size))
+        chk = _simulate(loop, [x.ravel()[pick] for x in nodes], advs, T, s.dt, s.chunk, engine,
+                        sub(n_screen, pick.size))
         err = s_screen.ravel()[pick] - chk.worst
         screen_err_max = float(np.abs(err).max())
         screen_bound = max(s.screen_error, 1.5 * float(err.max()))
@@ -269,7 +277,7 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
         cand.ravel()[pick] = True
         delta = None
         del chk
-    del G, R, E
+    del nodes
     v1 = np.minimum(v_hj, s_node)
     lowered = v_hj - v1
     record: dict[str, Any] = {
@@ -306,19 +314,18 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
     total = done + s.rounds * s.samples_per_round
     for rnd in range(s.rounds):
         rng = np.random.default_rng(s.seed + rnd)
-        g, r, e, _near = sample_states(current, s.samples_per_round, rng, s.boundary_frac)
+        *pts, _near = sample_states(current, s.samples_per_round, rng, s.boundary_frac)
         advs = tightening_adversaries(loop, T, current)
-        res = simulate_min_target(loop, g, r, e, advs, T, dt=s.dt, chunk=s.chunk, engine=engine,
-                                  progress=sub(done, s.samples_per_round))
+        res = _simulate(loop, pts, advs, T, s.dt, s.chunk, engine, sub(done, s.samples_per_round))
         done += s.samples_per_round
-        before = current.interpolate(g, r, e)
-        defect = base.interpolate(g, r, e) - res.worst
-        idx = _cell_index(axes, (g, r, e))
+        before = current.interpolate(*pts)
+        defect = base.interpolate(*pts) - res.worst
+        idx = _cell_index(axes, tuple(pts))
         pos = defect > 0
         np.maximum.at(cell_defect, tuple(i[pos] for i in idx), defect[pos])
         margin = margin_now()
         current = replace_value(table, v1 - margin)
-        after = current.interpolate(g, r, e)
+        after = current.interpolate(*pts)
         rounds.append({
             "seed": s.seed + rnd, "samples": int(s.samples_per_round),
             "defect_vs_node_tightened_max_m": float(defect.max()),

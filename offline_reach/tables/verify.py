@@ -22,13 +22,15 @@ there the way the guard reads it, and counted in the same figures.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
+from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.table import SafetyTable
 
 from offline_reach.progress import ProgressFn
@@ -42,53 +44,55 @@ DEFAULT_DT = 0.01        # s, simulation step (dt = 0.005 changes min l by < 0.0
 
 
 def sample_beyond_edges(table: SafetyTable, n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
-    """n states beyond the table's clamped far edges (each sample beyond one of them, uniform)."""
+    """n states beyond the table's clamped far edges (each sample beyond one of them, uniform); one array
+    per table axis (a 4-D table's accel uniform over its axis)."""
     from offline_reach.tables.edges import BEYOND
-    axes = {"gap": table.gap, "rel_speed": table.rel_speed, "ego_speed": table.ego_speed}
+    axes = dict(zip(table.axis_names, table.axes))
     clamped = [name for name, on in zip(("gap", "rel_speed"), table.edge_clamps) if on]
     if not clamped or n < 1:
-        return tuple(np.zeros(0) for _ in range(3))
+        return tuple(np.zeros(0) for _ in axes)
     which = rng.integers(0, len(clamped), n)
     out = {name: rng.uniform(a[0], a[-1], n) for name, a in axes.items()}
     for i, name in enumerate(clamped):
         a = axes[name]
         m = which == i
         out[name][m] = rng.uniform(a[-1], a[-1] + BEYOND[name](a), int(m.sum()))
-    return out["gap"], out["rel_speed"], out["ego_speed"]
+    return tuple(out[name] for name in axes)
 
 
 def boundary_cells(value: np.ndarray) -> np.ndarray:
-    """Indices (k, 3) of the grid cells whose 8 corners do not all share the sign of V > 0."""
+    """Indices (k, ndim) of the grid cells whose 2^ndim corners do not all share the sign of V > 0."""
     v = value > 0
-    corners = [v[i:v.shape[0] - 1 + i, j:v.shape[1] - 1 + j, k:v.shape[2] - 1 + k]
-               for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+    corners = [v[tuple(slice(b, v.shape[d] - 1 + b) for d, b in enumerate(bits))]
+               for bits in itertools.product((0, 1), repeat=v.ndim)]
     any_safe = np.logical_or.reduce(corners)
     all_safe = np.logical_and.reduce(corners)
     return np.argwhere(any_safe & ~all_safe)
 
 
 def sample_states(table: SafetyTable, n: int, rng: np.random.Generator,
-                  boundary_frac: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                  boundary_frac: float = 0.5) -> tuple[np.ndarray, ...]:
     """n states: uniform over the grid box, and a share uniform inside boundary cells.
 
-    Returns gap, rel_speed, ego_speed and a bool array `near` (from a boundary cell).
-    Continuous uniform draws: with probability 1 no sample is a grid node.
+    Returns one array per table axis (gap, rel_speed, ego_speed[, ego_accel]) and a bool array
+    `near` (from a boundary cell). Continuous uniform draws: with probability 1 no sample is a
+    grid node.
     """
     if n < 1:
         raise ValueError(f"need at least 1 sample, got {n}")
-    axes = (table.gap, table.rel_speed, table.ego_speed)
+    axes = table.axes
     cells = boundary_cells(table.value)
     n_b = int(round(n * boundary_frac)) if len(cells) else 0
     n_u = n - n_b
     uni = [rng.uniform(a[0], a[-1], n_u) for a in axes]
-    pick = cells[rng.integers(0, len(cells), n_b)] if n_b else np.zeros((0, 3), int)
+    pick = cells[rng.integers(0, len(cells), n_b)] if n_b else np.zeros((0, len(axes)), int)
     bnd = []
     for d, a in enumerate(axes):
         i = pick[:, d]
         bnd.append(a[i] + rng.uniform(0.0, 1.0, n_b) * (a[i + 1] - a[i]))
     out = [np.concatenate([u, b]) for u, b in zip(uni, bnd)]
     near = np.concatenate([np.zeros(n_u, bool), np.ones(n_b, bool)])
-    return out[0], out[1], out[2], near
+    return (*out, near)
 
 
 @dataclass
@@ -119,6 +123,7 @@ class VerifyReport:
     n_beyond_edges: int = 0          # of n_samples: drawn beyond the clamped far edges
     edge_excess_max: float | None = None
     edge_false_safe: int = 0
+    actuator: str | None = None      # a 4-D table's check: the actuator interval simulated
     notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
@@ -126,15 +131,18 @@ class VerifyReport:
 
     def summary(self) -> str:
         ex = self.excess_state
+        accel = f" accel={ex['ego_accel']:.3f}" if "ego_accel" in ex else ""
         lines = [
             f"table        {self.table}",
             f"samples      {self.n_samples} ({self.n_near_boundary} in V=0 boundary cells), seed {self.seed}, "
             f"dt {self.dt} s, horizon {self.horizon_s} s, {len(self.adversaries)} adversaries, "
             f"command hold {f'{self.hold_s:g} s' if self.hold_s > 0 else 'none (every step)'}",
+            *([f"actuator     {self.actuator} (every lead adversary with every lag play)"] if self.actuator else []),
             f"(1) unsafe-side excess  max V - min_t l = {self.excess_max:+.4f} m (tolerance {self.excess_tol} m; "
             f"p99 {self.excess_p99:+.4f} m)",
             f"    at gap={ex.get('gap', float('nan')):.3f} rel={ex.get('rel_speed', float('nan')):.3f} "
-            f"ego={ex.get('ego_speed', float('nan')):.3f}: V={ex.get('V', float('nan')):.4f}, "
+            f"ego={ex.get('ego_speed', float('nan')):.3f}"
+            f"{accel}: V={ex.get('V', float('nan')):.4f}, "
             f"min l={ex.get('min_l', float('nan')):.4f} ({ex.get('adversary', '')})",
             f"(2) false-safe states   {self.n_false_safe}",
             *([f"    beyond the clamped far edges: {self.n_beyond_edges} samples, excess max "
@@ -147,16 +155,17 @@ class VerifyReport:
         return "\n".join(lines)
 
 
-def _state(g: np.ndarray, r: np.ndarray, e: np.ndarray, v: np.ndarray, s: np.ndarray, names: list[str],
+def _state(pts: dict[str, np.ndarray], v: np.ndarray, s: np.ndarray, names: list[str],
            who: np.ndarray, i: int) -> dict[str, Any]:
-    return {"gap": float(g[i]), "rel_speed": float(r[i]), "ego_speed": float(e[i]), "V": float(v[i]),
+    return {**{k: float(x[i]) for k, x in pts.items()}, "V": float(v[i]),
             "min_l": float(s[i]), "adversary": names[int(who[i])]}
 
 
 def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAULT_SEED, dt: float = DEFAULT_DT,
                  boundary_frac: float = 0.5, excess_tol: float = EXCESS_TOL, horizon_s: float | None = None,
                  progress: ProgressFn | None = None, chunk: int = 2000, hold_s: float = 0.0,
-                 edge_frac: float = 0.1, engine: str = "auto") -> VerifyReport:
+                 edge_frac: float = 0.1, engine: str = "auto",
+                 actuator: ActuatorParams | None = None) -> VerifyReport:
     """Simulate sampled states under the adversary set; return the figures.
 
     engine: the simulator (simulate_min_target's: compiled by default, 'numpy' the reference).
@@ -164,27 +173,35 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
     `hold_s` > 0 holds the controller command over each command period (the
     ECU's sampling), rounded to a whole number of dt steps; 0 re-evaluates
     it every step (the loop the tables were solved for).
+
+    A 4-D table (ego_accel axis) is checked on the loop with the car's actuator: its accel axis
+    is sampled too, every lead adversary is played with every lag play of the table's interval
+    (default_lag_plays) and the dead time at its bound. `actuator` checks it against another
+    interval instead (a lag outside the table's must find violations: the check's power).
     """
-    if table.ndim != 3:
-        raise ValueError(f"{table.source}: verify simulates the closed loop without the actuator; "
-                         f"this table has {table.ndim} axes (ego_accel)")
     t0 = time.monotonic()
     k_hold = hold_steps(hold_s, dt)
     loop = ClosedLoop.from_meta(table.meta)
+    if actuator is not None:
+        if table.ndim != 4:
+            raise ValueError(f"{table.source}: only a 4-D table (ego_accel axis) is checked against an actuator")
+        loop = replace(loop, actuator=actuator)
     T = float(table.meta["horizon_s"] if horizon_s is None else horizon_s)
     if not (math.isfinite(T) and T > 0):
         raise ValueError(f"table horizon_s must be a positive number, got {T!r}")
     rng = np.random.default_rng(seed)
-    g, r, e, near = sample_states(table, n_samples, rng, boundary_frac)
-    n_in = g.size
-    eg, er, ee = sample_beyond_edges(table, int(round(n_samples * edge_frac)), np.random.default_rng([seed, 1]))
-    if eg.size:
-        g, r, e = np.concatenate([g, eg]), np.concatenate([r, er]), np.concatenate([e, ee])
-        near = np.concatenate([near, np.zeros(eg.size, bool)])
-    v = table.interpolate(g, r, e, clamp_edges=True)
+    *pts, near = sample_states(table, n_samples, rng, boundary_frac)
+    n_in = pts[0].size
+    beyond_pts = sample_beyond_edges(table, int(round(n_samples * edge_frac)), np.random.default_rng([seed, 1]))
+    if beyond_pts[0].size:
+        pts = [np.concatenate([p, q]) for p, q in zip(pts, beyond_pts)]
+        near = np.concatenate([near, np.zeros(beyond_pts[0].size, bool)])
+    g, r, e = pts[:3]
+    accel0 = pts[3] if table.ndim == 4 else None
+    v = table.interpolate(*pts, clamp_edges=True)
     advs = default_adversaries(loop.disturbance, T, table)
     sim = simulate_min_target(loop, g, r, e, advs, T, dt=dt, chunk=chunk, progress=progress,
-                              hold_s=hold_s, engine=engine)
+                              hold_s=hold_s, engine=engine, accel0=accel0)
     worst, who = sim.worst, sim.worst_adversary
     names = sim.adversaries
     excess = v - worst
@@ -197,13 +214,14 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
     counts = np.bincount(who, minlength=len(names))
     ex_max = float(excess[i_max])
     beyond = slice(n_in, g.size)
+    named = dict(zip(table.axis_names, pts))
     report = VerifyReport(
         table=table.source, n_samples=int(g.size), n_near_boundary=int(near.sum()), seed=int(seed),
         dt=float(dt), horizon_s=T, adversaries=names,
-        excess_max=ex_max, excess_state=_state(g, r, e, v, worst, names, who, i_max),
+        excess_max=ex_max, excess_state=_state(named, v, worst, names, who, i_max),
         excess_p99=float(np.percentile(excess, 99)),
         n_false_safe=int(false_safe.size),
-        false_safe_examples=[_state(g, r, e, v, worst, names, who, int(i)) for i in order],
+        false_safe_examples=[_state(named, v, worst, names, who, int(i)) for i in order],
         n_unsafe_table=n_unsafe, n_unsafe_confirmed=confirmed,
         conservatism=float((n_unsafe - confirmed) / n_unsafe) if n_unsafe else 0.0,
         safe_share=float((~unsafe).mean()),
@@ -215,6 +233,7 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
         n_beyond_edges=int(g.size - n_in),
         edge_excess_max=float(excess[beyond].max()) if g.size > n_in else None,
         edge_false_safe=int(((v[beyond] > 0) & (worst[beyond] <= 0)).sum()),
+        actuator=loop.actuator.describe() if table.ndim == 4 else None,
     )
     if hold_s > 0 and not math.isclose(report.hold_s, hold_s, rel_tol=1e-9, abs_tol=1e-12):
         report.notes.append(f"hold {hold_s:g} s rounded to {k_hold} step(s) of dt {dt:g} s = {k_hold * dt:g} s")

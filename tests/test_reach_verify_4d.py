@@ -1,0 +1,59 @@
+"""A 4-D table (ego_accel axis) through tighten and verify on the loop with the car's actuator.
+
+The build's verification passes on the table's own interval; the same check with a lag above the
+interval (tau_a = 1.0 s and 1.5 s, the dead time at its bound) finds false-safe states: the check
+has the power to see an actuator the table was not built for.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from fs_ecu.model.actuator import ActuatorParams
+from fs_ecu.model.table import SafetyTable
+from offline_reach.tables.verify import verify_table
+
+CONFIG = """name: small4d
+profile: paper
+grid:
+  gap: [0.0, 160.0, 21]
+  rel_speed: [-20.0, 15.0, 11]
+  ego_speed: [0.0, 35.0, 11]
+  ego_accel: [-5.3, 3.5, 7]
+actuator: {tau_lo: 0.2, tau_hi: 0.6, dead_time_max: 0.1}
+horizon_s: 4.0
+"""
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory: pytest.TempPathFactory) -> SafetyTable:
+    from offline_reach.tables.build import build_table
+    folder: Path = tmp_path_factory.mktemp("t4")
+    (folder / "small4d.yaml").write_text(CONFIG)
+    result = build_table(folder / "small4d.yaml", folder / "t4.npz", verify_samples=2000, samples_per_round=2000,
+                         quiet=True, certify=False)
+    assert result.written and result.passed
+    return SafetyTable.load(folder / "t4.npz")
+
+
+def test_the_tightened_4d_table_passes_on_its_own_interval(table: SafetyTable) -> None:
+    ver = table.meta["verification"]
+    assert ver["n_false_safe"] == 0 and ver["excess_max"] <= 0.05 and ver["n_beyond_edges"] > 0
+    assert ver["actuator"] == "tau_a in [0.2, 0.6] s, dead time <= 0.1 s"
+    rep = verify_table(table, n_samples=2000, seed=11)       # another seed, the table's own interval
+    assert rep.passed and rep.n_false_safe == 0
+
+
+@pytest.mark.parametrize("tau", [1.0, 1.5])
+def test_a_lag_above_the_interval_is_caught(table: SafetyTable, tau: float) -> None:
+    rep = verify_table(table, n_samples=2000, seed=11, actuator=ActuatorParams(tau, tau, 0.1))
+    assert not rep.passed and rep.n_false_safe > 10 and rep.excess_max > 1.0
+
+
+def test_only_a_4d_table_is_checked_against_an_actuator() -> None:
+    from fs_ecu.model.table import default_table_path
+    flat = SafetyTable.load(default_table_path("paper"))
+    with pytest.raises(ValueError, match="only a 4-D table"):
+        verify_table(flat, n_samples=10, actuator=ActuatorParams(0.2, 0.6, 0.1))
