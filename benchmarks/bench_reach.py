@@ -4,6 +4,8 @@
     python benchmarks/bench_reach.py --refinement [--plot docs/figures/reach_refinement.png]
                                                      # grid-refinement study vs the both-brake closed form
     python benchmarks/bench_reach.py --quick         # 41^3 instead of 61^3, no default-grid solve, coarse 4-D
+    python benchmarks/bench_reach.py --build-4d [--quick] [--out DIR]
+                                                     # the whole 4-D build (solve + tighten + verify)
     python benchmarks/bench_reach.py --only-4d [--quick]
                                                      # just the 4-D solve (paper_lagged: the actuator model)
     python benchmarks/bench_reach.py --build [--out bench_out/build] [--before-frac 0.05 | --before-full]
@@ -121,6 +123,28 @@ def four_d(args: argparse.Namespace) -> None:
     print(f"       its table: {res.value.size:,} values, {size / 1e6:.2f} MB as .npz (float32, compressed)")
     if _peer_python(args.peer_python) is not None:
         print("[peer] the hj_reachability peer runs the 3-D problems only (benchmarks/hj_peer.py)")
+
+
+def build_4d(args: argparse.Namespace) -> None:
+    """fs-reach build paper_lagged (solve + tighten + far edges + verify, 100,000 samples), the 4-D table
+    to --out; at the shipped grid, or 31x21x21x11 with --quick. Prints each step's wall and CPU time."""
+    from offline_reach.tables.build import build_table
+    lagged = load_reach_config("paper_lagged")
+    if args.quick:
+        lagged = _with_n(lagged, (31, 21, 21, 11))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"paper_lagged_{'x'.join(map(str, lagged.grid.n))}.npz"
+    print(f"4-D build: paper_lagged {'x'.join(map(str, lagged.grid.n))} -> {path}  ({_load()})")
+    w0, c0 = time.perf_counter(), time.process_time()
+    res = build_table(lagged, path, quiet=True, say=print, certify=False)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    steps = ", ".join(f"{k} {v:.1f} s" for k, v in res.steps_wall_s.items())
+    ver = res.verification or {}
+    print(f"[ours] 4-D build {'x'.join(map(str, lagged.grid.n))}: {wall:.1f} s wall, {cpu:.1f} CPU-s ({steps}); "
+          f"verification {'PASS' if res.passed else 'FAIL'} (excess {ver.get('excess_max', float('nan')):+.3f} m, "
+          f"{ver.get('n_false_safe', '?')} false-safe, {len(ver.get('adversaries', []))} lead x lag plays); "
+          f"written={res.written}  ({_load()})")
 
 
 def timed(args: argparse.Namespace) -> None:
@@ -302,13 +326,17 @@ def main() -> None:
     ap.add_argument("--peer-python", default=None, help="interpreter with hj_reachability (or FS_REACH_PEER_PYTHON)")
     ap.add_argument("--no-peer-default", action="store_true", help="skip the peer at the default grid")
     ap.add_argument("--build", action="store_true", help="time fs-reach build paper: compiled vs numpy simulator")
-    ap.add_argument("--out", default="bench_out/build", help="with --build: folder for the built tables")
+    ap.add_argument("--build-4d", action="store_true",
+                    help="time fs-reach build paper_lagged (4-D: solve + tighten + verify; --quick: 31x21x21x11)")
+    ap.add_argument("--out", default="bench_out/build", help="with --build/--build-4d: folder for the built tables")
     ap.add_argument("--before-frac", type=float, default=0.05,
                     help="with --build: share of each stage's states the numpy run simulates (scaled up)")
     ap.add_argument("--before-full", action="store_true", help="with --build: the whole numpy run (~10 min)")
     args = ap.parse_args()
     if args.build:
         build_bench(args)
+    elif args.build_4d:
+        build_4d(args)
     elif args.refinement:
         refinement(args)
     elif args.only_4d:

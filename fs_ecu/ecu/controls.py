@@ -59,6 +59,7 @@ _RADAR_STALE, _EGO_STALE, _RADAR_INVALID, _EGO_INVALID, _FRAME_REJECTED, _GUARD_
         Fault.RADAR_STALE, Fault.EGO_STALE, Fault.RADAR_INVALID, Fault.EGO_INVALID, Fault.FRAME_REJECTED,
         Fault.GUARD_OVERRIDE, Fault.GUARD_UNVERIFIED, Fault.NO_TABLE, Fault.TX_ERROR, Fault.LATE_CYCLE,
         Fault.LOG_ERROR, Fault.OUTSIDE_CERTIFIED))
+_NAN = math.nan     # a measured acceleration not yet known (a 4-D table reads it as UNVERIFIED)
 _INPUT_FAULTS = int(INPUT_FAULTS)
 # The enum members bound once (an enum attribute lookup costs ~0.1 us; the step makes ~15).
 _OVERRIDE, _OUTSIDE_FS, _UNVERIFIED = GuardState.OVERRIDE, GuardState.OUTSIDE_FS, GuardState.UNVERIFIED
@@ -171,7 +172,8 @@ class Controls:
                 u, region = follower_stopper(gap, rel, ego, self.controller)
             else:
                 u, region = fallback_brake(gap, rel, ego, self.controller)
-            gstate = guard.evaluate(gap, rel, ego, cs.lead_valid)
+            acc = cs.ego_accel
+            gstate = guard.evaluate(gap, rel, ego, cs.lead_valid, _NAN if acc is None else acc)
             if gstate is _OVERRIDE:
                 u = fallback_brake(gap, rel, ego, self.fallback)[0]
                 region = 0

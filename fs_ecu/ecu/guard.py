@@ -63,7 +63,7 @@ import numpy as np
 
 from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, Mismatch, assumption_mismatches
 from fs_ecu.model.config import EcuConfig
-from fs_ecu.model.table import (SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table,
+from fs_ecu.model.table import (SafetyTable, TableError, blend_corners, blend_corners4, default_table_path, find_shipped_table,
                                 resolve_table)
 
 __all__ = ["GuardState", "Guard", "load_guard_table", "load_fallback_table", "fast_lookup", "TableError",
@@ -155,31 +155,37 @@ def _cell(x: float, x0: float, inv: float, last: int, pts: tuple[float, ...]) ->
     return i
 
 
-def fast_lookup(table: SafetyTable) -> Callable[[float, float, float], float]:
-    """A scalar V(gap, rel, ego) equal to ``table.value_at``, faster on uniform axes.
+def fast_lookup(table: SafetyTable) -> Callable[..., float]:
+    """A scalar V(gap, rel, ego, accel) equal to ``table.value_at``, faster on uniform axes.
 
     Solver grids are uniform, so the cell index is one multiplication instead
     of a bisection per axis; a one-step correction makes the index (and so the
     result) identical to the bisection's. Non-uniform tables use value_at.
     States beyond a clamped far edge (``table.edge_clamps``) are read at it.
+    The fourth argument is the ego's measured acceleration: a 4-D table reads it
+    (NaN, unknown, reads NaN: UNVERIFIED); a 3-D table ignores it.
     """
-    axes = (table.gap, table.rel_speed, table.ego_speed)
+    axes = table.axes
+    four_d = table.ndim == 4
     clamp_gap, clamp_rel = table.edge_clamps
+    nan = math.nan
     for a in axes:
         d = np.diff(a)
         if not np.allclose(d, d.mean(), rtol=1e-9, atol=0.0):
-            if clamp_gap or clamp_rel:
-                return lambda gap, rel, ego: table.value_at(*table.clamp_query(gap, rel), ego)
-            return table.value_at
+            if four_d:
+                return lambda gap, rel, ego, acc=nan: (nan if acc != acc
+                                                       else table.value_at(*table.clamp_query(gap, rel), ego, acc))
+            return lambda gap, rel, ego, acc=nan: table.value_at(*table.clamp_query(gap, rel), ego)
     (g0, g1, gi, gp), (r0, r1, ri, rp), (e0, e1, ei, ep) = (
-        (float(a[0]), float(a[-1]), (a.size - 1) / float(a[-1] - a[0]), tuple(float(x) for x in a)) for a in axes)
+        (float(a[0]), float(a[-1]), (a.size - 1) / float(a[-1] - a[0]), tuple(float(x) for x in a)) for a in axes[:3])
     gn, rn, en = len(gp) - 2, len(rp) - 2, len(ep) - 2
     flat = table.value.astype(np.float64).ravel().tolist()
+    if four_d:
+        return _lookup4(table, flat, (g0, g1, gi, gp, gn), (r0, r1, ri, rp, rn), (e0, e1, ei, ep, en))
     s1 = len(ep)
     s0 = len(rp) * s1
-    nan = math.nan
 
-    def lookup(gap: float, rel: float, ego: float) -> float:
+    def lookup(gap: float, rel: float, ego: float, acc: float = nan) -> float:
         if clamp_gap and gap > g1:
             gap = g1
         if clamp_rel and rel > r1:
@@ -197,12 +203,47 @@ def fast_lookup(table: SafetyTable) -> Callable[[float, float, float], float]:
     return lookup
 
 
+def _lookup4(table: SafetyTable, flat: list[float], g: tuple, r: tuple, e: tuple) -> Callable[..., float]:
+    """fast_lookup of a 4-D table: the same O(1) cell index on all four axes, the 16 corners blended
+    by ``blend_corners4`` (value_at's order, so the result is value_at's)."""
+    (g0, g1, gi, gp, gn), (r0, r1, ri, rp, rn), (e0, e1, ei, ep, en) = g, r, e
+    ax = table.ego_accel
+    assert ax is not None
+    a0, a1, ai = float(ax[0]), float(ax[-1]), (ax.size - 1) / float(ax[-1] - ax[0])
+    ap = tuple(float(x) for x in ax)
+    an = len(ap) - 2
+    s2 = len(ap)
+    s1 = len(ep) * s2
+    s0 = len(rp) * s1
+    clamp_gap, clamp_rel = table.edge_clamps
+    nan = math.nan
+
+    def lookup(gap: float, rel: float, ego: float, acc: float = nan) -> float:
+        if clamp_gap and gap > g1:
+            gap = g1
+        if clamp_rel and rel > r1:
+            rel = r1
+        if not (g0 <= gap <= g1 and r0 <= rel <= r1 and e0 <= ego <= e1 and a0 <= acc <= a1):  # also NaN
+            return nan
+        i = _cell(gap, g0, gi, gn, gp)
+        j = _cell(rel, r0, ri, rn, rp)
+        k = _cell(ego, e0, ei, en, ep)
+        m = _cell(acc, a0, ai, an, ap)
+        return blend_corners4(flat, i * s0 + j * s1 + k * s2 + m, s0, s1, s2,
+                              (gap - gp[i]) / (gp[i + 1] - gp[i]),
+                              (rel - rp[j]) / (rp[j + 1] - rp[j]),
+                              (ego - ep[k]) / (ep[k + 1] - ep[k]),
+                              (acc - ap[m]) / (ap[m + 1] - ap[m]))
+
+    return lookup
+
+
 class Guard:
     """Per-cycle supervisor decision; plain floats on the hot path."""
 
     __slots__ = ("table", "fallback_table", "allow_unverified", "margin", "release", "state", "value",
                  "fallback_value", "_latched", "_lookup", "_fallback_lookup", "table_id", "has_table",
-                 "certificate", "known", "outside_certified", "certificate_mismatches")
+                 "certificate", "known", "outside_certified", "certificate_mismatches", "ego_accel")
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False,
                  fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True) -> None:
@@ -236,6 +277,7 @@ class Guard:
         self.certificate = None if self.certificate_mismatches else cert
         self.known = False
         self.outside_certified = False
+        self.ego_accel = math.nan       # the measured acceleration of the last evaluated state (4-D tables)
 
     @property
     def certificate_use(self) -> str:
@@ -244,8 +286,12 @@ class Guard:
             return "used"
         return "set aside" if self.certificate_mismatches else "none"
 
-    def evaluate(self, gap: float, rel_speed: float, ego_speed: float, lead_valid: bool) -> GuardState:
-        """Guard state for one valid input state; also sets ``self.value`` (NaN if unknown)."""
+    def evaluate(self, gap: float, rel_speed: float, ego_speed: float, lead_valid: bool,
+                 ego_accel: float = math.nan) -> GuardState:
+        """Guard state for one valid input state; also sets ``self.value`` (NaN if unknown).
+
+        `ego_accel`: the measured actual acceleration, read by a 4-D table (NaN: unknown, UNVERIFIED)."""
+        self.ego_accel = ego_accel
         if not lead_valid:
             self.value = math.inf
             self._latched = False
@@ -257,7 +303,7 @@ class Guard:
             self.value = math.nan
             self.state = _DISABLED if self.allow_unverified else _UNVERIFIED
             return self.state
-        v = lookup(gap, rel_speed, ego_speed)
+        v = lookup(gap, rel_speed, ego_speed, ego_accel)
         self.value = v
         if v != v:  # off the grid
             self._latched = True
@@ -287,7 +333,7 @@ class Guard:
         # Outside the safe set: the policy with the better worst case from here. The fallback wins
         # ties and wherever its value is unknown (it is never worse along any lead trajectory).
         fb = self._fallback_lookup
-        vf = fb(gap, rel_speed, ego_speed) if fb is not None else math.nan
+        vf = fb(gap, rel_speed, ego_speed, self.ego_accel) if fb is not None else math.nan
         self.fallback_value = vf
         self.state = _OUTSIDE_FS if v > vf else _OVERRIDE   # NaN vf: False -> OVERRIDE
         return self.state

@@ -40,6 +40,10 @@ class CarState:
     `set_speed` is the driver's cruise set speed where one applies now (the interface decides
     when: the RAV4 only while its cruise is engaged with a set speed > 0); the core never
     commands more (:meth:`fs_ecu.ecu.limiter.CommandLimiter.engaged`). None: no set speed.
+
+    `ego_accel` is the ego's measured actual acceleration (m/s^2), what a 4-D table is read at:
+    the slope of the speed signal (:class:`fs_ecu.ecu.accel_estimate.SpeedSlope`, its error bound
+    there). None: not measured yet (a 4-D table then reads UNVERIFIED).
     """
 
     ego_speed: float                 # m/s
@@ -56,6 +60,7 @@ class CarState:
     gas_pressed: bool | None = None
     brake_pressed: bool | None = None
     set_speed: float | None = None         # m/s, the driver's cruise set speed (caps the command)
+    ego_accel: float | None = None         # m/s^2, measured (the speed's slope); None: not yet
 
 
 @dataclass(slots=True)

@@ -12,6 +12,7 @@ import math
 from typing import Any, Mapping
 
 from fs_ecu.can.rx_state import MessageState
+from fs_ecu.ecu.accel_estimate import SpeedSlope
 from fs_ecu.ecu.interface import CarState
 from fs_ecu.vehicles.fs_ecu.values import EGO, RADAR
 
@@ -33,6 +34,7 @@ class FsCarState:
         self.lead_valid = False
         self.lead_gap = math.inf
         self.lead_rel_speed = 0.0
+        self.accel = SpeedSlope()     # the measured acceleration: EGO_SPEED's slope (0.01 m/s resolution)
 
     def apply_signals(self, name: str, signals: Mapping[str, float]) -> None:
         """The values of one accepted frame (decoded, range-checked) of input `name`."""
@@ -51,9 +53,11 @@ class FsCarState:
     def car_state(self, now: float) -> CarState:
         r, e = self.radar_state, self.ego_state
         tr, te = r.last_valid_t, e.last_valid_t   # MessageState.fresh, inlined (once per command cycle)
+        accel = self.accel.update(te, self.ego_speed) if te is not None else None
         return CarState(self.ego_speed, self.lead_valid, self.lead_gap, self.lead_rel_speed,
                         te is not None and now - te <= e.timeout_s + _EPS, not e.invalid,
-                        tr is not None and now - tr <= r.timeout_s + _EPS, not r.invalid, r.rejected + e.rejected)
+                        tr is not None and now - tr <= r.timeout_s + _EPS, not r.invalid, r.rejected + e.rejected,
+                        ego_accel=accel)
 
     # ------------------------------------------- decoded signals, no frame
     def _input(self, name: str) -> MessageState | None:

@@ -24,6 +24,7 @@ from typing import Any
 import can
 
 from fs_ecu.can.codec import CodecStats
+from fs_ecu.ecu.accel_estimate import SpeedSlope
 from fs_ecu.ecu.interface import CarControl, CarState, Output, VehicleInterface
 from fs_ecu.ecu.states import EcuState, Inhibit
 from fs_ecu.model.config import ConfigError, EcuConfig
@@ -70,6 +71,8 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         self._last_cmd: float | None = None
         self._lead_valid = False
         self.last_signals: dict[str, float] = {}
+        # the measured acceleration: SPEED's slope (0.01 km/h resolution; ACCEL_X carries grade and bias)
+        self._accel_est = SpeedSlope()
 
     # ------------------------------------------------------------- receive
     @property
@@ -102,8 +105,11 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         ego = rx.speed_kph * KPH
         # a stale PCM_CRUISE is a fault (inputs, below: it cancels), not a driver's disengagement
         self.accel.observe(rx.cruise_active, rx.brake_pressed, ego > 0.0)
+        t_speed = speed.last_valid_t
+        accel = self._accel_est.update(t_speed, ego) if t_speed is not None else None
         return CarState(ego, lead_valid, gap, rel, ego_fresh, ego_valid, radar_fresh, radar_valid, rx.rejected,
-                        rx.main_on, rx.cruise_active, not rx.gas_released, rx.brake_pressed, rx.set_speed_cap())
+                        rx.main_on, rx.cruise_active, not rx.gas_released, rx.brake_pressed, rx.set_speed_cap(),
+                        accel)
 
     # ------------------------------------------------------------ transmit
     def fault_reason(self, cc: CarControl) -> str | None:
