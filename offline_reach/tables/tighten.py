@@ -178,7 +178,8 @@ def convexity(s_node: np.ndarray) -> np.ndarray:
         c[ax], lo[ax], hi[ax] = slice(1, -1), slice(0, -2), slice(2, None)
         d2[tuple(c)] = s_node[tuple(lo)] - 2.0 * s_node[tuple(c)] + s_node[tuple(hi)]
         for edge, inner in ((0, 1), (-1, -2)):
-            e, i = [slice(None)] * nd, [slice(None)] * nd
+            e: list[slice | int] = [slice(None)] * nd
+            i: list[slice | int] = [slice(None)] * nd
             e[ax], i[ax] = edge, inner
             d2[tuple(e)] = d2[tuple(i)]
         out += np.maximum(d2, 0.0)
