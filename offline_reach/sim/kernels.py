@@ -331,65 +331,90 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
     the request the actuator sees (the delay line: the dead time), the lag's exact step
     (the model's advance_actuator) with tau_a as the play chooses, the motion with the step's mean
     acceleration, and the standstill rule (the model's hold_at_standstill). The delay line starts
-    filled with the request at t = 0. Row of (lead a, play p): a * n_lag + p.
+    filled with the request at t = 0. Column of (lead a, play p): a * n_lag + p. The open-loop
+    columns of a sample run in one straight-line loop (selects only, so LLVM can vectorise it),
+    the feedback columns in another.
     """
     n_open = d_sched.shape[1]
     n_adv = n_open + fb.n_fb
     n_lag = lag_sched.shape[1]
+    n_col = n_adv * n_lag
+    n_oc = n_open * n_lag
     nb = n1 - n0
     crit_h, k_hold, nd = plant.crit_h, plant.k_hold, act.n_delay
     nbuf = nd if nd > 0 else 1
-    gap = np.empty((nb, n_adv, n_lag))
-    ve = np.empty((nb, n_adv, n_lag))
-    vl = np.empty((nb, n_adv, n_lag))
-    acc = np.empty((nb, n_adv, n_lag))
-    lmin = np.empty((nb, n_adv, n_lag))
-    v_cmd = np.zeros((nb, n_adv, n_lag))
-    line = np.empty((nb, n_adv, n_lag, nbuf))
+    delayed = nd > 0
+    dlo, glo, dhi, ghi = act.decay_lo, act.gain_lo, act.decay_hi, act.gain_hi
+    lead_of = np.empty(n_col, np.int64)
+    play_of = np.empty(n_col, np.int64)
+    for c in range(n_col):
+        lead_of[c] = c // n_lag
+        play_of[c] = c % n_lag
+    gap = np.empty((nb, n_col))
+    ve = np.empty((nb, n_col))
+    vl = np.empty((nb, n_col))
+    acc = np.empty((nb, n_col))
+    lmin = np.empty((nb, n_col))
+    v_cmd = np.zeros((nb, n_col))
+    line = np.empty((nb, nbuf, n_col))
+    codes = np.empty(n_col, np.int8)
     for b in range(nb):
         n = n0 + b
         req0 = _request(_command(g0[n], r0[n], e0[n], law, cmd), e0[n], plant)
-        for a in range(n_adv):
-            for p in range(n_lag):
-                gap[b, a, p] = g0[n]
-                ve[b, a, p] = e0[n]
-                vl[b, a, p] = e0[n] + r0[n]
-                acc[b, a, p] = a0[n]
-                lmin[b, a, p] = g0[n] - crit_h * e0[n]
-                for q in range(nbuf):
-                    line[b, a, p, q] = req0
+        for c in range(n_col):
+            gap[b, c] = g0[n]
+            ve[b, c] = e0[n]
+            vl[b, c] = e0[n] + r0[n]
+            acc[b, c] = a0[n]
+            lmin[b, c] = g0[n] - crit_h * e0[n]
+            for q in range(nbuf):
+                line[b, q, c] = req0
     for s in range(d_sched.shape[0]):
         sample = s % k_hold == 0
         slot = s % nbuf
+        for c in range(n_col):
+            codes[c] = lag_sched[s, play_of[c]]
         for b in range(nb):
-            for a in range(n_adv):
-                for p in range(n_lag):
-                    g, l_, e, x = gap[b, a, p], vl[b, a, p], ve[b, a, p], acc[b, a, p]
-                    rel = l_ - e
-                    d = d_sched[s, a] if a < n_open else _grad_d4(g, rel, e, x, fb)
-                    vc = _command(g, rel, e, law, cmd)
-                    vc = vc if sample else v_cmd[b, a, p]
-                    v_cmd[b, a, p] = vc
-                    req = _request(vc, e, plant)
-                    if nd > 0:
-                        seen = line[b, a, p, slot]
-                        line[b, a, p, slot] = req
-                    else:
-                        seen = req
-                    code = lag_sched[s, p]
-                    hi = code == LAG_HI or (code == LAG_SLOW_BRAKE and seen < x)
-                    decay = act.decay_hi if hi else act.decay_lo
-                    gain = act.gain_hi if hi else act.gain_lo
-                    x, mean = advance_actuator(x, seen, decay, gain)
-                    g, l_, e = _move(g, l_, e, mean, d, plant)
-                    gap[b, a, p], vl[b, a, p], ve[b, a, p] = g, l_, e
-                    acc[b, a, p] = hold_at_standstill(x, e)
-                    l_now = g - crit_h * e
-                    lmin[b, a, p] = l_now if l_now < lmin[b, a, p] else lmin[b, a, p]
+            for c in range(n_oc):        # the open-loop leads x every play: one straight-line body
+                g, l_, e, x = gap[b, c], vl[b, c], ve[b, c], acc[b, c]
+                vc = _command(g, l_ - e, e, law, cmd)
+                vc = vc if sample else v_cmd[b, c]
+                v_cmd[b, c] = vc
+                req = _request(vc, e, plant)
+                held = line[b, slot, c]
+                line[b, slot, c] = req
+                seen = held if delayed else req
+                code = codes[c]
+                hi = (code == LAG_HI) | ((code == LAG_SLOW_BRAKE) & (seen < x))
+                x, mean = advance_actuator(x, seen, dhi if hi else dlo, ghi if hi else glo)
+                g, l_, e = _move(g, l_, e, mean, d_sched[s, lead_of[c]], plant)
+                gap[b, c], vl[b, c], ve[b, c] = g, l_, e
+                acc[b, c] = hold_at_standstill(x, e)
+                l_now = g - crit_h * e
+                lmin[b, c] = l_now if l_now < lmin[b, c] else lmin[b, c]
+        for b in range(nb if fb.n_fb else 0):   # the grad-V lead x every play
+            for c in range(n_oc, n_col):
+                g, l_, e, x = gap[b, c], vl[b, c], ve[b, c], acc[b, c]
+                rel = l_ - e
+                d = _grad_d4(g, rel, e, x, fb)
+                vc = _command(g, rel, e, law, cmd)
+                vc = vc if sample else v_cmd[b, c]
+                v_cmd[b, c] = vc
+                req = _request(vc, e, plant)
+                held = line[b, slot, c]
+                line[b, slot, c] = req
+                seen = held if delayed else req
+                code = codes[c]
+                hi = (code == LAG_HI) | ((code == LAG_SLOW_BRAKE) & (seen < x))
+                x, mean = advance_actuator(x, seen, dhi if hi else dlo, ghi if hi else glo)
+                g, l_, e = _move(g, l_, e, mean, d, plant)
+                gap[b, c], vl[b, c], ve[b, c] = g, l_, e
+                acc[b, c] = hold_at_standstill(x, e)
+                l_now = g - crit_h * e
+                lmin[b, c] = l_now if l_now < lmin[b, c] else lmin[b, c]
     for b in range(nb):
-        for a in range(n_adv):
-            for p in range(n_lag):
-                out[a * n_lag + p, n0 + b] = lmin[b, a, p]
+        for c in range(n_col):
+            out[c, n0 + b] = lmin[b, c]
 
 
 @law_jit(parallel=True, error_model="numpy")
