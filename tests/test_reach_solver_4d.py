@@ -167,6 +167,15 @@ def test_the_shipped_lagged_config_is_4d() -> None:
     assert target_values(cfg, grid).shape == (7, 7, 7, 7)
 
 
+def test_the_rav4_lagged_config_takes_its_interval_from_the_profile() -> None:
+    from offline_reach.tables.build import _load
+    cfg = load_reach_config("toyota_rav4_tss2_lag")
+    assert cfg.grid.ndim == 4 and cfg.ecu.vehicle.actuator is not None
+    assert cfg.actuator_interval == ActuatorInterval(0.2, 0.6, 0.1)
+    assert (cfg.grid.lo[3], cfg.grid.hi[3]) == (cfg.ecu.vehicle.u_min, cfg.ecu.vehicle.u_max)
+    assert _load(cfg) is cfg      # a lagged profile on a 4-D grid is buildable (on a 3-D one it is refused)
+
+
 TINY_4D = """name: tiny4d
 profile: paper
 grid:
