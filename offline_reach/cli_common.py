@@ -43,9 +43,9 @@ def say(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def say_expected(tag: str, horizon_s: float, samples: int, dt: float = 0.01) -> None:
+def say_expected(tag: str, horizon_s: float, samples: int, dt: float = 0.01, ndim: int = 3) -> None:
     """The expected time of the sampled checks, before they start (they dominate on small grids)."""
-    from offline_reach.eta import expected_line
-    line = expected_line(tag, horizon_s, samples, 0, dt)
+    from offline_reach.eta import LAGGED_SAMPLE_COST, expected_line
+    line = expected_line(tag, horizon_s, samples, 0, dt, cost=LAGGED_SAMPLE_COST if ndim == 4 else 1.0)
     if line:
         say(line)

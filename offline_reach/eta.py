@@ -9,9 +9,12 @@ faster machines finish sooner.
 
 from __future__ import annotations
 
-__all__ = ["expected_seconds", "describe", "expected_line"]
+__all__ = ["expected_seconds", "describe", "expected_line", "LAGGED_SAMPLE_COST"]
 
 SAMPLE_STEPS_PER_S = 110_000 * 1_000 / 20.0   # samples x simulation steps per second (all adversaries, compiled)
+#: a sample of a 4-D table costs this many 3-D samples: 4 lag plays per lead adversary, each step
+#: 1.6x the step without the actuator (12 against 7.5 CPU-ns per trajectory-step, measured)
+LAGGED_SAMPLE_COST = 4 * 1.6
 
 
 def expected_seconds(n_samples: int, horizon_s: float, dt: float) -> float:
@@ -29,13 +32,16 @@ def describe(seconds: float) -> str:
 
 
 def expected_line(tag: str, horizon_s: float, verify_samples: int, tighten_samples: int = 0,
-                  dt: float = 0.01) -> str | None:
-    """The line said before the sampled checks start (None when there are none)."""
+                  dt: float = 0.01, cost: float = 1.0) -> str | None:
+    """The line said before the sampled checks start (None when there are none); `cost`: a sample's
+    cost in 3-D samples (LAGGED_SAMPLE_COST for a 4-D table)."""
     parts = []
     if tighten_samples:
-        parts.append(f"tightening {tighten_samples:,} samples {describe(expected_seconds(tighten_samples, horizon_s, dt))}")
+        secs = cost * expected_seconds(tighten_samples, horizon_s, dt)
+        parts.append(f"tightening {tighten_samples:,} samples {describe(secs)}")
     if verify_samples:
-        parts.append(f"verification {verify_samples:,} samples {describe(expected_seconds(verify_samples, horizon_s, dt))}")
+        secs = cost * expected_seconds(verify_samples, horizon_s, dt)
+        parts.append(f"verification {verify_samples:,} samples {describe(secs)}")
     if not parts:
         return None
     return (f"{tag} expected: {'; '.join(parts)} on a 2-core machine (plus the solve); --quick or fewer "

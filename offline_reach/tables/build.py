@@ -27,7 +27,7 @@ from fs_ecu.model.controller import ParameterError
 from fs_ecu.model.table import SafetyTable, TableError
 
 from offline_reach.tables.edges import with_edge_record
-from offline_reach.eta import expected_line
+from offline_reach.eta import LAGGED_SAMPLE_COST, expected_line
 from offline_reach.progress import ProgressFn, progress_bar, tee
 from offline_reach.tables.config import ReachConfig, load_reach_config
 from offline_reach.tables.solve import solve_config, to_table
@@ -132,7 +132,8 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, *, tighten: b
     tell(f"{TAG} {cfg.name}: grid {cfg.grid.n} over {cfg.grid.lo}..{cfg.grid.hi}, horizon {cfg.horizon_s} s, "
          f"{cfg.scheme}/{cfg.dissipation}")
     expected = expected_line(TAG, cfg.horizon_s, verify_samples,
-                             (rounds or 1) * (samples_per_round or TightenSettings.samples_per_round) if tighten else 0)
+                             (rounds or 1) * (samples_per_round or TightenSettings.samples_per_round) if tighten else 0,
+                             cost=LAGGED_SAMPLE_COST if cfg.grid.ndim == 4 else 1.0)
     if expected:
         tell(expected)
     steps: dict[str, float] = {}

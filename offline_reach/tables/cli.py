@@ -48,7 +48,7 @@ def _cmd_verify(a: argparse.Namespace) -> int:
         check_output_file(a.json, "--json")
     table = load_table(a.table)
     if not a.quiet:
-        say_expected("verify", float(table.meta["horizon_s"]), a.samples, dt=a.dt)
+        say_expected("verify", float(table.meta["horizon_s"]), a.samples, dt=a.dt, ndim=table.ndim)
     with progress_bar("verify", a.quiet) as bar:
         rep = verify_table(table, n_samples=a.samples, seed=a.seed, dt=a.dt, progress=bar, hold_s=a.hold)
     print(rep.summary())
@@ -73,7 +73,7 @@ def _cmd_edges(a: argparse.Namespace) -> int:
         print(f"{axis:9s} edge {rec['edge']:g}: clamp {'yes' if rec['clamp'] else 'NO'} "
               f"({rec['monotone_violations']} of {rec['face_nodes_safe']} safe edge nodes decrease towards it)")
     if not a.quiet:
-        say_expected("edges", float(table.meta["horizon_s"]), int(a.samples * 1.1))
+        say_expected("edges", float(table.meta["horizon_s"]), int(a.samples * 1.1), ndim=table.ndim)
     with progress_bar("verify", a.quiet) as bar:
         rep = verify_table(table, n_samples=a.samples, seed=DEFAULT_SEED if a.seed is None else a.seed,
                            progress=bar)
