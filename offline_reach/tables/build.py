@@ -27,7 +27,7 @@ from fs_ecu.model.controller import ParameterError
 from fs_ecu.model.table import SafetyTable, TableError
 
 from offline_reach.tables.edges import with_edge_record
-from offline_reach.eta import expected_line
+from offline_reach.eta import LAGGED_SAMPLE_COST, expected_line
 from offline_reach.progress import ProgressFn, progress_bar, tee
 from offline_reach.tables.config import ReachConfig, load_reach_config
 from offline_reach.tables.solve import solve_config, to_table
@@ -72,7 +72,7 @@ def _load(config: str | Path | ReachConfig) -> ReachConfig:
     if cfg.system != "closed_loop":
         raise BuildInputError(f"{cfg.source}: system is {cfg.system!r}; only closed_loop solves make a guard table")
     act = cfg.ecu.vehicle.actuator_interval
-    if not act.instant:
+    if not act.instant and cfg.grid.ndim == 3:
         # the (gap, rel, ego) solver has no actuator state: its table would claim an interval it never saw
         raise BuildInputError(f"{cfg.source}: profile {cfg.ecu.name!r} has vehicle.actuator ({act.describe()}); "
                               "the 3-D solver models no actuator (tau_a = dead time = 0)")
@@ -142,14 +142,11 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, settings: Bui
             say(message)
 
     cfg = _load(config)
-    if cfg.grid.ndim > 3 and (tighten or verify_samples > 0):
-        raise BuildInputError(f"{cfg.source}: a 4-D table (ego_accel axis) is solved and written, but tighten and "
-                              f"verify simulate the closed loop without the actuator; build it with --no-tighten "
-                              f"--verify-samples 0 (an unverified table)")
     tell(f"{TAG} {cfg.name}: grid {cfg.grid.n} over {cfg.grid.lo}..{cfg.grid.hi}, horizon {cfg.horizon_s} s, "
          f"{cfg.scheme}/{cfg.dissipation}")
     expected = expected_line(TAG, cfg.horizon_s, verify_samples,
-                             (rounds or 1) * (samples_per_round or TightenSettings.samples_per_round) if tighten else 0)
+                             (rounds or 1) * (samples_per_round or TightenSettings.samples_per_round) if tighten else 0,
+                             cost=LAGGED_SAMPLE_COST if cfg.grid.ndim == 4 else 1.0)
     if expected:
         tell(expected)
     steps: dict[str, float] = {}
@@ -175,12 +172,9 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, settings: Bui
              f" margin mean {record['margin_mean_m']:.3f} m / max {record['margin_max_m']:.3f} m,"
              f" {record['wall_s']:.0f} s")
         steps["tighten"] = record["wall_s"]
-    if table.ndim == 3:
-        table = with_edge_record(table)
-        tell(f"{TAG} far edges: " + ", ".join(f"{a} clamp={'yes' if r['clamp'] else 'no'}"
-                                              for a, r in table.meta["edges"].items()))
-    else:   # no clamp record: off the grid a 4-D table reads NaN (UNVERIFIED), the conservative answer
-        tell(f"{TAG} far edges: not clamped (the edge check simulates the closed loop without the actuator)")
+    table = with_edge_record(table)
+    tell(f"{TAG} far edges: " + ", ".join(f"{a} clamp={'yes' if r['clamp'] else 'no'}"
+                                          for a, r in table.meta["edges"].items()))
     verification = None
     if verify_samples > 0:
         with progress_bar(f"{TAG} verify", quiet) as bar:
