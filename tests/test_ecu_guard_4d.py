@@ -25,7 +25,7 @@ LAGGED = load_config("paper_lag")
 ACT = {"tau_lo": 0.2, "tau_hi": 0.6, "dead_time_max": 0.1}
 
 
-def _table4(config=LAGGED) -> SafetyTable:  # type: ignore[no-untyped-def]
+def _table4(config=LAGGED) -> SafetyTable:
     """A 4-D table whose V falls with the actual acceleration (a car already accelerating is less safe)."""
     axes = [np.linspace(0.0, 160.0, 17), np.linspace(-20.0, 15.0, 15), np.linspace(0.0, 35.0, 15),
             np.linspace(-5.3, 3.5, 9)]
