@@ -34,7 +34,7 @@ _EXPORTS = {
     "backwards_reachable_tube": "solver.hamiltonian", "identity": "solver.hamiltonian", "Postprocess": "solver.hamiltonian",
     "ReachConfig": "tables.config", "load_reach_config": "tables.config", "list_reach_configs": "tables.config",
     "build_table": "tables.build", "BuildSettings": "tables.build", "BuildResult": "tables.build", "BuildInputError": "tables.build",
-    "verify_table": "tables.verify", "VerifyReport": "tables.verify",
+    "verify_table": "tables.verify", "VerifyReport": "tables.verify", "VerifySettings": "tables.verify",
     "tighten_table": "tables.tighten", "TightenSettings": "tables.tighten",
     "ProgressFn": "progress", "TqdmProgress": "progress",
 }
@@ -68,4 +68,4 @@ if TYPE_CHECKING:  # the same names, for type checkers and IDEs
     from offline_reach.solver.settings import MAX_CFL, SolverSettings
     from offline_reach.solver.solve import SOLVER_VERSION, SolveResult, solve
     from offline_reach.tables.tighten import TightenSettings, tighten_table
-    from offline_reach.tables.verify import VerifyReport, verify_table
+    from offline_reach.tables.verify import VerifyReport, VerifySettings, verify_table

@@ -13,7 +13,7 @@ import pytest
 
 from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.table import SafetyTable
-from offline_reach.tables.verify import verify_table
+from offline_reach.tables.verify import VerifySettings, verify_table
 
 CONFIG = """name: small4d
 profile: paper
@@ -42,13 +42,13 @@ def test_the_tightened_4d_table_passes_on_its_own_interval(table: SafetyTable) -
     ver = table.meta["verification"]
     assert ver["n_false_safe"] == 0 and ver["excess_max"] <= 0.05 and ver["n_beyond_edges"] > 0
     assert ver["actuator"] == "tau_a in [0.2, 0.6] s, dead time <= 0.1 s"
-    rep = verify_table(table, n_samples=2000, seed=11)       # another seed, the table's own interval
+    rep = verify_table(table, VerifySettings(n_samples=2000, seed=11))       # another seed, the table's own interval
     assert rep.passed and rep.n_false_safe == 0
 
 
 @pytest.mark.parametrize("tau", [1.0, 1.5])
 def test_a_lag_above_the_interval_is_caught(table: SafetyTable, tau: float) -> None:
-    rep = verify_table(table, n_samples=2000, seed=11, actuator=ActuatorParams(tau, tau, 0.1))
+    rep = verify_table(table, VerifySettings(n_samples=2000, seed=11, actuator=ActuatorParams(tau, tau, 0.1)))
     assert not rep.passed and rep.n_false_safe > 10 and rep.excess_max > 1.0
 
 
@@ -56,4 +56,4 @@ def test_only_a_4d_table_is_checked_against_an_actuator() -> None:
     from fs_ecu.model.table import default_table_path
     flat = SafetyTable.load(default_table_path("paper"))
     with pytest.raises(ValueError, match="only a 4-D table"):
-        verify_table(flat, n_samples=10, actuator=ActuatorParams(0.2, 0.6, 0.1))
+        verify_table(flat, VerifySettings(n_samples=10, actuator=ActuatorParams(0.2, 0.6, 0.1)))

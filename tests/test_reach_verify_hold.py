@@ -12,7 +12,7 @@ from fs_ecu.model.controller import controller_command
 from fs_ecu.model.vehicle import ego_accel
 from offline_reach.cli import main
 from offline_reach.sim.simulate import ClosedLoop, ConstantAdversary, default_adversaries, hold_steps, simulate_min_target
-from offline_reach.tables.verify import verify_table
+from offline_reach.tables.verify import VerifySettings, verify_table
 from reach_b2_helpers import target_table
 
 
@@ -46,12 +46,12 @@ def test_hold_zero_and_one_step_are_bit_identical_to_the_default():
 
 def test_verify_hold_zero_is_identical_and_reported():
     table = target_table(offset=2.0)
-    a = verify_table(table, n_samples=600, seed=3, dt=0.02).to_dict()
-    b = verify_table(table, n_samples=600, seed=3, dt=0.02, hold_s=0.0).to_dict()
+    a = verify_table(table, VerifySettings(n_samples=600, seed=3, dt=0.02)).to_dict()
+    b = verify_table(table, VerifySettings(n_samples=600, seed=3, dt=0.02, hold_s=0.0)).to_dict()
     for rep in (a, b):
         rep.pop("wall_s")
     assert a == b and a["hold_s"] == 0.0 and not a["notes"]
-    c = verify_table(table, n_samples=600, seed=3, dt=0.02, hold_s=0.05)   # 2.5 steps -> 2 (round half even)
+    c = verify_table(table, VerifySettings(n_samples=600, seed=3, dt=0.02, hold_s=0.05))   # 2.5 steps -> 2 (round half even)
     assert c.hold_s == pytest.approx(0.04) and c.notes and "rounded" in c.notes[0]
 
 

@@ -8,7 +8,7 @@ import pytest
 from fs_ecu.model.config import load_config
 from offline_reach.sim.simulate import (ClosedLoop, ConstantAdversary, ScheduleAdversary, default_adversaries,
                                     simulate_min_target)
-from offline_reach.tables.verify import boundary_cells, sample_states, verify_table
+from offline_reach.tables.verify import VerifySettings, boundary_cells, sample_states, verify_table
 from reach_b2_helpers import target_table
 
 
@@ -81,7 +81,7 @@ def test_sampling_covers_box_and_boundary_cells():
 
 def test_verify_catches_an_overstated_table():
     table = target_table(offset=2.0)   # V = l + 2: states with 0 < V < 2 and l < 0 are false-safe
-    rep = verify_table(table, n_samples=1500, seed=3, dt=0.02)
+    rep = verify_table(table, VerifySettings(n_samples=1500, seed=3, dt=0.02))
     assert not rep.passed
     assert rep.n_false_safe > 0
     assert rep.excess_max >= 2.0 - 1e-6
@@ -91,7 +91,7 @@ def test_verify_catches_an_overstated_table():
 def test_verify_passes_a_table_below_every_adversary():
     # V = l - 50 lies below min_t l of any trajectory over 2 s (speeds here change gap by < 50 m)
     table = target_table(offset=-50.0)
-    rep = verify_table(table, n_samples=1000, seed=4, dt=0.02)
+    rep = verify_table(table, VerifySettings(n_samples=1000, seed=4, dt=0.02))
     assert rep.passed and rep.n_false_safe == 0 and rep.excess_max < 0
     assert rep.conservatism > 0.5   # most of those "unsafe" states are not really unsafe
     assert set(rep.worst_adversary_counts) == set(rep.adversaries)

@@ -8,7 +8,7 @@ import pytest
 from offline_reach.sim.simulate import ClosedLoop
 from offline_reach.tables.tighten import (TightenSettings, convexity, float32_floor, tighten_table,
                                      tightening_adversaries)
-from offline_reach.tables.verify import DEFAULT_SEED, verify_table
+from offline_reach.tables.verify import DEFAULT_SEED, VerifySettings, verify_table
 from reach_b2_helpers import target_table
 
 FAST = TightenSettings(rounds=1, samples_per_round=1500, screen_dt=0.025)
@@ -39,12 +39,12 @@ def test_tightened_table_passes_independent_verification():
     # V = l is an upper bound of the truth everywhere (the start of any HJ solve); it fails verify,
     # the tightened one must pass on samples of another seed.
     raw = target_table(horizon_s=2.0)
-    before = verify_table(raw, n_samples=1500, seed=11, dt=0.01)
+    before = verify_table(raw, VerifySettings(n_samples=1500, seed=11, dt=0.01))
     assert not before.passed and before.n_false_safe > 0
     tight, record = tighten_table(raw, FAST)
     assert np.all(tight.value <= raw.value)
     assert record["nodes_lowered"] > 0 and record["rounds"][0]["seed"] != DEFAULT_SEED
-    after = verify_table(tight, n_samples=3000, seed=DEFAULT_SEED, dt=0.01)
+    after = verify_table(tight, VerifySettings(n_samples=3000, seed=DEFAULT_SEED, dt=0.01))
     assert after.passed, after.summary()
     assert after.n_false_safe == 0 and after.excess_max <= 0.05
     assert tight.meta["soundness"]["settings"]["floor"] == FAST.floor
@@ -58,7 +58,7 @@ def test_fallback_tightening_uses_the_exact_worst_case_only():
     advs = tightening_adversaries(loop, 2.0, raw)
     assert [a.name for a in advs] == ["const_dmin"]
     tight, _ = tighten_table(raw, FAST)
-    rep = verify_table(tight, n_samples=1500, seed=DEFAULT_SEED, dt=0.01)
+    rep = verify_table(tight, VerifySettings(n_samples=1500, seed=DEFAULT_SEED, dt=0.01))
     assert rep.passed, rep.summary()
 
 

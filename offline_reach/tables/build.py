@@ -32,7 +32,7 @@ from offline_reach.progress import ProgressFn, progress_bar, tee
 from offline_reach.tables.config import ReachConfig, load_reach_config
 from offline_reach.tables.solve import solve_config, to_table
 from offline_reach.tables.tighten import TightenSettings, tighten_table
-from offline_reach.tables.verify import DEFAULT_SEED, verify_table
+from offline_reach.tables.verify import DEFAULT_SEED, VerifySettings, verify_table
 from fs_ecu.model.errors import FsEcuError
 
 __all__ = ["BuildResult", "BuildInputError", "build_table"]
@@ -178,9 +178,9 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, settings: Bui
     verification = None
     if verify_samples > 0:
         with progress_bar(f"{TAG} verify", quiet) as bar:
-            rep = verify_table(table, n_samples=verify_samples,
-                               seed=DEFAULT_SEED if verify_seed is None else verify_seed,
-                               progress=tee(bar, progress), engine=engine)
+            rep = verify_table(table, VerifySettings(n_samples=verify_samples, engine=engine,
+                                                     seed=DEFAULT_SEED if verify_seed is None else verify_seed),
+                               progress=tee(bar, progress))
         tell(rep.summary())
         verification = {k: v for k, v in rep.to_dict().items() if k not in ("false_safe_examples", "table")}
         steps["verify"] = rep.wall_s

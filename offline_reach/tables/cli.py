@@ -34,7 +34,7 @@ def _cmd_build(a: argparse.Namespace) -> int:
 
 
 def _cmd_verify(a: argparse.Namespace) -> int:
-    from offline_reach.tables.verify import DEFAULT_SEED, verify_table
+    from offline_reach.tables.verify import DEFAULT_SEED, VerifySettings, verify_table
     if a.samples is None:
         a.samples = QUICK_VERIFY_SAMPLES if a.quick else 100_000
     if a.seed is None:
@@ -51,7 +51,7 @@ def _cmd_verify(a: argparse.Namespace) -> int:
     if not a.quiet:
         say_expected("verify", float(table.meta["horizon_s"]), a.samples, dt=a.dt, ndim=table.ndim)
     with progress_bar("verify", a.quiet) as bar:
-        rep = verify_table(table, n_samples=a.samples, seed=a.seed, dt=a.dt, progress=bar, hold_s=a.hold)
+        rep = verify_table(table, VerifySettings(n_samples=a.samples, seed=a.seed, dt=a.dt, hold_s=a.hold), progress=bar)
     print(rep.summary())
     for note in rep.notes:
         print(f"note: {note}")
@@ -63,7 +63,7 @@ def _cmd_verify(a: argparse.Namespace) -> int:
 def _cmd_edges(a: argparse.Namespace) -> int:
     """Add (or renew) a table's far-edge record, re-verify it (beyond-edge samples included), write it."""
     from offline_reach.tables.edges import with_edge_record
-    from offline_reach.tables.verify import DEFAULT_SEED, verify_table
+    from offline_reach.tables.verify import DEFAULT_SEED, VerifySettings, verify_table
     if a.samples < 1:
         raise InputError(f"--samples must be >= 1, got {a.samples}")
     if a.output:
@@ -76,7 +76,7 @@ def _cmd_edges(a: argparse.Namespace) -> int:
     if not a.quiet:
         say_expected("edges", float(table.meta["horizon_s"]), int(a.samples * 1.1), ndim=table.ndim)
     with progress_bar("verify", a.quiet) as bar:
-        rep = verify_table(table, n_samples=a.samples, seed=DEFAULT_SEED if a.seed is None else a.seed,
+        rep = verify_table(table, VerifySettings(n_samples=a.samples, seed=DEFAULT_SEED if a.seed is None else a.seed),
                            progress=bar)
     print(rep.summary())
     if not rep.passed:

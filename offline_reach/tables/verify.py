@@ -161,14 +161,29 @@ def _state(pts: dict[str, np.ndarray], v: np.ndarray, s: np.ndarray, names: list
             "min_l": float(s[i]), "adversary": names[int(who[i])]}
 
 
-def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAULT_SEED, dt: float = DEFAULT_DT,
-                 boundary_frac: float = 0.5, excess_tol: float = EXCESS_TOL, horizon_s: float | None = None,
-                 progress: ProgressFn | None = None, chunk: int = 2000, hold_s: float = 0.0,
-                 edge_frac: float = 0.1, engine: str = "auto",
-                 actuator: ActuatorParams | None = None) -> VerifyReport:
+@dataclass(frozen=True)
+class VerifySettings:
+    """How a table is checked: the samples, the simulation and the pass threshold (the defaults are the
+    shipped tables' check)."""
+
+    n_samples: int = 100_000
+    seed: int = DEFAULT_SEED
+    dt: float = DEFAULT_DT
+    boundary_frac: float = 0.5      # share of the samples drawn near V = 0
+    excess_tol: float = EXCESS_TOL
+    horizon_s: float | None = None  # None: the table's own horizon
+    chunk: int = 2000
+    hold_s: float = 0.0             # the command period held (zero-order hold); 0: every step
+    edge_frac: float = 0.1          # more states beyond the far-edge clamps, as a share of n_samples
+    engine: str = "auto"
+    actuator: ActuatorParams | None = None   # a 4-D table against another lag interval (the check's power)
+
+
+def verify_table(table: SafetyTable, settings: VerifySettings = VerifySettings(),
+                 progress: ProgressFn | None = None) -> VerifyReport:
     """Simulate sampled states under the adversary set; return the figures.
 
-    engine: the simulator (simulate_min_target's: compiled by default, 'numpy' the reference).
+    settings.engine: the simulator (simulate_min_target's: compiled by default, 'numpy' the reference).
     With far-edge clamps, n_samples * edge_frac more states are drawn beyond them.
     `hold_s` > 0 holds the controller command over each command period (the
     ECU's sampling), rounded to a whole number of dt steps; 0 re-evaluates
@@ -179,6 +194,9 @@ def verify_table(table: SafetyTable, n_samples: int = 100_000, seed: int = DEFAU
     (default_lag_plays) and the dead time at its bound. `actuator` checks it against another
     interval instead (a lag outside the table's must find violations: the check's power).
     """
+    s = settings
+    n_samples, seed, dt, boundary_frac, excess_tol = s.n_samples, s.seed, s.dt, s.boundary_frac, s.excess_tol
+    horizon_s, chunk, hold_s, edge_frac, engine, actuator = s.horizon_s, s.chunk, s.hold_s, s.edge_frac, s.engine, s.actuator
     t0 = time.monotonic()
     k_hold = hold_steps(hold_s, dt)
     loop = ClosedLoop.from_meta(table.meta)
