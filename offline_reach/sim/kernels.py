@@ -358,6 +358,7 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
     v_cmd = np.zeros((nb, n_col))
     line = np.empty((nb, nbuf, n_col))
     codes = np.empty(n_col, np.int8)
+    dcol = np.empty((nb, n_col))     # each column's lead acceleration in the current step
     for b in range(nb):
         n = n0 + b
         req0 = _request(_command(g0[n], r0[n], e0[n], law, cmd), e0[n], plant)
@@ -374,8 +375,16 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
         slot = s % nbuf
         for c in range(n_col):
             codes[c] = lag_sched[s, play_of[c]]
+        # each column's lead acceleration for this step: the open-loop leads' from the schedule, the
+        # grad-V lead's from the state at the step's start; then one straight-line body for every column
         for b in range(nb):
-            for c in range(n_oc):        # the open-loop leads x every play: one straight-line body
+            for c in range(n_oc):
+                dcol[b, c] = d_sched[s, lead_of[c]]
+        for b in range(nb if fb.n_fb else 0):
+            for c in range(n_oc, n_col):
+                dcol[b, c] = _grad_d4(gap[b, c], vl[b, c] - ve[b, c], ve[b, c], acc[b, c], fb)
+        for b in range(nb):
+            for c in range(n_col if fb.n_fb else n_oc):
                 g, l_, e, x = gap[b, c], vl[b, c], ve[b, c], acc[b, c]
                 vc = _command(g, l_ - e, e, law, cmd)
                 vc = vc if sample else v_cmd[b, c]
@@ -387,27 +396,7 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
                 code = codes[c]
                 hi = (code == LAG_HI) | ((code == LAG_SLOW_BRAKE) & (seen < x))
                 x, mean = advance_actuator(x, seen, dhi if hi else dlo, ghi if hi else glo)
-                g, l_, e = _move(g, l_, e, mean, d_sched[s, lead_of[c]], plant)
-                gap[b, c], vl[b, c], ve[b, c] = g, l_, e
-                acc[b, c] = hold_at_standstill(x, e)
-                l_now = g - crit_h * e
-                lmin[b, c] = l_now if l_now < lmin[b, c] else lmin[b, c]
-        for b in range(nb if fb.n_fb else 0):   # the grad-V lead x every play
-            for c in range(n_oc, n_col):
-                g, l_, e, x = gap[b, c], vl[b, c], ve[b, c], acc[b, c]
-                rel = l_ - e
-                d = _grad_d4(g, rel, e, x, fb)
-                vc = _command(g, rel, e, law, cmd)
-                vc = vc if sample else v_cmd[b, c]
-                v_cmd[b, c] = vc
-                req = _request(vc, e, plant)
-                held = line[b, slot, c]
-                line[b, slot, c] = req
-                seen = held if delayed else req
-                code = codes[c]
-                hi = (code == LAG_HI) | ((code == LAG_SLOW_BRAKE) & (seen < x))
-                x, mean = advance_actuator(x, seen, dhi if hi else dlo, ghi if hi else glo)
-                g, l_, e = _move(g, l_, e, mean, d, plant)
+                g, l_, e = _move(g, l_, e, mean, dcol[b, c], plant)
                 gap[b, c], vl[b, c], ve[b, c] = g, l_, e
                 acc[b, c] = hold_at_standstill(x, e)
                 l_now = g - crit_h * e
