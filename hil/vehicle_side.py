@@ -135,17 +135,24 @@ class VehicleSide:
         msg = self._encode(name, signals, t)
         if self._corrupt is not None and self._corrupt(msg):
             self.corrupted += 1
+        if not self._put(self.bus, name, msg, t):
+            return None
+        if self._log is not None:
+            self._log(msg)
+        return msg
+
+    def _put(self, bus: can.BusABC, name: str, msg: can.Message, t: float) -> bool:
+        """Send one encoded frame of `name` on `bus`, counting it; False (counted, `on_tx_error` told)
+        if the bus refused it. Every car side's send goes through here, whichever bus it uses."""
         try:
-            self.bus.send(msg)
+            bus.send(msg)
         except (can.CanError, OSError) as exc:
             self.tx_errors += 1
             if self._on_tx_error is not None:
                 self._on_tx_error(t, exc)
-            return None
+            return False
         self.sent[name] += 1
-        if self._log is not None:
-            self._log(msg)
-        return msg
+        return True
 
     def send_raw(self, msg: can.Message) -> None:
         """A frame as it is (fuzzing, malformed input): not encoded, not counted as the car's."""

@@ -130,14 +130,8 @@ class ToyotaVehicleSide(VehicleSide):
         bus, bus_no = self._bus_of[name]
         if bus_no != PT_BUS:
             self._radar_last[msg.arbitration_id] = bytes(msg.data)
-        try:
-            bus.send(msg)
-        except (can.CanError, OSError) as exc:
-            self.tx_errors += 1
-            if self._on_tx_error is not None:
-                self._on_tx_error(t, exc)
+        if not self._put(bus, name, msg, t):
             return None
-        self.sent[name] += 1
         if self._log_frame is not None:
             msg.channel, msg.is_rx = bus_no, True
             self._log_frame(msg)
