@@ -40,7 +40,7 @@ from fs_ecu.model.fallback_bound import Lattice, lookup
 Floats = Sequence[float] | np.ndarray
 Ints = Sequence[int] | np.ndarray
 
-__all__ = ["DecisionData", "decision_data", "candidate_box", "decide", "box_count", "cell_range",
+__all__ = ["DecisionData", "decision_data", "candidate_box", "motion_box", "decide", "box_count", "cell_range",
            "DECIDE_FS", "DECIDE_FB", "DECIDE_OUTSIDE", "BIT_FS", "BIT_W", "BIT_F"]
 
 DECIDE_FS, DECIDE_FB, DECIDE_OUTSIDE = 0, 1, 2
@@ -107,6 +107,13 @@ def decision_data(axes: tuple, mask: np.ndarray, u_min: float, u_max: float, d_m
 def candidate_box(mg: float, mr: float, me: float, d: DecisionData) -> tuple:
     """Box of true states (g_lo, g_hi, r_lo, r_hi, e_lo, e_hi) consistent with a measurement."""
     umin, umax, dmin, dmax, ar, ae, ng, nr, ne, _, _, _, _, _, _, _, _, _, _, _, _ = d   # one unpack: cheapest read
+    return motion_box(mg, mr, me, umin, umax, dmin, dmax, ar, ae, ng, nr, ne)
+
+
+def motion_box(mg: float, mr: float, me: float, umin: float, umax: float, dmin: float, dmax: float, ar: float,
+               ae: float, ng: float, nr: float, ne: float) -> tuple:
+    """The measurement moved forwards by every motion possible in the radar's age `ar` and the ego
+    speed's age `ae` (accelerations in [umin, umax] and [dmin, dmax]), widened by the noise."""
     fall = umax - dmin
     e_lo = me - ne + umin * ae
     if e_lo < 0.0:
