@@ -67,6 +67,9 @@ import numpy as np
 
 from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, Mismatch, assumption_mismatches
 from fs_ecu.model.certified_rule import decide as _decide
+from fs_ecu.model.lag_certificate import LagCertificate
+from fs_ecu.model.lag_certified_rule import lag_decide as _lag_decide
+from fs_ecu.ecu.accel_estimate import DEFAULT_WINDOW_S, error_bound
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import (SafetyTable, TableError, blend_corners, blend_corners4, default_table_path, find_shipped_table,
                                 resolve_table)
@@ -248,7 +251,8 @@ class Guard:
 
     __slots__ = ("table", "fallback_table", "allow_unverified", "margin", "release", "state", "value",
                  "fallback_value", "_latched", "_lookup", "_fallback_lookup", "table_id", "has_table",
-                 "certificate", "known", "outside_certified", "certificate_mismatches", "ego_accel")
+                 "certificate", "known", "outside_certified", "certificate_mismatches", "ego_accel", "_lag",
+                 "accel_error")
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False,
                  fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True) -> None:
@@ -280,6 +284,14 @@ class Guard:
         self.certificate_mismatches: tuple[Mismatch, ...] = (
             tuple(assumption_mismatches(cert, config)) if cert is not None else ())
         self.certificate = None if self.certificate_mismatches else cert
+        # Behind the actuator the decision takes an upper bound of the actual acceleration: the
+        # speed slope (CarState.ego_accel) plus its error bound (fs_ecu.ecu.accel_estimate)
+        self._lag = isinstance(self.certificate, LagCertificate)
+        self.accel_error = math.inf
+        if self._lag:
+            veh, act = config.vehicle, config.vehicle.actuator_interval
+            jerk = (veh.u_max - veh.u_min) / act.tau_lo if act.tau_lo > 0.0 else math.inf
+            self.accel_error = error_bound(0.5 * config.ecu.ego_speed_resolution_mps, DEFAULT_WINDOW_S, jerk)
         self.known = False
         self.outside_certified = False
         self.ego_accel = math.nan       # the measured acceleration of the last evaluated state (4-D tables)
@@ -314,7 +326,10 @@ class Guard:
         if cert is not None:
             # the certificate decides on I = W u F, off the HJ grid too (F is grid-free): a state the
             # proof keeps by the fallback is braked for, certified, not handed back as unverified
-            d = _decide(gap, rel_speed, ego_speed, self.known, cert.data)
+            if isinstance(cert, LagCertificate):
+                d = _lag_decide(gap, rel_speed, ego_speed, ego_accel + self.accel_error, self.known, cert.data)
+            else:
+                d = _decide(gap, rel_speed, ego_speed, self.known, cert.data)
             if d == DECIDE_FS or d == DECIDE_FB:
                 self.known = True
                 self.outside_certified = False

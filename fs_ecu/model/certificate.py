@@ -25,7 +25,7 @@ import base64
 import math
 import zlib
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -34,6 +34,9 @@ from fs_ecu.model.certified_rule import (BIT_F, BIT_FS, BIT_W, DECIDE_FB, DECIDE
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.fallback_bound import NO_F, Lattice, lookup
 from fs_ecu.model.errors import FsEcuError
+
+if TYPE_CHECKING:
+    from fs_ecu.model.lag_certificate import LagCertificate
 
 __all__ = ["Certificate", "CertificateError", "decode_mask", "decode_lattice", "encode_lattice", "DECIDE_FS",
            "DECIDE_FB", "DECIDE_OUTSIDE", "BIT_FS", "BIT_W", "BIT_F", "Mismatch", "assumption_mismatches",
@@ -160,7 +163,7 @@ class Mismatch:
         return self.text
 
 
-def assumption_mismatches(cert: Certificate, config: EcuConfig) -> list[Mismatch]:
+def assumption_mismatches(cert: "Certificate | LagCertificate", config: EcuConfig) -> list[Mismatch]:
     """The certificate's assumptions that the loop `config` runs do not meet (empty: covered).
 
     Covered means: the command period equals T (another period is another sampled system: the
@@ -171,7 +174,8 @@ def assumption_mismatches(cert: Certificate, config: EcuConfig) -> list[Mismatch
     decel*(tau + guard.fallback_hold_s) at least the certified one (a lower fallback command is
     covered: the proof takes every command in [0, v_fb]; a higher one is not). The running values
     are derived with the same arithmetic as offline_reach.certify.params.CertifyParams.from_config,
-    so a certificate computed for this very profile meets them bit for bit.
+    so a certificate computed for this very profile meets them bit for bit. A certificate behind the
+    actuator also needs the running profile's lag interval and dead time inside its own.
     """
     ecu = config.ecu
     p = cert.meta["params"]
@@ -213,6 +217,12 @@ def assumption_mismatches(cert: Certificate, config: EcuConfig) -> list[Mismatch
                                 f"fallback offset decel*(tau + hold_s): running {fb.offset:.6g} m/s "
                                 f"(guard.fallback_hold_s {fb.hold_s:.6g} s) < certified {certified:.6g} m/s "
                                 f"(hold_s {float(rec['hold_s']):.6g} s): the fallback would command more"))
+    act = getattr(cert, "actuator", None)
+    if act is not None and not act.covers(config.vehicle.actuator_interval):
+        run_act = config.vehicle.actuator_interval
+        out.append(Mismatch("actuator", run_act.tau_hi, act.tau_hi,
+                            f"actuator: running {run_act.describe()} (vehicle.actuator) is not inside the "
+                            f"certified {act.describe()}"))
     return out
 
 

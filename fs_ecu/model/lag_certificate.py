@@ -66,6 +66,18 @@ class LagCertificate:
     def has_f(self) -> bool:
         return True
 
+    @property
+    def n_g(self) -> float:
+        return self.data.n_g
+
+    @property
+    def n_r(self) -> float:
+        return self.data.n_r
+
+    @property
+    def n_e(self) -> float:
+        return self.data.n_e
+
     def decide(self, mg: float, mr: float, me: float, known: bool, accel_hi: float | None = None) -> int:
         """DECIDE_FS / DECIDE_FB / DECIDE_OUTSIDE; accel_hi: an upper bound of the measured actual
         acceleration (None: u_max, nothing known)."""

@@ -39,6 +39,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from fs_ecu.model.fallback_bound import lead_gain
+
 __all__ = ["LagFallbackModel", "LagLattice", "lag_fallback_model", "lag_terms", "m_from_terms", "lag_point_bound",
            "lag_lookup", "accel_upper", "speed_upper", "travel_upper", "max_steps_for", "NO_LAG_F"]
 
@@ -165,22 +167,13 @@ def lag_terms(e0: float, a0: float, fm: LagFallbackModel, n_max: int) -> tuple:
     return ts, cs, -n            # the phase did not end within n_max steps: no proof (caller: no F)
 
 
-def _lead_gain(L0: float, t: float, d_min: float) -> float:
-    """Distance covered by the slowest admissible lead in time t (max(L0 + d_min s, 0) integrated)."""
-    if L0 <= 0.0:
-        return 0.0
-    if d_min < 0.0 and t >= L0 / (-d_min):
-        return L0 * L0 / (-2.0 * d_min)
-    return L0 * t + 0.5 * d_min * t * t
-
-
 def m_from_terms(L0: float, ts: np.ndarray, cs: np.ndarray, n: int, d_min: float) -> float:
     """m = B - g0 for a lead speed L0 from lag_terms' arrays (-inf when n <= 0: no proof)."""
     if n <= 0:
         return -math.inf
     best = math.inf
     for i in range(n):
-        v = _lead_gain(L0, ts[i], d_min) - cs[i]
+        v = lead_gain(L0, ts[i], d_min) - cs[i]
         if v < best:
             best = v
     return best

@@ -41,6 +41,7 @@ from fs_ecu.model.errors import FsEcuError
 from fs_ecu.model.actuator import INSTANT, ActuatorParams
 from fs_ecu.model.atomic import atomic_output
 from fs_ecu.model.certificate import Certificate, CertificateError
+from fs_ecu.model.lag_certificate import LagCertificate, is_lag_record
 from fs_ecu.model.config import EcuConfig, params_sha256
 
 __all__ = ["TableError", "SafetyTable", "REQUIRED_META", "default_table_path", "find_shipped_table", "resolve_table",
@@ -301,7 +302,7 @@ class SafetyTable:
                          else min(rel_speed, float(self.rel_speed[-1])))
         return gap, rel_speed
 
-    def certificate(self) -> Certificate | None:
+    def certificate(self) -> Certificate | LagCertificate | None:
         """The certified invariant set stored by ``fs-reach certify --write`` (None without one).
 
         Refused (TableError) when it is bound to another closed loop or grid: a certificate, like
@@ -313,7 +314,14 @@ class SafetyTable:
         if self._cert and self._cert[0] is blob:
             return self._cert[1]
         try:
-            cert = Certificate.from_table_meta(self.meta)
+            rec = self.meta.get("certificate")
+            cert: Certificate | LagCertificate | None
+            if isinstance(rec, Mapping) and is_lag_record(rec):
+                if self.ndim != 4:
+                    raise CertificateError("a certificate behind the actuator on a table without the accel axis")
+                cert = LagCertificate.from_record(rec, self.meta)
+            else:
+                cert = Certificate.from_table_meta(self.meta)
         except (CertificateError, KeyError, TypeError, ValueError) as exc:
             raise TableError(self.source, f"unusable certificate: {exc}") from None
         self._cert = (blob, cert)

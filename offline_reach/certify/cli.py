@@ -39,7 +39,7 @@ def _cmd_certify(a: argparse.Namespace) -> int:
     if a.write or a.output:
         out = a.output or table.source
         SafetyTable(run.table.gap, run.table.rel_speed, run.table.ego_speed, run.table.value, run.table.meta,
-                    source=str(out)).save(out)
+                    source=str(out), ego_accel=run.table.ego_accel).save(out)
         print(f"wrote {out}")
     return EXIT_OK
 

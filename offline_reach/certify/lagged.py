@@ -128,6 +128,17 @@ def _decision_data(cfg: EcuConfig, cp: CertifyParams, lat: LagLattice) -> LagDec
                            cp.e_rel, cp.e_ego, cp.T, act.tau_lo, act.tau_hi, act.dead_time_max, lat)
 
 
+def decision_for(cfg: EcuConfig, cp: CertifyParams, lead_max: float = 60.0, ego_max: float = 37.0) -> LagDecisionData:
+    """The grid-free decision for a profile's loop and actuator (F's lattice tabulated): what the guard
+    needs, without a table (the critical-lag sweep asks it for many intervals)."""
+    fm = lag_model_of(cfg, cp)
+    if fm.q_fb >= 0.0:
+        raise ValueError(f"the fallback does not provably brake behind this actuator: its request bound "
+                         f"{fm.q_fb:+.3f} m/s^2 is not below 0 (fallback offset {cfg.fallback().offset:g} m/s against "
+                         f"the speed's age and the period; raise guard.fallback_hold_s)")
+    return _decision_data(cfg, cp, tabulate(fm, lead_max, ego_max))
+
+
 @dataclass
 class LagCertifyResult:
     """The certificate behind the actuator: the lattice of F, the per-cell mask for figures, its record."""

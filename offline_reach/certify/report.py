@@ -17,8 +17,9 @@ import numpy as np
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable
 from offline_reach.certify.core import DECIDE_FB, DECIDE_FS, CertifyResult, attach_certificate, certify, config_of_table
+from offline_reach.certify.lagged import LagCertifyResult, attach_lag_certificate, certify_lagged
 
-__all__ = ["CertifyRun", "run_certify", "drive_shares", "DEFAULT_DATA_DIR"]
+__all__ = ["CertifyRun", "LagCertifyRun", "run_certify", "run_certify_lagged", "drive_shares", "DEFAULT_DATA_DIR"]
 
 #: The real drives, relative to the repository root (the shared checkout's data folder).
 DEFAULT_DATA_DIR = Path("..") / "shared" / "data"
@@ -66,13 +67,14 @@ def drive_shares(res: CertifyResult, table: SafetyTable, drives: Sequence[Any]) 
 
 
 def run_certify(table: SafetyTable, *, drives: Sequence[Any] = (), soundness_samples: int = 0,
-                soundness_states: int = 0, config: EcuConfig | None = None, **overrides: Any) -> CertifyRun:
+                soundness_states: int = 0, config: EcuConfig | None = None,
+                **overrides: Any) -> "CertifyRun | LagCertifyRun":
     """Certify `table` (overrides: latency_radar_s, latency_ego_s, e_gap, e_rel, e_ego), optionally
     record the soundness tests, measure coverage and the drives' shares, attach the certificate.
     config: whose run-time settings the assumptions come from (default: the table's profile)."""
-    if table.ndim != 3:
-        raise ValueError(f"{table.source}: the certificate covers the closed loop without the actuator; "
-                         f"this table has {table.ndim} axes (ego_accel)")
+    if table.ndim == 4:
+        return run_certify_lagged(table, drives=drives, soundness_states=soundness_states, config=config,
+                                  **overrides)
     res = certify(table, config=config, **overrides)
     if soundness_samples or soundness_states:
         from offline_reach.certify.check import record_soundness
@@ -83,3 +85,63 @@ def run_certify(table: SafetyTable, *, drives: Sequence[Any] = (), soundness_sam
     if shares is not None:
         res.meta["drives"] = shares
     return CertifyRun(res, attach_certificate(table, res), cov, shares)
+
+
+@dataclass
+class LagCertifyRun:
+    """`fs-reach certify` on a 4-D table: the certificate behind the actuator and its figures."""
+
+    result: LagCertifyResult
+    table: SafetyTable
+    coverage: dict[str, float]
+    drives: dict[str, Any] | None
+
+    def lines(self) -> list[str]:
+        m, c = self.result.meta, self.coverage
+        act = m["actuator"]
+        out = [f"certified {self.result.shape} cells behind the actuator (tau_a in [{act['tau_lo']:g}, "
+               f"{act['tau_hi']:g}] s, dead time <= {act['dead_time_max']:g} s) in {m['wall_s']['total']:.2f} s "
+               f"(T {m['T']:g} s, ages radar {m['latency_radar_s']:g} s / ego {m['latency_ego_s']:g} s, errors "
+               + ", ".join(f"{k} {v:g}" for k, v in m["error_bounds"].items())
+               + f"; the fallback requests <= {m['fallback_request_bound']:.3f} m/s^2)",
+               f"W covers {c['in_W']:.1%} of the HJ safe set (ego >= 1 m/s, {c['hj_cells']} cells); "
+               f"FS allowed on {c['fs_allowed']:.1%}; W outside the HJ set {c['W_outside_hj']:.1%}"]
+        if self.drives is not None:
+            d = self.drives
+            out.append(f"real drives: {d['states']} states with a lead, {d['in_W']:.1%} certified whatever the "
+                       f"actual acceleration (FS {d['fs']:.1%}, fallback only {d['fallback_only']:.1%})")
+        st = m.get("soundness_tests")
+        if st:
+            cl = st["closed_loop"]
+            out.append(f"soundness: closed loop {cl['states']} states x {cl['horizon_s']:g} s, lag plays in the "
+                       f"interval, dead time at its bound: {cl['criterion_violations']} violations, "
+                       f"{cl['flagged_periods']} periods flagged outside")
+        return out
+
+
+def lag_drive_shares(res: LagCertifyResult, drives: Sequence[Any]) -> dict[str, Any]:
+    """Shares of the drives' states with a lead by certified decision (entry rule, acceleration unknown)."""
+    g = np.concatenate([d.gap for d in drives])
+    r = np.concatenate([d.rel_speed for d in drives])
+    e = np.concatenate([d.ego_speed for d in drives])
+    top = float(res.data.u_max)
+    dec = np.array([res.decide(a, b, c, top, False) for a, b, c in zip(g, r, e)])
+    n = max(len(g), 1)
+    return {"states": int(len(g)), "drives": [d.name for d in drives], "fs": float((dec == DECIDE_FS).sum() / n),
+            "fallback_only": float((dec == DECIDE_FB).sum() / n), "in_W": float((dec != 2).sum() / n),
+            "accel": "unknown (u_max)"}
+
+
+def run_certify_lagged(table: SafetyTable, *, drives: Sequence[Any] = (), soundness_states: int = 0,
+                       config: EcuConfig | None = None, **overrides: Any) -> LagCertifyRun:
+    """The 4-D table's certificate behind its actuator, its figures and the closed-loop check."""
+    from offline_reach.certify.lag_sim import check_lagged
+    res = certify_lagged(table, config=config, **overrides)
+    if soundness_states:
+        res.meta["soundness_tests"] = {"closed_loop": check_lagged(res, n=soundness_states, horizon_s=60.0)}
+    cov = res.coverage(table)
+    res.meta["coverage"] = cov
+    shares = lag_drive_shares(res, drives) if drives else None
+    if shares is not None:
+        res.meta["drives"] = shares
+    return LagCertifyRun(res, attach_lag_certificate(table, res), cov, shares)

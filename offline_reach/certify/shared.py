@@ -42,7 +42,6 @@ from fs_ecu.model.lag_fallback_bound import (
     speed_upper,
     travel_upper,
 )
-from fs_ecu.model.lag_fallback_bound import _lead_gain as _lag_lead_gain
 from fs_ecu.model.fallback_bound import (
     FallbackModel,
     Lattice,
@@ -87,7 +86,7 @@ def _drop_stale_caches() -> None:
 _drop_stale_caches()
 for _f in (fallback_model, ego_delta, ego_delta_integral, lead_gain, max_periods_for, envelope, m_from_envelope, point_bound,
            lookup, candidate_box, cell_range, box_count, decide, motion_box, accel_upper, speed_upper, travel_upper,
-           _lag_lead_gain, lag_terms, m_from_terms, max_steps_for, lag_point_bound, lag_lookup, lag_candidate,
+           lag_terms, m_from_terms, max_steps_for, lag_point_bound, lag_lookup, lag_candidate,
            lookahead_box, lag_decide):
     register_jitable(_f)
 
