@@ -112,8 +112,9 @@ def test_the_ecu_decides_as_the_compiled_rule(certified, tmp_path: Path) -> None
     for _ in range(3000):
         g, r, e, a = rng.uniform(-5, 170), rng.uniform(-22, 16), rng.uniform(0, 36), rng.uniform(-6, 4)
         known = bool(rng.random() < 0.5)
-        d = cert.decide(g, r, e, known, a)
-        assert d == res.decide(g, r, e, a, known)
+        v = rng.uniform(0, 40) if rng.random() < 0.8 else math.nan
+        d = cert.decide(g, r, e, known, a, v)
+        assert d == res.decide(g, r, e, a, known, v)
         seen.add(d)
     assert seen == {0, 1, 2}
 
@@ -125,8 +126,12 @@ def test_the_guard_uses_it_and_sets_it_aside_for_a_slower_car(certified, tmp_pat
     cfg = load_config("paper_lag")
     guard = Guard(cfg, stored, fallback_table=None)
     assert guard.certificate_use == "used" and 0.5 < guard.accel_error < 2.0
-    guard.evaluate(120.0, 0.0, 20.0, True, 0.0)
+    guard.evaluate(120.0, 0.0, 20.0, True, 0.0, 20.0)
     assert guard.known and not guard.outside_certified
+    # close behind a lead: F holds by braking only if the car is not already pulling hard
+    states = {guard.evaluate(gap, -2.0, 20.0, True, a, 22.0) for gap in (14.0, 18.0, 24.0, 30.0, 40.0)
+              for a in (-2.0, 0.0, 2.0)}
+    assert len(states) >= 2
     slower = replace(cfg, vehicle=replace(cfg.vehicle, actuator=ActuatorParams(0.2, 1.0, 0.1)))
     with pytest.raises(Exception, match="actuator"):
         Guard(slower, stored, fallback_table=None)          # the table's own interval already refuses it

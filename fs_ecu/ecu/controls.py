@@ -179,7 +179,9 @@ class Controls:
             else:
                 u, region = follower_stopper(gap, rel, ego, self.controller)
             acc = cs.ego_accel
-            gstate = guard.evaluate(gap, rel, ego, cs.lead_valid, _NAN if acc is None else acc)
+            # a target law (a maneuver) may command anything: the certificate then bounds no request
+            gstate = guard.evaluate(gap, rel, ego, cs.lead_valid, _NAN if acc is None else acc,
+                                    u if self.target_law is None else _NAN)
             if gstate is _OVERRIDE:
                 u = fallback_brake(gap, rel, ego, self.fallback)[0]
                 region = 0

@@ -304,10 +304,12 @@ class Guard:
         return "set aside" if self.certificate_mismatches else "none"
 
     def evaluate(self, gap: float, rel_speed: float, ego_speed: float, lead_valid: bool,
-                 ego_accel: float = math.nan) -> GuardState:
+                 ego_accel: float = math.nan, v_nominal: float = math.nan) -> GuardState:
         """Guard state for one valid input state; also sets ``self.value`` (NaN if unknown).
 
-        `ego_accel`: the measured actual acceleration, read by a 4-D table (NaN: unknown, UNVERIFIED)."""
+        `ego_accel`: the measured actual acceleration, read by a 4-D table (NaN: unknown, UNVERIFIED).
+        `v_nominal`: the command NOMINAL would send (a certificate behind the actuator bounds its
+        request by it; NaN: not known, any request)."""
         self.ego_accel = ego_accel
         if not lead_valid:
             self.value = math.inf
@@ -327,7 +329,8 @@ class Guard:
             # the certificate decides on I = W u F, off the HJ grid too (F is grid-free): a state the
             # proof keeps by the fallback is braked for, certified, not handed back as unverified
             if isinstance(cert, LagCertificate):
-                d = _lag_decide(gap, rel_speed, ego_speed, ego_accel + self.accel_error, self.known, cert.data)
+                d = _lag_decide(gap, rel_speed, ego_speed, ego_accel + self.accel_error, v_nominal, self.known,
+                                cert.data)
             else:
                 d = _decide(gap, rel_speed, ego_speed, self.known, cert.data)
             if d == DECIDE_FS or d == DECIDE_FB:

@@ -10,6 +10,7 @@ three lattice reads.
 from __future__ import annotations
 
 import base64
+import math
 import zlib
 from dataclasses import dataclass
 from typing import Any, Mapping
@@ -59,7 +60,8 @@ class LagCertificate:
         data = LagDecisionData(float(veh["u_min"]), float(veh["u_max"]), float(dist["d_min"]), float(dist["d_max"]),
                                float(p["latency_radar_s"]), float(p["latency_ego_s"]), float(p["e_gap"]),
                                float(p["e_rel"]), float(p["e_ego"]), float(p["T"]), act.tau_lo, act.tau_hi,
-                               act.dead_time_max, decode_lag_lattice(cert["lag_fallback_bound"]))
+                               act.dead_time_max, float(veh["tau"]),
+                               decode_lag_lattice(cert["lag_fallback_bound"]))
         return cls(cmeta, data, act)
 
     @property
@@ -78,11 +80,12 @@ class LagCertificate:
     def n_e(self) -> float:
         return self.data.n_e
 
-    def decide(self, mg: float, mr: float, me: float, known: bool, accel_hi: float | None = None) -> int:
+    def decide(self, mg: float, mr: float, me: float, known: bool, accel_hi: float | None = None,
+               v_fs: float = math.nan) -> int:
         """DECIDE_FS / DECIDE_FB / DECIDE_OUTSIDE; accel_hi: an upper bound of the measured actual
-        acceleration (None: u_max, nothing known)."""
+        acceleration (None: u_max, nothing known); v_fs: the command FS would send (NaN: any)."""
         a = self.data.u_max if accel_hi is None else accel_hi
-        return lag_decide(mg, mr, me, a, known, self.data)
+        return lag_decide(mg, mr, me, a, v_fs, known, self.data)
 
     def candidate_box(self, mg: float, mr: float, me: float) -> tuple:
         return lag_candidate(mg, mr, me, self.data.u_max, self.data)[:6]

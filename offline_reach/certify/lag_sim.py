@@ -99,12 +99,13 @@ def _run(z: np.ndarray, loop: LagLoop, p: np.ndarray, m: np.ndarray, shape: np.n
         if me < 0.0:
             me = 0.0
         a_hi = ha[(step - ke) % H] if accel_known else umax
-        dec = lag_decide(mg, mr, me, a_hi, known, d)
+        v_fs = fs_command(mg, mr, me, p)
+        dec = lag_decide(mg, mr, me, a_hi, v_fs, known, d)
         if dec == DECIDE_OUTSIDE:
             flagged += 1
         known = dec != DECIDE_OUTSIDE
         if dec == DECIDE_FS:
-            target = fs_command(mg, mr, me, p)
+            target = v_fs
             fs_periods += 1
         else:
             target = fallback_law(me, off)

@@ -4,7 +4,8 @@ The certificate is F behind the actuator (:mod:`fs_ecu.model.lag_fallback_bound`
 lattice over (lead, ego, accel), and the decision that reads it (:mod:`fs_ecu.model.lag_certified_rule`);
 both are the ECU's own functions, compiled here (``offline_reach.certify.shared``). The per-cell mask
 on the table's 4-D cells is what the figures count (coverage of the HJ safe set, show): bit2 the whole
-cell lies in F, bit0 one period of any request from anywhere in the cell ends in F (FS allowed), bit1
+cell lies in F, bit0 one period of any request from anywhere in the cell ends in F (FS allowed
+whatever FS commands: a lower bound of where the rule, which knows the command, allows it), bit1
 either (the cell is certified). The decision itself is grid-free.
 """
 
@@ -78,13 +79,13 @@ def _data_of(m: np.ndarray, shape: np.ndarray, origin: np.ndarray, sc: np.ndarra
     """The decision's data from plain arrays (a parallel kernel cannot take a tuple holding an array)."""
     lat = LagLattice(m, shape[0], shape[1], shape[2], origin[0], origin[1], origin[2], origin[3], origin[4])
     return LagDecisionData(sc[0], sc[1], sc[2], sc[3], sc[4], sc[5], sc[6], sc[7], sc[8], sc[9], sc[10], sc[11],
-                           sc[12], lat)
+                           sc[12], sc[13], lat)
 
 
 def _flat(d: LagDecisionData) -> tuple:
     f = d.f
     return (np.ascontiguousarray(f.m, dtype=np.float64), np.array([f.n_lead, f.n_ego, f.n_acc], dtype=np.int64),
-            np.array([f.L0, f.e0, f.a0, f.step, f.a_step]), np.array(d[:13], dtype=np.float64))
+            np.array([f.L0, f.e0, f.a0, f.step, f.a_step]), np.array(d[:14], dtype=np.float64))
 
 
 @njit(cache=True, parallel=True)
@@ -113,7 +114,7 @@ def _cell_mask(ga: np.ndarray, ra: np.ndarray, ea: np.ndarray, aa: np.ndarray, m
             if in_f and lag_lookup(ga[i], L_lo, e_b, aa[q + 1], lat, False) < 0.0:
                 in_f = False
             if fs:
-                g1, L1, e1, a1 = lookahead_box(ga[i], L_lo, e_b, aa[q + 1], d)
+                g1, L1, e1, a1 = lookahead_box(ga[i], L_lo, e_b, aa[q + 1], d.u_max, d)
                 if lag_lookup(g1, L1, e1, a1, lat, False) < 0.0:
                     fs = False
             if not (in_f or fs):
@@ -125,7 +126,7 @@ def _cell_mask(ga: np.ndarray, ra: np.ndarray, ea: np.ndarray, aa: np.ndarray, m
 def _decision_data(cfg: EcuConfig, cp: CertifyParams, lat: LagLattice) -> LagDecisionData:
     v, dist, act = cfg.vehicle, cfg.disturbance, cfg.vehicle.actuator_interval
     return LagDecisionData(v.u_min, v.u_max, dist.d_min, dist.d_max, cp.latency_radar_s, cp.latency_ego_s, cp.e_gap,
-                           cp.e_rel, cp.e_ego, cp.T, act.tau_lo, act.tau_hi, act.dead_time_max, lat)
+                           cp.e_rel, cp.e_ego, cp.T, act.tau_lo, act.tau_hi, act.dead_time_max, v.tau, lat)
 
 
 def decision_for(cfg: EcuConfig, cp: CertifyParams, lead_max: float = 60.0, ego_max: float = 37.0) -> LagDecisionData:
@@ -155,10 +156,12 @@ class LagCertifyResult:
     def shape(self) -> tuple[int, ...]:
         return tuple(int(n) for n in self.mask.shape)
 
-    def decide(self, gap_meas: float, rel_meas: float, ego_meas: float, accel_meas_hi: float, known: bool) -> int:
-        """The ECU's rule (fs_ecu.model.lag_certified_rule.lag_decide), compiled."""
+    def decide(self, gap_meas: float, rel_meas: float, ego_meas: float, accel_meas_hi: float, known: bool,
+               v_fs: float = math.nan) -> int:
+        """The ECU's rule (fs_ecu.model.lag_certified_rule.lag_decide), compiled; v_fs: the command FS
+        would send (NaN: not known, any request)."""
         return int(lag_decide_jit(float(gap_meas), float(rel_meas), float(ego_meas), float(accel_meas_hi),
-                                  bool(known), self.data))
+                                  float(v_fs), bool(known), self.data))
 
     def summary(self) -> dict[str, Any]:
         m = self.mask

@@ -125,7 +125,10 @@ def lag_drive_shares(res: LagCertifyResult, drives: Sequence[Any]) -> dict[str, 
     r = np.concatenate([d.rel_speed for d in drives])
     e = np.concatenate([d.ego_speed for d in drives])
     top = float(res.data.u_max)
-    dec = np.array([res.decide(a, b, c, top, False) for a, b, c in zip(g, r, e)])
+    from offline_reach.certify.critical_lag import nominal_commands
+    assert res.config is not None
+    v = nominal_commands(res.config, np.stack([g, r, e], axis=1))
+    dec = np.array([res.decide(a, b, c, top, False, w) for a, b, c, w in zip(g, r, e, v)])
     n = max(len(g), 1)
     return {"states": int(len(g)), "drives": [d.name for d in drives], "fs": float((dec == DECIDE_FS).sum() / n),
             "fallback_only": float((dec == DECIDE_FB).sum() / n), "in_W": float((dec != 2).sum() / n),

@@ -29,7 +29,7 @@ from fs_ecu.model.certified_rule import (
     decide,
     motion_box,
 )
-from fs_ecu.model.lag_certified_rule import LagDecisionData, lag_candidate, lag_decide, lookahead_box
+from fs_ecu.model.lag_certified_rule import LagDecisionData, fs_request_bound, lag_candidate, lag_decide, lookahead_box
 from fs_ecu.model.lag_fallback_bound import (
     LagFallbackModel,
     LagLattice,
@@ -87,7 +87,7 @@ _drop_stale_caches()
 for _f in (fallback_model, ego_delta, ego_delta_integral, lead_gain, max_periods_for, envelope, m_from_envelope, point_bound,
            lookup, candidate_box, cell_range, box_count, decide, motion_box, accel_upper, speed_upper, travel_upper,
            lag_terms, m_from_terms, max_steps_for, lag_point_bound, lag_lookup, lag_candidate,
-           lookahead_box, lag_decide):
+           fs_request_bound, lookahead_box, lag_decide):
     register_jitable(_f)
 
 #: The same functions as compiled entry points for Python callers (arrays in, bit-for-bit the ECU's).

@@ -44,6 +44,7 @@ class Drive:
     rel_speed: np.ndarray
     ego_speed: np.ndarray
     rows_total: int
+    ego_accel: np.ndarray | None = None     # the recorded acceleration (m/s^2), when the file has it
 
     @property
     def n(self) -> int:
@@ -60,7 +61,8 @@ def load_drive(path: str | Path) -> Drive:
     except DriveError as exc:
         raise DataError(str(exc)) from None
     lead = drive.has_lead
-    return Drive(path.name, drive.gap[lead], drive.rel_speed[lead], drive.ego_speed[lead], int(drive.t.size))
+    accel = drive.ego_accel[lead] if drive.ego_accel is not None else None
+    return Drive(path.name, drive.gap[lead], drive.rel_speed[lead], drive.ego_speed[lead], int(drive.t.size), accel)
 
 
 def load_dataset(folder: str | Path) -> list[Drive]:
