@@ -66,6 +66,11 @@ def rav4_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_the_chain_maneuvers_identify_profile(rav4_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    _identified_profile(rav4_log, tmp_path, capsys)
+
+
+def _identified_profile(rav4_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> tuple[Path, dict]:
+    """maneuvers -> log -> identify -> a profile with the fitted block: (its path, the block)."""
     report = rav4_log.parent / "report"
     assert {"start_from_stop.png", "brake_step_4.png", "gas_step_1.png", "report.md"} <= {p.name for p in report.iterdir()}
     text = (report / "report.md").read_text()
@@ -84,6 +89,43 @@ def test_the_chain_maneuvers_identify_profile(rav4_log: Path, tmp_path: Path, ca
     interval = load_config(str(path)).vehicle.actuator
     assert interval.tau_lo <= 0.4 <= interval.tau_hi and 0.1 <= interval.dead_time_max
     assert interval.tau_hi - interval.tau_lo <= 0.1     # a measurement, not a blanket
+    return path, block
+
+
+@pytest.mark.slow
+def test_the_chain_goes_on_to_a_certificate_and_a_replay_of_the_same_car(
+        rav4_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture, shared_data: Path) -> None:
+    """... -> a 4-D table for the fitted interval (a small grid: 41 x 21 x 21 x 7, 6 s) -> `fs-reach
+    certify` -> a replay of a real drive with the same car (lag 0.4 s, dead time 0.1 s): the
+    certificate used, 0 collisions, and every OUTSIDE_CERTIFIED episode an entry (a new start)."""
+    path, block = _identified_profile(rav4_log, tmp_path, capsys)
+    build = tmp_path / "identified_table.yaml"
+    build.write_text(yaml.safe_dump({
+        "name": "rav4_identified", "profile": RAV4, "actuator": block,
+        "grid": {"gap": [0.0, 160.0, 41], "rel_speed": [-20.0, 15.0, 21], "ego_speed": [0.0, 35.0, 21],
+                 "ego_accel": [-3.0, 1.5, 7]},
+        "horizon_s": 6.0}))
+    from offline_reach.cli import main as fs_reach_main
+    from offline_reach.tables.build import BuildSettings, build_table
+    table = tmp_path / "identified.npz"
+    assert build_table(build, table, BuildSettings(verify_samples=500, samples_per_round=500, certify=False),
+                       quiet=True).written
+    capsys.readouterr()
+    assert fs_reach_main(["certify", str(table), "--write", "--soundness-states", "300", "--data"]) == 0
+    out = capsys.readouterr().out
+    assert "0 violations, 0 periods flagged outside" in out, out
+    setup = resolve_ecu(str(path), str(table))
+    assert setup.table is not None and "certificate used" in setup.table_note
+    from hil.drives import load_drive
+    from hil.harness import run_replay
+    from hil.metrics import replay_metrics
+    from hil.vehicles.toyota_rav4_tss2.lag import outside_episodes
+    drive = load_drive(str(shared_data / "rav4_drive_2020-07-26_1hz.csv"))
+    res = run_replay(drive, setup, ReplayOptions(vehicle=RAV4, lag_s=0.4, dead_time_s=0.1))
+    m = replay_metrics(res, drive)
+    assert m["collisions"] == 0 and m["engaged_share"] > 0.5, m
+    entries, from_certified = outside_episodes(res.trace)
+    assert from_certified == 0, (entries, from_certified)
 
 
 def test_the_maneuvers_log_passes_pandas_toyota_safety(rav4_log: Path) -> None:

@@ -368,10 +368,18 @@ def simulate_min_target(loop: ClosedLoop, gap0: Any, rel0: Any, ego0: Any, adver
 
 
 def _actuator_of(actuator: ActuatorParams, dt: float) -> Any:
-    """The kernels' Actuator record: the exact step's factors at both ends, the dead time in steps."""
+    """The kernels' Actuator record: the exact step's factors at both ends, the dead time in steps.
+
+    A dead-time bound that is not a whole number of steps (an identified 0.11 s against a 0.025 s
+    step) is played rounded up: a longer delay than the bound, so the check is the stricter one."""
     from offline_reach.sim.kernels import Actuator
     lo, hi = actuator_factors(actuator.tau_lo, dt), actuator_factors(actuator.tau_hi, dt)
-    return Actuator(lo[0], lo[1], hi[0], hi[1], delay_steps(actuator.dead_time_max, dt))
+    theta = actuator.dead_time_max
+    try:
+        steps = delay_steps(theta, dt)
+    except ValueError:
+        steps = int(math.ceil(theta / dt - 1e-9))
+    return Actuator(lo[0], lo[1], hi[0], hi[1], steps)
 
 
 def _lagged_numpy(loop: ClosedLoop, g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, a0: np.ndarray,

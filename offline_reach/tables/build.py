@@ -185,9 +185,7 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, settings: Bui
         verification = {k: v for k, v in rep.to_dict().items() if k not in ("false_safe_examples", "table")}
         steps["verify"] = rep.wall_s
 
-    if certify and table.ndim > 3:
-        tell(f"{TAG} certify: skipped (the certificate covers the closed loop without the actuator)")
-    elif certify and (verification is None or verification["passed"]):
+    if certify and (verification is None or verification["passed"]):
         table = _certified(table, tell, cfg.ecu)
 
     meta = dict(table.meta)
