@@ -101,8 +101,8 @@ def _freeze() -> None:
     gc.freeze()
 
 
-def bench_processing(n: int) -> dict[str, float]:
-    cfg = load_config("paper")
+def bench_processing(n: int, profile: str = "paper") -> dict[str, float]:
+    cfg = load_config(profile)
     table = _table(cfg)
     car = FsVehicleSide(_NullBus())
     frames = [(car.radar_frame(g, r, 1, 0.0), car.ego_frame(e, 0.0)) for g, r, e in _inputs(n)]
@@ -158,6 +158,7 @@ def bench_processing(n: int) -> dict[str, float]:
     us = {k: np.array(v[warm:]) / 1e3 for k, v in
           (("ours", ours), ("ours_cpu", ours_cpu), ("bare", bare), ("bare_cpu", bare_cpu))}
     res: dict = {"cycles": len(us["ours"]), "engaged_fraction": engaged / n, "table": table.source,
+                 "certificate": node.controls.guard.certificate_use,
                  "_samples_us": {"ours": us["ours"], "ours_cpu": us["ours_cpu"]}}
     for k, v in us.items():
         res[f"{k}_median_us"] = float(np.median(v))
@@ -383,6 +384,9 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="short run (smoke test)")
     ap.add_argument("--json", metavar="PATH", help="also write the figures as JSON")
     ap.add_argument("--no-rt", action="store_true", help="skip the SCHED_FIFO jitter run")
+    ap.add_argument("--profile", default="paper",
+                    help="the fs_ecu vehicle's profile for the processing latency (paper_lag: its 4-D table and "
+                         "the certificate behind the actuator)")
     args = ap.parse_args()
     n = 5000 if args.quick else 30000
     secs = 2.0 if args.quick else 10.0
@@ -398,7 +402,9 @@ def main() -> int:
     total = 1 + 2 * len(modes)
     print(f"[1/{total}] processing latency over {n} cycles (2 frames in, controller, guard, 2 frames out) ...",
           flush=True)
-    proc = bench_processing(n)
+    proc = bench_processing(n, args.profile)
+    cert = proc.get("certificate")
+    print(f"      profile {args.profile}, certificate {cert}")
     print(f"      table: {proc['table']}; engaged in {100 * proc['engaged_fraction']:.0f}% of the cycles")
     for label, key in (("wall clock (perf_counter)", ""), ("CPU time (thread_time)  ", "_cpu")):
         p99 = proc[f"ours{key}_p99_us"]
