@@ -160,3 +160,37 @@ def test_the_kernel_steps_the_car_with_the_models_actuator_functions() -> None:
     assert law.advance_actuator.py_func is model_actuator.advance_actuator
     assert law.hold_at_standstill.py_func is model_actuator.hold_at_standstill
     assert kernels.advance_actuator is law.advance_actuator and kernels.hold_at_standstill is law.hold_at_standstill
+
+
+def test_branched_columns_are_the_columns_advanced_from_t0_bit_for_bit() -> None:
+    # columns sharing a schedule prefix (the lure leads until their switch, the alternating lag for
+    # its first second) start from their parent's state: every result is the unbranched one, exactly
+    from offline_reach.sim.kernels import (Branches, Feedback4, Plant, branch_plan, command_of,
+                                           lagged_min_target_kernel)
+    from offline_reach.sim.simulate import GradientAdversary, _actuator_of
+    cfg = load_config("paper")
+    table = _wavy_table4("paper", LAG)
+    advs = default_adversaries(cfg.disturbance, 5.0)
+    dt, n_steps = 0.02, 250
+    times = np.arange(n_steps) * dt
+    d_sched = np.ascontiguousarray(np.stack([a.schedule(times) for a in advs], axis=1))
+    plays = default_lag_plays(LAG)
+    lag_sched = np.ascontiguousarray(np.stack([p.codes(times) for p in plays], axis=1))
+    grad = GradientAdversary(table, cfg.disturbance)
+    fb = Feedback4(1, *(np.ascontiguousarray(x, dtype=np.float64) for x in grad.axes),
+                   np.ascontiguousarray(grad.dv_drel), grad.d_min, grad.d_max)
+    law, cmd = command_of(cfg.controller)
+    v = cfg.vehicle
+    plant = Plant(float(v.tau), float(v.u_min), float(v.u_max), False, float(cfg.criterion.h), dt, 1)
+    act = _actuator_of(LAG, dt)
+    g, r, e, a = _states(100, 5)
+    n_col = (len(advs) + 1) * len(plays)
+    plan = branch_plan(d_sched, lag_sched, 1)
+    assert sorted(plan.column) == list(range(n_col)) and np.all(np.diff(plan.start) >= 0)
+    assert (plan.start > 0).sum() >= n_col // 2          # most columns branch off another
+    every = Branches(np.arange(n_col), np.zeros(n_col, np.int64), np.full(n_col, -1, np.int64))
+    out_plan, out_every = np.empty((n_col, g.size)), np.empty((n_col, g.size))
+    lagged_min_target_kernel(g, r, e, a, d_sched, lag_sched, fb, law, cmd, plant, act, plan, out_plan)
+    lagged_min_target_kernel(g, r, e, a, d_sched, lag_sched, fb, law, cmd, plant, act, every, out_every)
+    assert np.array_equal(out_plan, out_every)
+    assert np.ptp(out_every) > 10.0

@@ -39,7 +39,7 @@ if TYPE_CHECKING:
     from offline_reach.sim.simulate import ClosedLoop, GradientAdversary
 
 __all__ = ["min_target_kernel", "lagged_min_target_kernel", "run_compiled", "run_compiled_lagged", "Command",
-           "Plant", "Feedback", "Feedback4", "Actuator", "LAG_LO", "LAG_HI", "LAG_SLOW_BRAKE"]
+           "Plant", "Feedback", "Feedback4", "Actuator", "Branches", "branch_plan", "LAG_LO", "LAG_HI", "LAG_SLOW_BRAKE"]
 
 #: samples per kernel call: progress is reported between calls (~0.1-1 s each)
 CALL_SAMPLES = 8192
@@ -321,35 +321,99 @@ def _grad_d4(gap: float, rel: float, ego: float, acc: float, fb: Feedback4) -> f
     return fb.d_max if out < 0.0 else fb.d_min
 
 
+class Branches(NamedTuple):
+    """The columns of the loop with the actuator in the order they are advanced (slots), and where each
+    one branches off another (:func:`branch_plan`).
+
+    Many (lead, lag play) columns play the same schedule for a while (every "lure" lead is at d_max
+    until its switch, the alternating lag is tau_lo for its first second): such a column is not
+    advanced until its schedule departs from an earlier one's, then starts from that column's state
+    (copied whole: the same arithmetic on the same numbers, so every result is bit for bit the one
+    of a column advanced from t = 0). Slots are sorted by their start step: the columns advanced at
+    step s are slots 0 .. n_active(s) - 1.
+    """
+
+    column: np.ndarray    # slot -> column (lead * n_lag + play)
+    start: np.ndarray     # slot -> first step it is advanced itself (nondecreasing; 0 for a root)
+    parent: np.ndarray    # slot -> slot it copies at its start step (-1 for a root)
+
+
+def branch_plan(d_sched: np.ndarray, lag_sched: np.ndarray, n_fb: int) -> Branches:
+    """The Branches of the columns: open-loop leads (d_sched's columns) then n_fb grad-V leads, each with
+    every lag play (lag_sched's columns; a feedback play, code LAG_SLOW_BRAKE, has its own signature).
+
+    A column copies the earlier column that shares its longest prefix of (lead schedule, lag code),
+    taken back along that column's own branches until one started strictly before the copy (so the
+    parent's state at the copy is its own, advanced through the shared prefix).
+    """
+    n_steps, n_open = d_sched.shape
+    n_lag = lag_sched.shape[1]
+    n_col = (n_open + n_fb) * n_lag
+    # per column: its lead's d each step (NaN for the feedback lead: equal only to itself, by the flag)
+    leads = np.concatenate([d_sched, np.full((n_steps, n_fb), np.nan)], axis=1)
+    fb = np.arange(n_open + n_fb) >= n_open
+    start = np.zeros(n_col, np.int64)
+    parent = np.full(n_col, -1, np.int64)
+    for c in range(n_col):
+        lc, pc = divmod(c, n_lag)
+        best, best_len = -1, 0
+        for q in range(c):
+            lq, pq = divmod(q, n_lag)
+            if fb[lq] != fb[lc]:
+                continue
+            same = lag_sched[:, pq] == lag_sched[:, pc]
+            if not fb[lc]:
+                same &= leads[:, lq] == leads[:, lc]
+            elif lq != lc:
+                continue            # two feedback leads: the same rule, but not assumed the same lead
+            n_same = n_steps if same.all() else int(np.argmin(same))
+            if n_same > best_len:
+                best, best_len = q, n_same
+        while best >= 0 and best_len > 0 and start[best] >= best_len:
+            best = int(parent[best])   # that column is still its parent's copy then: go back along it
+        if best >= 0 and best_len > 0:
+            start[c], parent[c] = min(best_len, n_steps), best
+    order = np.argsort(start, kind="stable")
+    slot_of = np.empty(n_col, np.int64)
+    slot_of[order] = np.arange(n_col)
+    par = np.where(parent[order] >= 0, slot_of[np.maximum(parent[order], 0)], -1)
+    return Branches(order.astype(np.int64), start[order].astype(np.int64), par.astype(np.int64))
+
+
 @law_jit(error_model="numpy")
 def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, a0: np.ndarray,
                   d_sched: np.ndarray, lag_sched: np.ndarray, fb: Feedback4, law: FsLaw, cmd: Command,
-                  plant: Plant, act: Actuator, out: np.ndarray) -> None:
+                  plant: Plant, act: Actuator, br: Branches, out: np.ndarray) -> None:
     """Samples n0..n1-1 under every (lead adversary, lag play), the actuator's state a in the loop.
 
     Per step: the command (sampled every k_hold steps), the request it makes (the velocity law),
     the request the actuator sees (the delay line: the dead time), the lag's exact step
     (the model's advance_actuator) with tau_a as the play chooses, the motion with the step's mean
     acceleration, and the standstill rule (the model's hold_at_standstill). The delay line starts
-    filled with the request at t = 0. Column of (lead a, play p): a * n_lag + p. The open-loop
-    columns of a sample run in one straight-line loop (selects only, so LLVM can vectorise it),
-    the feedback columns in another.
+    filled with the request at t = 0. Column of (lead a, play p): a * n_lag + p. A column whose
+    schedule is an earlier one's so far is not advanced until it departs (`br`, :class:`Branches`);
+    the columns advanced run in one straight-line loop (selects only, so LLVM can vectorise it),
+    the grad-V leads' accelerations filled first.
     """
     n_open = d_sched.shape[1]
-    n_adv = n_open + fb.n_fb
     n_lag = lag_sched.shape[1]
-    n_col = n_adv * n_lag
-    n_oc = n_open * n_lag
+    n_col = br.column.size
     nb = n1 - n0
     crit_h, k_hold, nd = plant.crit_h, plant.k_hold, act.n_delay
     nbuf = nd if nd > 0 else 1
     delayed = nd > 0
     dlo, glo, dhi, ghi = act.decay_lo, act.gain_lo, act.decay_hi, act.gain_hi
-    lead_of = np.empty(n_col, np.int64)
+    lead_of = np.empty(n_col, np.int64)     # per slot: its open-loop lead's column in d_sched (0: grad-V's)
     play_of = np.empty(n_col, np.int64)
+    fb_slots = np.empty(n_col, np.int64)
+    n_fbs = 0
     for c in range(n_col):
-        lead_of[c] = c // n_lag
-        play_of[c] = c % n_lag
+        lead = br.column[c] // n_lag
+        play_of[c] = br.column[c] % n_lag
+        lead_of[c] = lead if lead < n_open else 0
+        if lead >= n_open:
+            fb_slots[n_fbs] = c
+            n_fbs += 1
     gap = np.empty((nb, n_col))
     ve = np.empty((nb, n_col))
     vl = np.empty((nb, n_col))
@@ -358,7 +422,7 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
     v_cmd = np.zeros((nb, n_col))
     line = np.empty((nb, nbuf, n_col))
     codes = np.empty(n_col, np.int8)
-    dcol = np.empty((nb, n_col))     # each column's lead acceleration in the current step
+    dcol = np.empty((nb, n_col))     # each slot's lead acceleration in the current step
     for b in range(nb):
         n = n0 + b
         req0 = _request(_command(g0[n], r0[n], e0[n], law, cmd), e0[n], plant)
@@ -370,21 +434,33 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
             lmin[b, c] = g0[n] - crit_h * e0[n]
             for q in range(nbuf):
                 line[b, q, c] = req0
+    n_active = 0
     for s in range(d_sched.shape[0]):
         sample = s % k_hold == 0
         slot = s % nbuf
-        for c in range(n_col):
+        while n_active < n_col and br.start[n_active] <= s:    # columns departing now: their parent's state
+            c, p = n_active, br.parent[n_active]
+            if p >= 0:
+                for b in range(nb):
+                    gap[b, c], ve[b, c], vl[b, c], acc[b, c] = gap[b, p], ve[b, p], vl[b, p], acc[b, p]
+                    lmin[b, c], v_cmd[b, c] = lmin[b, p], v_cmd[b, p]
+                    for q in range(nbuf):
+                        line[b, q, c] = line[b, q, p]
+            n_active += 1
+        for c in range(n_active):
             codes[c] = lag_sched[s, play_of[c]]
-        # each column's lead acceleration for this step: the open-loop leads' from the schedule, the
-        # grad-V lead's from the state at the step's start; then one straight-line body for every column
-        for b in range(nb):
-            for c in range(n_oc):
+        # each slot's lead acceleration for this step: the open-loop leads' from the schedule, the
+        # grad-V lead's from the state at the step's start; then one straight-line body for every slot
+        for b in range(nb if n_open else 0):
+            for c in range(n_active):
                 dcol[b, c] = d_sched[s, lead_of[c]]
-        for b in range(nb if fb.n_fb else 0):
-            for c in range(n_oc, n_col):
-                dcol[b, c] = _grad_d4(gap[b, c], vl[b, c] - ve[b, c], ve[b, c], acc[b, c], fb)
+        for i in range(n_fbs):
+            c = fb_slots[i]
+            if c < n_active:
+                for b in range(nb):
+                    dcol[b, c] = _grad_d4(gap[b, c], vl[b, c] - ve[b, c], ve[b, c], acc[b, c], fb)
         for b in range(nb):
-            for c in range(n_col if fb.n_fb else n_oc):
+            for c in range(n_active):
                 g, l_, e, x = gap[b, c], vl[b, c], ve[b, c], acc[b, c]
                 vc = _command(g, l_ - e, e, law, cmd)
                 vc = vc if sample else v_cmd[b, c]
@@ -401,20 +477,25 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
                 acc[b, c] = hold_at_standstill(x, e)
                 l_now = g - crit_h * e
                 lmin[b, c] = l_now if l_now < lmin[b, c] else lmin[b, c]
+    while n_active < n_col:      # columns that never departed (a duplicate schedule): their parent's result
+        p = br.parent[n_active]
+        for b in range(nb):
+            lmin[b, n_active] = lmin[b, p]
+        n_active += 1
     for b in range(nb):
         for c in range(n_col):
-            out[c, n0 + b] = lmin[b, c]
+            out[br.column[c], n0 + b] = lmin[b, c]
 
 
 @law_jit(parallel=True, error_model="numpy")
 def lagged_min_target_kernel(g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, a0: np.ndarray,
                              d_sched: np.ndarray, lag_sched: np.ndarray, fb: Feedback4, law: FsLaw,
-                             cmd: Command, plant: Plant, act: Actuator, out: np.ndarray) -> None:
+                             cmd: Command, plant: Plant, act: Actuator, br: Branches, out: np.ndarray) -> None:
     """out[a * n_lag + p, n] = min over the steps of l(z) for sample n, lead adversary a, lag play p."""
     n_blocks = (g0.size + BLOCK - 1) // BLOCK
     for b in prange(n_blocks):
         n1 = min(g0.size, (b + 1) * BLOCK)
-        _lagged_block(b * BLOCK, n1, g0, r0, e0, a0, d_sched, lag_sched, fb, law, cmd, plant, act, out)
+        _lagged_block(b * BLOCK, n1, g0, r0, e0, a0, d_sched, lag_sched, fb, law, cmd, plant, act, br, out)
 
 
 def run_compiled_lagged(loop: "ClosedLoop", g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, a0: np.ndarray,
@@ -440,11 +521,12 @@ def run_compiled_lagged(loop: "ClosedLoop", g0: np.ndarray, r0: np.ndarray, e0: 
     rows = (d_sched.shape[1] + feedback.n_fb) * n_lag
     kern = np.empty((rows, n))
     step = max(1, CALL_SAMPLES // max(1, n_lag))
+    br = branch_plan(d_sched, lag_sched, feedback.n_fb)
     for c0 in range(0, n, step):
         c1 = min(n, c0 + step)
         part = np.empty((rows, c1 - c0))
         lagged_min_target_kernel(g0[c0:c1], r0[c0:c1], e0[c0:c1], a0[c0:c1], d_sched, lag_sched, feedback, law,
-                                 cmd, plant, act, part)
+                                 cmd, plant, act, br, part)
         kern[:, c0:c1] = part
         if progress is not None:
             progress(c1 / max(n, 1), f"sim {c1}/{n}")

@@ -16,6 +16,9 @@ min_t l(z(t)) of the true V(z), so the table is tightened in two steps:
    dt value) and raised to 1.5x the largest error seen there if that is
    larger. (`refine=True` instead re-simulates at dt every node with
    V_hj > S_screen - `screen_delta`: more precise, about twice the time.)
+   A 4-D table (the loop with the actuator) is screened at dt itself
+   (`lagged_screen_dt`): there a coarser step moves min l by metres (its
+   feedback plays switch on other instants), so S_node is the dt simulation.
 2. **Between nodes.** Multilinear interpolation of correct node values can
    still exceed the truth inside a cell where V is convex or kinked (a
    convex kink: the controller switching inside the cell). Every node is
@@ -51,7 +54,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Sequence
 
 import numpy as np
@@ -90,6 +93,10 @@ class TightenSettings:
     far_band: float = 1.0         # m, |V| below this is left as it is
     seed: int = TIGHTEN_SEED
     chunk: int = 2000
+    #: s, the screen's step on a table with the actuator (4-D): dt itself, so the screen is the dt
+    #: simulation (no step bound). Off dt the loop with the actuator moves by metres (the grad-V lead
+    #: and the slow-brake lag are feedback on the state, and their switches fall on other instants).
+    lagged_screen_dt: float = 0.01
 
     def to_meta(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in ("dt", "screen_dt", "screen_delta", "refine", "screen_error",
@@ -215,6 +222,9 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
     """
     t0 = time.monotonic()
     s = settings
+    if table.ndim == 4:
+        s = replace(s, screen_dt=s.lagged_screen_dt)
+    exact = math.isclose(s.screen_dt, s.dt, rel_tol=1e-12, abs_tol=0.0)   # the screen is the dt simulation
     loop = ClosedLoop.from_meta(table.meta)
     T = float(table.meta["horizon_s"])
     if not (math.isfinite(T) and T > 0):
@@ -224,7 +234,7 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
     n_nodes = v_hj.size
     # progress work units: the screening pass costs ~screen_dt/dt of a dt pass
     n_screen = max(1, int(n_nodes * s.dt / s.screen_dt))
-    total = n_screen + n_nodes // 2 + s.rounds * s.samples_per_round  # refined after the screen
+    total = n_screen + (0 if exact else n_nodes // 2) + s.rounds * s.samples_per_round  # refined after the screen
 
     def sub(offset: int, size: int) -> ProgressFn | None:
         if progress is None:
@@ -237,7 +247,12 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
     advs = tightening_adversaries(loop, T, table)
     screen = _simulate(loop, nodes, advs, T, s.screen_dt, s.chunk, engine, sub(0, n_screen))
     s_screen = screen.worst.reshape(v_hj.shape)
-    if s.refine:
+    if exact:
+        # Every node simulated at dt: S_node is the dt simulation itself, nothing to bound or refine.
+        s_node = s_screen
+        cand = np.ones(v_hj.shape, bool)
+        screen_err_max, screen_bound, delta = 0.0, 0.0, None
+    elif s.refine:
         # Nodes re-simulated with dt: V_hj within delta of the screened bound. If the
         # screen's step error (measured on those nodes) exceeds delta / 2, delta is
         # widened to 2x the largest error seen and the newly included nodes are
@@ -311,7 +326,7 @@ def tighten_table(table: SafetyTable, settings: TightenSettings = TightenSetting
     margin = margin_now()
     current = replace_value(table, v1 - margin)
     rounds = []
-    done = n_screen + int(cand.sum())
+    done = n_screen + (0 if exact else int(cand.sum()))
     total = done + s.rounds * s.samples_per_round
     for rnd in range(s.rounds):
         rng = np.random.default_rng(s.seed + rnd)
