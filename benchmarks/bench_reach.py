@@ -4,8 +4,9 @@
     python benchmarks/bench_reach.py --refinement [--plot docs/figures/reach_refinement.png]
                                                      # grid-refinement study vs the both-brake closed form
     python benchmarks/bench_reach.py --quick         # 41^3 instead of 61^3, no default-grid solve, coarse 4-D
-    python benchmarks/bench_reach.py --build-4d [--quick] [--out DIR]
-                                                     # the whole 4-D build (solve + tighten + verify)
+    python benchmarks/bench_reach.py --build-4d [--quick] [--out DIR] [--write-docs]
+                                                     # the whole 4-D build (solve + tighten + verify); its
+                                                     # figures to DIR as JSON, the docs' table from them
     python benchmarks/bench_reach.py --only-4d [--quick]
                                                      # just the 4-D solve (paper_lagged: the actuator model)
     python benchmarks/bench_reach.py --build [--out bench_out/build] [--before-frac 0.05 | --before-full]
@@ -43,11 +44,13 @@ the load average is printed before and after.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -125,26 +128,102 @@ def four_d(args: argparse.Namespace) -> None:
         print("[peer] the hj_reachability peer runs the 3-D problems only (benchmarks/hj_peer.py)")
 
 
+BEGIN_4D, END_4D = "<!-- bench_reach_4d:begin -->", "<!-- bench_reach_4d:end -->"
+DOC_4D = ROOT / "docs" / "offline_reach_solver.md"
+
+
+class _LoadSampler:
+    """The 1-minute load average every 10 s while a build runs (the machine is shared: its range goes in the row)."""
+
+    def __init__(self) -> None:
+        self.samples = [os.getloadavg()[0]]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.wait(10.0):
+            self.samples.append(os.getloadavg()[0])
+
+    def stop(self) -> tuple[float, float]:
+        self._stop.set()
+        self._thread.join()
+        self.samples.append(os.getloadavg()[0])
+        return min(self.samples), max(self.samples)
+
+
 def build_4d(args: argparse.Namespace) -> None:
     """fs-reach build paper_lagged (solve + tighten + far edges + verify, 100,000 samples), the 4-D table
-    to --out; at the shipped grid, or 31x21x21x11 with --quick. Prints each step's wall and CPU time."""
+    to --out; at the shipped grid, or 31x21x21x11 with --quick. Prints each step's wall and CPU time and
+    writes the figures to --out as JSON (--write-docs: the docs' 4-D build table from every such record there)."""
     from offline_reach.tables.build import BuildSettings, build_table
     lagged = load_reach_config("paper_lagged")
     if args.quick:
         lagged = _with_n(lagged, (31, 21, 21, 11))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"paper_lagged_{'x'.join(map(str, lagged.grid.n))}.npz"
-    print(f"4-D build: paper_lagged {'x'.join(map(str, lagged.grid.n))} -> {path}  ({_load()})")
+    grid = "x".join(map(str, lagged.grid.n))
+    path = out / f"paper_lagged_{grid}.npz"
+    print(f"4-D build: paper_lagged {grid} -> {path}  ({_load()})")
+    load = _LoadSampler()
     w0, c0 = time.perf_counter(), time.process_time()
     res = build_table(lagged, path, BuildSettings(certify=False), quiet=True, say=print)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    load_lo, load_hi = load.stop()
     steps = ", ".join(f"{k} {v:.1f} s" for k, v in res.steps_wall_s.items())
     ver = res.verification or {}
-    print(f"[ours] 4-D build {'x'.join(map(str, lagged.grid.n))}: {wall:.1f} s wall, {cpu:.1f} CPU-s ({steps}); "
+    print(f"[ours] 4-D build {grid}: {wall:.1f} s wall, {cpu:.1f} CPU-s ({steps}); "
           f"verification {'PASS' if res.passed else 'FAIL'} (excess {ver.get('excess_max', float('nan')):+.3f} m, "
           f"{ver.get('n_false_safe', '?')} false-safe, {len(ver.get('adversaries', []))} lead x lag plays); "
           f"written={res.written}  ({_load()})")
+    snd = res.table.meta.get("soundness", {})
+    record = {
+        "grid": grid, "points": int(res.table.value.size), "date": datetime.date.today().isoformat(),
+        "cores": os.cpu_count(), "load_min": round(load_lo, 1), "load_max": round(load_hi, 1),
+        "steps_wall_s": {k: round(v, 1) for k, v in res.steps_wall_s.items()},
+        "wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "passed": res.passed,
+        "excess_max_m": ver.get("excess_max"), "false_safe": ver.get("n_false_safe"),
+        "samples": ver.get("n_samples"), "conservatism": ver.get("conservatism"),
+        "screen_dt_s": snd.get("settings", {}).get("screen_dt"), "screen_bound_m": snd.get("screen_bound_used_m"),
+        "nodes_lowered": snd.get("nodes_lowered"), "hj_safe_nodes_made_unsafe": snd.get("hj_safe_nodes_made_unsafe"),
+        "safe_share_hj": snd.get("safe_share_hj"), "safe_share_table": float(np.mean(res.table.value > 0)),
+        "size_mb": round(path.stat().st_size / 1e6, 2) if res.written else None,
+    }
+    (out / f"paper_lagged_{grid}.json").write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    if args.write_docs:
+        write_4d_docs(out)
+
+
+def _row_4d(r: dict) -> str:
+    st = r["steps_wall_s"]
+    ver = (f"{'PASS' if r['passed'] else 'FAIL'}: excess {r['excess_max_m']:+.3f} m, {r['false_safe']} false-safe "
+           f"of {r['samples']:,}, conservatism {100 * r['conservatism']:.1f} %")
+    return (f"| {r['grid']} | {r['load_min']:.1f}-{r['load_max']:.1f} | {st.get('solve', 0):.1f} s | "
+            f"{st.get('tighten', 0):.1f} s | {st.get('verify', 0):.1f} s | **{r['wall_s']:.1f} s** ({r['cpu_s']:.0f} CPU-s) | "
+            f"{r['screen_dt_s']:g} s / {r['screen_bound_m']:.2f} m | {r['nodes_lowered']:,} of {r['points']:,} | "
+            f"{r['hj_safe_nodes_made_unsafe']:,} | {100 * r['safe_share_hj']:.1f} % -> **{100 * r['safe_share_table']:.1f} %** | "
+            f"{ver} |")
+
+
+def write_4d_docs(out: Path) -> None:
+    """Replace the 4-D build table between the bench_reach_4d markers of docs/offline_reach_solver.md with
+    the records in `out` (one row per grid, smallest first)."""
+    records = sorted((json.loads(p.read_text(encoding="utf-8")) for p in out.glob("paper_lagged_*.json")),
+                     key=lambda r: r["points"])
+    text = DOC_4D.read_text(encoding="utf-8")
+    a, b = text.find(BEGIN_4D), text.find(END_4D)
+    if a < 0 or b < a or not records:
+        print(f"warning: {DOC_4D.name} has no {BEGIN_4D} ... {END_4D} markers or {out} no records; not changed")
+        return
+    head = ("| grid | load | solve | tighten | verify | **build, wall** | node screen: step / bound | nodes lowered | "
+            "HJ-safe nodes made unsafe | safe share (nodes): HJ -> table | verification (100,000 + 10,000 samples) |\n"
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    dates = sorted({r["date"] for r in records})
+    block = (f"{BEGIN_4D}\n`python benchmarks/bench_reach.py --build-4d [--quick] --write-docs` ({', '.join(dates)}, "
+             f"{records[-1]['cores']} shared cores, the load average's range during each build in its row):\n\n"
+             f"{head}\n" + "\n".join(_row_4d(r) for r in records) + f"\n{END_4D}")
+    DOC_4D.write_text(text[:a] + block + text[b + len(END_4D):], encoding="utf-8")
+    print(f"wrote {DOC_4D.relative_to(ROOT)}")
 
 
 def timed(args: argparse.Namespace) -> None:
@@ -329,6 +408,8 @@ def main() -> None:
     ap.add_argument("--build-4d", action="store_true",
                     help="time fs-reach build paper_lagged (4-D: solve + tighten + verify; --quick: 31x21x21x11)")
     ap.add_argument("--out", default="bench_out/build", help="with --build/--build-4d: folder for the built tables")
+    ap.add_argument("--write-docs", action="store_true",
+                    help="with --build-4d: rewrite docs/offline_reach_solver.md's 4-D build table from the records in --out")
     ap.add_argument("--before-frac", type=float, default=0.05,
                     help="with --build: share of each stage's states the numpy run simulates (scaled up)")
     ap.add_argument("--before-full", action="store_true", help="with --build: the whole numpy run (~10 min)")

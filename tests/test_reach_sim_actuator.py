@@ -165,7 +165,7 @@ def test_the_kernel_steps_the_car_with_the_models_actuator_functions() -> None:
 def test_branched_columns_are_the_columns_advanced_from_t0_bit_for_bit() -> None:
     # columns sharing a schedule prefix (the lure leads until their switch, the alternating lag for
     # its first second) start from their parent's state: every result is the unbranched one, exactly
-    from offline_reach.sim.kernels import (Branches, Feedback4, Plant, branch_plan, command_of,
+    from offline_reach.sim.kernels import (Branches, Feedback4, Plant, branch_plan, cell_signs, command_of,
                                            lagged_min_target_kernel)
     from offline_reach.sim.simulate import GradientAdversary, _actuator_of
     cfg = load_config("paper")
@@ -177,8 +177,9 @@ def test_branched_columns_are_the_columns_advanced_from_t0_bit_for_bit() -> None
     plays = default_lag_plays(LAG)
     lag_sched = np.ascontiguousarray(np.stack([p.codes(times) for p in plays], axis=1))
     grad = GradientAdversary(table, cfg.disturbance)
-    fb = Feedback4(1, *(np.ascontiguousarray(x, dtype=np.float64) for x in grad.axes),
-                   np.ascontiguousarray(grad.dv_drel), grad.d_min, grad.d_max)
+    dv = np.ascontiguousarray(grad.dv_drel)
+    fb = Feedback4(1, *(np.ascontiguousarray(x, dtype=np.float64) for x in grad.axes), dv, grad.d_min, grad.d_max,
+                   cell_signs(dv))
     law, cmd = command_of(cfg.controller)
     v = cfg.vehicle
     plant = Plant(float(v.tau), float(v.u_min), float(v.u_max), False, float(cfg.criterion.h), dt, 1)
@@ -194,3 +195,20 @@ def test_branched_columns_are_the_columns_advanced_from_t0_bit_for_bit() -> None
     lagged_min_target_kernel(g, r, e, a, d_sched, lag_sched, fb, law, cmd, plant, act, every, out_every)
     assert np.array_equal(out_plan, out_every)
     assert np.ptp(out_every) > 10.0
+
+
+def test_a_cells_sign_is_the_sign_of_the_multilinear_dv_anywhere_in_it() -> None:
+    # the grad-V lead skips the 16-corner sum in cells whose corners agree in sign: the sum's sign is theirs
+    from fs_ecu.model.table import multilinear
+    from offline_reach.sim.kernels import SIGN_MIXED, SIGN_NEG, SIGN_NONNEG, cell_signs
+    grad = np.gradient(_wavy_table4("paper", LAG).value.astype(np.float64), axis=1).astype(np.float32)
+    table = _wavy_table4("paper", LAG)
+    signs = cell_signs(grad)
+    assert {SIGN_NEG, SIGN_NONNEG, SIGN_MIXED} <= set(np.unique(signs))
+    rng = np.random.default_rng(9)
+    pts = [rng.uniform(a[0], a[-1], 20_000) for a in table.axes]
+    value = multilinear(table.axes, grad, *pts)
+    cell = tuple(np.clip(np.searchsorted(a, x, side="right") - 1, 0, a.size - 2) for a, x in zip(table.axes, pts))
+    s = signs[cell]
+    assert np.all(value[s == SIGN_NEG] < 0) and np.all(value[s == SIGN_NONNEG] >= 0)
+    assert (s == SIGN_MIXED).any() and (value[s == SIGN_MIXED] < 0).any() and (value[s == SIGN_MIXED] > 0).any()

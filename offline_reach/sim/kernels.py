@@ -23,6 +23,7 @@ is the one offline_reach.solver.kernels selects (workqueue: sleeps, does not spi
 
 from __future__ import annotations
 
+import itertools
 from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
@@ -39,7 +40,7 @@ if TYPE_CHECKING:
     from offline_reach.sim.simulate import ClosedLoop, GradientAdversary
 
 __all__ = ["min_target_kernel", "lagged_min_target_kernel", "run_compiled", "run_compiled_lagged", "Command",
-           "Plant", "Feedback", "Feedback4", "Actuator", "Branches", "branch_plan", "LAG_LO", "LAG_HI", "LAG_SLOW_BRAKE"]
+           "Plant", "Feedback", "Feedback4", "Actuator", "Branches", "branch_plan", "cell_signs", "LAG_LO", "LAG_HI", "LAG_SLOW_BRAKE"]
 
 #: samples per kernel call: progress is reported between calls (~0.1-1 s each)
 CALL_SAMPLES = 8192
@@ -295,19 +296,75 @@ class Feedback4(NamedTuple):
     dv: np.ndarray        # dV/d(rel_speed) on the 4-D table's nodes
     d_min: float
     d_max: float
+    sign: np.ndarray      # per cell (int8): SIGN_NEG, SIGN_NONNEG or SIGN_MIXED, its 16 corners' dv (cell_signs)
 
 
-@njit(cache=True, error_model="numpy")
-def _grad_d4(gap: float, rel: float, ego: float, acc: float, fb: Feedback4) -> float:
-    """GradientAdversary.feedback on a 4-D table: the multilinear rule's 16 corners in its order."""
-    ax0, ax1, ax2, ax3, dv = fb.ax0, fb.ax1, fb.ax2, fb.ax3, fb.dv
+#: a cell's corners all have dV/d(rel) < 0 (the lead's answer is d_max anywhere in it), all >= 0 (d_min), or not
+SIGN_NONNEG, SIGN_NEG, SIGN_MIXED = 0, 1, 2
+
+
+def cell_signs(dv: np.ndarray) -> np.ndarray:
+    """Per cell of a 4-D grid: SIGN_NEG where its 16 corners' dv are all < 0, SIGN_NONNEG where all are >= 0,
+    else SIGN_MIXED (a NaN corner too).
+
+    Why: the grad-V lead only needs the sign of the multilinear dv, and inside a cell it is a sum of
+    the corners' dv times weights >= 0 (at least one > 0): all corners < 0 give a sum < 0 and all >= 0 a
+    sum >= 0, in floating point too. So the 16-corner sum, the lead's whole cost, is formed only in the
+    cells where dv changes sign; the lead is the same, bit for bit.
+    """
+    neg = np.ones(tuple(n - 1 for n in dv.shape), bool)
+    nonneg = neg.copy()
+    for bits in itertools.product((0, 1), repeat=dv.ndim):
+        corner = dv[tuple(slice(b, b + n - 1) for b, n in zip(bits, dv.shape))]
+        neg &= corner < 0
+        nonneg &= corner >= 0
+    return np.where(neg, SIGN_NEG, np.where(nonneg, SIGN_NONNEG, SIGN_MIXED)).astype(np.int8)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _cell_at(axis: np.ndarray, x: float, i: int) -> int:
+    """_cell's index of x (inside the axis), `i` a guess: kept when x is in its cell, else searched as _cell does.
+
+    Why: a trajectory stays in a cell for many steps, so the last step's index is nearly always right
+    and the check is two comparisons (no division, no conversion)."""
+    last = axis.size - 1
+    if 0 <= i < last and axis[i] <= x < axis[i + 1]:
+        return i
+    i = int((x - axis[0]) * (last / (axis[last] - axis[0])))
+    i = 0 if i < 0 else (last if i > last else i)
+    while i < last and axis[i + 1] <= x:
+        i += 1
+    while i >= 0 and axis[i] > x:
+        i -= 1
+    return 0 if i < 0 else (last - 1 if i > last - 1 else i)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _frac(axis: np.ndarray, x: float, i: int) -> float:
+    """_cell's clipped fraction of x in cell i."""
+    t = (x - axis[i]) / (axis[i + 1] - axis[i])
+    return 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _grad_d4(gap: float, rel: float, ego: float, acc: float, ax0: np.ndarray, ax1: np.ndarray, ax2: np.ndarray,
+             ax3: np.ndarray, dv: np.ndarray, signs: np.ndarray, d_min: float, d_max: float,
+             cells: np.ndarray, b: int, c: int) -> float:
+    """GradientAdversary.feedback on a 4-D table (Feedback4's arrays, taken out of it once per block): the
+    multilinear rule's 16 corners in its order, formed only in a cell whose corners' dv differ in sign.
+    cells[b, c] holds the trajectory's last cell (4 indices, updated here): the guess of _cell_at."""
     if not (ax0[0] <= gap <= ax0[-1] and ax1[0] <= rel <= ax1[-1] and ax2[0] <= ego <= ax2[-1]
             and ax3[0] <= acc <= ax3[-1]):
-        return fb.d_min
-    i, tx = _cell(ax0, gap)
-    j, ty = _cell(ax1, rel)
-    k, tz = _cell(ax2, ego)
-    m, tw = _cell(ax3, acc)
+        return d_min
+    i = _cell_at(ax0, gap, cells[b, c, 0])
+    j = _cell_at(ax1, rel, cells[b, c, 1])
+    k = _cell_at(ax2, ego, cells[b, c, 2])
+    m = _cell_at(ax3, acc, cells[b, c, 3])
+    cells[b, c, 0], cells[b, c, 1], cells[b, c, 2], cells[b, c, 3] = i, j, k, m
+    sign = signs[i, j, k, m]
+    if sign != SIGN_MIXED:
+        return d_max if sign == SIGN_NEG else d_min
+    tx, ty, tz, tw = _frac(ax0, gap, i), _frac(ax1, rel, j), _frac(ax2, ego, k), _frac(ax3, acc, m)
     out = 0.0
     for di in range(2):
         wx = tx if di else 1.0 - tx
@@ -318,7 +375,7 @@ def _grad_d4(gap: float, rel: float, ego: float, acc: float, fb: Feedback4) -> f
                 for dm in range(2):
                     ww = wz * (tw if dm else 1.0 - tw)
                     out += ww * np.float64(dv[i + di, j + dj, k + dk, m + dm])
-    return fb.d_max if out < 0.0 else fb.d_min
+    return d_max if out < 0.0 else d_min
 
 
 class Branches(NamedTuple):
@@ -403,6 +460,7 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
     nbuf = nd if nd > 0 else 1
     delayed = nd > 0
     dlo, glo, dhi, ghi = act.decay_lo, act.gain_lo, act.decay_hi, act.gain_hi
+    f0, f1, f2, f3, fdv, fsign, fd_min, fd_max = fb.ax0, fb.ax1, fb.ax2, fb.ax3, fb.dv, fb.sign, fb.d_min, fb.d_max
     lead_of = np.empty(n_col, np.int64)     # per slot: its open-loop lead's column in d_sched (0: grad-V's)
     play_of = np.empty(n_col, np.int64)
     fb_slots = np.empty(n_col, np.int64)
@@ -423,6 +481,7 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
     line = np.empty((nb, nbuf, n_col))
     codes = np.empty(n_col, np.int8)
     dcol = np.empty((nb, n_col))     # each slot's lead acceleration in the current step
+    last_cell = np.zeros((nb, max(n_fbs, 1), 4), np.int64)   # the grad-V trajectories' last cells (a guess only)
     for b in range(nb):
         n = n0 + b
         req0 = _request(_command(g0[n], r0[n], e0[n], law, cmd), e0[n], plant)
@@ -458,7 +517,8 @@ def _lagged_block(n0: int, n1: int, g0: np.ndarray, r0: np.ndarray, e0: np.ndarr
             c = fb_slots[i]
             if c < n_active:
                 for b in range(nb):
-                    dcol[b, c] = _grad_d4(gap[b, c], vl[b, c] - ve[b, c], ve[b, c], acc[b, c], fb)
+                    dcol[b, c] = _grad_d4(gap[b, c], vl[b, c] - ve[b, c], ve[b, c], acc[b, c], f0, f1, f2, f3, fdv,
+                                          fsign, fd_min, fd_max, last_cell, b, i)
         for b in range(nb):
             for c in range(n_active):
                 g, l_, e, x = gap[b, c], vl[b, c], ve[b, c], acc[b, c]
@@ -511,11 +571,12 @@ def run_compiled_lagged(loop: "ClosedLoop", g0: np.ndarray, r0: np.ndarray, e0: 
         if len(fb.axes) != 4:
             raise ValueError("the loop with the actuator reads the grad-V adversary from a 4-D table")
         ax = [np.ascontiguousarray(a, dtype=np.float64) for a in fb.axes]
-        feedback = Feedback4(1, ax[0], ax[1], ax[2], ax[3], np.ascontiguousarray(fb.dv_drel), float(fb.d_min),
-                             float(fb.d_max))
+        dv = np.ascontiguousarray(fb.dv_drel)
+        feedback = Feedback4(1, ax[0], ax[1], ax[2], ax[3], dv, float(fb.d_min), float(fb.d_max), cell_signs(dv))
     else:
         z = np.zeros(2)
-        feedback = Feedback4(0, z, z, z, z, np.zeros((2, 2, 2, 2), np.float32), 0.0, 0.0)
+        feedback = Feedback4(0, z, z, z, z, np.zeros((2, 2, 2, 2), np.float32), 0.0, 0.0,
+                             np.zeros((1, 1, 1, 1), np.int8))
     n_lag = lag_sched.shape[1]
     n = g0.size
     rows = (d_sched.shape[1] + feedback.n_fb) * n_lag
