@@ -57,3 +57,22 @@ def test_only_a_4d_table_is_checked_against_an_actuator() -> None:
     flat = SafetyTable.load(default_table_path("paper"))
     with pytest.raises(ValueError, match="only a 4-D table"):
         verify_table(flat, VerifySettings(n_samples=10, actuator=ActuatorParams(0.2, 0.6, 0.1)))
+
+
+def test_the_4d_node_screen_is_the_verifications_own_step(table: SafetyTable) -> None:
+    # with the actuator a coarser screen step moves min l by metres, so the nodes are simulated at dt
+    # itself: no step bound, and every node is at or below its own dt simulation
+    import numpy as np
+    from offline_reach.sim.simulate import ClosedLoop, simulate_min_target
+    from offline_reach.tables.tighten import tightening_adversaries
+    rec = table.meta["soundness"]
+    assert rec["settings"]["screen_dt"] == rec["settings"]["dt"] == 0.01
+    assert rec["screen_bound_used_m"] == 0.0 and rec["nodes_simulated_at_dt_share"] == 1.0
+    assert rec["hj_safe_nodes_made_unsafe"] < 0.05 * table.value.size
+    rng = np.random.default_rng(4)
+    pick = rng.choice(table.value.size, 300, replace=False)
+    nodes = [x.ravel()[pick] for x in np.meshgrid(*table.axes, indexing="ij")]
+    loop = ClosedLoop.from_meta(table.meta)
+    open_loop = [a for a in tightening_adversaries(loop, 4.0, table) if a.open_loop]   # a subset: min l only higher
+    sim = simulate_min_target(loop, *nodes[:3], open_loop, 4.0, dt=0.01, accel0=nodes[3])
+    assert np.all(table.value.ravel()[pick] <= sim.worst)
