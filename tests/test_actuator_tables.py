@@ -47,8 +47,9 @@ def test_a_3d_table_is_for_no_actuator_and_refused_for_a_lagged_profile() -> Non
     msg = str(exc.value)
     assert "tau_a in [0, 0] s, dead time <= 0 s" in msg and "tau_a in [0.2, 0.6] s, dead time <= 0.1 s" in msg
     assert "vehicle.actuator" in msg and "paper_lag" in msg
-    # no table is shipped for the lagged variant: 'default' finds none (the ECU runs unverified or not at all)
-    assert load_guard_table(LAGGED, "default") is None
+    # the lagged variant's 'default' is its own 4-D table (tests/test_shipped_4d_tables.py), not paper's
+    lagged = load_guard_table(LAGGED, "default")
+    assert lagged is not None and lagged.ndim == 4 and lagged.actuator == LAGGED.vehicle.actuator_interval
 
 
 def test_a_table_serves_every_profile_its_interval_covers(tmp_path: Path) -> None:

@@ -2,7 +2,7 @@
 # the ego's actual acceleration follows it through a first-order lag behind a dead time
 # (vehicle.actuator). Every other number is paper.yaml's (sources there). Its closed-loop hash is
 # paper's (the actuator is recorded apart, fs_ecu/model/table.py): paper's 3-D table does not cover
-# this interval and is refused for it; a table for it needs a solver with the actuator state.
+# this interval and is refused for it; its table is the 4-D one of reach config paper_lagged.
 name: paper_lag
 description: modified FollowerStopper, time-headway criterion, corrected vehicle model behind a lagged, delayed actuator
 controller:
@@ -37,7 +37,7 @@ ecu:
   max_jerk: 5.0               # m/s^3 bound on the change of that rise
   failsafe_decel: 2.0         # m/s^2 ramp of SPEED_CMD when disengaged (within the on-car -3.0 m/s^2 saturation)
 guard:
-  table: default              # the table shipped for this profile (fs_ecu/tables/paper_lag.npz; none is shipped yet)
+  table: default              # the 4-D table shipped for this profile (fs_ecu/tables/paper_lag.npz, reach config paper_lagged)
   margin: 0.0                 # m; NOMINAL needs V > margin
   hysteresis: 0.5             # m; leave OVERRIDE when V > margin + hysteresis
   fallback_table: default     # the fallback's own table, found among the shipped ones by its closed loop's hash

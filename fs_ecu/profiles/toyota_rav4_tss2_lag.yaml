@@ -3,7 +3,7 @@
 # first-order lag behind a dead time (vehicle.actuator). Every other number is toyota_rav4_tss2.yaml's
 # (sources there). Its closed-loop hash is that profile's (the actuator is recorded apart,
 # fs_ecu/model/table.py): the shipped 3-D table does not cover this interval and is refused for it;
-# a table for it needs a solver with the actuator state.
+# its table is the 4-D one of reach config toyota_rav4_tss2_lag.
 name: toyota_rav4_tss2_lag
 description: modified FollowerStopper on a Toyota RAV4 TSS2 via ACC_CONTROL, time-headway criterion, lagged and delayed actuator
 controller:
@@ -41,7 +41,7 @@ ecu:
   max_jerk: 5.0               # m/s^3 bound on the change of that rise (paper.yaml)
   failsafe_decel: 2.0         # m/s^2 ramp of v_cmd when disengaged (ACCEL_CMD is 0 then, the car's own cruise decides)
 guard:
-  table: default              # fs_ecu/tables/toyota_rav4_tss2_lag.npz (none is shipped yet)
+  table: default              # fs_ecu/tables/toyota_rav4_tss2_lag.npz (4-D, reach config toyota_rav4_tss2_lag)
   margin: 0.0                 # m; NOMINAL needs V > margin
   hysteresis: 0.5             # m; leave OVERRIDE when V > margin + hysteresis
   fallback_table: default     # the shipped fallback table of this loop whose actuator interval covers this one (found by hash)
