@@ -7,6 +7,7 @@
     python benchmarks/bench_reach.py --build-4d [--quick] [--out DIR] [--write-docs]
                                                      # the whole 4-D build (solve + tighten + verify); its
                                                      # figures to DIR as JSON, the docs' table from them
+                                                     # (--write-docs alone: from the records in DIR)
     python benchmarks/bench_reach.py --only-4d [--quick]
                                                      # just the 4-D solve (paper_lagged: the actuator model)
     python benchmarks/bench_reach.py --build [--out bench_out/build] [--before-frac 0.05 | --before-full]
@@ -194,11 +195,12 @@ def build_4d(args: argparse.Namespace) -> None:
         write_4d_docs(out)
 
 
-def _row_4d(r: dict) -> str:
+def _row_4d(r: dict, shipped: str) -> str:
     st = r["steps_wall_s"]
+    grid = f"**{r['grid']} (shipped grid)**" if r["grid"] == shipped else f"{r['grid']} (`--quick`)"
     ver = (f"{'PASS' if r['passed'] else 'FAIL'}: excess {r['excess_max_m']:+.3f} m, {r['false_safe']} false-safe "
            f"of {r['samples']:,}, conservatism {100 * r['conservatism']:.1f} %")
-    return (f"| {r['grid']} | {r['load_min']:.1f}-{r['load_max']:.1f} | {st.get('solve', 0):.1f} s | "
+    return (f"| {grid} | {r['load_min']:.1f}-{r['load_max']:.1f} | {st.get('solve', 0):.1f} s | "
             f"{st.get('tighten', 0):.1f} s | {st.get('verify', 0):.1f} s | **{r['wall_s']:.1f} s** ({r['cpu_s']:.0f} CPU-s) | "
             f"{r['screen_dt_s']:g} s / {r['screen_bound_m']:.2f} m | {r['nodes_lowered']:,} of {r['points']:,} | "
             f"{r['hj_safe_nodes_made_unsafe']:,} | {100 * r['safe_share_hj']:.1f} % -> **{100 * r['safe_share_table']:.1f} %** | "
@@ -219,9 +221,10 @@ def write_4d_docs(out: Path) -> None:
             "HJ-safe nodes made unsafe | safe share (nodes): HJ -> table | verification (100,000 + 10,000 samples) |\n"
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     dates = sorted({r["date"] for r in records})
+    shipped = "x".join(map(str, load_reach_config("paper_lagged").grid.n))
     block = (f"{BEGIN_4D}\n`python benchmarks/bench_reach.py --build-4d [--quick] --write-docs` ({', '.join(dates)}, "
              f"{records[-1]['cores']} shared cores, the load average's range during each build in its row):\n\n"
-             f"{head}\n" + "\n".join(_row_4d(r) for r in records) + f"\n{END_4D}")
+             f"{head}\n" + "\n".join(_row_4d(r, shipped) for r in records) + f"\n{END_4D}")
     DOC_4D.write_text(text[:a] + block + text[b + len(END_4D):], encoding="utf-8")
     print(f"wrote {DOC_4D.relative_to(ROOT)}")
 
@@ -409,7 +412,8 @@ def main() -> None:
                     help="time fs-reach build paper_lagged (4-D: solve + tighten + verify; --quick: 31x21x21x11)")
     ap.add_argument("--out", default="bench_out/build", help="with --build/--build-4d: folder for the built tables")
     ap.add_argument("--write-docs", action="store_true",
-                    help="with --build-4d: rewrite docs/offline_reach_solver.md's 4-D build table from the records in --out")
+                    help="rewrite docs/offline_reach_solver.md's 4-D build table from the records in --out "
+                         "(after --build-4d, or alone: from the records already there)")
     ap.add_argument("--before-frac", type=float, default=0.05,
                     help="with --build: share of each stage's states the numpy run simulates (scaled up)")
     ap.add_argument("--before-full", action="store_true", help="with --build: the whole numpy run (~10 min)")
@@ -418,6 +422,8 @@ def main() -> None:
         build_bench(args)
     elif args.build_4d:
         build_4d(args)
+    elif args.write_docs:
+        write_4d_docs(Path(args.out))
     elif args.refinement:
         refinement(args)
     elif args.only_4d:
