@@ -178,8 +178,8 @@ def test_branched_columns_are_the_columns_advanced_from_t0_bit_for_bit() -> None
     lag_sched = np.ascontiguousarray(np.stack([p.codes(times) for p in plays], axis=1))
     grad = GradientAdversary(table, cfg.disturbance)
     dv = np.ascontiguousarray(grad.dv_drel)
-    fb = Feedback4(1, *(np.ascontiguousarray(x, dtype=np.float64) for x in grad.axes), dv, grad.d_min, grad.d_max,
-                   cell_signs(dv))
+    ax = [np.ascontiguousarray(x, dtype=np.float64) for x in grad.axes]
+    fb = Feedback4(1, ax[0], ax[1], ax[2], ax[3], dv, grad.d_min, grad.d_max, cell_signs(dv))
     law, cmd = command_of(cfg.controller)
     v = cfg.vehicle
     plant = Plant(float(v.tau), float(v.u_min), float(v.u_max), False, float(cfg.criterion.h), dt, 1)

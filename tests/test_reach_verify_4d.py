@@ -74,5 +74,5 @@ def test_the_4d_node_screen_is_the_verifications_own_step(table: SafetyTable) ->
     nodes = [x.ravel()[pick] for x in np.meshgrid(*table.axes, indexing="ij")]
     loop = ClosedLoop.from_meta(table.meta)
     open_loop = [a for a in tightening_adversaries(loop, 4.0, table) if a.open_loop]   # a subset: min l only higher
-    sim = simulate_min_target(loop, *nodes[:3], open_loop, 4.0, dt=0.01, accel0=nodes[3])
+    sim = simulate_min_target(loop, nodes[0], nodes[1], nodes[2], open_loop, 4.0, dt=0.01, accel0=nodes[3])
     assert np.all(table.value.ravel()[pick] <= sim.worst)

@@ -46,6 +46,7 @@ def test_the_shipped_4d_table_passed_verification_on_the_loop_with_its_actuator(
 @pytest.mark.parametrize("profile", sorted(LAGGED))
 def test_the_guard_reads_the_actual_acceleration_from_it(profile: str) -> None:
     table = SafetyTable.load(default_table_path(profile))
+    assert table.ego_accel is not None
     look = fast_lookup(table)
     assert look(100.0, 0.0, 20.0, 0.0) > 0.0                       # far behind a lead at the same speed
     assert look(6.0, -8.0, 25.0, 0.0) < 0.0                        # close and closing fast
