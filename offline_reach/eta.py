@@ -13,8 +13,8 @@ __all__ = ["expected_seconds", "describe", "expected_line", "LAGGED_SAMPLE_COST"
 
 SAMPLE_STEPS_PER_S = 110_000 * 1_000 / 20.0   # samples x simulation steps per second (all adversaries, compiled)
 #: a sample of a 4-D table costs this many 3-D samples: 4 lag plays per lead adversary, each step
-#: 1.6x the step without the actuator (12 against 7.5 CPU-ns per trajectory-step, measured)
-LAGGED_SAMPLE_COST = 4 * 1.6
+#: 1.25x the step without the actuator (9.3 against 7.5 CPU-ns per trajectory-step, measured)
+LAGGED_SAMPLE_COST = 4 * 1.25
 
 
 def expected_seconds(n_samples: int, horizon_s: float, dt: float) -> float:

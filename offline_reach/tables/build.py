@@ -17,6 +17,7 @@ of solving.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -144,8 +145,10 @@ def build_table(config: str | Path | ReachConfig, out: str | Path, settings: Bui
     cfg = _load(config)
     tell(f"{TAG} {cfg.name}: grid {cfg.grid.n} over {cfg.grid.lo}..{cfg.grid.hi}, horizon {cfg.horizon_s} s, "
          f"{cfg.scheme}/{cfg.dissipation}")
-    expected = expected_line(TAG, cfg.horizon_s, verify_samples,
-                             (rounds or 1) * (samples_per_round or TightenSettings.samples_per_round) if tighten else 0,
+    tighten_samples = (rounds or 1) * (samples_per_round or TightenSettings.samples_per_round) if tighten else 0
+    if tighten and cfg.grid.ndim == 4:
+        tighten_samples += math.prod(cfg.grid.n)     # a 4-D table's every node is simulated at dt too
+    expected = expected_line(TAG, cfg.horizon_s, verify_samples, tighten_samples,
                              cost=LAGGED_SAMPLE_COST if cfg.grid.ndim == 4 else 1.0)
     if expected:
         tell(expected)
