@@ -149,9 +149,11 @@ def test_lag_plays_and_their_refusals() -> None:
     loop = dataclasses.replace(ClosedLoop.from_config(load_config("paper")), actuator=LAG)
     with pytest.raises(ValueError, match="accel0"):
         simulate_min_target(loop, [10.0], [0.0], [5.0], default_adversaries(loop.disturbance, 2.0), 2.0)
-    with pytest.raises(ValueError, match="whole number"):
-        simulate_min_target(dataclasses.replace(loop, actuator=ActuatorParams(0.2, 0.6, 0.015)), [10.0], [0.0],
-                            [5.0], default_adversaries(loop.disturbance, 2.0), 2.0, accel0=[0.0])
+    # a dead-time bound between two steps is played rounded up (the stricter check): 0.015 s as 0.02 s
+    advs = default_adversaries(loop.disturbance, 2.0)
+    odd, up = (simulate_min_target(dataclasses.replace(loop, actuator=ActuatorParams(0.2, 0.6, th)), [10.0], [-3.0],
+                                   [15.0], advs, 2.0, accel0=[0.0]).worst for th in (0.015, 0.02))
+    assert np.array_equal(odd, up)
 
 
 def test_the_kernel_steps_the_car_with_the_models_actuator_functions() -> None:

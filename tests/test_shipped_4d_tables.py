@@ -1,7 +1,7 @@
 """The shipped 4-D tables (fs_ecu/tables/paper_lag.npz, toyota_rav4_tss2_lag.npz): their lagged profiles find
 them by 'default', they hold for the profile's actuator interval, passed their verification on the loop with
-the actuator, were tightened from node simulations at the verification's own step, and the profiles without
-the actuator refuse them."""
+the actuator, were tightened from node simulations at the verification's own step, carry their certificate
+behind the actuator, and the profiles without the actuator refuse them."""
 
 from __future__ import annotations
 
@@ -25,7 +25,13 @@ def test_a_lagged_profile_finds_its_shipped_4d_table(profile: str) -> None:
     assert table.ego_accel is not None
     assert (table.ego_accel[0], table.ego_accel[-1]) == (cfg.vehicle.u_min, cfg.vehicle.u_max)
     assert table.value.shape == (61, 41, 41, 11)
-    assert "certificate" not in table.meta
+    # it carries its certificate behind the actuator, for its own interval, with the closed-loop check recorded
+    from fs_ecu.model.lag_certificate import LagCertificate
+    cert = table.certificate()
+    assert isinstance(cert, LagCertificate) and cert.actuator == cfg.vehicle.actuator_interval
+    loop = table.meta["certificate"]["meta"]["soundness_tests"]["closed_loop"]
+    assert loop["criterion_violations"] == 0 and loop["flagged_periods"] == 0 and loop["states"] >= 2000
+    assert table.meta["certificate"]["meta"]["coverage"]["in_W"] >= 0.9
 
 
 @pytest.mark.parametrize("profile", sorted(LAGGED))
