@@ -5,20 +5,23 @@ from __future__ import annotations
 import argparse
 import math
 
+import numpy as np
+
 from fs_ecu.cli_paths import check_figure_file
-from fs_ecu.model.table import TableError
+from fs_ecu.model.certificate import Certificate, decode_mask
+from fs_ecu.model.table import SafetyTable, TableError
 from offline_reach.data.cli import load_drives
 from offline_reach.cli_common import EXIT_OK, InputError, load_table
 
 
 def _cmd_show(a: argparse.Namespace) -> int:
-    import numpy as np
-
     from offline_reach.show.figure import SLICE_SPEEDS, accel_slice, save_figure
     check_figure_file(a.output, "-o")
     table = load_table(a.table)
+    layer = None
     if table.ndim == 4:
         try:
+            layer = lag_certificate_layer(table, a.accel)
             table = accel_slice(table, a.accel)
         except ValueError as exc:
             raise InputError(str(exc)) from None
@@ -32,7 +35,7 @@ def _cmd_show(a: argparse.Namespace) -> int:
         data = tuple(np.concatenate([getattr(d, k) for d in drives]) for k in ("gap", "rel_speed", "ego_speed"))
     # a certificate adds the W row; a table without one keeps the HJ figure (and says so)
     try:
-        cert = table.certificate()
+        cert = layer if layer is not None else table.certificate()
         why = "" if cert is not None else "the table has no certificate (fs-reach certify TABLE --write adds one)"
     except TableError as exc:
         cert, why = None, str(exc)
@@ -44,6 +47,22 @@ def _cmd_show(a: argparse.Namespace) -> int:
         print("W panels: slices of the certified invariant set at ego "
               + ", ".join(f"{e:g}" for e in SLICE_SPEEDS) + " m/s against the HJ boundary V = 0")
     return EXIT_OK
+
+
+def lag_certificate_layer(table: SafetyTable, accel: float) -> Certificate | None:
+    """The cells of a 4-D table's certificate behind the actuator whose accel interval holds `accel`, as a
+    3-D certificate for the W panels (None without one)."""
+    rec = table.meta.get("certificate")
+    if not isinstance(rec, dict) or "lag_fallback_bound" not in rec or table.ego_accel is None:
+        return None
+    mask = decode_mask(rec)
+    aa = table.ego_accel
+    q = int(np.clip(np.searchsorted(aa, accel, side="right") - 1, 0, aa.size - 2))
+    veh, dist = table.meta["vehicle"], table.meta["disturbance"]
+    return Certificate(tuple(float(x) for x in table.gap), tuple(float(x) for x in table.rel_speed),
+                       tuple(float(x) for x in table.ego_speed), np.ascontiguousarray(mask[..., q]),
+                       dict(rec["meta"]), float(veh["u_min"]), float(veh["u_max"]), float(dist["d_min"]),
+                       float(dist["d_max"]))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
