@@ -161,3 +161,15 @@ def test_fs_reach_certify_on_a_4d_table(table_path: Path, tmp_path: Path) -> Non
     assert "behind the actuator (tau_a in [0.2, 0.6] s, dead time <= 0.1 s)" in run.stdout
     assert "0 violations, 0 periods flagged outside" in run.stdout
     assert isinstance(SafetyTable.load(out).certificate(), LagCertificate)
+
+
+def test_show_draws_the_cells_at_the_views_acceleration(certified, tmp_path: Path) -> None:
+    from offline_reach.show.cli import lag_certificate_layer
+    table, res = certified
+    stored = attach_lag_certificate(table, res)
+    aa = stored.ego_accel
+    assert aa is not None
+    for q in (0, aa.size - 2):
+        layer = lag_certificate_layer(stored, 0.5 * (aa[q] + aa[q + 1]))
+        assert layer is not None and np.array_equal(layer.mask, res.mask[..., q])
+    assert lag_certificate_layer(table, 0.0) is None          # no certificate: no W panels
