@@ -18,10 +18,8 @@ toyota_rav4_tss2 (criterion h 0.2 / 0.4 / 0.8 s; dead time 0.1 s and 0). Writes 
 from __future__ import annotations
 
 import argparse
-import datetime
 import glob
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -36,6 +34,7 @@ from offline_reach.certify.lag_sim import check_lagged  # noqa: E402
 from offline_reach.certify.lagged import certify_lagged  # noqa: E402
 from offline_reach.certify.report import DEFAULT_DATA_DIR, lag_drive_shares  # noqa: E402
 from offline_reach.data.cli import load_drives  # noqa: E402
+from benchmarks.docs_block import run_stamp, write_block  # noqa: E402
 
 TABLES = ("paper_lag", "toyota_rav4_tss2_lag")
 PROFILES = ("paper", "original_headway", "toyota_rav4_tss2")
@@ -87,18 +86,9 @@ def _table_rows(rows: list[dict], crit_md: str, crit0_md: str) -> str:
 
 
 def write_docs(rows: list[dict], crit_md: str, crit0_md: str, args: argparse.Namespace) -> None:
-    doc = ROOT / "docs" / "certify.md"
-    text = doc.read_text(encoding="utf-8")
-    a, b = text.find(BEGIN), text.find(END)
-    if a < 0 or b < a:
-        print(f"warning: docs/certify.md has no {BEGIN} ... {END} markers; not changed")
-        return
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    block = (f"{BEGIN}\n`python benchmarks/bench_certify_lagged.py --runs {args.runs}` "
-             f"({datetime.date.today().isoformat()}, {os.cpu_count()} cores, load average {load:.1f}):\n\n"
-             f"{_table_rows(rows, crit_md, crit0_md)}\n{END}")
-    doc.write_text(text[:a] + block + text[b + len(END):], encoding="utf-8")
-    print("wrote docs/certify.md")
+    write_block(ROOT / "docs" / "certify.md", BEGIN, END,
+                f"`python benchmarks/bench_certify_lagged.py --runs {args.runs}` ({run_stamp()}):\n\n"
+                f"{_table_rows(rows, crit_md, crit0_md)}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,9 +20,7 @@ in docs/certify.md (nothing else).
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -32,6 +30,7 @@ sys.path.insert(0, str(ROOT))
 from fs_ecu.model.table import SafetyTable, resolve_table  # noqa: E402
 from offline_reach.certify.claims import check_runs_from_i, compare_with_fs_alone  # noqa: E402
 from offline_reach.certify.core import config_of_table, read_certificate  # noqa: E402
+from benchmarks.docs_block import run_stamp, write_block  # noqa: E402
 
 TABLES = ("paper", "original_distance", "original_headway", "toyota_rav4_tss2")
 BEGIN, END = "<!-- bench_claims:begin -->", "<!-- bench_claims:end -->"
@@ -51,19 +50,9 @@ def _table_rows(rows: dict) -> str:
 
 
 def write_docs(rows: dict, args: argparse.Namespace) -> None:
-    doc = ROOT / "docs" / "certify.md"
-    text = doc.read_text(encoding="utf-8")
-    a, b = text.find(BEGIN), text.find(END)
-    if a < 0 or b < a:
-        print(f"warning: docs/certify.md has no {BEGIN} ... {END} markers; not changed")
-        return
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    block = (f"{BEGIN}\n`python benchmarks/bench_claims.py --runs {args.runs} --screen {args.screen} "
-             f"--refine {args.refine}` "
-             f"({datetime.date.today().isoformat()}, {os.cpu_count()} cores, load average {load:.1f}):\n\n"
-             f"{_table_rows(rows)}\n{END}")
-    doc.write_text(text[:a] + block + text[b + len(END):], encoding="utf-8")
-    print("wrote docs/certify.md")
+    write_block(ROOT / "docs" / "certify.md", BEGIN, END,
+                f"`python benchmarks/bench_claims.py --runs {args.runs} --screen {args.screen} --refine {args.refine}` "
+                f"({run_stamp()}):\n\n{_table_rows(rows)}")
 
 
 def main(argv: list[str] | None = None) -> int:

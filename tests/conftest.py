@@ -43,3 +43,29 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
                                    "`python -m hil.vcan -- python -m pytest -m socketcan` (docs/socketcan.md)")
     for item in socketcan:
         item.add_marker(skip)
+
+
+# --------------------------------------------------------------- a small 4-D table (built once per session)
+SMALL_4D_CONFIG = """name: small4d
+profile: paper
+grid:
+  gap: [0.0, 160.0, 21]
+  rel_speed: [-20.0, 15.0, 11]
+  ego_speed: [0.0, 35.0, 11]
+  ego_accel: [-5.3, 3.5, 7]
+actuator: {tau_lo: 0.2, tau_hi: 0.6, dead_time_max: 0.1}
+horizon_s: 4.0
+"""
+
+
+@pytest.fixture(scope="session")
+def small_4d_table_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """paper's loop behind tau_a in [0.2, 0.6] s, dead time <= 0.1 s on a 21 x 11 x 11 x 7 grid, T = 4 s:
+    built, tightened and verified (2,000 samples), not certified (seconds)."""
+    from offline_reach.tables.build import BuildSettings, build_table
+    folder: Path = tmp_path_factory.mktemp("small4d")
+    (folder / "small4d.yaml").write_text(SMALL_4D_CONFIG)
+    result = build_table(folder / "small4d.yaml", folder / "t4.npz",
+                         BuildSettings(verify_samples=2000, samples_per_round=2000, certify=False), quiet=True)
+    assert result.written and result.passed
+    return folder / "t4.npz"

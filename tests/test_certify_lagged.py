@@ -27,27 +27,9 @@ from offline_reach.certify.lag_sim import check_lagged
 from offline_reach.certify.lagged import attach_lag_certificate, certify_lagged, read_lag_certificate
 from offline_reach.certify.shared import lag_point_bound_jit
 
-CONFIG = """name: small4d
-profile: paper
-grid:
-  gap: [0.0, 160.0, 21]
-  rel_speed: [-20.0, 15.0, 11]
-  ego_speed: [0.0, 35.0, 11]
-  ego_accel: [-5.3, 3.5, 7]
-actuator: {tau_lo: 0.2, tau_hi: 0.6, dead_time_max: 0.1}
-horizon_s: 4.0
-"""
-
-
 @pytest.fixture(scope="module")
-def table_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from offline_reach.tables.build import BuildSettings, build_table
-    folder: Path = tmp_path_factory.mktemp("lag4d")
-    (folder / "small4d.yaml").write_text(CONFIG)
-    result = build_table(folder / "small4d.yaml", folder / "t4.npz",
-                         BuildSettings(verify_samples=500, samples_per_round=500, certify=False), quiet=True)
-    assert result.written
-    return folder / "t4.npz"
+def table_path(small_4d_table_path: Path) -> Path:
+    return small_4d_table_path
 
 
 @pytest.fixture(scope="module")

@@ -15,27 +15,9 @@ from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.table import SafetyTable
 from offline_reach.tables.verify import VerifySettings, verify_table
 
-CONFIG = """name: small4d
-profile: paper
-grid:
-  gap: [0.0, 160.0, 21]
-  rel_speed: [-20.0, 15.0, 11]
-  ego_speed: [0.0, 35.0, 11]
-  ego_accel: [-5.3, 3.5, 7]
-actuator: {tau_lo: 0.2, tau_hi: 0.6, dead_time_max: 0.1}
-horizon_s: 4.0
-"""
-
-
 @pytest.fixture(scope="module")
-def table(tmp_path_factory: pytest.TempPathFactory) -> SafetyTable:
-    from offline_reach.tables.build import BuildSettings, build_table
-    folder: Path = tmp_path_factory.mktemp("t4")
-    (folder / "small4d.yaml").write_text(CONFIG)
-    result = build_table(folder / "small4d.yaml", folder / "t4.npz",
-                         BuildSettings(verify_samples=2000, samples_per_round=2000, certify=False), quiet=True)
-    assert result.written and result.passed
-    return SafetyTable.load(folder / "t4.npz")
+def table(small_4d_table_path: Path) -> SafetyTable:
+    return SafetyTable.load(small_4d_table_path)
 
 
 def test_the_tightened_4d_table_passes_on_its_own_interval(table: SafetyTable) -> None:

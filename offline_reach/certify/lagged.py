@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
-from fs_ecu.model.certificate import BIT_F, BIT_FS, BIT_W
+from fs_ecu.model.certificate import BIT_F, BIT_FS, BIT_W, decode_mask
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.lag_certified_rule import LagDecisionData
 from fs_ecu.model.lag_fallback_bound import LagFallbackModel, LagLattice, lag_fallback_model
@@ -264,8 +264,7 @@ def read_lag_certificate(table: SafetyTable, config: EcuConfig | None = None) ->
     cmeta = cert["meta"]
     if cmeta.get("params_sha256") != table.params_sha256:
         raise ValueError(f"{table.source}: the certificate's hash does not match the table's closed loop")
-    shape = tuple(int(n) for n in cert["shape"])
-    mask = np.frombuffer(zlib.decompress(base64.b64decode(cert["mask_zlib_b64"])), dtype=np.uint8).reshape(shape)
+    mask = decode_mask(cert)
     cfg = config_of_table(table, config)
     act = table_actuator(table.meta, table.source)
     from dataclasses import replace
