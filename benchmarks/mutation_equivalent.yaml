@@ -183,3 +183,93 @@
   module: toyota_tx
   change: "frame: data = self._cache.get(None)"
   reason: "As above: the lookup misses and the frame is packed anew with the current counter."
+- id: f8f362fd16e8
+  module: controller
+  change: "_elementwise: np.asarray(gap, dtype=None)"
+  reason: >-
+    np.frompyfunc hands every element to fs_law as a Python object: a float32 or int array element becomes
+    the same Python number as its float64 conversion, so the law computes the same double-precision result.
+    Only non-numeric grids (strings, None) would differ, and those are not inputs of the law.
+- id: 6c8868293c4b
+  module: controller
+  change: "_elementwise: np.asarray(gap, )"
+  reason: Same as dtype=None above (the default dtype).
+- id: 7999b66f0eb0
+  module: controller
+  change: "_elementwise: np.asarray(rel_speed, dtype=None)"
+  reason: "As for gap above: frompyfunc passes each element as the same Python number either way."
+- id: 2ddbed65d47a
+  module: controller
+  change: "_elementwise: np.asarray(rel_speed, )"
+  reason: As for gap above.
+- id: bd9cd0da1905
+  module: controller
+  change: "_elementwise: np.asarray(ego_speed, dtype=None)"
+  reason: As for gap above.
+- id: 0f0f09f39138
+  module: controller
+  change: "_elementwise: np.asarray(ego_speed, )"
+  reason: As for gap above.
+- id: 5e3b9b96bddc
+  module: controller
+  change: "_elementwise: np.asarray(v, dtype=float).reshape(None)"
+  reason: >-
+    frompyfunc's outputs already have the broadcast shape (a 0-d input gives a scalar, which asarray makes
+    0-d), so the reshape is a no-op and ndarray.reshape(None) is one too.
+- id: 53b94b44fb98
+  module: controller
+  change: "_elementwise: np.asarray(region, dtype=np.int8).reshape(None)"
+  reason: As above, for the region array.
+- id: 9b173e706448
+  module: controller
+  change: "_elementwise: np.asarray(v, dtype=float).reshape(args[1].shape)"
+  reason: np.broadcast_arrays gives every argument the same shape, so args[1].shape is args[0].shape.
+- id: 573a293119ff
+  module: controller
+  change: "_elementwise: np.asarray(region, dtype=np.int8).reshape(args[1].shape)"
+  reason: As above, for the region array.
+- id: f1f00c0cef31
+  module: controller
+  change: "controller_from_mapping: key=f\"{where}.{exc.key}\" if (exc.key) or True else where"
+  reason: >-
+    Every ParameterError that FollowerStopperParams and FallbackParams raise names its key (each raise passes
+    key=...), so the condition is always true and the `else where` branch is a guard that never runs.
+- id: 74e91d54f91e
+  module: controller
+  change: "controller_from_mapping: known_fb - {\"XXnameXX\"}"
+  reason: >-
+    The name is then passed to FallbackParams too; this branch runs only for name == "fallback_brake",
+    which is FallbackParams' default name, so the parameters are the same.
+- id: 8e850f55b5af
+  module: controller
+  change: "controller_from_mapping: known_fb - {\"NAME\"}"
+  reason: As above.
+- id: 70e5302bea6b
+  module: controller
+  change: "fallback_law: return v if v >= 0.0 else 0.0"
+  reason: >-
+    Differs only at v == 0.0, where both branches return 0.0 (v = ego - offset with offset > 0 is never
+    -0.0).
+- id: 67b2e1536397
+  module: controller
+  change: "fs_law: v = v_lead if v_lead >= 0.0 else 0.0"
+  reason: >-
+    Differs only at v_lead == 0.0 (or -0.0), where both give a speed of zero (-0.0 == 0.0; the command
+    v * (gap - x1) / (x2 - x1) is then a zero of either sign, and the DBC encodes both as raw 0).
+- id: 1c10d22d370c
+  module: controller
+  change: "fs_law: if v >= r"
+  reason: Differs only at v == r, where the branch sets v = r.
+- id: fd585e21c405
+  module: controller
+  change: "fs_law: vr = rel_speed if rel_speed <= 0.0 else 0.0"
+  reason: >-
+    Differs only at rel_speed == 0.0 (or -0.0), where vr is a zero either way and vr * vr is 0.0.
+- id: a6e8cbca366f
+  module: controller
+  change: "modified: cls(name=\"modified_followerstopper\")"
+  reason: MODIFIED_H is the dataclass's default h, so dropping the argument builds the same parameters.
+- id: 3f86b4949312
+  module: controller
+  change: "modified: cls(h=MODIFIED_H, )"
+  reason: "\"modified_followerstopper\" is the dataclass's default name: the same parameters."
