@@ -273,3 +273,94 @@
   module: controller
   change: "modified: cls(h=MODIFIED_H, )"
   reason: "\"modified_followerstopper\" is the dataclass's default name: the same parameters."
+- id: 35fcf0443f76
+  module: vehicle
+  change: "ego_accel: a = p.u_min if a <= p.u_min else ..."
+  reason: Differs only at a == u_min, where both branches give u_min.
+- id: b200274deb5d
+  module: vehicle
+  change: "ego_accel: (p.u_max if a >= p.u_max else a)"
+  reason: Differs only at a == u_max, where both branches give u_max.
+- id: 5571c244981f
+  module: vehicle
+  change: "ego_accel: return a if a >= 0.0 else 0.0"
+  reason: >-
+    Differs only at a == 0.0 (or -0.0), where both return a zero (-0.0 == 0.0; v + a * dt is the same
+    speed).
+- id: 94c1cde9df80
+  module: vehicle
+  change: "ego_accel: v_ego = np.asarray(v_ego, dtype=None)"
+  reason: >-
+    v_ego is only compared with 0 and subtracted from v_cmd, which is a float64 array (asarray(v_cmd,
+    dtype=float)); an int or float32 v_ego promotes to float64 in the subtraction, so the values and the
+    float64 result are the same.
+- id: 136924ca2a1f
+  module: vehicle
+  change: "ego_accel: v_ego = np.asarray(v_ego, )"
+  reason: Same as dtype=None above (the default dtype).
+- id: 781975078571
+  module: vehicle
+  change: "ego_accel: np.asarray(v_cmd, dtype=None) - v_ego"
+  reason: >-
+    v_ego is already a float64 array, so an int or float32 v_cmd promotes to float64 in the subtraction:
+    the same values and dtype.
+- id: d035f8712500
+  module: vehicle
+  change: "ego_accel: np.asarray(v_cmd, ) - v_ego"
+  reason: Same as dtype=None above.
+- id: a777feca5736
+  module: vehicle
+  change: "integrate_speed: return v_next if v_next >= 0.0 else 0.0"
+  reason: Differs only at v_next == 0.0 (or -0.0), where both return a zero speed (-0.0 == 0.0).
+- id: ed18db638090
+  module: vehicle
+  change: "lead_accel: model: Model = \"XXcorrectedXX\""
+  reason: >-
+    The body tests only model == "literal"; any other default string takes the corrected branches, as
+    "corrected" does.
+- id: 50ab0351e923
+  module: vehicle
+  change: "lead_accel: model: Model = \"CORRECTED\""
+  reason: As above.
+- id: 18d9ea1f98cc
+  module: vehicle
+  change: "lead_accel: return d if d >= 0.0 else 0.0"
+  reason: Differs only at d == 0.0 (or -0.0), where both return a zero acceleration.
+- id: 9e9f473e8d68
+  module: vehicle
+  change: "lead_accel: v_lead = np.asarray(v_lead, dtype=None)"
+  reason: >-
+    v_lead is only compared with 0 (the mask); the result's values and dtype come from d, which is still
+    a float64 array.
+- id: 770a41edfd14
+  module: vehicle
+  change: "lead_accel: v_lead = np.asarray(v_lead, )"
+  reason: As above.
+- id: 970214779e9f
+  module: vehicle
+  change: "lead_speed: model: Model = \"XXcorrectedXX\""
+  reason: The body tests only model == "literal"; any other default string is the corrected clamp.
+- id: df8cb317ef01
+  module: vehicle
+  change: "lead_speed: model: Model = \"CORRECTED\""
+  reason: As above.
+- id: 008246416a99
+  module: vehicle
+  change: "lead_speed: return v_lead if v_lead >= 0.0 else 0.0"
+  reason: Differs only at v_lead == 0.0 (or -0.0), where both return a zero speed.
+- id: 4c3f73ca8863
+  module: actuator
+  change: "hold_at_standstill: 0.0 if (v <= 0.0 and a <= 0.0) else a"
+  reason: Differs only at a == 0.0 (or -0.0), where both return a zero acceleration.
+- id: f96795c3a97a
+  module: actuator
+  change: "rise_limited_request: return rise if a >= rise else a"
+  reason: Differs only at a == rise, where both branches return the same number.
+- id: 27fd5b5c3583
+  module: actuator
+  change: "rise_limited_request: a = req if req >= u_min else u_min"
+  reason: Differs only at req == u_min, where both branches give u_min.
+- id: fe1d189092d3
+  module: actuator
+  change: "rise_limited_request: if a >= u_max"
+  reason: Differs only at a == u_max, where the branch sets a = u_max.

@@ -46,7 +46,11 @@ MODULES: tuple[Module, ...] = (
            ("tests/test_certificate_coverage.py", "tests/test_guard_certified.py"), SAFETY),
     Module("controller", ("fs_ecu/model/controller.py",),
            ("tests/test_ecu_controller.py", "tests/test_ecu_core.py", "tests/test_mutation_controller.py"), OTHER),
-    Module("vehicle", ("fs_ecu/model/vehicle.py",), ("tests/test_ecu_interface.py", "tests/test_ecu_controller.py"),
+    Module("vehicle", ("fs_ecu/model/vehicle.py",),
+           ("tests/test_ecu_interface.py", "tests/test_ecu_controller.py", "tests/test_mutation_vehicle.py"), OTHER),
+    # tests/test_actuator_model.py compiles the step functions with numba, which cannot compile mutmut's
+    # trampolines: the HIL's actuator tests and the survivor tests cover the same rules
+    Module("actuator", ("fs_ecu/model/actuator.py",), ("tests/test_hil_actuator.py", "tests/test_mutation_actuator.py"),
            OTHER),
     Module("table", ("fs_ecu/model/table.py",), ("tests/test_ecu_table.py", "tests/test_ecu_guard.py"), OTHER),
 )
