@@ -52,7 +52,9 @@ MODULES: tuple[Module, ...] = (
     # trampolines: the HIL's actuator tests and the survivor tests cover the same rules
     Module("actuator", ("fs_ecu/model/actuator.py",), ("tests/test_hil_actuator.py", "tests/test_mutation_actuator.py"),
            OTHER),
-    Module("table", ("fs_ecu/model/table.py",), ("tests/test_ecu_table.py", "tests/test_ecu_guard.py"), OTHER),
+    Module("table", ("fs_ecu/model/table.py",),
+           ("tests/test_ecu_table.py", "tests/test_ecu_guard.py", "tests/test_ecu_guard_4d.py",
+            "tests/test_mutation_table.py"), OTHER),
 )
 
 
