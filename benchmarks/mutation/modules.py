@@ -36,8 +36,10 @@ MODULES: tuple[Module, ...] = (
     Module("limiter", ("fs_ecu/ecu/limiter.py", "fs_ecu/model/limiter.py"), ("tests/test_ecu_core.py", "tests/test_mutation_limiter.py"),
            SAFETY),
     Module("guard", ("fs_ecu/ecu/guard.py",), ("tests/test_ecu_guard.py", "tests/test_guard_certified.py"), SAFETY),
-    Module("controls", ("fs_ecu/ecu/controls.py",), ("tests/test_ecu_interface.py", "tests/test_guard_certified.py"),
-           SAFETY),
+    # not tests/test_guard_certified.py: its fixture certifies a table (~30 s per mutant); the survivor
+    # tests drive the certified paths with the shipped table's stored certificate
+    Module("controls", ("fs_ecu/ecu/controls.py",),
+           ("tests/test_ecu_core.py", "tests/test_ecu_interface.py", "tests/test_mutation_controls.py"), SAFETY),
     Module("interface", ("fs_ecu/ecu/interface.py",), ("tests/test_ecu_interface.py",), OTHER),
     Module("vehicles", ("fs_ecu/vehicles/*/*.py",),
            ("tests/test_toyota_reactions.py", "tests/test_toyota_guard_states.py", "tests/test_ecu_interface.py"),
