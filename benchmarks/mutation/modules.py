@@ -40,7 +40,8 @@ MODULES: tuple[Module, ...] = (
     # tests drive the certified paths with the shipped table's stored certificate
     Module("controls", ("fs_ecu/ecu/controls.py",),
            ("tests/test_ecu_core.py", "tests/test_ecu_interface.py", "tests/test_mutation_controls.py"), SAFETY),
-    Module("interface", ("fs_ecu/ecu/interface.py",), ("tests/test_ecu_interface.py",), OTHER),
+    Module("interface", ("fs_ecu/ecu/interface.py",), ("tests/test_ecu_interface.py", "tests/test_mutation_interface.py"),
+           OTHER),
     Module("vehicles", ("fs_ecu/vehicles/*/*.py",),
            ("tests/test_toyota_reactions.py", "tests/test_toyota_guard_states.py", "tests/test_ecu_interface.py"),
            OTHER),
