@@ -303,3 +303,65 @@ def test_config_name_is_in_the_mismatch() -> None:
     rav4 = replace(load_config("toyota_rav4_tss2"))
     with pytest.raises(TableError, match=r"running configuration 'toyota_rav4_tss2'"):
         t.check_matches(rav4)
+
+
+def test_a_clamped_scalar_query_stays_a_float() -> None:
+    t = _table3(extra={"edges": {"gap": {"clamp": True}, "rel_speed": {"clamp": True}}})
+    g, r = t.clamp_query(80.0, 15.0)
+    assert type(g) is float and type(r) is float
+
+
+def test_meta_must_be_one_json_string(tmp_path: Path) -> None:
+    t = _table3()
+    path = tmp_path / "listmeta.npz"
+    np.savez(path, gap=t.gap, rel_speed=t.rel_speed, ego_speed=t.ego_speed, value=t.value,
+             meta=np.array([json.dumps(t.meta)]))
+    e = _refused(r"^.*listmeta\.npz: meta is not valid JSON: ", SafetyTable.load, path)
+    assert e.source == str(path)
+
+
+def test_an_actuator_the_table_does_not_cover_is_refused_naming_the_table() -> None:
+    t = _table3()
+    cfg = replace(CFG, vehicle=replace(CFG.vehicle, actuator=ActuatorParams(0.1, 0.3, 0.0)))
+    e = _refused(r"^<memory>: its actuator interval \(tau_a in \[0, 0\] s, dead time <= 0 s\) does not cover "
+                 r"vehicle\.actuator of the running configuration 'paper' \(tau_a in \[0\.1, 0\.3\] s, dead time "
+                 r"<= 0 s\)$", t.check_matches, cfg)
+    assert e.source == "<memory>"
+
+
+# --------------------------------------------------------------------------- the stored certificate
+def test_the_certificate_is_decoded_once_per_stored_blob() -> None:
+    t = SafetyTable.load(resolve_table("paper"))
+    cert = t.certificate()
+    assert cert is not None and t.certificate() is cert
+    t.meta = dict(t.meta)
+    t.meta["certificate"] = dict(t.meta["certificate"])          # another blob, the same content
+    again = t.certificate()
+    assert again is not None and again is not cert and t.certificate() is again
+    del t.meta["certificate"]
+    assert t.certificate() is None
+    assert _table3().certificate() is None
+
+
+def test_an_unusable_certificate_is_a_table_error_naming_the_table() -> None:
+    t = SafetyTable.load(resolve_table("paper"))
+    t.meta = {**t.meta, "certificate": {"version": -1}}
+    with pytest.raises(TableError) as info:
+        t.certificate()
+    assert info.value.source == t.source and info.value.reason.startswith("unusable certificate: ")
+    assert str(info.value).startswith(f"{t.source}: unusable certificate: ")
+
+
+# --------------------------------------------------------------------------- the shipped folder
+def test_the_shipped_lookup_skips_an_unreadable_file_and_never_unpickles(tmp_path: Path,
+                                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    # the lookup over a folder of real files: a corrupt one first, a pickled one, then the good one
+    t = _table3()
+    (tmp_path / "a_corrupt.npz").write_bytes(b"PK\x03\x04 not a zip")
+    np.savez(tmp_path / "b_pickled.npz", meta=np.array(json.dumps({**t.meta, "params_sha256": "p" * 64}),
+                                                        dtype=object))
+    t.save(tmp_path / "c_good.npz")
+    monkeypatch.setattr(table_mod, "default_table_path", lambda name: tmp_path / f"{name}.npz")
+    monkeypatch.setattr(table_mod, "_SHIPPED_BY_HASH", None)
+    assert find_shipped_table(t.params_sha256) == tmp_path / "c_good.npz"
+    assert find_shipped_table("p" * 64) is None
