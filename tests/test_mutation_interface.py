@@ -61,3 +61,9 @@ def test_outputs_by_name() -> None:
     assert iface.output(CMD).channel.name == CMD and iface.output(STATUS).every == "status"
     with pytest.raises(KeyError, match=r"FsEcuInterface sends no 'RADAR_LEAD'"):
         iface.output(RADAR)
+
+
+def test_something_that_is_not_a_frame_is_not_ours_and_never_raises() -> None:
+    iface = FsEcuInterface(config_with())
+    assert iface.receive(object(), 1.0) is None        # type: ignore[arg-type]
+    assert iface.car_state(1.0).frames_rejected == 0
