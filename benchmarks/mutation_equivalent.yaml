@@ -364,3 +364,213 @@
   module: actuator
   change: "rise_limited_request: if a >= u_max"
   reason: Differs only at a == u_max, where the branch sets a = u_max.
+- id: 375fc5fe5685
+  module: table
+  change: '_describe: start.decode("UTF-8")'
+  reason: >-
+    Python's codec names are case-insensitive: "UTF-8" is the same codec as "utf-8".
+- id: 646984062683
+  module: table
+  change: 'find_shipped_table: np.load(path, allow_pickle=None)'
+  reason: >-
+    numpy tests allow_pickle for truth: None refuses pickles as False does.
+- id: 4377f6f40717
+  module: table
+  change: 'find_shipped_table: np.load(path, )'
+  reason: >-
+    allow_pickle=False is np.load's default: the same refusal of pickles.
+- id: f5d5583cd635
+  module: table
+  change: 'find_shipped_table: table_actuator(meta, None)'
+  reason: >-
+    The source only names the file in a TableError, which this loop catches and skips: the same result.
+- id: 5cda0601baf1
+  module: table
+  change: 'find_shipped_table: table_actuator(meta, )'
+  reason: >-
+    As above: the default source appears only in an error the loop swallows.
+- id: 4048507a9510
+  module: table
+  change: 'find_shipped_table: table_actuator(meta, str(None))'
+  reason: >-
+    As above: the source appears only in an error the loop swallows.
+- id: e1f803209933
+  module: table
+  change: 'find_shipped_table: default_table_path(None).parent'
+  reason: >-
+    Only the folder of the path is used, and every name gives the same folder (fs_ecu/tables).
+- id: dcc4bdcfa1e3
+  module: table
+  change: 'find_shipped_table: default_table_path("XXxXX").parent'
+  reason: >-
+    As above: the same folder.
+- id: a4a8f405ba30
+  module: table
+  change: 'find_shipped_table: default_table_path("X").parent'
+  reason: >-
+    As above: the same folder.
+- id: 7867e60619d9
+  module: table
+  change: 'multilinear: shape = pts[1].shape'
+  reason: >-
+    np.broadcast_arrays gives every coordinate the same shape.
+- id: 4d51af9a96d3
+  module: table
+  change: 'multilinear: np.clip(searchsorted(...) - 1, None, n - 2)'
+  reason: >-
+    The index is -1 only for x below the axis's first point, and such a point is off the grid: its value is overwritten with NaN.
+- id: d10e8047b8b2
+  module: table
+  change: 'multilinear: np.searchsorted(axis, x, ) (side left)'
+  reason: >-
+    They differ only for x exactly on a grid point, where side left takes the cell below with t = 1.0 and side right the cell above with t = 0.0: the weights are exactly 0 and 1, the same value.
+- id: f11c4872e415
+  module: table
+  change: 'multilinear: np.clip(t, None, 1.0)'
+  reason: >-
+    t < 0 only for x below the axis (the index clipped to 0): off the grid, NaN either way.
+- id: 0caf6a8ffd78
+  module: table
+  change: 'multilinear: np.clip(t, 0.0, None)'
+  reason: >-
+    t > 1 only for x above the axis (the index clipped to n - 2): off the grid, NaN either way.
+- id: 8ffa3092f480
+  module: table
+  change: 'multilinear: np.clip(t, 0.0, 2.0)'
+  reason: >-
+    As above: t > 1 only off the grid.
+- id: 0e2a49d6b6bc
+  module: table
+  change: 'multilinear: np.zeros(shape, None)'
+  reason: >-
+    dtype None is float64, numpy's default: the same array.
+- id: e47979b068f6
+  module: table
+  change: 'multilinear: np.zeros(shape, )'
+  reason: >-
+    As above.
+- id: 9a376b0b8bb4
+  module: table
+  change: 'multilinear: np.ones(shape, None)'
+  reason: >-
+    dtype None is float64: the same array.
+- id: b4a130455820
+  module: table
+  change: 'multilinear: np.ones(shape, )'
+  reason: >-
+    As above.
+- id: 56516350fa21
+  module: table
+  change: 'multilinear: np.asarray(x, None) for the points'
+  reason: >-
+    A point of ints or float32 is compared with float64 axes and enters t = (x - axis[i]) / (...) with float64 arrays: the same float64 values.
+- id: 263c31a89c8f
+  module: table
+  change: 'multilinear: np.asarray(x, ) for the points'
+  reason: >-
+    As above.
+- id: b9acae378f68
+  module: table
+  change: 'multilinear: out[~inside] = None'
+  reason: >-
+    numpy stores None into a float array as NaN: the same output.
+- id: f351abcdd745
+  module: table
+  change: '__post_init__: self.value.astype(None)'
+  reason: >-
+    astype(None) is astype(float64): the same plain-Python copy.
+- id: 5b62a0c476dd
+  module: table
+  change: '_validate: axis.astype(None)'
+  reason: >-
+    astype(None) is astype(float64): the same axis.
+- id: e2d9d87a23a4
+  module: table
+  change: '_validate_dimension: block.get(k, None)'
+  reason: >-
+    _validate has already read the block through ActuatorParams.from_mapping, which refuses one without all three keys: the default is never taken.
+- id: 3a150034b548
+  module: table
+  change: '_validate_dimension: block.get(k, )'
+  reason: >-
+    As above: every key is present.
+- id: 4efc40fd503f
+  module: table
+  change: '_validate_dimension: block.get(k, 1.0)'
+  reason: >-
+    As above: every key is present.
+- id: 596836653da5
+  module: table
+  change: 'from_config: np.asarray(gap, None)'
+  reason: >-
+    _validate converts every axis to float64 (and refuses non-finite or non-increasing ones): the same table.
+- id: 036a4f04099e
+  module: table
+  change: 'from_config: np.asarray(gap, )'
+  reason: >-
+    As above.
+- id: 879dff4c7e30
+  module: table
+  change: 'from_config: np.asarray(rel_speed, None)'
+  reason: >-
+    As above.
+- id: b317ec108b2b
+  module: table
+  change: 'from_config: np.asarray(rel_speed, )'
+  reason: >-
+    As above.
+- id: 09d7ecda3e4a
+  module: table
+  change: 'from_config: np.asarray(ego_speed, None)'
+  reason: >-
+    As above.
+- id: b99bb91ebc66
+  module: table
+  change: 'from_config: np.asarray(ego_speed, )'
+  reason: >-
+    As above.
+- id: 4bf4a3ff881c
+  module: table
+  change: 'from_config: np.asarray(ego_accel, None)'
+  reason: >-
+    As above: the fourth axis is converted by _validate too.
+- id: 4ef20fe0c3ad
+  module: table
+  change: 'from_config: np.asarray(ego_accel, )'
+  reason: >-
+    As above.
+- id: 66a3388867a2
+  module: table
+  change: 'interpolate: clamp_query(np.asarray(gap, ), ...)'
+  reason: >-
+    np.minimum with a float64 edge gives float64, and multilinear converts its points to float64: the same values.
+- id: 32c6f812b093
+  module: table
+  change: 'interpolate: clamp_query(np.asarray(gap, None), ...)'
+  reason: >-
+    As above.
+- id: 9a46f3aa3f54
+  module: table
+  change: 'interpolate: clamp_query(..., np.asarray(rel_speed, None))'
+  reason: >-
+    As above, for the relative speed.
+- id: e7fdeeb96c1d
+  module: table
+  change: 'interpolate: clamp_query(..., np.asarray(rel_speed, ))'
+  reason: >-
+    As above.
+- id: f3b5d84614cf
+  module: table
+  change: 'load: np.load(path, allow_pickle=None)'
+  reason: >-
+    numpy tests allow_pickle for truth: None refuses pickles as False does.
+- id: 6e427da1aada
+  module: table
+  change: 'load: np.load(path, )'
+  reason: >-
+    allow_pickle=False is np.load's default.
+- id: fc3e612b1fd8
+  module: table
+  change: 'load: meta_raw.item() if (meta_raw.ndim == 0) and False else meta_raw'
+  reason: >-
+    str() of a 0-d string array is its item, so a 0-d meta reads the same; other shapes take str(meta_raw) in both.
