@@ -574,3 +574,78 @@
   change: 'load: meta_raw.item() if (meta_raw.ndim == 0) and False else meta_raw'
   reason: >-
     str() of a 0-d string array is its item, so a 0-d meta reads the same; other shapes take str(meta_raw) in both.
+- id: dade3f7758d1
+  module: controls
+  change: '__init__: getattr(None, "r", self.fallback.r)'
+  reason: >-
+    config.fallback() takes its r from the controller (EcuConfig.fallback), so the default is the controller's own r: the same set speed.
+- id: 223c0399c3c7
+  module: controls
+  change: '__init__: getattr(config.controller, "XXrXX", self.fallback.r)'
+  reason: >-
+    As above: the fallback's r is the controller's r.
+- id: c9b773724347
+  module: controls
+  change: '__init__: getattr(config.controller, "R", self.fallback.r)'
+  reason: >-
+    As above: the fallback's r is the controller's r.
+- id: 47410087cf13
+  module: controls
+  change: '__init__: getattr(config.controller, "r", None)'
+  reason: >-
+    Both controller types (FollowerStopperParams, FallbackParams) have r, so the default is never taken.
+- id: 4efc63ed2e4a
+  module: controls
+  change: '__init__: getattr(config.controller, "r", )'
+  reason: >-
+    As above: the attribute always exists.
+- id: f1a8eb34488a
+  module: controls
+  change: 'step: self._good = None (on engaging)'
+  reason: >-
+    The next cycle is in ACTIVE, whose branch sets _good = 0 before any read; SHUTDOWN never reads it.
+- id: 37614832f361
+  module: controls
+  change: 'step: self._good = 1 (on engaging)'
+  reason: >-
+    As above: ACTIVE resets the count before it is read again.
+- id: 2785518b18ab
+  module: controls
+  change: 'step: guard.known = None'
+  reason: >-
+    The guard and the certified rule test known only for truth (if known / known or ...): None is False.
+- id: 9a4fea281ea3
+  module: controls
+  change: 'step: may_engage = None'
+  reason: >-
+    It stays None only on a cycle with input faults, where it is tested for truth and passed to _inhibit_reason, which tests it for truth after the input faults: None is False.
+- id: c468aa9743e7
+  module: controls
+  change: 'step: ok = None'
+  reason: >-
+    ok is only tested for truth (if not ok): None is False.
+- id: 1e0585ef8b23
+  module: controls
+  change: 'step: fallback_brake(None, rel, ego, self.controller)'
+  reason: >-
+    The fallback law reads only the ego speed; with a float speed it takes the scalar path and never sees gap, and with a non-float one a None gap broadcasts as a 0-d NaN to the same shape as the scalar CarState gap.
+- id: fe014614e3d5
+  module: controls
+  change: 'step: fallback_brake(gap, None, ego, self.controller)'
+  reason: >-
+    As above, for the relative speed.
+- id: c9be4e65ae21
+  module: controls
+  change: 'step: fallback_brake(None, rel, ego, self.fallback)[0]'
+  reason: >-
+    As above: the fallback reads only the ego speed.
+- id: c912750396ba
+  module: controls
+  change: 'step: fallback_brake(gap, None, ego, self.fallback)[0]'
+  reason: >-
+    As above.
+- id: 9b718940adb5
+  module: controls
+  change: 'step: if not (dt > 0.0): dt = 0.0'
+  reason: >-
+    Differs only at dt == 0.0, which it sets to 0.0.

@@ -386,3 +386,98 @@ def test_outside_the_certified_set_is_a_bit(paper: SafetyTable) -> None:
     assert ctl.last.faults == 0
     cc = ctl.step(_cs(gap=0.5, rel=-5.0, ego=20.0), t)
     assert cc.faults & int(Fault.OUTSIDE_CERTIFIED) and not ctl.guard.known
+
+
+def test_without_the_certificate_the_hj_rule_alone_decides(paper: SafetyTable) -> None:
+    ctl = Controls(config_with(), paper, use_certificate=False)
+    assert ctl.guard.certificate is None and not ctl.guard.certificate_mismatches
+    t = _engage(ctl, gap=80.0)
+    cc = ctl.step(_cs(gap=0.5, rel=-5.0, ego=20.0), t)
+    assert cc.guard_state == GuardState.OVERRIDE and cc.faults == int(Fault.GUARD_OVERRIDE)
+
+
+def test_outside_the_certified_set_the_override_carries_both_bits(paper: SafetyTable) -> None:
+    ctl = Controls(config_with(), paper)
+    t = _engage(ctl, gap=80.0)
+    cc = ctl.step(_cs(gap=0.5, rel=-5.0, ego=20.0), t)
+    assert cc.guard_state == GuardState.OVERRIDE
+    assert cc.faults == int(Fault.GUARD_OVERRIDE | Fault.OUTSIDE_CERTIFIED)
+
+
+@pytest.mark.parametrize("state, gstate, bit", [
+    ((1.65, 1.3, 16.14), GuardState.OVERRIDE, Fault.GUARD_OVERRIDE),
+    ((11.48, -8.78, 25.66), GuardState.OUTSIDE_FS, Fault.GUARD_OVERRIDE),
+    ((30.0, 0.0, 99.0), GuardState.UNVERIFIED, Fault.GUARD_UNVERIFIED),
+])
+def test_a_set_aside_certificate_keeps_its_bit_beside_the_guards(paper: SafetyTable, state: tuple,
+                                                                gstate: GuardState, bit: Fault) -> None:
+    ctl = Controls(config_with(cmd_rate_hz=50.0), paper)       # certified for 20 Hz: set aside
+    gap, rel, ego = state
+    cc = ctl.step(_cs(gap=gap, rel=rel, ego=ego), 0.0)
+    assert cc.guard_state == gstate and cc.faults == int(bit | Fault.OUTSIDE_CERTIFIED)
+
+
+def test_every_input_fault_is_reported_together() -> None:
+    ctl = _guarded()
+    cc = ctl.step(_cs(radar_fresh=False, ego_fresh=False, radar_valid=False, ego_valid=False), 0.0)
+    assert cc.faults == int(Fault.RADAR_STALE | Fault.EGO_STALE | Fault.RADAR_INVALID | Fault.EGO_INVALID)
+    cc = ctl.step(_cs(radar_fresh=False, ego_valid=False), T)
+    assert cc.faults == int(Fault.RADAR_STALE | Fault.EGO_INVALID)
+
+
+def test_stale_inputs_never_count_towards_engaging() -> None:
+    ctl = _guarded(reengage=1)
+    for k in range(5):
+        cc = ctl.step(_cs(gap=40.0, radar_fresh=False), k * T)
+        assert not cc.engaged and cc.state == EcuState.INIT and cc.inhibit == Inhibit.INPUTS
+    assert ctl.step(_cs(gap=40.0), 5 * T).engaged
+
+
+def test_latched_events_add_up() -> None:
+    ctl = _guarded()
+    ctl.note_tx_error()
+    ctl.note_late_cycle()
+    ctl.note_log_error()
+    ctl.note_rejected(2)
+    want = int(Fault.TX_ERROR | Fault.LATE_CYCLE | Fault.LOG_ERROR | Fault.FRAME_REJECTED)
+    assert ctl.step(_cs(gap=20.0, rejected=2), 0.0).faults == want
+    ctl.note_rejected(3)
+    ctl.note_tx_error()
+    assert ctl.report().faults == want
+
+
+def test_transitions_are_counted_each_time() -> None:
+    ctl = _guarded()
+    t = 0.0
+    for _ in range(3):
+        t = _engage(ctl, t=t, gap=40.0)
+        ctl.step(_cs(radar_fresh=False), t)
+        t += T
+    assert ctl.stats.transitions == {("INIT", "ACTIVE"): 1, ("ACTIVE", "FAIL_SAFE"): 3, ("FAIL_SAFE", "ACTIVE"): 2}
+
+
+def test_the_shutdown_command_is_the_last_and_carries_every_fault() -> None:
+    ctl = _guarded()
+    t = _engage(ctl, t=1.0, gap=60.0, ego=10.0)
+    ctl.note_tx_error()
+    ctl.step(_cs(gap=60.0, ego=10.0, radar_valid=False), t)
+    fin = ctl.shutdown(t + 0.01)
+    last = ctl.last
+    assert last.engaged is False and last.state == EcuState.SHUTDOWN and last.inhibit is Inhibit.SHUTDOWN
+    assert last.faults == int(Fault.TX_ERROR | Fault.RADAR_INVALID) == fin.faults
+    assert fin is last
+
+
+def test_a_shutdown_at_the_time_of_the_last_step_holds_the_command() -> None:
+    ctl = _guarded()
+    t = _engage(ctl, t=1.0, gap=60.0, ego=10.0)
+    c = ctl.last.speed_cmd
+    assert ctl.shutdown(t - T).speed_cmd == c                  # no time has passed: no ramp
+
+
+def test_a_shutdown_ramps_by_the_time_since_the_last_step() -> None:
+    ctl = _guarded()
+    t = _engage(ctl, t=5.0, gap=60.0, ego=10.0)
+    c = ctl.last.speed_cmd
+    fin = ctl.shutdown(t - T + 0.01)
+    assert fin.speed_cmd == pytest.approx(c - ctl.config.ecu.failsafe_decel * 0.01)
