@@ -649,3 +649,73 @@
   change: 'step: if not (dt > 0.0): dt = 0.0'
   reason: >-
     Differs only at dt == 0.0, which it sets to 0.0.
+- id: 43c1f204d235
+  module: fs_ecu_vehicle
+  change: 'saturate_guard_value: hi if v > hi'
+  reason: >-
+    Differs only at v == hi, where both branches give hi.
+- id: 210ddd001240
+  module: fs_ecu_vehicle
+  change: 'saturate_guard_value: lo if v < lo'
+  reason: >-
+    Differs only at v == lo, where both branches give lo.
+- id: ba8bad2cb3ea
+  module: fs_ecu_vehicle
+  change: 'status_signals: lo if v < lo'
+  reason: >-
+    Differs only at v == lo, where both branches give lo.
+- id: ad4bab43ca46
+  module: fs_ecu_vehicle
+  change: 'status_signals: hi if v > hi'
+  reason: >-
+    Differs only at v == hi, where both branches give hi.
+- id: 407298aaa716
+  module: fs_ecu_vehicle
+  change: '__init__: FsCodec(tx=TX, ...) without rx=RX'
+  reason: >-
+    FsCodec's default rx is (EGO_SPEED, RADAR_LEAD), which is RX in the same order: the same receive states.
+- id: 4c0811c7641d
+  module: fs_ecu_vehicle
+  change: '__init__: FsCodec(rx=RX, ...) without tx=TX'
+  reason: >-
+    FsCodec's default tx is (CRUISE_CMD, ECU_STATUS), which is TX: the same transmit specs.
+- id: e89c9cff9a91
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(None, "r", config.fallback().r)'
+  reason: >-
+    config.fallback() takes its r from the controller (EcuConfig.fallback): the same r.
+- id: 0c7f14d5ed34
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(config.controller, "XXrXX", config.fallback().r)'
+  reason: >-
+    As above: the fallback's r is the controller's r.
+- id: a2df93ed1fd9
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(config.controller, "R", config.fallback().r)'
+  reason: >-
+    As above: the fallback's r is the controller's r.
+- id: 1e4208bc7fde
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(config.controller, "r", None)'
+  reason: >-
+    Both controller types have r, so the default is never taken.
+- id: 4b866135210e
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(config.controller, "r", )'
+  reason: >-
+    As above: the attribute always exists.
+- id: 2705d5d86040
+  module: fs_ecu_vehicle
+  change: 'request_on_grid: np.asarray(ego_accel(...), None)'
+  reason: >-
+    ego_accel on arrays returns a float64 array (np.clip of float64 differences): dtype None keeps it float64.
+- id: 2b47cae0da25
+  module: fs_ecu_vehicle
+  change: 'request_on_grid: np.asarray(ego_accel(...), )'
+  reason: >-
+    As above.
+- id: 3ab959820870
+  module: fs_ecu_vehicle
+  change: 'request_on_grid: m["ENGAGED"][i] >= 0.5'
+  reason: >-
+    CRUISE_CMD.ENGAGED is a 1-bit signal: decoded values are 0 or 1, never 0.5, where the two differ.

@@ -169,3 +169,29 @@ def test_identify_reads_the_speed_and_the_request_held_between_frames() -> None:
             ego_accel(10.0, 11.0, veh)]
     assert a.tolist() == pytest.approx(want) and a.dtype == np.float64
     assert engaged.tolist() == [False, True, True, False, False]
+
+
+def test_freshness_includes_its_boundary() -> None:
+    iface = FsEcuInterface(CFG)
+    iface.feed(EGO, {"SPEED": 9.0}, 0.0)
+    iface.feed(RADAR, {"LEAD_GAP": 22, "LEAD_REL_SPEED": 0.0, "LEAD_VALID": 1}, 0.0)
+    assert iface.car_state(iface.ego_state.timeout_s + 1e-9).ego_fresh          # now - t == timeout + slack
+    assert iface.car_state(iface.radar_state.timeout_s + 1e-9).radar_fresh
+
+
+def test_the_counter_rule_is_the_profiles() -> None:
+    iface = FsEcuInterface(config_with(max_delta_counter=1))
+    assert iface.ego_state.max_delta_counter == iface.radar_state.max_delta_counter == 1
+
+
+def test_a_set_speed_refusal_names_the_profile_file() -> None:
+    speed_max = signal_range(FsEcuInterface(CFG).codec, CMD, "SPEED_CMD")[1]
+    with pytest.raises(ConfigError) as info:
+        FsEcuInterface(CFG.with_controller(replace(CFG.controller, r=speed_max + 1.0)))
+    assert info.value.source == CFG.source and CFG.source
+
+
+def test_two_speed_samples_are_a_response() -> None:
+    t, v = np.array([0.0, 0.1]), np.array([10.0, 10.5])
+    got = maneuvers.response({"EGO_SPEED": {"t": t, "SPEED": v}})
+    assert got is not None and got[0] is t and got[1] is v
