@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from types import MappingProxyType
 
+import pytest
+
 from fs_ecu.can.opendbc_dbc import merged_database
+from fs_ecu.ecu.guard import GuardState
+from fs_ecu.ecu.interface import CarControl
+from fs_ecu.ecu.states import EcuState, Inhibit
+from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import (ACTUATING_GUARD_STATES, GUARD_ACTUATION, PANDA_ACCEL_MAX,
+                                                             PANDA_ACCEL_MIN, AccelLimits, ToyotaAccel)
 from fs_ecu.vehicles.toyota_rav4_tss2.checksum import checksum_ok, toyota_checksum, with_checksum
 from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
 from fs_ecu.vehicles.toyota_rav4_tss2.values import PT_DBC, RADAR_DBC
@@ -79,3 +87,128 @@ def test_a_message_without_a_counter_keeps_counter_zero() -> None:
     ch.commit()
     assert (ch.counter, ch.sent) == (0, 2)
     assert checksum_ok(0x343, bytes(ch.frame({"ACCEL_CMD": 0.5}).data))
+
+
+# ------------------------------------------------------------------------------------------ ACC_CONTROL's rules
+def _accel(**lim: float) -> ToyotaAccel:
+    a = ToyotaAccel(AccelLimits(**lim))
+    a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    return a
+
+
+def _cc(req: float, engaged: bool = True, state: EcuState = EcuState.ACTIVE,
+        guard: GuardState = GuardState.NOMINAL) -> CarControl:
+    return CarControl(0.0, req, engaged, 2, guard, state, 0, Inhibit.NONE)
+
+
+def _cmd(a: ToyotaAccel, req: float, dt: float = 0.03, cruise_state: int = 8, gas_released: bool = True,
+         brake_pressed: bool = False, acc_faulted: bool = False, inputs_ok: bool = True,
+         fault_reason: str | None = None, **cc) -> tuple[float, int, int, int]:
+    return a.command(_cc(req, **cc), 0.0, dt, cruise_state=cruise_state, gas_released=gas_released,
+                     brake_pressed=brake_pressed, acc_faulted=acc_faulted, inputs_ok=inputs_ok,
+                     fault_reason=fault_reason)
+
+
+def test_accel_limits_must_lie_within_pandas() -> None:
+    AccelLimits(u_min=-3.5, u_max=2.0)
+    for u_min, u_max in ((-3.6, 1.5), (-3.0, 2.1), (0.0, 1.5), (-3.0, 0.0)):
+        with pytest.raises(ValueError, match=rf"^ACCEL_CMD bounds \[{u_min}, {u_max}\] must lie within panda's "
+                                             r"\[-3\.5, 2\.0\] m/s\^2$"):
+            AccelLimits(u_min=u_min, u_max=u_max)
+    lim = AccelLimits()
+    assert (lim.u_min, lim.u_max, lim.rise_jerk, lim.permit_on, lim.permit_off) == (-3.0, 1.5, 4.0, 0.2, 0.3)
+
+
+def test_controls_allowed_follows_pandas_edges() -> None:
+    a = ToyotaAccel(AccelLimits())
+    assert not a.allowed and (a.accel, a.permit_braking, a.cancelling, a.cancels) == (0.0, 1, False, 0)
+    a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    assert a.allowed                                            # the rising edge
+    a.observe(cruise_active=True, brake_pressed=True, moving=True)
+    assert not a.allowed                                        # a brake press while moving
+    a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    assert not a.allowed                                        # no new edge: stays off
+    a.observe(cruise_active=False, brake_pressed=False, moving=True)
+    a.observe(cruise_active=True, brake_pressed=True, moving=False)
+    assert not a.allowed                                        # a new press at standstill ends it too
+    a.observe(cruise_active=False, brake_pressed=False, moving=False)
+    a.observe(cruise_active=True, brake_pressed=False, moving=False)
+    a.observe(cruise_active=True, brake_pressed=True, moving=False)
+    assert not a.allowed
+    a.observe(cruise_active=False, brake_pressed=True, moving=False)
+    a.observe(cruise_active=True, brake_pressed=True, moving=False)
+    assert a.allowed                                            # a held pedal at standstill: not a new press
+    a.observe(cruise_active=True, brake_pressed=True, moving=True)
+    assert not a.allowed                                        # held while moving ends it
+
+
+def test_each_zero_reason_in_its_order() -> None:
+    cases = [({"cruise_state": 7}, "cruise_state"), ({"gas_released": False}, "gas"), ({"brake_pressed": True}, "brake"),
+             ({"acc_faulted": True}, "acc_faulted"), ({"inputs_ok": False}, "inputs"), ({"engaged": False}, "not_engaged"),
+             ({"state": EcuState.FAIL_SAFE}, "not_engaged"), ({"guard": GuardState.UNVERIFIED}, "guard")]
+    for kw, reason in cases:
+        a = _accel()
+        assert _cmd(a, 1.0, **kw)[0] == 0.0 and a.zero_reasons == {reason: 1}, kw
+    a = ToyotaAccel(AccelLimits())
+    assert _cmd(a, 1.0)[0] == 0.0 and a.zero_reasons == {"not_allowed": 1}
+    a = _accel()
+    assert _cmd(a, 1.0, cruise_state=7, gas_released=False)[0] == 0.0 and a.zero_reasons == {"cruise_state": 1}
+    for g in (GuardState.NOMINAL, GuardState.OVERRIDE, GuardState.OUTSIDE_FS, GuardState.NO_LEAD, GuardState.DISABLED):
+        assert _cmd(_accel(), -1.0, guard=g)[0] == -1.0, g
+
+
+def test_a_fault_after_the_hand_over_cancels_until_the_cruise_drops() -> None:
+    a = _accel()
+    assert _cmd(a, -1.0) == (-1.0, 1, 1, 0)
+    assert _cmd(a, -1.0, fault_reason="inputs") == (0.0, 1, 1, 1)
+    assert (a.cancels, a.faults, a.cancelling, a.allowed) == (1, {"inputs": 1}, True, False)
+    assert _cmd(a, -1.0, fault_reason="inputs") == (0.0, 1, 1, 1)
+    assert a.cancels == 1 and a.zero_reasons == {"cancel": 2}
+    a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    assert a.cancelling
+    a.observe(cruise_active=False, brake_pressed=False, moving=True)
+    assert not a.cancelling and _cmd(a, -1.0)[3] == 0
+    b = ToyotaAccel(AccelLimits())
+    assert _cmd(b, -1.0, fault_reason="inputs") == (0.0, 1, 1, 0) and b.cancels == 0   # not handed over: no cancel
+
+
+def test_the_request_rises_by_the_jerk_limit_and_falls_at_once() -> None:
+    a = _accel()
+    assert _cmd(a, 1.5)[0] == 0.12                               # 4 m/s^3 x 30 ms
+    assert _cmd(a, 1.5)[0] == 0.24
+    assert _cmd(a, 1.5, dt=0.0)[0] == 0.24 and _cmd(a, 1.5, dt=-0.03)[0] == 0.24
+    assert _cmd(a, -2.5)[0] == -2.5 and a.accel == -2.5
+    assert _cmd(a, -9.0)[0] == -3.0                              # the profile's u_min
+    assert _cmd(a, math.nan)[0] == -2.88                         # NaN: a request of 0, reached at the jerk limit
+
+
+def test_pandas_bounds_are_the_last_line() -> None:
+    a = _accel(u_min=-3.5, u_max=2.0, rise_jerk=1000.0)
+    assert _cmd(a, 5.0)[0] == 2.0 and _cmd(a, -9.0)[0] == -3.5
+
+
+def test_accel_cmd_is_rounded_to_its_resolution() -> None:
+    a = _accel()
+    assert _cmd(a, -1.23456)[0] == -1.235 and a.accel == -1.235
+
+
+def test_permit_braking_has_hysteresis() -> None:
+    a = _accel(rise_jerk=1000.0)
+    assert _cmd(a, 0.25)[1] == 1                                 # between the thresholds: unchanged (1)
+    assert _cmd(a, 0.3)[1] == 1                                  # at permit_off: unchanged
+    assert _cmd(a, 0.31)[1] == 0
+    assert _cmd(a, 0.25)[1] == 0 and _cmd(a, 0.2)[1] == 0        # at permit_on: unchanged
+    assert _cmd(a, 0.19)[1] == 1
+
+
+def test_release_standstill_is_zero_at_standstill_without_a_pull_away() -> None:
+    a = _accel()
+    assert _cmd(a, 0.0, cruise_state=7)[2] == 0 and _cmd(a, -1.0, cruise_state=7)[2] == 0
+    assert _cmd(a, 0.5, cruise_state=7)[2] == 1 and _cmd(a, 0.0, cruise_state=8)[2] == 1
+    assert _cmd(a, math.nan, cruise_state=7)[2] == 0
+
+
+def test_the_guard_table_classifies_every_state() -> None:
+    assert set(GUARD_ACTUATION) == set(GuardState)
+    assert ACTUATING_GUARD_STATES == frozenset(GuardState) - {GuardState.UNVERIFIED}
+    assert (PANDA_ACCEL_MIN, PANDA_ACCEL_MAX) == (-3.5, 2.0)
