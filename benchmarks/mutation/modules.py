@@ -45,10 +45,13 @@ MODULES: tuple[Module, ...] = (
     # the vehicle interfaces, one entry per vehicle (the RAV4's checksum and transmit channel have theirs above)
     Module("fs_ecu_vehicle", ("fs_ecu/vehicles/fs_ecu/*.py",),
            ("tests/test_ecu_interface.py", "tests/test_ecu_core.py", "tests/test_mutation_vehicles.py"), OTHER),
+    # the RAV4's ACC_CONTROL rules apart from its receive side and frames: the one safety rule of the car
+    # (tests/test_toyota_guard_states.py covers it too, at ~20 s a run: too slow per mutant)
+    Module("toyota_accel", ("fs_ecu/vehicles/toyota_rav4_tss2/carcontroller.py",),
+           ("tests/test_mutation_toyota.py", "tests/test_toyota_reactions.py"), OTHER),
     Module("toyota", tuple(f"fs_ecu/vehicles/toyota_rav4_tss2/{f}.py" for f in
-                           ("carcontroller", "carstate", "interface", "logprofiles", "maneuvers", "values")),
-           ("tests/test_toyota_reactions.py", "tests/test_toyota_layout.py", "tests/test_toyota_guard_states.py",
-            "tests/test_mutation_toyota.py"), OTHER),
+                           ("carstate", "interface", "logprofiles", "maneuvers", "values")),
+           ("tests/test_toyota_reactions.py", "tests/test_toyota_layout.py", "tests/test_mutation_toyota.py"), OTHER),
     Module("certificate", ("fs_ecu/model/certificate.py", "fs_ecu/model/certified_rule.py", "fs_ecu/model/fallback_bound.py"),
            ("tests/test_certificate_coverage.py", "tests/test_guard_certified.py"), SAFETY),
     Module("controller", ("fs_ecu/model/controller.py",),
