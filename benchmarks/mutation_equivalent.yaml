@@ -719,3 +719,53 @@
   change: 'request_on_grid: m["ENGAGED"][i] >= 0.5'
   reason: >-
     CRUISE_CMD.ENGAGED is a 1-bit signal: decoded values are 0 or 1, never 0.5, where the two differ.
+- id: d29a8e0eadf8
+  module: toyota_accel
+  change: '__init__: self.allowed = None'
+  reason: >-
+    allowed is only ever tested for truth (command, observe's callers, the HUD's BARRIERS): None is False.
+- id: 913953237194
+  module: toyota_accel
+  change: 'observe: self.allowed = None'
+  reason: >-
+    As above: None is False wherever allowed is read.
+- id: 5ce4907314d2
+  module: toyota_accel
+  change: '__init__: self._cruise_prev = None'
+  reason: >-
+    Read only as `not self._cruise_prev`: None is False.
+- id: fa9c1df807c1
+  module: toyota_accel
+  change: '__init__: self._brake_prev = None'
+  reason: >-
+    Read only as `not self._brake_prev`: None is False.
+- id: c90defd5a31a
+  module: toyota_accel
+  change: 'observe: self.cancelling = None'
+  reason: >-
+    cancelling is only tested for truth (the zero reason, CANCEL_REQ, the HUD's beep): None is False.
+- id: fac2be188ad9
+  module: toyota_accel
+  change: 'command: lim.rise_jerk * (dt if dt >= 0.0 else 0.0)'
+  reason: >-
+    Differs only at dt == 0.0, where both give a rise step of 0.
+- id: 5ac39b36b3bc
+  module: toyota_accel
+  change: 'command: if a <= PANDA_ACCEL_MIN'
+  reason: >-
+    Differs only at a == PANDA_ACCEL_MIN, which the branch sets to the same value.
+- id: 02ee275ae815
+  module: toyota_accel
+  change: 'command: elif a >= PANDA_ACCEL_MAX'
+  reason: >-
+    Differs only at a == PANDA_ACCEL_MAX, which the branch sets to the same value.
+- id: a719fe3ccff2
+  module: toyota_accel
+  change: "command: a = None (below panda's minimum)"
+  reason: >-
+    Unreachable: a comes from rise_limited_request, clipped to u_min, and AccelLimits refuses a u_min below PANDA_ACCEL_MIN; the clamp is a last line that validated limits never reach.
+- id: eb9a3ca1e9f7
+  module: toyota_accel
+  change: "command: a = None (above panda's maximum)"
+  reason: >-
+    Unreachable: a is at most u_max, and AccelLimits refuses a u_max above PANDA_ACCEL_MAX.

@@ -212,3 +212,18 @@ def test_the_guard_table_classifies_every_state() -> None:
     assert set(GUARD_ACTUATION) == set(GuardState)
     assert ACTUATING_GUARD_STATES == frozenset(GuardState) - {GuardState.UNVERIFIED}
     assert (PANDA_ACCEL_MIN, PANDA_ACCEL_MAX) == (-3.5, 2.0)
+
+
+def test_a_brake_press_in_the_first_frame_is_a_new_press() -> None:
+    a = ToyotaAccel(AccelLimits())
+    a.observe(cruise_active=True, brake_pressed=True, moving=False)
+    assert not a.allowed
+
+
+def test_every_cancel_and_its_fault_are_counted() -> None:
+    a = _accel()
+    for _ in range(2):
+        _cmd(a, -1.0, fault_reason="inputs")
+        a.observe(cruise_active=False, brake_pressed=False, moving=True)
+        a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    assert a.cancels == 2 and a.faults == {"inputs": 2}
