@@ -227,3 +227,42 @@ def test_every_cancel_and_its_fault_are_counted() -> None:
         a.observe(cruise_active=False, brake_pressed=False, moving=True)
         a.observe(cruise_active=True, brake_pressed=False, moving=True)
     assert a.cancels == 2 and a.faults == {"inputs": 2}
+
+
+# ------------------------------------------------------------------------------------------ identify and decode
+def test_identify_reads_speed_in_km_h_and_the_held_accel_cmd() -> None:
+    import numpy as np
+
+    from fs_ecu.vehicles.toyota_rav4_tss2 import maneuvers
+    assert maneuvers.MESSAGES == ("ACC_CONTROL", "SPEED", "PCM_CRUISE")
+    assert maneuvers.database().get_message_by_name("ACC_CONTROL").frame_id == 0x343
+    t = np.array([0.0, 0.1])
+    assert maneuvers.response({}) is None and maneuvers.response({"SPEED": {"t": t[:1], "SPEED": t[:1]}}) is None
+    got_t, got_v = maneuvers.response({"SPEED": {"t": t, "SPEED": np.array([36.0, 72.0])}})
+    assert got_t is t and got_v.tolist() == pytest.approx([10.0, 20.0])
+    assert maneuvers.request_on_grid({}, t, t, None) is None
+    assert maneuvers.request_on_grid({"ACC_CONTROL": {"t": t[:0], "ACCEL_CMD": t[:0]}}, t, t, None) is None
+    acc = {"t": np.array([0.05, 0.15]), "ACCEL_CMD": np.array([-1.0, 0.5])}
+    grid = np.array([0.0, 0.05, 0.1, 0.15, 0.2])
+    a, engaged = maneuvers.request_on_grid({"ACC_CONTROL": acc}, grid, grid, None)
+    assert a.tolist() == [0.0, -1.0, -1.0, 0.5, 0.5] and engaged.tolist() == [False, True, True, True, True]
+    pcm = {"t": np.array([0.0, 0.1, 0.12]), "CRUISE_ACTIVE": np.array([1.0, 1.0, 0.0]),
+           "GAS_RELEASED": np.array([1.0, 0.0, 1.0]), "CRUISE_STATE": np.array([8.0, 7.0, 8.0])}
+    a, engaged = maneuvers.request_on_grid({"ACC_CONTROL": acc, "PCM_CRUISE": pcm}, grid, grid, None)
+    assert a.tolist() == [0.0, -1.0, 0.0, 0.5, 0.5]              # standstill (CRUISE_STATE 7) at 0.1: 0
+    assert engaged.tolist() == [False, True, False, False, False]  # gas pressed at 0.1, cruise off from 0.12
+    a2, e2 = maneuvers.request_on_grid({"ACC_CONTROL": acc, "PCM_CRUISE": {k: v[:0] for k, v in pcm.items()}},
+                                       grid, grid, None)
+    assert a2.tolist() == [0.0, -1.0, -1.0, 0.5, 0.5] and e2.tolist() == [False, True, True, True, True]
+
+
+def test_the_vectorized_checksum_is_the_frames_own() -> None:
+    import numpy as np
+
+    from fs_ecu.vehicles.toyota_rav4_tss2.logprofiles import LOG_PROFILES, checksum_vectorized
+    rows = np.array([list(SPEED), [0xFF] * 7 + [0]], dtype=np.uint8)
+    got = checksum_vectorized(0x0B4, rows, 8)
+    assert got.dtype == np.uint8 and got.tolist() == [0x5E, toyota_checksum(0x0B4, bytes([0xFF] * 7 + [0]))]
+    assert checksum_vectorized(0x2E4, np.array([[1, 2, 3, 4, 0]], dtype=np.uint8), 5).tolist() == \
+        [toyota_checksum(0x2E4, bytes([1, 2, 3, 4, 0]))]
+    assert [p.name for p in LOG_PROFILES] == ["toyota_rav4_tss2", "toyota_rav4_tssp"]
