@@ -5,9 +5,17 @@ from __future__ import annotations
 import math
 from types import MappingProxyType
 
+import can
+import numpy as np
 import pytest
 
+from fs_ecu.can.codec import Reject
 from fs_ecu.can.opendbc_dbc import merged_database
+from fs_ecu.model.config import load_config
+from fs_ecu.model.lead_selection import NO_TARGET_M
+from fs_ecu.vehicles.toyota_rav4_tss2 import maneuvers
+from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
+from fs_ecu.vehicles.toyota_rav4_tss2.logprofiles import LOG_PROFILES, checksum_vectorized
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.interface import CarControl
 from fs_ecu.ecu.states import EcuState, Inhibit
@@ -16,6 +24,8 @@ from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import (ACTUATING_GUARD_STAT
 from fs_ecu.vehicles.toyota_rav4_tss2.checksum import checksum_ok, toyota_checksum, with_checksum
 from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
 from fs_ecu.vehicles.toyota_rav4_tss2.values import PT_DBC, RADAR_DBC
+
+from toyota_helpers import Car
 
 SPEED = bytes.fromhex("000000001D0B7A5E")   # ID 0x0B4: 0xB4 + 0x00 + 8 + 0x1D + 0x0B + 0x7A = 0x15E -> 0x5E
 
@@ -231,9 +241,6 @@ def test_every_cancel_and_its_fault_are_counted() -> None:
 
 # ------------------------------------------------------------------------------------------ identify and decode
 def test_identify_reads_speed_in_km_h_and_the_held_accel_cmd() -> None:
-    import numpy as np
-
-    from fs_ecu.vehicles.toyota_rav4_tss2 import maneuvers
     assert maneuvers.MESSAGES == ("ACC_CONTROL", "SPEED", "PCM_CRUISE")
     assert maneuvers.database().get_message_by_name("ACC_CONTROL").frame_id == 0x343
     t = np.array([0.0, 0.1])
@@ -257,12 +264,86 @@ def test_identify_reads_speed_in_km_h_and_the_held_accel_cmd() -> None:
 
 
 def test_the_vectorized_checksum_is_the_frames_own() -> None:
-    import numpy as np
-
-    from fs_ecu.vehicles.toyota_rav4_tss2.logprofiles import LOG_PROFILES, checksum_vectorized
     rows = np.array([list(SPEED), [0xFF] * 7 + [0]], dtype=np.uint8)
     got = checksum_vectorized(0x0B4, rows, 8)
     assert got.dtype == np.uint8 and got.tolist() == [0x5E, toyota_checksum(0x0B4, bytes([0xFF] * 7 + [0]))]
     assert checksum_vectorized(0x2E4, np.array([[1, 2, 3, 4, 0]], dtype=np.uint8), 5).tolist() == \
         [toyota_checksum(0x2E4, bytes([1, 2, 3, 4, 0]))]
     assert [p.name for p in LOG_PROFILES] == ["toyota_rav4_tss2", "toyota_rav4_tssp"]
+
+
+# ------------------------------------------------------------------------------------------ the receive side
+def _rx() -> ToyotaReceiver:
+    return ToyotaReceiver(load_config("toyota_rav4_tss2"))
+
+
+def test_each_rejection_has_its_reason_and_marks_its_input() -> None:
+    car, rx = Car(), _rx()
+    good = car.frame("STEER_TORQUE_SENSOR")
+    assert rx.receive(good, 1.0) is True and rx.stats.accepted["STEER_TORQUE_SENSOR"] == 1
+    st = rx.by_name["STEER_TORQUE_SENSOR"]
+    assert (st.last_valid_t, st.invalid) == (1.0, False)
+    ext = can.Message(arbitration_id=good.arbitration_id, data=good.data, is_extended_id=True)
+    short = can.Message(arbitration_id=good.arbitration_id, data=bytes(good.data[:-1]), is_extended_id=False)
+    bad = car.frame("STEER_TORQUE_SENSOR", bad_checksum=True)
+    for msg, reason in ((ext, Reject.FRAME_TYPE), (short, Reject.DLC), (bad, Reject.CHECKSUM)):
+        assert rx.receive(msg, 1.1) is False and rx.stats.rejected[reason] == 1, reason
+    assert st.invalid and st.rejected == 3 and rx.panda_checked_rejects == 3
+    assert rx.rejected == 3 and st.last_valid_t == 1.0
+    assert rx.receive(car.frame("SPEED", bad_checksum=True, SPEED=10.0), 1.2) is False
+    assert rx.panda_checked_rejects == 3                         # SPEED is not one of panda's RX checks
+    assert rx.receive(car.frame("BRAKE_MODULE", BRAKE_PRESSED=1), 1.2) is True and rx.brake_pressed
+    assert rx.receive(can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False), 1.2) is None
+    assert rx.stats.rejected[Reject.UNKNOWN_ID] == 1
+
+
+def test_a_track_that_says_valid_must_be_a_possible_object() -> None:
+    car, rx = Car(), _rx()
+    assert rx.receive(car.frame("TRACK_A_3", LONG_DIST=0.4, REL_SPEED=0.0, VALID=1), 1.0) is False
+    assert rx.receive(car.frame("TRACK_A_3", LONG_DIST=20.0, REL_SPEED=-51.0, VALID=1), 1.0) is False
+    assert rx.stats.rejected[Reject.RANGE] == 2 and rx.panda_checked_rejects == 0
+    assert rx.receive(car.frame("TRACK_A_3", LONG_DIST=0.52, LAT_DIST=1.0, REL_SPEED=-50.0, VALID=1), 1.0) is True
+    assert (rx.track_dist[3], rx.track_lat[3], rx.track_rel[3], rx.track_valid[3]) == \
+        (pytest.approx(0.52), 1.0, -50.0, True)
+    assert rx.receive(car.frame("TRACK_A_3", LONG_DIST=0.2, REL_SPEED=-51.0, VALID=0), 1.0) is True
+    assert rx.track_valid[3] is False and rx.track_dist[3] == NO_TARGET_M     # not a target: no range check
+
+
+def test_wheel_speeds_must_agree_with_a_fresh_speed() -> None:
+    car, rx = Car(), _rx()
+    w = {f"WHEEL_SPEED_{k}": 90.0 for k in ("FR", "FL", "RR", "RL")}
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **w), 1.0) is True          # no SPEED yet: nothing to compare
+    assert rx.receive(car.frame("SPEED", SPEED=50.0), 1.0) is True and rx.speed_kph == 50.0
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **w), 1.0) is False and rx.stats.rejected[Reject.RANGE] == 1
+    ok = {f"WHEEL_SPEED_{k}": 54.4 for k in ("FR", "FL", "RR", "RL")}     # within 2 km/h + 5 % of 50
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **ok), 1.0) is True and rx.wheels_kph == pytest.approx(54.4, abs=0.01)
+    late = 1.0 + rx.by_name["SPEED"].timeout_s + 0.01                         # SPEED stale: not compared
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **w), late) is True
+
+
+def test_the_cruise_values_and_the_set_speed_cap() -> None:
+    car, rx = Car(), _rx()
+    assert rx.set_speed_cap() is None
+    rx.receive(car.frame("PCM_CRUISE", CRUISE_ACTIVE=1, GAS_RELEASED=0, CRUISE_STATE=8), 1.0)
+    rx.receive(car.frame("PCM_CRUISE_2", MAIN_ON=1, ACC_FAULTED=1, SET_SPEED=72.0), 1.0)
+    assert (rx.cruise_active, rx.gas_released, rx.cruise_state, rx.main_on, rx.acc_faulted) == (True, False, 8, True, True)
+    assert rx.set_speed_cap() == pytest.approx(20.0)
+    rx.receive(car.frame("PCM_CRUISE_2", MAIN_ON=1, ACC_FAULTED=0, SET_SPEED=0.0), 1.1)
+    assert rx.set_speed_cap() is None
+    rx.receive(car.frame("PCM_CRUISE_2", MAIN_ON=0, ACC_FAULTED=0, SET_SPEED=72.0), 1.2)
+    rx.receive(car.frame("PCM_CRUISE", CRUISE_ACTIVE=0, GAS_RELEASED=1, CRUISE_STATE=0), 1.2)
+    assert rx.set_speed_cap() is None and not rx.main_on and rx.gas_released
+
+
+def test_freshness_and_validity_over_a_group_of_inputs() -> None:
+    car, rx = Car(), _rx()
+    assert rx.powertrain_ok(0.0) == (False, True) and rx.radar_ok(0.0) == (False, True)
+    for m in car.cycle(0.0):
+        assert rx.receive(m, 0.0) is True, m
+    assert rx.powertrain_ok(0.0) == (True, True) and rx.radar_ok(0.0) == (True, True)
+    edge = min(st.timeout_s for st in rx.powertrain)
+    assert rx.powertrain_ok(edge + 1e-9)[0] and not rx.powertrain_ok(edge + 1e-6)[0]
+    rx.receive(car.frame("TRACK_A_5", bad_checksum=True, LONG_DIST=327.0, VALID=0), 0.0)
+    assert rx.radar_ok(0.0) == (True, False)
+    fr = rx.freshness(0.5)
+    assert fr["SPEED"] == {"age_s": 0.5, "invalid": False} and fr["TRACK_A_5"]["invalid"] is True
