@@ -15,6 +15,7 @@ from fs_ecu.model.config import load_config
 from fs_ecu.model.lead_selection import NO_TARGET_M
 from fs_ecu.vehicles.toyota_rav4_tss2 import maneuvers
 from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
+from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
 from fs_ecu.vehicles.toyota_rav4_tss2.logprofiles import LOG_PROFILES, checksum_vectorized
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.interface import CarControl
@@ -347,3 +348,90 @@ def test_freshness_and_validity_over_a_group_of_inputs() -> None:
     assert rx.radar_ok(0.0) == (True, False)
     fr = rx.freshness(0.5)
     assert fr["SPEED"] == {"age_s": 0.5, "invalid": False} and fr["TRACK_A_5"]["invalid"] is True
+
+
+# ------------------------------------------------------------------------------------------ the interface
+def _rav4() -> tuple[Car, ToyotaRav4Tss2Interface]:
+    return Car(), ToyotaRav4Tss2Interface(load_config("toyota_rav4_tss2"))
+
+
+def _feed(car: Car, iface: ToyotaRav4Tss2Interface, t: float, **kw: object) -> None:
+    for m in car.cycle(t, **kw):   # type: ignore[arg-type]  # the cycle's keyword values
+        iface.receive(m, t)
+
+
+def _ctl(req: float, state: EcuState = EcuState.ACTIVE, inhibit: Inhibit = Inhibit.NONE) -> CarControl:
+    return CarControl(0.0, req, state is EcuState.ACTIVE, 2, GuardState.NOMINAL, state, 0, inhibit)
+
+
+def test_acc_control_carries_the_request_and_its_fixed_fields() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0)
+    iface.car_state(1.0)
+    sig = iface.command_signals(_ctl(-1.0))
+    assert sig == {"ACCEL_CMD": -1.0, "PERMIT_BRAKING": 1, "RELEASE_STANDSTILL": 1, "CANCEL_REQ": 0, "ACC_TYPE": 1,
+                   "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1, "DISTANCE": 0}
+    assert iface.last_signals == sig
+
+
+def test_the_first_command_has_no_rise_budget_and_later_ones_their_own_step() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0)
+    iface.car_state(1.0)
+    assert iface.command_signals(_ctl(1.0))["ACCEL_CMD"] == 0.0
+    _feed(car, iface, 1.03)
+    iface.car_state(1.03)
+    assert iface.command_signals(_ctl(1.0))["ACCEL_CMD"] == pytest.approx(0.12)
+
+
+def test_mini_car_is_a_lead_or_a_low_speed() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0, kph=50.0, lead=None)
+    iface.car_state(1.0)
+    assert iface.command_signals(_ctl(0.0))["MINI_CAR"] == 0          # 13.9 m/s, no lead
+    _feed(car, iface, 1.05, kph=36.0, lead=None)
+    iface.car_state(1.05)
+    assert iface.command_signals(_ctl(0.0))["MINI_CAR"] == 1          # 10 m/s: below 12 m/s
+    _feed(car, iface, 1.10, kph=50.0)
+    iface.car_state(1.10)
+    assert iface.command_signals(_ctl(0.0))["MINI_CAR"] == 1          # a lead
+
+
+def test_the_fault_reasons() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0)
+    iface.car_state(1.0)
+    assert iface.fault_reason(_ctl(0.0)) is None
+    assert iface.fault_reason(_ctl(0.0, EcuState.FAIL_SAFE, Inhibit.INPUTS)) == "fail_safe"
+    assert iface.fault_reason(_ctl(0.0, EcuState.INIT, Inhibit.OUTSIDE_SAFE_SET)) == "cannot_engage"
+    assert iface.fault_reason(_ctl(0.0, EcuState.INIT, Inhibit.SETTLING)) is None
+    _feed(car, iface, 1.05, faulted=1)
+    iface.car_state(1.05)
+    assert iface.fault_reason(_ctl(0.0)) == "acc_faulted"
+
+
+def test_a_rejected_panda_checked_frame_is_one_inputs_fault() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0)
+    iface.receive(car.frame("STEER_TORQUE_SENSOR", 1.0, bad_checksum=True), 1.0)
+    _feed(car, iface, 1.01)                       # a good frame follows before the cycle: panda has latched
+    iface.car_state(1.01)
+    assert iface.fault_reason(_ctl(0.0)) == "inputs"
+    _feed(car, iface, 1.02)
+    iface.car_state(1.02)
+    assert iface.fault_reason(_ctl(0.0)) is None
+
+
+def test_the_hud_shows_the_hand_over_and_beeps_once_after_a_cancel() -> None:
+    car, iface = _rav4()
+    hud = iface.hud_signals(_ctl(0.0))
+    assert hud["BARRIERS"] == 0 and hud["TWO_BEEPS"] == 0 and hud["LKAS_STATUS"] == 1
+    _feed(car, iface, 1.0)
+    iface.car_state(1.0)
+    assert iface.hud_signals(_ctl(0.0))["BARRIERS"] == 1
+    assert iface.command_signals(_ctl(0.0, EcuState.FAIL_SAFE, Inhibit.INPUTS))["CANCEL_REQ"] == 1
+    _feed(car, iface, 1.03, cruise=0)            # the PCM drops cruise before the next LKAS_HUD
+    iface.car_state(1.03)
+    hud = iface.hud_signals(_ctl(0.0))
+    assert hud["TWO_BEEPS"] == 1 and hud["BARRIERS"] == 0
+    assert iface.hud_signals(_ctl(0.0))["TWO_BEEPS"] == 0
