@@ -769,3 +769,23 @@
   change: "command: a = None (above panda's maximum)"
   reason: >-
     Unreachable: a is at most u_max, and AccelLimits refuses a u_max above PANDA_ACCEL_MAX.
+- id: 6f91cfdd7267
+  module: toyota
+  change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(None, now)'
+  reason: >-
+    Never runs: __init__ binds self.receive = self.rx.receive on every instance, which shadows the class's method (the frame path calls the receiver directly).
+- id: de7a802e9965
+  module: toyota
+  change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(msg, None)'
+  reason: >-
+    As above: the method is shadowed on every instance.
+- id: b3a0c314062e
+  module: toyota
+  change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(now)'
+  reason: >-
+    As above.
+- id: 558979246c30
+  module: toyota
+  change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(msg, )'
+  reason: >-
+    As above.
