@@ -183,3 +183,609 @@
   module: toyota_tx
   change: "frame: data = self._cache.get(None)"
   reason: "As above: the lookup misses and the frame is packed anew with the current counter."
+- id: f8f362fd16e8
+  module: controller
+  change: "_elementwise: np.asarray(gap, dtype=None)"
+  reason: >-
+    np.frompyfunc hands every element to fs_law as a Python object: a float32 or int array element becomes
+    the same Python number as its float64 conversion, so the law computes the same double-precision result.
+    Only non-numeric grids (strings, None) would differ, and those are not inputs of the law.
+- id: 6c8868293c4b
+  module: controller
+  change: "_elementwise: np.asarray(gap, )"
+  reason: Same as dtype=None above (the default dtype).
+- id: 7999b66f0eb0
+  module: controller
+  change: "_elementwise: np.asarray(rel_speed, dtype=None)"
+  reason: "As for gap above: frompyfunc passes each element as the same Python number either way."
+- id: 2ddbed65d47a
+  module: controller
+  change: "_elementwise: np.asarray(rel_speed, )"
+  reason: As for gap above.
+- id: bd9cd0da1905
+  module: controller
+  change: "_elementwise: np.asarray(ego_speed, dtype=None)"
+  reason: As for gap above.
+- id: 0f0f09f39138
+  module: controller
+  change: "_elementwise: np.asarray(ego_speed, )"
+  reason: As for gap above.
+- id: 5e3b9b96bddc
+  module: controller
+  change: "_elementwise: np.asarray(v, dtype=float).reshape(None)"
+  reason: >-
+    frompyfunc's outputs already have the broadcast shape (a 0-d input gives a scalar, which asarray makes
+    0-d), so the reshape is a no-op and ndarray.reshape(None) is one too.
+- id: 53b94b44fb98
+  module: controller
+  change: "_elementwise: np.asarray(region, dtype=np.int8).reshape(None)"
+  reason: As above, for the region array.
+- id: 9b173e706448
+  module: controller
+  change: "_elementwise: np.asarray(v, dtype=float).reshape(args[1].shape)"
+  reason: np.broadcast_arrays gives every argument the same shape, so args[1].shape is args[0].shape.
+- id: 573a293119ff
+  module: controller
+  change: "_elementwise: np.asarray(region, dtype=np.int8).reshape(args[1].shape)"
+  reason: As above, for the region array.
+- id: f1f00c0cef31
+  module: controller
+  change: "controller_from_mapping: key=f\"{where}.{exc.key}\" if (exc.key) or True else where"
+  reason: >-
+    Every ParameterError that FollowerStopperParams and FallbackParams raise names its key (each raise passes
+    key=...), so the condition is always true and the `else where` branch is a guard that never runs.
+- id: 74e91d54f91e
+  module: controller
+  change: "controller_from_mapping: known_fb - {\"XXnameXX\"}"
+  reason: >-
+    The name is then passed to FallbackParams too; this branch runs only for name == "fallback_brake",
+    which is FallbackParams' default name, so the parameters are the same.
+- id: 8e850f55b5af
+  module: controller
+  change: "controller_from_mapping: known_fb - {\"NAME\"}"
+  reason: As above.
+- id: 70e5302bea6b
+  module: controller
+  change: "fallback_law: return v if v >= 0.0 else 0.0"
+  reason: >-
+    Differs only at v == 0.0, where both branches return 0.0 (v = ego - offset with offset > 0 is never
+    -0.0).
+- id: 67b2e1536397
+  module: controller
+  change: "fs_law: v = v_lead if v_lead >= 0.0 else 0.0"
+  reason: >-
+    Differs only at v_lead == 0.0 (or -0.0), where both give a speed of zero (-0.0 == 0.0; the command
+    v * (gap - x1) / (x2 - x1) is then a zero of either sign, and the DBC encodes both as raw 0).
+- id: 1c10d22d370c
+  module: controller
+  change: "fs_law: if v >= r"
+  reason: Differs only at v == r, where the branch sets v = r.
+- id: fd585e21c405
+  module: controller
+  change: "fs_law: vr = rel_speed if rel_speed <= 0.0 else 0.0"
+  reason: >-
+    Differs only at rel_speed == 0.0 (or -0.0), where vr is a zero either way and vr * vr is 0.0.
+- id: a6e8cbca366f
+  module: controller
+  change: "modified: cls(name=\"modified_followerstopper\")"
+  reason: MODIFIED_H is the dataclass's default h, so dropping the argument builds the same parameters.
+- id: 3f86b4949312
+  module: controller
+  change: "modified: cls(h=MODIFIED_H, )"
+  reason: "\"modified_followerstopper\" is the dataclass's default name: the same parameters."
+- id: 35fcf0443f76
+  module: vehicle
+  change: "ego_accel: a = p.u_min if a <= p.u_min else ..."
+  reason: Differs only at a == u_min, where both branches give u_min.
+- id: b200274deb5d
+  module: vehicle
+  change: "ego_accel: (p.u_max if a >= p.u_max else a)"
+  reason: Differs only at a == u_max, where both branches give u_max.
+- id: 5571c244981f
+  module: vehicle
+  change: "ego_accel: return a if a >= 0.0 else 0.0"
+  reason: >-
+    Differs only at a == 0.0 (or -0.0), where both return a zero (-0.0 == 0.0; v + a * dt is the same
+    speed).
+- id: 94c1cde9df80
+  module: vehicle
+  change: "ego_accel: v_ego = np.asarray(v_ego, dtype=None)"
+  reason: >-
+    v_ego is only compared with 0 and subtracted from v_cmd, which is a float64 array (asarray(v_cmd,
+    dtype=float)); an int or float32 v_ego promotes to float64 in the subtraction, so the values and the
+    float64 result are the same.
+- id: 136924ca2a1f
+  module: vehicle
+  change: "ego_accel: v_ego = np.asarray(v_ego, )"
+  reason: Same as dtype=None above (the default dtype).
+- id: 781975078571
+  module: vehicle
+  change: "ego_accel: np.asarray(v_cmd, dtype=None) - v_ego"
+  reason: >-
+    v_ego is already a float64 array, so an int or float32 v_cmd promotes to float64 in the subtraction:
+    the same values and dtype.
+- id: d035f8712500
+  module: vehicle
+  change: "ego_accel: np.asarray(v_cmd, ) - v_ego"
+  reason: Same as dtype=None above.
+- id: a777feca5736
+  module: vehicle
+  change: "integrate_speed: return v_next if v_next >= 0.0 else 0.0"
+  reason: Differs only at v_next == 0.0 (or -0.0), where both return a zero speed (-0.0 == 0.0).
+- id: ed18db638090
+  module: vehicle
+  change: "lead_accel: model: Model = \"XXcorrectedXX\""
+  reason: >-
+    The body tests only model == "literal"; any other default string takes the corrected branches, as
+    "corrected" does.
+- id: 50ab0351e923
+  module: vehicle
+  change: "lead_accel: model: Model = \"CORRECTED\""
+  reason: As above.
+- id: 18d9ea1f98cc
+  module: vehicle
+  change: "lead_accel: return d if d >= 0.0 else 0.0"
+  reason: Differs only at d == 0.0 (or -0.0), where both return a zero acceleration.
+- id: 9e9f473e8d68
+  module: vehicle
+  change: "lead_accel: v_lead = np.asarray(v_lead, dtype=None)"
+  reason: >-
+    v_lead is only compared with 0 (the mask); the result's values and dtype come from d, which is still
+    a float64 array.
+- id: 770a41edfd14
+  module: vehicle
+  change: "lead_accel: v_lead = np.asarray(v_lead, )"
+  reason: As above.
+- id: 970214779e9f
+  module: vehicle
+  change: "lead_speed: model: Model = \"XXcorrectedXX\""
+  reason: The body tests only model == "literal"; any other default string is the corrected clamp.
+- id: df8cb317ef01
+  module: vehicle
+  change: "lead_speed: model: Model = \"CORRECTED\""
+  reason: As above.
+- id: 008246416a99
+  module: vehicle
+  change: "lead_speed: return v_lead if v_lead >= 0.0 else 0.0"
+  reason: Differs only at v_lead == 0.0 (or -0.0), where both return a zero speed.
+- id: 4c3f73ca8863
+  module: actuator
+  change: "hold_at_standstill: 0.0 if (v <= 0.0 and a <= 0.0) else a"
+  reason: Differs only at a == 0.0 (or -0.0), where both return a zero acceleration.
+- id: f96795c3a97a
+  module: actuator
+  change: "rise_limited_request: return rise if a >= rise else a"
+  reason: Differs only at a == rise, where both branches return the same number.
+- id: 27fd5b5c3583
+  module: actuator
+  change: "rise_limited_request: a = req if req >= u_min else u_min"
+  reason: Differs only at req == u_min, where both branches give u_min.
+- id: fe1d189092d3
+  module: actuator
+  change: "rise_limited_request: if a >= u_max"
+  reason: Differs only at a == u_max, where the branch sets a = u_max.
+- id: 375fc5fe5685
+  module: table
+  change: '_describe: start.decode("UTF-8")'
+  reason: >-
+    Python's codec names are case-insensitive: "UTF-8" is the same codec as "utf-8".
+- id: 646984062683
+  module: table
+  change: 'find_shipped_table: np.load(path, allow_pickle=None)'
+  reason: >-
+    numpy tests allow_pickle for truth: None refuses pickles as False does.
+- id: 4377f6f40717
+  module: table
+  change: 'find_shipped_table: np.load(path, )'
+  reason: >-
+    allow_pickle=False is np.load's default: the same refusal of pickles.
+- id: f5d5583cd635
+  module: table
+  change: 'find_shipped_table: table_actuator(meta, None)'
+  reason: >-
+    The source only names the file in a TableError, which this loop catches and skips: the same result.
+- id: 5cda0601baf1
+  module: table
+  change: 'find_shipped_table: table_actuator(meta, )'
+  reason: >-
+    As above: the default source appears only in an error the loop swallows.
+- id: 4048507a9510
+  module: table
+  change: 'find_shipped_table: table_actuator(meta, str(None))'
+  reason: >-
+    As above: the source appears only in an error the loop swallows.
+- id: e1f803209933
+  module: table
+  change: 'find_shipped_table: default_table_path(None).parent'
+  reason: >-
+    Only the folder of the path is used, and every name gives the same folder (fs_ecu/tables).
+- id: dcc4bdcfa1e3
+  module: table
+  change: 'find_shipped_table: default_table_path("XXxXX").parent'
+  reason: >-
+    As above: the same folder.
+- id: a4a8f405ba30
+  module: table
+  change: 'find_shipped_table: default_table_path("X").parent'
+  reason: >-
+    As above: the same folder.
+- id: 7867e60619d9
+  module: table
+  change: 'multilinear: shape = pts[1].shape'
+  reason: >-
+    np.broadcast_arrays gives every coordinate the same shape.
+- id: 4d51af9a96d3
+  module: table
+  change: 'multilinear: np.clip(searchsorted(...) - 1, None, n - 2)'
+  reason: >-
+    The index is -1 only for x below the axis's first point, and such a point is off the grid: its value is overwritten with NaN.
+- id: d10e8047b8b2
+  module: table
+  change: 'multilinear: np.searchsorted(axis, x, ) (side left)'
+  reason: >-
+    They differ only for x exactly on a grid point, where side left takes the cell below with t = 1.0 and side right the cell above with t = 0.0: the weights are exactly 0 and 1, the same value.
+- id: f11c4872e415
+  module: table
+  change: 'multilinear: np.clip(t, None, 1.0)'
+  reason: >-
+    t < 0 only for x below the axis (the index clipped to 0): off the grid, NaN either way.
+- id: 0caf6a8ffd78
+  module: table
+  change: 'multilinear: np.clip(t, 0.0, None)'
+  reason: >-
+    t > 1 only for x above the axis (the index clipped to n - 2): off the grid, NaN either way.
+- id: 8ffa3092f480
+  module: table
+  change: 'multilinear: np.clip(t, 0.0, 2.0)'
+  reason: >-
+    As above: t > 1 only off the grid.
+- id: 0e2a49d6b6bc
+  module: table
+  change: 'multilinear: np.zeros(shape, None)'
+  reason: >-
+    dtype None is float64, numpy's default: the same array.
+- id: e47979b068f6
+  module: table
+  change: 'multilinear: np.zeros(shape, )'
+  reason: >-
+    As above.
+- id: 9a376b0b8bb4
+  module: table
+  change: 'multilinear: np.ones(shape, None)'
+  reason: >-
+    dtype None is float64: the same array.
+- id: b4a130455820
+  module: table
+  change: 'multilinear: np.ones(shape, )'
+  reason: >-
+    As above.
+- id: 56516350fa21
+  module: table
+  change: 'multilinear: np.asarray(x, None) for the points'
+  reason: >-
+    A point of ints or float32 is compared with float64 axes and enters t = (x - axis[i]) / (...) with float64 arrays: the same float64 values.
+- id: 263c31a89c8f
+  module: table
+  change: 'multilinear: np.asarray(x, ) for the points'
+  reason: >-
+    As above.
+- id: b9acae378f68
+  module: table
+  change: 'multilinear: out[~inside] = None'
+  reason: >-
+    numpy stores None into a float array as NaN: the same output.
+- id: f351abcdd745
+  module: table
+  change: '__post_init__: self.value.astype(None)'
+  reason: >-
+    astype(None) is astype(float64): the same plain-Python copy.
+- id: 5b62a0c476dd
+  module: table
+  change: '_validate: axis.astype(None)'
+  reason: >-
+    astype(None) is astype(float64): the same axis.
+- id: e2d9d87a23a4
+  module: table
+  change: '_validate_dimension: block.get(k, None)'
+  reason: >-
+    _validate has already read the block through ActuatorParams.from_mapping, which refuses one without all three keys: the default is never taken.
+- id: 3a150034b548
+  module: table
+  change: '_validate_dimension: block.get(k, )'
+  reason: >-
+    As above: every key is present.
+- id: 4efc40fd503f
+  module: table
+  change: '_validate_dimension: block.get(k, 1.0)'
+  reason: >-
+    As above: every key is present.
+- id: 596836653da5
+  module: table
+  change: 'from_config: np.asarray(gap, None)'
+  reason: >-
+    _validate converts every axis to float64 (and refuses non-finite or non-increasing ones): the same table.
+- id: 036a4f04099e
+  module: table
+  change: 'from_config: np.asarray(gap, )'
+  reason: >-
+    As above.
+- id: 879dff4c7e30
+  module: table
+  change: 'from_config: np.asarray(rel_speed, None)'
+  reason: >-
+    As above.
+- id: b317ec108b2b
+  module: table
+  change: 'from_config: np.asarray(rel_speed, )'
+  reason: >-
+    As above.
+- id: 09d7ecda3e4a
+  module: table
+  change: 'from_config: np.asarray(ego_speed, None)'
+  reason: >-
+    As above.
+- id: b99bb91ebc66
+  module: table
+  change: 'from_config: np.asarray(ego_speed, )'
+  reason: >-
+    As above.
+- id: 4bf4a3ff881c
+  module: table
+  change: 'from_config: np.asarray(ego_accel, None)'
+  reason: >-
+    As above: the fourth axis is converted by _validate too.
+- id: 4ef20fe0c3ad
+  module: table
+  change: 'from_config: np.asarray(ego_accel, )'
+  reason: >-
+    As above.
+- id: 66a3388867a2
+  module: table
+  change: 'interpolate: clamp_query(np.asarray(gap, ), ...)'
+  reason: >-
+    np.minimum with a float64 edge gives float64, and multilinear converts its points to float64: the same values.
+- id: 32c6f812b093
+  module: table
+  change: 'interpolate: clamp_query(np.asarray(gap, None), ...)'
+  reason: >-
+    As above.
+- id: 9a46f3aa3f54
+  module: table
+  change: 'interpolate: clamp_query(..., np.asarray(rel_speed, None))'
+  reason: >-
+    As above, for the relative speed.
+- id: e7fdeeb96c1d
+  module: table
+  change: 'interpolate: clamp_query(..., np.asarray(rel_speed, ))'
+  reason: >-
+    As above.
+- id: f3b5d84614cf
+  module: table
+  change: 'load: np.load(path, allow_pickle=None)'
+  reason: >-
+    numpy tests allow_pickle for truth: None refuses pickles as False does.
+- id: 6e427da1aada
+  module: table
+  change: 'load: np.load(path, )'
+  reason: >-
+    allow_pickle=False is np.load's default.
+- id: fc3e612b1fd8
+  module: table
+  change: 'load: meta_raw.item() if (meta_raw.ndim == 0) and False else meta_raw'
+  reason: >-
+    str() of a 0-d string array is its item, so a 0-d meta reads the same; other shapes take str(meta_raw) in both.
+- id: dade3f7758d1
+  module: controls
+  change: '__init__: getattr(None, "r", self.fallback.r)'
+  reason: >-
+    config.fallback() takes its r from the controller (EcuConfig.fallback), so the default is the controller's own r: the same set speed.
+- id: 223c0399c3c7
+  module: controls
+  change: '__init__: getattr(config.controller, "XXrXX", self.fallback.r)'
+  reason: >-
+    As above: the fallback's r is the controller's r.
+- id: c9b773724347
+  module: controls
+  change: '__init__: getattr(config.controller, "R", self.fallback.r)'
+  reason: >-
+    As above: the fallback's r is the controller's r.
+- id: 47410087cf13
+  module: controls
+  change: '__init__: getattr(config.controller, "r", None)'
+  reason: >-
+    Both controller types (FollowerStopperParams, FallbackParams) have r, so the default is never taken.
+- id: 4efc63ed2e4a
+  module: controls
+  change: '__init__: getattr(config.controller, "r", )'
+  reason: >-
+    As above: the attribute always exists.
+- id: f1a8eb34488a
+  module: controls
+  change: 'step: self._good = None (on engaging)'
+  reason: >-
+    The next cycle is in ACTIVE, whose branch sets _good = 0 before any read; SHUTDOWN never reads it.
+- id: 37614832f361
+  module: controls
+  change: 'step: self._good = 1 (on engaging)'
+  reason: >-
+    As above: ACTIVE resets the count before it is read again.
+- id: 2785518b18ab
+  module: controls
+  change: 'step: guard.known = None'
+  reason: >-
+    The guard and the certified rule test known only for truth (if known / known or ...): None is False.
+- id: 9a4fea281ea3
+  module: controls
+  change: 'step: may_engage = None'
+  reason: >-
+    It stays None only on a cycle with input faults, where it is tested for truth and passed to _inhibit_reason, which tests it for truth after the input faults: None is False.
+- id: c468aa9743e7
+  module: controls
+  change: 'step: ok = None'
+  reason: >-
+    ok is only tested for truth (if not ok): None is False.
+- id: 1e0585ef8b23
+  module: controls
+  change: 'step: fallback_brake(None, rel, ego, self.controller)'
+  reason: >-
+    The fallback law reads only the ego speed; with a float speed it takes the scalar path and never sees gap, and with a non-float one a None gap broadcasts as a 0-d NaN to the same shape as the scalar CarState gap.
+- id: fe014614e3d5
+  module: controls
+  change: 'step: fallback_brake(gap, None, ego, self.controller)'
+  reason: >-
+    As above, for the relative speed.
+- id: c9be4e65ae21
+  module: controls
+  change: 'step: fallback_brake(None, rel, ego, self.fallback)[0]'
+  reason: >-
+    As above: the fallback reads only the ego speed.
+- id: c912750396ba
+  module: controls
+  change: 'step: fallback_brake(gap, None, ego, self.fallback)[0]'
+  reason: >-
+    As above.
+- id: 9b718940adb5
+  module: controls
+  change: 'step: if not (dt > 0.0): dt = 0.0'
+  reason: >-
+    Differs only at dt == 0.0, which it sets to 0.0.
+- id: 43c1f204d235
+  module: fs_ecu_vehicle
+  change: 'saturate_guard_value: hi if v > hi'
+  reason: >-
+    Differs only at v == hi, where both branches give hi.
+- id: 210ddd001240
+  module: fs_ecu_vehicle
+  change: 'saturate_guard_value: lo if v < lo'
+  reason: >-
+    Differs only at v == lo, where both branches give lo.
+- id: ba8bad2cb3ea
+  module: fs_ecu_vehicle
+  change: 'status_signals: lo if v < lo'
+  reason: >-
+    Differs only at v == lo, where both branches give lo.
+- id: ad4bab43ca46
+  module: fs_ecu_vehicle
+  change: 'status_signals: hi if v > hi'
+  reason: >-
+    Differs only at v == hi, where both branches give hi.
+- id: 407298aaa716
+  module: fs_ecu_vehicle
+  change: '__init__: FsCodec(tx=TX, ...) without rx=RX'
+  reason: >-
+    FsCodec's default rx is (EGO_SPEED, RADAR_LEAD), which is RX in the same order: the same receive states.
+- id: 4c0811c7641d
+  module: fs_ecu_vehicle
+  change: '__init__: FsCodec(rx=RX, ...) without tx=TX'
+  reason: >-
+    FsCodec's default tx is (CRUISE_CMD, ECU_STATUS), which is TX: the same transmit specs.
+- id: e89c9cff9a91
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(None, "r", config.fallback().r)'
+  reason: >-
+    config.fallback() takes its r from the controller (EcuConfig.fallback): the same r.
+- id: 0c7f14d5ed34
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(config.controller, "XXrXX", config.fallback().r)'
+  reason: >-
+    As above: the fallback's r is the controller's r.
+- id: a2df93ed1fd9
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(config.controller, "R", config.fallback().r)'
+  reason: >-
+    As above: the fallback's r is the controller's r.
+- id: 1e4208bc7fde
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(config.controller, "r", None)'
+  reason: >-
+    Both controller types have r, so the default is never taken.
+- id: 4b866135210e
+  module: fs_ecu_vehicle
+  change: '__init__: getattr(config.controller, "r", )'
+  reason: >-
+    As above: the attribute always exists.
+- id: 2705d5d86040
+  module: fs_ecu_vehicle
+  change: 'request_on_grid: np.asarray(ego_accel(...), None)'
+  reason: >-
+    ego_accel on arrays returns a float64 array (np.clip of float64 differences): dtype None keeps it float64.
+- id: 2b47cae0da25
+  module: fs_ecu_vehicle
+  change: 'request_on_grid: np.asarray(ego_accel(...), )'
+  reason: >-
+    As above.
+- id: 3ab959820870
+  module: fs_ecu_vehicle
+  change: 'request_on_grid: m["ENGAGED"][i] >= 0.5'
+  reason: >-
+    CRUISE_CMD.ENGAGED is a 1-bit signal: decoded values are 0 or 1, never 0.5, where the two differ.
+- id: d29a8e0eadf8
+  module: toyota_accel
+  change: '__init__: self.allowed = None'
+  reason: >-
+    allowed is only ever tested for truth (command, observe's callers, the HUD's BARRIERS): None is False.
+- id: 913953237194
+  module: toyota_accel
+  change: 'observe: self.allowed = None'
+  reason: >-
+    As above: None is False wherever allowed is read.
+- id: 5ce4907314d2
+  module: toyota_accel
+  change: '__init__: self._cruise_prev = None'
+  reason: >-
+    Read only as `not self._cruise_prev`: None is False.
+- id: fa9c1df807c1
+  module: toyota_accel
+  change: '__init__: self._brake_prev = None'
+  reason: >-
+    Read only as `not self._brake_prev`: None is False.
+- id: c90defd5a31a
+  module: toyota_accel
+  change: 'observe: self.cancelling = None'
+  reason: >-
+    cancelling is only tested for truth (the zero reason, CANCEL_REQ, the HUD's beep): None is False.
+- id: fac2be188ad9
+  module: toyota_accel
+  change: 'command: lim.rise_jerk * (dt if dt >= 0.0 else 0.0)'
+  reason: >-
+    Differs only at dt == 0.0, where both give a rise step of 0.
+- id: 5ac39b36b3bc
+  module: toyota_accel
+  change: 'command: if a <= PANDA_ACCEL_MIN'
+  reason: >-
+    Differs only at a == PANDA_ACCEL_MIN, which the branch sets to the same value.
+- id: 02ee275ae815
+  module: toyota_accel
+  change: 'command: elif a >= PANDA_ACCEL_MAX'
+  reason: >-
+    Differs only at a == PANDA_ACCEL_MAX, which the branch sets to the same value.
+- id: a719fe3ccff2
+  module: toyota_accel
+  change: "command: a = None (below panda's minimum)"
+  reason: >-
+    Unreachable: a comes from rise_limited_request, clipped to u_min, and AccelLimits refuses a u_min below PANDA_ACCEL_MIN; the clamp is a last line that validated limits never reach.
+- id: eb9a3ca1e9f7
+  module: toyota_accel
+  change: "command: a = None (above panda's maximum)"
+  reason: >-
+    Unreachable: a is at most u_max, and AccelLimits refuses a u_max above PANDA_ACCEL_MAX.
+- id: 6f91cfdd7267
+  module: toyota
+  change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(None, now)'
+  reason: >-
+    Never runs: __init__ binds self.receive = self.rx.receive on every instance, which shadows the class's method (the frame path calls the receiver directly).
+- id: de7a802e9965
+  module: toyota
+  change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(msg, None)'
+  reason: >-
+    As above: the method is shadowed on every instance.
+- id: b3a0c314062e
+  module: toyota
+  change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(now)'
+  reason: >-
+    As above.
+- id: 558979246c30
+  module: toyota
+  change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(msg, )'
+  reason: >-
+    As above.

@@ -2,12 +2,31 @@
 
 from __future__ import annotations
 
+import math
 from types import MappingProxyType
 
+import can
+import numpy as np
+import pytest
+
+from fs_ecu.can.codec import Reject
 from fs_ecu.can.opendbc_dbc import merged_database
+from fs_ecu.model.config import load_config
+from fs_ecu.model.lead_selection import NO_TARGET_M
+from fs_ecu.vehicles.toyota_rav4_tss2 import maneuvers
+from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
+from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
+from fs_ecu.vehicles.toyota_rav4_tss2.logprofiles import LOG_PROFILES, checksum_vectorized
+from fs_ecu.ecu.guard import GuardState
+from fs_ecu.ecu.interface import CarControl
+from fs_ecu.ecu.states import EcuState, Inhibit
+from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import (ACTUATING_GUARD_STATES, GUARD_ACTUATION, PANDA_ACCEL_MAX,
+                                                             PANDA_ACCEL_MIN, AccelLimits, ToyotaAccel)
 from fs_ecu.vehicles.toyota_rav4_tss2.checksum import checksum_ok, toyota_checksum, with_checksum
 from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
 from fs_ecu.vehicles.toyota_rav4_tss2.values import PT_DBC, RADAR_DBC
+
+from toyota_helpers import Car
 
 SPEED = bytes.fromhex("000000001D0B7A5E")   # ID 0x0B4: 0xB4 + 0x00 + 8 + 0x1D + 0x0B + 0x7A = 0x15E -> 0x5E
 
@@ -79,3 +98,340 @@ def test_a_message_without_a_counter_keeps_counter_zero() -> None:
     ch.commit()
     assert (ch.counter, ch.sent) == (0, 2)
     assert checksum_ok(0x343, bytes(ch.frame({"ACCEL_CMD": 0.5}).data))
+
+
+# ------------------------------------------------------------------------------------------ ACC_CONTROL's rules
+def _accel(**lim: float) -> ToyotaAccel:
+    a = ToyotaAccel(AccelLimits(**lim))
+    a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    return a
+
+
+def _cc(req: float, engaged: bool = True, state: EcuState = EcuState.ACTIVE,
+        guard: GuardState = GuardState.NOMINAL) -> CarControl:
+    return CarControl(0.0, req, engaged, 2, guard, state, 0, Inhibit.NONE)
+
+
+def _cmd(a: ToyotaAccel, req: float, dt: float = 0.03, cruise_state: int = 8, gas_released: bool = True,
+         brake_pressed: bool = False, acc_faulted: bool = False, inputs_ok: bool = True,
+         fault_reason: str | None = None, **cc) -> tuple[float, int, int, int]:
+    return a.command(_cc(req, **cc), 0.0, dt, cruise_state=cruise_state, gas_released=gas_released,
+                     brake_pressed=brake_pressed, acc_faulted=acc_faulted, inputs_ok=inputs_ok,
+                     fault_reason=fault_reason)
+
+
+def test_accel_limits_must_lie_within_pandas() -> None:
+    AccelLimits(u_min=-3.5, u_max=2.0)
+    for u_min, u_max in ((-3.6, 1.5), (-3.0, 2.1), (0.0, 1.5), (-3.0, 0.0)):
+        with pytest.raises(ValueError, match=rf"^ACCEL_CMD bounds \[{u_min}, {u_max}\] must lie within panda's "
+                                             r"\[-3\.5, 2\.0\] m/s\^2$"):
+            AccelLimits(u_min=u_min, u_max=u_max)
+    lim = AccelLimits()
+    assert (lim.u_min, lim.u_max, lim.rise_jerk, lim.permit_on, lim.permit_off) == (-3.0, 1.5, 4.0, 0.2, 0.3)
+
+
+def test_controls_allowed_follows_pandas_edges() -> None:
+    a = ToyotaAccel(AccelLimits())
+    assert not a.allowed and (a.accel, a.permit_braking, a.cancelling, a.cancels) == (0.0, 1, False, 0)
+    a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    assert a.allowed                                            # the rising edge
+    a.observe(cruise_active=True, brake_pressed=True, moving=True)
+    assert not a.allowed                                        # a brake press while moving
+    a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    assert not a.allowed                                        # no new edge: stays off
+    a.observe(cruise_active=False, brake_pressed=False, moving=True)
+    a.observe(cruise_active=True, brake_pressed=True, moving=False)
+    assert not a.allowed                                        # a new press at standstill ends it too
+    a.observe(cruise_active=False, brake_pressed=False, moving=False)
+    a.observe(cruise_active=True, brake_pressed=False, moving=False)
+    a.observe(cruise_active=True, brake_pressed=True, moving=False)
+    assert not a.allowed
+    a.observe(cruise_active=False, brake_pressed=True, moving=False)
+    a.observe(cruise_active=True, brake_pressed=True, moving=False)
+    assert a.allowed                                            # a held pedal at standstill: not a new press
+    a.observe(cruise_active=True, brake_pressed=True, moving=True)
+    assert not a.allowed                                        # held while moving ends it
+
+
+def test_each_zero_reason_in_its_order() -> None:
+    cases = [({"cruise_state": 7}, "cruise_state"), ({"gas_released": False}, "gas"), ({"brake_pressed": True}, "brake"),
+             ({"acc_faulted": True}, "acc_faulted"), ({"inputs_ok": False}, "inputs"), ({"engaged": False}, "not_engaged"),
+             ({"state": EcuState.FAIL_SAFE}, "not_engaged"), ({"guard": GuardState.UNVERIFIED}, "guard")]
+    for kw, reason in cases:
+        a = _accel()
+        assert _cmd(a, 1.0, **kw)[0] == 0.0 and a.zero_reasons == {reason: 1}, kw
+    a = ToyotaAccel(AccelLimits())
+    assert _cmd(a, 1.0)[0] == 0.0 and a.zero_reasons == {"not_allowed": 1}
+    a = _accel()
+    assert _cmd(a, 1.0, cruise_state=7, gas_released=False)[0] == 0.0 and a.zero_reasons == {"cruise_state": 1}
+    for g in (GuardState.NOMINAL, GuardState.OVERRIDE, GuardState.OUTSIDE_FS, GuardState.NO_LEAD, GuardState.DISABLED):
+        assert _cmd(_accel(), -1.0, guard=g)[0] == -1.0, g
+
+
+def test_a_fault_after_the_hand_over_cancels_until_the_cruise_drops() -> None:
+    a = _accel()
+    assert _cmd(a, -1.0) == (-1.0, 1, 1, 0)
+    assert _cmd(a, -1.0, fault_reason="inputs") == (0.0, 1, 1, 1)
+    assert (a.cancels, a.faults, a.cancelling, a.allowed) == (1, {"inputs": 1}, True, False)
+    assert _cmd(a, -1.0, fault_reason="inputs") == (0.0, 1, 1, 1)
+    assert a.cancels == 1 and a.zero_reasons == {"cancel": 2}
+    a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    assert a.cancelling
+    a.observe(cruise_active=False, brake_pressed=False, moving=True)
+    assert not a.cancelling and _cmd(a, -1.0)[3] == 0
+    b = ToyotaAccel(AccelLimits())
+    assert _cmd(b, -1.0, fault_reason="inputs") == (0.0, 1, 1, 0) and b.cancels == 0   # not handed over: no cancel
+
+
+def test_the_request_rises_by_the_jerk_limit_and_falls_at_once() -> None:
+    a = _accel()
+    assert _cmd(a, 1.5)[0] == 0.12                               # 4 m/s^3 x 30 ms
+    assert _cmd(a, 1.5)[0] == 0.24
+    assert _cmd(a, 1.5, dt=0.0)[0] == 0.24 and _cmd(a, 1.5, dt=-0.03)[0] == 0.24
+    assert _cmd(a, -2.5)[0] == -2.5 and a.accel == -2.5
+    assert _cmd(a, -9.0)[0] == -3.0                              # the profile's u_min
+    assert _cmd(a, math.nan)[0] == -2.88                         # NaN: a request of 0, reached at the jerk limit
+
+
+def test_pandas_bounds_are_the_last_line() -> None:
+    a = _accel(u_min=-3.5, u_max=2.0, rise_jerk=1000.0)
+    assert _cmd(a, 5.0)[0] == 2.0 and _cmd(a, -9.0)[0] == -3.5
+
+
+def test_accel_cmd_is_rounded_to_its_resolution() -> None:
+    a = _accel()
+    assert _cmd(a, -1.23456)[0] == -1.235 and a.accel == -1.235
+
+
+def test_permit_braking_has_hysteresis() -> None:
+    a = _accel(rise_jerk=1000.0)
+    assert _cmd(a, 0.25)[1] == 1                                 # between the thresholds: unchanged (1)
+    assert _cmd(a, 0.3)[1] == 1                                  # at permit_off: unchanged
+    assert _cmd(a, 0.31)[1] == 0
+    assert _cmd(a, 0.25)[1] == 0 and _cmd(a, 0.2)[1] == 0        # at permit_on: unchanged
+    assert _cmd(a, 0.19)[1] == 1
+
+
+def test_release_standstill_is_zero_at_standstill_without_a_pull_away() -> None:
+    a = _accel()
+    assert _cmd(a, 0.0, cruise_state=7)[2] == 0 and _cmd(a, -1.0, cruise_state=7)[2] == 0
+    assert _cmd(a, 0.5, cruise_state=7)[2] == 1 and _cmd(a, 0.0, cruise_state=8)[2] == 1
+    assert _cmd(a, math.nan, cruise_state=7)[2] == 0
+
+
+def test_the_guard_table_classifies_every_state() -> None:
+    assert set(GUARD_ACTUATION) == set(GuardState)
+    assert ACTUATING_GUARD_STATES == frozenset(GuardState) - {GuardState.UNVERIFIED}
+    assert (PANDA_ACCEL_MIN, PANDA_ACCEL_MAX) == (-3.5, 2.0)
+
+
+def test_a_brake_press_in_the_first_frame_is_a_new_press() -> None:
+    a = ToyotaAccel(AccelLimits())
+    a.observe(cruise_active=True, brake_pressed=True, moving=False)
+    assert not a.allowed
+
+
+def test_every_cancel_and_its_fault_are_counted() -> None:
+    a = _accel()
+    for _ in range(2):
+        _cmd(a, -1.0, fault_reason="inputs")
+        a.observe(cruise_active=False, brake_pressed=False, moving=True)
+        a.observe(cruise_active=True, brake_pressed=False, moving=True)
+    assert a.cancels == 2 and a.faults == {"inputs": 2}
+
+
+# ------------------------------------------------------------------------------------------ identify and decode
+def test_identify_reads_speed_in_km_h_and_the_held_accel_cmd() -> None:
+    assert maneuvers.MESSAGES == ("ACC_CONTROL", "SPEED", "PCM_CRUISE")
+    assert maneuvers.database().get_message_by_name("ACC_CONTROL").frame_id == 0x343
+    t = np.array([0.0, 0.1])
+    assert maneuvers.response({}) is None and maneuvers.response({"SPEED": {"t": t[:1], "SPEED": t[:1]}}) is None
+    got_t, got_v = maneuvers.response({"SPEED": {"t": t, "SPEED": np.array([36.0, 72.0])}})
+    assert got_t is t and got_v.tolist() == pytest.approx([10.0, 20.0])
+    assert maneuvers.request_on_grid({}, t, t, None) is None
+    assert maneuvers.request_on_grid({"ACC_CONTROL": {"t": t[:0], "ACCEL_CMD": t[:0]}}, t, t, None) is None
+    acc = {"t": np.array([0.05, 0.15]), "ACCEL_CMD": np.array([-1.0, 0.5])}
+    grid = np.array([0.0, 0.05, 0.1, 0.15, 0.2])
+    a, engaged = maneuvers.request_on_grid({"ACC_CONTROL": acc}, grid, grid, None)
+    assert a.tolist() == [0.0, -1.0, -1.0, 0.5, 0.5] and engaged.tolist() == [False, True, True, True, True]
+    pcm = {"t": np.array([0.0, 0.1, 0.12]), "CRUISE_ACTIVE": np.array([1.0, 1.0, 0.0]),
+           "GAS_RELEASED": np.array([1.0, 0.0, 1.0]), "CRUISE_STATE": np.array([8.0, 7.0, 8.0])}
+    a, engaged = maneuvers.request_on_grid({"ACC_CONTROL": acc, "PCM_CRUISE": pcm}, grid, grid, None)
+    assert a.tolist() == [0.0, -1.0, 0.0, 0.5, 0.5]              # standstill (CRUISE_STATE 7) at 0.1: 0
+    assert engaged.tolist() == [False, True, False, False, False]  # gas pressed at 0.1, cruise off from 0.12
+    a2, e2 = maneuvers.request_on_grid({"ACC_CONTROL": acc, "PCM_CRUISE": {k: v[:0] for k, v in pcm.items()}},
+                                       grid, grid, None)
+    assert a2.tolist() == [0.0, -1.0, -1.0, 0.5, 0.5] and e2.tolist() == [False, True, True, True, True]
+
+
+def test_the_vectorized_checksum_is_the_frames_own() -> None:
+    rows = np.array([list(SPEED), [0xFF] * 7 + [0]], dtype=np.uint8)
+    got = checksum_vectorized(0x0B4, rows, 8)
+    assert got.dtype == np.uint8 and got.tolist() == [0x5E, toyota_checksum(0x0B4, bytes([0xFF] * 7 + [0]))]
+    assert checksum_vectorized(0x2E4, np.array([[1, 2, 3, 4, 0]], dtype=np.uint8), 5).tolist() == \
+        [toyota_checksum(0x2E4, bytes([1, 2, 3, 4, 0]))]
+    assert [p.name for p in LOG_PROFILES] == ["toyota_rav4_tss2", "toyota_rav4_tssp"]
+
+
+# ------------------------------------------------------------------------------------------ the receive side
+def _rx() -> ToyotaReceiver:
+    return ToyotaReceiver(load_config("toyota_rav4_tss2"))
+
+
+def test_each_rejection_has_its_reason_and_marks_its_input() -> None:
+    car, rx = Car(), _rx()
+    good = car.frame("STEER_TORQUE_SENSOR")
+    assert rx.receive(good, 1.0) is True and rx.stats.accepted["STEER_TORQUE_SENSOR"] == 1
+    st = rx.by_name["STEER_TORQUE_SENSOR"]
+    assert (st.last_valid_t, st.invalid) == (1.0, False)
+    ext = can.Message(arbitration_id=good.arbitration_id, data=good.data, is_extended_id=True)
+    short = can.Message(arbitration_id=good.arbitration_id, data=bytes(good.data[:-1]), is_extended_id=False)
+    bad = car.frame("STEER_TORQUE_SENSOR", bad_checksum=True)
+    for msg, reason in ((ext, Reject.FRAME_TYPE), (short, Reject.DLC), (bad, Reject.CHECKSUM)):
+        assert rx.receive(msg, 1.1) is False and rx.stats.rejected[reason] == 1, reason
+    assert st.invalid and st.rejected == 3 and rx.panda_checked_rejects == 3
+    assert rx.rejected == 3 and st.last_valid_t == 1.0
+    assert rx.receive(car.frame("SPEED", bad_checksum=True, SPEED=10.0), 1.2) is False
+    assert rx.panda_checked_rejects == 3                         # SPEED is not one of panda's RX checks
+    assert rx.receive(car.frame("BRAKE_MODULE", BRAKE_PRESSED=1), 1.2) is True and rx.brake_pressed
+    assert rx.receive(can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False), 1.2) is None
+    assert rx.stats.rejected[Reject.UNKNOWN_ID] == 1
+
+
+def test_a_track_that_says_valid_must_be_a_possible_object() -> None:
+    car, rx = Car(), _rx()
+    assert rx.receive(car.frame("TRACK_A_3", LONG_DIST=0.4, REL_SPEED=0.0, VALID=1), 1.0) is False
+    assert rx.receive(car.frame("TRACK_A_3", LONG_DIST=20.0, REL_SPEED=-51.0, VALID=1), 1.0) is False
+    assert rx.stats.rejected[Reject.RANGE] == 2 and rx.panda_checked_rejects == 0
+    assert rx.receive(car.frame("TRACK_A_3", LONG_DIST=0.52, LAT_DIST=1.0, REL_SPEED=-50.0, VALID=1), 1.0) is True
+    assert (rx.track_dist[3], rx.track_lat[3], rx.track_rel[3], rx.track_valid[3]) == \
+        (pytest.approx(0.52), 1.0, -50.0, True)
+    assert rx.receive(car.frame("TRACK_A_3", LONG_DIST=0.2, REL_SPEED=-51.0, VALID=0), 1.0) is True
+    assert rx.track_valid[3] is False and rx.track_dist[3] == NO_TARGET_M     # not a target: no range check
+
+
+def test_wheel_speeds_must_agree_with_a_fresh_speed() -> None:
+    car, rx = Car(), _rx()
+    w = {f"WHEEL_SPEED_{k}": 90.0 for k in ("FR", "FL", "RR", "RL")}
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **w), 1.0) is True          # no SPEED yet: nothing to compare
+    assert rx.receive(car.frame("SPEED", SPEED=50.0), 1.0) is True and rx.speed_kph == 50.0
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **w), 1.0) is False and rx.stats.rejected[Reject.RANGE] == 1
+    ok = {f"WHEEL_SPEED_{k}": 54.4 for k in ("FR", "FL", "RR", "RL")}     # within 2 km/h + 5 % of 50
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **ok), 1.0) is True and rx.wheels_kph == pytest.approx(54.4, abs=0.01)
+    late = 1.0 + rx.by_name["SPEED"].timeout_s + 0.01                         # SPEED stale: not compared
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **w), late) is True
+
+
+def test_the_cruise_values_and_the_set_speed_cap() -> None:
+    car, rx = Car(), _rx()
+    assert rx.set_speed_cap() is None
+    rx.receive(car.frame("PCM_CRUISE", CRUISE_ACTIVE=1, GAS_RELEASED=0, CRUISE_STATE=8), 1.0)
+    rx.receive(car.frame("PCM_CRUISE_2", MAIN_ON=1, ACC_FAULTED=1, SET_SPEED=72.0), 1.0)
+    assert (rx.cruise_active, rx.gas_released, rx.cruise_state, rx.main_on, rx.acc_faulted) == (True, False, 8, True, True)
+    assert rx.set_speed_cap() == pytest.approx(20.0)
+    rx.receive(car.frame("PCM_CRUISE_2", MAIN_ON=1, ACC_FAULTED=0, SET_SPEED=0.0), 1.1)
+    assert rx.set_speed_cap() is None
+    rx.receive(car.frame("PCM_CRUISE_2", MAIN_ON=0, ACC_FAULTED=0, SET_SPEED=72.0), 1.2)
+    rx.receive(car.frame("PCM_CRUISE", CRUISE_ACTIVE=0, GAS_RELEASED=1, CRUISE_STATE=0), 1.2)
+    assert rx.set_speed_cap() is None and not rx.main_on and rx.gas_released
+
+
+def test_freshness_and_validity_over_a_group_of_inputs() -> None:
+    car, rx = Car(), _rx()
+    assert rx.powertrain_ok(0.0) == (False, True) and rx.radar_ok(0.0) == (False, True)
+    for m in car.cycle(0.0):
+        assert rx.receive(m, 0.0) is True, m
+    assert rx.powertrain_ok(0.0) == (True, True) and rx.radar_ok(0.0) == (True, True)
+    edge = min(st.timeout_s for st in rx.powertrain)
+    assert rx.powertrain_ok(edge + 1e-9)[0] and not rx.powertrain_ok(edge + 1e-6)[0]
+    rx.receive(car.frame("TRACK_A_5", bad_checksum=True, LONG_DIST=327.0, VALID=0), 0.0)
+    assert rx.radar_ok(0.0) == (True, False)
+    fr = rx.freshness(0.5)
+    assert fr["SPEED"] == {"age_s": 0.5, "invalid": False} and fr["TRACK_A_5"]["invalid"] is True
+
+
+# ------------------------------------------------------------------------------------------ the interface
+def _rav4() -> tuple[Car, ToyotaRav4Tss2Interface]:
+    return Car(), ToyotaRav4Tss2Interface(load_config("toyota_rav4_tss2"))
+
+
+def _feed(car: Car, iface: ToyotaRav4Tss2Interface, t: float, **kw: object) -> None:
+    for m in car.cycle(t, **kw):   # type: ignore[arg-type]  # the cycle's keyword values
+        iface.receive(m, t)
+
+
+def _ctl(req: float, state: EcuState = EcuState.ACTIVE, inhibit: Inhibit = Inhibit.NONE) -> CarControl:
+    return CarControl(0.0, req, state is EcuState.ACTIVE, 2, GuardState.NOMINAL, state, 0, inhibit)
+
+
+def test_acc_control_carries_the_request_and_its_fixed_fields() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0)
+    iface.car_state(1.0)
+    sig = iface.command_signals(_ctl(-1.0))
+    assert sig == {"ACCEL_CMD": -1.0, "PERMIT_BRAKING": 1, "RELEASE_STANDSTILL": 1, "CANCEL_REQ": 0, "ACC_TYPE": 1,
+                   "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1, "DISTANCE": 0}
+    assert iface.last_signals == sig
+
+
+def test_the_first_command_has_no_rise_budget_and_later_ones_their_own_step() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0)
+    iface.car_state(1.0)
+    assert iface.command_signals(_ctl(1.0))["ACCEL_CMD"] == 0.0
+    _feed(car, iface, 1.03)
+    iface.car_state(1.03)
+    assert iface.command_signals(_ctl(1.0))["ACCEL_CMD"] == pytest.approx(0.12)
+
+
+def test_mini_car_is_a_lead_or_a_low_speed() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0, kph=50.0, lead=None)
+    iface.car_state(1.0)
+    assert iface.command_signals(_ctl(0.0))["MINI_CAR"] == 0          # 13.9 m/s, no lead
+    _feed(car, iface, 1.05, kph=36.0, lead=None)
+    iface.car_state(1.05)
+    assert iface.command_signals(_ctl(0.0))["MINI_CAR"] == 1          # 10 m/s: below 12 m/s
+    _feed(car, iface, 1.10, kph=50.0)
+    iface.car_state(1.10)
+    assert iface.command_signals(_ctl(0.0))["MINI_CAR"] == 1          # a lead
+
+
+def test_the_fault_reasons() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0)
+    iface.car_state(1.0)
+    assert iface.fault_reason(_ctl(0.0)) is None
+    assert iface.fault_reason(_ctl(0.0, EcuState.FAIL_SAFE, Inhibit.INPUTS)) == "fail_safe"
+    assert iface.fault_reason(_ctl(0.0, EcuState.INIT, Inhibit.OUTSIDE_SAFE_SET)) == "cannot_engage"
+    assert iface.fault_reason(_ctl(0.0, EcuState.INIT, Inhibit.SETTLING)) is None
+    _feed(car, iface, 1.05, faulted=1)
+    iface.car_state(1.05)
+    assert iface.fault_reason(_ctl(0.0)) == "acc_faulted"
+
+
+def test_a_rejected_panda_checked_frame_is_one_inputs_fault() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0)
+    iface.receive(car.frame("STEER_TORQUE_SENSOR", 1.0, bad_checksum=True), 1.0)
+    _feed(car, iface, 1.01)                       # a good frame follows before the cycle: panda has latched
+    iface.car_state(1.01)
+    assert iface.fault_reason(_ctl(0.0)) == "inputs"
+    _feed(car, iface, 1.02)
+    iface.car_state(1.02)
+    assert iface.fault_reason(_ctl(0.0)) is None
+
+
+def test_the_hud_shows_the_hand_over_and_beeps_once_after_a_cancel() -> None:
+    car, iface = _rav4()
+    hud = iface.hud_signals(_ctl(0.0))
+    assert hud["BARRIERS"] == 0 and hud["TWO_BEEPS"] == 0 and hud["LKAS_STATUS"] == 1
+    _feed(car, iface, 1.0)
+    iface.car_state(1.0)
+    assert iface.hud_signals(_ctl(0.0))["BARRIERS"] == 1
+    assert iface.command_signals(_ctl(0.0, EcuState.FAIL_SAFE, Inhibit.INPUTS))["CANCEL_REQ"] == 1
+    _feed(car, iface, 1.03, cruise=0)            # the PCM drops cruise before the next LKAS_HUD
+    iface.car_state(1.03)
+    hud = iface.hud_signals(_ctl(0.0))
+    assert hud["TWO_BEEPS"] == 1 and hud["BARRIERS"] == 0
+    assert iface.hud_signals(_ctl(0.0))["TWO_BEEPS"] == 0

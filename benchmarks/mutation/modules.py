@@ -36,19 +36,35 @@ MODULES: tuple[Module, ...] = (
     Module("limiter", ("fs_ecu/ecu/limiter.py", "fs_ecu/model/limiter.py"), ("tests/test_ecu_core.py", "tests/test_mutation_limiter.py"),
            SAFETY),
     Module("guard", ("fs_ecu/ecu/guard.py",), ("tests/test_ecu_guard.py", "tests/test_guard_certified.py"), SAFETY),
-    Module("controls", ("fs_ecu/ecu/controls.py",), ("tests/test_ecu_interface.py", "tests/test_guard_certified.py"),
-           SAFETY),
-    Module("interface", ("fs_ecu/ecu/interface.py",), ("tests/test_ecu_interface.py",), OTHER),
-    Module("vehicles", ("fs_ecu/vehicles/*/*.py",),
-           ("tests/test_toyota_reactions.py", "tests/test_toyota_guard_states.py", "tests/test_ecu_interface.py"),
+    # not tests/test_guard_certified.py: its fixture certifies a table (~30 s per mutant); the survivor
+    # tests drive the certified paths with the shipped table's stored certificate
+    Module("controls", ("fs_ecu/ecu/controls.py",),
+           ("tests/test_ecu_core.py", "tests/test_ecu_interface.py", "tests/test_mutation_controls.py"), SAFETY),
+    Module("interface", ("fs_ecu/ecu/interface.py",), ("tests/test_ecu_interface.py", "tests/test_mutation_interface.py"),
            OTHER),
+    # the vehicle interfaces, one entry per vehicle (the RAV4's checksum and transmit channel have theirs above)
+    Module("fs_ecu_vehicle", ("fs_ecu/vehicles/fs_ecu/*.py",),
+           ("tests/test_ecu_interface.py", "tests/test_ecu_core.py", "tests/test_mutation_vehicles.py"), OTHER),
+    # the RAV4's ACC_CONTROL rules apart from its receive side and frames: the one safety rule of the car
+    # (tests/test_toyota_guard_states.py covers it too, at ~20 s a run: too slow per mutant)
+    Module("toyota_accel", ("fs_ecu/vehicles/toyota_rav4_tss2/carcontroller.py",),
+           ("tests/test_mutation_toyota.py", "tests/test_toyota_reactions.py"), OTHER),
+    Module("toyota", tuple(f"fs_ecu/vehicles/toyota_rav4_tss2/{f}.py" for f in
+                           ("carstate", "interface", "logprofiles", "maneuvers", "values")),
+           ("tests/test_toyota_reactions.py", "tests/test_toyota_layout.py", "tests/test_mutation_toyota.py"), OTHER),
     Module("certificate", ("fs_ecu/model/certificate.py", "fs_ecu/model/certified_rule.py", "fs_ecu/model/fallback_bound.py"),
            ("tests/test_certificate_coverage.py", "tests/test_guard_certified.py"), SAFETY),
-    Module("controller", ("fs_ecu/model/controller.py",), ("tests/test_ecu_controller.py", "tests/test_ecu_core.py"),
+    Module("controller", ("fs_ecu/model/controller.py",),
+           ("tests/test_ecu_controller.py", "tests/test_ecu_core.py", "tests/test_mutation_controller.py"), OTHER),
+    Module("vehicle", ("fs_ecu/model/vehicle.py",),
+           ("tests/test_ecu_interface.py", "tests/test_ecu_controller.py", "tests/test_mutation_vehicle.py"), OTHER),
+    # tests/test_actuator_model.py compiles the step functions with numba, which cannot compile mutmut's
+    # trampolines: the HIL's actuator tests and the survivor tests cover the same rules
+    Module("actuator", ("fs_ecu/model/actuator.py",), ("tests/test_hil_actuator.py", "tests/test_mutation_actuator.py"),
            OTHER),
-    Module("vehicle", ("fs_ecu/model/vehicle.py",), ("tests/test_ecu_interface.py", "tests/test_ecu_controller.py"),
-           OTHER),
-    Module("table", ("fs_ecu/model/table.py",), ("tests/test_ecu_table.py", "tests/test_ecu_guard.py"), OTHER),
+    Module("table", ("fs_ecu/model/table.py",),
+           ("tests/test_ecu_table.py", "tests/test_ecu_guard.py", "tests/test_ecu_guard_4d.py",
+            "tests/test_mutation_table.py"), OTHER),
 )
 
 
