@@ -16,7 +16,8 @@ per-point arrays (offline_reach.solver.dynamics.actuator_dynamics, the accel
 axis' rate bounds included). Each grid: a short warm-up of ours (numba compile or
 cache load), then for every repeat our solve and the peer's, one after the other,
 so both see similar machine load. JIT compile (peer) and numba compile/load (ours)
-are excluded from the wall times. Prints wall times, point-updates/s, the ratio
+are excluded from the wall times; CPU seconds (all threads) are printed too, the
+peer's for its whole process. Prints wall times, point-updates/s, the ratio
 peer/ours, and max / mean |V_ours - V_peer| with the share of points whose sign
 differs; writes the figures as JSON to --out.
 """
@@ -26,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -66,6 +68,11 @@ def _peer(py: Path, n: tuple[int, ...], horizon: float, cfl: float, out: Path) -
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def _child_cpu() -> float:
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
+
+
 def run_grid(py: Path, base: ReachConfig, n: tuple[int, ...], repeat: int) -> dict:
     cfg = _with_n(base, n)
     t0 = time.perf_counter()
@@ -75,15 +82,20 @@ def run_grid(py: Path, base: ReachConfig, n: tuple[int, ...], repeat: int) -> di
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(repeat):
             load0 = _load()
+            cpu0 = time.process_time()
             ours = solve_config(cfg, progress=False)
+            ours_cpu = time.process_time() - cpu0
             peer_out = Path(tmp) / f"peer_{r}.npz"
+            child0 = _child_cpu()
             peer = _peer(py, n, cfg.horizon_s, cfg.cfl, peer_out)
+            peer_cpu = _child_cpu() - child0   # the whole subprocess: imports, setup and JIT included
             v_peer = np.load(peer_out)["value"]
             diff = np.abs(ours.value - v_peer)
             row = {
                 "grid": list(n), "points": int(ours.value.size), "horizon_s": cfg.horizon_s,
                 "steps": ours.steps, "dt_s": ours.dt, "t_reached": ours.t_reached,
                 "ours_wall_s": ours.wall_s, "ours_updates_per_s": ours.point_updates_per_s,
+                "ours_cpu_s": ours_cpu, "peer_process_cpu_s": peer_cpu,
                 "peer_wall_s": peer["wall_s"], "peer_compile_s": peer["compile_s"],
                 "peer_updates_per_s": ours.value.size * ours.steps / peer["wall_s"],
                 "ratio_peer_over_ours": peer["wall_s"] / ours.wall_s,
@@ -95,9 +107,11 @@ def run_grid(py: Path, base: ReachConfig, n: tuple[int, ...], repeat: int) -> di
             rows.append(row)
             print(f"  [{r + 1}/{repeat}] {'x'.join(map(str, n))}, T = {cfg.horizon_s:g} s, {ours.steps} steps "
                   f"(dt {ours.dt * 1e3:.2f} ms; the peer's steps are the same CFL's)")
-            print(f"    ours: {ours.wall_s:8.2f} s, {ours.point_updates_per_s / 1e6:6.2f} M point-updates/s")
+            print(f"    ours: {ours.wall_s:8.2f} s, {ours.point_updates_per_s / 1e6:6.2f} M point-updates/s, "
+                  f"{ours_cpu:.1f} CPU-s (all threads)")
             print(f"    peer: {peer['wall_s']:8.2f} s (+{peer['compile_s']:.1f} s JIT), "
-                  f"{row['peer_updates_per_s'] / 1e6:6.2f} M point-updates/s  ({peer['peer']})")
+                  f"{row['peer_updates_per_s'] / 1e6:6.2f} M point-updates/s, {peer_cpu:.1f} CPU-s for its "
+                  f"whole process (setup and JIT included)  ({peer['peer']})")
             print(f"    ratio peer/ours: {row['ratio_peer_over_ours']:.2f}x;  |V_ours - V_peer| max "
                   f"{row['max_abs_diff_m']:.4f} m, mean {row['mean_abs_diff_m']:.5f} m, sign differs at "
                   f"{row['sign_differs_share'] * 100:.3f} % of the points")
