@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 
 import numpy as np
@@ -54,7 +55,8 @@ def main() -> None:
     else:
         n = tuple(args.n) * 3 if len(args.n) == 1 and ndim == 3 else tuple(args.n)
     if len(n) != ndim:
-        raise SystemExit(f"hj_peer: --n needs {ndim} values for config {args.config!r}, got {list(n)}")
+        print(f"hj_peer: --n needs {ndim} values for config {args.config!r}, got {list(n)}", file=sys.stderr)
+        raise SystemExit(2)
     cfg = cfg.replace(grid=GridSpec(cfg.grid.lo, cfg.grid.hi, n), horizon_s=args.horizon, cfl=args.cfl)
     if cfg.grid.gap_grading != 1.0:
         raise SystemExit("hj_peer: graded gap axes are not supported by the peer (uniform grids only)")
