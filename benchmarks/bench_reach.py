@@ -126,7 +126,7 @@ def four_d(args: argparse.Namespace) -> None:
         size = to_table(lagged, res).save(Path(tmp) / "paper_lagged.npz").stat().st_size
     print(f"       its table: {res.value.size:,} values, {size / 1e6:.2f} MB as .npz (float32, compressed)")
     if _peer_python(args.peer_python) is not None:
-        print("[peer] the hj_reachability peer runs the 3-D problems only (benchmarks/hj_peer.py)")
+        print("[peer] here the peer runs the 3-D problems; the 4-D one: benchmarks/bench_reach_peer4d.py")
 
 
 BEGIN_4D, END_4D = "<!-- bench_reach_4d:begin -->", "<!-- bench_reach_4d:end -->"
