@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 
 from fs_ecu.model.config import load_config  # noqa: E402
 from fs_ecu.model.table import SafetyTable, resolve_table  # noqa: E402
-from offline_reach.certify.critical_lag import drive_states, sweep, write_report  # noqa: E402
+from offline_reach.sweep.critical_lag import drive_states, sweep, write_report  # noqa: E402
 from offline_reach.certify.lag_sim import check_lagged  # noqa: E402
 from offline_reach.certify.lagged import certify_lagged  # noqa: E402
 from offline_reach.certify.report import DEFAULT_DATA_DIR, lag_drive_shares  # noqa: E402

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from fs_ecu.model.config import load_config
-from offline_reach.certify.critical_lag import certified_share, critical_lag, drive_states
+from offline_reach.sweep.critical_lag import certified_share, critical_lag, drive_states
 from offline_reach.cli import main as fs_reach_main
 from offline_reach.data.fractions import load_drive
 

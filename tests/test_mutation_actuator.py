@@ -24,7 +24,7 @@ def _esc(v: object) -> str:
 
 def _refusal(match: str, *args: object, **kwargs: object) -> ParameterError:
     with pytest.raises(ParameterError, match=match) as info:
-        ActuatorParams(*args, **kwargs)  # type: ignore[arg-type]
+        ActuatorParams(*args, **kwargs)  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.reason == str(info.value)
     return info.value
 
@@ -37,7 +37,7 @@ def test_the_default_is_the_instant_actuator() -> None:
 
 
 def test_values_are_stored_as_floats_and_where_is_not_compared() -> None:
-    a = ActuatorParams(0, 1, 2, where="x")  # type: ignore[arg-type]
+    a = ActuatorParams(0, 1, 2, where="x")  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert (a.tau_lo, a.tau_hi, a.dead_time_max) == (0.0, 1.0, 2.0)
     assert all(type(v) is float for v in (a.tau_lo, a.tau_hi, a.dead_time_max))
     assert a == ActuatorParams(0.0, 1.0, 2.0) and "where" not in repr(a)
@@ -204,7 +204,7 @@ def test_a_delay_line_gives_back_what_came_n_pushes_ago() -> None:
 
 # --------------------------------------------------------------------------- the stepping state
 def test_the_state_keeps_its_settings_as_floats() -> None:
-    s = ActuatorState(1, 0.2, 0.1, a=-1)  # type: ignore[arg-type]
+    s = ActuatorState(1, 0.2, 0.1, a=-1)  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert (s.tau_a, s.dead_time, s.dt, s.a) == (1.0, 0.2, 0.1, -1.0)
     assert all(type(v) is float for v in (s.tau_a, s.dead_time, s.dt, s.a))
     assert s.line.n == 2 and list(s.line._buf) == [-1.0, -1.0]

@@ -19,7 +19,7 @@ from fs_ecu.model.controller import (ORIGINAL_H, MODIFIED_H, FallbackParams, Fol
 
 def _refusal(match: str, **kwargs: object) -> ParameterError:
     with pytest.raises(ParameterError, match=match) as info:
-        FollowerStopperParams(**kwargs)  # type: ignore[arg-type]
+        FollowerStopperParams(**kwargs)  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     return info.value
 
 
@@ -43,7 +43,7 @@ def test_a_triple_that_is_not_three_finite_numbers_is_refused_by_name(name: str)
 
 
 def test_the_checked_triples_and_r_are_stored_as_floats() -> None:
-    p = FollowerStopperParams(omega=[4, 5, 6], alpha=[2, 1, 1], h=[0, 1, 2], r=25)  # type: ignore[arg-type]
+    p = FollowerStopperParams(omega=[4, 5, 6], alpha=[2, 1, 1], h=[0, 1, 2], r=25)  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert (p.omega, p.alpha, p.h, p.r) == ((4.0, 5.0, 6.0), (2.0, 1.0, 1.0), (0.0, 1.0, 2.0), 25.0)
     assert all(type(v) is float for v in (*p.omega, *p.alpha, *p.h, p.r))
     assert type(p.omega) is tuple and type(p.alpha) is tuple and type(p.h) is tuple
@@ -131,10 +131,10 @@ def test_the_metadata_is_every_parameter_by_name() -> None:
 def test_a_fallback_parameter_of_the_wrong_type_is_refused(key: str) -> None:
     for bad in (True, "1"):
         with pytest.raises(ParameterError, match=rf"^fallback\.{key} must be a number, got {bad!r}$") as info:
-            FallbackParams(**{key: bad})  # type: ignore[arg-type]
+            FallbackParams(**{key: bad})  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
         assert info.value.key == key
     with pytest.raises(ParameterError, match=rf"^fallback\.{key} must be a number, got None$") as info:
-        FallbackParams(**{key: None})  # type: ignore[arg-type]
+        FallbackParams(**{key: None})  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.key == key and info.value.reason == str(info.value)
 
 
@@ -142,7 +142,7 @@ def test_a_fallback_parameter_of_the_wrong_type_is_refused(key: str) -> None:
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.inf])
 def test_decel_tau_and_r_must_be_positive(key: str, bad: float) -> None:
     with pytest.raises(ParameterError, match=rf"^fallback\.{key} must be > 0, got {bad!r}$") as info:
-        FallbackParams(**{key: bad})  # type: ignore[arg-type]
+        FallbackParams(**{key: bad})  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.key == key
 
 
@@ -160,7 +160,7 @@ def test_a_hold_of_zero_or_one_second_is_allowed(hold: float) -> None:
 
 
 def test_the_fallback_parameters_are_stored_as_floats() -> None:
-    p = FallbackParams(decel=3, tau=1, r=20, hold_s=0)  # type: ignore[arg-type]
+    p = FallbackParams(decel=3, tau=1, r=20, hold_s=0)  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert (p.decel, p.tau, p.r, p.hold_s) == (3.0, 1.0, 20.0, 0.0)
     assert all(type(v) is float for v in (p.decel, p.tau, p.r, p.hold_s))
 
@@ -227,7 +227,7 @@ def test_the_fallback_on_floats_answers_with_floats() -> None:
 # --------------------------------------------------------------------------- from a config block
 def test_a_block_that_is_not_a_mapping_is_refused() -> None:
     with pytest.raises(ParameterError, match=r"^controller must be a mapping, got list$") as info:
-        controller_from_mapping([1, 2])  # type: ignore[arg-type]
+        controller_from_mapping([1, 2])  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.key == "controller" and info.value.reason == str(info.value)
 
 

@@ -65,5 +65,5 @@ def test_outputs_by_name() -> None:
 
 def test_something_that_is_not_a_frame_is_not_ours_and_never_raises() -> None:
     iface = FsEcuInterface(config_with())
-    assert iface.receive(object(), 1.0) is None        # type: ignore[arg-type]
+    assert iface.receive(object(), 1.0) is None        # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert iface.car_state(1.0).frames_rejected == 0

@@ -27,7 +27,7 @@ def re_repr(v: object) -> str:
 
 def _vehicle_refusal(match: str, **kwargs: object) -> ParameterError:
     with pytest.raises(ParameterError, match=match) as info:
-        VehicleParams(**kwargs)  # type: ignore[arg-type]
+        VehicleParams(**kwargs)  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.reason == str(info.value)
     return info.value
 
@@ -83,7 +83,7 @@ def test_the_bounds_themselves_are_valid() -> None:
 
 
 def test_an_actuator_mapping_becomes_actuator_params() -> None:
-    p = VehicleParams(actuator={"tau_lo": 0.1, "tau_hi": 0.3, "dead_time_max": 0.05})  # type: ignore[arg-type]
+    p = VehicleParams(actuator={"tau_lo": 0.1, "tau_hi": 0.3, "dead_time_max": 0.05})  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert p.actuator == ActuatorParams(0.1, 0.3, 0.05) and p.actuator_interval == ActuatorParams(0.1, 0.3, 0.05)
     kept = ActuatorParams(0.2, 0.4, 0.0)
     assert VehicleParams(actuator=kept).actuator is kept
@@ -100,7 +100,7 @@ def test_from_mapping_reads_every_key_and_refuses_the_rest() -> None:
         VehicleParams.from_mapping({"tau": 0.2, "tau_a": 1.0, "mass": 1500}, where="car")
     assert info.value.key == "car" and info.value.reason == str(info.value)
     with pytest.raises(ParameterError, match=r"^car must be a mapping$") as info:
-        VehicleParams.from_mapping([0.2], where="car")  # type: ignore[arg-type]
+        VehicleParams.from_mapping([0.2], where="car")  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.key == "car"
 
 
@@ -123,7 +123,7 @@ def test_the_disturbance_defaults_and_metadata() -> None:
 def test_a_disturbance_that_is_not_a_finite_number_is_refused(key: str, bad: object) -> None:
     with pytest.raises(ParameterError, match=rf"^disturbance\.{key} must be a finite number, got {re_repr(bad)}$") \
             as info:
-        DisturbanceParams(**{key: bad})  # type: ignore[arg-type]
+        DisturbanceParams(**{key: bad})  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.key == f"disturbance.{key}"
 
 
@@ -148,7 +148,7 @@ def test_the_disturbance_from_a_mapping() -> None:
         DisturbanceParams.from_mapping({"d": 1.0}, where="lead")
     assert info.value.key == "lead"
     with pytest.raises(ParameterError, match=r"^lead must be a mapping$") as info:
-        DisturbanceParams.from_mapping(3.0, where="lead")  # type: ignore[arg-type]
+        DisturbanceParams.from_mapping(3.0, where="lead")  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.key == "lead"
 
 
@@ -250,12 +250,12 @@ def test_a_lead_slower_than_one_metre_per_second_moves_the_gap() -> None:
 
 def test_the_default_block_names_in_refusals() -> None:
     with pytest.raises(ParameterError, match=r"^vehicle must be a mapping$") as info:
-        VehicleParams.from_mapping(None)  # type: ignore[arg-type]
+        VehicleParams.from_mapping(None)  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.key == "vehicle"
     with pytest.raises(ParameterError, match=r"^vehicle: unknown key\(s\) \['x'\]$"):
         VehicleParams.from_mapping({"x": 1})
     with pytest.raises(ParameterError, match=r"^disturbance must be a mapping$") as info:
-        DisturbanceParams.from_mapping(None)  # type: ignore[arg-type]
+        DisturbanceParams.from_mapping(None)  # type: ignore[arg-type]  # a wrong type on purpose: the refusal is what is tested
     assert info.value.key == "disturbance"
     with pytest.raises(ParameterError, match=r"^disturbance: unknown key\(s\) \['x'\]$"):
         DisturbanceParams.from_mapping({"x": 1})

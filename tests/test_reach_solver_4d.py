@@ -207,7 +207,8 @@ def test_fs_reach_builds_verifies_and_exports_a_4d_table(tmp_path, capsys) -> No
     assert ver["passed"] and ver["n_false_safe"] == 0 and len(ver["adversaries"]) == 3 * 4   # T = 1 s: 3 leads
     assert set(table.meta["edges"]) == {"gap", "rel_speed"}
     assert main(["verify", str(out), "--samples", "600", "--quiet"]) == 0
-    assert main(["certify", str(out)]) == 2
-    assert "without the actuator" in capsys.readouterr().err
+    capsys.readouterr()
+    assert main(["certify", str(out), "--data"]) == 0                  # the certificate behind the actuator
+    assert "behind the actuator (tau_a in [0.2, 0.6] s, dead time <= 0.1 s)" in capsys.readouterr().out
     header = tmp_path / "t4.h"
     assert main(["export", str(out), "-o", str(header)]) == 0 and "FS_TABLE_N_ACC 7" in header.read_text()

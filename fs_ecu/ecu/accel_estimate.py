@@ -20,15 +20,9 @@ from __future__ import annotations
 
 from collections import deque
 
+from fs_ecu.model.accel_error import DEFAULT_WINDOW_S, error_bound   # the bound: one definition, in the model
+
 __all__ = ["SpeedSlope", "DEFAULT_WINDOW_S", "error_bound"]
-
-#: s; the span of the slope: near the minimiser sqrt(4 q / J) of the bound above for the paper vehicle
-DEFAULT_WINDOW_S = 0.04
-
-
-def error_bound(half_resolution: float, window_s: float, jerk_max: float) -> float:
-    """The bound 2 q / W + J W / 2 on |a_est - a| (m/s^2) for a span W, speed half-resolution q, jerk bound J."""
-    return 2.0 * half_resolution / window_s + 0.5 * jerk_max * window_s
 
 
 class SpeedSlope:

@@ -69,7 +69,7 @@ from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, Mismatch, assumption_
 from fs_ecu.model.certified_rule import decide as _decide
 from fs_ecu.model.lag_certificate import LagCertificate
 from fs_ecu.model.lag_certified_rule import lag_decide as _lag_decide
-from fs_ecu.ecu.accel_estimate import DEFAULT_WINDOW_S, error_bound
+from fs_ecu.model.accel_error import accel_error_bound
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import (SafetyTable, TableError, blend_corners, blend_corners4, default_table_path, find_shipped_table,
                                 resolve_table)
@@ -289,9 +289,7 @@ class Guard:
         self._lag = isinstance(self.certificate, LagCertificate)
         self.accel_error = math.inf
         if self._lag:
-            veh, act = config.vehicle, config.vehicle.actuator_interval
-            jerk = (veh.u_max - veh.u_min) / act.tau_lo if act.tau_lo > 0.0 else math.inf
-            self.accel_error = error_bound(0.5 * config.ecu.ego_speed_resolution_mps, DEFAULT_WINDOW_S, jerk)
+            self.accel_error = accel_error_bound(config)
         self.known = False
         self.outside_certified = False
         self.ego_accel = math.nan       # the measured acceleration of the last evaluated state (4-D tables)

@@ -32,7 +32,7 @@ from offline_reach.certify.shared import (lag_decide_jit, lag_lookup, lag_terms,
                                           max_steps_for)
 
 __all__ = ["LagCertifyResult", "certify_lagged", "lag_model_of", "tabulate", "attach_lag_certificate",
-           "read_lag_certificate", "METHOD_LAG", "LEAD_STEP", "ACCEL_STEP"]
+           "read_lag_certificate", "nominal_commands", "decision_for", "METHOD_LAG", "LEAD_STEP", "ACCEL_STEP"]
 
 METHOD_LAG = "fallback-behind-actuator/closed-form-envelope/one-period-lookahead"
 LEAD_STEP = 0.25      # m/s, the lattice's lead and ego step (a power of 2: exact sums)
@@ -138,6 +138,12 @@ def decision_for(cfg: EcuConfig, cp: CertifyParams, lead_max: float = 60.0, ego_
                          f"{fm.q_fb:+.3f} m/s^2 is not below 0 (fallback offset {cfg.fallback().offset:g} m/s against "
                          f"the speed's age and the period; raise guard.fallback_hold_s)")
     return _decision_data(cfg, cp, tabulate(fm, lead_max, ego_max))
+
+
+def nominal_commands(base: EcuConfig, states: np.ndarray) -> np.ndarray:
+    """The command the profile's controller sends at each state (what the rule bounds the request by)."""
+    from offline_reach.law import command_array
+    return np.asarray(command_array(states[:, 0], states[:, 1], states[:, 2], base.controller)[0], dtype=float)
 
 
 @dataclass

@@ -17,7 +17,7 @@ import numpy as np
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable
 from offline_reach.certify.core import DECIDE_FB, DECIDE_FS, CertifyResult, attach_certificate, certify, config_of_table
-from offline_reach.certify.lagged import LagCertifyResult, attach_lag_certificate, certify_lagged
+from offline_reach.certify.lagged import LagCertifyResult, attach_lag_certificate, certify_lagged, nominal_commands
 
 __all__ = ["CertifyRun", "LagCertifyRun", "run_certify", "run_certify_lagged", "drive_shares", "DEFAULT_DATA_DIR"]
 
@@ -125,7 +125,6 @@ def lag_drive_shares(res: LagCertifyResult, drives: Sequence[Any]) -> dict[str, 
     r = np.concatenate([d.rel_speed for d in drives])
     e = np.concatenate([d.ego_speed for d in drives])
     top = float(res.data.u_max)
-    from offline_reach.certify.critical_lag import nominal_commands
     assert res.config is not None
     v = nominal_commands(res.config, np.stack([g, r, e], axis=1))
     dec = np.array([res.decide(a, b, c, top, False, w) for a, b, c, w in zip(g, r, e, v)])

@@ -30,6 +30,48 @@ def _cmd_sweep(a: argparse.Namespace) -> int:
     return EXIT_OK if not result.failed else EXIT_FAILED
 
 
+def _cmd_critical_lag(a: argparse.Namespace) -> int:
+    """The largest actuator lag whose certificate still holds the target share of the real drives."""
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from fs_ecu.model.config import ConfigError, load_config
+    from fs_ecu.model.controller import ParameterError
+    from offline_reach.data.cli import load_drives
+    from offline_reach.sweep.critical_lag import DEFAULT_TAUS, drive_states, sweep, write_report
+    from offline_reach.certify.report import DEFAULT_DATA_DIR
+    for x, what in ((a.dead_time, "--dead-time"), (a.tau_lo, "--tau-lo")):
+        if x is not None and not 0.0 <= x <= 2.0:
+            raise InputError(f"{what} must be in [0, 2] s, got {x:g}")
+    if not 0.0 < a.target <= 1.0:
+        raise InputError(f"--target must be a share in (0, 1], got {a.target:g}")
+    if any(not 0.0 <= h <= 10.0 for h in a.h):
+        raise InputError(f"--h values must be in [0, 10] s, got {a.h}")
+    paths = list(a.data or [])
+    if not paths and DEFAULT_DATA_DIR.is_dir():
+        paths = sorted(str(p) for p in DEFAULT_DATA_DIR.glob("*_1hz.csv"))
+    if not paths:
+        raise InputError(f"no drive CSVs: pass --data FILE ... ({DEFAULT_DATA_DIR} is absent)")
+    try:
+        bases = [load_config(p) for p in a.profiles]
+    except (ConfigError, ParameterError, OSError) as exc:
+        raise InputError(f"cannot use profile: {exc}") from None
+    states = drive_states(load_drives(paths))
+    if not len(states):
+        raise InputError(f"no moving state with a lead in {', '.join(paths)}")
+    with tqdm(total=len(bases) * len(a.h), desc="critical lag", unit="sweep", disable=None) as bar:
+        results = sweep(bases, states, a.h, a.dead_time, a.tau_lo, DEFAULT_TAUS, a.target, bar)
+    for r in results:
+        crit = f"{r.critical:.2f} s" if r.critical is not None else f"below {r.taus[0]:g} s"
+        print(f"{r.profile}, criterion h {r.h:g} s, dead time {r.dead_time:g} s: critical tau_hi {crit} "
+              f"(share >= {r.target:.0%} of {len(states)} moving states)")
+    if a.out:
+        for p in write_report(results, Path(a.out), len(states)):
+            print(f"wrote {p}")
+    return EXIT_OK
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this room's commands to fs-reach."""
     w = sub.add_parser("sweep", help="design sweep on Dask: a table + figures + HIL replays per parameter point")
@@ -47,3 +89,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.add_argument("--no-plots", action="store_true", help="skip the Pareto and slice figures")
     w.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     w.set_defaults(func=_cmd_sweep)
+    k = sub.add_parser("critical-lag", help="largest actuator lag tau_hi whose certificate still holds 90 %% of the "
+                                            "real drives' moving states, per profile and criterion headway")
+    k.add_argument("profiles", nargs="+", help="profile names or YAML files")
+    k.add_argument("--data", nargs="*", help="drive CSVs (default: ../shared/data/*_1hz.csv when present)")
+    k.add_argument("--h", type=float, nargs="+", default=[0.2, 0.4, 0.8],
+                   help="criterion headways h (s) to sweep (default 0.2 0.4 0.8)")
+    k.add_argument("--dead-time", type=float, help="dead time bound (s; default: the profile's, 0.1 without one)")
+    k.add_argument("--tau-lo", type=float, default=0.2,
+                   help="the lag interval's fast end (s; default 0.2, the lagged profiles'; tau_hi below it: [tau_hi, tau_hi])")
+    k.add_argument("--target", type=float, default=0.9, help="share of the moving states to hold (default 0.9)")
+    k.add_argument("--out", help="folder for critical_lag.json / .md / .png")
+    k.set_defaults(func=_cmd_critical_lag)

@@ -1,4 +1,5 @@
-"""`fs-reach critical-lag`: how much actuator lag the certified guard tolerates on real drives.
+"""`fs-reach critical-lag`: how much actuator lag the certified guard tolerates on real drives (a sweep
+over the lag interval of the certificate behind the actuator).
 
 For a profile and a lag interval [tau_lo, tau_hi] with the dead time's bound, the certificate behind
 the actuator (grid-free: F's lattice and the ECU's rule, no table needed) decides every real-drive
@@ -20,9 +21,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from fs_ecu.model.accel_error import accel_error_bound
 from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.config import Criterion, EcuConfig
-from offline_reach.certify.lagged import decision_for
+from offline_reach.certify.lagged import decision_for, nominal_commands
 from offline_reach.certify.params import CertifyParams
 from offline_reach.certify.shared import lag_decide_jit
 
@@ -47,23 +49,12 @@ def drive_states(drives: Sequence[Any], moving: float = MOVING) -> np.ndarray:
     return np.stack([g[keep], r[keep], e[keep], a[keep]], axis=1)
 
 
-def accel_bound(cfg: EcuConfig) -> float:
-    """The error bound of the ECU's measured acceleration under this profile (fs_ecu.ecu.accel_estimate)."""
-    from fs_ecu.ecu.accel_estimate import DEFAULT_WINDOW_S, error_bound
-    act, v = cfg.vehicle.actuator_interval, cfg.vehicle
-    jerk = (v.u_max - v.u_min) / act.tau_lo if act.tau_lo > 0.0 else math.inf
-    return error_bound(0.5 * cfg.ecu.ego_speed_resolution_mps, DEFAULT_WINDOW_S, jerk)
+
 
 
 def _config(base: EcuConfig, tau_lo: float, tau_hi: float, dead_time: float, h: float) -> EcuConfig:
     act = ActuatorParams(min(tau_lo, tau_hi), tau_hi, dead_time)
     return replace(base, vehicle=replace(base.vehicle, actuator=act), criterion=Criterion(base.criterion.kind, h))
-
-
-def nominal_commands(base: EcuConfig, states: np.ndarray) -> np.ndarray:
-    """The command the profile's controller sends at each state (what the rule bounds the request by)."""
-    from offline_reach.law import command_array
-    return np.asarray(command_array(states[:, 0], states[:, 1], states[:, 2], base.controller)[0], dtype=float)
 
 
 def certified_share(base: EcuConfig, states: np.ndarray, tau_lo: float, tau_hi: float, dead_time: float,
@@ -77,7 +68,7 @@ def certified_share(base: EcuConfig, states: np.ndarray, tau_lo: float, tau_hi: 
     except ValueError:
         return 0.0                        # a fallback that does not provably brake certifies nothing
     top = float(cfg.vehicle.u_max)
-    err = accel_bound(cfg)
+    err = accel_error_bound(cfg)
     v = nominal_commands(base, states) if v_fs is None else v_fs
     acc = [a + err if (measured and a == a) else top for a in states[:, 3]]
     dec = [lag_decide_jit(float(g), float(r), float(e), float(a), float(c), False, data)
