@@ -35,7 +35,9 @@ MODULES: tuple[Module, ...] = (
            OTHER),
     Module("limiter", ("fs_ecu/ecu/limiter.py", "fs_ecu/model/limiter.py"), ("tests/test_ecu_core.py", "tests/test_mutation_limiter.py"),
            SAFETY),
-    Module("guard", ("fs_ecu/ecu/guard.py",), ("tests/test_ecu_guard.py", "tests/test_guard_certified.py"), SAFETY),
+    # not tests/test_guard_certified.py: its fixture certifies a table (~30 s per mutant); the survivor
+    # tests drive the certified paths with the shipped table's stored certificate
+    Module("guard", ("fs_ecu/ecu/guard.py",), ("tests/test_ecu_guard.py", "tests/test_mutation_guard.py"), SAFETY),
     # not tests/test_guard_certified.py: its fixture certifies a table (~30 s per mutant); the survivor
     # tests drive the certified paths with the shipped table's stored certificate
     Module("controls", ("fs_ecu/ecu/controls.py",),
@@ -53,7 +55,11 @@ MODULES: tuple[Module, ...] = (
                            ("carstate", "interface", "logprofiles", "maneuvers", "values")),
            ("tests/test_toyota_reactions.py", "tests/test_toyota_layout.py", "tests/test_mutation_toyota.py"), OTHER),
     Module("certificate", ("fs_ecu/model/certificate.py", "fs_ecu/model/certified_rule.py", "fs_ecu/model/fallback_bound.py"),
-           ("tests/test_certificate_coverage.py", "tests/test_guard_certified.py"), SAFETY),
+           ("tests/test_certificate_coverage.py", "tests/test_mutation_certificate.py"), SAFETY),
+    # the certificate behind the actuator; not tests/test_certify_lagged.py: its fixture builds a 4-D table
+    # (~10 s per mutant, more on a shared machine): the survivor tests call the plain-Python rules directly
+    Module("certificate_lag", tuple(f"fs_ecu/model/lag_{f}.py" for f in ("fallback_bound", "certified_rule", "certificate")),
+           ("tests/test_mutation_certificate_lag.py",), SAFETY),
     Module("controller", ("fs_ecu/model/controller.py",),
            ("tests/test_ecu_controller.py", "tests/test_ecu_core.py", "tests/test_mutation_controller.py"), OTHER),
     Module("vehicle", ("fs_ecu/model/vehicle.py",),
