@@ -49,7 +49,7 @@ def test_the_model_bounds_the_fallbacks_request() -> None:
     assert FM.q_fb == pytest.approx(-1.32) and FM.s0 == pytest.approx(0.66) and FM.dt == 0.01
     # a large offset asks for more than full braking: the request is u_min
     big = lag_fallback_model(0.5, -3.0, 1.5, -3.5, 0.05, 0.06, 0.01, 5.0, 1.0, 0.1, 0.4, 0.1)
-    assert big.q_fb == -3.0 and big.s0 == 1.5
+    assert big.q_fb == -3.0 and big.s0 == 1.5 and big.dt == 0.01
 
 
 @pytest.mark.parametrize("a0,target,tau", [(1.0, -2.0, 0.4), (-2.5, 1.0, 0.1), (-1.0, -3.0, 0.4)])
@@ -90,6 +90,7 @@ def test_no_bound_without_braking_or_a_state() -> None:
     # too few steps for the phase to end: negative, no proof
     ts, cs, n = lag_terms(20.0, 0.0, FM, 30)
     assert n == -30 and m_from_terms(10.0, ts, cs, n, FM.d_min) == -INF
+    assert lag_terms(5.0, 0.0, FM, 0)[2] == 0
 
 
 def test_the_acceleration_is_clipped_to_the_cars_range() -> None:
@@ -107,6 +108,13 @@ def test_the_terms_end_where_the_speed_read_is_below_s0() -> None:
         ends = [t + FM.dt >= FM.theta and speed_upper(e0, a0, FM.q_fb, t + FM.dt - FM.theta, 0.1, 0.4) < FM.s0
                 for t in ts[:n]]
         assert ends[-1] and not any(ends[:-1])
+
+
+def test_the_phase_ends_at_the_dead_time_when_the_speed_read_is_below_s0() -> None:
+    # the speed read one dead time back is e0 itself at t1 = theta (theta one or two steps)
+    one, two = FM._replace(theta=0.01), FM._replace(theta=0.02)
+    assert lag_terms(0.2, 0.0, one, 5000)[2] == 1 and lag_terms(0.2, 0.0, two, 5000)[2] == 2
+    assert lag_terms(one.s0, 0.0, one, 5000)[2] > 1          # at s0 itself it has not ended
 
 
 def _first_step(e0: float, a0: float, fm=FM) -> float:
@@ -171,7 +179,7 @@ def test_m_is_the_smallest_term_over_the_first_n() -> None:
 # --------------------------------------------------------------------------- the lattice
 def _lat(**kw) -> LagLattice:
     """m = 100 i - 10 j - k over 4 lead x 3 ego x 2 accel: B's monotonicity, every cell its own value."""
-    n_l, n_e, n_a = 4, 3, 2
+    n_l, n_e, n_a = 4, 3, 3
     m = [100.0 * i - 10.0 * j - k for i in range(n_l) for j in range(n_e) for k in range(n_a)]
     base = dict(m=m, n_lead=n_l, n_ego=n_e, n_acc=n_a, L0=0.0, e0=0.0, a0=-3.0, step=2.0, a_step=1.5)
     base.update(kw)
@@ -184,7 +192,9 @@ def _lat(**kw) -> LagLattice:
     (0.0, 0.0, -1.5, 0 - 0 - 1),
     (-1.0, -1.0, -4.0, 0.0),             # below the lattice: lead 0 m/s, ego and accel rounded up to the first
     (99.0, 0.5, -3.0, 300 - 10),         # a lead beyond the lattice reads its last (B non-decreasing in it)
-    (5.9, 4.0, -1.5, 200 - 20 - 1),      # ego and accel on the last row
+    (5.9, 4.0, -1.5, 200 - 20 - 1),      # ego on the last row
+    (9.0, 0.5, -3.0, 300 - 10),          # a lead 1.5 steps beyond the last
+    (3.0, -5.0, -6.0, 100),              # far below the ego and accel axes: their first row
 ])
 def test_the_lower_lookup_rounds_towards_the_worse_state(lead: float, ego: float, acc: float, value: float) -> None:
     assert lag_lookup(7.0, lead, ego, acc, _lat(), False) == 7.0 + value
@@ -193,12 +203,16 @@ def test_the_lower_lookup_rounds_towards_the_worse_state(lead: float, ego: float
 
 def test_the_lower_lookup_refuses_what_the_lattice_does_not_reach() -> None:
     lat = _lat()
-    for args in ((3.0, 4.1, -2.0), (3.0, 1.0, -1.4), (math.nan, 1.0, -2.0), (3.0, math.nan, -2.0),
+    for args in ((3.0, 4.1, -2.0), (3.0, 1.0, 0.1), (math.nan, 1.0, -2.0), (3.0, math.nan, -2.0),
                  (3.0, 1.0, math.nan)):
         assert lag_lookup(7.0, *args, lat, False) == -INF
     assert lag_lookup(math.nan, 3.0, 1.0, -2.0, lat, False) == -INF
     assert lag_lookup(7.0, 0.3, 1.0, -2.0, _lat(L0=0.5), False) == -INF     # below a lattice not from 0
     assert lag_lookup(7.0, 2.5, 1.0, -2.0, _lat(L0=0.5), False) == 7.0 + 100 - 10 - 1
+    assert lag_lookup(7.0, 0.5, 1.0, -2.0, _lat(L0=0.5), False) == 7.0 - 10 - 1      # on the first lead
+    assert lag_lookup(7.0, 1.0, 1.0, -2.0, _lat(L0=0.5), False) == 7.0 - 10 - 1
+    assert lag_lookup(7.0, 3.0, 1.5, -2.0, _lat(e0=1.0), False) == 7.0 + 100 - 10 - 1   # ego 0.25 steps up
+    assert lag_lookup(7.0, 3.0, 1.5, -2.0, _lat(e0=1.0), True) == 7.0 + 200
     for upper in (False, True):
         assert lag_lookup(7.0, 3.0, 1.0, -2.0, NO_LAG_F, upper) == -INF
         assert lag_lookup(7.0, 3.0, 1.0, -2.0, _lat(step=INF), upper) == -INF
@@ -208,8 +222,13 @@ def test_the_lower_lookup_refuses_what_the_lattice_does_not_reach() -> None:
     (3.0, 1.0, -2.0, 200 - 0 - 0),       # lead up, ego and accel down
     (4.0, 2.0, -3.0, 200 - 10),
     (-1.0, -1.0, -4.0, 0.0),
-    (2.0, 99.0, 99.0, 100 - 20 - 1),     # beyond the last ego and accel: read there (a smaller B)
+    (2.0, 99.0, 99.0, 100 - 20 - 2),     # beyond the last ego and accel: read there (a smaller B)
+    (2.0, 7.0, 2.25, 100 - 20 - 2),      # 1.5 steps beyond
+    (2.0, 7.0, -3.0, 100 - 20),
+    (2.0, 1.0, 2.25, 100 - 2),
+    (2.0, 1.0, -1.5, 100 - 1),           # on an accel point
     (6.0, 3.9, -0.1, 300 - 10 - 1),
+    (-5.0, -5.0, -6.0, 0.0),             # far below every axis: the first
 ])
 def test_the_upper_lookup_rounds_towards_the_better_state(lead: float, ego: float, acc: float, value: float) -> None:
     assert lag_lookup(7.0, lead, ego, acc, _lat(), True) == 7.0 + value
@@ -218,7 +237,7 @@ def test_the_upper_lookup_rounds_towards_the_better_state(lead: float, ego: floa
 def test_the_upper_lookup_is_inf_where_the_lattice_has_no_estimate() -> None:
     assert lag_lookup(7.0, 6.1, 1.0, -2.0, _lat(), True) == INF
     m = list(_lat().m)
-    m[(2 * 3 + 0) * 2 + 0] = -INF
+    m[(2 * 3 + 0) * 3 + 0] = -INF
     assert lag_lookup(7.0, 3.0, 1.0, -2.0, _lat(m=m), True) == INF
     assert lag_lookup(7.0, 3.0, 1.0, -2.0, _lat(m=m), False) == 7.0 + 100 - 10 - 1
 
@@ -244,9 +263,14 @@ def test_the_fs_request_is_the_velocity_law_on_the_slowest_speed_read() -> None:
     assert fs_request_bound(20.0, 10.0, d) == 1.5
     assert fs_request_bound(0.0, 10.0, d) == -3.0
     assert fs_request_bound(0.4, 0.1, d) == pytest.approx(0.8)      # the speed read is at least 0
+    assert fs_request_bound(1.0, 1.0, d) == pytest.approx((1.0 - 0.66) / 0.5)
     for v in (math.nan, INF, -INF, 1e12, -1e12, 2e12, -2e12):
         assert fs_request_bound(v, 10.0, d) == 1.5
     assert fs_request_bound(-0.99e12, 10.0, d) == -3.0
+    # the refusal, not the law, at 1e12 and above: the law would give less there from a speed near it
+    assert fs_request_bound(1e12 - 1.0, 1e12 - 1.2, d) == pytest.approx((0.2 + 0.34) / 0.5, rel=1e-3)
+    assert fs_request_bound(1e12, 1e12 - 0.1, d) == 1.5
+    assert fs_request_bound(1e12 + 0.5, 1e12 + 0.3, d) == 1.5
 
 
 def test_the_lookahead_is_one_period_from_the_worst_corner() -> None:
@@ -260,13 +284,17 @@ def test_the_lookahead_is_one_period_from_the_worst_corner() -> None:
     assert lookahead_box(30.0, 8.0, 10.0, 1.0, -3.0, d) == pytest.approx((30.0 - 0.05 * 10.05, 7.825, 10.05, 1.0))
     # a negative acceleration restarts from 0 (a stop and pull-away); the lead stops at 0
     assert lookahead_box(30.0, 0.1, 10.0, -2.0, -3.0, d) == (30.0 - 0.05 * 10.0, 0.0, 10.0, 0.0)
+    assert lookahead_box(30.0, 0.6, 10.0, -2.0, -3.0, d)[1] == pytest.approx(0.6 - 0.175)
 
 
-def _flat_lattice(m0: float) -> LagLattice:
-    """B = gap + m0 - 2 * ego (m/s) over a lattice wide enough for the states below."""
-    n_l, n_e, n_a = 21, 21, 4
-    m = [m0 - 2.0 * (2.0 * j) - 0.5 * k + 0.1 * i for i in range(n_l) for j in range(n_e) for k in range(n_a)]
-    return LagLattice(m, n_l, n_e, n_a, 0.0, 0.0, -3.0, 2.0, 1.5)
+def _flat_lattice(m0: float, step: float = 2.0, lead_w: float = 0.05) -> LagLattice:
+    """B = gap + m0 - 2 ego + lead_w lead - accel (m/s, m/s^2) on the lattice's points, over a lattice
+    wide enough for the states below (accel every 0.25 m/s^2 from u_min to u_max)."""
+    n_l = n_e = int(round(40.0 / step)) + 1
+    n_a = 19
+    m = [m0 - 2.0 * step * j - 0.25 * k + lead_w * step * i
+         for i in range(n_l) for j in range(n_e) for k in range(n_a)]
+    return LagLattice(m, n_l, n_e, n_a, 0.0, 0.0, -3.0, step, 0.25)
 
 
 def _gap_where(pred, lo: float = -50.0, hi: float = 200.0) -> float:
@@ -278,10 +306,14 @@ def _gap_where(pred, lo: float = -50.0, hi: float = 200.0) -> float:
     return hi
 
 
-@pytest.mark.parametrize("v_fs,a_meas", [(12.0, 0.3), (math.nan, math.nan), (5.0, -1.0)])
-def test_the_decision_follows_the_box_and_its_lookahead(v_fs: float, a_meas: float) -> None:
-    d = _d(f=_flat_lattice(-10.0))
-    mr, me = -1.0, 10.0
+@pytest.mark.parametrize("v_fs,a_meas,mr,lat", [(12.0, 0.3, -1.0, _flat_lattice(-10.0)),
+                                                (math.nan, math.nan, -1.0, _flat_lattice(-10.0)),
+                                                (5.0, -1.0, -1.0, _flat_lattice(-10.0)),
+                                                (5.0, -1.0, -8.0, _flat_lattice(-10.0, 0.25, 8.0)),
+                                                (5.0, -1.0, -12.0, _flat_lattice(-10.0, 0.25, 8.0))])
+def test_the_decision_follows_the_box_and_its_lookahead(v_fs: float, a_meas: float, mr: float, lat) -> None:
+    d = _d(f=lat)
+    me = 10.0
 
     def corners(mg: float):
         g_lo, g_hi, r_lo, r_hi, e_lo, e_hi, a_hi = lag_candidate(mg, mr, me, a_meas, d)
@@ -316,12 +348,47 @@ def test_a_larger_command_or_acceleration_needs_a_larger_gap() -> None:
     assert g0 < _gap_where(lambda mg: lag_decide(mg, -1.0, 12.0, 0.0, 5.0, False, d) != DECIDE_OUTSIDE)
 
 
+def _exact_zero(f, mg: float) -> float:
+    """A measured gap next to mg at which f(mg) is exactly 0.0 (f: gap + a constant, rounded)."""
+    for _ in range(3):
+        mg = mg - f(mg)
+    x = mg
+    for _ in range(200):
+        if f(x) == 0.0:
+            return x
+        x = math.nextafter(x, INF if f(x) < 0.0 else -INF)
+    raise AssertionError("no measured gap reads exactly 0")
+
+
+def test_a_bound_of_exactly_zero_is_enough() -> None:
+    """B >= 0 proves the state in F, B = 0 included (each of the three reads)."""
+    d = _d(f=_flat_lattice(-10.0))
+    mr, me, a, v = -1.0, 10.0, -1.0, 5.0
+
+    def box(mg: float):
+        g_lo, g_hi, r_lo, r_hi, e_lo, e_hi, a_hi = lag_candidate(mg, mr, me, a, d)
+        L_lo = max(r_lo + e_lo, 0.0)
+        return g_lo, g_hi, r_hi, e_lo, e_hi, a_hi, L_lo, lookahead_box(g_lo, L_lo, e_hi, a_hi,
+                                                                      fs_request_bound(v, me, d), d)
+
+    fs = _exact_zero(lambda mg: lag_lookup(*box(mg)[7], d.f, False), 50.0)
+    assert lag_decide(fs, mr, me, a, v, False, d) == DECIDE_FS
+    fb = _exact_zero(lambda mg: (lambda b: lag_lookup(b[0], b[6], b[4], b[5], d.f, False))(box(mg)), 40.0)
+    assert lag_decide(fb, mr, me, a, v, False, d) == DECIDE_FB
+    kn = _exact_zero(lambda mg: (lambda b: lag_lookup(b[1], b[2] + b[4], b[3], d.u_min, d.f, True))(box(mg)), 20.0)
+    assert lag_decide(kn, mr, me, a, v, True, d) == DECIDE_FB
+    assert lag_decide(kn, mr, me, a, v, False, d) == DECIDE_OUTSIDE
+
+
 @pytest.mark.parametrize("bad", [math.nan, INF, -INF, 1e12, -1e12])
 def test_a_non_finite_measurement_is_outside(bad: float) -> None:
     d = _d(f=_flat_lattice(1000.0))        # every finite state would be FS
     assert lag_decide(30.0, -1.0, 10.0, 0.0, 5.0, True, d) == DECIDE_FS
     for args in ((bad, -1.0, 10.0), (30.0, bad, 10.0), (30.0, -1.0, bad)):
         assert lag_decide(*args, 0.0, 5.0, True, d) == DECIDE_OUTSIDE
+    # a lead beyond the lattice: the estimate from above is +inf, so only the refusal says OUTSIDE
+    assert lag_decide(0.0, 100.0, 10.0, 0.0, 5.0, True, _d(f=_flat_lattice(-1000.0))) == DECIDE_FB
+    assert lag_decide(bad, 100.0, 10.0, 0.0, 5.0, True, _d(f=_flat_lattice(-1000.0))) == DECIDE_OUTSIDE
 
 
 # --------------------------------------------------------------------------- the record
@@ -354,9 +421,21 @@ def test_a_record_decodes_to_its_decision_data() -> None:
     assert decode_lag_lattice(cert["lag_fallback_bound"]).m == [-2.0, -1.0, 0.0, 1.0, 2.0, 3.0]
 
 
+def test_a_lattice_of_three_axes_decodes_row_major() -> None:
+    rec = dict(n_lead=1, n_ego=3, n_acc=2, L0=0.0, e0=0.0, a0=-3.0, step=1.0, a_step=1.0,
+               m_zlib_b64=base64.b64encode(zlib.compress(np.arange(6.0).astype("<f8").tobytes())).decode())
+    lat = decode_lag_lattice(rec)
+    assert (lat.n_lead, lat.n_ego, lat.n_acc) == (1, 3, 2) and lat.m == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+    assert lag_lookup(0.0, 0.0, 1.0, -2.0, lat, False) == 3.0          # (j, k) = (1, 1): 1 * 2 + 1
+
+
 def test_a_record_of_another_loop_or_size_is_refused() -> None:
     cert, meta = _record(np.zeros(6), sha="other")
-    with pytest.raises(CertificateError, match="another closed loop"):
+    with pytest.raises(CertificateError, match="^the certificate was computed for another closed loop than the table's$"):
+        LagCertificate.from_record(cert, meta)
+    cert, meta = _record(np.zeros(6))
+    cert["meta"]["actuator"]["tau_lo"] = 0.9          # above tau_hi
+    with pytest.raises(Exception, match=r"certificate\.meta\.actuator"):
         LagCertificate.from_record(cert, meta)
     cert, meta = _record(np.zeros(5))
     with pytest.raises(CertificateError, match=r"F lattice of 40 bytes does not fill 2 x 3 x 1 float64"):
@@ -370,17 +449,17 @@ def test_the_certificate_decides_with_its_data() -> None:
     cert, meta = _record(np.zeros(6))
     c = LagCertificate.from_record(cert, meta)
     c.data = c.data._replace(f=_flat_lattice(-10.0))
-    for mg in (20.0, 30.0, 40.0, 60.0):
+    for mg in np.arange(0.0, 80.0, 0.1):
         for known in (False, True):
             assert c.decide(mg, -1.0, 10.0, known) == lag_decide(mg, -1.0, 10.0, 1.5, math.nan, known, c.data)
             assert c.decide(mg, -1.0, 10.0, known, accel_hi=-1.0, v_fs=5.0) == \
                 lag_decide(mg, -1.0, 10.0, -1.0, 5.0, known, c.data)
-    assert {c.decide(mg, -1.0, 10.0, False, accel_hi=-1.0, v_fs=5.0) for mg in range(80)} == \
+    assert {c.decide(mg, -1.0, 10.0, False, accel_hi=-1.0, v_fs=5.0) for mg in np.arange(0.0, 80.0, 0.1)} == \
         {DECIDE_FS, DECIDE_FB, DECIDE_OUTSIDE}
     assert c.candidate_box(30.0, -1.0, 10.0) == lag_candidate(30.0, -1.0, 10.0, 1.5, c.data)[:6]
     # in_f reads the lead's speed rel + ego, at u_max when no acceleration is given
-    # (lead 9 m/s, ego 10 m/s: m = -10 - 20 + 0.4 - 0.5 k)
+    # (lead 9 m/s, ego 10 m/s: m = -10 - 20 + 0.4 - 0.25 k, k = (accel + 3) / 0.25)
     assert c.in_f(30.5, -1.0, 10.0, -3.0) and not c.in_f(30.5, -1.0, 10.0)
-    assert c.in_f(31.1, -1.0, 10.0) and not c.in_f(30.5, -1.0, 10.0, 1.5)
+    assert c.in_f(34.2, -1.0, 10.0) and not c.in_f(34.0, -1.0, 10.0) and not c.in_f(30.5, -1.0, 10.0, 1.5)
     assert not c.in_f(29.5, -1.0, 10.0, -3.0)
     assert c.in_f(29.65, -1.0, 10.0, -3.0) and not c.in_f(29.65, -3.0, 10.0, -3.0)     # lead 9 vs 7 m/s
