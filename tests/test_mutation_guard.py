@@ -12,6 +12,7 @@ import base64
 import bisect
 import math
 import zlib
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -41,7 +42,8 @@ def test_the_fallback_tables_by_default_by_path_and_relative_to_the_config(tmp_p
     fb_cfg = PAPER.with_controller(PAPER.fallback())
     shipped = load_fallback_table(PAPER, "default")
     assert shipped is not None and shipped.params_sha256 == fb_cfg.params_sha256()
-    # a fallback hold of another length is another loop: no shipped table
+    # a fallback hold of another length is another loop: no shipped table; nor one for this lag
+    assert load_fallback_table(LAGGED, "default") is None
     assert load_fallback_table(config_guard(PAPER, fallback_hold_s=0.02), "default") is None
     path = tmp_path / "fb.npz"
     linear_gap_table(fb_cfg, offset=3.0).save(path)
@@ -82,11 +84,17 @@ def test_the_cell_index_corrects_both_ways() -> None:
 
 
 # --------------------------------------------------------------------------- the fast lookup
-def _table(axes, four: bool = False, cfg=PAPER) -> SafetyTable:
+def _table(axes, four: bool = False, cfg=PAPER, linear: float | None = None, tau_lo: float = 0.2,
+           **kw) -> SafetyTable:
+    """A table on these axes: V = gap - linear (exact under interpolation), or a wavy V."""
     grids = np.meshgrid(*axes, indexing="ij")
-    value = (grids[0] - 10.0 + 0.7 * grids[1] - 0.2 * grids[2] + 0.3 * np.sin(3 * grids[0] + grids[1])
-             + (2.0 * grids[3] if four else 0.0)).astype(np.float32)
-    kw = dict(ego_accel=axes[3], actuator={"tau_lo": 0.2, "tau_hi": 0.6, "dead_time_max": 0.1}) if four else {}
+    if linear is not None:
+        value = (grids[0] - linear).astype(np.float32)
+    else:
+        value = (grids[0] - 10.0 + 0.7 * grids[1] - 0.2 * grids[2] + 0.3 * np.sin(3 * grids[0] + grids[1])
+                 + (2.0 * grids[3] if four else 0.0)).astype(np.float32)
+    if four:
+        kw.update(ego_accel=axes[3], actuator={"tau_lo": tau_lo, "tau_hi": 0.6, "dead_time_max": 0.1})
     return SafetyTable.from_config(cfg, *axes[:3], value, horizon_s=5.0, scheme="t", solver_version="t",
                                    created="t", **kw)
 
@@ -103,9 +111,13 @@ UNI = [np.linspace(0.0, 50.0, 11), np.linspace(-10.0, 10.0, 5), np.linspace(0.0,
 # spacings all below 1 and far from equal: a uniform estimate is more than one cell off
 NONUNI = [np.array([0.0, 0.1, 0.2, 0.3, 0.4, 1.2, 1.3, 1.4, 1.5, 1.6]), np.linspace(-10.0, 10.0, 5),
           np.linspace(0.0, 30.0, 4)]
+# spacings 0.5 then 1.5: each within 100 % of their mean, an estimate five cells off in the middle
+HALVES = [np.cumsum([0.0] + [0.5] * 10 + [1.5] * 10), np.linspace(-10.0, 10.0, 5), np.linspace(0.0, 30.0, 4)]
+# two points per axis: one cell, a spacing that is the whole axis
+TWO = [np.array([0.0, 50.0]), np.array([-10.0, 10.0]), np.array([0.0, 30.0])]
 
 
-@pytest.mark.parametrize("axes", [UNI, NONUNI], ids=["uniform", "nonuniform"])
+@pytest.mark.parametrize("axes", [UNI, NONUNI, HALVES, TWO], ids=["uniform", "nonuniform", "halves", "two"])
 def test_the_3d_lookup_is_value_at_on_every_node_midpoint_and_last_cell(axes) -> None:
     t = _table(axes)
     look = fast_lookup(t)
@@ -116,6 +128,19 @@ def test_the_3d_lookup_is_value_at_on_every_node_midpoint_and_last_cell(axes) ->
                 assert look(x, y, z) == t.value_at(x, y, z), (x, y, z)
     assert math.isnan(look(float(axes[0][-1]) + 0.01, 0.0, 10.0)) and math.isnan(look(-0.01, 0.0, 10.0))
     assert math.isnan(look(10.0, 0.0, 30.01)) and math.isnan(look(10.0, 10.01, 10.0))
+
+
+@pytest.mark.parametrize("four", [False, True])
+def test_a_clamped_far_edge_is_read_at_the_edge(four: bool) -> None:
+    axes = UNI + ([np.linspace(-5.3, 3.5, 5)] if four else [])
+    edges = {"gap": {"clamp": True}, "rel_speed": {"clamp": True}}
+    t = _table(axes, four=four, cfg=LAGGED if four else PAPER, extra={"edges": edges})
+    look = fast_lookup(t)
+    acc = (1.0,) if four else ()
+    assert look(80.0, 0.0, 10.0, *acc) == t.value_at(50.0, 0.0, 10.0, *acc)
+    assert look(20.0, 15.0, 10.0, *acc) == t.value_at(20.0, 10.0, 10.0, *acc)
+    assert look(80.0, 15.0, 10.0, *acc) == t.value_at(50.0, 10.0, 10.0, *acc)
+    assert math.isnan(look(20.0, -15.0, 10.0, *acc)) and math.isnan(look(-1.0, 0.0, 10.0, *acc))
 
 
 @pytest.mark.parametrize("uniform", [True, False])
@@ -163,7 +188,7 @@ def test_the_first_nominal_needs_the_hysteresis() -> None:
 def test_no_lead_unlatches_and_forgets() -> None:
     g = Guard(PAPER, linear_gap_table(PAPER, offset=0.0), fallback_table=None)
     assert g.evaluate(30.0, 0.0, 10.0, False) == GuardState.NO_LEAD
-    assert (g.state, g.value, g.known, g.outside_certified) == (GuardState.NO_LEAD, math.inf, False, False)
+    assert (g.state, g.value) == (GuardState.NO_LEAD, math.inf) and g.known is g.outside_certified is False
     assert g.may_engage()
     assert g.evaluate(M + 0.5 * (REL - M), 0.0, 10.0, True) == GuardState.NOMINAL   # no hysteresis after a lead cut in
 
@@ -182,8 +207,15 @@ def test_unusable_inputs_latch_with_a_table(allow: bool) -> None:
     g.evaluate(REL + 1.0, 0.0, 10.0, True)
     g.known = g.outside_certified = True
     assert g.unusable() == GuardState.UNVERIFIED and g.state == GuardState.UNVERIFIED
-    assert math.isnan(g.value) and not g.known and not g.outside_certified and not g.may_engage()
+    assert math.isnan(g.value) and g.known is g.outside_certified is False and not g.may_engage()
     assert g.evaluate(M + 0.5 * (REL - M), 0.0, 10.0, True) == GuardState.OVERRIDE
+
+
+def test_engaging_needs_more_than_margin_plus_hysteresis() -> None:
+    g = Guard(PAPER, linear_gap_table(PAPER, offset=0.0), fallback_table=None)
+    g.evaluate(REL + 1.0, 0.0, 10.0, True)
+    assert g.evaluate(REL, 0.0, 10.0, True) == GuardState.NOMINAL and g.value == REL and not g.may_engage()
+    assert g.evaluate(REL + 0.01, 0.0, 10.0, True) == GuardState.NOMINAL and g.may_engage()
 
 
 def test_unusable_inputs_without_a_table() -> None:
@@ -235,7 +267,7 @@ def test_certified_states_follow_the_decision(paper) -> None:
     assert cert is not None and g.certificate_use == "used" and not g._lag
     fs = _find(cert, paper, DECIDE_FS, False, lo=REL)
     assert g.evaluate(*fs, True) == GuardState.NOMINAL and g.state == GuardState.NOMINAL
-    assert g.known and not g.outside_certified and g.may_engage()
+    assert g.known is True and g.outside_certified is False and g.may_engage()
     fb = _find(cert, paper, DECIDE_FB, False)
     assert g.evaluate(*fb, True) == GuardState.OVERRIDE and g.state == GuardState.OVERRIDE
     assert g.known and not g.outside_certified
@@ -245,6 +277,7 @@ def test_certified_states_follow_the_decision(paper) -> None:
     g2 = Guard(PAPER, paper)
     g2.evaluate(*both, True)
     assert not g2.known and g2.outside_certified
+    assert g2.known is False and g2.outside_certified is True
     assert g2.state in (GuardState.OVERRIDE, GuardState.OUTSIDE_FS, GuardState.NOMINAL, GuardState.UNVERIFIED)
 
 
@@ -302,10 +335,10 @@ def test_a_certificate_set_aside_or_not_used(paper) -> None:
 
 
 # --------------------------------------------------------------------------- behind the actuator
-def _lag_table() -> SafetyTable:
+def _lag_table(cfg=LAGGED, linear: float | None = None, tau_lo: float = 0.2) -> SafetyTable:
     axes = [np.linspace(0.0, 160.0, 17), np.linspace(-20.0, 15.0, 15), np.linspace(0.0, 35.0, 15),
             np.linspace(-5.3, 3.5, 9)]
-    t = _table(axes, four=True, cfg=LAGGED)
+    t = _table(axes, four=True, cfg=cfg, linear=linear, tau_lo=tau_lo)
     n_l, n_e, n_a = 21, 21, 21    # B = gap - 10 - 4 j - 0.5 k + 0.1 i (lead, ego, accel on 2 m/s, 0.44 m/s^2)
     m = np.array([-10.0 - 4.0 * j - 0.5 * k + 0.1 * i for i in range(n_l) for j in range(n_e) for k in range(n_a)])
     ecu = LAGGED.ecu
@@ -317,7 +350,7 @@ def _lag_table() -> SafetyTable:
                               e_rel=ecu.rel_speed_resolution_mps, e_ego=ecu.ego_speed_resolution_mps,
                               T=1.0 / ecu.cmd_rate_hz),
                   fallback=dict(decel=fb.decel, tau=fb.tau, hold_s=LAGGED.guard.fallback_hold_s),
-                  actuator=dict(tau_lo=0.2, tau_hi=1.0, dead_time_max=0.1)),
+                  actuator=dict(tau_lo=tau_lo, tau_hi=1.0, dead_time_max=0.1)),
         lag_fallback_bound=dict(n_lead=n_l, n_ego=n_e, n_acc=n_a, L0=0.0, e0=0.0, a0=-5.3, step=2.0, a_step=0.44,
                                 m_zlib_b64=base64.b64encode(zlib.compress(m.astype("<f8").tobytes())).decode()))
     return t
@@ -357,3 +390,46 @@ def test_behind_the_actuator_the_decision_takes_the_acceleration_bound() -> None
             break
     else:
         raise AssertionError("the acceleration bound changed no decision")
+
+
+def test_without_a_lower_lag_bound_the_jerk_is_unbounded() -> None:
+    act = replace(LAGGED.vehicle.actuator, tau_lo=0.0)
+    cfg = replace(LAGGED, vehicle=replace(LAGGED.vehicle, actuator=act))
+    g = Guard(cfg, _lag_table(cfg, tau_lo=0.0), fallback_table=None)
+    assert g._lag and g.certificate_mismatches == ()
+    assert g.accel_error == error_bound(0.5 * cfg.ecu.ego_speed_resolution_mps, DEFAULT_WINDOW_S, math.inf)
+
+
+def _lag_states(g: Guard):
+    """(an FS state whose V is v_at, an OUTSIDE state inside the hysteresis band) on the linear table."""
+    cert = g.certificate
+    assert isinstance(cert, LagCertificate)
+
+    def state(want: int, ego: float, v_lo: float, v_hi: float) -> tuple[float, float, float]:
+        for gap in np.arange(0.0, 160.0, 0.05):
+            v = g.table.value_at(gap, 0.0, ego, 0.0)
+            if v_lo <= v <= v_hi and cert.decide(gap, 0.0, ego, False, accel_hi=g.accel_error, v_fs=5.0) == want:
+                return float(gap), 0.0, ego
+        raise AssertionError(f"no state decided {want} with V in [{v_lo}, {v_hi}]")
+    return state
+
+
+def test_a_certified_nominal_latches_at_exactly_margin_plus_hysteresis() -> None:
+    g = Guard(LAGGED, _lag_table(linear=30.0), fallback_table=None)
+    state = _lag_states(g)
+    fs_at = (30.0 + REL, 0.0, 1.0)             # V = REL exactly, certified FS (small ego, large gap)
+    assert g.certificate.decide(*fs_at, False, accel_hi=g.accel_error, v_fs=5.0) == DECIDE_FS
+    band = state(DECIDE_OUTSIDE, 30.0, M + 0.1 * (REL - M), REL - 0.1 * (REL - M))
+    fs_high = state(DECIDE_FS, 1.0, REL + 1.0, REL + 5.0)
+    fs_band = state(DECIDE_FS, 1.0, M + 0.1 * (REL - M), REL - 0.1 * (REL - M))
+    # latched: V = REL does not unlatch, the band state is not NOMINAL
+    assert g.evaluate(*fs_at, True, ego_accel=0.0, v_nominal=5.0) == GuardState.NOMINAL and g.value == REL
+    g.known = False
+    assert g.evaluate(*band, True, ego_accel=0.0, v_nominal=5.0) == GuardState.OVERRIDE
+    # unlatched by V > REL; a certified band state keeps it unlatched (margin is enough), the HJ rule agrees
+    g = Guard(LAGGED, _lag_table(linear=30.0), fallback_table=None)
+    g.evaluate(*fs_high, True, ego_accel=0.0, v_nominal=5.0)
+    assert g.evaluate(*fs_band, True, ego_accel=0.0, v_nominal=5.0) == GuardState.NOMINAL
+    g.known = False
+    assert g.evaluate(*band, True, ego_accel=0.0, v_nominal=5.0) == GuardState.NOMINAL
+    assert g.outside_certified is True and g.known is False
