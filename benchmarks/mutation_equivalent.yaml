@@ -789,3 +789,248 @@
   change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(msg, )'
   reason: >-
     As above.
+- id: 43bc75c4f16f
+  module: guard
+  change: "_cell: i = last if i >= last else i"
+  reason: Differs only at i == last, where both branches give last.
+- id: bd8a529e593d
+  module: guard
+  change: "fast_lookup: (a.size - 2) / float(a[-1] - a[0]) as an axis' inverse spacing"
+  reason: >-
+    The index estimate (x - x0) (n - 2) / span is below the true (x - x0) (n - 1) / span by
+    (x - x0) / span <= 1, so int() of it is at most one cell low, and _cell's one-step correction
+    (x < pts[i] / x >= pts[i + 1]) moves it to the bisection's index: the same cell, the same value.
+    With n = 2 the inverse is 0 and the estimate 0, the only cell.
+- id: 4fb86f93f9f9
+  module: guard
+  change: "_lookup4: (ax.size - 2) / float(ax[-1] - ax[0]) as the accel axis' inverse spacing"
+  reason: Same as above on the fourth axis of a 4-D table.
+- id: 60bb0467d1f4
+  module: guard
+  change: "fast_lookup.lookup: if clamp_gap and gap >= g1"
+  reason: Differs only at gap == g1, where the clamp sets gap to g1 itself.
+- id: cf8750b25896
+  module: guard
+  change: "fast_lookup.lookup: if clamp_rel and rel >= r1"
+  reason: Differs only at rel == r1, where the clamp sets rel to r1 itself.
+- id: a1d337eacd42
+  module: guard
+  change: "_lookup4.lookup: if clamp_gap and gap >= g1"
+  reason: Differs only at gap == g1, where the clamp sets gap to g1 itself.
+- id: ce35f4c0a45a
+  module: guard
+  change: "_lookup4.lookup: if clamp_rel and rel >= r1"
+  reason: Differs only at rel == r1, where the clamp sets rel to r1 itself.
+- id: 53ecc30b9231
+  module: guard
+  change: "fast_lookup: np.allclose(d, d.mean(), atol=0.0) (numpy's default rtol 1e-5)"
+  reason: >-
+    An axis taken as uniform under rtol 1e-5 has every spacing within 1e-5 of their mean, so the
+    index estimate is off by less than n * 1e-5 cells (far below one for any grid the project
+    builds), and _cell's one-step correction makes the index, and so the value, value_at's.
+- id: e765abaa0a97
+  module: guard
+  change: "fast_lookup: np.allclose(d, d.mean(), rtol=1e-9) (numpy's default atol 1e-8)"
+  reason: >-
+    Spacings within 1e-8 m (or m/s) of their mean put the estimate off by a negligible fraction of a
+    cell, corrected by _cell's one-step check as above: the same index and value.
+- id: 30860a31e9cd
+  module: guard
+  change: "fast_lookup (non-uniform 4-D): nan if (acc != acc) and False else table.value_at(...)"
+  reason: >-
+    value_at itself returns NaN for a NaN acceleration (its range check lo <= x <= hi is False for
+    NaN): the NaN short cut only saves the call.
+- id: e5eb57ff58d5
+  module: guard
+  change: "fast_lookup: table.value.astype(None)"
+  reason: numpy's astype(None) is float64, the dtype the line names.
+- id: 927b792bbd66
+  module: guard
+  change: "_hj_rule: self._latched = None (for False)"
+  reason: >-
+    _latched is only tested for truth (the threshold's choice, unusable()'s `or`); None and False are
+    both false.
+- id: 431fd400417f
+  module: guard
+  change: "evaluate (no lead): self._latched = None (for False)"
+  reason: Same as above.
+- id: b9e058cc2172
+  module: certificate_lag
+  change: "decode_lag_lattice: np.frombuffer(raw, dtype='<f8').astype(None)"
+  reason: numpy's astype(None) is float64, the dtype the line names.
+- id: 601569a94c04
+  module: certificate_lag
+  change: "decode_lag_lattice: np.frombuffer(raw, dtype=None)"
+  reason: >-
+    frombuffer's default dtype is float64 in the host's byte order, which is little-endian ('<f8') on
+    every platform the ECU runs on (x86-64, aarch64).
+- id: 6ac070325e7e
+  module: certificate_lag
+  change: "decode_lag_lattice: np.frombuffer(raw, )"
+  reason: Same as above (the default dtype).
+- id: 9b2e398277ae
+  module: certificate_lag
+  change: "in_f: lag_lookup(..., None)"
+  reason: lag_lookup tests `upper` for truth only; None and False both read the lower bound.
+- id: 07da950bc591
+  module: certificate_lag
+  change: "lag_decide: lag_lookup(g1, L1, e1, a1, d.f, None)"
+  reason: Same as above.
+- id: 5d06c853032e
+  module: certificate_lag
+  change: "lag_decide: lag_lookup(g_lo, L_lo, e_hi, a_hi, d.f, None)"
+  reason: Same as above.
+- id: 4b44b7e40266
+  module: certificate_lag
+  change: "fs_request_bound: if e_seen <= 0.0"
+  reason: Differs only at e_seen == 0.0, where both branches give 0.0.
+- id: ecc5c7cb1b59
+  module: certificate_lag
+  change: "fs_request_bound: d.u_min if q <= d.u_min"
+  reason: Differs only at q == u_min, where both branches give u_min.
+- id: 48d1ede95b35
+  module: certificate_lag
+  change: "fs_request_bound: d.u_max if q >= d.u_max"
+  reason: Differs only at q == u_max, where both branches give u_max.
+- id: 44b8fed49b49
+  module: certificate_lag
+  change: "lag_candidate: a0 = a_meas_hi if a_meas_hi <= d.u_max"
+  reason: Differs only at a_meas_hi == u_max, where both branches give u_max.
+- id: ef1d77386565
+  module: certificate_lag
+  change: "lag_candidate: a0 = None (the NaN branch)"
+  reason: >-
+    The branch cannot run: a NaN a_meas_hi fails `a_meas_hi < d.u_max`, so the line before already
+    set a0 = u_max, and `not (a0 == a0)` is False.
+- id: a6ca2b1aaff3
+  module: certificate_lag
+  change: "lag_decide: if L_lo <= 0.0"
+  reason: Differs only at L_lo == 0.0, where both branches give 0.0.
+- id: 518c3af61789
+  module: certificate_lag
+  change: "lookahead_box: q = q_hi if (q_hi > 0.0) or True else 0.0"
+  reason: >-
+    a0 = max(a_hi, 0) >= 0 >= q_hi whenever the branch differs, so accel_upper(a0, q, T) lies in
+    [q, a0] for q = 0 and for q = q_hi alike, and a_top = max(a0, a_T) = a0 either way: the same box.
+- id: fa70ba62eb54
+  module: certificate_lag
+  change: "lookahead_box: q = q_hi if q_hi >= 0.0 else 0.0"
+  reason: Differs only at q_hi == 0.0, where both branches give 0.0.
+- id: 6e247188972a
+  module: certificate_lag
+  change: "lookahead_box: a_top = a0 if a0 >= a_T else a_T"
+  reason: Differs only at a0 == a_T, where both branches give the same value.
+- id: 29ffb900b650
+  module: certificate_lag
+  change: "lookahead_box: (L_T if L_T >= 0.0 else 0.0)"
+  reason: Differs only at L_T == 0.0, where both branches give 0.0.
+- id: ad4078068f82
+  module: certificate_lag
+  change: "lookahead_box: a0 = a_hi if a_hi >= 0.0 else 0.0"
+  reason: Differs only at a_hi == 0.0, where both branches give 0.0.
+- id: 78f787bc2f8e
+  module: certificate_lag
+  change: "accel_upper: tau = tau_hi if a0 > target else tau_lo"
+  reason: Differs only at a0 == target, where (a0 - target) = 0 multiplies the exponential away.
+- id: 44c1955462e5
+  module: certificate_lag
+  change: "lag_fallback_model: q_fb = u_min if q <= u_min else q"
+  reason: Differs only at q == u_min, where both branches give u_min.
+- id: 24ab36f45c2d
+  module: certificate_lag
+  change: "lag_lookup (lower): j = int(math.ceil(y)) if y >= 0.0 else 0"
+  reason: Differs only at y == 0.0, where ceil gives 0 too.
+- id: 7a6cc190e4b1
+  module: certificate_lag
+  change: "lag_lookup (lower): k = int(math.ceil(z)) if z >= 0.0 else 0"
+  reason: Differs only at z == 0.0, where ceil gives 0 too.
+- id: 27fc2488dffd
+  module: certificate_lag
+  change: "lag_lookup (upper): i = int(math.ceil(x)) if x >= 0.0 else 0"
+  reason: Differs only at x == 0.0, where ceil gives 0 too.
+- id: 892955e31a5d
+  module: certificate_lag
+  change: "lag_lookup (upper): int(math.floor(y)) if y >= 0.0 else 0"
+  reason: Differs only at y == 0.0, where floor gives 0 too.
+- id: 381df25398c9
+  module: certificate_lag
+  change: "lag_lookup (upper): int(math.floor(z)) if z >= 0.0 else 0"
+  reason: Differs only at z == 0.0, where floor gives 0 too.
+- id: c03d5aa86c64
+  module: certificate_lag
+  change: "lag_lookup (upper): j = ne - 1 if y >= ne - 1"
+  reason: Differs only at y == ne - 1, where floor(y) is ne - 1 too.
+- id: a31493bcfa33
+  module: certificate_lag
+  change: "lag_lookup (upper): k = na - 1 if z >= na - 1"
+  reason: Differs only at z == na - 1, where floor(z) is na - 1 too.
+- id: 3941a6d26676
+  module: certificate_lag
+  change: "lag_lookup (lower): i = nl - 1 if x >= nl - 1"
+  reason: Differs only at x == nl - 1, where floor(x) is nl - 1 too.
+- id: 92e99e43fc0b
+  module: certificate_lag
+  change: "lag_terms: e1 = e_max if e_max <= s_hat else s_hat"
+  reason: Differs only at e_max == s_hat, where both branches give the same value.
+- id: fba45df43625
+  module: certificate_lag
+  change: "lag_terms: S = e1 + thi * (a_top if a_top >= 0.0 else 0.0)"
+  reason: Differs only at a_top == 0.0, where both branches give 0.0.
+- id: 30d0eebb83ae
+  module: certificate_lag
+  change: "lag_terms: Sp = S if S >= s_hat else s_hat"
+  reason: Differs only at S == s_hat, where both branches give the same value.
+- id: b1482d7510cd
+  module: certificate_lag
+  change: "lag_terms: kappa = Sp / s0 if Sp >= s0 else 1.0"
+  reason: Differs only at Sp == s0, where Sp / s0 is 1.0.
+- id: 85f0fdc83614
+  module: certificate_lag
+  change: "lag_terms: kappa = Sp / s0 if (Sp > s0) or True else 1.0"
+  reason: >-
+    Sp >= s_hat = s0 + theta * max(a_win, 0) >= s0 always, so the else branch runs only at Sp == s0,
+    where Sp / s0 is 1.0.
+- id: f8799f051a7f
+  module: certificate_lag
+  change: "lag_terms: cs[i] = c1 if c1 >= c2 else c2"
+  reason: Differs only at c1 == c2, where both branches give the same value.
+- id: 553d0051e6cb
+  module: certificate_lag
+  change: "lag_terms: a_top = a_i if a_i >= a_n else a_n"
+  reason: Differs only at a_i == a_n, where both branches give the same value.
+- id: 727066819067
+  module: certificate_lag
+  change: "lag_terms: e_max = e_i + dt * (a_top if a_top >= 0.0 else 0.0)"
+  reason: Differs only at a_top == 0.0, where both branches give 0.0.
+- id: 68daa1a64b6d
+  module: certificate_lag
+  change: "lag_terms: if a0 >= u_max: a0 = u_max"
+  reason: Differs only at a0 == u_max, which the branch sets to itself.
+- id: 5b6913ce2934
+  module: certificate_lag
+  change: "lag_terms: if a0 <= u_min: a0 = u_min"
+  reason: Differs only at a0 == u_min, which the branch sets to itself.
+- id: 60f37b0de17d
+  module: certificate_lag
+  change: "lag_terms: if e_max <= 0.0: e_max = 0.0"
+  reason: Differs only at e_max == 0.0, which the branch sets to itself.
+- id: 7c45a1dfb70f
+  module: certificate_lag
+  change: "lag_terms: a_win = a_back if a_back >= a_top else a_top"
+  reason: Differs only at a_back == a_top, where both branches give the same value.
+- id: 967f01910aca
+  module: certificate_lag
+  change: "lag_terms: s_hat = s0 + theta * (a_win if a_win >= 0.0 else 0.0)"
+  reason: Differs only at a_win == 0.0, where both branches give 0.0.
+- id: 0703df1a3361
+  module: certificate_lag
+  change: "m_from_terms: if v <= best"
+  reason: Differs only at v == best, where the minimum keeps the same value.
+- id: 70decc18f90d
+  module: certificate_lag
+  change: "speed_upper: tau = tau_hi if a0 > target else tau_lo"
+  reason: Differs only at a0 == target, where (a0 - target) = 0 multiplies the exponential term away.
+- id: 9ed45d7e949f
+  module: certificate_lag
+  change: "travel_upper: tau = tau_hi if a0 > target else tau_lo"
+  reason: Same as above.

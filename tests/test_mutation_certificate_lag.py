@@ -130,6 +130,39 @@ def _first_step(e0: float, a0: float, fm=FM) -> float:
     return max(dt * e_max + fm.h * e_max, dt * e_max + D + fm.h * S)
 
 
+def _terms_doc(e0: float, a0: float, fm, n: int) -> list[float]:
+    """The first n terms from module doc items 2 and 3, step by step: the braking envelope's ends at
+    their worse side, the final stop's window [t1 - theta, t1] bounded by u_max before time 0 and by
+    the envelope's acceleration after it."""
+    dt, q = fm.dt, fm.q_fb
+    up = lambda t: accel_upper(a0, q, t, fm.tau_lo, fm.tau_hi)             # noqa: E731
+    sp = lambda t: speed_upper(e0, a0, q, t, fm.tau_lo, fm.tau_hi)         # noqa: E731
+    x, out = 0.0, []
+    for i in range(n):
+        t0 = i * dt
+        a_top = max(up(t0), up(t0 + dt)) if i else max(a0, up(dt))
+        e_max = max((sp(t0) if i else e0) + dt * max(a_top, 0.0), 0.0)
+        x += dt * e_max
+        a_win = fm.u_max if t0 < fm.theta else max(up(t0 - fm.theta), a_top)
+        s_hat = fm.s0 + fm.theta * max(a_win, 0.0)
+        e1 = min(e_max, s_hat)
+        S = e1 + fm.tau_hi * max(a_top, 0.0)
+        Sp = max(S, s_hat)
+        D = max(Sp / fm.s0, 1.0) * fm.tau * (e1 + fm.tau_hi * (a_top - fm.u_min)) + fm.theta * Sp
+        out.append(max(x + fm.h * e_max, x + D + fm.h * S))
+    return out
+
+
+@pytest.mark.parametrize("fm", [FM, lag_fallback_model(0.5, -3.0, 1.5, -3.5, 0.05, 0.06, 0.01, 5.0, 1.0, 0.1, 0.4,
+                                                       0.1),
+                                FM._replace(theta=0.035)], ids=["offset1", "full-braking", "theta"])
+@pytest.mark.parametrize("e0,a0", [(8.0, 1.0), (3.0, -3.0), (1.0, 1.5)])
+def test_every_term_is_the_documented_one(fm, e0: float, a0: float) -> None:
+    ts, cs, n = lag_terms(e0, a0, fm, 5000)
+    assert n > 5
+    assert list(cs[:n]) == pytest.approx(_terms_doc(e0, a0, fm, n), rel=1e-9)
+
+
 @pytest.mark.parametrize("e0,a0", [(8.0, 1.0), (8.0, -2.0), (0.2, -3.0), (0.0, 1.5), (0.6, 0.5)])
 def test_the_first_term_is_the_worse_of_braking_and_the_final_stop(e0: float, a0: float) -> None:
     ts, cs, n = lag_terms(e0, a0, FM, 5000)
@@ -309,7 +342,7 @@ def _gap_where(pred, lo: float = -50.0, hi: float = 200.0) -> float:
 @pytest.mark.parametrize("v_fs,a_meas,mr,lat", [(12.0, 0.3, -1.0, _flat_lattice(-10.0)),
                                                 (math.nan, math.nan, -1.0, _flat_lattice(-10.0)),
                                                 (5.0, -1.0, -1.0, _flat_lattice(-10.0)),
-                                                (5.0, -1.0, -8.0, _flat_lattice(-10.0, 0.25, 8.0)),
+                                                (5.0, -1.0, -7.9, _flat_lattice(-10.0, 0.25, 8.0)),
                                                 (5.0, -1.0, -12.0, _flat_lattice(-10.0, 0.25, 8.0))])
 def test_the_decision_follows_the_box_and_its_lookahead(v_fs: float, a_meas: float, mr: float, lat) -> None:
     d = _d(f=lat)
@@ -435,7 +468,7 @@ def test_a_record_of_another_loop_or_size_is_refused() -> None:
         LagCertificate.from_record(cert, meta)
     cert, meta = _record(np.zeros(6))
     cert["meta"]["actuator"]["tau_lo"] = 0.9          # above tau_hi
-    with pytest.raises(Exception, match=r"certificate\.meta\.actuator"):
+    with pytest.raises(Exception, match=r"^certificate\.meta\.actuator"):
         LagCertificate.from_record(cert, meta)
     cert, meta = _record(np.zeros(5))
     with pytest.raises(CertificateError, match=r"F lattice of 40 bytes does not fill 2 x 3 x 1 float64"):
@@ -462,4 +495,6 @@ def test_the_certificate_decides_with_its_data() -> None:
     assert c.in_f(30.5, -1.0, 10.0, -3.0) and not c.in_f(30.5, -1.0, 10.0)
     assert c.in_f(34.2, -1.0, 10.0) and not c.in_f(34.0, -1.0, 10.0) and not c.in_f(30.5, -1.0, 10.0, 1.5)
     assert not c.in_f(29.5, -1.0, 10.0, -3.0)
+    m_at = c.data.f.m[(4 * c.data.f.n_ego + 5) * c.data.f.n_acc + 0]       # lead 9, ego 10, accel -3
+    assert c.in_f(-m_at, -1.0, 10.0, -3.0) and -m_at + m_at == 0.0         # B = 0 exactly is in F
     assert c.in_f(29.65, -1.0, 10.0, -3.0) and not c.in_f(29.65, -3.0, 10.0, -3.0)     # lead 9 vs 7 m/s
