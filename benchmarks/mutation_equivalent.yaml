@@ -998,7 +998,7 @@
   module: certificate_lag
   change: "lag_terms: a_top = a_i if a_i >= a_n else a_n"
   reason: Differs only at a_i == a_n, where both branches give the same value.
-- id: 727066819067
+- id: "727066819067"
   module: certificate_lag
   change: "lag_terms: e_max = e_i + dt * (a_top if a_top >= 0.0 else 0.0)"
   reason: Differs only at a_top == 0.0, where both branches give 0.0.
