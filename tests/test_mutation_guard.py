@@ -130,6 +130,16 @@ def test_the_3d_lookup_is_value_at_on_every_node_midpoint_and_last_cell(axes) ->
     assert math.isnan(look(10.0, 0.0, 30.01)) and math.isnan(look(10.0, 10.01, 10.0))
 
 
+def test_a_4d_lookup_on_two_accel_points_is_value_at() -> None:
+    axes = UNI + [np.array([-5.3, 3.5])]
+    t = _table(axes, four=True, cfg=LAGGED)
+    look = fast_lookup(t)
+    g, r, e, a = _points(axes)
+    for x in g[::2]:
+        for w in a:
+            assert look(x, 5.0, 10.0, w) == t.value_at(x, 5.0, 10.0, w), (x, w)
+
+
 @pytest.mark.parametrize("four", [False, True])
 def test_a_clamped_far_edge_is_read_at_the_edge(four: bool) -> None:
     axes = UNI + ([np.linspace(-5.3, 3.5, 5)] if four else [])
