@@ -1034,3 +1034,10 @@
   module: certificate_lag
   change: "travel_upper: tau = tau_hi if a0 > target else tau_lo"
   reason: Same as above.
+- id: febde1845376
+  module: certificate_lag
+  change: "lag_terms: a_win = a_back if (a_back > a_top) or True else a_top"
+  reason: >-
+    accel_upper moves monotonically from a0 towards q_fb. Decaying (a0 >= q_fb), the earlier a_back is
+    >= a_top, so a_win is a_back either way; rising (a0 < q_fb < 0), both lie below q_fb < 0, and
+    a_win enters only as max(a_win, 0) = 0: the same s_hat.
