@@ -303,3 +303,63 @@ def test_the_fallback_model() -> None:
     assert fallback_model(0.5, -1, 2.5, -3.5, 0.05, 0.06, 0.01, 1.0, 0).K == pytest.approx(3.5 + 2.5)
     assert all(type(v) is float for k, v in fm._asdict().items() if k != "n_sub") and type(fm.n_sub) is int
     assert max_periods_for(10.0, 0.05) == 700 and max_periods_for(0.0, 0.1) == 250
+
+
+# --------------------------------------------------------------------------- the envelope and B
+FM3 = fallback_model(0.5, -3.0, 1.5, -3.5, 0.05, 0.06, 0.01, 1.0, 1.0, n_sub=4, e_tail=0.05)
+
+
+def test_the_envelope_takes_the_largest_command_every_period() -> None:
+    from fs_ecu.model.fallback_bound import envelope
+    ts, ints, es, tail = envelope(6.0, FM3, 2000)
+    dt = FM3.T / FM3.n_sub
+    assert ts[0] == 0.0 and ints[0] == 0.0 and es[0] == 6.0
+    assert np.allclose(np.diff(ts), dt) and len(ts) % FM3.n_sub == 1
+    for k in (0, 3, 40):
+        e = es[k * FM3.n_sub]
+        w = max(FM3.fb_w, -e)
+        for j in range(1, FM3.n_sub + 1):
+            s = j * dt
+            q = k * FM3.n_sub + j
+            assert ts[q] == pytest.approx(k * FM3.T + s)
+            assert es[q] == pytest.approx(e + ego_delta(s, w, 0.5, -3.0, 1.5))
+            assert ints[q] == pytest.approx(ints[k * FM3.n_sub] + e * s + ego_delta_integral(s, w, 0.5, -3.0, 1.5))
+    # it ends in the v = 0 tail: at most e_tail, the first period end there
+    ends = es[::FM3.n_sub]
+    assert tail == es[-1] == ends[-1] and 0.0 <= tail <= 0.05 and ends[-2] > 0.05
+    # no braking fallback, or too few periods: no tail
+    assert envelope(6.0, FM3._replace(fb_w=0.1), 2000)[3] < 0.0
+    assert len(envelope(6.0, FM3._replace(fb_w=0.1), 2000)[0]) == 1
+    short = envelope(6.0, FM3, 3)
+    assert short[3] < 0.0 and len(short[0]) == 3 * FM3.n_sub + 1
+
+
+def test_m_is_the_envelopes_worst_instant_less_the_curvature_and_the_tail() -> None:
+    from fs_ecu.model.fallback_bound import m_from_envelope
+    fm = FM3._replace(K=8.0, T=0.4, n_sub=4, h=1.0, tau=0.5)        # K dt^2 / 8 = 0.01
+    ts = np.array([0.0, 0.1, 0.2])
+    ints = np.array([0.0, 1.0, 1.5])
+    es = np.array([10.0, 5.0, 0.04])
+    # lead 2 m/s, d_min -3.5: gains 0, 0.1825, 0.33; lb = -10, -5.8175, -1.21
+    assert m_from_envelope(2.0, ts, ints, es, 0.04, fm) == pytest.approx(-10.0 - 0.01)
+    # a tail worse than every instant: 0.33 - 1.5 - 100 * 0.5 - 100
+    assert m_from_envelope(2.0, ts, ints, es, 100.0, fm) == pytest.approx(0.33 - 1.5 - 150.0)
+    es2 = np.array([0.0, 0.0, 0.0])
+    assert m_from_envelope(2.0, ts, ints, es2, 0.0, fm) == pytest.approx(-1.5 + 0.33 - 0.01)
+
+
+def test_the_point_bound_is_monotone_refuses_and_is_below_the_start() -> None:
+    from fs_ecu.model.fallback_bound import envelope, m_from_envelope, point_bound
+    assert point_bound(30.0, 5.0, -0.1, FM3) == -INF and point_bound(30.0, -0.1, 5.0, FM3) == -INF
+    assert point_bound(30.0, 5.0, 5.0, FM3._replace(fb_w=0.1)) == -INF
+    assert point_bound(30.0, 0.0, 0.0, FM3) == -INF        # a standing ego: its fallback does not brake
+    assert point_bound(30.0, 0.0, 0.5, FM3) > -INF
+    ts, ints, es, tail = envelope(8.0, FM3, max_periods_for(8.0, FM3.T))
+    assert point_bound(30.0, 6.0, 8.0, FM3) == 30.0 + m_from_envelope(6.0, ts, ints, es, tail, FM3)
+    for ego in (0.5, 4.0, 12.0):
+        for lead in (0.0, 6.0):
+            b = point_bound(30.0, lead, ego, FM3)
+            assert point_bound(31.0, lead, ego, FM3) == pytest.approx(b + 1.0)
+            assert point_bound(30.0, lead + 3.0, ego, FM3) >= b
+            assert point_bound(30.0, lead, ego + 1.0, FM3) <= b
+            assert b <= 30.0 - FM3.h * ego
