@@ -896,12 +896,6 @@
   module: certificate_lag
   change: "lag_candidate: a0 = a_meas_hi if a_meas_hi <= d.u_max"
   reason: Differs only at a_meas_hi == u_max, where both branches give u_max.
-- id: ef1d77386565
-  module: certificate_lag
-  change: "lag_candidate: a0 = None (the NaN branch)"
-  reason: >-
-    The branch cannot run: a NaN a_meas_hi fails `a_meas_hi < d.u_max`, so the line before already
-    set a0 = u_max, and `not (a0 == a0)` is False.
 - id: a6ca2b1aaff3
   module: certificate_lag
   change: "lag_decide: if L_lo <= 0.0"

@@ -274,7 +274,7 @@ def _find(cert, table, want, known: bool, lo: float = -1e9, hi: float = 1e9):
 def test_certified_states_follow_the_decision(paper) -> None:
     g = Guard(PAPER, paper)
     cert = g.certificate
-    assert cert is not None and g.certificate_use == "used" and not g._lag
+    assert cert is not None and g.certificate_use == "used" and not isinstance(g.certificate, LagCertificate)
     fs = _find(cert, paper, DECIDE_FS, False, lo=REL)
     assert g.evaluate(*fs, True) == GuardState.NOMINAL and g.state == GuardState.NOMINAL
     assert g.known is True and g.outside_certified is False and g.may_engage()
@@ -371,7 +371,7 @@ def test_behind_the_actuator_the_decision_takes_the_acceleration_bound() -> None
     g = Guard(LAGGED, t, fallback_table=None)
     assert g.certificate_mismatches == (), g.certificate_mismatches
     cert = g.certificate
-    assert isinstance(cert, LagCertificate) and g._lag
+    assert isinstance(cert, LagCertificate) and isinstance(g.certificate, LagCertificate)
     veh, act = LAGGED.vehicle, LAGGED.vehicle.actuator_interval
     assert act.tau_lo > 0.0
     want = error_bound(0.5 * LAGGED.ecu.ego_speed_resolution_mps, DEFAULT_WINDOW_S, (veh.u_max - veh.u_min) / act.tau_lo)
@@ -406,7 +406,7 @@ def test_without_a_lower_lag_bound_the_jerk_is_unbounded() -> None:
     act = replace(LAGGED.vehicle.actuator, tau_lo=0.0)
     cfg = replace(LAGGED, vehicle=replace(LAGGED.vehicle, actuator=act))
     g = Guard(cfg, _lag_table(cfg, tau_lo=0.0), fallback_table=None)
-    assert g._lag and g.certificate_mismatches == ()
+    assert isinstance(g.certificate, LagCertificate) and g.certificate_mismatches == ()
     assert g.accel_error == error_bound(0.5 * cfg.ecu.ego_speed_resolution_mps, DEFAULT_WINDOW_S, math.inf)
 
 

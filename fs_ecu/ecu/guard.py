@@ -251,7 +251,7 @@ class Guard:
 
     __slots__ = ("table", "fallback_table", "allow_unverified", "margin", "release", "state", "value",
                  "fallback_value", "_latched", "_lookup", "_fallback_lookup", "table_id", "has_table",
-                 "certificate", "known", "outside_certified", "certificate_mismatches", "ego_accel", "_lag",
+                 "certificate", "known", "outside_certified", "certificate_mismatches", "ego_accel",
                  "accel_error")
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False,
@@ -286,10 +286,7 @@ class Guard:
         self.certificate = None if self.certificate_mismatches else cert
         # Behind the actuator the decision takes an upper bound of the actual acceleration: the
         # speed slope (CarState.ego_accel) plus its error bound (fs_ecu.ecu.accel_estimate)
-        self._lag = isinstance(self.certificate, LagCertificate)
-        self.accel_error = math.inf
-        if self._lag:
-            self.accel_error = accel_error_bound(config)
+        self.accel_error = accel_error_bound(config) if isinstance(self.certificate, LagCertificate) else math.inf
         self.known = False
         self.outside_certified = False
         self.ego_accel = math.nan       # the measured acceleration of the last evaluated state (4-D tables)

@@ -57,9 +57,7 @@ def lag_candidate(mg: float, mr: float, me: float, a_meas_hi: float, d: LagDecis
     th = d.theta
     g_lo, g_hi, r_lo, r_hi, e_lo, e_hi = motion_box(mg, mr, me, d.u_min, d.u_max, d.d_min, d.d_max, d.lat_r + th,
                                                     d.lat_e + th, d.n_g, d.n_r, d.n_e)
-    a0 = a_meas_hi if a_meas_hi < d.u_max else d.u_max
-    if not (a0 == a0):
-        a0 = d.u_max
+    a0 = a_meas_hi if a_meas_hi < d.u_max else d.u_max     # NaN fails the test: u_max, nothing known
     return g_lo, g_hi, r_lo, r_hi, e_lo, e_hi, accel_upper(a0, d.u_max, d.lat_e + th, d.tau_lo, d.tau_hi)
 
 

@@ -82,11 +82,8 @@ def _run(z: np.ndarray, loop: LagLoop, p: np.ndarray, m: np.ndarray, shape: np.n
     flagged = 0
     known = True
     step = 0
-    v = e
-    req0 = (v - e) / tau
-    req0 = umin if req0 < umin else (umax if req0 > umax else req0)
     for q in range(line.size):
-        line[q] = a if nd > 0 else req0
+        line[q] = a                  # the requests in flight: what the car is doing (any is allowed)
     hi_now = _rand(rs, i) < 0.5
     for kp in range(loop.n_periods):
         if step == 0:
