@@ -16,12 +16,13 @@ import json
 import math
 import time
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numba import njit, prange
 
+from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.certificate import BIT_F, BIT_FS, BIT_W, decode_mask
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.lag_certified_rule import LagDecisionData
@@ -129,15 +130,28 @@ def _decision_data(cfg: EcuConfig, cp: CertifyParams, lat: LagLattice) -> LagDec
                            cp.e_rel, cp.e_ego, cp.T, act.tau_lo, act.tau_hi, act.dead_time_max, v.tau, lat)
 
 
-def decision_for(cfg: EcuConfig, cp: CertifyParams, lead_max: float = 60.0, ego_max: float = 37.0) -> LagDecisionData:
-    """The grid-free decision for a profile's loop and actuator (F's lattice tabulated): what the guard
-    needs, without a table (the critical-lag sweep asks it for many intervals)."""
+def braking_model_of(cfg: EcuConfig, cp: CertifyParams) -> LagFallbackModel:
+    """lag_model_of, refused (ValueError, one line) when the fallback does not provably brake: no F."""
     fm = lag_model_of(cfg, cp)
     if fm.q_fb >= 0.0:
         raise ValueError(f"the fallback does not provably brake behind this actuator: its request bound "
                          f"{fm.q_fb:+.3f} m/s^2 is not below 0 (fallback offset {cfg.fallback().offset:g} m/s against "
                          f"the speed's age and the period; raise guard.fallback_hold_s)")
-    return _decision_data(cfg, cp, tabulate(fm, lead_max, ego_max))
+    return fm
+
+
+def decision_for(cfg: EcuConfig, cp: CertifyParams, lead_max: float = 60.0, ego_max: float = 37.0) -> LagDecisionData:
+    """The grid-free decision for a profile's loop and actuator (F's lattice tabulated): what the guard
+    needs, without a table (the critical-lag sweep asks it for many intervals)."""
+    return _decision_data(cfg, cp, tabulate(braking_model_of(cfg, cp), lead_max, ego_max))
+
+
+def _loop_of(table: SafetyTable, config: EcuConfig | None) -> tuple[EcuConfig, ActuatorParams]:
+    """The table's closed loop (core.config_of_table) behind the actuator interval the table records."""
+    from offline_reach.certify.core import config_of_table
+    cfg = config_of_table(table, config)
+    act = table_actuator(table.meta, table.source)
+    return replace(cfg, vehicle=replace(cfg.vehicle, actuator=act)), act
 
 
 def nominal_commands(base: EcuConfig, states: np.ndarray) -> np.ndarray:
@@ -199,22 +213,13 @@ class LagCertifyResult:
 def certify_lagged(table: SafetyTable, config: EcuConfig | None = None, params: CertifyParams | None = None,
                    **overrides: Any) -> LagCertifyResult:
     """Certify a 4-D table's loop behind the actuator interval it records."""
-    from offline_reach.certify.core import config_of_table
     if table.ndim != 4 or table.ego_accel is None:
         raise ValueError(f"{table.source}: the certificate behind the actuator needs a 4-D table "
                          f"(gap, rel_speed, ego_speed, ego_accel), got {table.ndim} axes")
     t0 = time.perf_counter()
-    cfg = config_of_table(table, config)
-    act = table_actuator(table.meta, table.source)
-    if cfg.vehicle.actuator_interval != act:
-        from dataclasses import replace
-        cfg = replace(cfg, vehicle=replace(cfg.vehicle, actuator=act))
+    cfg, act = _loop_of(table, config)
     cp = params if params is not None else CertifyParams.from_config(cfg, **overrides)
-    fm = lag_model_of(cfg, cp)
-    if fm.q_fb >= 0.0:
-        raise ValueError(f"the fallback does not provably brake behind this actuator: its request bound "
-                         f"{fm.q_fb:+.3f} m/s^2 is not below 0 (fallback offset {cfg.fallback().offset:g} m/s against "
-                         f"the speed's age and the period; raise guard.fallback_hold_s)")
+    fm = braking_model_of(cfg, cp)
     ga, ra, ea, aa = table.axes
     lat = tabulate(fm, float(ra[-1] + ea[-1]) + 10.0, float(ea[-1]) + 2.0)
     t_f = time.perf_counter()
@@ -263,7 +268,6 @@ def attach_lag_certificate(table: SafetyTable, res: LagCertifyResult) -> SafetyT
 def read_lag_certificate(table: SafetyTable, config: EcuConfig | None = None) -> LagCertifyResult:
     """The certificate stored by attach_lag_certificate (its lattice as stored)."""
     from fs_ecu.model.lag_certificate import decode_lag_lattice
-    from offline_reach.certify.core import config_of_table
     cert = table.meta.get("certificate")
     if not isinstance(cert, dict) or "lag_fallback_bound" not in cert:
         raise ValueError(f"{table.source}: no certificate behind the actuator in this table")
@@ -271,10 +275,7 @@ def read_lag_certificate(table: SafetyTable, config: EcuConfig | None = None) ->
     if cmeta.get("params_sha256") != table.params_sha256:
         raise ValueError(f"{table.source}: the certificate's hash does not match the table's closed loop")
     mask = decode_mask(cert)
-    cfg = config_of_table(table, config)
-    act = table_actuator(table.meta, table.source)
-    from dataclasses import replace
-    cfg = replace(cfg, vehicle=replace(cfg.vehicle, actuator=act))
+    cfg, _ = _loop_of(table, config)
     cp = CertifyParams(**cmeta["params"])
     lat = decode_lag_lattice(cert["lag_fallback_bound"])
     lat = lat._replace(m=np.asarray(lat.m, dtype=np.float64))
