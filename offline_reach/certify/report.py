@@ -16,6 +16,7 @@ import numpy as np
 
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable
+from offline_reach.data.fractions import pooled_states
 from offline_reach.certify.core import DECIDE_FB, DECIDE_FS, CertifyResult, attach_certificate, certify, config_of_table
 from offline_reach.certify.lagged import LagCertifyResult, attach_lag_certificate, certify_lagged, nominal_commands
 
@@ -55,9 +56,7 @@ class CertifyRun:
 
 def drive_shares(res: CertifyResult, table: SafetyTable, drives: Sequence[Any]) -> dict[str, Any]:
     """Shares of the drives' states (with a lead, on the grid or not) by certified decision (entry rule)."""
-    g = np.concatenate([d.gap for d in drives])
-    r = np.concatenate([d.rel_speed for d in drives])
-    e = np.concatenate([d.ego_speed for d in drives])
+    g, r, e, _ = pooled_states(drives)
     dec = np.array([res.decide(a, b, c, False) for a, b, c in zip(g, r, e)])
     n = max(len(g), 1)
     v = table.interpolate(*table.clamp_query(g, r), e)
@@ -121,9 +120,7 @@ class LagCertifyRun:
 
 def lag_drive_shares(res: LagCertifyResult, drives: Sequence[Any]) -> dict[str, Any]:
     """Shares of the drives' states with a lead by certified decision (entry rule, acceleration unknown)."""
-    g = np.concatenate([d.gap for d in drives])
-    r = np.concatenate([d.rel_speed for d in drives])
-    e = np.concatenate([d.ego_speed for d in drives])
+    g, r, e, _ = pooled_states(drives)
     top = float(res.data.u_max)
     assert res.config is not None
     v = nominal_commands(res.config, np.stack([g, r, e], axis=1))

@@ -100,10 +100,16 @@ class Fractions:
         return asdict(self)
 
 
+def pooled_states(drives: Sequence[Drive]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(gap, rel_speed, ego_speed, ego_accel) of every drive's states with a lead, one array each
+    (ego_accel NaN where a drive has none recorded)."""
+    g, r, e = (np.concatenate([getattr(d, k) for d in drives]) for k in ("gap", "rel_speed", "ego_speed"))
+    a = np.concatenate([d.ego_accel if d.ego_accel is not None else np.full(d.gap.size, np.nan) for d in drives])
+    return g, r, e, a
+
+
 def fractions(table: SafetyTable, drives: Sequence[Drive]) -> Fractions:
-    g = np.concatenate([d.gap for d in drives])
-    r = np.concatenate([d.rel_speed for d in drives])
-    e = np.concatenate([d.ego_speed for d in drives])
+    g, r, e, _ = pooled_states(drives)
     v = table.interpolate(g, r, e)
     off = np.isnan(v)
     inside = ~off & (v > 0)

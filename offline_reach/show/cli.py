@@ -11,6 +11,7 @@ from fs_ecu.cli_paths import check_figure_file
 from fs_ecu.model.certificate import Certificate, decode_mask
 from fs_ecu.model.table import SafetyTable, TableError
 from offline_reach.data.cli import load_drives
+from offline_reach.data.fractions import pooled_states
 from offline_reach.cli_common import EXIT_OK, InputError, load_table
 
 
@@ -32,7 +33,7 @@ def _cmd_show(a: argparse.Namespace) -> int:
     data = None
     if a.data:
         drives = load_drives(a.data)
-        data = tuple(np.concatenate([getattr(d, k) for d in drives]) for k in ("gap", "rel_speed", "ego_speed"))
+        data = pooled_states(drives)[:3]
     # a certificate adds the W row; a table without one keeps the HJ figure (and says so)
     try:
         cert = layer if layer is not None else table.certificate()

@@ -25,6 +25,7 @@ from fs_ecu.model.accel_error import accel_error_bound
 from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.config import Criterion, EcuConfig
 from offline_reach.certify.lagged import decision_for, nominal_commands
+from offline_reach.data.fractions import pooled_states
 from offline_reach.certify.params import CertifyParams
 from offline_reach.certify.shared import lag_decide_jit
 
@@ -40,11 +41,7 @@ MOVING = 1.0                                                          # m/s
 def drive_states(drives: Sequence[Any], moving: float = MOVING) -> np.ndarray:
     """(gap, rel, ego, accel) rows of the drives' states with a lead and the ego at >= `moving` m/s;
     accel is the recorded acceleration (NaN where the drive has none)."""
-    g = np.concatenate([d.gap for d in drives])
-    r = np.concatenate([d.rel_speed for d in drives])
-    e = np.concatenate([d.ego_speed for d in drives])
-    a = np.concatenate([d.ego_accel if getattr(d, "ego_accel", None) is not None else np.full(d.gap.size, np.nan)
-                        for d in drives])
+    g, r, e, a = pooled_states(drives)
     keep = e >= moving
     return np.stack([g[keep], r[keep], e[keep], a[keep]], axis=1)
 
