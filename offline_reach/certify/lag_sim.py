@@ -74,6 +74,8 @@ def _run(z: np.ndarray, loop: LagLoop, p: np.ndarray, m: np.ndarray, shape: np.n
     g0 = -math.expm1(-dt / loop.tau_lo) / (dt / loop.tau_lo)
     x1 = math.exp(-dt / loop.tau_hi)
     g1 = -math.expm1(-dt / loop.tau_hi) / (dt / loop.tau_hi)
+    w0 = dt + loop.tau_lo * math.expm1(-dt / loop.tau_lo)     # the way's lag term per unit (a - seen) tau_a
+    w1 = dt + loop.tau_hi * math.expm1(-dt / loop.tau_hi)
     lim_v = e
     lim_rate = 0.0
     lo = g - h * e
@@ -131,12 +133,12 @@ def _run(z: np.ndarray, loop: LagLoop, p: np.ndarray, m: np.ndarray, shape: np.n
                 hi = seen < a
             else:
                 hi = hi_now
-            decay, gain = (x1, g1) if hi else (x0, g0)
+            decay, gain, w = (x1, g1, w1) if hi else (x0, g0, w0)
             tau_a = loop.tau_hi if hi else loop.tau_lo
             a_end = seen + (a - seen) * decay
             mean = seen + (a - seen) * gain
             e_end = e + mean * dt
-            way = e * dt + 0.5 * seen * dt * dt + (a - seen) * tau_a * (dt + tau_a * math.expm1(-dt / tau_a))
+            way = e * dt + 0.5 * seen * dt * dt + (a - seen) * tau_a * w
             if e_end < 0.0:
                 e_end = 0.0
                 way = 0.5 * e * dt if way > 0.5 * e * dt else (way if way > 0.0 else 0.0)

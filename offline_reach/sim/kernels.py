@@ -241,14 +241,19 @@ def command_of(controller: FollowerStopperParams | FallbackParams) -> tuple[FsLa
     return controller.law, Command(False, 0.0)
 
 
+def plant_of(loop: "ClosedLoop", dt: float, k_hold: int) -> Plant:
+    """The kernels' Plant record of a closed loop: its velocity law, criterion, step and command hold."""
+    v = loop.vehicle
+    return Plant(float(v.tau), float(v.u_min), float(v.u_max), v.model == "literal", float(loop.criterion.h),
+                 float(dt), int(k_hold))
+
+
 def run_compiled(loop: "ClosedLoop", g0: np.ndarray, r0: np.ndarray, e0: np.ndarray, d_sched: np.ndarray,
                  fb: "GradientAdversary | None", dt: float, k_hold: int, progress: ProgressFn | None,
                  order: Sequence[int]) -> np.ndarray:
     """(adversaries, samples) min_t l, rows in the caller's adversary order (`order`: kernel row -> caller row)."""
-    v = loop.vehicle
     law, cmd = command_of(loop.controller)
-    plant = Plant(float(v.tau), float(v.u_min), float(v.u_max), v.model == "literal", float(loop.criterion.h),
-                  float(dt), int(k_hold))
+    plant = plant_of(loop, dt, k_hold)
     if fb is not None:
         ax0, ax1, ax2 = (np.ascontiguousarray(a, dtype=np.float64) for a in fb.axes)
         feedback = Feedback(1, ax0, ax1, ax2, np.ascontiguousarray(fb.dv_drel), float(fb.d_min), float(fb.d_max))
@@ -563,10 +568,8 @@ def run_compiled_lagged(loop: "ClosedLoop", g0: np.ndarray, r0: np.ndarray, e0: 
                         act: Actuator, dt: float, k_hold: int, progress: ProgressFn | None,
                         order: Sequence[int]) -> np.ndarray:
     """(adversaries x lag plays, samples) min_t l; row caller_lead * n_lag + play (`order` as run_compiled's)."""
-    v = loop.vehicle
     law, cmd = command_of(loop.controller)
-    plant = Plant(float(v.tau), float(v.u_min), float(v.u_max), v.model == "literal", float(loop.criterion.h),
-                  float(dt), int(k_hold))
+    plant = plant_of(loop, dt, k_hold)
     if fb is not None:
         if len(fb.axes) != 4:
             raise ValueError("the loop with the actuator reads the grad-V adversary from a 4-D table")
