@@ -51,7 +51,7 @@ from fs_ecu.ecu.node import EcuNode
 from fs_ecu.can.merged_bus import MergedBus
 from fs_ecu.vehicles import DEFAULT_VEHICLE, get_vehicle, make_interface, vehicle_names
 from fs_ecu.logs.drive import Drive
-from fs_ecu.model.actuator import ActuatorState, delay_steps
+from fs_ecu.model.actuator import ActuatorParams, ActuatorState, delay_steps
 from fs_ecu.model.certificate import assumption_mismatches, set_aside_note
 from fs_ecu.model.table import SafetyTable
 
@@ -109,6 +109,11 @@ class ReplayOptions:
         if lag is None and self.dead_time_s == 0.0:
             return None
         return (0.0 if lag is None else float(lag), float(self.dead_time_s))
+
+    def car_actuator(self) -> ActuatorParams | None:
+        """The simulated car's actuator as the ECU's guard is told it (None: the instant car)."""
+        act = self.plant_actuator()
+        return None if act is None else ActuatorParams(act[0], act[0], act[1], where="--lag/--dead-time")
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and 0.0005 <= self.dt <= 0.1):
@@ -202,15 +207,18 @@ def actuator_note(opt: "ReplayOptions", config: EcuConfig) -> str | None:
 
     The tables and certificates hold for the profile's ``vehicle.actuator`` interval (no block: no
     lag, no dead time); a replay whose car answers more slowly (the RAV4's default 0.3 s lag) is
-    outside them, and the ECU cannot tell, so the replay says it.
+    outside them. The replay says so before it starts, and tells the ECU in its own process (the
+    car's actuator): its guard sets the certificate aside, so every cycle carries OUTSIDE_CERTIFIED.
     """
     act = opt.plant_actuator()
     tau, theta = act if act is not None else (0.0, 0.0)
     claim = config.vehicle.actuator_interval
     if claim.tau_lo <= tau <= claim.tau_hi and theta <= claim.dead_time_max:
         return None
+    told = ("an ECU in another process is not told: its status does not show it" if opt.external_ecu else
+            "the ECU is told: it sets the certificate aside and every cycle carries FAULT OUTSIDE_CERTIFIED")
     return (f"the replay's car (actuator lag {tau:g} s, dead time {theta:g} s) is outside the profile's "
-            f"vehicle.actuator ({claim.describe()}): its table and certificate do not cover this replay")
+            f"vehicle.actuator ({claim.describe()}): its table and certificate do not cover this replay; {told}")
 
 
 def resolve_ecu(profile: str | EcuConfig, table_spec: str | None = "default", *,
@@ -295,7 +303,7 @@ def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = No
         loop_cls: type = hil_vehicle(opt.vehicle).make_loop(loop_base or ReplayLoop)
         if ecu_bus is not None and interface is not None:
             node = EcuNode(ecu_bus, setup.config, setup.table, allow_unverified=setup.allow_unverified,
-                           interface=interface, target=target)
+                           interface=interface, target=target, car_actuator=opt.car_actuator())
         loop = loop_cls(drive, setup, opt, lead, buses.car, node, periods, logger, label or setup.config.name, **extra)
         return loop.run()
     finally:

@@ -85,3 +85,42 @@ def test_the_cli_says_it_before_the_replay(tmp_path, capsys) -> None:
     assert rc == 0
     note = [ln for ln in err.splitlines() if "actuator lag 0.7 s" in ln]
     assert note and err.index(note[0]) < err.index("simulated in")
+
+
+def test_a_car_outside_the_interval_makes_every_status_outside_certified() -> None:
+    """The ECU is told the HIL's car: outside the certified interval its guard sets the certificate aside
+    (the HJ rule decides), and every ECU_STATUS on the bus carries OUTSIDE_CERTIFIED; inside, it is used."""
+    setup = resolve_ecu("paper_lag")
+    drive = builtin_drive("hard_brake").excerpt(0, 20)
+    inside = run_replay(drive, setup, ReplayOptions(lag_s=0.4, dead_time_s=0.1))
+    outside = run_replay(drive, setup, ReplayOptions(lag_s=1.0, dead_time_s=0.1))
+    slow_dead = run_replay(drive, setup, ReplayOptions(lag_s=0.4, dead_time_s=0.2))
+    assert inside.setup["certificate"] == "used"
+    assert not np.all(inside.trace["fault"].astype(int) & 0x400)
+    for res in (outside, slow_dead):
+        assert res.setup["certificate"] == "set aside"
+        fault = res.trace["fault"][res.trace["t"] >= 0.1]        # from the first ECU_STATUS on
+        assert fault.size and np.all(fault.astype(int) & 0x400)
+        assert res.trace["engaged"].any()                         # the HJ rule still drives
+
+
+def test_the_declared_car_is_one_more_actuator_mismatch() -> None:
+    from fs_ecu.model.actuator import ActuatorParams
+    from fs_ecu.model.certificate import assumption_mismatches
+
+    lag_cert = resolve_ecu("paper_lag").table.certificate()
+    flat_cert = resolve_ecu("paper").table.certificate()
+    lagged, paper = load_config("paper_lag"), load_config("paper")
+    car = ActuatorParams(0.8, 0.8, 0.05)
+    (m,) = assumption_mismatches(lag_cert, lagged, car)
+    assert (m.key, m.running, m.certified) == ("actuator", 0.8, 0.6)
+    assert "tau_a in [0.8, 0.8] s, dead time <= 0.05 s" in m.text and "tau_a in [0.2, 0.6] s" in m.text
+    assert assumption_mismatches(lag_cert, lagged, ActuatorParams(0.2, 0.2, 0.1)) == []   # at the interval's ends
+    assert assumption_mismatches(lag_cert, lagged, ActuatorParams(0.6, 0.6, 0.0)) == []
+    (m,) = assumption_mismatches(lag_cert, lagged, ActuatorParams(0.1, 0.1, 0.0))        # quicker than certified
+    assert m.key == "actuator" and m.running == 0.1
+    # a certificate without an actuator record certifies the instant car only
+    assert assumption_mismatches(flat_cert, paper, ActuatorParams()) == []
+    (m,) = assumption_mismatches(flat_cert, paper, ActuatorParams(0.3, 0.3, 0.0))
+    assert (m.key, m.running, m.certified) == ("actuator", 0.3, 0.0) and "tau_a in [0, 0] s" in m.text
+    assert assumption_mismatches(flat_cert, paper, None) == []

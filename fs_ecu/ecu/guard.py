@@ -70,6 +70,7 @@ from fs_ecu.model.certified_rule import decide as _decide
 from fs_ecu.model.lag_certificate import LagCertificate
 from fs_ecu.model.lag_certified_rule import lag_decide as _lag_decide
 from fs_ecu.model.accel_error import accel_error_bound
+from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import (SafetyTable, TableError, blend_corners, blend_corners4, default_table_path, find_shipped_table,
                                 resolve_table)
@@ -255,7 +256,8 @@ class Guard:
                  "accel_error")
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False,
-                 fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True) -> None:
+                 fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True,
+                 car_actuator: ActuatorParams | None = None) -> None:
         if table is not None:
             table.check_matches(config)
         if isinstance(fallback_table, str):
@@ -279,10 +281,11 @@ class Guard:
         self.table_id = table.table_id if table is not None else 0
         # The certificate (None: today's HJ-only rule). known: the true state is in the invariant.
         cert = table.certificate() if table is not None and use_certificate else None
-        # A certificate proven for another period, older inputs or smaller errors says nothing about
-        # this loop: set it aside (HJ rule only) and keep why, for the start-up warning and the bus.
+        # A certificate proven for another period, older inputs, smaller errors or a quicker car says
+        # nothing about this loop: set it aside (HJ rule only) and keep why, for the start-up warning
+        # and the bus. `car_actuator`: the car's actuator where it is known apart from the profile (HIL).
         self.certificate_mismatches: tuple[Mismatch, ...] = (
-            tuple(assumption_mismatches(cert, config)) if cert is not None else ())
+            tuple(assumption_mismatches(cert, config, car_actuator)) if cert is not None else ())
         self.certificate = None if self.certificate_mismatches else cert
         # Behind the actuator the decision takes an upper bound of the actual acceleration: the
         # speed slope (CarState.ego_accel) plus its error bound (fs_ecu.ecu.accel_estimate)

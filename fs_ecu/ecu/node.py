@@ -43,6 +43,7 @@ from fs_ecu.ecu.controls import Controls, TargetLaw
 from fs_ecu.ecu.guard import FROM_CONFIG
 from fs_ecu.ecu.interface import CarControl, Output, VehicleInterface
 from fs_ecu.ecu.states import Fault
+from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.table import SafetyTable
 
@@ -115,12 +116,13 @@ class EcuNode:
     def __init__(self, bus: can.BusABC, config: EcuConfig, table: SafetyTable | None = None, *,
                  allow_unverified: bool = False, log: can.Listener | None = None,
                  late_tolerance: float = 0.1, fallback_table: SafetyTable | str | None = FROM_CONFIG,
-                 interface: VehicleInterface, target: TargetLaw | None = None) -> None:
+                 interface: VehicleInterface, target: TargetLaw | None = None,
+                 car_actuator: ActuatorParams | None = None) -> None:
         self.bus = bus
         self.config = config
         self.log = log
         self.controls = Controls(config, table, allow_unverified=allow_unverified, fallback_table=fallback_table,
-                                 target=target)
+                                 target=target, car_actuator=car_actuator)
         self.interface = interface
         outputs = self.interface.outputs
         self._cmd_outputs = tuple(o for o in outputs if o.every == "command")

@@ -31,6 +31,7 @@ import numpy as np
 
 from fs_ecu.model.certified_rule import (BIT_F, BIT_FS, BIT_W, DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE, candidate_box,
                                          decide, decision_data)
+from fs_ecu.model.actuator import INSTANT, ActuatorParams
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.fallback_bound import NO_F, Lattice, lookup
 from fs_ecu.model.errors import FsEcuError
@@ -163,7 +164,8 @@ class Mismatch:
         return self.text
 
 
-def assumption_mismatches(cert: "Certificate | LagCertificate", config: EcuConfig) -> list[Mismatch]:
+def assumption_mismatches(cert: "Certificate | LagCertificate", config: EcuConfig,
+                          car: ActuatorParams | None = None) -> list[Mismatch]:
     """The certificate's assumptions that the loop `config` runs do not meet (empty: covered).
 
     Covered means: the command period equals T (another period is another sampled system: the
@@ -176,6 +178,10 @@ def assumption_mismatches(cert: "Certificate | LagCertificate", config: EcuConfi
     are derived with the same arithmetic as offline_reach.certify.params.CertifyParams.from_config,
     so a certificate computed for this very profile meets them bit for bit. A certificate behind the
     actuator also needs the running profile's lag interval and dead time inside its own.
+
+    `car`: the actuator of the car in the loop where it is known apart from the profile (the HIL's
+    simulated car). It must lie inside the certified interval too; a certificate without an actuator
+    record certifies the instant one only, so any lag or dead time of the car is outside it.
     """
     ecu = config.ecu
     p = cert.meta["params"]
@@ -223,6 +229,10 @@ def assumption_mismatches(cert: "Certificate | LagCertificate", config: EcuConfi
         out.append(Mismatch("actuator", run_act.tau_hi, act.tau_hi,
                             f"actuator: running {run_act.describe()} (vehicle.actuator) is not inside the "
                             f"certified {act.describe()}"))
+    elif car is not None and not (claim := act if act is not None else INSTANT).covers(car):
+        out.append(Mismatch("actuator", car.tau_hi, claim.tau_hi,
+                            f"actuator: the car in the loop ({car.describe()}) is not inside the certified "
+                            f"{claim.describe()}"))
     return out
 
 
