@@ -210,3 +210,22 @@ def test_real_drive_certified_guard(shared_data: Path, offline) -> None:
     eng = _engaged(tr) & np.isfinite(tr["gap"])
     oc = (tr["fault"].astype(int) & OC) > 0
     assert (eng & inside & ~oc).sum() > 0.9 * eng.sum(), causes
+
+
+def test_the_lag_study_says_a_car_outside_the_interval_and_every_cycle_is_flagged() -> None:
+    """toyota_rav4_tss2_lag on its certified 4-D guard: a car inside [0.2, 0.6] s (dead time 0.1 s) keeps the
+    certificate; a 1.0 s car is said before the run, the certificate is set aside and every cycle carries
+    OUTSIDE_CERTIFIED; the RAV4 profile without the block (the 3-D table) is uncertified for any lag."""
+    from hil.vehicles.toyota_rav4_tss2.lag import lag_row
+
+    said: list[str] = []
+    inside = lag_row("hard_brake@0:25", 0.4, "toyota_rav4_tss2_lag", 0.1, say=said.append)
+    assert not said and inside["certificate"] == "used" and inside["actuator_note"] is None
+    assert inside["outside_share"] < 1.0 and inside["collisions"] == 0
+    outside = lag_row("hard_brake@0:25", 1.0, "toyota_rav4_tss2_lag", 0.1, say=said.append)
+    assert len(said) == 1 and "lag 1 s" in said[0] and "tau_a in [0.2, 0.6] s" in said[0]
+    assert outside["certificate"] == "set aside" and outside["outside_share"] == 1.0
+    flat = lag_row("hard_brake@0:25", 0.3, "toyota_rav4_tss2", 0.0, say=said.append)
+    assert len(said) == 2 and flat["certificate"] == "set aside" and flat["outside_share"] == 1.0
+    at_zero = lag_row("hard_brake@0:25", 0.0, "toyota_rav4_tss2", 0.0, say=said.append)
+    assert len(said) == 2 and at_zero["certificate"] == "used"

@@ -24,7 +24,7 @@ import numpy as np
 from fs_ecu.ecu.guard import GuardState
 from fs_ecu.ecu.states import Fault
 from hil.drives import load_drive
-from hil.harness import ReplayOptions, resolve_ecu, run_replay
+from hil.harness import ReplayOptions, actuator_note, resolve_ecu, run_replay
 
 __all__ = ["lag_row", "main", "LAGS"]
 
@@ -47,12 +47,20 @@ def outside_episodes(tr: Any) -> tuple[int, int]:
     return entries, from_cert
 
 
-def lag_row(drive_spec: str, lag_s: float, profile: str = "toyota_rav4_tss2", dead_time_s: float = 0.0
-            ) -> dict[str, Any]:
+def lag_row(drive_spec: str, lag_s: float, profile: str = "toyota_rav4_tss2", dead_time_s: float = 0.0,
+            say: Any = None) -> dict[str, Any]:
+    """One drive with one lag; `say` gets the replay's actuator note (a car outside the profile's interval)
+    before the run starts."""
     drive = load_drive(drive_spec)
     setup = resolve_ecu(profile, "default")
-    res = run_replay(drive, setup, ReplayOptions(vehicle="toyota_rav4_tss2", lag_s=lag_s, dead_time_s=dead_time_s))
+    opt = ReplayOptions(vehicle="toyota_rav4_tss2", lag_s=lag_s, dead_time_s=dead_time_s)
+    note = actuator_note(opt, setup.config)
+    if note is not None and say is not None:
+        say(f"{drive.name}, lag {lag_s:g} s: note: {note}")
+    res = run_replay(drive, setup, opt)
     tr = res.trace
+    flagged = (tr["fault"].astype(int) & int(Fault.OUTSIDE_CERTIFIED)) > 0
+    status = tr["ecu_state"].astype(int) >= 0      # every cycle the ECU ran (the trace holds its status)
     entries, from_cert = outside_episodes(tr)
     h = float(setup.config.criterion.h)
     on = np.isfinite(tr["gap"]) & (tr["engaged"] == 1)
@@ -70,7 +78,8 @@ def lag_row(drive_spec: str, lag_s: float, profile: str = "toyota_rav4_tss2", de
             "collisions": sum(e["event"] == "collision" for e in res.events),
             "overrides": int(res.ecu_stats["core"]["overrides"]),
             "panda_blocked": res.frames["panda"].get("blocked_total"), "engaged_share": float(np.mean(tr["engaged"])),
-            "certificate": setup.table.certificate() is not None if setup.table is not None else False,
+            "certificate": res.setup["certificate"], "actuator_note": note,
+            "outside_share": float(np.mean(flagged[status])) if status.any() else math.nan,
             "outside_entries": entries, "outside_from_certified": from_cert}
 
 
@@ -82,16 +91,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dead-time", type=float, default=0.0, help="the car's dead time (s, a whole number of 10 ms)")
     a = ap.parse_args(argv)
     print("| drive | lag (s) | min l (m) | at t (s) | min l above 5 m/s (m) | at t (s) | min headway above 5 m/s (s) "
-          "| min gap (m) | collisions | guard overrides | panda blocked | engaged | OUTSIDE_CERTIFIED: entries / "
-          "from certified |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "| min gap (m) | collisions | guard overrides | panda blocked | engaged | certificate | cycles OUTSIDE_CERTIFIED "
+          "| OUTSIDE_CERTIFIED: entries / from certified |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for spec in a.drives:
         for lag in (float(x) for x in a.lags.split(",")):
-            r = lag_row(spec, lag, a.profile, a.dead_time)
+            r = lag_row(spec, lag, a.profile, a.dead_time, say=lambda m: print(m, file=sys.stderr, flush=True))
             print(f"| {r['drive']} | {lag:g} | {r['min_margin_m']:.2f} | {r['at_t_s']:.1f} | "
                   f"{r['min_margin_moving_m']:.2f} | {r['moving_at_t_s']:.1f} | {r['min_headway_moving_s']:.2f} | "
                   f"{r['min_gap_m']:.2f} | "
                   f"{r['collisions']} | {r['overrides']} | {r['panda_blocked']} | {r['engaged_share']:.2f} | "
+                  f"{r['certificate']} | {r['outside_share']:.1%} | "
                   f"{r['outside_entries']} / {r['outside_from_certified']} |",
                   flush=True)
     return 0
