@@ -53,6 +53,27 @@ def test_a_car_slower_than_the_interval_is_caught(certified) -> None:
     assert out["criterion_violations"] > 0
 
 
+def test_no_lead_makes_the_guarded_lagged_loop_collide_where_fs_alone_does_not(certified) -> None:
+    """The adversarial comparison behind the actuator (a screen, then the worst leads refined), from
+    states in W and in F beyond it: 0 leads where the guarded loop collides and FS alone does not,
+    l >= 0 on every guarded run; and the search has the power to find FS alone's collisions."""
+    from offline_reach.certify.claims import compare_lagged_with_fs_alone, lag_states_in_f
+
+    _, res = certified
+    out = compare_lagged_with_fs_alone(res, screen=400, refine=3, rounds=2, children=16, horizon_s=20.0, seed=2)
+    assert out["leads"] == out["screen"] + out["refined"] * 2 * 16 and out["screen"] == 400
+    assert out["guarded_collides_fs_alone_not"] == 0 and out["guarded_collisions"] == 0, out
+    assert out["criterion_violations"] == 0, out
+    assert out["dead_time_steps"] == 20 and out["lag_played"] == [0.2, 0.6]
+    # the power: with a car slower than the interval the same search finds the guarded loop below l = 0
+    slow = compare_lagged_with_fs_alone(res, screen=400, refine=3, rounds=2, children=16, horizon_s=20.0, seed=2,
+                                        lag=(1.5, 1.5))
+    assert slow["criterion_violations"] > 0, slow
+    z = lag_states_in_f(res, 50, np.random.default_rng(0))
+    assert z.shape == (50, 4)
+    assert all(lag_lookup(g, r + e, e, a, res.lattice, False) >= 0.0 for g, r, e, a in z)
+
+
 def test_the_lattice_brackets_the_exact_bound(certified) -> None:
     _, res = certified
     rng = np.random.default_rng(3)
