@@ -81,7 +81,8 @@ def write_docs(rows: dict, lag_rows: dict, args: argparse.Namespace) -> None:
                     f"{args.refine}` ({run_stamp()}):\n\n{_table_rows(rows)}")
     if lag_rows:
         write_block(doc, BEGIN_LAG, END_LAG,
-                    f"`python benchmarks/bench_claims.py --lag-tables {' '.join(lag_rows)} --screen {args.screen} "
+                    f"`python benchmarks/bench_claims.py{'' if rows else ' --tables'} --lag-tables {' '.join(lag_rows)} "
+                    f"--screen {args.screen} "
                     f"--refine {args.refine}` ({run_stamp()}):\n\n{_lag_rows(lag_rows)}")
 
 
