@@ -11,14 +11,14 @@ import pytest
 
 from fs_ecu.can.codec import Reject
 from fs_ecu.can.opendbc_dbc import merged_database
-from fs_ecu.model.config import load_config
-from fs_ecu.model.lead_selection import NO_TARGET_M
+from fs_ecu.model.config import ConfigError, load_config
+from fs_ecu.model.lead_selection import NO_TARGET_M, LeadSelectorParams
 from fs_ecu.vehicles.toyota_rav4_tss2 import maneuvers
 from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
 from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
 from fs_ecu.vehicles.toyota_rav4_tss2.logprofiles import LOG_PROFILES, checksum_vectorized
 from fs_ecu.ecu.guard import GuardState
-from fs_ecu.ecu.interface import CarControl
+from fs_ecu.ecu.interface import CarControl, CarState
 from fs_ecu.ecu.states import EcuState, Inhibit
 from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import (ACTUATING_GUARD_STATES, GUARD_ACTUATION, PANDA_ACCEL_MAX,
                                                              PANDA_ACCEL_MIN, AccelLimits, ToyotaAccel)
@@ -317,7 +317,7 @@ def test_wheel_speeds_must_agree_with_a_fresh_speed() -> None:
     assert rx.receive(car.frame("SPEED", SPEED=50.0), 1.0) is True and rx.speed_kph == 50.0
     assert rx.receive(car.frame("WHEEL_SPEEDS", **w), 1.0) is False and rx.stats.rejected[Reject.RANGE] == 1
     ok = {f"WHEEL_SPEED_{k}": 54.4 for k in ("FR", "FL", "RR", "RL")}     # within 2 km/h + 5 % of 50
-    assert rx.receive(car.frame("WHEEL_SPEEDS", **ok), 1.0) is True and rx.wheels_kph == pytest.approx(54.4, abs=0.01)
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **ok), 1.0) is True
     late = 1.0 + rx.by_name["SPEED"].timeout_s + 0.01                         # SPEED stale: not compared
     assert rx.receive(car.frame("WHEEL_SPEEDS", **w), late) is True
 
@@ -371,7 +371,6 @@ def test_acc_control_carries_the_request_and_its_fixed_fields() -> None:
     sig = iface.command_signals(_ctl(-1.0))
     assert sig == {"ACCEL_CMD": -1.0, "PERMIT_BRAKING": 1, "RELEASE_STANDSTILL": 1, "CANCEL_REQ": 0, "ACC_TYPE": 1,
                    "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1, "DISTANCE": 0}
-    assert iface.last_signals == sig
 
 
 def test_the_first_command_has_no_rise_budget_and_later_ones_their_own_step() -> None:
@@ -435,3 +434,258 @@ def test_the_hud_shows_the_hand_over_and_beeps_once_after_a_cancel() -> None:
     hud = iface.hud_signals(_ctl(0.0))
     assert hud["TWO_BEEPS"] == 1 and hud["BARRIERS"] == 0
     assert iface.hud_signals(_ctl(0.0))["TWO_BEEPS"] == 0
+
+
+# ------------------------------------------------------------------------------------------ receive: edges
+def _wheels(*kph: float) -> dict[str, float]:
+    return dict(zip((f"WHEEL_SPEED_{k}" for k in ("FR", "FL", "RR", "RL")), kph))
+
+
+def test_each_frame_type_flag_alone_is_a_frame_type_reject() -> None:
+    car, rx = Car(), _rx()
+    good = car.frame("SPEED", SPEED=50.0)
+    remote = can.Message(arbitration_id=good.arbitration_id, is_remote_frame=True, dlc=8, is_extended_id=False)
+    error = can.Message(arbitration_id=good.arbitration_id, data=good.data, is_error_frame=True, is_extended_id=False)
+    fd = can.Message(arbitration_id=good.arbitration_id, data=good.data, is_fd=True, is_extended_id=False)
+    for n, msg in enumerate((remote, error, fd), 1):
+        assert rx.receive(msg, 1.0) is False and rx.stats.rejected[Reject.FRAME_TYPE] == n, msg
+    assert rx.stats.rejected_total == 3 and rx.speed_kph == 0.0 and rx.by_name["SPEED"].last_valid_t is None
+
+
+def test_the_dlc_and_the_data_length_must_both_match_the_layout() -> None:
+    car, rx = Car(), _rx()
+    good = car.frame("SPEED", SPEED=50.0)
+    long_data = can.Message(arbitration_id=good.arbitration_id, data=good.data, dlc=7, is_extended_id=False)
+    short_data = can.Message(arbitration_id=good.arbitration_id, data=good.data[:7], dlc=8, is_extended_id=False)
+    assert rx.receive(long_data, 1.0) is False and rx.receive(short_data, 1.0) is False
+    assert rx.stats.rejected[Reject.DLC] == 2 and rx.speed_kph == 0.0
+
+
+def test_frames_are_counted_each_time() -> None:
+    car, rx = Car(), _rx()
+    unknown = can.Message(arbitration_id=0x7FF, data=bytes(8), is_extended_id=False)
+    assert rx.receive(unknown, 1.0) is None and rx.receive(unknown, 1.1) is None
+    assert rx.stats.rejected[Reject.UNKNOWN_ID] == 2
+    for t in (1.0, 1.1):
+        assert rx.receive(car.frame("SPEED", SPEED=50.0), t) is True
+    assert rx.stats.accepted["SPEED"] == 2
+
+
+def test_every_input_state_carries_its_frame_id() -> None:
+    rx = _rx()
+    assert rx.by_name["SPEED"].frame_id == 0x0B4 and rx.by_name["TRACK_A_15"].frame_id == 0x18F
+    assert all(st.frame_id == fid for fid, st in rx.states.items()) and len(rx.states) == 22
+
+
+def test_the_wheel_mean_weighs_all_four_wheels() -> None:
+    car, rx = Car(), _rx()
+    rx.receive(car.frame("SPEED", SPEED=50.0), 1.0)
+    # mean 50: replacing any one wheel by its neighbour moves the mean by 5 km/h, past the 4.5 km/h tolerance
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **_wheels(20.0, 40.0, 60.0, 80.0)), 1.0) is True
+    assert rx.stats.rejected[Reject.RANGE] == 0
+
+
+def test_a_wheel_mean_exactly_at_the_tolerance_is_accepted() -> None:
+    car, rx = Car(), _rx()
+    rx.receive(car.frame("SPEED", SPEED=0.0), 1.0)               # tolerance at 0 km/h: exactly 2 km/h
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **_wheels(2.0, 2.0, 2.0, 2.0)), 1.0) is True
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **_wheels(2.01, 2.01, 2.01, 2.01)), 1.0) is False
+
+
+def test_wheel_speeds_are_compared_up_to_the_last_fresh_instant_of_speed() -> None:
+    car, rx = Car(), _rx()
+    rx.receive(car.frame("SPEED", SPEED=50.0), 0.0)
+    edge = rx.by_name["SPEED"].timeout_s + 1e-9                 # SPEED still fresh (age <= timeout + slack)
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **_wheels(90.0, 90.0, 90.0, 90.0)), edge) is False
+    assert rx.receive(car.frame("WHEEL_SPEEDS", **_wheels(90.0, 90.0, 90.0, 90.0)),
+                      math.nextafter(edge, math.inf)) is True   # stale: nothing to compare against
+
+
+def test_a_valid_track_at_the_no_target_distance_is_no_target() -> None:
+    car, rx = Car(), _rx()
+    assert rx.receive(car.frame("TRACK_A_2", LONG_DIST=NO_TARGET_M, LAT_DIST=0.0, REL_SPEED=0.0, VALID=1), 1.0)
+    assert rx.track_valid[2] is False and rx.track_dist[2] == NO_TARGET_M
+    assert rx.select_lead(1.0) == (False, math.inf, 0.0)
+
+
+def test_main_on_and_acc_faulted_are_their_own_bits() -> None:
+    car, rx = Car(), _rx()
+    rx.receive(car.frame("PCM_CRUISE_2", MAIN_ON=1, ACC_FAULTED=0, SET_SPEED=50.0), 1.0)
+    assert (rx.main_on, rx.acc_faulted) == (True, False)
+    rx.receive(car.frame("PCM_CRUISE_2", MAIN_ON=0, ACC_FAULTED=1, SET_SPEED=50.0), 1.1)
+    assert (rx.main_on, rx.acc_faulted) == (False, True)
+
+
+def test_the_set_speed_cap_from_one_km_h_and_not_before_pcm_cruise_2() -> None:
+    car, rx = Car(), _rx()
+    rx.receive(car.frame("PCM_CRUISE", CRUISE_ACTIVE=1, GAS_RELEASED=1, CRUISE_STATE=8), 1.0)
+    assert rx.cruise_active and rx.set_speed_cap() is None      # engaged, no PCM_CRUISE_2 yet: no cap
+    rx.receive(car.frame("PCM_CRUISE_2", MAIN_ON=1, ACC_FAULTED=0, SET_SPEED=1.0), 1.0)
+    assert rx.set_speed_cap() == pytest.approx(1.0 / 3.6)
+
+
+def test_freshness_reports_the_age_of_the_last_valid_frame() -> None:
+    car, rx = Car(), _rx()
+    rx.receive(car.frame("SPEED", SPEED=50.0), 0.25)
+    fr = rx.freshness(1.0)
+    assert fr["SPEED"] == {"age_s": 0.75, "invalid": False}
+    assert fr["WHEEL_SPEEDS"] == {"age_s": None, "invalid": False} and len(fr) == 22
+
+
+# ------------------------------------------------------------------------------------------ receive: the lead
+def _track(car: Car, slot: int, dist: float, lat: float = 0.0, rel: float = 0.0, valid: int = 1) -> can.Message:
+    return car.frame(f"TRACK_A_{slot}", LONG_DIST=dist, LAT_DIST=lat, REL_SPEED=rel, VALID=valid)
+
+
+def test_no_lead_before_any_track_frame() -> None:
+    assert _rx().select_lead(0.0) == (False, math.inf, 0.0)
+
+
+def test_the_lead_is_the_selectors_pick_among_fresh_valid_tracks() -> None:
+    car, rx = Car(), _rx()
+    rx.receive(_track(car, 0, 30.0, rel=-1.0), 0.0)
+    assert rx.select_lead(0.0) == (True, 30.0, -1.0)
+    rx.receive(_track(car, 0, 30.0, valid=0), 0.05)
+    assert rx.select_lead(0.05) == (False, math.inf, 0.0)       # the track says not valid: no lead, rel 0
+
+
+def test_a_stale_track_is_not_usable_even_if_its_last_frame_said_valid() -> None:
+    car, rx = Car(), _rx()
+    rx.receive(_track(car, 0, 30.0), 0.0)
+    edge = rx.tracks[0].timeout_s + 1e-9                        # still fresh at exactly the slack's end
+    rx.receive(_track(car, 1, 0.0, valid=0), edge)              # a new scan, slot 0 not in it
+    assert rx.select_lead(edge) == (True, 30.0, 0.0)
+    late = math.nextafter(edge, math.inf)
+    rx.receive(_track(car, 1, 0.0, valid=0), late)
+    assert rx.select_lead(late) == (False, math.inf, 0.0)
+
+
+def test_the_selector_steps_once_per_radar_scan() -> None:
+    car, rx = Car(), _rx()
+    rx.receive(_track(car, 0, 30.0), 0.0)
+    assert rx.select_lead(0.0) == (True, 30.0, 0.0)
+    rx.receive(_track(car, 1, 20.0), 0.05)                      # a nearer in-lane track: a challenger, 1 scan
+    # command cycles between scans repeat the scan's result: the challenge counts scans (3), not calls
+    assert [rx.select_lead(t) for t in (0.05, 0.06, 0.07, 0.08)] == [(True, 30.0, 0.0)] * 4
+    assert rx.selector.switches == 1
+
+
+def test_the_receiver_takes_the_lead_selection_parameters() -> None:
+    car = Car()
+    narrow = ToyotaReceiver(load_config("toyota_rav4_tss2"), LeadSelectorParams(entry_lat_m=0.5, exit_lat_m=0.5))
+    default = _rx()
+    for rx in (narrow, default):
+        rx.receive(_track(car, 0, 30.0, lat=1.0), 0.0)
+    assert default.select_lead(0.0) == (True, 30.0, 0.0)
+    assert narrow.select_lead(0.0) == (False, math.inf, 0.0)   # 1 m off-centre is outside a 0.5 m lane
+
+
+# ------------------------------------------------------------------------------------------ interface: CarState
+def test_a_fresh_interface_reports_no_input_yet() -> None:
+    _car, iface = _rav4()
+    assert iface.car_state(0.0) == CarState(0.0, False, math.inf, 0.0, False, True, False, True, 0, False, False,
+                                            False, False, None, None)
+
+
+def test_the_car_state_while_driving_behind_a_lead() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 0.0, kph=36.0, gas=1, set_kph=72.0, lead=(30.0, 0.5, -1.0))
+    cs = iface.car_state(0.0)
+    assert cs.ego_accel is None                                  # one SPEED sample: no slope yet
+    _feed(car, iface, 0.05, kph=37.8, gas=1, set_kph=72.0, lead=(30.0, 0.5, -1.0))
+    cs = iface.car_state(0.05)
+    assert (cs.ego_speed, cs.lead_gap, cs.lead_rel_speed, cs.set_speed, cs.ego_accel) == \
+        pytest.approx((10.5, 30.0, -1.0, 20.0, 10.0))
+    assert (cs.lead_valid, cs.ego_fresh, cs.ego_valid, cs.radar_fresh, cs.radar_valid, cs.frames_rejected,
+            cs.cruise_available, cs.cruise_enabled, cs.gas_pressed, cs.brake_pressed) == \
+        (True, True, True, True, True, 0, True, True, True, False)
+
+
+def test_ego_needs_both_speed_and_wheel_speeds() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 0.0)
+    iface.receive(car.frame("SPEED", SPEED=36.0), 0.05)          # WHEEL_SPEEDS (36 ms timeout) now stale
+    cs = iface.car_state(0.05)
+    assert (cs.ego_fresh, cs.ego_valid) == (False, True)
+    _feed(car, iface, 0.1)
+    iface.receive(car.frame("SPEED", bad_checksum=True, SPEED=36.0), 0.1)
+    cs = iface.car_state(0.1)
+    assert (cs.ego_fresh, cs.ego_valid, cs.frames_rejected) == (True, False, 1)
+
+
+def test_no_lead_from_a_radar_that_is_not_fresh_as_a_whole() -> None:
+    car, iface = _rav4()
+    _feed(car, iface, 0.0)
+    late = 0.2                                                  # past the tracks' 0.15 s timeout
+    for m in car.cycle(late)[:7]:                                # the powertrain frames and TRACK_A_0 (the lead)
+        iface.receive(m, late)
+    cs = iface.car_state(late)
+    assert (cs.radar_fresh, cs.radar_valid, cs.lead_valid, cs.lead_gap, cs.lead_rel_speed) == \
+        (False, True, False, math.inf, 0.0)
+    assert iface.command_signals(_ctl(0.0))["MINI_CAR"] == 1      # 10 m/s: below 12 m/s anyway
+    _feed(car, iface, 0.25, lead=None)
+    cs = iface.car_state(0.25)
+    assert (cs.radar_fresh, cs.lead_valid, cs.lead_gap, cs.lead_rel_speed) == (True, False, math.inf, 0.0)
+
+
+def _hand_over_with_the_brake_held(kph: float) -> tuple[Car, ToyotaRav4Tss2Interface]:
+    car, iface = _rav4()
+    _feed(car, iface, 1.0, kph=kph, cruise=0, brake=1, lead=None)
+    iface.car_state(1.0)
+    _feed(car, iface, 1.03, kph=kph, cruise=1, brake=1, lead=None)
+    cs = iface.car_state(1.03)
+    assert cs.brake_pressed is True and cs.cruise_enabled is True
+    return car, iface
+
+
+def test_a_held_brake_ends_the_hand_over_only_while_moving() -> None:
+    _car, still = _hand_over_with_the_brake_held(0.0)
+    assert still.hud_signals(_ctl(0.0))["BARRIERS"] == 1         # standstill: a held pedal is not a new press
+    _car, rolling = _hand_over_with_the_brake_held(1.8)        # 0.5 m/s: moving
+    assert rolling.hud_signals(_ctl(0.0))["BARRIERS"] == 0
+
+
+def test_a_held_brake_at_standstill_keeps_accel_cmd_zero() -> None:
+    car, iface = _hand_over_with_the_brake_held(0.0)
+    assert iface.command_signals(_ctl(1.0))["ACCEL_CMD"] == 0.0
+    _feed(car, iface, 1.06, kph=0.0, cruise=1, brake=1, lead=None)
+    iface.car_state(1.06)
+    assert iface.command_signals(_ctl(1.0))["ACCEL_CMD"] == 0.0
+    assert iface.accel.zero_reasons == {"brake": 2} and iface.accel.allowed
+
+
+# ------------------------------------------------------------------------------------------ interface: config
+def _cfg(**changes: object):
+    from dataclasses import replace
+    cfg = load_config("toyota_rav4_tss2")
+    ecu = {k: v for k, v in changes.items() if k in ("cmd_rate_hz",)}
+    veh = {k: v for k, v in changes.items() if k in ("u_min", "u_max")}
+    return replace(cfg, ecu=replace(cfg.ecu, **ecu), vehicle=replace(cfg.vehicle, **veh))
+
+
+def test_a_command_rate_other_than_the_cars_is_refused() -> None:
+    cfg = _cfg(cmd_rate_hz=20.0)
+    with pytest.raises(ConfigError) as info:
+        ToyotaRav4Tss2Interface(cfg)
+    assert (info.value.source, info.value.key, info.value.reason) == \
+        (cfg.source, "ecu.cmd_rate_hz", "ACC_CONTROL goes every 30 ms on this car (33.3 Hz), got 20 Hz")
+    assert str(info.value) == f"{cfg.source}: ecu.cmd_rate_hz: {info.value.reason}"
+    ToyotaRav4Tss2Interface(_cfg(cmd_rate_hz=1 / 0.0315 + 1e-9))   # within 5 % of 30 ms
+    with pytest.raises(ConfigError):
+        ToyotaRav4Tss2Interface(_cfg(cmd_rate_hz=1 / 0.0316))
+
+
+def test_accel_bounds_outside_pandas_are_a_config_error() -> None:
+    for changes, bounds in (({"u_min": -4.0}, "[-4.0, 1.5]"), ({"u_max": 2.5}, "[-3.0, 2.5]")):
+        cfg = _cfg(**changes)
+        with pytest.raises(ConfigError) as info:
+            ToyotaRav4Tss2Interface(cfg)
+        assert (info.value.source, info.value.key, info.value.reason) == \
+            (cfg.source, "vehicle.u_min", f"ACCEL_CMD bounds {bounds} must lie within panda's [-3.5, 2.0] m/s^2")
+    iface = ToyotaRav4Tss2Interface(_cfg(u_min=-3.5, u_max=2.0))
+    assert (iface.accel.limits.u_min, iface.accel.limits.u_max) == (-3.5, 2.0)
+
+
+def test_the_radar_bus_ids_are_every_track_slot() -> None:
+    _car, iface = _rav4()
+    assert iface.radar_ids == frozenset(range(0x180, 0x1A0))    # TRACK_A_0..15 and TRACK_B_0..15

@@ -92,13 +92,12 @@ class ToyotaReceiver:
             kind, names = _READ["TRACK_A" if lay.name.startswith("TRACK_A_") else lay.name]
             self._rx[fid] = (lay.length, checksum_base(fid, lay.length) if lay.has_checksum else -1, kind,
                              lay.extractor(names), self.states[fid], lay.name, slot.get(fid, -1))
-        self._scan_new = True     # a track frame arrived since the last lead selection
+        self._scan_new = False    # a track frame arrived since the last lead selection (none yet: no lead)
         self._lead = (False, math.inf, 0.0)
         self.stats = CodecStats()
         self.selector = LeadSelector(lead_params)
         # latest accepted values (plain numbers)
         self.speed_kph = 0.0
-        self.wheels_kph = math.nan
         self.cruise_active = False
         self.gas_released = True
         self.cruise_state = 0
@@ -111,7 +110,6 @@ class ToyotaReceiver:
         self.track_lat = [0.0] * N_TRACKS
         self.track_rel = [0.0] * N_TRACKS
         self.track_valid = [False] * N_TRACKS
-        self.lead = -1
         #: rejected frames of panda's RX-checked messages so far: each one ends panda's controls_allowed
         #: at once, even if a valid frame follows before the next command cycle
         self.panda_checked_rejects = 0
@@ -153,7 +151,6 @@ class ToyotaReceiver:
             if ts is not None and now - ts <= sp.timeout_s + _EPS and \
                     abs(mean - self.speed_kph) > WHEEL_TOL_KPH + WHEEL_TOL_REL * self.speed_kph:
                 return self._reject(st, _RANGE)
-            self.wheels_kph = mean
         elif kind == 3:
             self.cruise_active = v[0] >= 0.5
             self.gas_released = v[1] >= 0.5
@@ -225,7 +222,6 @@ class ToyotaReceiver:
         usable = [bool(valid[i]) and st.last_valid_t is not None and now - st.last_valid_t <= st.timeout_s + _EPS
                   for i, st in enumerate(self.tracks)]
         k = self.selector.step_one(self.track_dist, self.track_lat, usable)
-        self.lead = k
         self._lead = (False, math.inf, 0.0) if k < 0 else (True, float(self.track_dist[k]), float(self.track_rel[k]))
         return self._lead
 

@@ -81,7 +81,6 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
         self._now = 0.0
         self._last_cmd: float | None = None
         self._lead_valid = False
-        self.last_signals: dict[str, float] = {}
         # the measured acceleration: SPEED's slope (0.01 km/h resolution; ACCEL_X carries grade and bias)
         self._accel_est = SpeedSlope()
 
@@ -159,10 +158,8 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
             self._beep = True
         # MINI_CAR: a lead, or below 12 m/s always (openpilot: "so ACC can be engaged" at low speed)
         lead = self._lead_valid or rx.speed_kph * KPH < LOW_SPEED_LEAD_MPS
-        sig = {"ACCEL_CMD": a, "PERMIT_BRAKING": permit, "RELEASE_STANDSTILL": release, "CANCEL_REQ": cancel,
-               "ACC_TYPE": 1, "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1 if lead else 0, "DISTANCE": 0}
-        self.last_signals = sig
-        return sig
+        return {"ACCEL_CMD": a, "PERMIT_BRAKING": permit, "RELEASE_STANDSTILL": release, "CANCEL_REQ": cancel,
+                "ACC_TYPE": 1, "ALLOW_LONG_PRESS": 1, "MINI_CAR": 1 if lead else 0, "DISTANCE": 0}
 
     def hud_signals(self, cc: CarControl) -> dict[str, Any]:
         """LKAS_HUD: openpilot's static values, BARRIERS while the driver's hand-over holds (panda's
