@@ -789,6 +789,174 @@
   change: 'ToyotaRav4Tss2Interface.receive: self.rx.receive(msg, )'
   reason: >-
     As above.
+- id: 65a25a04d0bd
+  module: toyota
+  change: "ToyotaReceiver.__init__: self.track_lat = [1.0] * N_TRACKS"
+  reason: >-
+    A slot's lateral distance is read only for a usable track, and a track is usable only after an accepted
+    frame of its own, which writes the slot's LAT_DIST first (a rejected frame writes nothing and sets no
+    receive time): the start value is never read.
+- id: ebfa4047ad8b
+  module: toyota
+  change: "ToyotaReceiver.__init__: self.track_rel = [1.0] * N_TRACKS"
+  reason: >-
+    As above: select_lead reads REL_SPEED only of the selected (usable) slot, written by that slot's
+    accepted frame.
+- id: aac96e71bd29
+  module: toyota
+  change: "ToyotaReceiver.__init__: self.track_valid = [True] * N_TRACKS"
+  reason: >-
+    As above: usable also needs the slot's last valid time, set only by an accepted frame, which writes
+    the slot's VALID first.
+- id: a4bdfc4a904b
+  module: toyota
+  change: "ToyotaReceiver.__init__: slot.get(fid, None)"
+  reason: >-
+    The default is the slot of an ID that is not a track; receive() reads the slot only for tracks (kind
+    0), which all have their own slot.
+- id: dac5927268d9
+  module: toyota
+  change: "ToyotaReceiver.__init__: slot.get(fid, )"
+  reason: As above (the default becomes None, never read).
+- id: 79adf9dd357e
+  module: toyota
+  change: "ToyotaReceiver.__init__: slot.get(fid, +1)"
+  reason: As above.
+- id: b04f13f860db
+  module: toyota
+  change: "ToyotaReceiver.__init__: slot.get(fid, -2)"
+  reason: As above.
+- id: 7a6052e05373
+  module: toyota
+  change: "ToyotaReceiver.__init__: self.cruise_state = None"
+  reason: >-
+    CRUISE_STATE is read only by ACC_CONTROL's decision. Before the first PCM_CRUISE frame CRUISE_ACTIVE
+    is False, so panda's controls_allowed is off and the decision stops at "cancel" or "not_allowed",
+    ahead of the cruise_state test; RELEASE_STANDSTILL compares it with 7 only (None, 0 and 1 all give 1).
+- id: 850ee7f5bb98
+  module: toyota
+  change: "ToyotaReceiver.__init__: self.cruise_state = 1"
+  reason: As above.
+- id: 56221433f044
+  module: toyota
+  change: "ToyotaReceiver.__init__: self.acc_faulted = None"
+  reason: >-
+    ACC_FAULTED is read by fault_reason only once the inputs are OK, i.e. PCM_CRUISE_2 fresh, so after an
+    accepted PCM_CRUISE_2 frame has written it; ToyotaAccel.command reaches its acc_faulted test only with
+    no fault reason, which needs the same. Before that both see "inputs". None is falsy like False besides.
+- id: 945b5b2f3c8f
+  module: toyota
+  change: "ToyotaReceiver.__init__: self.acc_faulted = True"
+  reason: As above.
+- id: 458c35c143ee
+  module: toyota
+  change: "ToyotaReceiver.receive: self.cruise_active = v[0] > 0.5"
+  reason: >-
+    CRUISE_ACTIVE is a 1-bit signal with scale 1 (opendbc's layout): the value is 0 or 1, never 0.5.
+- id: 5b2a130f3a2f
+  module: toyota
+  change: "ToyotaReceiver.receive: self.gas_released = v[1] > 0.5"
+  reason: GAS_RELEASED is a 1-bit signal (0 or 1), never 0.5.
+- id: 59a357639a1d
+  module: toyota
+  change: "ToyotaReceiver.receive: self.main_on = v[0] > 0.5"
+  reason: MAIN_ON is a 1-bit signal (0 or 1), never 0.5.
+- id: 99ae1541e353
+  module: toyota
+  change: "ToyotaReceiver.receive: self.acc_faulted = v[1] > 0.5"
+  reason: ACC_FAULTED is a 1-bit signal (0 or 1), never 0.5.
+- id: d5ac1e4c30ff
+  module: toyota
+  change: "ToyotaReceiver.receive: self.brake_pressed = v[0] > 0.5"
+  reason: BRAKE_PRESSED is a 1-bit signal (0 or 1), never 0.5.
+- id: ac19aebd3466
+  module: toyota
+  change: "ToyotaReceiver.receive: valid = vflag > 0.5 and dist < NO_TARGET_M"
+  reason: A track's VALID is a 1-bit signal (0 or 1), never 0.5.
+- id: 4f64cb25e1ce
+  module: toyota
+  change: "ToyotaReceiver.receive: dist <= MIN_TRACK_DIST_M"
+  reason: >-
+    Differs only at LONG_DIST == 0.5 m, which the signal cannot carry: its scale is 0.04 m (12 raw is
+    0.48 m, 13 raw 0.52 m).
+- id: c14868b77fea
+  module: toyota
+  change: "ToyotaReceiver.receive: if ck_base > 0 and ..."
+  reason: >-
+    Differs only at ck_base == 0. A message without CHECKSUM has -1; every received message with one has a
+    base (ID bytes + length) between 106 and 220, never 0.
+- id: f5d34d97e150
+  module: toyota
+  change: "ToyotaReceiver.receive: if ck_base >= 1 and ..."
+  reason: As above.
+- id: bf6868e25765
+  module: toyota
+  change: "ToyotaReceiver.select_lead: self._scan_new = None"
+  reason: The flag is only tested for truth (`if not self._scan_new`); None and False read the same.
+- id: 6db2e14e4934
+  module: toyota
+  change: "ToyotaRav4Tss2Interface.__init__: if abs(period - CMD_PERIOD_S) >= 0.05 * CMD_PERIOD_S"
+  reason: >-
+    Differs only where period is exactly 0.03 +- 0.0015. Within a factor of 2 of 0.03 the subtraction is
+    exact (Sterbenz), and neither 0.0315 nor 0.0285 is a double (the nearest are off by an ulp), so no
+    cmd_rate_hz gives equality; outside that range the difference is far from 0.0015.
+- id: a39f00480014
+  module: toyota
+  change: "ToyotaRav4Tss2Interface.__init__: self._now = None"
+  reason: >-
+    _now is read only by command_signals, and the node calls car_state (which sets it) before every
+    command frame but the shutdown one. A shutdown before the first cycle sends the first command: dt is 0
+    whatever _now is (no previous command), controls are not allowed, and no command follows it.
+- id: 4ffd096fdd24
+  module: toyota
+  change: "ToyotaRav4Tss2Interface.__init__: self._now = 1.0"
+  reason: As above.
+- id: aea7e766ffe9
+  module: toyota
+  change: "ToyotaRav4Tss2Interface.__init__: self._lead_valid = None"
+  reason: >-
+    Read only by command_signals as `self._lead_valid or ...`: None and False read the same (and car_state
+    sets it before every command frame but a shutdown one, as above).
+- id: 5a8b8503f1bc
+  module: toyota
+  change: "ToyotaRav4Tss2Interface.__init__: self._lead_valid = True"
+  reason: >-
+    car_state sets it before every command frame but the shutdown one; a shutdown before the first cycle
+    has received no frame (the node drains the bus in service()), so SPEED is still 0 and MINI_CAR is 1
+    from the low-speed rule anyway.
+- id: 9d9e11c38a32
+  module: toyota
+  change: "ToyotaRav4Tss2Interface.car_state: self._inputs_ok = self._checked_ok = None"
+  reason: >-
+    Both are only tested for truth (fault_reason's `not`, ToyotaAccel.command's `not inputs_ok`); None and
+    False read the same, and fault_reason sets _checked_ok back to True.
+- id: 913bead4f538
+  module: toyota
+  change: "ToyotaRav4Tss2Interface.command_signals: self.accel.command(cc, None, dt, ...)"
+  reason: >-
+    ToyotaAccel.command takes `now` but does not read it (the rise limit uses dt).
+- id: 77ca63516776
+  module: toyota
+  change: "ToyotaRav4Tss2Interface.command_signals: acc_faulted=None"
+  reason: >-
+    Whenever the receiver's ACC_FAULTED is set, fault_reason is not None ("inputs" or "acc_faulted"), so
+    ToyotaAccel.command cancels (controls allowed) or finds controls not allowed, both ahead of its
+    acc_faulted test; otherwise None reads as False.
+- id: a8e2a2f03bf0
+  module: toyota
+  change: "ToyotaRav4Tss2Interface.command_signals: rx.speed_kph * KPH <= LOW_SPEED_LEAD_MPS"
+  reason: >-
+    Differs only at exactly 12 m/s, which no SPEED value gives: its 0.01 km/h steps give 11.99722... at
+    43.19 km/h and 12.000000000000002 at 43.20 km/h.
+- id: 4b5be89ff03d
+  module: toyota
+  change: "request_on_grid: engaged &= k1 & (active >= 0.5) & (gas_released > 0.5)"
+  reason: >-
+    CRUISE_ACTIVE is a 1-bit signal: the decoded log holds 0 or 1, never 0.5.
+- id: 43ed40206b1e
+  module: toyota
+  change: "request_on_grid: engaged &= k1 & (active > 0.5) & (gas_released >= 0.5)"
+  reason: "GAS_RELEASED is a 1-bit signal: the decoded log holds 0 or 1, never 0.5."
 - id: 43bc75c4f16f
   module: guard
   change: "_cell: i = last if i >= last else i"
