@@ -826,6 +826,24 @@
   module: toyota
   change: "ToyotaReceiver.__init__: slot.get(fid, -2)"
   reason: As above.
+- id: 99ea290df71b
+  module: toyota
+  change: "ToyotaReceiver.__init__: checksum_base(fid, lay.length) if lay.has_checksum else -2"
+  reason: >-
+    The value for a message without CHECKSUM is only tested by receive()'s `ck_base >= 0`: -2 fails it
+    as -1 does.
+- id: a6e16665f4c1
+  module: toyota
+  change: "ToyotaReceiver.__init__: self._scan_new = None"
+  reason: "The flag is only tested for truth (`if not self._scan_new`): None and False read the same."
+- id: e2bc40185e16
+  module: toyota
+  change: "ToyotaReceiver.__init__: self._scan_new = True"
+  reason: >-
+    Differs only for a select_lead before the first track frame (a track frame sets the flag itself).
+    That selection has no usable slot (no slot has a valid time): step_one returns -1 and leaves the
+    selector as it starts (no lead, no challenger, no switch), and select_lead returns (False, inf, 0.0),
+    the value it returns without selecting.
 - id: 7a6052e05373
   module: toyota
   change: "ToyotaReceiver.__init__: self.cruise_state = None"
