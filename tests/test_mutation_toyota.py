@@ -676,12 +676,15 @@ def test_a_command_rate_other_than_the_cars_is_refused() -> None:
 
 
 def test_accel_bounds_outside_pandas_are_a_config_error() -> None:
-    for changes, bounds in (({"u_min": -4.0}, "[-4.0, 1.5]"), ({"u_max": 2.5}, "[-3.0, 2.5]")):
+    for changes, bounds, key in (({"u_min": -4.0}, "[-4.0, 1.5]", "vehicle.u_min"),
+                                 ({"u_max": 2.5}, "[-3.0, 2.5]", "vehicle.u_max"),
+                                 ({"u_min": -4.0, "u_max": 2.5}, "[-4.0, 2.5]", "vehicle.u_min"),
+                                 ({"u_min": -3.5, "u_max": 2.5}, "[-3.5, 2.5]", "vehicle.u_max")):
         cfg = _cfg(**changes)
         with pytest.raises(ConfigError) as info:
             ToyotaRav4Tss2Interface(cfg)
         assert (info.value.source, info.value.key, info.value.reason) == \
-            (cfg.source, "vehicle.u_min", f"ACCEL_CMD bounds {bounds} must lie within panda's [-3.5, 2.0] m/s^2")
+            (cfg.source, key, f"ACCEL_CMD bounds {bounds} must lie within panda's [-3.5, 2.0] m/s^2")
     iface = ToyotaRav4Tss2Interface(_cfg(u_min=-3.5, u_max=2.0))
     assert (iface.accel.limits.u_min, iface.accel.limits.u_max) == (-3.5, 2.0)
 

@@ -31,7 +31,7 @@ from fs_ecu.ecu.interface import CarControl, CarState, Output, VehicleInterface
 from fs_ecu.ecu.states import EcuState, Inhibit
 from fs_ecu.model.config import ConfigError, EcuConfig
 from fs_ecu.vehicles import Vehicle
-from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import AccelLimits, ToyotaAccel
+from fs_ecu.vehicles.toyota_rav4_tss2.carcontroller import PANDA_ACCEL_MIN, AccelLimits, ToyotaAccel
 from fs_ecu.vehicles.toyota_rav4_tss2.carstate import ToyotaReceiver
 from fs_ecu.vehicles.toyota_rav4_tss2.txchannel import ToyotaTxChannel
 from fs_ecu.can.opendbc_dbc import load_opendbc
@@ -59,8 +59,10 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
                               f"ACC_CONTROL goes every 30 ms on this car (33.3 Hz), got {config.ecu.cmd_rate_hz:g} Hz")
         try:
             self.accel = ToyotaAccel(AccelLimits(config.vehicle.u_min, config.vehicle.u_max))
-        except ValueError as exc:
-            raise ConfigError(config.source, "vehicle.u_min", str(exc)) from None
+        except ValueError as exc:   # name the bound that is out (u_min first: both may be)
+            v = config.vehicle
+            key = "vehicle.u_min" if not PANDA_ACCEL_MIN <= v.u_min < 0 else "vehicle.u_max"
+            raise ConfigError(config.source, key, str(exc)) from None
         self.rx = ToyotaReceiver(config)
         db = self.rx.db
         # the transmitted layouts from the powertrain DBC alone: in the merged one the radar's
