@@ -271,7 +271,8 @@ def test_a_certificate_of_another_loop_or_grid_is_refused() -> None:
 
 
 # --------------------------------------------------------------------------- closed forms
-@pytest.mark.parametrize("w0", [5.0, 0.3, -0.2, -4.0])
+# 1.5 and 0.9: saturated (above u_max tau = 0.75) but under u_max / tau = 3 and under 1; -1.0: unsaturated
+@pytest.mark.parametrize("w0", [5.0, 1.5, 0.9, 0.3, -0.2, -1.0, -2.0, -4.0])
 def test_the_held_command_response_and_its_integral(w0: float) -> None:
     """G' = clip((w0 - G)/tau, umin, umax) from G(0) = 0, and the integral's derivative is G."""
     tau, umin, umax, eps = 0.5, -3.0, 1.5, 1e-6
@@ -363,3 +364,392 @@ def test_the_point_bound_is_monotone_refuses_and_is_below_the_start() -> None:
             assert point_bound(30.0, lead + 3.0, ego, FM3) >= b
             assert point_bound(30.0, lead, ego + 1.0, FM3) <= b
             assert b <= 30.0 - FM3.h * ego
+
+
+# --------------------------------------------------------------------------- which loop it covers
+# the paper profile's own assumptions: period 1/20 s, ages 3 x 0.05 and 3 x 0.02 s, 0.01 resolutions, and its
+# fallback (decel 5.3, tau 1.0, hold 0.05: offset 5.565 m/s)
+PAPER_PARAMS = dict(T=0.05, latency_radar_s=3.0 * 0.05, latency_ego_s=3.0 * 0.02, e_gap=0.01, e_rel=0.01, e_ego=0.01)
+PAPER_FALLBACK = dict(decel=5.3, tau=1.0, hold_s=0.05)
+
+
+@pytest.fixture(scope="module")
+def paper_config():
+    from fs_ecu.model.config import load_config
+    return load_config("paper")
+
+
+def _covering(params: dict | None = None, fallback: object = PAPER_FALLBACK) -> Certificate:
+    """A certificate (decoded from a table's meta, as the guard reads it) with these assumptions."""
+    _, mask = _cert_data(0)
+    meta = _table_meta(mask, None)
+    meta["certificate"]["meta"]["params"] = dict(PAPER_PARAMS, **(params or {}))
+    if fallback is not None:
+        meta["certificate"]["meta"]["fallback"] = fallback
+    c = Certificate.from_table_meta(meta)
+    assert c is not None
+    return c
+
+
+def _run(config, guard: dict | None = None, vehicle: dict | None = None, **ecu: float):
+    from dataclasses import replace
+    return replace(config, ecu=replace(config.ecu, **ecu), guard=replace(config.guard, **(guard or {})),
+                   vehicle=replace(config.vehicle, **(vehicle or {})))
+
+
+def test_the_profile_a_certificate_was_computed_for_is_covered(paper_config) -> None:
+    from fs_ecu.model.certificate import assumption_mismatches
+    assert assumption_mismatches(_covering(), paper_config) == []
+    # younger inputs, finer sensors, a lower fallback command: covered too
+    assert assumption_mismatches(_covering(dict(latency_radar_s=0.2, latency_ego_s=0.1, e_gap=0.02, e_rel=0.05,
+                                                e_ego=0.3), dict(decel=5.0, tau=1.0, hold_s=0.05)), paper_config) == []
+
+
+# (run-time change, the one Mismatch it gives: key, running, certified, text)
+MISMATCHES = [
+    (dict(cmd_rate_hz=40.0), "T", 1.0 / 40.0, 0.05,
+     "command period: running 0.025 s (ecu.cmd_rate_hz 40 Hz), certified T = 0.05 s "
+     "(another period is another sampled system)"),
+    (dict(radar_period_s=0.06), "latency_radar_s", 3.0 * 0.06, 0.15,
+     "radar input age: running freshness limit 0.18 s (ecu.stale_periods 3 x ecu.radar_period_s 0.06 s) > "
+     "certified latency_radar_s = 0.15 s"),
+    (dict(ego_period_s=0.025), "latency_ego_s", 3.0 * 0.025, 0.06,
+     "ego speed input age: running freshness limit 0.075 s (ecu.stale_periods 3 x ecu.ego_period_s 0.025 s) > "
+     "certified latency_ego_s = 0.06 s"),
+    (dict(gap_resolution_m=0.04), "e_gap", 0.04, 0.01,
+     "gap error bound: running 0.04 m (ecu.gap_resolution_m) > certified e_gap = 0.01 m"),
+    (dict(rel_speed_resolution_mps=0.025), "e_rel", 0.025, 0.01,
+     "rel speed error bound: running 0.025 m/s (ecu.rel_speed_resolution_mps) > certified e_rel = 0.01 m/s"),
+    (dict(ego_speed_resolution_mps=0.02), "e_ego", 0.02, 0.01,
+     "ego speed error bound: running 0.02 m/s (ecu.ego_speed_resolution_mps) > certified e_ego = 0.01 m/s"),
+    (dict(guard=dict(fallback_hold_s=0.02)), "fallback_offset", 5.3 * 1.02, 5.3 * 1.05,
+     "fallback offset decel*(tau + hold_s): running 5.406 m/s (guard.fallback_hold_s 0.02 s) < certified "
+     "5.565 m/s (hold_s 0.05 s): the fallback would command more"),
+]
+
+
+@pytest.mark.parametrize("change,key,running,certified,text", MISMATCHES, ids=[m[1] for m in MISMATCHES])
+def test_each_uncovered_assumption_is_one_mismatch_with_both_values(paper_config, change, key, running, certified,
+                                                                    text) -> None:
+    from fs_ecu.model.certificate import Mismatch, assumption_mismatches, set_aside_note
+    change = dict(change)
+    found = assumption_mismatches(_covering(), _run(paper_config, change.pop("guard", None), **change))
+    assert found == [Mismatch(key, pytest.approx(running, rel=1e-15), pytest.approx(certified, rel=1e-15), text)]
+    assert str(found[0]) == text
+    assert set_aside_note(found) == (
+        "the table's certificate does not cover the running loop and is set aside: the guard uses the HJ "
+        "table rules only and FAULT OUTSIDE_CERTIFIED (0x400) is set on every cycle; " + text)
+
+
+def test_every_uncovered_assumption_is_listed_in_order(paper_config) -> None:
+    from fs_ecu.model.certificate import assumption_mismatches, set_aside_note
+    cfg = _run(paper_config, dict(fallback_hold_s=0.02), cmd_rate_hz=40.0, stale_periods=4.0, gap_resolution_m=0.04,
+               rel_speed_resolution_mps=0.025, ego_speed_resolution_mps=0.02)
+    found = assumption_mismatches(_covering(), cfg)
+    assert [m.key for m in found] == ["T", "latency_radar_s", "latency_ego_s", "e_gap", "e_rel", "e_ego",
+                                      "fallback_offset"]
+    assert [m.running for m in found] == pytest.approx([0.025, 0.2, 0.08, 0.04, 0.025, 0.02, 5.406])
+    assert [m.certified for m in found] == pytest.approx([0.05, 0.15, 0.06, 0.01, 0.01, 0.01, 5.565])
+    assert "(ecu.stale_periods 4 x ecu.radar_period_s 0.05 s)" in found[1].text
+    note = set_aside_note(found)
+    assert note.endswith("; ".join(m.text for m in found)) and note.count("; ") == len(found)
+
+
+@pytest.mark.parametrize("record", [None, {}, dict(decel=5.3, tau=1.0), dict(tau=1.0, hold_s=0.05),
+                                    dict(decel=5.3, hold_s=0.05), [5.3, 1.0, 0.05]],
+                         ids=["none", "empty", "no-hold", "no-decel", "no-tau", "not-a-mapping"])
+def test_a_certificate_without_its_fallback_is_not_covered(paper_config, record) -> None:
+    from fs_ecu.model.certificate import assumption_mismatches
+    c = _covering(fallback=record)
+    if record is None:
+        assert "fallback" not in c.meta
+    (m,) = assumption_mismatches(c, paper_config)
+    assert (m.key, m.running, m.text) == ("fallback_offset", 5.565,
+                                          "fallback: the certificate does not record the fallback it was computed with")
+    assert math.isnan(m.certified)
+
+
+def test_the_comparisons_admit_the_rounding_and_nothing_more(paper_config) -> None:
+    """Each bound at exactly its slack (1e-9 relative) is met; the next float beyond is not."""
+    from fs_ecu.model.certificate import assumption_mismatches
+    r = 1e-9
+    # an error bound at certified * (1 + 1e-9): met; one float above: not
+    at = 0.01 * (1.0 + r)
+    assert assumption_mismatches(_covering(), _run(paper_config, gap_resolution_m=at)) == []
+    (m,) = assumption_mismatches(_covering(), _run(paper_config, gap_resolution_m=math.nextafter(at, 1.0)))
+    assert (m.key, m.running, m.certified) == ("e_gap", math.nextafter(at, 1.0), 0.01)
+    # the command period: |t_run - T| == 1e-9 T exactly is the same period; 1e-8 T is another
+    hz, t_cert = 19.99112048502706, 0.05002220859751105
+    assert abs(1.0 / hz - t_cert) == r * t_cert
+    assert assumption_mismatches(_covering(dict(T=t_cert)), _run(paper_config, cmd_rate_hz=hz)) == []
+    (m,) = assumption_mismatches(_covering(dict(T=0.05 * (1.0 + 1e-8))), paper_config)
+    assert (m.key, m.running, m.certified) == ("T", 0.05, 0.05 * (1.0 + 1e-8))
+    assert assumption_mismatches(_covering(dict(T=0.05 * (1.0 + 5e-10))), paper_config) == []
+    # the fallback offset at exactly certified * (1 - 1e-9): met; one float below: not
+    offset = paper_config.fallback().offset
+    certified = offset / (1.0 - r)
+    assert certified * (1.0 - r) == offset
+    assert assumption_mismatches(_covering(fallback=dict(decel=certified, tau=1.0, hold_s=0.0)), paper_config) == []
+    above = math.nextafter(certified, INF)
+    assert above * (1.0 - r) > offset
+    (m,) = assumption_mismatches(_covering(fallback=dict(decel=above, tau=1.0, hold_s=0.0)), paper_config)
+    assert (m.key, m.running, m.certified) == ("fallback_offset", offset, above)
+    assert m.text.endswith(f"< certified {above:.6g} m/s (hold_s 0 s): the fallback would command more")
+
+
+def _behind_the_actuator(tau_lo: float, tau_hi: float, dead_time_max: float):
+    """A certificate behind the actuator [tau_lo, tau_hi], dead time <= dead_time_max, for the paper's loop."""
+    from fs_ecu.model.lag_certificate import LagCertificate
+    lat = dict(n_lead=1, n_ego=1, n_acc=1, L0=0.0, e0=0.0, a0=0.0, step=1.0, a_step=1.0,
+               m_zlib_b64=base64.b64encode(zlib.compress(np.zeros(1, "<f8").tobytes())).decode())
+    cert = dict(meta=dict(params_sha256="abc", params=dict(PAPER_PARAMS), fallback=dict(PAPER_FALLBACK),
+                          actuator=dict(tau_lo=tau_lo, tau_hi=tau_hi, dead_time_max=dead_time_max)),
+                lag_fallback_bound=lat)
+    meta = dict(params_sha256="abc", vehicle=dict(u_min=-5.3, u_max=2.0, tau=1.0),
+                disturbance=dict(d_min=-5.3, d_max=2.0))
+    return LagCertificate.from_record(cert, meta)
+
+
+def test_a_certificate_behind_the_actuator_covers_only_actuators_inside_its_own(paper_config) -> None:
+    from fs_ecu.model.actuator import ActuatorParams
+    from fs_ecu.model.certificate import assumption_mismatches
+    cert = _behind_the_actuator(0.1, 0.4, 0.12)
+    inside = _run(paper_config, vehicle=dict(actuator=ActuatorParams(0.2, 0.3, 0.1)))
+    assert assumption_mismatches(cert, inside) == []
+    assert assumption_mismatches(cert, _run(paper_config, vehicle=dict(actuator=ActuatorParams(0.1, 0.4, 0.12)))) == []
+    for run in (ActuatorParams(0.2, 0.5, 0.1), ActuatorParams(0.05, 0.3, 0.1), ActuatorParams(0.2, 0.3, 0.2)):
+        (m,) = assumption_mismatches(cert, _run(paper_config, vehicle=dict(actuator=run)))
+        assert (m.key, m.running, m.certified) == ("actuator", run.tau_hi, 0.4)
+        assert m.text == (f"actuator: running {run.describe()} (vehicle.actuator) is not inside the certified "
+                          "tau_a in [0.1, 0.4] s, dead time <= 0.12 s")
+        assert run.describe() in m.text and m.text == str(m)
+    # the profile without an actuator block runs the instant actuator: inside [0, tau_hi] only from tau_lo = 0
+    (m,) = assumption_mismatches(cert, paper_config)
+    assert (m.key, m.running, m.certified) == ("actuator", 0.0, 0.4)
+    assert assumption_mismatches(_behind_the_actuator(0.0, 0.4, 0.12), paper_config) == []
+    # a certificate without an actuator says nothing about one
+    assert assumption_mismatches(_covering(), _run(paper_config, vehicle=dict(actuator=ActuatorParams(0.2, 0.5, 0.1)))
+                                 ) == []
+
+
+def test_the_lattice_record_is_float64_whatever_the_lattice_holds() -> None:
+    """encode_lattice stores little-endian float64: integer, float32 or big-endian values decode to the same numbers."""
+    for m in (np.arange(6), np.arange(6, dtype=np.float32) - 2.5, (np.arange(6.0) - 2.5).astype(">f8"),
+              [0.5, 1.5, -2.0, 3.0, 4.0, 5.0]):
+        back = decode_lattice(encode_lattice(Lattice(m, 2, 3, 0.0, 0.0, 1.0)))
+        assert back.m.dtype == np.float64 and back.m.tolist() == [float(v) for v in m]
+
+
+def test_a_decoded_certificate_keeps_its_decision_data_as_lists() -> None:
+    """The ECU's per-cycle reads are plain-float list reads (the module doc): axes, prefix sums and F's values."""
+    _, mask = _cert_data(2, _lattice())
+    c = Certificate.from_table_meta(_table_meta(mask, _lattice()))
+    for seq in (c.data.ga, c.data.ra, c.data.ea, c.data.s_fs, c.data.s_w, c.data.f.m):
+        assert type(seq) is list
+    assert type(c.data.ga[0]) is float and type(c.data.s_w[-1]) is int and type(c.data.f.m[0]) is float
+
+
+def test_in_f_reads_the_lower_bound_between_the_lattice_nodes() -> None:
+    _, mask = _cert_data(2, _lattice())
+    c = Certificate.from_table_meta(_table_meta(mask, _lattice()))
+    # lead 12.5, ego 10.5: the proof rounds the lead down and the ego up: -20 - 16.5 + 1.2 = -35.3
+    # (the estimate from above would be -20 - 15 + 1.3 = -33.7)
+    assert c.in_f(35.3 + 1e-9, 2.0, 10.5) and not c.in_f(34.0, 2.0, 10.5)
+    assert lookup(34.0, 12.5, 10.5, c.data.f, True) >= 0.0
+
+
+# --------------------------------------------------------------------------- cells, exhaustively
+def _probes(a: np.ndarray) -> list[float]:
+    pts = [float(x) for x in a]
+    mids = [0.5 * (x + y) for x, y in zip(pts, pts[1:])]
+    return sorted(set(pts + mids + [math.nextafter(p, -INF) for p in pts] + [math.nextafter(p, INF) for p in pts]
+                      + [pts[0] - 3.0, pts[0] - 0.5, pts[-1] + 0.5, pts[-1] + 3.0]))
+
+
+@pytest.mark.parametrize("a", [np.array([0.0, 0.3, 0.4, 2.0, 2.1, 7.0, 7.5]),      # dense at the start
+                               np.array([-3.0, 5.0, 5.5, 6.0, 6.5, 6.75, 7.0]),    # dense at the end
+                               np.array([1.0, 2.0]),                                # one cell
+                               np.linspace(-2.0, 3.0, 11), np.array([0.0, 4.0, 4.1, 9.0, 9.05, 9.1, 20.0])],
+                         ids=["dense-start", "dense-end", "one-cell", "uniform", "clustered"])
+def test_the_cell_range_is_the_brute_forces_for_every_pair_of_ends(a: np.ndarray) -> None:
+    """Every (lo, hi) from the nodes, their neighbours, the midpoints and beyond both ends, on axes where the
+    index guess by the mean spacing is off in both directions."""
+    inv = (a.size - 1) / (a[-1] - a[0])
+    pts, probes = [float(x) for x in a], _probes(a)
+    for ia, lo in enumerate(probes):
+        for hi in probes[ia:]:
+            assert cell_range(pts, lo, hi, inv) == _cells_brute(a, lo, hi), (lo, hi)
+    # a range below the axis is empty: (0, -1); one above it is (n - 1, n - 2)
+    assert cell_range(pts, pts[0] - 3.0, pts[0] - 1.0, inv) == (0, -1)
+    assert cell_range(pts, pts[-1] + 1.0, pts[-1] + 3.0, inv) == (a.size - 1, a.size - 2)
+
+
+def test_an_empty_range_counts_no_cell_however_reversed() -> None:
+    rng = np.random.default_rng(4)
+    bad = rng.random((5, 4, 6)) < 0.5
+    d = _prefix_data(bad)
+    full = (0, 4, 0, 3, 0, 5)
+    for axis in range(3):
+        for lo, hi in ((3, 1), (3, 0), (2, 0), (4, 0)):
+            r = list(full)
+            r[2 * axis], r[2 * axis + 1] = lo, hi
+            assert box_count(d.s_fs, d.s0, d.s1, *r) == 0 == box_count(d.s_w, d.s0, d.s1, *r), r
+    assert box_count(d.s_fs, d.s0, d.s1, *full) == int(bad.sum())
+
+
+def test_the_decision_data_is_float64_and_int64_with_cells_per_unit() -> None:
+    axes = (np.array([2, 4, 6, 8, 10]), np.array([-4, -2, 0, 2]), np.array([1, 4, 7]))     # integers, not from 0
+    lat = Lattice(np.arange(6), 2, 3, 0.0, 0.0, 2.0)
+    d = decision_data(axes, np.zeros((4, 3, 2), dtype=np.uint8), -3, 1.5, -3.5, 3.0, PARAMS, lat)
+    for arr in (d.ga, d.ra, d.ea, d.f.m):
+        assert isinstance(arr, np.ndarray) and arr.dtype == np.float64
+    assert d.s_fs.dtype == np.int64 and d.s_w.dtype == np.int64 and int(d.s_fs[-1]) == 4 * 3 * 2
+    assert (d.g_inv, d.r_inv, d.e_inv) == (4 / 8, 3 / 6, 2 / 6)
+
+
+# --------------------------------------------------------------------------- the decision at its edges
+P0 = dict(latency_radar_s=0.0, latency_ego_s=0.0, e_gap=0.0, e_rel=0.0, e_ego=0.0, T=1.0)   # the box is the point
+
+
+def _point_data(mask_bits: int, lat: Lattice = NO_F):
+    shape = tuple(a.size - 1 for a in AXES)
+    return decision_data(AXES, np.full(shape, mask_bits, dtype=np.uint8), -3.0, 2.0, -3.0, 3.0, P0, lat,
+                         seq=lambda x: x.tolist())
+
+
+def test_a_box_on_the_grids_edge_is_inside_it() -> None:
+    """The grid is closed: a state on any of its six faces is inside (every cell allows FS: FS); beyond: outside."""
+    d = _point_data(BIT_FS | BIT_W)
+    assert motion_box(0.0, -10.0, 0.0, -3.0, 2.0, -3.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0) == (0.0, 0.0, -10.0, -10.0,
+                                                                                         0.0, 0.0)
+    for z in ((0.0, 0.0, 5.0), (60.0, 0.0, 5.0), (30.0, -10.0, 5.0), (30.0, 6.0, 5.0), (30.0, 0.0, 0.0),
+              (30.0, 0.0, 20.0)):
+        assert decide(*z, False, d) == DECIDE_FS, z
+    for z in ((-0.01, 0.0, 5.0), (60.01, 0.0, 5.0), (30.0, -10.01, 5.0), (30.0, 6.01, 5.0), (30.0, 0.0, 20.01)):
+        assert decide(*z, False, d) == DECIDE_OUTSIDE, z
+
+
+def _m(i: int, j: int) -> float:
+    return 0.25 * i - 1.5 * j - 20.0         # exact in binary: thresholds fall on representable gaps
+
+
+F_EXACT = Lattice([_m(i, j) for i in range(31) for j in range(31)], 31, 31, 0.0, 0.0, 1.0)
+
+
+def _lower(gap: float, lead: float, ego: float) -> float:
+    """The doc's lower bound on F_EXACT's nodes: lead down to a node (the last column beyond), ego up (none beyond)."""
+    if ego > 30.0:
+        return -INF
+    return gap + _m(min(math.floor(max(lead, 0.0)), 30), math.ceil(max(ego, 0.0)))
+
+
+def _upper(gap: float, lead: float, ego: float) -> float:
+    """... and from above: lead up (no estimate beyond the last column), ego down (the last row beyond)."""
+    if lead > 30.0:
+        return INF
+    return gap + _m(math.ceil(max(lead, 0.0)), min(math.floor(max(ego, 0.0)), 30))
+
+
+def test_the_f_rules_at_their_exact_thresholds() -> None:
+    """No cell allows FS or is in W, so only F decides: FS where one period of any command (ego up by u_max T = 2,
+    its way e + 1, the lead down by 3) stays in F, FB where the state is in F, and, known, where it may be."""
+    d = _point_data(0, F_EXACT)
+    on_the_dot = set()
+    for e in (0.0, 1.0, 2.5, 4.0, 7.0):
+        for lead in (0.0, 2.0, 4.0, 4.5, 10.0, 28.0, 33.0):
+            for g in np.arange(0.0, 60.0, 0.125):
+                g = float(g)
+                fs, fb, may = _lower(g - (e + 1.0), max(lead - 3.0, 0.0), e + 2.0), _lower(g, lead, e), \
+                    _upper(g, lead, e)
+                on_the_dot |= {name for name, b in (("fs", fs), ("fb", fb), ("may", may)) if b == 0.0}
+                want = DECIDE_FS if fs >= 0.0 else (DECIDE_FB if fb >= 0.0 else DECIDE_OUTSIDE)
+                assert decide(g, lead - e, e, False, d) == want, (g, lead, e)
+                if want == DECIDE_OUTSIDE and may >= 0.0:
+                    want = DECIDE_FB
+                assert decide(g, lead - e, e, True, d) == want, (g, lead, e, "known")
+    assert on_the_dot == {"fs", "fb", "may"}        # each rule is met with B == 0 exactly somewhere in the sweep
+
+
+def test_a_measurement_at_the_absurd_bound_is_refused() -> None:
+    """|x| < 1e12 exactly: -1e12 and below are no state, even where the estimate from above would admit one."""
+    d = _point_data(0, F_EXACT)
+    assert decide(10.0, 30.0, 3.0, True, d) == DECIDE_FB and decide(10.0, 30.0, 3.0, False, d) == DECIDE_OUTSIDE
+    # (lead 33: beyond the lattice, the estimate from above is +inf)
+    assert decide(math.nextafter(-1e12, 0.0), 30.0, 3.0, True, d) == DECIDE_FB
+    for mg in (-1e12, -1e12 - 0.5, -1e12 - 1.0):
+        assert decide(mg, 30.0, 3.0, True, d) == DECIDE_OUTSIDE, mg
+
+
+def test_the_box_clips_only_negative_speeds_and_tops() -> None:
+    # the ego's lower side 0.7 - 0.01 - 0.18 = 0.51 is kept (only a negative one is clipped to 0)
+    assert motion_box(30.0, -2.0, 0.7, -3.0, 1.5, -3.5, 3.5, 0.15, 0.06, 0.04, 0.025, 0.01)[4] == pytest.approx(0.51)
+    # the rel's top -0.5 + 0.025 + 6.5 * 0.15 = 0.5 > 0 raises the gap's top by 0.15 * 0.5
+    g_hi = motion_box(30.0, -0.5, 10.0, -3.0, 1.5, -3.5, 3.5, 0.15, 0.06, 0.04, 0.025, 0.01)[1]
+    assert g_hi == pytest.approx(30.04 + 0.15 * 0.5)
+
+
+# --------------------------------------------------------------------------- F's pieces at their edges
+def test_the_integral_is_the_area_under_the_response() -> None:
+    """Against a quadrature of G itself: pins the integral's constant part, which its derivative does not see."""
+    tau, umin, umax = 0.5, -3.0, 1.5
+    for w0 in (5.0, 1.5, 0.9, 0.3, -0.2, -1.0, -2.0, -4.0):
+        for s in (0.4, 2.5):
+            n = 4000
+            h = s / n
+            area = sum(ego_delta((k + 0.5) * h, w0, tau, umin, umax) for k in range(n)) * h     # midpoint rule
+            assert ego_delta_integral(s, w0, tau, umin, umax) == pytest.approx(area, rel=1e-6, abs=1e-9), (w0, s)
+
+
+def test_a_slow_lead_below_one_meter_per_second_still_moves() -> None:
+    assert lead_gain(0.5, 0.1, -2.0) == pytest.approx(0.05 - 0.01)
+    assert lead_gain(1.0, 0.2, -2.0) == pytest.approx(0.2 - 0.04)
+
+
+def test_the_envelope_starts_its_tail_only_below_e_tail_and_the_braking_limit() -> None:
+    from fs_ecu.model.fallback_bound import envelope
+    # from e_tail itself (the v = 0 command, unsaturated: 0.05 < 3 * 0.5): the tail at once
+    ts, _, _, tail = envelope(0.05, FM3, 100)
+    assert tail == 0.05 and len(ts) == 1
+    # a fallback commanding 0 from here (w = -e), e_tail 2: exactly -u_min tau = 1.5 is not yet the tail
+    fm = FM3._replace(e_tail=2.0, fb_w=-10.0)
+    ts, _, es, tail = envelope(1.5, fm, 100)
+    assert len(ts) == FM3.n_sub + 1 and tail == es[-1] < 1.5
+    # 3 m/s with e_tail 5: saturated braking (above 1.5): periods until the speed is under 1.5
+    ts, _, es, tail = envelope(3.0, fm._replace(e_tail=5.0), 100)
+    ends = es[::FM3.n_sub]
+    assert len(ts) > FM3.n_sub + 1 and tail == ends[-1] < 1.5 <= ends[-2]
+
+
+def _lookup_brute(gap: float, lead: float, ego: float, lat: Lattice, upper: bool) -> float:
+    """The doc's rounding read off the node coordinates: lower: lead down (below the lattice: its first column
+    if it starts at 0, else none), ego up (none beyond); upper: lead up (none beyond: +inf), ego down."""
+    leads = [lat.L0 + i * lat.step for i in range(lat.n_lead)]
+    egos = [lat.e0 + j * lat.step for j in range(lat.n_ego)]
+    if upper:
+        if lead > leads[-1]:
+            return INF
+        i = next(i for i, x in enumerate(leads) if x >= lead)
+        j = max([j for j, y in enumerate(egos) if y <= ego] or [0])
+        v = lat.m[i * lat.n_ego + j]
+        return INF if v == -INF else gap + v
+    if lead < leads[0] and lat.L0 > 0.0:
+        return -INF
+    if ego > egos[-1]:
+        return -INF
+    i = max([i for i, x in enumerate(leads) if x <= lead] or [0])
+    j = next(j for j, y in enumerate(egos) if y >= ego)
+    return gap + lat.m[i * lat.n_ego + j]
+
+
+@pytest.mark.parametrize("L0,e0", [(0.0, 0.0), (1.0, 0.5)])
+def test_the_f_lookup_is_the_node_rounding_on_a_coarse_lattice(L0: float, e0: float) -> None:
+    """Step 2, 4 x 5 nodes: every node, every half step between, and beyond each end, both roundings."""
+    nl, ne, step = 4, 5, 2.0
+    lat = Lattice([0.25 * i - 1.5 * j - 0.125 * i * j for i in range(nl) for j in range(ne)], nl, ne, L0, e0, step)
+    leads = [L0 + 0.5 * k for k in range(-4, 2 * (nl - 1) * 2 + 5)]
+    egos = [e0 + 0.5 * k for k in range(-4, 2 * (ne - 1) * 2 + 5)]
+    for lead in leads:
+        for ego in egos:
+            for upper in (False, True):
+                assert lookup(3.0, lead, ego, lat, upper) == _lookup_brute(3.0, lead, ego, lat, upper), \
+                    (lead, ego, upper)
