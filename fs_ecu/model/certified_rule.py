@@ -179,9 +179,9 @@ def decide(mg: float, mr: float, me: float, known: bool, d: DecisionData) -> int
     L_next = L_lo + dmin * T
     if lookup(g_lo - (e_hi + 0.5 * umax * T) * T, L_next if L_next > 0.0 else 0.0, e_hi + umax * T, f, False) >= 0.0:
         return DECIDE_FS
-    touches = g_lo <= g_top and g_hi >= ga[0] and r_lo <= r_top and r_hi >= ra[0] and e_lo <= e_top and e_hi >= ea[0]
-    n_cells = (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1) if touches else 0
-    not_w = box_count(s_w, s0, s1, i0, i1, j0, j1, k0, k1) if touches else 0
+    # a box beyond an edge of the grid has an empty range on that axis (cell_range: i1 = i0 - 1): no cell, none bad
+    n_cells = (i1 - i0 + 1) * (j1 - j0 + 1) * (k1 - k0 + 1)
+    not_w = box_count(s_w, s0, s1, i0, i1, j0, j1, k0, k1)
     if inside and not_w == 0:
         return DECIDE_FB
     if lookup(g_lo, L_lo, e_hi, f, False) >= 0.0:
