@@ -569,13 +569,18 @@ def _probes(a: np.ndarray) -> list[float]:
 @pytest.mark.parametrize("a", [np.array([0.0, 0.3, 0.4, 2.0, 2.1, 7.0, 7.5]),      # dense at the start
                                np.array([-3.0, 5.0, 5.5, 6.0, 6.5, 6.75, 7.0]),    # dense at the end
                                np.array([1.0, 2.0]),                                # one cell
-                               np.linspace(-2.0, 3.0, 11), np.array([0.0, 4.0, 4.1, 9.0, 9.05, 9.1, 20.0])],
-                         ids=["dense-start", "dense-end", "one-cell", "uniform", "clustered"])
+                               np.linspace(-2.0, 3.0, 11), np.array([0.0, 4.0, 4.1, 9.0, 9.05, 9.1, 20.0]),
+                               # uniform, but the guess just past the top rounds one cell short (q < n - 1)
+                               np.array([-20.0, 0.3]), np.linspace(-20.0, 6.0, 16)],
+                         ids=["dense-start", "dense-end", "one-cell", "uniform", "clustered", "short-guess",
+                              "short-guess-16"])
 def test_the_cell_range_is_the_brute_forces_for_every_pair_of_ends(a: np.ndarray) -> None:
     """Every (lo, hi) from the nodes, their neighbours, the midpoints and beyond both ends, on axes where the
     index guess by the mean spacing is off in both directions."""
     inv = (a.size - 1) / (a[-1] - a[0])
     pts, probes = [float(x) for x in a], _probes(a)
+    if a[0] == -20.0:
+        assert (math.nextafter(pts[-1], INF) - pts[0]) * inv < a.size - 1      # the case this axis is here for
     for ia, lo in enumerate(probes):
         for hi in probes[ia:]:
             assert cell_range(pts, lo, hi, inv) == _cells_brute(a, lo, hi), (lo, hi)
