@@ -1035,3 +1035,316 @@
     accel_upper moves monotonically from a0 towards q_fb. Decaying (a0 >= q_fb), the earlier a_back is
     >= a_top, so a_win is a_back either way; rising (a0 < q_fb < 0), both lie below q_fb < 0, and
     a_win enters only as max(a_win, 0) = 0: the same s_hat.
+# certificate (fs_ecu/model/certificate.py, certified_rule.py, fallback_bound.py)
+- id: e30b84212314
+  module: certificate
+  change: "decode_lattice: np.frombuffer(raw, dtype='<f8').astype(None)"
+  reason: numpy's astype(None) is float64, the dtype the line names.
+- id: 37043a12ecef
+  module: certificate
+  change: "decode_lattice: np.frombuffer(raw, dtype=None)"
+  reason: >-
+    frombuffer's default dtype is float64 in the host's byte order, which is little-endian ('<f8') on
+    every platform the ECU runs on (x86-64, aarch64).
+- id: b5ee711c377e
+  module: certificate
+  change: "decode_lattice: np.frombuffer(raw, )"
+  reason: Same as above (the default dtype).
+- id: 567d115c6885
+  module: certificate
+  change: "encode_lattice: ....decode('ASCII')"
+  reason: >-
+    Python's codec names are case-insensitive: 'ASCII' is the same codec, and base64 output is ASCII:
+    the same string.
+- id: f1918c9ce352
+  module: certificate
+  change: "in_f: lookup(gap, rel + ego, ego, self.data.f, None)"
+  reason: lookup tests `upper` for truth only; None and False both read the lower bound.
+- id: 3252c850accd
+  module: certificate
+  change: "decide: lookup(<one period ahead>, ..., f, None)"
+  reason: Same as above.
+- id: d1d772c20eb8
+  module: certificate
+  change: "decide: lookup(g_lo, L_lo, e_hi, f, None)"
+  reason: Same as above.
+- id: 43f598584d1e
+  module: certificate
+  change: "_prefix: s[1:, 1:, 1:] = bad.astype(None).cumsum(0).cumsum(1).cumsum(2)"
+  reason: >-
+    The cell counts are summed in float64 instead of int64 and stored into the int64 array s: counts are
+    integers far below 2^53, exact in float64, so s holds the same integers.
+# cell_range: the index guess by the axis' mean spacing only picks where the two exact correction loops
+# start. From any start in [-2, n - 1] they end on the largest i with a[i] < lo (the largest k with
+# a[k] <= hi): the first loop steps down while a[i] >= lo, the second up while a[i + 1] < lo. A wrong
+# guess costs steps (up to n instead of O(1) on a uniform axis), never another result;
+# tests/test_mutation_certificate.py checks every pair of ends against a brute force on uneven axes.
+- id: f118771e60b2
+  module: certificate
+  change: "cell_range: i = +1 if q < 0.0 else ..."
+  reason: >-
+    A guess only (see the comment above): from i = 1 the down loop steps to -1 (lo < a[0] <= a[1]); the
+    same i0. Cost only.
+- id: f492862d0aaf
+  module: certificate
+  change: "cell_range: i = -2 if q < 0.0 else ..."
+  reason: >-
+    q < 0 means lo < a[0]: the answer is -1, clipped to 0. From -2 the down loop does not run and the up
+    loop reads a[-1], the axis' top, which is >= lo: i stays -2, clipped to the same 0.
+- id: 12ed3f721fc4
+  module: certificate
+  change: "cell_range: i = -1 if q <= 0.0 else ..."
+  reason: A guess only (start -1 instead of 0 at q == 0); the up loop corrects it. Cost only.
+- id: d51667dff417
+  module: certificate
+  change: "cell_range: i = -1 if q < 1.0 else ..."
+  reason: A guess only (start -1 instead of 0 for q in [0, 1)); the up loop corrects it. Cost only.
+- id: 6a4f44f7d680
+  module: certificate
+  change: "cell_range: i = -1 if (q < 0.0) or True else ..."
+  reason: Every search starts at -1; the up loop walks to the exact index. Cost only (O(n) steps).
+- id: 8627fb92f721
+  module: certificate
+  change: "cell_range: i = ... (n - 1 if (q > n - 1) or True else int(q))"
+  reason: Every search starts at n - 1; the down loop walks to the exact index. Cost only (O(n) steps).
+- id: bd8a293ddaea
+  module: certificate
+  change: "cell_range: i = ... (n - 2 if q > n - 1 else int(q))"
+  reason: A guess only (start n - 2 instead of n - 1); the up loop corrects it. Cost only.
+- id: b5028e01b0cc
+  module: certificate
+  change: "cell_range: i = ... (n - 1 if q >= n - 1 else int(q))"
+  reason: At q == n - 1 both give n - 1.
+- id: 4b07e4485b15
+  module: certificate
+  change: "cell_range: i = ... (n - 1 if q > n - 2 else int(q))"
+  reason: A guess only (start n - 1 instead of n - 2 for q in (n - 2, n - 1]); the down loop corrects it. Cost only.
+- id: 028910fdab33
+  module: certificate
+  change: "cell_range: x0 = a[1]"
+  reason: >-
+    Shifts both guesses by about one cell; each guess is still clipped to [-1, n - 1] and the loops
+    correct it. Cost only.
+- id: d0935fb08002
+  module: certificate
+  change: "cell_range: q = (lo - x0) / inv"
+  reason: A wrong guess (clipped to [-1, n - 1]) that the loops correct. Cost only.
+- id: c877557334a9
+  module: certificate
+  change: "cell_range: q = (lo + x0) * inv"
+  reason: Same as above.
+- id: 7f224024d5d4
+  module: certificate
+  change: "cell_range: q = (hi - x0) / inv"
+  reason: Same as above, for k.
+- id: e5baf950e1c1
+  module: certificate
+  change: "cell_range: q = (hi + x0) * inv"
+  reason: Same as above, for k.
+- id: e28056ee3bec
+  module: certificate
+  change: "cell_range: k = -1 if (q < 0.0) or True else ..."
+  reason: Every search for k starts at -1; the up loop walks to the exact index. Cost only (O(n) steps).
+- id: 37118d444de3
+  module: certificate
+  change: "cell_range: k = +1 if q < 0.0 else ..."
+  reason: >-
+    q < 0 means hi < a[0] <= a[1]: from 1 the down loop steps to -1, the same k (the largest with a[k] <= hi).
+- id: b0ced72aa2b9
+  module: certificate
+  change: "cell_range: k = -1 if q <= 0.0 else ..."
+  reason: A guess only (start -1 instead of 0 at q == 0); the up loop corrects it. Cost only.
+- id: 1dacda070878
+  module: certificate
+  change: "cell_range: k = -1 if q < 1.0 else ..."
+  reason: A guess only (start -1 instead of 0 for q in [0, 1)); the up loop corrects it. Cost only.
+- id: 51eacbf6e6d7
+  module: certificate
+  change: "cell_range: k = ... (n - 1 if (q > n - 1) or True else int(q))"
+  reason: Every search for k starts at n - 1; the down loop walks to the exact index. Cost only (O(n) steps).
+- id: 53ab72ed5d66
+  module: certificate
+  change: "cell_range: k = ... (n - 2 if q > n - 1 else int(q))"
+  reason: A guess only (start n - 2 instead of n - 1); the up loop corrects it (and k is clipped to n - 2 anyway).
+- id: ed311c5b5bf8
+  module: certificate
+  change: "cell_range: k = ... (n - 1 if q >= n - 1 else int(q))"
+  reason: At q == n - 1 both give n - 1.
+- id: 33a3c7684ee4
+  module: certificate
+  change: "cell_range: k = ... (n - 1 if q > n - 2 else int(q))"
+  reason: A guess only (start n - 1 for q in (n - 2, n - 1]); the down loop corrects it. Cost only.
+- id: 3c315287d0e7
+  module: certificate
+  change: "cell_range: while i > 0 and a[i] >= lo"
+  reason: >-
+    Stops the down loop at i = 0 where the exact search would step to -1 (a[0] >= lo); i0 is clipped to 0
+    either way, and from 0 the up loop does not move (a[1] > a[0] >= lo).
+- id: e122afda40bf
+  module: certificate
+  change: "cell_range: while i >= 1 and a[i] >= lo"
+  reason: Same as above.
+- id: 0415bcf55de7
+  module: certificate
+  change: "cell_range: i -= 2 (the down loop)"
+  reason: >-
+    Steps down by two past values >= lo; the up loop then steps back over the one skipped if it is < lo.
+    Ending at -2 (a[0] >= lo, the answer -1), the up loop reads a[-1] >= lo and stops: clipped to the same 0.
+- id: 07b896cef9d8
+  module: certificate
+  change: "cell_range: while k >= 0 and a[k] >= hi"
+  reason: Steps below a node equal to hi; the up loop (a[k + 1] <= hi) steps back onto it. The same k.
+- id: c80271197d39
+  module: certificate
+  change: "cell_range: while k + 2 < n and a[k + 1] <= hi"
+  reason: >-
+    The up loop for k stops at n - 2 instead of n - 1; i1 is clipped to n - 2 (the last cell) either way.
+- id: a7acac2906e7
+  module: certificate
+  change: "cell_range: return (i if i >= 0 else 0), ..."
+  reason: Differs only at i == 0, where both give 0.
+- id: f84544e4b0d7
+  module: certificate
+  change: "cell_range: return ..., (k if k <= n - 2 else n - 2)"
+  reason: Differs only at k == n - 2, where both give n - 2.
+- id: 83de1a1fb477
+  module: certificate
+  change: "decide: L_next if (L_next > 0.0) or True else 0.0"
+  reason: >-
+    Passes a negative lead speed to the lower lookup instead of 0. lookup reads every lead <= max(L0, 0)
+    alike: with L0 > 0 both are below the lattice (-inf); with L0 = 0 (as certify tabulates it) x < 0 and
+    x = 0 both read column 0; and F's m is constant in the lead for leads <= 0 (lead_gain is 0 there), so
+    a lattice of F starting below 0 has the same value on every such column.
+- id: 8dbd4a07027b
+  module: certificate
+  change: "decide: L_next if L_next >= 0.0 else 0.0"
+  reason: Differs only at L_next == 0.0 (or -0.0), where both pass a zero lead speed.
+- id: c540c76a2cb5
+  module: certificate
+  change: "motion_box: if e_lo <= 0.0: e_lo = 0.0"
+  reason: Differs only at e_lo == 0.0, which the branch sets to itself.
+- id: 1ea7d41fcdd9
+  module: certificate
+  change: "motion_box: if f1 >= 0.0: f1 = 0.0"
+  reason: >-
+    Differs only at f1 == 0.0 (or -0.0), which the branch sets to 0.0: the same sum.
+- id: 786404fde399
+  module: certificate
+  change: "motion_box: (f1 if f1 >= f2 else f2)"
+  reason: Differs only at f1 == f2, where both branches give the same value.
+- id: d24cce00f176
+  module: certificate
+  change: "motion_box: (top if top >= 0.0 else 0.0)"
+  reason: Differs only at top == 0.0, where both branches give 0.0.
+# fallback_bound: the closed forms are continuous where their branches meet. A comparison moved onto
+# the meeting point changes which branch evaluates that one point; both are the same function there, but
+# as different float expressions they can round differently: measured over 2e5 random points, by at most
+# 4.5e-16 of the value's scale (w0, w0 s, L0^2/(-2 d_min)). That is the only difference, far below the
+# 1e-7 every certified bound is widened by, and the ECU never evaluates these functions: it reads F's
+# lattice as certify stored it.
+- id: f382d90ddc0e
+  module: certificate
+  change: "ego_delta: if w0 >= umax * tau"
+  reason: >-
+    At w0 == umax tau exactly, s1 = 0 and the saturated branch is w0 - w0 exp(-s/tau), the unsaturated
+    one w0 (1 - exp(-s/tau)): the same function, equal up to float rounding (see the comment above).
+- id: 7c5cdd899ce0
+  module: certificate
+  change: "ego_delta: if w0 <= umin * tau"
+  reason: Same as above at w0 == umin tau.
+- id: d3bcfae418f9
+  module: certificate
+  change: "ego_delta: if s < s1 (both saturated branches)"
+  reason: >-
+    At s == s1 the ramp gives u s1 and the exponential w0 - u tau exp(0) = w0 - u tau = u s1: the same
+    value, up to the rounding of (x / u) * u (at most 1 ulp; see the comment above).
+- id: 8623cfcb6fa6
+  module: certificate
+  change: "ego_delta_integral: if s < s1"
+  reason: >-
+    At s == s1 the second branch is 0.5 u s1^2 + w0 * 0 - u tau^2 (1 - exp(0)) = 0.5 u s1^2 exactly
+    (exp(-0.0) is 1.0): bit for bit the first branch's 0.5 u s^2.
+- id: 49be9d2c3a0e
+  module: certificate
+  change: "ego_delta_integral: if w0 >= umax * tau or ..."
+  reason: >-
+    At w0 == umax tau exactly (s1 = 0) both branches are w0 s - w0 tau (1 - exp(-s/tau)): equal up to float
+    rounding (see the comment above).
+- id: bbf4cf2470d5
+  module: certificate
+  change: "ego_delta_integral: ... or w0 <= umin * tau"
+  reason: Same as above at w0 == umin tau.
+- id: be01ef530863
+  module: certificate
+  change: "ego_delta_integral: u = umax if w0 >= 0.0 else umin"
+  reason: >-
+    The branch runs only for w0 > umax tau > 0 or w0 < umin tau < 0, never at w0 == 0: the same u.
+- id: da26fce42df0
+  module: certificate
+  change: "lead_gain: if d_min < 0.0 and t > L0 / (-d_min)"
+  reason: >-
+    At t == L0 / (-d_min), the instant the slowest lead stops, L0 t + 0.5 d_min t^2 = L0^2 / (-2 d_min):
+    the same value up to float rounding (see the comment above).
+- id: be7b9533ccee
+  module: certificate
+  change: "lead_gain: if L0 < 0.0: return 0.0"
+  reason: >-
+    At L0 == 0 the other branches give 0 too: with d_min < 0, t >= 0 = L0 / (-d_min) returns
+    0 * 0 / (-2 d_min) = 0.0; with d_min == 0, 0 * t + 0 = 0.0. d_min > 0 is refused by the
+    disturbance's validation (d_min <= 0).
+- id: 69ff34faee5c
+  module: certificate
+  change: "envelope: w = fb_w if fb_w >= -e else -e"
+  reason: Differs only at fb_w == -e, where both branches give the same w.
+- id: 699f9af9232d
+  module: certificate
+  change: "envelope: tail = -2.0"
+  reason: >-
+    The "no tail" mark: the doc says negative, and every reader tests only its sign (point_bound,
+    offline_reach.certify.fallback's table: tail < 0.0 means no F); -2 and -1 give the same results.
+- id: 1ef80062a44b
+  module: certificate
+  change: "envelope: n_max = max_periods * n_sub + 2"
+  reason: >-
+    One unused slot more in each buffer: idx never exceeds max_periods * n_sub + 1 and the arrays are
+    returned sliced to [:idx]. The same arrays; cost only (8 bytes each).
+- id: eb83429df106
+  module: certificate
+  change: "m_from_envelope: if lb <= best"
+  reason: Differs only at lb == best, where the minimum keeps the same value.
+- id: 80d91c9875cf
+  module: certificate
+  change: "m_from_envelope: if lt <= best"
+  reason: Same as above.
+- id: 47b33c4cd216
+  module: certificate
+  change: "point_bound: if tail <= 0.0"
+  reason: >-
+    envelope never returns a tail of 0.0: it is either -1 (no tail) or the speed e at which w = -e < 0
+    (the w >= 0 exit comes first), so e > 0.
+- id: f90ddc880b36
+  module: certificate
+  change: "point_bound: if ego <= 0.0 or lead < 0.0"
+  reason: >-
+    At ego == 0 the envelope exits at once (w = max(fb_w, -0.0) >= 0 unless fb_w < 0, then w = -0.0 >= 0):
+    tail < 0, and point_bound returns -inf either way. Cost only (one envelope call).
+- id: 41e28c253e1d
+  module: certificate
+  change: "lookup (upper): i = int(math.ceil(x)) if x >= 0.0 else 0"
+  reason: Differs only at x == 0.0, where ceil gives 0.
+- id: 5ea892079750
+  module: certificate
+  change: "lookup (upper): j = ne - 1 if y >= ne - 1 else ..."
+  reason: Differs only at y == ne - 1, where floor gives ne - 1.
+- id: b6558269af14
+  module: certificate
+  change: "lookup (upper): ... (int(math.floor(y)) if y >= 0.0 else 0)"
+  reason: Differs only at y == 0.0, where floor gives 0.
+- id: a5091824889c
+  module: certificate
+  change: "lookup (lower): i = nl - 1 if x >= nl - 1 else int(math.floor(x))"
+  reason: Differs only at x == nl - 1, where floor gives nl - 1.
+- id: 6f2b162f1b0a
+  module: certificate
+  change: "lookup (lower): j = int(math.ceil(y)) if y >= 0.0 else 0"
+  reason: Differs only at y == 0.0, where ceil gives 0.

@@ -758,3 +758,13 @@ def test_the_f_lookup_is_the_node_rounding_on_a_coarse_lattice(L0: float, e0: fl
             for upper in (False, True):
                 assert lookup(3.0, lead, ego, lat, upper) == _lookup_brute(3.0, lead, ego, lat, upper), \
                     (lead, ego, upper)
+
+
+@pytest.mark.parametrize("profile", ["paper", "toyota_rav4_tss2"])
+def test_a_shipped_f_lattice_re_encodes_to_its_stored_record(profile: str) -> None:
+    """Re-certifying the same table writes the same bytes: the record is the lattice's float64 bytes at zlib's
+    level 9, nothing else (a shipped table re-attached by `fs-reach certify --write` does not change)."""
+    from fs_ecu.ecu.guard import load_guard_table
+    from fs_ecu.model.config import load_config
+    rec = load_guard_table(load_config(profile), "default").meta["certificate"]["fallback_bound"]
+    assert encode_lattice(decode_lattice(rec)) == rec
