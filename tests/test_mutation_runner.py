@@ -70,3 +70,18 @@ def test_changed_lines_come_from_git_diff(tmp_path: Path) -> None:
     git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "x")
     f.write_text("a = 1\nb = 20\nc = 3\nd = 4\n")
     assert run.changed_lines("HEAD", [Path("m.py")], root=tmp_path) == {"m.py": {2, 4}}
+
+
+def test_a_run_of_some_modules_replaces_only_their_rows_in_the_docs_table() -> None:
+    from benchmarks.mutation.modules import by_name
+    from benchmarks.mutation.run import ModuleResult, format_table, merged_table
+
+    crc, guard = by_name(["crc", "guard"])
+    old = format_table([ModuleResult(crc, [{"status": "killed"}] * 4 + [{"status": "survived"}]),
+                        ModuleResult(guard, [{"status": "killed"}] * 9 + [{"status": "survived", "equivalent": "x"}])])
+    new = merged_table([ModuleResult(guard, [{"status": "killed"}] * 3 + [{"status": "survived"}])], old)
+    rows = {ln.split()[0]: ln.split() for ln in new.splitlines()[2:]}
+    assert list(rows) == ["crc", "guard", "all"]                         # the modules' order, then the sum
+    assert rows["crc"][1:5] == ["5", "4", "0", "1"] and rows["crc"][5] == "80.0"   # kept from the old table
+    assert rows["guard"][1:5] == ["4", "3", "0", "1"] and rows["guard"][5] == "75.0"
+    assert rows["all"][1:5] == ["9", "7", "0", "2"] and rows["all"][5] == "77.8"

@@ -4,6 +4,7 @@
     python -m benchmarks.mutation --modules crc codec     # some modules
     python -m benchmarks.mutation --changed origin/main   # CI: only mutants on lines changed since that commit
     python -m benchmarks.mutation --write-docs            # also update the block in docs/reliability.md
+    python -m benchmarks.mutation --modules guard --write-docs   # replace only that module's row there
 
 Each module is mutated by mutmut against its own test files (modules.py), in its own mutants
 folder under --out (default ./bench_out/mutation; mutmut keeps results there, so a rerun only
@@ -208,6 +209,47 @@ def format_survivors(results: Sequence[ModuleResult]) -> str:
     return "\n".join(out) if out else "(none)"
 
 
+def merged_table(results: Sequence[ModuleResult], old_block: str) -> str:
+    """The docs' table with the rows of `results` replaced and every other module's row kept from
+    `old_block` (its last run), the "all" row summed again over the rows: a run of some modules
+    updates theirs without a full run of the rest."""
+    fresh = {r.module.name: r for r in results}
+    counts: list[tuple[str, int, int, int, int, float]] = []   # name, mutants, killed, equivalent, survived, target
+    for line in old_block.splitlines():
+        cells = line.split()
+        name = cells[0] if cells else ""
+        if name in fresh or name not in {m.name for m in MODULES}:
+            continue
+        counts.append((name, int(cells[1]), int(cells[2]), int(cells[3]), int(cells[4]),
+                       float(cells[-2]) / 100.0))
+    for r in results:
+        counts.append((r.module.name, len(r.mutants), r.killed, len(r.mutants) - len(r.counted), len(r.survivors),
+                       r.module.target))
+    order = {m.name: i for i, m in enumerate(MODULES)}
+    counts.sort(key=lambda c: order[c[0]])
+    head = ("module", "mutants", "killed", "equivalent", "survived", "kill rate", "target")
+    body = []
+    for name, n, k, e, sv, target in counts:
+        body.append((name, str(n), str(k), str(e), str(sv), f"{100 * k / (n - e):.1f} %" if n > e else "-",
+                     f"{100 * target:.0f} %"))
+    n_all, k_all, e_all, s_all = (sum(c[q] for c in counts) for q in (1, 2, 3, 4))
+    body.append(("all", str(n_all), str(k_all), str(e_all), str(s_all),
+                 f"{100 * k_all / (n_all - e_all):.1f} %" if n_all > e_all else "-", "90 %"))
+    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)), "  ".join("-" * w for w in widths)]
+    lines += ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(b, widths)))
+              for b in body]
+    return "\n".join(lines)
+
+
+def docs_block() -> str:
+    """The table now between the markers of docs/reliability.md ('' if none)."""
+    text = DOCS.read_text(encoding="utf-8")
+    if BEGIN not in text or END not in text:
+        return ""
+    return text[text.index(BEGIN) + len(BEGIN):text.index(END)]
+
+
 def write_docs(table: str) -> None:
     text = DOCS.read_text(encoding="utf-8")
     block = f"{BEGIN}\n```text\n{table}\n```\n{END}"
@@ -268,7 +310,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         [{"module": r.module.name, "rate": r.rate, "target": r.module.target, "mutants": r.mutants} for r in results],
         indent=1), encoding="utf-8")
     if a.write_docs and not a.changed:
-        write_docs(table)
+        # a run of some modules replaces their rows; the others keep their last full run's
+        write_docs(table if len(results) == len(MODULES) else merged_table(results, docs_block()))
     print(f"wrote {out / 'mutation_latest.txt'}, {out / 'mutation.json'}")
     if a.changed:
         return 1 if any(r.survivors for r in results) else 0
