@@ -59,9 +59,8 @@ class ToyotaRav4Tss2Interface(VehicleInterface):
                               f"ACC_CONTROL goes every 30 ms on this car (33.3 Hz), got {config.ecu.cmd_rate_hz:g} Hz")
         try:
             self.accel = ToyotaAccel(AccelLimits(config.vehicle.u_min, config.vehicle.u_max))
-        except ValueError as exc:   # name the bound that is out (u_min first: both may be)
-            v = config.vehicle
-            key = "vehicle.u_min" if not PANDA_ACCEL_MIN <= v.u_min < 0 else "vehicle.u_max"
+        except ValueError as exc:   # name the bound that is out (u_min first; the profile has u_min < 0)
+            key = "vehicle.u_min" if config.vehicle.u_min < PANDA_ACCEL_MIN else "vehicle.u_max"
             raise ConfigError(config.source, key, str(exc)) from None
         self.rx = ToyotaReceiver(config)
         db = self.rx.db
