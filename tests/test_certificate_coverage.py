@@ -130,3 +130,36 @@ def test_the_status_frame_carries_it(paper) -> None:
         out = core.step(t)
         t += 0.02
     assert int(out.status["FAULT"]) & OC
+
+
+def test_the_declared_car_is_one_more_actuator_mismatch() -> None:
+    """The car's actuator, where the ECU is told it apart from the profile (the HIL's car), must lie
+    inside the certified interval; a certificate without an actuator record covers the instant car."""
+    from fs_ecu.model.actuator import ActuatorParams
+
+    lagged, lag_table = _setup("paper_lag")
+    paper, flat_table = _setup("paper")
+    lag_cert, flat_cert = lag_table.certificate(), flat_table.certificate()
+    (m,) = assumption_mismatches(lag_cert, lagged, ActuatorParams(0.8, 0.8, 0.05))
+    assert (m.key, m.running, m.certified) == ("actuator", 0.8, 0.6)
+    assert m.text == ("actuator: the car in the loop (tau_a in [0.8, 0.8] s, dead time <= 0.05 s) is not inside "
+                      "the certified tau_a in [0.2, 0.6] s, dead time <= 0.1 s")
+    assert assumption_mismatches(lag_cert, lagged, ActuatorParams(0.2, 0.2, 0.1)) == []   # at the interval's ends
+    assert assumption_mismatches(lag_cert, lagged, ActuatorParams(0.6, 0.6, 0.0)) == []
+    (m,) = assumption_mismatches(lag_cert, lagged, ActuatorParams(0.1, 0.1, 0.0))        # quicker than certified
+    assert (m.key, m.running, m.certified) == ("actuator", 0.1, 0.6)
+    assert assumption_mismatches(lag_cert, lagged, None) == []
+    # a certificate without an actuator record certifies the instant car only
+    assert assumption_mismatches(flat_cert, paper, ActuatorParams()) == []
+    (m,) = assumption_mismatches(flat_cert, paper, ActuatorParams(0.3, 0.3, 0.0))
+    assert (m.key, m.running, m.certified) == ("actuator", 0.3, 0.0)
+    assert m.text == ("actuator: the car in the loop (tau_a in [0.3, 0.3] s, dead time <= 0 s) is not inside the "
+                      "certified tau_a in [0, 0] s, dead time <= 0 s")
+    # a profile outside the certificate already says it: one actuator mismatch, the profile's
+    wide = replace(lagged, vehicle=replace(lagged.vehicle, actuator=ActuatorParams(0.2, 0.9, 0.1)))
+    (m,) = assumption_mismatches(lag_cert, wide, ActuatorParams(1.0, 1.0, 0.0))
+    assert m.text.startswith("actuator: running tau_a in [0.2, 0.9] s") and m.running == 0.9
+    # and the guard keeps why, the car's values in its note
+    guard = Guard(lagged, lag_table, car_actuator=ActuatorParams(1.0, 1.0, 0.1))
+    assert guard.certificate is None and guard.certificate_use == "set aside"
+    assert "the car in the loop (tau_a in [1, 1] s" in set_aside_note(list(guard.certificate_mismatches))

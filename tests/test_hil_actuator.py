@@ -103,24 +103,3 @@ def test_a_car_outside_the_interval_makes_every_status_outside_certified() -> No
         assert fault.size and np.all(fault.astype(int) & 0x400)
         assert res.trace["engaged"].any()                         # the HJ rule still drives
 
-
-def test_the_declared_car_is_one_more_actuator_mismatch() -> None:
-    from fs_ecu.model.actuator import ActuatorParams
-    from fs_ecu.model.certificate import assumption_mismatches
-
-    lag_cert = resolve_ecu("paper_lag").table.certificate()
-    flat_cert = resolve_ecu("paper").table.certificate()
-    lagged, paper = load_config("paper_lag"), load_config("paper")
-    car = ActuatorParams(0.8, 0.8, 0.05)
-    (m,) = assumption_mismatches(lag_cert, lagged, car)
-    assert (m.key, m.running, m.certified) == ("actuator", 0.8, 0.6)
-    assert "tau_a in [0.8, 0.8] s, dead time <= 0.05 s" in m.text and "tau_a in [0.2, 0.6] s" in m.text
-    assert assumption_mismatches(lag_cert, lagged, ActuatorParams(0.2, 0.2, 0.1)) == []   # at the interval's ends
-    assert assumption_mismatches(lag_cert, lagged, ActuatorParams(0.6, 0.6, 0.0)) == []
-    (m,) = assumption_mismatches(lag_cert, lagged, ActuatorParams(0.1, 0.1, 0.0))        # quicker than certified
-    assert m.key == "actuator" and m.running == 0.1
-    # a certificate without an actuator record certifies the instant car only
-    assert assumption_mismatches(flat_cert, paper, ActuatorParams()) == []
-    (m,) = assumption_mismatches(flat_cert, paper, ActuatorParams(0.3, 0.3, 0.0))
-    assert (m.key, m.running, m.certified) == ("actuator", 0.3, 0.0) and "tau_a in [0, 0] s" in m.text
-    assert assumption_mismatches(flat_cert, paper, None) == []
