@@ -1,6 +1,8 @@
 """HIL replay speed: simulated seconds per wall second, lockstep, the real EcuNode on the virtual bus.
 
     python benchmarks/bench_hil.py [--drive PATH|NAME] [--rates 20,50] [--profile paper]
+    python benchmarks/bench_hil.py --profile paper_lag --lag 0.4 --dead-time 0.1 --rates 20
+                                   # the 4-D certificate in use (the car inside its interval)
 
 Default drive: the 28-minute 2020-07-08 drive from ../shared/data (the
 target: at most 60 s wall per replay); without ../shared the built-in
@@ -32,7 +34,10 @@ def main() -> int:
     ap.add_argument("--drive", default=str(REAL) if REAL.is_file() else "demo")
     ap.add_argument("--rates", default="20,50", help="CRUISE_CMD rates in Hz, comma-separated")
     ap.add_argument("--profile", default="paper")
+    ap.add_argument("--lag", type=float, default=None, help="the car's actuator lag (s; default: the vehicle's)")
+    ap.add_argument("--dead-time", type=float, default=0.0, help="the car's dead time (s)")
     args = ap.parse_args()
+    options = ReplayOptions(lag_s=args.lag, dead_time_s=args.dead_time)
     drive = load_drive(args.drive)
     t0 = time.perf_counter()
     lead = LeadTrajectory(drive)
@@ -43,7 +48,7 @@ def main() -> int:
     for rate in (float(r) for r in args.rates.split(",")):
         setup = resolve_ecu(args.profile, cmd_rate_hz=rate)
         c0 = time.process_time()
-        res = run_replay(drive, setup, ReplayOptions(), lead=lead)
+        res = run_replay(drive, setup, options, lead=lead)
         cpu = time.process_time() - c0
         frames = res.frames["sent"]
         assert res.frames["lost"] == 0, res.frames

@@ -110,10 +110,11 @@ class ReplayOptions:
             return None
         return (0.0 if lag is None else float(lag), float(self.dead_time_s))
 
-    def car_actuator(self) -> ActuatorParams | None:
-        """The simulated car's actuator as the ECU's guard is told it (None: the instant car)."""
+    def car_actuator(self) -> ActuatorParams:
+        """The simulated car's actuator as the ECU's guard is told it (no actuator: the instant car,
+        which a certificate behind a lag in [tau_lo > 0, ...] does not cover either)."""
         act = self.plant_actuator()
-        return None if act is None else ActuatorParams(act[0], act[0], act[1], where="--lag/--dead-time")
+        return ActuatorParams() if act is None else ActuatorParams(act[0], act[0], act[1], where="--lag/--dead-time")
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.dt) and 0.0005 <= self.dt <= 0.1):
