@@ -30,10 +30,26 @@ from offline_reach.certify.flow import P_DMAX, P_DMIN
 from offline_reach.certify.lag_sim import lag_pairs, lag_setup, states_in_cells
 from offline_reach.certify.lagged import LagCertifyResult
 from offline_reach.certify.sim import certificate_of, guarded_vs_alone, loop_of, runs_from_i
-from fs_ecu.model.lag_fallback_bound import lag_lookup
 
 __all__ = ["states_in_f", "check_runs_from_i", "compare_with_fs_alone", "lag_states_in_f",
            "compare_lagged_with_fs_alone"]
+
+
+def _sample_outside_w(n: int, draw: Callable[[int], np.ndarray], keep: Callable[[np.ndarray], np.ndarray],
+                      width: int, max_tries: int) -> np.ndarray:
+    """n rows of `draw(m)` (m candidates a try) whose lead does not reverse (rel + ego >= 0) and that
+    `keep` accepts; fewer if `max_tries` draws do not find them."""
+    out: list[np.ndarray] = []
+    have = 0
+    for _ in range(max_tries):
+        z = draw(20 * n)
+        z = z[z[:, 1] + z[:, 2] >= 0.0]                         # the lead does not reverse
+        ok = keep(z)
+        out.append(z[ok])
+        have += int(ok.sum())
+        if have >= n:
+            break
+    return np.concatenate(out)[:n] if out else np.empty((0, width))
 
 
 def states_in_f(res: CertifyResult, n: int, rng: np.random.Generator, max_tries: int = 200) -> np.ndarray:
@@ -41,19 +57,14 @@ def states_in_f(res: CertifyResult, n: int, rng: np.random.Generator, max_tries:
     g_hi = 1.5 * float(res.gap[-1])
     r_lo, r_hi = float(res.rel_speed[0]) - 15.0, float(res.rel_speed[-1]) + 15.0
     e_hi = float(res.ego_speed[-1])
-    out: list[np.ndarray] = []
-    have = 0
-    for _ in range(max_tries):
-        z = np.column_stack([rng.uniform(0.0, g_hi, 20 * n), rng.uniform(r_lo, r_hi, 20 * n),
-                             rng.uniform(0.0, e_hi, 20 * n)])
-        z = z[z[:, 1] + z[:, 2] >= 0.0]                         # the lead does not reverse
-        keep = res.in_f(z[:, 0], z[:, 1], z[:, 2]) & ((res.mask_at(z[:, 0], z[:, 1], z[:, 2]) & BIT_W) == 0)
-        out.append(z[keep])
-        have += int(keep.sum())
-        if have >= n:
-            break
-    z = np.concatenate(out)[:n] if out else np.empty((0, 3))
-    return z
+
+    def draw(m: int) -> np.ndarray:
+        return np.column_stack([rng.uniform(0.0, g_hi, m), rng.uniform(r_lo, r_hi, m), rng.uniform(0.0, e_hi, m)])
+
+    def keep(z: np.ndarray) -> np.ndarray:
+        return res.in_f(z[:, 0], z[:, 1], z[:, 2]) & ((res.mask_at(z[:, 0], z[:, 1], z[:, 2]) & BIT_W) == 0)
+
+    return _sample_outside_w(n, draw, keep, 3, max_tries)
 
 
 def check_runs_from_i(res: CertifyResult, n: int = 2000, horizon_s: float = 60.0, seed: int = 0,
@@ -166,29 +177,15 @@ def lag_states_in_f(res: LagCertifyResult, n: int, rng: np.random.Generator, max
     ga, ra, ea, _ = res.axes
     g_hi, r_lo, r_hi = 1.5 * float(ga[-1]), float(ra[0]) - 15.0, float(ra[-1]) + 15.0
     u_lo, u_hi = float(res.data.u_min), float(res.data.u_max)
-    out: list[np.ndarray] = []
-    have = 0
-    for _ in range(max_tries):
-        z = np.column_stack([rng.uniform(0.0, g_hi, 20 * n), rng.uniform(r_lo, r_hi, 20 * n),
-                             rng.uniform(0.0, float(ea[-1]), 20 * n), rng.uniform(u_lo, u_hi, 20 * n)])
-        z = z[z[:, 1] + z[:, 2] >= 0.0]                         # the lead does not reverse
-        in_f = np.array([lag_lookup(g, r + e, e, a, res.lattice, False) >= 0.0 for g, r, e, a in z], dtype=bool)
-        keep = in_f & ~_in_w_cells(res, z)
-        out.append(z[keep])
-        have += int(keep.sum())
-        if have >= n:
-            break
-    return np.concatenate(out)[:n] if out else np.empty((0, 4))
 
+    def draw(m: int) -> np.ndarray:
+        return np.column_stack([rng.uniform(0.0, g_hi, m), rng.uniform(r_lo, r_hi, m),
+                                rng.uniform(0.0, float(ea[-1]), m), rng.uniform(u_lo, u_hi, m)])
 
-def _in_w_cells(res: LagCertifyResult, z: np.ndarray) -> np.ndarray:
-    """Whether each state lies in a cell of W (False off the grid)."""
-    idx, ok = [], np.ones(len(z), dtype=bool)
-    for q, axis in enumerate(res.axes):
-        i = np.searchsorted(axis, z[:, q], side="right") - 1
-        ok &= (i >= 0) & (i < axis.size - 1)
-        idx.append(np.clip(i, 0, axis.size - 2))
-    return ok & ((res.mask[tuple(idx)] & BIT_W) > 0)
+    def keep(z: np.ndarray) -> np.ndarray:
+        return res.in_f(z) & ((res.mask_at(z) & BIT_W) == 0)
+
+    return _sample_outside_w(n, draw, keep, 4, max_tries)
 
 
 def compare_lagged_with_fs_alone(res: LagCertifyResult, screen: int = 2000, refine: int = 8, rounds: int = 6,

@@ -27,6 +27,7 @@ from fs_ecu.model.certificate import BIT_F, BIT_FS, BIT_W, decode_mask
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.lag_certified_rule import LagDecisionData
 from fs_ecu.model.lag_fallback_bound import LagFallbackModel, LagLattice, lag_fallback_model
+from fs_ecu.model.lag_fallback_bound import lag_lookup as point_lookup   # plain Python: one state at a time
 from fs_ecu.model.table import SafetyTable, table_actuator
 from offline_reach.certify.params import CertifyParams
 from offline_reach.certify.shared import (lag_decide_jit, lag_lookup, lag_terms, lookahead_box, m_from_terms,
@@ -182,6 +183,20 @@ class LagCertifyResult:
         would send (NaN: not known, any request)."""
         return int(lag_decide_jit(float(gap_meas), float(rel_meas), float(ego_meas), float(accel_meas_hi),
                                   float(v_fs), bool(known), self.data))
+
+    def mask_at(self, z: np.ndarray) -> np.ndarray:
+        """The mask of the cell holding each state (rows gap, rel, ego, accel; 0 off the grid); a state on
+        a shared face is given the lower cell, as :meth:`CertifyResult.cell_index` does."""
+        idx, inside = [], np.ones(len(z), bool)
+        for q, axis in enumerate(self.axes):
+            x = z[:, q]
+            inside &= (x >= axis[0]) & (x <= axis[-1])
+            idx.append(np.clip(np.searchsorted(axis, x, side="left") - 1, 0, axis.size - 2))
+        return np.where(inside, self.mask[tuple(idx)], 0).astype(np.uint8)
+
+    def in_f(self, z: np.ndarray) -> np.ndarray:
+        """States (rows gap, rel, ego, accel) proven in F: the lattice's lower bound of B is >= 0."""
+        return np.array([point_lookup(g, r + e, e, a, self.lattice, False) >= 0.0 for g, r, e, a in z], dtype=bool)
 
     def summary(self) -> dict[str, Any]:
         m = self.mask
