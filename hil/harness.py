@@ -211,14 +211,12 @@ def actuator_note(opt: "ReplayOptions", config: EcuConfig) -> str | None:
     outside them. The replay says so before it starts, and tells the ECU in its own process (the
     car's actuator): its guard sets the certificate aside, so every cycle carries OUTSIDE_CERTIFIED.
     """
-    act = opt.plant_actuator()
-    tau, theta = act if act is not None else (0.0, 0.0)
-    claim = config.vehicle.actuator_interval
-    if claim.tau_lo <= tau <= claim.tau_hi and theta <= claim.dead_time_max:
+    car, claim = opt.car_actuator(), config.vehicle.actuator_interval
+    if claim.covers(car):
         return None
     told = ("an ECU in another process is not told: its status does not show it" if opt.external_ecu else
             "the ECU is told: it sets the certificate aside and every cycle carries FAULT OUTSIDE_CERTIFIED")
-    return (f"the replay's car (actuator lag {tau:g} s, dead time {theta:g} s) is outside the profile's "
+    return (f"the replay's car (actuator lag {car.tau_hi:g} s, dead time {car.dead_time_max:g} s) is outside the profile's "
             f"vehicle.actuator ({claim.describe()}): its table and certificate do not cover this replay; {told}")
 
 
