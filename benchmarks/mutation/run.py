@@ -179,24 +179,34 @@ def evaluate(module: Module, rows: list[dict], equivalent: dict[str, dict], work
     return result
 
 
-def format_table(results: Sequence[ModuleResult]) -> str:
+#: one row of the kill-rate table: module, mutants, killed, equivalent, survived, target
+Row = tuple[str, int, int, int, int, float]
+
+
+def _row(r: ModuleResult) -> Row:
+    return (r.module.name, len(r.mutants), r.killed, len(r.mutants) - len(r.counted), len(r.survivors),
+            r.module.target)
+
+
+def _render(rows: Sequence[Row]) -> str:
+    """The table of `rows` and their sum ("all"); a kill rate counts the mutants not equivalent."""
+    def rate(n: int, k: int, e: int) -> str:
+        return f"{100 * k / (n - e):.1f} %" if n > e else "-"
+
     head = ("module", "mutants", "killed", "equivalent", "survived", "kill rate", "target")
-    body = []
-    for r in results:
-        rate = "-" if r.rate is None else f"{100 * r.rate:.1f} %"
-        body.append((r.module.name, str(len(r.mutants)), str(r.killed), str(len(r.mutants) - len(r.counted)),
-                     str(len(r.survivors)), rate, f"{100 * r.module.target:.0f} %"))
-    counted = sum(len(r.counted) for r in results)
-    killed = sum(r.killed for r in results)
-    body.append(("all", str(sum(len(r.mutants) for r in results)), str(killed),
-                 str(sum(len(r.mutants) - len(r.counted) for r in results)),
-                 str(sum(len(r.survivors) for r in results)),
-                 f"{100 * killed / counted:.1f} %" if counted else "-", "90 %"))
+    body = [(name, str(n), str(k), str(e), str(sv), rate(n, k, e), f"{100 * target:.0f} %")
+            for name, n, k, e, sv, target in rows]
+    n_all, k_all, e_all, s_all = (sum(int(row[q]) for row in rows) for q in (1, 2, 3, 4))
+    body.append(("all", str(n_all), str(k_all), str(e_all), str(s_all), rate(n_all, k_all, e_all), "90 %"))
     widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)), "  ".join("-" * w for w in widths)]
     lines += ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(b, widths)))
               for b in body]
     return "\n".join(lines)
+
+
+def format_table(results: Sequence[ModuleResult]) -> str:
+    return _render([_row(r) for r in results])
 
 
 def format_survivors(results: Sequence[ModuleResult]) -> str:
@@ -213,33 +223,16 @@ def merged_table(results: Sequence[ModuleResult], old_block: str) -> str:
     """The docs' table with the rows of `results` replaced and every other module's row kept from
     `old_block` (its last run), the "all" row summed again over the rows: a run of some modules
     updates theirs without a full run of the rest."""
-    fresh = {r.module.name: r for r in results}
-    counts: list[tuple[str, int, int, int, int, float]] = []   # name, mutants, killed, equivalent, survived, target
+    fresh = {r.module.name for r in results}
+    known = {m.name for m in MODULES}
+    rows: list[Row] = [_row(r) for r in results]
     for line in old_block.splitlines():
         cells = line.split()
-        name = cells[0] if cells else ""
-        if name in fresh or name not in {m.name for m in MODULES}:
-            continue
-        counts.append((name, int(cells[1]), int(cells[2]), int(cells[3]), int(cells[4]),
-                       float(cells[-2]) / 100.0))
-    for r in results:
-        counts.append((r.module.name, len(r.mutants), r.killed, len(r.mutants) - len(r.counted), len(r.survivors),
-                       r.module.target))
+        if cells and cells[0] in known and cells[0] not in fresh:
+            rows.append((cells[0], int(cells[1]), int(cells[2]), int(cells[3]), int(cells[4]),
+                         float(cells[-2]) / 100.0))
     order = {m.name: i for i, m in enumerate(MODULES)}
-    counts.sort(key=lambda c: order[c[0]])
-    head = ("module", "mutants", "killed", "equivalent", "survived", "kill rate", "target")
-    body = []
-    for name, n, k, e, sv, target in counts:
-        body.append((name, str(n), str(k), str(e), str(sv), f"{100 * k / (n - e):.1f} %" if n > e else "-",
-                     f"{100 * target:.0f} %"))
-    n_all, k_all, e_all, s_all = (sum(c[q] for c in counts) for q in (1, 2, 3, 4))
-    body.append(("all", str(n_all), str(k_all), str(e_all), str(s_all),
-                 f"{100 * k_all / (n_all - e_all):.1f} %" if n_all > e_all else "-", "90 %"))
-    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
-    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths)), "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(b, widths)))
-              for b in body]
-    return "\n".join(lines)
+    return _render(sorted(rows, key=lambda row: order[row[0]]))
 
 
 def docs_block() -> str:
