@@ -89,6 +89,12 @@ def test_malformed_line_is_reported_with_its_number(tmp_path):
     p.write_text("(1.0) can0 0C0#0011\nhello world\n")
     with pytest.raises(LogFormatError, match=r":2: not a candump"):
         list(FrameReader(p))
+    # no CAN frame carries more than 64 data bytes (CAN FD's largest): 64 is read, 65 is refused
+    p.write_text("(1.0) can0 0C0#0011\n(1.1) can0 0C0##1" + "ab" * 64 + "\n(1.2) can0 0C0#" + "cd" * 65 + "\n")
+    with pytest.raises(LogFormatError, match=r"bad\.log:3: .*65 data bytes, not 0\.\.64"):
+        list(FrameReader(p))
+    p.write_text("(1.0) can0 0C0#0011\n(1.1) can0 0C0##1" + "ab" * 64 + "\n")
+    assert [int(n) for c in FrameReader(p) for n in c.dlc] == [2, 64]
 
 
 def test_unreadable_inputs_fail_clearly(tmp_path):

@@ -35,6 +35,7 @@ __all__ = ["iter_chunks", "FrameReader", "is_candump", "DEFAULT_BLOCK_BYTES", "D
 
 DEFAULT_BLOCK_BYTES = 1 << 20        # ~25k candump lines: the parser's arrays stay in the CPU cache
 DEFAULT_CHUNK_FRAMES = 100_000
+MAX_DATA_BYTES = 64                  # a CAN FD frame's largest payload: no reader may hand out a longer one
 
 _NIB = np.full(256, 255, np.uint8)
 for _c in b"0123456789":
@@ -204,6 +205,8 @@ class FrameReader:
                         raise ValueError("odd number of hex digits")
                     raw_data = bytes.fromhex(payload.decode("ascii"))
                     n_bytes = len(raw_data)
+                if not 0 <= n_bytes <= MAX_DATA_BYTES:   # no CAN frame carries more (CAN FD: 64 bytes)
+                    raise ValueError(f"{n_bytes} data bytes, not 0..{MAX_DATA_BYTES}")
             except ValueError as exc:
                 raise LogFormatError(str(self.path), f"bad frame {parts[2][:40]!r}: {exc}", line_no + i) from None
             t.append(ts)
@@ -237,7 +240,7 @@ class FrameReader:
         n = len(msgs)
         for m in msgs:   # python-can's text readers take a damaged line's fields as they come
             length = m.dlc if m.is_remote_frame else len(m.data)
-            if not (0 <= length <= 64 and 0 <= m.arbitration_id < 1 << 29 and math.isfinite(m.timestamp)):
+            if not (0 <= length <= MAX_DATA_BYTES and 0 <= m.arbitration_id < 1 << 29 and math.isfinite(m.timestamp)):
                 raise LogFormatError(str(self.path), f"python-can read an impossible frame (ID 0x{m.arbitration_id:X}, "
                                                      f"length {length}, time {m.timestamp})")
         t = np.fromiter((m.timestamp for m in msgs), float, n)
