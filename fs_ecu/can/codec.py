@@ -1,6 +1,8 @@
 """DBC codec with end-to-end protection (alive counter + CRC-8/SAE-J1850).
 
-Decoding uses cantools on the DBC in ``dbc/fs_ecu.dbc``; before it, every
+Decoding follows cantools on the DBC in ``dbc/fs_ecu.dbc`` (through
+:class:`fs_ecu.can.unpacker.FrameUnpacker`, compiled from cantools' messages and equal to its
+decode; a layout it does not support decodes through cantools itself); before it, every
 frame is checked for frame type, DLC, checksum and counter; after it, every
 signal for NaN and its DBC range. The receive path (:meth:`FsCodec.receive`)
 never raises: a rejected frame is counted by reason and dropped.
@@ -22,7 +24,8 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Iterable, Mapping
+from functools import partial
+from typing import Any, Callable, Iterable, Mapping
 
 import can
 import cantools
@@ -31,6 +34,7 @@ from fs_ecu.can.crc import frame_crc
 from fs_ecu.can.dbc import load_dbc
 from fs_ecu.model.errors import FsEcuError
 from fs_ecu.can.rx_state import MAX_DELTA_COUNTER_DEFAULT, CounterStatus, MessageState
+from fs_ecu.can.unpacker import FrameUnpacker
 
 __all__ = [
     "Reject",
@@ -101,10 +105,14 @@ class CodecStats:
         }
 
 
+def _cantools_decode(msg: Any, data: bytes | bytearray) -> dict[str, float]:
+    return msg.decode(bytes(data), decode_choices=False, scaling=True)
+
+
 class _MessageSpec:
     """Per-ID precomputed facts so the hot path does no lookups by name."""
 
-    __slots__ = ("msg", "name", "frame_id", "length", "ranges", "counter_byte", "counter_shift")
+    __slots__ = ("msg", "name", "frame_id", "length", "ranges", "counter_byte", "counter_shift", "decode")
 
     def __init__(self, msg: Any) -> None:
         self.msg = msg
@@ -128,6 +136,12 @@ class _MessageSpec:
             for s in msg.signals
             if s.name not in E2E_SIGNALS and s.minimum is not None and s.maximum is not None
         )
+        # the compiled unpacker where the layout allows it (every message of our DBC): cantools' values
+        # at about half its cost; any other layout decodes through cantools itself
+        try:
+            self.decode: Callable[[bytes | bytearray], dict[str, float]] = FrameUnpacker(msg).unpack
+        except ValueError:
+            self.decode = partial(_cantools_decode, msg)
 
 
 class FsCodec:
@@ -195,7 +209,7 @@ class FsCodec:
             else:
                 raise FrameRejected(Reject.COUNTER, f"{spec.name}: {last} -> {counter} ({status.name.lower()})")
         try:
-            signals = spec.msg.decode(bytes(data), decode_choices=False, scaling=True)
+            signals = spec.decode(data)
         except Exception as exc:  # cantools raises several types; none may escape
             raise FrameRejected(Reject.DECODE, f"{spec.name}: {exc}") from None
         for name, lo, hi in spec.ranges:

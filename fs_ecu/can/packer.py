@@ -3,8 +3,9 @@
 cantools' strict ``Message.encode`` spends ~20-40 us per frame in generic
 bookkeeping (name lookups, choice tables, bitstruct). The ECU sends two
 fixed-layout frames every cycle, so :class:`FramePacker` compiles each DBC
-message once into a tuple of (bit position, mask, cantools' own scaled->raw
-conversion, physical range) and packs with integer shifts. The layout comes
+message once into a tuple of (bit position, mask, the conversion's own offset
+and scale, physical range) and packs with integer shifts, converting with
+cantools' own expression round((value - offset) / scale). The layout comes
 from the DBC through cantools, never from hand-written offsets, and the tests
 check byte-for-byte equality with :meth:`fs_ecu.can.codec.FsCodec.encode_data`.
 Only little-endian, non-multiplexed integer signals are supported (all of
@@ -47,8 +48,10 @@ class FramePacker:
                 rmin, rmax = -(1 << (s.length - 1)), (1 << (s.length - 1)) - 1
             else:
                 rmin, rmax = 0, (1 << s.length) - 1
-            fields.append((s.name, s.start, (1 << s.length) - 1, s.conversion.numeric_scaled_to_raw,
-                           lo, hi, rmin, rmax))
+            conv = s.conversion
+            # cantools' numeric_scaled_to_raw, inlined: round((value - offset) / scale), its very
+            # expression (an identity conversion's round(value) is the same number)
+            fields.append((s.name, s.start, (1 << s.length) - 1, conv.offset, conv.scale, lo, hi, rmin, rmax))
         if self.counter_shift < 0:
             raise ValueError(f"{msg.name}: no COUNTER signal")
         self.fields = tuple(fields)
@@ -56,14 +59,14 @@ class FramePacker:
     def pack(self, signals: Mapping[str, float], counter: int) -> bytearray:
         """The frame bytes with COUNTER = counter & 0xF and the CRC in the last byte."""
         acc = (counter & 0x0F) << self.counter_shift
-        for name, start, mask, to_raw, lo, hi, rmin, rmax in self.fields:
+        for name, start, mask, offset, scale, lo, hi, rmin, rmax in self.fields:
             try:
                 value = signals[name]
             except KeyError:
                 raise EncodeError(f"{self.name}: missing signal {name}", self.name, name) from None
             if not (lo <= value <= hi):  # also NaN
                 raise EncodeError(f"{self.name}.{name} = {value!r} outside [{lo:g}, {hi:g}]", self.name, name)
-            raw = to_raw(value)
+            raw = round((value - offset) / scale)
             if raw < rmin or raw > rmax:
                 raise EncodeError(f"{self.name}.{name} raw {raw} does not fit", self.name, name)
             acc |= (raw & mask) << start
