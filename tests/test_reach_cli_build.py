@@ -144,3 +144,30 @@ def test_cli_build_prints_the_result_and_is_silent_with_q(tiny_config, tmp_path,
     err = capsys.readouterr().err
     for bar in ("[build] solve [", "[build] tighten [", "[build] verify ["):
         assert bar in err and "100.0%" in err, bar
+
+
+TINY_4D = """\
+name: tiny4d
+profile: paper
+controller: fallback
+grid:
+  gap: [0.0, 40.0, 9]
+  rel_speed: [-8.0, 8.0, 7]
+  ego_speed: [0.0, 16.0, 7]
+  ego_accel: [-5.3, 3.5, 7]
+actuator: {tau_lo: 0.2, tau_hi: 0.6, dead_time_max: 0.1}
+horizon_s: 1.0
+"""
+
+
+def test_a_saved_4d_solve_of_a_config_with_its_own_actuator_block_is_reused(tmp_path):
+    """The config's actuator block (its profile has none) is the loop the saved solve covers: reusing it
+    must compare with that interval, not with the profile's instant car."""
+    spec = tmp_path / "tiny4d.yaml"
+    spec.write_text(TINY_4D)
+    hj = tmp_path / "tiny4d_hj.npz"
+    fast = BuildSettings(tighten=False, verify_samples=0, certify=False)
+    a = build_table(str(spec), tmp_path / "a.npz", fast, quiet=True, save_hj=hj).table
+    b = build_table(str(spec), tmp_path / "b.npz", fast, quiet=True, from_hj=hj).table
+    assert a.ndim == b.ndim == 4 and (a.value == b.value).all()
+    assert b.actuator is not None and (b.actuator.tau_lo, b.actuator.tau_hi) == (0.2, 0.6)

@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
+from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.config import ConfigError, EcuConfig
 from fs_ecu.model.controller import ParameterError
 from fs_ecu.model.table import SafetyTable, TableError
@@ -82,9 +83,14 @@ def _load(config: str | Path | ReachConfig) -> ReachConfig:
 
 def _saved_solve(cfg: ReachConfig, path: str | Path) -> SafetyTable:
     """A raw solve written by ``save_hj`` for this config's closed loop and grid."""
+    ecu, act = cfg.ecu, cfg.actuator_interval
+    if cfg.actuator is not None and act is not None:
+        # the config's own actuator block (a study on a profile without one): the loop the solve covers
+        ecu = replace(ecu, vehicle=replace(ecu.vehicle, actuator=ActuatorParams(act.tau_lo, act.tau_hi,
+                                                                                  act.dead_time_max)))
     try:
         table = SafetyTable.load(path)
-        table.check_matches(cfg.ecu, controller=cfg.closed_loop_controller)
+        table.check_matches(ecu, controller=cfg.closed_loop_controller)
     except TableError as exc:
         raise BuildInputError(f"cannot reuse the solve: {exc}") from None
     if table.meta.get("reach", {}).get("grid") != cfg.grid.to_meta() or "soundness" in table.meta:
