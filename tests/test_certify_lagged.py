@@ -176,3 +176,19 @@ def test_show_draws_the_cells_at_the_views_acceleration(certified, tmp_path: Pat
         layer = lag_certificate_layer(stored, 0.5 * (aa[q] + aa[q + 1]))
         assert layer is not None and np.array_equal(layer.mask, res.mask[..., q])
     assert lag_certificate_layer(table, 0.0) is None          # no certificate: no W panels
+
+
+def test_the_fallbacks_own_4d_table_is_refused_and_runs_under_its_profiles_settings(capsys) -> None:
+    """certify analyses the FollowerStopper's loop (the fallback is its second action): the shipped 4-D
+    fallback table is refused in one line; its profile is still found (its run-time settings)."""
+    from offline_reach.certify.core import profile_of_table
+    from offline_reach.cli import main as reach_main
+    from fs_ecu.model.table import default_table_path
+    table = SafetyTable.load(default_table_path("toyota_rav4_tss2_lag_fallback"))
+    with pytest.raises(ValueError, match="needs a FollowerStopper closed loop"):
+        certify_lagged(table)
+    prof = profile_of_table(table)
+    assert prof is not None and prof.name == "toyota_rav4_tss2_lag" and prof.ecu.cmd_rate_hz == pytest.approx(100 / 3)
+    assert reach_main(["certify", "toyota_rav4_tss2_lag_fallback"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "needs a FollowerStopper closed loop" in err

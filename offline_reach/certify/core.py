@@ -44,7 +44,8 @@ DEFAULT_AXES = ((0.0, 160.0, 101), (-20.0, 15.0, 71), (0.0, 35.0, 71))
 
 
 def profile_of_table(table: SafetyTable) -> EcuConfig | None:
-    """The shipped profile the table's build record names, when it hashes like the table (else None).
+    """The shipped profile the table's build record names, when its loop or its fallback's loop
+    hashes like the table (else None): a fallback table runs under its profile's settings too.
 
     Why: the certificate's assumptions (command period, input ages, error bounds, the fallback's
     hold) are run-time settings of the profile, not of the closed loop the hash covers. Without
@@ -57,7 +58,8 @@ def profile_of_table(table: SafetyTable) -> EcuConfig | None:
     if not isinstance(name, str) or name not in list_profiles():
         return None
     cfg = load_config(name)
-    return cfg if cfg.params_sha256() == table.params_sha256 else None
+    loops = (cfg.params_sha256(), cfg.with_controller(cfg.fallback()).params_sha256())
+    return cfg if table.params_sha256 in loops else None
 
 
 def config_of_table(table: SafetyTable, config: EcuConfig | None = None) -> EcuConfig:

@@ -25,6 +25,7 @@ from numba import njit, prange
 from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.certificate import BIT_F, BIT_FS, BIT_W, decode_mask
 from fs_ecu.model.config import EcuConfig
+from fs_ecu.model.controller import FollowerStopperParams
 from fs_ecu.model.lag_certified_rule import LagDecisionData
 from fs_ecu.model.lag_fallback_bound import LagFallbackModel, LagLattice, lag_fallback_model
 from fs_ecu.model.lag_fallback_bound import lag_lookup as point_lookup   # plain Python: one state at a time
@@ -204,25 +205,45 @@ class LagCertifyResult:
                 "f_cells": int((m & BIT_F > 0).sum()), "outside": int((m == 0).sum()),
                 "fallback_only": int(((m & BIT_W > 0) & (m & BIT_FS == 0)).sum())}
 
-    def coverage(self, table: SafetyTable, ego_min: float = 1.0) -> dict[str, float]:
+    def coverage(self, table: SafetyTable, ego_min: float = 1.0,
+                 fallback: SafetyTable | None = None) -> dict[str, float]:
         """Share of the 4-D HJ safe set (cells whose 16 corners' mean V > 0, centre ego >= ego_min) that is
-        certified (W) and that allows FS; and the certified cells outside it."""
+        certified (W) and that allows FS; and the certified cells outside it.
+
+        With the fallback's own 4-D table (`fallback`, the same grid) also the same against the HJ safe
+        set of the loop the guard runs, FS's or the fallback's: HJ_fs u HJ_fb (``*_union``). W is
+        built from F, the fallback's states, so it belongs inside that set, not inside FS's alone.
+        """
+        sel = self._hj_cells(table, "coverage")
+        moving = self._moving(ego_min)
+        sel &= moving
+        n = int(sel.sum())
+        w = (self.mask & BIT_W) > 0
+        fs = (self.mask & BIT_FS) > 0
+        out = {"hj_cells": n, "in_W": float((w & sel).sum() / max(n, 1)),
+               "fs_allowed": float((fs & sel).sum() / max(n, 1)),
+               "W_outside_hj": float((w & ~sel & moving).sum() / max(n, 1))}
+        if fallback is not None:
+            union = (sel | self._hj_cells(fallback, "coverage against the fallback's table")) & moving
+            nu = int(union.sum())
+            out.update({"hj_union_cells": nu, "in_W_union": float((w & union).sum() / max(nu, 1)),
+                        "W_outside_union_cells": int((w & ~union & moving).sum()),
+                        "W_outside_union": float((w & ~union & moving).sum() / max(nu, 1))})
+        return out
+
+    def _moving(self, ego_min: float) -> np.ndarray:
+        ea = self.axes[2]
+        return (0.5 * (ea[:-1] + ea[1:]) >= ego_min)[None, None, :, None]
+
+    def _hj_cells(self, table: SafetyTable, what: str) -> np.ndarray:
+        """Cells whose 16 corners' mean V of `table` (a 4-D table on this grid) is > 0."""
         if table.ndim != 4 or not all(np.array_equal(a, b) for a, b in zip(table.axes, self.axes)):
-            raise ValueError("coverage needs the certificate on the 4-D table's own grid")
+            raise ValueError(f"{what} needs the certificate on the 4-D table's own grid ({table.source})")
         v = table.value.astype(np.float64)
         s = v.shape
         centre = sum(v[a:s[0] - 1 + a, b:s[1] - 1 + b, c:s[2] - 1 + c, d:s[3] - 1 + d]
                      for a in (0, 1) for b in (0, 1) for c in (0, 1) for d in (0, 1)) / 16.0
-        ea = self.axes[2]
-        ec = 0.5 * (ea[:-1] + ea[1:])
-        moving = (ec >= ego_min)[None, None, :, None]
-        sel = (centre > 0.0) & moving
-        n = int(sel.sum())
-        w = (self.mask & BIT_W) > 0
-        fs = (self.mask & BIT_FS) > 0
-        return {"hj_cells": n, "in_W": float((w & sel).sum() / max(n, 1)),
-                "fs_allowed": float((fs & sel).sum() / max(n, 1)),
-                "W_outside_hj": float((w & ~sel & moving).sum() / max(n, 1))}
+        return np.asarray(centre > 0.0)
 
 
 def certify_lagged(table: SafetyTable, config: EcuConfig | None = None, params: CertifyParams | None = None,
@@ -233,6 +254,8 @@ def certify_lagged(table: SafetyTable, config: EcuConfig | None = None, params: 
                          f"(gap, rel_speed, ego_speed, ego_accel), got {table.ndim} axes")
     t0 = time.perf_counter()
     cfg, act = _loop_of(table, config)
+    if not isinstance(cfg.controller, FollowerStopperParams):
+        raise ValueError("certify needs a FollowerStopper closed loop (the fallback is the second action)")
     cp = params if params is not None else CertifyParams.from_config(cfg, **overrides)
     fm = braking_model_of(cfg, cp)
     ga, ra, ea, aa = table.axes
