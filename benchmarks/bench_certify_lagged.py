@@ -5,6 +5,7 @@ its power, and the critical lag on the real drives (one command).
     python benchmarks/bench_certify_lagged.py --tables T.npz --runs 20000
     python benchmarks/bench_certify_lagged.py --write-docs              # + the block in docs/certify.md
                                                                         #   and docs/critical_lag.png
+    python benchmarks/bench_certify_lagged.py --hj-sets [--write-docs]  # only W against both HJ sets (seconds)
 
 Per table: certify (warm: the second call), W's share of the 4-D HJ safe set (ego >= 1 m/s), the
 share of the real drives' states the entry rule certifies; the guarded lagged loop from warm states
@@ -13,6 +14,11 @@ period; the dead time at its bound; bang-bang leads; ages and noise at their bou
 acceleration measured exactly and unknown; and the same loop with the car slower than the interval
 (tau_a = 1.0 and 1.5 s). Then `fs-reach critical-lag` for paper, original_headway and
 toyota_rav4_tss2 (criterion h 0.2 / 0.4 / 0.8 s; dead time 0.1 s and 0). Writes to --out.
+
+`--hj-sets`: W against the HJ safe set of each policy the guard runs, from the solver's own tables:
+the FollowerStopper's (the table certified) and the fallback's (its shipped 4-D table of the same
+loop and actuator), and their union, the states from which the guarded loop keeps l >= 0 by one
+policy or the other.
 """
 
 from __future__ import annotations
@@ -31,14 +37,15 @@ from fs_ecu.model.config import load_config  # noqa: E402
 from fs_ecu.model.table import SafetyTable, resolve_table  # noqa: E402
 from offline_reach.sweep.critical_lag import drive_states, sweep, write_report  # noqa: E402
 from offline_reach.certify.lag_sim import check_lagged  # noqa: E402
-from offline_reach.certify.lagged import certify_lagged  # noqa: E402
-from offline_reach.certify.report import DEFAULT_DATA_DIR, lag_drive_shares  # noqa: E402
+from offline_reach.certify.lagged import certify_lagged, read_lag_certificate  # noqa: E402
+from offline_reach.certify.report import DEFAULT_DATA_DIR, lag_drive_shares, shipped_fallback_of  # noqa: E402
 from offline_reach.data.cli import load_drives  # noqa: E402
 from benchmarks.docs_block import run_stamp, write_block  # noqa: E402
 
 TABLES = ("paper_lag", "toyota_rav4_tss2_lag")
 PROFILES = ("paper", "original_headway", "toyota_rav4_tss2")
 BEGIN, END = "<!-- bench_certify_lagged:begin -->", "<!-- bench_certify_lagged:end -->"
+HJ_BEGIN, HJ_END = "<!-- bench_certify_lagged_hj:begin -->", "<!-- bench_certify_lagged_hj:end -->"
 
 
 def _load(name: str) -> SafetyTable:
@@ -63,6 +70,28 @@ def bench_table(name: str, runs: int, horizon: float, drives: list) -> dict:
         row[key] = check_lagged(res, n=n, horizon_s=horizon, seed=11, **kw)
         print(f"  {name} {key}: {row[key]}", flush=True)
     return row
+
+
+def hj_sets_row(name: str) -> dict:
+    """W (the stored certificate) against HJ_fs, HJ_fb and their union, cells at ego >= 1 m/s."""
+    table = _load(name)
+    res = read_lag_certificate(table)
+    fallback = shipped_fallback_of(table, res)
+    if fallback is None:
+        raise SystemExit(f"{name}: no shipped 4-D fallback table of its loop on its grid")
+    cov = res.coverage(table, fallback=fallback)
+    return {"table": name, "fallback_table": Path(fallback.source).name, **cov}
+
+
+def _hj_rows(rows: list[dict]) -> str:
+    out = ["| table | fallback's table | cells of HJ_fs | cells of HJ_fs ∪ HJ_fb | W ∩ HJ_fs / HJ_fs | "
+           "W outside HJ_fs | W ∩ (HJ_fs ∪ HJ_fb) / (HJ_fs ∪ HJ_fb) | W outside HJ_fs ∪ HJ_fb |",
+           "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for r in rows:
+        out.append(f"| {r['table']} | {r['fallback_table']} | {r['hj_cells']:,} | {r['hj_union_cells']:,} | "
+                   f"{r['in_W']:.1%} | {r['W_outside_hj']:.1%} | **{r['in_W_union']:.1%}** | "
+                   f"**{r['W_outside_union_cells']} cells** |")
+    return "\n".join(out)
 
 
 def _table_rows(rows: list[dict], crit_md: str, crit0_md: str) -> str:
@@ -99,8 +128,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-critical", action="store_true", help="skip the critical-lag sweep")
     ap.add_argument("--out", type=Path, default=ROOT / "bench_out" / "certify_lagged")
     ap.add_argument("--write-docs", action="store_true")
+    ap.add_argument("--hj-sets", action="store_true",
+                    help="only W against the FollowerStopper's and the fallback's HJ sets (the stored certificates)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.hj_sets:
+        hj_rows = [hj_sets_row(name) for name in args.tables]
+        md = _hj_rows(hj_rows)
+        print(md)
+        (args.out / "bench_certify_lagged_hj.json").write_text(json.dumps(hj_rows, indent=1))
+        if args.write_docs:
+            write_block(ROOT / "docs" / "certify.md", HJ_BEGIN, HJ_END,
+                        f"`python benchmarks/bench_certify_lagged.py --hj-sets` ({run_stamp()}):\n\n{md}")
+        return 0
     paths = sorted(glob.glob(str(DEFAULT_DATA_DIR / "*_1hz.csv")))
     drives = load_drives(paths) if paths else []
     if not drives:

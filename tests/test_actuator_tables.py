@@ -68,10 +68,15 @@ def test_a_table_serves_every_profile_its_interval_covers(tmp_path: Path) -> Non
 def test_the_fallback_table_is_found_by_hash_and_interval() -> None:
     fallback_cfg = PAPER.with_controller(PAPER.fallback())
     sha = fallback_cfg.params_sha256()
-    assert find_shipped_table(sha) is not None
-    assert find_shipped_table(sha, LAGGED.vehicle.actuator_interval) is None
-    assert load_fallback_table(PAPER, "default") is not None
-    assert load_fallback_table(LAGGED, "default") is None
+    # one loop, two shipped fallback tables: the instant car's 3-D one, the lag interval's 4-D one
+    instant, lagged = find_shipped_table(sha), find_shipped_table(sha, LAGGED.vehicle.actuator_interval)
+    assert instant is not None and SafetyTable.load(instant).ndim == 3
+    assert lagged is not None and SafetyTable.load(lagged).ndim == 4
+    assert SafetyTable.load(lagged).actuator == LAGGED.vehicle.actuator_interval
+    # an interval wider than every shipped one: none covers it
+    assert find_shipped_table(sha, ActuatorParams(0.2, 1.0, 0.1)) is None
+    assert load_fallback_table(PAPER, "default").source == str(instant)   # type: ignore[union-attr]
+    assert load_fallback_table(LAGGED, "default").source == str(lagged)   # type: ignore[union-attr]
 
 
 def test_the_cli_refuses_an_uncovering_table_in_one_line(tmp_path: Path, capsys) -> None:

@@ -19,6 +19,7 @@ import pytest
 
 from fs_ecu.ecu.accel_estimate import DEFAULT_WINDOW_S, error_bound
 from fs_ecu.ecu.guard import FROM_CONFIG, Guard, GuardState, _cell, fast_lookup, load_fallback_table, load_guard_table
+from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE
 from fs_ecu.model.config import load_config
 from fs_ecu.model.lag_certificate import LagCertificate
@@ -42,8 +43,12 @@ def test_the_fallback_tables_by_default_by_path_and_relative_to_the_config(tmp_p
     fb_cfg = PAPER.with_controller(PAPER.fallback())
     shipped = load_fallback_table(PAPER, "default")
     assert shipped is not None and shipped.params_sha256 == fb_cfg.params_sha256()
-    # a fallback hold of another length is another loop: no shipped table; nor one for this lag
-    assert load_fallback_table(LAGGED, "default") is None
+    # a fallback hold of another length is another loop: no shipped table; the lag interval has its own
+    # 4-D one, and a wider interval than every shipped table's has none
+    lagged = load_fallback_table(LAGGED, "default")
+    assert lagged is not None and lagged.ndim == 4 and lagged.params_sha256 == fb_cfg.params_sha256()
+    wider = replace(LAGGED, vehicle=replace(LAGGED.vehicle, actuator=ActuatorParams(0.2, 1.0, 0.1)))
+    assert load_fallback_table(wider, "default") is None
     assert load_fallback_table(config_guard(PAPER, fallback_hold_s=0.02), "default") is None
     path = tmp_path / "fb.npz"
     linear_gap_table(fb_cfg, offset=3.0).save(path)

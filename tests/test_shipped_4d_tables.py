@@ -65,3 +65,35 @@ def test_the_guard_reads_the_actual_acceleration_from_it(profile: str) -> None:
 def test_the_profile_without_the_actuator_refuses_it(profile: str) -> None:
     with pytest.raises(TableError, match="does not cover"):
         load_guard_table(load_config(LAGGED[profile]), str(default_table_path(profile)))
+
+
+@pytest.mark.parametrize("profile", sorted(LAGGED))
+def test_the_lagged_profile_finds_its_4d_fallback_table_verified_behind_the_same_actuator(profile: str) -> None:
+    from fs_ecu.ecu.guard import load_fallback_table
+    cfg = load_config(profile)
+    fallback = load_fallback_table(cfg, "default")
+    assert fallback is not None and fallback.ndim == 4
+    assert fallback.source == str(default_table_path(f"{profile}_fallback"))
+    assert fallback.params_sha256 == cfg.with_controller(cfg.fallback()).params_sha256()
+    assert fallback.actuator == cfg.vehicle.actuator_interval
+    ver = fallback.meta["verification"]
+    assert ver["passed"] and ver["n_false_safe"] == 0 and ver["edge_false_safe"] == 0 and ver["n_samples"] >= 100_000
+    assert "certificate" not in fallback.meta            # certify refuses the fallback's own loop
+
+
+@pytest.mark.parametrize("profile", sorted(LAGGED))
+def test_w_lies_inside_the_hj_set_of_the_guarded_loop_and_covers_90_percent_of_it(profile: str) -> None:
+    """W is built from F, the fallback's states: it lies in HJ_fs u HJ_fb (no cell outside) and holds at
+    least 90 % of that set's cells at ego >= 1 m/s, as of HJ_fs's."""
+    from offline_reach.certify.lagged import read_lag_certificate
+    from offline_reach.certify.report import shipped_fallback_of
+    table = SafetyTable.load(default_table_path(profile))
+    res = read_lag_certificate(table, load_config(profile))
+    fallback = shipped_fallback_of(table, res)
+    assert fallback is not None and fallback.source == str(default_table_path(f"{profile}_fallback"))
+    cov = res.coverage(table, fallback=fallback)
+    assert cov["W_outside_union_cells"] == 0 and cov["W_outside_union"] == 0.0
+    assert cov["in_W_union"] >= 0.9 and cov["in_W"] >= 0.9
+    assert cov["hj_union_cells"] >= cov["hj_cells"]
+    # the FS table alone does not hold W (the fallback's braking keeps states FS alone would lose)
+    assert cov["W_outside_hj"] > 0.0

@@ -1,7 +1,8 @@
 """`fs-reach certify`'s work: certify a table, measure the result, store it (no argument parsing).
 
-Figures (all against the table's own HJ set): the share of the HJ safe set (ego >= 1 m/s) inside W
-and allowing the FollowerStopper, and the share of the real drives' states (1 Hz CSVs) the
+Figures (against the table's own HJ set and, for a 4-D table whose fallback table is shipped, against
+the union of both HJ sets): the share of the HJ safe set (ego >= 1 m/s) inside W and allowing the
+FollowerStopper, and the share of the real drives' states (1 Hz CSVs) the
 certified guard calls NOMINAL / OVERRIDE / outside. The write is the table's own atomic save, with
 the certificate in meta, hash-bound to the same closed loop.
 """
@@ -15,7 +16,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from fs_ecu.model.config import EcuConfig
-from fs_ecu.model.table import SafetyTable
+from fs_ecu.model.table import SafetyTable, find_shipped_table
 from offline_reach.data.fractions import pooled_states
 from offline_reach.certify.core import DECIDE_FB, DECIDE_FS, CertifyResult, attach_certificate, certify, config_of_table
 from offline_reach.certify.lagged import LagCertifyResult, attach_lag_certificate, certify_lagged, nominal_commands
@@ -92,7 +93,7 @@ class LagCertifyRun:
 
     result: LagCertifyResult
     table: SafetyTable
-    coverage: dict[str, float]
+    coverage: dict[str, Any]
     drives: dict[str, Any] | None
 
     def lines(self) -> list[str]:
@@ -105,6 +106,10 @@ class LagCertifyRun:
                + f"; the fallback requests <= {m['fallback_request_bound']:.3f} m/s^2)",
                f"W covers {c['in_W']:.1%} of the HJ safe set (ego >= 1 m/s, {c['hj_cells']} cells); "
                f"FS allowed on {c['fs_allowed']:.1%}; W outside the HJ set {c['W_outside_hj']:.1%}"]
+        if "hj_union_cells" in c:
+            out.append(f"with the fallback's table ({c['fallback_table']}): W covers {c['in_W_union']:.1%} of "
+                       f"HJ_fs u HJ_fb ({c['hj_union_cells']} cells); W outside it: "
+                       f"{c['W_outside_union_cells']} cells ({c['W_outside_union']:.1%})")
         if self.drives is not None:
             d = self.drives
             out.append(f"real drives: {d['states']} states with a lead, {d['in_W']:.1%} certified whatever the "
@@ -138,9 +143,27 @@ def run_certify_lagged(table: SafetyTable, *, drives: Sequence[Any] = (), soundn
     res = certify_lagged(table, config=config, **overrides)
     if soundness_states:
         res.meta["soundness_tests"] = {"closed_loop": check_lagged(res, n=soundness_states, horizon_s=60.0)}
-    cov = res.coverage(table)
+    fallback = shipped_fallback_of(table, res)
+    cov: dict[str, Any] = dict(res.coverage(table, fallback=fallback))
+    if fallback is not None:
+        cov["fallback_table"] = Path(fallback.source).name
     res.meta["coverage"] = cov
     shares = lag_drive_shares(res, drives) if drives else None
     if shares is not None:
         res.meta["drives"] = shares
     return LagCertifyRun(res, attach_lag_certificate(table, res), cov, shares)
+
+
+def shipped_fallback_of(table: SafetyTable, res: LagCertifyResult) -> SafetyTable | None:
+    """The shipped 4-D table of the guard's fallback for the same loop and actuator, on the same grid
+    (None: none is shipped): the other half of the HJ set the guarded loop can keep, against which W
+    is measured as well."""
+    cfg = res.config
+    if cfg is None:
+        return None
+    path = find_shipped_table(cfg.with_controller(cfg.fallback()).params_sha256(), cfg.vehicle.actuator_interval)
+    if path is None:
+        return None
+    fallback = SafetyTable.load(path)
+    same_grid = fallback.ndim == 4 and all(np.array_equal(a, b) for a, b in zip(fallback.axes, res.axes))
+    return fallback if same_grid else None
