@@ -25,6 +25,8 @@ from fs_ecu.can.codec import CodecStats, FsCodec, Reject
 from fs_ecu.model.config import EcuConfig
 from fs_ecu.model.errors import FsEcuError
 
+from .car_codec import CarCodec
+
 __all__ = ["VehicleSide", "FsVehicleSide", "BusPair", "virtual_channel", "sensor_periods", "PeriodError"]
 
 
@@ -123,7 +125,7 @@ class VehicleSide:
         self._receive = self.codec.receive
 
     def make_codec(self) -> FsCodec:
-        return FsCodec(rx=self.RX, tx=self.TX)
+        return CarCodec(rx=self.RX, tx=self.TX)
 
     # ----------------------------------------------------------------- inputs to the ECU
     def frame(self, name: str, signals: dict[str, float], t: float) -> can.Message:
