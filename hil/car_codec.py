@@ -7,57 +7,79 @@ nothing on the bus:
 
 * :class:`CarCodec` packs with :class:`fs_ecu.can.packer.FramePacker`, the ECU's own transmit
   packer (compiled from the same cantools messages, byte-for-byte equal to cantools' encode).
-  Counters, CRC and every check of :class:`fs_ecu.can.codec.FsCodec` stay its own; a set of
-  signals the packer would not take as the DBC's (a value out of range, NaN, a missing or an
-  unknown signal) goes to cantools' strict encode as before, so it is refused the same way.
-* The frame's data is a :class:`FrameBytes`: a bytearray whose deep copy (the virtual bus
-  makes one per receiver) is a plain bytearray of the same bytes, made without the generic
-  ``copy.deepcopy`` reduce protocol. Receivers see exactly the frames they saw.
+  Counters (+1 mod 16 per frame of an ID) and CRC are as :class:`fs_ecu.can.codec.FsCodec`
+  sets them, and receiving is FsCodec's. A set of signals the packer would not take as the
+  DBC's (a value out of range, NaN, a missing or an unknown signal, a value that is not a
+  number) goes to cantools' strict encode as before, so it is refused the same way.
+* The frame is a :class:`CarFrame`: a ``can.Message`` whose deep copy (the virtual bus makes
+  one per receiver) is a plain ``can.Message`` of the same fields, made in one call instead of
+  the generic ``copy.deepcopy`` protocol on each field. Receivers see exactly the frames they saw.
 """
 
 from __future__ import annotations
 
 from typing import Any, Iterable, Mapping
 
+import can
+
 from fs_ecu.can.codec import FsCodec
 from fs_ecu.can.packer import FramePacker
 
-__all__ = ["CarCodec", "FrameBytes"]
+__all__ = ["CarCodec", "CarFrame"]
 
-_E2E = frozenset(("COUNTER", "CHECKSUM"))
+_Message = can.Message
 
 
-class FrameBytes(bytearray):
-    """Frame data whose deep copy is a plain bytearray of its bytes (what every receiver gets)."""
+class CarFrame(can.Message):
+    """A frame the car sends: its deep copy is a plain ``can.Message`` with its own data."""
 
     __slots__ = ()
 
-    def __deepcopy__(self, memo: dict[int, Any] | None) -> bytearray:
-        return bytearray(self)
+    def __deepcopy__(self, memo: dict[int, Any] | None) -> can.Message:
+        return _Message(timestamp=self.timestamp, arbitration_id=self.arbitration_id,
+                        is_extended_id=self.is_extended_id, is_remote_frame=self.is_remote_frame,
+                        is_error_frame=self.is_error_frame, channel=self.channel, dlc=self.dlc,
+                        data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
+                        bitrate_switch=self.bitrate_switch, error_state_indicator=self.error_state_indicator)
 
 
 class CarCodec(FsCodec):
-    """:class:`FsCodec` whose transmit bytes come from the ECU's compiled :class:`FramePacker`."""
+    """:class:`FsCodec` whose transmit frames come from the ECU's compiled :class:`FramePacker`."""
 
     def __init__(self, rx: Iterable[str], tx: Iterable[str], **kwargs: Any) -> None:
         super().__init__(rx=rx, tx=tx, **kwargs)
-        # (packer, the names it packs): only messages whose layout the packer supports
-        self._packers: dict[str, tuple[FramePacker, frozenset[str]]] = {}
+        # name -> (packer, its number of signals): the messages whose layout the packer supports
+        self._packers: dict[str, tuple[FramePacker, int]] = {}
         for name, spec in self.tx_specs.items():
             try:
                 packer = FramePacker(spec.msg)
             except ValueError:
                 continue
-            self._packers[name] = (packer, frozenset(f[0] for f in packer.fields))
+            self._packers[name] = (packer, len(packer.fields))
+        self._counters = {name: 0 for name in self._packers}
 
     def encode_data(self, name: str, signals: Mapping[str, float], counter: int) -> bytearray:
         got = self._packers.get(name)
-        # the packer takes exactly its signals as numbers (COUNTER / CHECKSUM are set here, as
-        # FsCodec does); any other set, or a value it refuses, is cantools' to encode or refuse
-        if got is not None and signals.keys() - got[1] <= _E2E and all(
-                isinstance(v, (int, float)) for v in signals.values()):
-            try:
-                return FrameBytes(got[0].pack(signals, counter))
-            except (ValueError, TypeError):
-                pass        # out of range, NaN, missing: cantools raises its own EncodeError below
-        return FrameBytes(super().encode_data(name, signals, counter))
+        # the packer gets exactly its signals (as many, none missing: it checks), each a number
+        # as cantools wants it; any other set, or a value it refuses, is cantools' to encode or refuse
+        if got is not None and len(signals) == got[1]:
+            for value in signals.values():
+                if not isinstance(value, (int, float)):
+                    break
+            else:
+                try:
+                    return got[0].pack(signals, counter)
+                except (ValueError, TypeError):
+                    pass        # out of range, NaN, missing: cantools raises its own EncodeError below
+        return super().encode_data(name, signals, counter)
+
+    def encode(self, name: str, signals: Mapping[str, float], timestamp: float = 0.0) -> can.Message:
+        """The next frame of `name` (a :class:`CarFrame`): next counter, CRC, as FsCodec encodes it."""
+        counters = self._counters
+        if name not in counters:
+            return super().encode(name, signals, timestamp)
+        counter = counters[name]
+        data = self.encode_data(name, signals, counter)
+        counters[name] = (counter + 1) & 0x0F
+        return CarFrame(timestamp=timestamp, arbitration_id=self._packers[name][0].frame_id, data=data,
+                        is_extended_id=False)

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fs_ecu.can.codec import EncodeError, FsCodec
-from hil.car_codec import CarCodec, FrameBytes
+from hil.car_codec import CarCodec
 from hil.vehicle_side import BusPair, FsVehicleSide
 
 TX = FsVehicleSide.TX
@@ -62,14 +62,15 @@ def test_a_frame_the_dbc_refuses_is_refused_as_cantools_refuses_it(sigs) -> None
 
 
 def test_what_the_bus_delivers_is_a_plain_copy_of_the_car_frame() -> None:
-    data = FrameBytes(b"\x01\x02")
-    dup = copy.deepcopy(data)
-    assert type(dup) is bytearray and dup == data and dup is not data
-    with BusPair.open(prefix="car-codec") as buses:
+    with BusPair.open(prefix="car-codec", preserve_timestamps=True) as buses:
         side = FsVehicleSide(buses.car)
         sent = side.send_radar(30.5, -1.25, 1, 0.05)
         got = buses.ecu.recv(timeout=1.0)
     assert sent is not None and got is not None
-    assert type(got.data) is bytearray and got.data == sent.data and got.data is not sent.data
-    sent.data[0] ^= 0xFF                      # the receiver's copy is its own
-    assert got.data != sent.data
+    assert type(got) is can.Message and type(got.data) is bytearray
+    assert (got.arbitration_id, got.data, got.dlc, got.is_extended_id, got.timestamp) == \
+        (sent.arbitration_id, sent.data, 8, False, 0.05)
+    dup = copy.deepcopy(sent)
+    assert type(dup) is can.Message and dup.equals(sent) and dup.data is not sent.data
+    sent.data[0] ^= 0xFF                      # each receiver's copy is its own
+    assert got.data != sent.data and dup.data != sent.data
