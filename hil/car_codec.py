@@ -11,9 +11,9 @@ nothing on the bus:
   sets them, and receiving is FsCodec's. A set of signals the packer would not take as the
   DBC's (a value out of range, NaN, a missing or an unknown signal, a value that is not a
   number) goes to cantools' strict encode as before, so it is refused the same way.
-* The frame is a :class:`CarFrame`: a ``can.Message`` whose deep copy (the virtual bus makes
-  one per receiver) is a plain ``can.Message`` of the same fields, made in one call instead of
-  the generic ``copy.deepcopy`` protocol on each field. Receivers see exactly the frames they saw.
+* The frame is a :class:`fs_ecu.can.frame.SentFrame`, as the ECU's: a ``can.Message`` whose deep
+  copy (the virtual bus makes one per receiver) is a plain ``can.Message`` of the same fields,
+  made in one call. Receivers see exactly the frames they saw.
 """
 
 from __future__ import annotations
@@ -23,24 +23,10 @@ from typing import Any, Iterable, Mapping
 import can
 
 from fs_ecu.can.codec import FsCodec
+from fs_ecu.can.frame import SentFrame
 from fs_ecu.can.packer import FramePacker
 
-__all__ = ["CarCodec", "CarFrame"]
-
-_Message = can.Message
-
-
-class CarFrame(can.Message):
-    """A frame the car sends: its deep copy is a plain ``can.Message`` with its own data."""
-
-    __slots__ = ()
-
-    def __deepcopy__(self, memo: dict[int, Any] | None) -> can.Message:
-        return _Message(timestamp=self.timestamp, arbitration_id=self.arbitration_id,
-                        is_extended_id=self.is_extended_id, is_remote_frame=self.is_remote_frame,
-                        is_error_frame=self.is_error_frame, channel=self.channel, dlc=self.dlc,
-                        data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
-                        bitrate_switch=self.bitrate_switch, error_state_indicator=self.error_state_indicator)
+__all__ = ["CarCodec"]
 
 
 class CarCodec(FsCodec):
@@ -74,12 +60,12 @@ class CarCodec(FsCodec):
         return super().encode_data(name, signals, counter)
 
     def encode(self, name: str, signals: Mapping[str, float], timestamp: float = 0.0) -> can.Message:
-        """The next frame of `name` (a :class:`CarFrame`): next counter, CRC, as FsCodec encodes it."""
+        """The next frame of `name` (a :class:`SentFrame`): next counter, CRC, as FsCodec encodes it."""
         counters = self._counters
         if name not in counters:
             return super().encode(name, signals, timestamp)
         counter = counters[name]
         data = self.encode_data(name, signals, counter)
         counters[name] = (counter + 1) & 0x0F
-        return CarFrame(timestamp=timestamp, arbitration_id=self._packers[name][0].frame_id, data=data,
+        return SentFrame(timestamp=timestamp, arbitration_id=self._packers[name][0].frame_id, data=data,
                         is_extended_id=False)

@@ -40,3 +40,25 @@ def test_packer_refuses_out_of_range(bad) -> None:
         PACKERS["CRUISE_CMD"].pack({"SPEED_CMD": bad, "ENGAGED": 0, "REGION": 0, "GUARD_STATE": 0}, 0)
     with pytest.raises(EncodeError, match="missing signal REGION"):
         PACKERS["CRUISE_CMD"].pack({"SPEED_CMD": 1.0, "ENGAGED": 0, "GUARD_STATE": 0}, 0)
+
+
+def test_a_sent_frame_reaches_a_virtual_bus_receiver_as_a_plain_message_with_its_own_data() -> None:
+    """SentFrame's one-call deep copy: what python-can's virtual bus hands each receiver."""
+    import copy
+
+    import can
+
+    from fs_ecu.can.frame import SentFrame
+    from fs_ecu.can.tx_channel import TxChannel
+
+    channel = TxChannel(CODEC.tx_specs["CRUISE_CMD"].msg)
+    frame = channel.frame({"SPEED_CMD": 12.34, "ENGAGED": 1, "REGION": 2, "GUARD_STATE": 0}, 5.0)
+    assert isinstance(frame, SentFrame)
+    dup = copy.deepcopy(frame)
+    assert type(dup) is can.Message and dup.equals(frame, timestamp_delta=None)
+    assert dup.data == frame.data and dup.data is not frame.data
+    with can.Bus("sent-frame-test", interface="virtual") as tx, can.Bus("sent-frame-test", interface="virtual") as rx:
+        tx.send(frame)
+        got = rx.recv(timeout=1.0)
+    assert got is not None and type(got) is can.Message and bytes(got.data) == bytes(frame.data)
+    assert got.arbitration_id == frame.arbitration_id == 0x1A0 and got.data is not frame.data

@@ -12,6 +12,7 @@ from typing import Any, Mapping
 
 import can
 
+from fs_ecu.can.frame import SentFrame
 from fs_ecu.can.packer import FramePacker
 from fs_ecu.can.rx_state import COUNTER_MODULO
 
@@ -33,8 +34,8 @@ class TxChannel:
     def frame(self, signals: Mapping[str, float], timestamp: float = 0.0) -> can.Message:
         """The frame to send now (EncodeError if a signal is missing or outside its DBC range)."""
         data = self.packer.pack(signals, self.counter)
-        return can.Message(timestamp=timestamp, arbitration_id=self.frame_id, data=data,
-                           is_extended_id=False, check=False)
+        return SentFrame(timestamp=timestamp, arbitration_id=self.frame_id, data=data,
+                         is_extended_id=False, check=False)
 
     def commit(self) -> None:
         """The frame from :meth:`frame` went out: the next one carries the next counter."""
