@@ -75,8 +75,9 @@ def test_the_fallback_table_is_found_by_hash_and_interval() -> None:
     assert SafetyTable.load(lagged).actuator == LAGGED.vehicle.actuator_interval
     # an interval wider than every shipped one: none covers it
     assert find_shipped_table(sha, ActuatorParams(0.2, 1.0, 0.1)) is None
-    assert load_fallback_table(PAPER, "default").source == str(instant)   # type: ignore[union-attr]
-    assert load_fallback_table(LAGGED, "default").source == str(lagged)   # type: ignore[union-attr]
+    for cfg, path in ((PAPER, instant), (LAGGED, lagged)):
+        found = load_fallback_table(cfg, "default")
+        assert found is not None and found.source == str(path)
 
 
 def test_the_cli_refuses_an_uncovering_table_in_one_line(tmp_path: Path, capsys) -> None:

@@ -25,8 +25,9 @@ OTHER = 0.90
 
 MODULES: tuple[Module, ...] = (
     Module("crc", ("fs_ecu/can/crc.py",), ("tests/test_ecu_codec.py", "tests/test_mutation_can.py"), SAFETY),
-    Module("codec", ("fs_ecu/can/codec.py",),
-           ("tests/test_ecu_codec.py", "tests/test_ecu_malformed.py", "tests/test_mutation_can.py"), SAFETY),
+    Module("codec", ("fs_ecu/can/codec.py", "fs_ecu/can/unpacker.py"),
+           ("tests/test_ecu_codec.py", "tests/test_ecu_malformed.py", "tests/test_ecu_unpacker.py",
+            "tests/test_mutation_can.py"), SAFETY),
     Module("rx_state", ("fs_ecu/can/rx_state.py",), ("tests/test_ecu_counter.py", "tests/test_mutation_can.py"),
            SAFETY),
     Module("toyota_checksum", ("fs_ecu/vehicles/toyota_rav4_tss2/checksum.py",),
