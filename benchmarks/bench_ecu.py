@@ -20,7 +20,10 @@ Latency is reported on the wall clock (what the bus sees, including time the
 process was descheduled on a loaded machine) and in thread CPU time (the
 processing cost itself).
 
-Targets (2-core machine): processing p99 <= 100 us, ratio <= 2.0, jitter p99 <= 2 ms at 50 Hz.
+Targets (2-core machine): processing p99 <= 100 us, ratio <= 2.0, jitter p99 <= 2 ms at 50 Hz; with a
+4-D table and its certificate behind the actuator (--profile paper_lag) p99 <= 60 us and ratio <= 1.3.
+`--compiled off` measures the certified decision as plain Python (default auto: compiled with numba
+where it is installed, as `fs-ecu run` does).
 The figures are noisy on a shared machine; the script prints what it measured.
 """
 
@@ -41,6 +44,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from fs_ecu.compiled import accelerator as compiled_accelerator  # noqa: E402
 from fs_ecu.ecu.node import EcuNode  # noqa: E402
 from fs_ecu.vehicles.fs_ecu.interface import FsEcuInterface
 from fs_ecu.model.config import load_config  # noqa: E402
@@ -51,6 +55,8 @@ TARGET_P99_US = 100.0
 TARGET_RATIO = 2.0
 TARGET_JITTER_MS = 2.0
 TARGET_TOYOTA_RATIO = 2.0   # the RAV4 interface's processing p99 against the fs_ecu interface's
+TARGET_P99_4D_US = 60.0     # a 4-D table with its certificate behind the actuator: the decision may not cost more
+TARGET_RATIO_4D = 1.3
 
 
 def _table(cfg) -> SafetyTable:
@@ -101,14 +107,14 @@ def _freeze() -> None:
     gc.freeze()
 
 
-def bench_processing(n: int, profile: str = "paper") -> dict[str, float]:
+def bench_processing(n: int, profile: str = "paper", compiled: str = "auto") -> dict[str, float]:
     cfg = load_config(profile)
     table = _table(cfg)
     car = FsVehicleSide(_NullBus())
     frames = [(car.radar_frame(g, r, 1, 0.0), car.ego_frame(e, 0.0)) for g, r, e in _inputs(n)]
     car.bus.shutdown()
     itf = FsEcuInterface(cfg)
-    node = EcuNode(_NullBus(), cfg, table, interface=itf)
+    node = EcuNode(_NullBus(), cfg, table, interface=itf, accelerator=compiled_accelerator(compiled))
     _freeze()
     controls = node.controls
     period = 1.0 / cfg.ecu.cmd_rate_hz
@@ -158,7 +164,8 @@ def bench_processing(n: int, profile: str = "paper") -> dict[str, float]:
     us = {k: np.array(v[warm:]) / 1e3 for k, v in
           (("ours", ours), ("ours_cpu", ours_cpu), ("bare", bare), ("bare_cpu", bare_cpu))}
     res: dict = {"cycles": len(us["ours"]), "engaged_fraction": engaged / n, "table": table.source,
-                 "certificate": node.controls.guard.certificate_use,
+                 "certificate": node.controls.guard.certificate_use, "decision": node.controls.guard.decision,
+                 "four_d": table.ndim == 4,
                  "_samples_us": {"ours": us["ours"], "ours_cpu": us["ours_cpu"]}}
     for k, v in us.items():
         res[f"{k}_median_us"] = float(np.median(v))
@@ -387,6 +394,8 @@ def main() -> int:
     ap.add_argument("--profile", default="paper",
                     help="the fs_ecu vehicle's profile for the processing latency (paper_lag: its 4-D table and "
                          "the certificate behind the actuator)")
+    ap.add_argument("--compiled", choices=("auto", "on", "off"), default="auto",
+                    help="the certified decision compiled with numba (as fs-ecu run --compiled; off: plain Python)")
     args = ap.parse_args()
     n = 5000 if args.quick else 30000
     secs = 2.0 if args.quick else 10.0
@@ -402,18 +411,20 @@ def main() -> int:
     total = 1 + 2 * len(modes)
     print(f"[1/{total}] processing latency over {n} cycles (2 frames in, controller, guard, 2 frames out) ...",
           flush=True)
-    proc = bench_processing(n, args.profile)
+    proc = bench_processing(n, args.profile, args.compiled)
     cert = proc.get("certificate")
-    print(f"      profile {args.profile}, certificate {cert}")
+    # behind the actuator the certified decision must cost no more than the 3-D one did
+    p99_target, ratio_target = (TARGET_P99_4D_US, TARGET_RATIO_4D) if proc["four_d"] else (TARGET_P99_US, TARGET_RATIO)
+    print(f"      profile {args.profile}, certificate {cert}, decision {proc['decision']}")
     print(f"      table: {proc['table']}; engaged in {100 * proc['engaged_fraction']:.0f}% of the cycles")
     for label, key in (("wall clock (perf_counter)", ""), ("CPU time (thread_time)  ", "_cpu")):
         p99 = proc[f"ours{key}_p99_us"]
         print(f"      {label}: ours median {proc[f'ours{key}_median_us']:6.1f} us, p99 {p99:7.1f} us "
-              f"(target <= {TARGET_P99_US:.0f}: {'OK' if p99 <= TARGET_P99_US else 'MISSED'}); bare cantools "
+              f"(target <= {p99_target:.0f}: {'OK' if p99 <= p99_target else 'MISSED'}); bare cantools "
               f"median {proc[f'bare{key}_median_us']:6.1f} us, p99 {proc[f'bare{key}_p99_us']:7.1f} us")
-    r = proc["ratio_median"]
+    r, rp = proc["ratio_median"], proc["ours_p99_us"] / proc["bare_p99_us"]
     print(f"      ratio ours / bare (medians): {r:.2f} wall, {proc['ratio_cpu_median']:.2f} CPU "
-          f"(target <= {TARGET_RATIO}: {'OK' if r <= TARGET_RATIO else 'MISSED'})")
+          f"(target <= {ratio_target}: {'OK' if r <= ratio_target else 'MISSED'}); p99s: {rp:.2f} wall")
     print(f"      toyota_rav4_tss2 interface over {n} cycles of 30 ms (the period's input frames, the core, "
           f"ACC_CONTROL + STEERING_LKA out) ...", flush=True)
     both = bench_toyota_vs_fs(n)

@@ -24,6 +24,7 @@ import can
 
 from fs_ecu.cli_paths import check_log_file
 from fs_ecu.cli_runner import RunFailure, UsageError
+from fs_ecu.compiled import accelerator as compiled_accelerator
 from fs_ecu.model.config import ConfigError, EcuConfig, load_config
 from fs_ecu.model.controller import ParameterError
 from fs_ecu.ecu.guard import load_guard_table
@@ -88,6 +89,9 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rt-priority", type=int, metavar="N", default=None,
                      help="run the ECU loop under SCHED_FIFO priority N (1..99; Linux, needs root or "
                           "CAP_SYS_NICE): sub-millisecond command jitter on a loaded host")
+    p.add_argument("--compiled", choices=("auto", "on", "off"), default="auto",
+                   help="the certified decision compiled with numba, the same function (auto: where numba "
+                        "is installed, the reach extra; off: plain Python; docs/fs_ecu.md)")
 
 
 # -------------------------------------------------------------- preparation
@@ -172,6 +176,10 @@ def cmd_run(args: argparse.Namespace, make_target: Any = None) -> int:
     if args.rt_priority is not None and not 1 <= args.rt_priority <= 99:
         raise UsageError(f"--rt-priority must be in 1..99, got {args.rt_priority}")
     config, table = prepare(args)
+    try:
+        accelerator = compiled_accelerator(getattr(args, "compiled", "auto"))
+    except ImportError as exc:
+        raise UsageError(f"--compiled on: {exc}") from None
     kwargs = bus_config(args)
     log_options = check_log_file(args.log, overwrite=args.overwrite, append=args.log_append) if args.log else {}
     if (args.overwrite or args.log_append) and not args.log:
@@ -193,7 +201,7 @@ def cmd_run(args: argparse.Namespace, make_target: Any = None) -> int:
         log = _open_log(args.log, log_options, kwargs.get("channel")) if args.log else None
         target = make_target(config, stop) if make_target is not None else None
         node = EcuNode(bus, config, table, allow_unverified=args.allow_unverified, log=log, interface=interface,
-                       target=target)
+                       target=target, accelerator=accelerator)
     except BaseException as exc:
         if log is not None:
             log.stop()
@@ -209,7 +217,8 @@ def cmd_run(args: argparse.Namespace, make_target: Any = None) -> int:
     guard = "table " + (f"{table.source} (TABLE_ID 0x{table.table_id:04X})" if table else "none")
     info(f"running on {kwargs.get('interface')}:{kwargs.get('channel')} vehicle={args.vehicle} profile={config.name} {guard} "
           f"cmd={config.ecu.cmd_rate_hz:g} Hz status={config.ecu.status_rate_hz:g} Hz "
-          f"certificate={node.controls.guard.certificate_use.replace(' ', '-')}")
+          f"certificate={node.controls.guard.certificate_use.replace(' ', '-')} "
+          f"decision={node.controls.guard.decision}")
     if node.controls.guard.certificate_mismatches:
         info("warning: " + set_aside_note(list(node.controls.guard.certificate_mismatches)))
     if table is None:

@@ -48,6 +48,7 @@ import numpy as np
 from fs_ecu.model.config import EcuConfig, load_config
 from fs_ecu.ecu.guard import load_guard_table
 from fs_ecu.ecu.node import EcuNode
+from fs_ecu.compiled import accelerator as compiled_accelerator
 from fs_ecu.can.merged_bus import MergedBus
 from fs_ecu.vehicles import DEFAULT_VEHICLE, get_vehicle, make_interface, vehicle_names
 from fs_ecu.logs.drive import Drive
@@ -302,7 +303,8 @@ def run_replay(drive: Drive, setup: EcuSetup, options: ReplayOptions | None = No
         loop_cls: type = hil_vehicle(opt.vehicle).make_loop(loop_base or ReplayLoop)
         if ecu_bus is not None and interface is not None:
             node = EcuNode(ecu_bus, setup.config, setup.table, allow_unverified=setup.allow_unverified,
-                           interface=interface, target=target, car_actuator=opt.car_actuator())
+                           interface=interface, target=target, car_actuator=opt.car_actuator(),
+                           accelerator=compiled_accelerator("auto"))
         loop = loop_cls(drive, setup, opt, lead, buses.car, node, periods, logger, label or setup.config.name, **extra)
         return loop.run()
     finally:

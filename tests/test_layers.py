@@ -5,6 +5,8 @@ fs_ecu.can     frames: + python-can, cantools, fs_ecu.model; opendbc (the `toyot
 fs_ecu.ecu     the runtime: + fs_ecu.can and the CLI plumbing; never fs_ecu.vehicles, fs_ecu.logs,
                offline_reach, hil, numba, matplotlib or scipy (a vehicle computer installs `fs-ecu`
                without extras)
+fs_ecu.compiled  fs_ecu.model's per-cycle functions compiled with numba (optional); the entry points that
+               assemble an ECU pass it to the guard, which never imports it
 fs_ecu.vehicles  one folder per vehicle: + fs_ecu.ecu (the typed boundary it implements); opendbc
                (imported on use); never fs_ecu.logs, offline_reach, hil, numba, matplotlib or scipy
 hil.vehicles   each vehicle's emulated car: fs_ecu, hil, python-can, cantools, numpy
@@ -35,6 +37,7 @@ RULES = {
     "fs_ecu/vehicles": {"can", "cantools", "numpy", "yaml", "fs_ecu.model", "fs_ecu.can", "fs_ecu.ecu",
                         "fs_ecu.vehicles", "opendbc"},
     "hil/vehicles": {"can", "cantools", "numpy", "fs_ecu", "hil"},
+    "fs_ecu/compiled": {"numpy", "numba", "fs_ecu.model", "fs_ecu.compiled"},
 }
 FORBIDDEN = {"fs_ecu/logs": {"offline_reach", "hil"}}
 
@@ -45,7 +48,7 @@ REACH_ROOMS = {
     "solver": {"numba"},
     "sim": {"numba", "offline_reach.solver"},
     "data": {"offline_reach.sim", "fs_ecu.logs", "fs_ecu.cli_paths"},
-    "certify": {"numba", "scipy", "offline_reach.sim", "offline_reach.data", "fs_ecu.cli_paths"},
+    "certify": {"numba", "scipy", "offline_reach.sim", "offline_reach.data", "fs_ecu.cli_paths", "fs_ecu.compiled"},
     "tables": {"scipy", "offline_reach.solver", "offline_reach.sim", "offline_reach.certify", "fs_ecu.cli_paths"},
     "show": {"matplotlib", "mpl_toolkits", "fs_ecu.plots", "offline_reach.data", "fs_ecu.cli_paths"},
     "sweep": {"numba", "matplotlib", "distributed", "tqdm", "fs_ecu.plots", "fs_ecu.dask_scheduler", "hil", "offline_reach.data",

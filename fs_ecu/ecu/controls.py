@@ -41,7 +41,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from fs_ecu.ecu.guard import FROM_CONFIG, Guard, GuardState
+from fs_ecu.ecu.guard import FROM_CONFIG, DecisionAccelerator, Guard, GuardState
 from fs_ecu.ecu.interface import CarControl, CarState
 from fs_ecu.ecu.limiter import CommandLimiter
 from fs_ecu.ecu.states import INPUT_FAULTS, EcuState, Fault, Inhibit
@@ -93,7 +93,8 @@ class Controls:
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None = None, *, allow_unverified: bool = False,
                  fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True,
-                 target: TargetLaw | None = None, car_actuator: ActuatorParams | None = None) -> None:
+                 target: TargetLaw | None = None, car_actuator: ActuatorParams | None = None,
+                 accelerator: DecisionAccelerator | None = None) -> None:
         config.check_command_period()
         self.target_law = target
         self.config = config
@@ -104,7 +105,7 @@ class Controls:
         self.r = float(getattr(config.controller, "r", self.fallback.r))
         self.cmd_period = 1.0 / ecu.cmd_rate_hz
         self.reengage_cycles = int(ecu.reengage_cycles)
-        self.guard = Guard(config, table, allow_unverified, fallback_table, use_certificate, car_actuator)
+        self.guard = Guard(config, table, allow_unverified, fallback_table, use_certificate, car_actuator, accelerator)
         # A set-aside certificate (the loop is not covered by it): the state is never known to be in W,
         # so every cycle says so on the bus, stale inputs included, like NO_TABLE.
         self._always = _OUTSIDE_CERTIFIED if self.guard.certificate_mismatches else 0

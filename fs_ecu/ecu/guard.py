@@ -61,21 +61,23 @@ from __future__ import annotations
 import math
 from enum import IntEnum
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Protocol
 
 import numpy as np
 
 from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, Mismatch, assumption_mismatches
 from fs_ecu.model.certified_rule import decide as _decide
 from fs_ecu.model.lag_certificate import LagCertificate
+from fs_ecu.model.lag_certified_rule import LagDecisionData
 from fs_ecu.model.lag_certified_rule import lag_decide as _lag_decide
 from fs_ecu.model.accel_error import accel_error_bound
 from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.config import EcuConfig
-from fs_ecu.model.table import (SafetyTable, TableError, blend_corners, blend_corners4, default_table_path, find_shipped_table,
+from fs_ecu.model.uniform_lookup import lookup4_spec, lookup4_uniform, uniform_cell
+from fs_ecu.model.table import (SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table,
                                 resolve_table)
 
-__all__ = ["GuardState", "Guard", "load_guard_table", "load_fallback_table", "fast_lookup", "TableError",
+__all__ = ["GuardState", "Guard", "DecisionAccelerator", "load_guard_table", "load_fallback_table", "fast_lookup", "TableError",
            "FROM_CONFIG"]
 
 #: Guard(fallback_table=FROM_CONFIG): resolve the fallback table from config.guard.fallback_table.
@@ -152,19 +154,10 @@ def load_fallback_table(config: EcuConfig, spec: str | Path | None, *,
     return table
 
 
-def _cell(x: float, x0: float, inv: float, last: int, pts: tuple[float, ...]) -> int:
-    """Index of the cell holding x on a uniform axis: one multiplication, then a one-step correction
-    so that rounding gives exactly the bisection's index (the result is identical to value_at's)."""
-    i = int((x - x0) * inv)
-    i = last if i > last else i
-    if x < pts[i]:
-        return i - 1
-    if i < last and x >= pts[i + 1]:
-        return i + 1
-    return i
+_cell = uniform_cell   # the name the guard's tests know it by
 
 
-def fast_lookup(table: SafetyTable) -> Callable[..., float]:
+def fast_lookup(table: SafetyTable, accelerator: "DecisionAccelerator | None" = None) -> Callable[..., float]:
     """A scalar V(gap, rel, ego, accel) equal to ``table.value_at``, faster on uniform axes.
 
     Solver grids are uniform, so the cell index is one multiplication instead
@@ -185,12 +178,12 @@ def fast_lookup(table: SafetyTable) -> Callable[..., float]:
                 return lambda gap, rel, ego, acc=nan: (nan if acc != acc
                                                        else table.value_at(*table.clamp_query(gap, rel), ego, acc))
             return lambda gap, rel, ego, acc=nan: table.value_at(*table.clamp_query(gap, rel), ego)
+    if four_d:
+        return _lookup4(table, accelerator)
     (g0, g1, gi, gp), (r0, r1, ri, rp), (e0, e1, ei, ep) = (
         (float(a[0]), float(a[-1]), (a.size - 1) / float(a[-1] - a[0]), tuple(float(x) for x in a)) for a in axes[:3])
     gn, rn, en = len(gp) - 2, len(rp) - 2, len(ep) - 2
     flat = table.value.astype(np.float64).ravel().tolist()
-    if four_d:
-        return _lookup4(table, flat, (g0, g1, gi, gp, gn), (r0, r1, ri, rp, rn), (e0, e1, ei, ep, en))
     s1 = len(ep)
     s0 = len(rp) * s1
 
@@ -212,39 +205,33 @@ def fast_lookup(table: SafetyTable) -> Callable[..., float]:
     return lookup
 
 
-def _lookup4(table: SafetyTable, flat: list[float], g: tuple, r: tuple, e: tuple) -> Callable[..., float]:
-    """fast_lookup of a 4-D table: the same O(1) cell index on all four axes, the 16 corners blended
-    by ``blend_corners4`` (value_at's order, so the result is value_at's)."""
-    (g0, g1, gi, gp, gn), (r0, r1, ri, rp, rn), (e0, e1, ei, ep, en) = g, r, e
-    ax = table.ego_accel
-    assert ax is not None
-    a0, a1, ai = float(ax[0]), float(ax[-1]), (ax.size - 1) / float(ax[-1] - ax[0])
-    ap = tuple(float(x) for x in ax)
-    an = len(ap) - 2
-    s2 = len(ap)
-    s1 = len(ep) * s2
-    s0 = len(rp) * s1
-    clamp_gap, clamp_rel = table.edge_clamps
+def _lookup4(table: SafetyTable, accelerator: "DecisionAccelerator | None") -> Callable[..., float]:
+    """fast_lookup of a 4-D table: :func:`fs_ecu.model.uniform_lookup.lookup4_uniform` (value_at's result),
+    compiled where an accelerator is given."""
+    spec = lookup4_spec(table.axes, table.edge_clamps, table.value)
+    if accelerator is not None:
+        return accelerator.lookup4(spec)
+    geo, ints, gp, rp, ep, ap, flat = spec
     nan = math.nan
 
     def lookup(gap: float, rel: float, ego: float, acc: float = nan) -> float:
-        if clamp_gap and gap > g1:
-            gap = g1
-        if clamp_rel and rel > r1:
-            rel = r1
-        if not (g0 <= gap <= g1 and r0 <= rel <= r1 and e0 <= ego <= e1 and a0 <= acc <= a1):  # also NaN
-            return nan
-        i = _cell(gap, g0, gi, gn, gp)
-        j = _cell(rel, r0, ri, rn, rp)
-        k = _cell(ego, e0, ei, en, ep)
-        m = _cell(acc, a0, ai, an, ap)
-        return blend_corners4(flat, i * s0 + j * s1 + k * s2 + m, s0, s1, s2,
-                              (gap - gp[i]) / (gp[i + 1] - gp[i]),
-                              (rel - rp[j]) / (rp[j + 1] - rp[j]),
-                              (ego - ep[k]) / (ep[k + 1] - ep[k]),
-                              (acc - ap[m]) / (ap[m + 1] - ap[m]))
+        return lookup4_uniform(gap, rel, ego, acc, geo, ints, gp, rp, ep, ap, flat)
 
     return lookup
+
+
+class DecisionAccelerator(Protocol):
+    """Compiles the certified decision behind the actuator (:class:`fs_ecu.compiled.guard.NumbaAccelerator`):
+    ``lag_decider(data)`` is ``lag_decide`` with `data` bound, the same function compiled. The guard
+    never imports one; the entry point that assembles the ECU passes it (None: plain Python)."""
+
+    name: str
+
+    def lag_decider(self, data: LagDecisionData) -> Callable[[float, float, float, float, float, bool], int]: ...
+
+    def lookup4(self, spec: tuple) -> Callable[..., float]:
+        """:func:`fs_ecu.model.uniform_lookup.lookup4_uniform` with the table's `spec` bound, compiled."""
+        ...
 
 
 class Guard:
@@ -253,11 +240,11 @@ class Guard:
     __slots__ = ("table", "fallback_table", "allow_unverified", "margin", "release", "state", "value",
                  "fallback_value", "_latched", "_lookup", "_fallback_lookup", "table_id", "has_table",
                  "certificate", "known", "outside_certified", "certificate_mismatches", "ego_accel",
-                 "accel_error")
+                 "accel_error", "accelerator", "_lag_decider")
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False,
                  fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True,
-                 car_actuator: ActuatorParams | None = None) -> None:
+                 car_actuator: ActuatorParams | None = None, accelerator: DecisionAccelerator | None = None) -> None:
         if table is not None:
             table.check_matches(config)
         if isinstance(fallback_table, str):
@@ -275,8 +262,8 @@ class Guard:
         self.fallback_value = math.nan  # V_fb there, when it was needed (outside the safe set)
         # Start latched: the first NOMINAL, like leaving OVERRIDE, needs V > margin + hysteresis.
         self._latched = True
-        self._lookup = fast_lookup(table) if table is not None else None
-        self._fallback_lookup = fast_lookup(fallback_table) if fallback_table is not None else None
+        self._lookup = fast_lookup(table, accelerator) if table is not None else None
+        self._fallback_lookup = fast_lookup(fallback_table, accelerator) if fallback_table is not None else None
         self.has_table = table is not None
         self.table_id = table.table_id if table is not None else 0
         # The certificate (None: today's HJ-only rule). known: the true state is in the invariant.
@@ -290,9 +277,18 @@ class Guard:
         # Behind the actuator the decision takes an upper bound of the actual acceleration: the
         # speed slope (CarState.ego_accel) plus its error bound (fs_ecu.ecu.accel_estimate)
         self.accel_error = accel_error_bound(config) if isinstance(self.certificate, LagCertificate) else math.inf
+        # the same decision compiled (fs_ecu.compiled), where the entry point that built this ECU gives one
+        self.accelerator = accelerator
+        self._lag_decider = (accelerator.lag_decider(self.certificate.data)
+                             if accelerator is not None and isinstance(self.certificate, LagCertificate) else None)
         self.known = False
         self.outside_certified = False
         self.ego_accel = math.nan       # the measured acceleration of the last evaluated state (4-D tables)
+
+    @property
+    def decision(self) -> str:
+        """'compiled' where the certified decision runs through the accelerator, else 'python'."""
+        return "compiled" if self._lag_decider is not None else "python"
 
     @property
     def certificate_use(self) -> str:
@@ -326,7 +322,9 @@ class Guard:
         if cert is not None:
             # the certificate decides on I = W u F, off the HJ grid too (F is grid-free): a state the
             # proof keeps by the fallback is braked for, certified, not handed back as unverified
-            if isinstance(cert, LagCertificate):
+            if self._lag_decider is not None:
+                d = self._lag_decider(gap, rel_speed, ego_speed, ego_accel + self.accel_error, v_nominal, self.known)
+            elif isinstance(cert, LagCertificate):
                 d = _lag_decide(gap, rel_speed, ego_speed, ego_accel + self.accel_error, v_nominal, self.known,
                                 cert.data)
             else:

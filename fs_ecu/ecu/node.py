@@ -40,7 +40,7 @@ import can
 
 from fs_ecu.can.codec import EncodeError
 from fs_ecu.ecu.controls import Controls, TargetLaw
-from fs_ecu.ecu.guard import FROM_CONFIG
+from fs_ecu.ecu.guard import FROM_CONFIG, DecisionAccelerator
 from fs_ecu.ecu.interface import CarControl, Output, VehicleInterface
 from fs_ecu.ecu.states import Fault
 from fs_ecu.model.actuator import ActuatorParams
@@ -117,12 +117,12 @@ class EcuNode:
                  allow_unverified: bool = False, log: can.Listener | None = None,
                  late_tolerance: float = 0.1, fallback_table: SafetyTable | str | None = FROM_CONFIG,
                  interface: VehicleInterface, target: TargetLaw | None = None,
-                 car_actuator: ActuatorParams | None = None) -> None:
+                 car_actuator: ActuatorParams | None = None, accelerator: DecisionAccelerator | None = None) -> None:
         self.bus = bus
         self.config = config
         self.log = log
         self.controls = Controls(config, table, allow_unverified=allow_unverified, fallback_table=fallback_table,
-                                 target=target, car_actuator=car_actuator)
+                                 target=target, car_actuator=car_actuator, accelerator=accelerator)
         self.interface = interface
         outputs = self.interface.outputs
         self._cmd_outputs = tuple(o for o in outputs if o.every == "command")
