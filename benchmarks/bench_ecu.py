@@ -211,7 +211,7 @@ def _toyota_cycles(n: int) -> list[list[can.Message]]:
     return cycles
 
 
-def bench_processing_toyota(n: int) -> dict[str, float]:
+def bench_processing_toyota(n: int, compiled: str = "auto") -> dict[str, float]:
     """One RAV4 command cycle: the period's input frames -> checks, lead selection -> the same core ->
     ACC_CONTROL (+ the STEERING_LKA frames of the period) as can.Message objects."""
     from fs_ecu.vehicles.toyota_rav4_tss2.interface import ToyotaRav4Tss2Interface
@@ -224,7 +224,8 @@ def bench_processing_toyota(n: int) -> dict[str, float]:
         table.check_matches(cfg)
     cycles = _toyota_cycles(n)
     itf = ToyotaRav4Tss2Interface(cfg)
-    node = EcuNode(_NullBus(), cfg, table, allow_unverified=table is None, interface=itf)
+    node = EcuNode(_NullBus(), cfg, table, allow_unverified=table is None, interface=itf,
+                   accelerator=compiled_accelerator(compiled))
     _freeze()
     controls = node.controls
     handle, send, car_state, step = node.handle, node._send, itf.car_state, controls.step
@@ -262,7 +263,7 @@ def bench_processing_toyota(n: int) -> dict[str, float]:
     return res
 
 
-def bench_toyota_vs_fs(n: int, rounds: int = 5) -> dict:
+def bench_toyota_vs_fs(n: int, rounds: int = 5, compiled: str = "auto") -> dict:
     """Both interfaces' cycles in `rounds` alternating runs, percentiles over the pooled samples.
 
     Why interleaved: a p99 is the tail, and on a shared machine a burst of other work lands in one
@@ -275,7 +276,7 @@ def bench_toyota_vs_fs(n: int, rounds: int = 5) -> dict:
     last: dict[str, dict] = {}
     for _ in range(rounds):
         for name, fn in (("fs_ecu", bench_processing), ("toyota_rav4_tss2", bench_processing_toyota)):
-            r = fn(per)
+            r = fn(per, compiled=compiled)
             for key in ("ours", "ours_cpu"):
                 pooled[name][key].append(r["_samples_us"][key])
             last[name] = r
@@ -427,7 +428,7 @@ def main() -> int:
           f"(target <= {ratio_target}: {'OK' if r <= ratio_target else 'MISSED'}); p99s: {rp:.2f} wall")
     print(f"      toyota_rav4_tss2 interface over {n} cycles of 30 ms (the period's input frames, the core, "
           f"ACC_CONTROL + STEERING_LKA out) ...", flush=True)
-    both = bench_toyota_vs_fs(n)
+    both = bench_toyota_vs_fs(n, compiled=args.compiled)
     toy, fs = both["toyota_rav4_tss2"], both["fs_ecu"]
     proc["toyota_rav4_tss2"] = both
     print(f"      ({both['rounds']} alternating runs of {both['cycles_per_round']} cycles per interface, "
