@@ -140,3 +140,29 @@ def test_compiled_on_without_numba_is_one_line_exit_2() -> None:
     assert res.returncode == 2, (res.stdout, res.stderr)
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "--compiled on" in lines[0] and "fs-ecu[reach]" in lines[0], lines
+
+
+@pytest.mark.parametrize("profile", LAGGED)
+def test_the_guard_runs_the_compiled_reads_and_decides_as_the_plain_guard(profile: str) -> None:
+    """Two guards on one 4-D table, plain and compiled, fed the same states: the compiled one reads its
+    tables and decides through the compiled functions, and every state, value and flag is the plain one's."""
+    cfg = load_config(profile)
+    table = SafetyTable.load(default_table_path(profile))
+    plain, fast = Guard(cfg, table), Guard(cfg, table, accelerator=ACC)
+    assert plain.decision == "python" and fast.decision == "compiled"
+    assert fast._lookup.__module__ == fast._fallback_lookup.__module__ == "fs_ecu.compiled.guard"
+    assert plain._lookup.__module__ == "fs_ecu.ecu.guard"
+    rng = np.random.default_rng(11)
+    z = _states(table, 6_000, 13)
+    z[::17, 3] = 0.0                                     # a measured acceleration inside the axis
+    v_nom = rng.uniform(-2.0, 40.0, len(z))
+    v_nom[::11] = math.nan
+    kinds = set()
+    for (g, r, e, a), v in zip(z, v_nom):
+        s1, s2 = plain.evaluate(g, r, e, True, a, v), fast.evaluate(g, r, e, True, a, v)
+        got = (s2, fast.known, fast.outside_certified, fast.value, fast.fallback_value)
+        want = (s1, plain.known, plain.outside_certified, plain.value, plain.fallback_value)
+        assert all(x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y)) for x, y in zip(got, want)), \
+            (g, r, e, a, v, got, want)
+        kinds.add((s1, plain.known))
+    assert len(kinds) >= 4, kinds                          # NOMINAL / OVERRIDE, known or not, off the grid

@@ -448,3 +448,12 @@ def test_a_certified_nominal_latches_at_exactly_margin_plus_hysteresis() -> None
     g.known = False
     assert g.evaluate(*band, True, ego_accel=0.0, v_nominal=5.0) == GuardState.NOMINAL
     assert g.outside_certified is True and g.known is False
+
+
+def test_a_car_outside_the_certificates_interval_sets_it_aside() -> None:
+    """The car's actuator where the ECU is told it (the HIL): a 1.0 s lag is outside [0.2, 0.6] s."""
+    table = SafetyTable.load(default_table_path("paper_lag"))
+    assert Guard(LAGGED, table).certificate_use == "used"
+    slow = Guard(LAGGED, table, car_actuator=ActuatorParams(1.0, 1.0, 0.0))
+    assert slow.certificate_use == "set aside" and slow.certificate is None
+    assert [m.key for m in slow.certificate_mismatches] == ["actuator"]

@@ -106,7 +106,7 @@ class CodecStats:
 
 
 def _cantools_decode(msg: Any, data: bytes | bytearray) -> dict[str, float]:
-    return msg.decode(bytes(data), decode_choices=False, scaling=True)
+    return msg.decode(bytes(data), decode_choices=False)
 
 
 class _MessageSpec:

@@ -17,37 +17,29 @@ from __future__ import annotations
 
 from typing import Any
 
-from cantools.database.conversion import BaseConversion, IdentityConversion, LinearConversion, LinearIntegerConversion
+from cantools.database.conversion import BaseConversion, IdentityConversion
 
 __all__ = ["FrameUnpacker"]
-
-_LINEAR = (LinearConversion, LinearIntegerConversion)
 
 
 class FrameUnpacker:
     """``unpack(data)``: the signals of one frame of `msg` as cantools decodes them (``decode_choices=False``)."""
 
-    __slots__ = ("name", "frame_id", "length", "fields")
+    __slots__ = ("fields",)
 
     def __init__(self, msg: Any) -> None:
-        self.name: str = msg.name
-        self.frame_id: int = msg.frame_id
-        self.length: int = msg.length
         fields = []
         for s in msg.signals:
             if s.byte_order != "little_endian" or s.is_multiplexer or s.multiplexer_ids or s.is_float:
                 raise ValueError(f"{msg.name}.{s.name}: FrameUnpacker supports little-endian integer signals only")
             # without choices: the conversion cantools' decode_choices=False applies (a signal with
-            # value names decodes to its number through the same scale and offset)
-            conv = BaseConversion.factory(scale=s.conversion.scale, offset=s.conversion.offset, choices=None,
-                                          is_float=s.conversion.is_float)
+            # value names decodes to its number through the same scale and offset); for an integer
+            # signal that is the identity or a linear conversion
+            conv = BaseConversion.factory(scale=s.conversion.scale, offset=s.conversion.offset)
             if isinstance(conv, IdentityConversion):
                 scale, offset = None, None            # cantools returns the raw integer itself
-            elif type(conv) in _LINEAR:
-                scale, offset = conv.scale, conv.offset
             else:
-                raise ValueError(f"{msg.name}.{s.name}: FrameUnpacker supports linear conversions only, "
-                                 f"got {type(conv).__name__}")
+                scale, offset = conv.scale, conv.offset
             sign = 1 << (s.length - 1) if s.is_signed else 0
             fields.append((s.name, s.start, (1 << s.length) - 1, sign, scale, offset))
         self.fields = tuple(fields)

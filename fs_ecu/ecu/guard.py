@@ -240,7 +240,7 @@ class Guard:
     __slots__ = ("table", "fallback_table", "allow_unverified", "margin", "release", "state", "value",
                  "fallback_value", "_latched", "_lookup", "_fallback_lookup", "table_id", "has_table",
                  "certificate", "known", "outside_certified", "certificate_mismatches", "ego_accel",
-                 "accel_error", "accelerator", "_lag_decider")
+                 "accel_error", "_lag_decider")
 
     def __init__(self, config: EcuConfig, table: SafetyTable | None, allow_unverified: bool = False,
                  fallback_table: SafetyTable | str | None = FROM_CONFIG, use_certificate: bool = True,
@@ -278,7 +278,6 @@ class Guard:
         # speed slope (CarState.ego_accel) plus its error bound (fs_ecu.ecu.accel_estimate)
         self.accel_error = accel_error_bound(config) if isinstance(self.certificate, LagCertificate) else math.inf
         # the same decision compiled (fs_ecu.compiled), where the entry point that built this ECU gives one
-        self.accelerator = accelerator
         self._lag_decider = (accelerator.lag_decider(self.certificate.data)
                              if accelerator is not None and isinstance(self.certificate, LagCertificate) else None)
         self.known = False
