@@ -975,10 +975,6 @@
   module: toyota
   change: "request_on_grid: engaged &= k1 & (active > 0.5) & (gas_released >= 0.5)"
   reason: "GAS_RELEASED is a 1-bit signal: the decoded log holds 0 or 1, never 0.5."
-- id: 43bc75c4f16f
-  module: guard
-  change: "_cell: i = last if i >= last else i"
-  reason: Differs only at i == last, where both branches give last.
 - id: bd8a529e593d
   module: guard
   change: "fast_lookup: (a.size - 2) / float(a[-1] - a[0]) as an axis' inverse spacing"
@@ -987,10 +983,6 @@
     (x - x0) / span <= 1, so int() of it is at most one cell low, and _cell's one-step correction
     (x < pts[i] / x >= pts[i + 1]) moves it to the bisection's index: the same cell, the same value.
     With n = 2 the inverse is 0 and the estimate 0, the only cell.
-- id: 4fb86f93f9f9
-  module: guard
-  change: "_lookup4: (ax.size - 2) / float(ax[-1] - ax[0]) as the accel axis' inverse spacing"
-  reason: Same as above on the fourth axis of a 4-D table.
 - id: 60bb0467d1f4
   module: guard
   change: "fast_lookup.lookup: if clamp_gap and gap >= g1"
@@ -998,14 +990,6 @@
 - id: cf8750b25896
   module: guard
   change: "fast_lookup.lookup: if clamp_rel and rel >= r1"
-  reason: Differs only at rel == r1, where the clamp sets rel to r1 itself.
-- id: a1d337eacd42
-  module: guard
-  change: "_lookup4.lookup: if clamp_gap and gap >= g1"
-  reason: Differs only at gap == g1, where the clamp sets gap to g1 itself.
-- id: ce35f4c0a45a
-  module: guard
-  change: "_lookup4.lookup: if clamp_rel and rel >= r1"
   reason: Differs only at rel == r1, where the clamp sets rel to r1 itself.
 - id: 53ecc30b9231
   module: guard
@@ -1534,3 +1518,54 @@
   module: certificate
   change: "lookup (lower): j = int(math.ceil(y)) if y >= 0.0 else 0"
   reason: Differs only at y == 0.0, where ceil gives 0.
+- id: a0b36aca7640
+  module: codec
+  change: "_cantools_decode: msg.decode(bytes(data), decode_choices=None)"
+  reason: >-
+    cantools tests decode_choices for truth only (NamedSignalConversion.raw_to_scaled: `if
+    decode_choices and ...`); None and False both decode a value name to its number.
+- id: c861e48005b5
+  module: guard
+  change: "fast_lookup (3-D path): ... for a in axes[:4]"
+  reason: >-
+    The 4-D table returned above (_lookup4); on this path the table has three axes, so axes[:4] is
+    axes[:3].
+- id: 480c1593159f
+  module: guard
+  change: "Guard.__init__: accel_error = accel_error_bound(config) if (isinstance(...)) or True else inf"
+  reason: >-
+    accel_error is read only by the decision behind the actuator (evaluate's LagCertificate branch and
+    the compiled decider), which runs only with a LagCertificate; for any other certificate, or none,
+    the value is never read.
+- id: 06ecdd5d5b24
+  module: uniform_lookup
+  change: "uniform_cell: i = last if i >= last else i"
+  reason: Differs only at i == last, where both branches give last.
+- id: b0199e7fba8d
+  module: uniform_lookup
+  change: "lookup4_spec: (len(p) - 2) / (p[-1] - p[0]) as an axis' inverse spacing"
+  reason: >-
+    The index estimate (x - x0) (n - 2) / span is below the true (x - x0) (n - 1) / span by
+    (x - x0) / span <= 1, so int() of it is at most one cell low, and uniform_cell's one-step
+    correction (x < pts[i] / x >= pts[i + 1]) moves it to the bisection's index: the same cell, the
+    same value. With n = 2 the inverse is 0 and the estimate 0, the only cell.
+- id: 32cce5fc438d
+  module: uniform_lookup
+  change: "lookup4_uniform: if geo[12] > 0.0 and gap >= g1"
+  reason: Differs only at gap == g1, where the clamp sets gap to g1 itself.
+- id: 5bce1fb20c50
+  module: uniform_lookup
+  change: "lookup4_uniform: if geo[13] > 0.0 and rel >= r1"
+  reason: Differs only at rel == r1, where the clamp sets rel to r1 itself.
+- id: 472099cd4980
+  module: uniform_lookup
+  change: "lookup4_spec: 2.0 if clamps[0] else 0.0 (the gap clamp's flag)"
+  reason: The flag is only tested as geo[12] > 0.0; 2.0 and 1.0 are both above it.
+- id: d3f8d3933770
+  module: uniform_lookup
+  change: "lookup4_spec: 2.0 if clamps[1] else 0.0 (the rel clamp's flag)"
+  reason: The flag is only tested as geo[13] > 0.0; 2.0 and 1.0 are both above it.
+- id: e94f537e23ea
+  module: uniform_lookup
+  change: "lookup4_spec: values.astype(None)"
+  reason: numpy's astype(None) is float64, the dtype the line names.

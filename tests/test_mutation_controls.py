@@ -481,3 +481,14 @@ def test_a_shutdown_ramps_by_the_time_since_the_last_step() -> None:
     c = ctl.last.speed_cmd
     fin = ctl.shutdown(t - T + 0.01)
     assert fin.speed_cmd == pytest.approx(c - ctl.config.ecu.failsafe_decel * 0.01)
+
+
+def test_the_core_hands_its_accelerator_to_the_guard() -> None:
+    """Controls(accelerator=...) is the guard's: behind the actuator its decision then runs compiled."""
+    pytest.importorskip("numba")
+    from fs_ecu.compiled import NumbaAccelerator
+    from fs_ecu.model.config import load_config
+    cfg = load_config("paper_lag")
+    table = SafetyTable.load(resolve_table("paper_lag"))
+    assert Controls(cfg, table, accelerator=NumbaAccelerator()).guard.decision == "compiled"
+    assert Controls(cfg, table).guard.decision == "python"

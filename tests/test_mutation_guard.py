@@ -457,3 +457,20 @@ def test_a_car_outside_the_certificates_interval_sets_it_aside() -> None:
     slow = Guard(LAGGED, table, car_actuator=ActuatorParams(1.0, 1.0, 0.0))
     assert slow.certificate_use == "set aside" and slow.certificate is None
     assert [m.key for m in slow.certificate_mismatches] == ["actuator"]
+
+
+@pytest.mark.parametrize("clamps", [(True, False), (False, True), (False, False), (True, True)])
+def test_the_4d_read_clamps_each_far_edge_on_its_own(clamps) -> None:
+    """A state beyond the gap (or rel) far edge is read at the edge only where that axis clamps."""
+    from fs_ecu.model.uniform_lookup import lookup4_spec, lookup4_uniform
+    axes = (np.linspace(0.0, 10.0, 6), np.linspace(-4.0, 4.0, 5), np.linspace(0.0, 8.0, 5), np.linspace(-3.0, 1.5, 4))
+    g, r, e, a = np.meshgrid(*axes, indexing="ij")
+    values = (g - 0.4 * e + 0.1 * r + 0.05 * a).astype(np.float32)
+    spec = lookup4_spec(axes, clamps, values)
+    at_edge_gap = lookup4_uniform(10.0, 1.0, 4.0, 0.0, *spec)
+    at_edge_rel = lookup4_uniform(5.0, 4.0, 4.0, 0.0, *spec)
+    far_gap = lookup4_uniform(25.0, 1.0, 4.0, 0.0, *spec)
+    far_rel = lookup4_uniform(5.0, 9.0, 4.0, 0.0, *spec)
+    assert (far_gap == at_edge_gap) if clamps[0] else math.isnan(far_gap)
+    assert (far_rel == at_edge_rel) if clamps[1] else math.isnan(far_rel)
+    assert math.isnan(lookup4_uniform(5.0, 1.0, 9.0, 0.0, *spec))          # ego never clamps

@@ -38,9 +38,13 @@ MODULES: tuple[Module, ...] = (
            SAFETY),
     # not tests/test_guard_certified.py: its fixture certifies a table (~30 s per mutant); the survivor
     # tests drive the certified paths with the shipped table's stored certificate
-    Module("guard", ("fs_ecu/ecu/guard.py", "fs_ecu/model/uniform_lookup.py"),
+    Module("guard", ("fs_ecu/ecu/guard.py",),
            ("tests/test_ecu_guard.py", "tests/test_ecu_guard_4d.py", "tests/test_mutation_guard.py",
             "tests/test_compiled_guard.py"), SAFETY),
+    # the 4-D read, in its own module: mutmut's trampolines cannot be compiled by numba, so its tests are
+    # the plain guard's (test_compiled_guard compiles this very file)
+    Module("uniform_lookup", ("fs_ecu/model/uniform_lookup.py",),
+           ("tests/test_ecu_guard.py", "tests/test_ecu_guard_4d.py", "tests/test_mutation_guard.py"), SAFETY),
     # not tests/test_guard_certified.py: its fixture certifies a table (~30 s per mutant); the survivor
     # tests drive the certified paths with the shipped table's stored certificate
     Module("controls", ("fs_ecu/ecu/controls.py",),

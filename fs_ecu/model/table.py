@@ -115,7 +115,7 @@ def blend_corners(flat: Sequence[float], base: int, s0: int, s1: int, tx: float,
     return c0 + (c1 - c0) * tx
 
 
-def blend_corners4(flat: "Sequence[float] | np.ndarray", base: int, s0: int, s1: int, s2: int,
+def blend_corners4(flat: Sequence[float] | np.ndarray, base: int, s0: int, s1: int, s2: int,
                    tx: float, ty: float, tz: float, tw: float) -> float:
     """Scalar quadrilinear blend of the 16 corners of a 4-D cell (C order, strides s0, s1, s2, 1)."""
     c0 = _blend3(flat, base, s0, s1, s2, tx, ty, tz)
@@ -123,7 +123,7 @@ def blend_corners4(flat: "Sequence[float] | np.ndarray", base: int, s0: int, s1:
     return c0 + (c1 - c0) * tw
 
 
-def _blend3(flat: "Sequence[float] | np.ndarray", base: int, s0: int, s1: int, s2: int, tx: float, ty: float, tz: float) -> float:
+def _blend3(flat: Sequence[float] | np.ndarray, base: int, s0: int, s1: int, s2: int, tx: float, ty: float, tz: float) -> float:
     c00 = flat[base] + (flat[base + s2] - flat[base]) * tz
     c01 = flat[base + s1] + (flat[base + s1 + s2] - flat[base + s1]) * tz
     c10 = flat[base + s0] + (flat[base + s0 + s2] - flat[base + s0]) * tz
