@@ -492,3 +492,44 @@ def test_the_core_hands_its_accelerator_to_the_guard() -> None:
     table = SafetyTable.load(resolve_table("paper_lag"))
     assert Controls(cfg, table, accelerator=NumbaAccelerator()).guard.decision == "compiled"
     assert Controls(cfg, table).guard.decision == "python"
+
+
+def test_the_core_hands_the_cars_actuator_to_the_guard() -> None:
+    """A car slower than the certificate's interval, told to the core: the certificate is set aside."""
+    from fs_ecu.model.actuator import ActuatorParams
+    from fs_ecu.model.config import load_config
+    cfg = load_config("paper_lag")
+    table = SafetyTable.load(resolve_table("paper_lag"))
+    assert Controls(cfg, table).guard.certificate_use == "used"
+    assert Controls(cfg, table, car_actuator=ActuatorParams(1.0, 1.0, 0.0)).guard.certificate_use == "set aside"
+
+
+def test_behind_the_actuator_the_guard_bounds_the_request_by_fs_s_own_command_unless_a_target_law_drives() -> None:
+    """The certificate behind the actuator bounds the car's request by the command FS sends; a target law
+    (a maneuver) may send any, so then it bounds none. A state where that difference decides."""
+    import numpy as np
+
+    from fs_ecu.model.certified_rule import DECIDE_FS
+    from fs_ecu.model.config import load_config
+    from fs_ecu.model.lag_certified_rule import lag_decide
+    cfg = load_config("paper_lag")
+    table = SafetyTable.load(resolve_table("paper_lag"))
+    probe = Controls(cfg, table)
+    data, err = probe.guard.certificate.data, probe.guard.accel_error
+    rng = np.random.default_rng(3)
+    state = None
+    for _ in range(20_000):
+        g, r, e = float(rng.uniform(3.0, 90.0)), float(rng.uniform(-8.0, 5.0)), float(rng.uniform(1.0, 30.0))
+        u = follower_stopper(g, r, e, cfg.controller)[0]
+        if lag_decide(g, r, e, err, u, False, data) == DECIDE_FS != lag_decide(g, r, e, err, math.nan, False, data):
+            state = (g, r, e)
+            break
+    assert state is not None
+    g, r, e = state
+    cs = CarState(e, True, g, r, True, True, True, True, ego_accel=0.0)
+    plain = Controls(cfg, table)
+    plain.step(cs, 0.0)
+    assert plain.guard.state is GuardState.NOMINAL and not plain.guard.outside_certified   # certified FS
+    driven = Controls(cfg, table, target=lambda cs, now, gstate, engaged, target: target)
+    driven.step(cs, 0.0)
+    assert driven.guard.state is not GuardState.NOMINAL or driven.guard.outside_certified
