@@ -11,19 +11,16 @@ nothing on the bus:
   sets them, and receiving is FsCodec's. A set of signals the packer would not take as the
   DBC's (a value out of range, NaN, a missing or an unknown signal, a value that is not a
   number) goes to cantools' strict encode as before, so it is refused the same way.
-* The frame is a :class:`fs_ecu.can.frame.SentFrame`, as the ECU's: a ``can.Message`` whose deep
-  copy (the virtual bus makes one per receiver) is a plain ``can.Message`` of the same fields,
-  made in one call. Receivers see exactly the frames they saw.
+* The frame is FsCodec's, a :class:`fs_ecu.can.frame.SentFrame` as the ECU's: a ``can.Message``
+  whose deep copy (the virtual bus makes one per receiver) is a plain ``can.Message`` of the same
+  fields, made in one call. Receivers see exactly the frames they saw.
 """
 
 from __future__ import annotations
 
 from typing import Any, Iterable, Mapping
 
-import can
-
 from fs_ecu.can.codec import FsCodec
-from fs_ecu.can.frame import SentFrame
 from fs_ecu.can.packer import FramePacker
 
 __all__ = ["CarCodec"]
@@ -42,7 +39,6 @@ class CarCodec(FsCodec):
             except ValueError:
                 continue
             self._packers[name] = (packer, len(packer.fields))
-        self._counters = {name: 0 for name in self._packers}
 
     def encode_data(self, name: str, signals: Mapping[str, float], counter: int) -> bytearray:
         got = self._packers.get(name)
@@ -58,14 +54,3 @@ class CarCodec(FsCodec):
                 except (ValueError, TypeError):
                     pass        # out of range, NaN, missing: cantools raises its own EncodeError below
         return super().encode_data(name, signals, counter)
-
-    def encode(self, name: str, signals: Mapping[str, float], timestamp: float = 0.0) -> can.Message:
-        """The next frame of `name` (a :class:`SentFrame`): next counter, CRC, as FsCodec encodes it."""
-        counters = self._counters
-        if name not in counters:
-            return super().encode(name, signals, timestamp)
-        counter = counters[name]
-        data = self.encode_data(name, signals, counter)
-        counters[name] = (counter + 1) & 0x0F
-        return SentFrame(timestamp=timestamp, arbitration_id=self._packers[name][0].frame_id, data=data,
-                        is_extended_id=False)

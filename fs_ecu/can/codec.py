@@ -32,6 +32,7 @@ import cantools
 
 from fs_ecu.can.crc import frame_crc
 from fs_ecu.can.dbc import load_dbc
+from fs_ecu.can.frame import SentFrame
 from fs_ecu.model.errors import FsEcuError
 from fs_ecu.can.rx_state import MAX_DELTA_COUNTER_DEFAULT, CounterStatus, MessageState
 from fs_ecu.can.unpacker import FrameUnpacker
@@ -263,12 +264,12 @@ class FsCodec:
         return data
 
     def encode(self, name: str, signals: Mapping[str, float], timestamp: float = 0.0) -> can.Message:
-        """Encode a transmit frame with the next counter value and the CRC."""
+        """Encode a transmit frame with the next counter value and the CRC (a :class:`SentFrame`)."""
         counter = self._tx_counter.get(name, 0)
         data = self.encode_data(name, signals, counter)
         self._tx_counter[name] = (counter + 1) & 0x0F
         spec = self.tx_specs.get(name) or self._any_spec(name)
-        return can.Message(arbitration_id=spec.frame_id, data=data, is_extended_id=False, timestamp=timestamp)
+        return SentFrame(arbitration_id=spec.frame_id, data=data, is_extended_id=False, timestamp=timestamp)
 
     def _any_spec(self, name: str) -> _MessageSpec:
         """Encoding of a non-TX message (the HIL harness sends the RX ones)."""
