@@ -1541,9 +1541,9 @@
   module: uniform_lookup
   change: "uniform_cell: i = last if i >= last else i"
   reason: Differs only at i == last, where both branches give last.
-- id: b0199e7fba8d
+- id: 742ab499c54a
   module: uniform_lookup
-  change: "lookup4_spec: (len(p) - 2) / (p[-1] - p[0]) as an axis' inverse spacing"
+  change: "lookup4_spec: (p.size - 2) / float(p[-1] - p[0]) as an axis' inverse spacing"
   reason: >-
     The index estimate (x - x0) (n - 2) / span is below the true (x - x0) (n - 1) / span by
     (x - x0) / span <= 1, so int() of it is at most one cell low, and uniform_cell's one-step
@@ -1565,7 +1565,24 @@
   module: uniform_lookup
   change: "lookup4_spec: 2.0 if clamps[1] else 0.0 (the rel clamp's flag)"
   reason: The flag is only tested as geo[13] > 0.0; 2.0 and 1.0 are both above it.
-- id: e94f537e23ea
+- id: ee4d89b246b1
   module: uniform_lookup
-  change: "lookup4_spec: values.astype(None)"
-  reason: numpy's astype(None) is float64, the dtype the line names.
+  change: "lookup4_spec: np.asarray(a, dtype=None) for the axes"
+  reason: >-
+    A table's axes are float64 already (SafetyTable stores them so), so asarray without a dtype is the
+    same array; float64 only says what the compiled read is specialised for.
+- id: 581b9cc14f61
+  module: uniform_lookup
+  change: "lookup4_spec: np.asarray(a, ) for the axes"
+  reason: Same as above (the default dtype keeps the axes' float64).
+- id: 64865c3a4e17
+  module: uniform_lookup
+  change: "lookup4_spec: np.ascontiguousarray(values, dtype=None)"
+  reason: >-
+    The values stay float32; the ECU's read takes them through tolist(), which gives the same Python
+    floats (widening float32 to float64 is exact), so every value read is the same. float64 is what the
+    compiled read is specialised for; its equality with the plain read is tests/test_compiled_guard.py's.
+- id: 32214e771344
+  module: uniform_lookup
+  change: "lookup4_spec: np.ascontiguousarray(values, )"
+  reason: Same as above (the default dtype keeps float32).

@@ -177,7 +177,7 @@ def cmd_run(args: argparse.Namespace, make_target: Any = None) -> int:
         raise UsageError(f"--rt-priority must be in 1..99, got {args.rt_priority}")
     config, table = prepare(args)
     try:
-        accelerator = compiled_accelerator(getattr(args, "compiled", "auto"))
+        accelerator = compiled_accelerator(args.compiled)
     except ImportError as exc:
         raise UsageError(f"--compiled on: {exc}") from None
     kwargs = bus_config(args)

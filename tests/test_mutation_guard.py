@@ -18,12 +18,13 @@ import numpy as np
 import pytest
 
 from fs_ecu.ecu.accel_estimate import DEFAULT_WINDOW_S, error_bound
-from fs_ecu.ecu.guard import FROM_CONFIG, Guard, GuardState, _cell, fast_lookup, load_fallback_table, load_guard_table
+from fs_ecu.ecu.guard import FROM_CONFIG, Guard, GuardState, fast_lookup, load_fallback_table, load_guard_table
 from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.certificate import DECIDE_FB, DECIDE_FS, DECIDE_OUTSIDE
 from fs_ecu.model.config import load_config
 from fs_ecu.model.lag_certificate import LagCertificate
 from fs_ecu.model.table import SafetyTable, default_table_path, resolve_table
+from fs_ecu.model.uniform_lookup import uniform_cell
 
 from ecu_helpers import config_guard, config_with, linear_gap_table
 
@@ -75,17 +76,17 @@ def test_the_cell_index_is_the_bisections(n: int, lo: float, hi: float) -> None:
             raw = min(int((x - lo) * inv), last)
             raw_low += raw < want
             raw_high += raw > want
-            assert _cell(x, lo, inv, last, pts) == want, x
-    assert _cell(hi, lo, inv, last, pts) == last
+            assert uniform_cell(x, lo, inv, last, pts) == want, x
+    assert uniform_cell(hi, lo, inv, last, pts) == last
     assert raw_low + raw_high > 0 or n == 3     # the correction was needed (not only the multiplication)
 
 
 def test_the_cell_index_corrects_both_ways() -> None:
     pts = (0.0, 1.0, 2.0, 3.0)
-    assert _cell(1.0, 0.0, 0.999, 2, pts) == 1      # the estimate 0 is one low
-    assert _cell(0.999, 0.0, 1.002, 2, pts) == 0    # the estimate 1 is one high
-    assert _cell(2.0, 0.0, 0.999, 2, pts) == 2
-    assert _cell(3.0, 0.0, 1.0, 2, pts) == 2
+    assert uniform_cell(1.0, 0.0, 0.999, 2, pts) == 1      # the estimate 0 is one low
+    assert uniform_cell(0.999, 0.0, 1.002, 2, pts) == 0    # the estimate 1 is one high
+    assert uniform_cell(2.0, 0.0, 0.999, 2, pts) == 2
+    assert uniform_cell(3.0, 0.0, 1.0, 2, pts) == 2
 
 
 # --------------------------------------------------------------------------- the fast lookup
@@ -462,11 +463,11 @@ def test_a_car_outside_the_certificates_interval_sets_it_aside() -> None:
 @pytest.mark.parametrize("clamps", [(True, False), (False, True), (False, False), (True, True)])
 def test_the_4d_read_clamps_each_far_edge_on_its_own(clamps) -> None:
     """A state beyond the gap (or rel) far edge is read at the edge only where that axis clamps."""
-    from fs_ecu.model.uniform_lookup import lookup4_spec, lookup4_uniform
+    from fs_ecu.model.uniform_lookup import as_python, lookup4_spec, lookup4_uniform
     axes = (np.linspace(0.0, 10.0, 6), np.linspace(-4.0, 4.0, 5), np.linspace(0.0, 8.0, 5), np.linspace(-3.0, 1.5, 4))
     g, r, e, a = np.meshgrid(*axes, indexing="ij")
     values = (g - 0.4 * e + 0.1 * r + 0.05 * a).astype(np.float32)
-    spec = lookup4_spec(axes, clamps, values)
+    spec = as_python(lookup4_spec(axes, clamps, values))      # as the ECU reads it
     at_edge_gap = lookup4_uniform(10.0, 1.0, 4.0, 0.0, *spec)
     at_edge_rel = lookup4_uniform(5.0, 4.0, 4.0, 0.0, *spec)
     far_gap = lookup4_uniform(25.0, 1.0, 4.0, 0.0, *spec)

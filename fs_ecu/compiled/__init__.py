@@ -30,18 +30,19 @@ def accelerator(mode: str = "auto") -> Any:
     else None; 'off': None; 'on': it, or ImportError naming the extra)."""
     if mode not in ("auto", "on", "off"):
         raise ValueError(f"compiled decision: 'auto', 'on' or 'off', got {mode!r}")
-    if mode == "off" or (mode == "auto" and not available()):
+    if mode == "off":
         return None
     if not available():
+        if mode == "auto":
+            return None
         raise ImportError("the compiled decision needs numba: pip install 'fs-ecu[reach]'")
     return NumbaAccelerator()
 
 
 class NumbaAccelerator:
     """What :class:`fs_ecu.ecu.guard.Guard` takes as ``accelerator``: compiled deciders for its
-    certificates behind the actuator. numba is imported at the first one (a 3-D certificate never needs it)."""
-
-    name = "numba"
+    certificates behind the actuator and 4-D tables. numba is imported at the first one (a 3-D
+    table never needs it)."""
 
     def lag_decider(self, data: Any) -> Any:
         """``lag_decide`` with `data` bound, compiled (:func:`fs_ecu.compiled.guard.lag_decider`)."""

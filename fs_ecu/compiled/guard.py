@@ -60,11 +60,9 @@ def _lookup4_arrays(gap: float, rel: float, ego: float, acc: float, geo: np.ndar
 
 
 def lookup4(spec: tuple) -> Callable[..., float]:
-    """``lookup4_uniform`` with a table's spec (:func:`fs_ecu.model.uniform_lookup.lookup4_spec`) bound as
-    arrays, compiled; loaded (or compiled) here."""
-    geo = np.array(spec[0], dtype=np.float64)
-    ints = np.array(spec[1], dtype=np.int64)
-    gp, rp, ep, ap, flat = (np.array(x, dtype=np.float64) for x in spec[2:])
+    """``lookup4_uniform`` with a table's spec (:func:`fs_ecu.model.uniform_lookup.lookup4_spec`, arrays)
+    bound, compiled; loaded (or compiled) here."""
+    geo, ints, gp, rp, ep, ap, flat = spec
     kernel = _lookup4_arrays
     nan = math.nan
 

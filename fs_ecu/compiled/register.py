@@ -25,7 +25,7 @@ from fs_ecu.model import certified_rule, fallback_bound, lag_certified_rule, lag
 __all__ = ["drop_stale_caches", "SHARED_MODULES"]
 
 #: The modules whose functions compiled code calls: their sources key the caches.
-SHARED_MODULES = (certified_rule, fallback_bound, lag_certified_rule, lag_fallback_bound, uniform_lookup)
+SHARED_MODULES = (certified_rule, fallback_bound, lag_certified_rule, lag_fallback_bound, table, uniform_lookup)
 
 
 def drop_stale_caches(dirs: Sequence[Path]) -> None:

@@ -73,7 +73,7 @@ from fs_ecu.model.lag_certified_rule import lag_decide as _lag_decide
 from fs_ecu.model.accel_error import accel_error_bound
 from fs_ecu.model.actuator import ActuatorParams
 from fs_ecu.model.config import EcuConfig
-from fs_ecu.model.uniform_lookup import lookup4_spec, lookup4_uniform, uniform_cell
+from fs_ecu.model.uniform_lookup import as_python, lookup4_spec, lookup4_uniform, uniform_cell
 from fs_ecu.model.table import (SafetyTable, TableError, blend_corners, default_table_path, find_shipped_table,
                                 resolve_table)
 
@@ -154,9 +154,6 @@ def load_fallback_table(config: EcuConfig, spec: str | Path | None, *,
     return table
 
 
-_cell = uniform_cell   # the name the guard's tests know it by
-
-
 def fast_lookup(table: SafetyTable, accelerator: "DecisionAccelerator | None" = None) -> Callable[..., float]:
     """A scalar V(gap, rel, ego, accel) equal to ``table.value_at``, faster on uniform axes.
 
@@ -194,9 +191,9 @@ def fast_lookup(table: SafetyTable, accelerator: "DecisionAccelerator | None" = 
             rel = r1
         if not (g0 <= gap <= g1 and r0 <= rel <= r1 and e0 <= ego <= e1):  # also NaN
             return nan
-        i = _cell(gap, g0, gi, gn, gp)
-        j = _cell(rel, r0, ri, rn, rp)
-        k = _cell(ego, e0, ei, en, ep)
+        i = uniform_cell(gap, g0, gi, gn, gp)
+        j = uniform_cell(rel, r0, ri, rn, rp)
+        k = uniform_cell(ego, e0, ei, en, ep)
         return blend_corners(flat, i * s0 + j * s1 + k, s0, s1,
                              (gap - gp[i]) / (gp[i + 1] - gp[i]),
                              (rel - rp[j]) / (rp[j + 1] - rp[j]),
@@ -211,7 +208,7 @@ def _lookup4(table: SafetyTable, accelerator: "DecisionAccelerator | None") -> C
     spec = lookup4_spec(table.axes, table.edge_clamps, table.value)
     if accelerator is not None:
         return accelerator.lookup4(spec)
-    geo, ints, gp, rp, ep, ap, flat = spec
+    geo, ints, gp, rp, ep, ap, flat = as_python(spec)
     nan = math.nan
 
     def lookup(gap: float, rel: float, ego: float, acc: float = nan) -> float:
@@ -221,11 +218,9 @@ def _lookup4(table: SafetyTable, accelerator: "DecisionAccelerator | None") -> C
 
 
 class DecisionAccelerator(Protocol):
-    """Compiles the certified decision behind the actuator (:class:`fs_ecu.compiled.guard.NumbaAccelerator`):
+    """Compiles the guard's reads behind the actuator (:class:`fs_ecu.compiled.NumbaAccelerator`):
     ``lag_decider(data)`` is ``lag_decide`` with `data` bound, the same function compiled. The guard
     never imports one; the entry point that assembles the ECU passes it (None: plain Python)."""
-
-    name: str
 
     def lag_decider(self, data: LagDecisionData) -> Callable[[float, float, float, float, float, bool], int]: ...
 

@@ -3,8 +3,8 @@
 ``SafetyTable.value_at`` finds each cell by bisection; a solver's grid is uniform, so the guard finds
 it by one multiplication and a one-step correction (:func:`uniform_cell`), which rounds exactly as the
 bisection does, and blends the 16 corners as ``value_at`` does (:func:`fs_ecu.model.table.blend_corners4`):
-the value is ``value_at``'s to the bit. The ECU calls :func:`lookup4_uniform` with tuples and a list;
-:mod:`fs_ecu.compiled` compiles the same function and calls it with arrays.
+the value is ``value_at``'s to the bit. The ECU calls :func:`lookup4_uniform` with tuples and a list
+(:func:`as_python`); :mod:`fs_ecu.compiled` compiles the same function and calls it with the arrays.
 
 The read's numbers (:func:`lookup4_spec`): ``geo`` the floats (each axis' first and last point and
 1 / spacing, then the two far-edge clamps as 1.0 / 0.0), ``ints`` each axis' last cell and the first
@@ -20,7 +20,7 @@ import numpy as np
 
 from fs_ecu.model.table import blend_corners4
 
-__all__ = ["uniform_cell", "lookup4_uniform", "lookup4_spec"]
+__all__ = ["uniform_cell", "lookup4_uniform", "lookup4_spec", "as_python"]
 
 #: tuples and lists on the ECU, arrays in compiled code
 Floats = Sequence[float] | np.ndarray
@@ -63,14 +63,21 @@ def lookup4_uniform(gap: float, rel: float, ego: float, acc: float, geo: Floats,
                           (acc - ap[m]) / (ap[m + 1] - ap[m]))
 
 
-def lookup4_spec(axes: Sequence[Any], clamps: tuple[bool, bool], values: Any) -> tuple:
-    """(geo, ints, gp, rp, ep, ap, flat) of a 4-D table on uniform axes, as tuples and a list."""
-    pts = tuple(tuple(float(x) for x in a) for a in axes)
+def lookup4_spec(axes: Sequence[Any], clamps: tuple[bool, bool], values: Any) -> tuple[np.ndarray, ...]:
+    """(geo, ints, gp, rp, ep, ap, flat) of a 4-D table on uniform axes, as arrays (what compiled code
+    takes; :func:`as_python` gives the ECU's tuples and list)."""
+    pts = tuple(np.asarray(a, dtype=np.float64) for a in axes)
     geo: list[float] = []
     for p in pts:
-        geo += [p[0], p[-1], (len(p) - 1) / (p[-1] - p[0])]
+        geo += [float(p[0]), float(p[-1]), (p.size - 1) / float(p[-1] - p[0])]
     geo += [1.0 if clamps[0] else 0.0, 1.0 if clamps[1] else 0.0]
-    n = [len(p) for p in pts]
+    n = [p.size for p in pts]
     ints = (n[0] - 2, n[1] - 2, n[2] - 2, n[3] - 2, n[1] * n[2] * n[3], n[2] * n[3], n[3])
-    flat = [float(v) for v in values.astype("float64").ravel().tolist()]
-    return (tuple(geo), ints) + pts + (flat,)
+    flat = np.ascontiguousarray(values, dtype=np.float64).ravel()
+    return (np.array(geo), np.array(ints)) + pts + (flat,)   # Python floats and ints: float64, int64
+
+
+def as_python(spec: tuple[np.ndarray, ...]) -> tuple:
+    """The spec as plain Python numbers (tuples, the values a list): what an interpreted read indexes fastest."""
+    *head, flat = spec
+    return tuple(tuple(a.tolist()) for a in head) + (flat.tolist(),)
