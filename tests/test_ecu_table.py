@@ -95,6 +95,10 @@ def test_hash_mismatch_refused_with_differing_blocks() -> None:
     (lambda a: a.__setitem__("value", a["value"].astype(np.float64)), "float32"),
     (lambda a: a.__setitem__("value", a["value"][:, :, :2]), "does not match the axes"),
     (lambda a: a.__setitem__("gap", a["gap"][::-1].copy()), "strictly increasing"),
+    # complex values numpy orders as increasing whose real parts are not (found by the fuzz pass)
+    (lambda a: a.__setitem__("gap", a["gap"] * np.exp(-1j * np.linspace(0.0, 3.0, a["gap"].size))),
+     "must hold real numbers, got dtype complex128"),
+    (lambda a: a.__setitem__("ego_speed", a["ego_speed"].astype(str)), "must hold real numbers"),
     (lambda a: a.__setitem__("rel_speed", np.array([0.0])), ">= 2 points"),
     (lambda a: a.__setitem__("ego_speed", np.array([0.0, np.nan, 30.0])), "non-finite"),
     (lambda a: a["value"].__setitem__((0, 0, 0), np.nan), "non-finite"),

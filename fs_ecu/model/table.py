@@ -233,6 +233,10 @@ class SafetyTable:
             axis = np.asarray(getattr(self, name))
             if axis.ndim != 1 or axis.size < 2:
                 raise TableError(src, f"axis {name!r} must be 1-D with >= 2 points, got shape {axis.shape}")
+            # real numbers only: numpy orders complex values (so they pass the test below), and the
+            # float64 conversion would then drop their imaginary parts into an axis that is not increasing
+            if axis.dtype.kind not in "iuf":
+                raise TableError(src, f"axis {name!r} must hold real numbers, got dtype {axis.dtype}")
             if not np.all(np.isfinite(axis)):
                 raise TableError(src, f"axis {name!r} has non-finite values")
             if not np.all(np.diff(axis) > 0):
