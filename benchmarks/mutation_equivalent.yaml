@@ -1586,3 +1586,9 @@
   module: uniform_lookup
   change: "lookup4_spec: np.ascontiguousarray(values, )"
   reason: Same as above (the default dtype keeps float32).
+- id: 5a809cb53e74
+  module: table
+  change: "_validate: if axis.dtype.kind not in \"XXiufXX\""
+  reason: >-
+    A dtype's kind is one character, and "X" is none of numpy's kinds (b i u f c m M O S U V), so the
+    test accepts exactly the kinds i, u, f as before.

@@ -365,3 +365,20 @@ def test_the_shipped_lookup_skips_an_unreadable_file_and_never_unpickles(tmp_pat
     monkeypatch.setattr(table_mod, "_SHIPPED_BY_HASH", None)
     assert find_shipped_table(t.params_sha256) == tmp_path / "c_good.npz"
     assert find_shipped_table("p" * 64) is None
+
+
+def test_a_certificate_behind_the_actuator_is_read_from_a_4d_table_and_refused_on_a_3d_one() -> None:
+    from fs_ecu.model.lag_certificate import LagCertificate
+    from fs_ecu.model.table import SafetyTable, TableError, default_table_path
+    lagged = SafetyTable.load(default_table_path("paper_lag"))
+    cert = lagged.certificate()
+    assert isinstance(cert, LagCertificate) and cert.actuator == lagged.actuator == ActuatorParams(0.2, 0.6, 0.1)
+    assert cert.data.u_min == lagged.meta["vehicle"]["u_min"] and cert.data.tau == lagged.meta["vehicle"]["tau"]
+    assert lagged.certificate() is cert                          # decoded once per stored record
+    flat = SafetyTable.load(default_table_path("paper"))
+    wrong = SafetyTable(flat.gap, flat.rel_speed, flat.ego_speed, flat.value,
+                        {**flat.meta, "certificate": lagged.meta["certificate"]}, source="three.npz")
+    with pytest.raises(TableError, match="unusable certificate: a certificate behind the actuator on a table "
+                                         "without the accel axis") as exc:
+        wrong.certificate()
+    assert "three.npz" in str(exc.value)

@@ -318,12 +318,11 @@ class SafetyTable:
         if self._cert and self._cert[0] is blob:
             return self._cert[1]
         try:
-            rec = self.meta.get("certificate")
             cert: Certificate | LagCertificate | None
-            if isinstance(rec, Mapping) and is_lag_record(rec):
+            if isinstance(blob, Mapping) and is_lag_record(blob):
                 if self.ndim != 4:
                     raise CertificateError("a certificate behind the actuator on a table without the accel axis")
-                cert = LagCertificate.from_record(rec, self.meta)
+                cert = LagCertificate.from_record(blob, self.meta)
             else:
                 cert = Certificate.from_table_meta(self.meta)
         except (CertificateError, KeyError, TypeError, ValueError) as exc:
